@@ -1,0 +1,1 @@
+"""IoI core (temporary init)."""

@@ -1,0 +1,326 @@
+"""The engine: a spec compiled into tables, and one small machine per person.
+
+Per-step contract (``Machine.step(t, obs)``):
+
+1. ``t`` is the observation's timestamp (seconds, any origin); it must not be
+   earlier than the previous step's. Nothing here reads a clock.
+2. Timers are brought up to date: a timer whose ``runs_while`` became true
+   starts at ``t``; one whose condition became false stops (value 0).
+3. Transitions are taken while one is enabled, in the same step, and the step
+   ends when none is enabled or when the machine enters the initial state.
+   Entering a state restarts the timers that list it in ``reset_on_enter``.
+   The loader proved that such a chain never revisits a state, so a step takes
+   at most ``len(states) - 1`` transitions (``spec.analysis.max_chain``).
+4. The step returns the transitions taken, as :class:`Event` values.
+
+Guards are mutually exclusive (also proved at load), so no ordering decides.
+Compilation partially evaluates every guard for each (state, inputs) pair, so a
+step costs a table lookup plus, at most, a comparison of a timer with a constant.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from fractions import Fraction
+from typing import Any, Union
+
+from . import expr as ex
+from .errors import ObservationError, SnapshotError, TimeWentBackwards
+from .spec import Spec, runs_mask
+
+__all__ = ["Program", "Machine", "Event", "MachineState", "Observation", "advance"]
+
+Observation = Union[int, Mapping[str, Any]]
+"""An int bit mask (bit i = spec input i; see ``Spec.encode``) or a mapping ``{name: bool}``."""
+
+
+@dataclass(frozen=True, slots=True)
+class Event:
+    """One transition taken. ``path`` is set on transitions into the goal state (IoI)."""
+    person: str | None
+    t: float
+    source: str
+    target: str
+    transition: str
+    path: str | None
+    detected: bool                 # the target is the goal state: an IoI detection
+    inputs: Mapping[str, bool]     # the evidence: the step's inputs ...
+    timers: Mapping[str, float]    # ... and the timer values the guard saw
+
+    def to_json(self) -> dict[str, Any]:
+        return {"person": self.person, "t": self.t, "source": self.source, "target": self.target,
+                "transition": self.transition, "path": self.path, "detected": self.detected,
+                "inputs": dict(self.inputs), "timers": dict(self.timers)}
+
+
+@dataclass(frozen=True, slots=True)
+class MachineState:
+    """An immutable value of a machine's whole state (what a snapshot holds)."""
+    state: str
+    t: float | None
+    inputs: int
+    starts: tuple[float | None, ...]
+
+
+def _scaled(value: float, unit: float) -> float:
+    """``value / unit`` exactly when it is an integer (used to run the machine in ticks)."""
+    if unit == 1.0:
+        return value
+    q = Fraction(repr(value)) / Fraction(repr(unit))
+    return float(q.numerator) if q.denominator == 1 else float(q)
+
+
+class Program:
+    """A spec compiled for stepping; immutable and shared by every machine of the spec.
+
+    ``time_unit`` runs the machine in units of that many seconds (the model
+    checker uses its tick so that timer arithmetic is exact); leave it at 1.
+    """
+
+    def __init__(self, spec: Spec, *, time_unit: float = 1.0) -> None:
+        self.spec = spec
+        self.time_unit = time_unit
+        self.states: tuple[str, ...] = tuple(s.name for s in spec.states)
+        self.index = {n: i for i, n in enumerate(self.states)}
+        self.initial = self.index[spec.initial.name]
+        self.goal = self.index[spec.goal.name]
+        self.timer_names = tuple(t.name for t in spec.timers)
+        self.input_names = tuple(i.name for i in spec.inputs)
+        self.index_inputs = frozenset(self.input_names)
+        self.n_bits = 1 << len(spec.inputs)
+        self.absent_bits = spec.absent_bits
+        self.run_mask = runs_mask(spec)
+        self._flip: dict[int, tuple[int, ...]] = {}
+        self.resets = tuple(tuple(tm.index for tm in spec.timers if s.name in tm.reset_on_enter)
+                            for s in spec.states)
+        tr = spec.transitions
+        self.tr_name = tuple(t.name for t in tr)
+        self.tr_target = tuple(self.index[t.target] for t in tr)
+        self.tr_path = tuple(t.path for t in tr)
+        self._decoded = tuple(spec.decode(b) for b in range(self.n_bits))
+        # table[state][bits]: None = stay; int = take that transition; tuple = candidates
+        table: list[list[Any]] = []
+        for s in spec.states:
+            row: list[Any] = []
+            for bits in range(self.n_bits):
+                cands = []
+                for t in spec.transitions_from(s.name):
+                    res = _scale_expr(ex.specialize(t.guard, bits), time_unit)
+                    if res == ex.FALSE:
+                        continue
+                    cands.append((res, t.index))
+                if not cands:
+                    row.append(None)
+                elif len(cands) == 1 and cands[0][0] == ex.TRUE:
+                    row.append(cands[0][1])
+                else:
+                    row.append(tuple((ex.compile_timed(r), i) for r, i in cands))
+            table.append(row)
+        self.table = tuple(tuple(r) for r in table)
+
+    def flip(self, changed: int) -> tuple[int, ...]:
+        f = self._flip.get(changed)
+        if f is None:
+            f = self._flip[changed] = tuple(i for i in range(len(self.timer_names)) if (changed >> i) & 1)
+        return f
+
+    def encode(self, obs: Observation) -> int:
+        """An observation to its bit mask, refusing unknown names and non-boolean values."""
+        if type(obs) is int:
+            if not 0 <= obs < self.n_bits:
+                raise ObservationError(f"bit mask {obs} out of range for inputs {self.input_names}")
+            return obs
+        if not isinstance(obs, Mapping):
+            raise ObservationError(f"an observation is a mapping of input names to booleans or "
+                                   f"an int bit mask, got {type(obs).__name__}")
+        bits = 0
+        for i, n in enumerate(self.input_names):
+            v = obs.get(n, None)
+            if v is None:
+                v = self.spec.inputs[i].default
+            elif not (isinstance(v, bool) or (isinstance(v, int) and v in (0, 1))):
+                raise ObservationError(f"input {n!r} must be a boolean, got {v!r}")
+            if v:
+                bits |= 1 << i
+        if len(obs) > len(self.input_names) or any(k not in self.index_inputs for k in obs):
+            unknown = sorted(str(k) for k in obs if k not in self.index_inputs)
+            raise ObservationError(f"unknown input(s) {unknown}; spec {self.spec.name!r} has "
+                                   f"{list(self.input_names)}")
+        return bits
+
+    def timer_values(self, t: float, starts: tuple[float | None, ...] | list[float | None]) -> dict[str, float]:
+        return {n: (0.0 if s is None else t - s) for n, s in zip(self.timer_names, starts)}
+
+    def machine(self, *, person: str | None = None, t: float | None = None) -> Machine:
+        return Machine(self, person=person, t=t)
+
+
+def _scale_expr(e: ex.Expr, unit: float) -> ex.Expr:
+    if unit == 1.0:
+        return e
+    if isinstance(e, ex.Cmp):
+        return ex.Cmp(e.timer, e.index, e.op, _scaled(e.value, unit), e.label)
+    if isinstance(e, ex.And):
+        return ex.And(tuple(_scale_expr(i, unit) for i in e.items))
+    if isinstance(e, ex.Or):
+        return ex.Or(tuple(_scale_expr(i, unit) for i in e.items))
+    if isinstance(e, ex.Not):
+        return ex.Not(_scale_expr(e.item, unit))
+    return e
+
+
+class Machine:
+    """The IoI machine of one person: mutable, deterministic, no clock, no threads.
+
+    ``t`` is the creation time: timers that run while the person is absent start
+    then. Without it the machine behaves as if created at its first step.
+    """
+
+    __slots__ = ("program", "person", "mode", "t", "bits", "running", "starts")
+
+    def __init__(self, program: Program | Spec, *, person: str | None = None,
+                 t: float | None = None) -> None:
+        if isinstance(program, Spec):
+            program = Program(program)
+        self.program = program
+        self.person = person
+        self.mode = program.initial
+        self.bits = program.absent_bits
+        n = len(program.timer_names)
+        if t is None:
+            self.t = -math.inf
+            self.running = 0
+            self.starts: list[float | None] = [None] * n
+        else:
+            _check_time(t, person)
+            self.t = t
+            self.running = program.run_mask[self.bits]
+            self.starts = [t if (self.running >> i) & 1 else None for i in range(n)]
+
+    @property
+    def state(self) -> str:
+        return self.program.states[self.mode]
+
+    @property
+    def in_goal(self) -> bool:
+        return self.mode == self.program.goal
+
+    def timers(self, t: float | None = None) -> dict[str, float]:
+        """Timer values at ``t`` (default: the last step's time)."""
+        return self.program.timer_values(self.t if t is None else t, self.starts)
+
+    def step(self, t: float, obs: Observation) -> tuple[Event, ...]:
+        """Advance to time ``t`` with observation ``obs``; return the transitions taken."""
+        if not t >= self.t:  # also catches NaN
+            _check_time(t, self.person)
+            raise TimeWentBackwards(person=self.person, previous=self.t, given=t)
+        p = self.program
+        bits = obs if type(obs) is int and 0 <= obs < p.n_bits else p.encode(obs)
+        run = p.run_mask[bits]
+        if run != self.running:
+            starts = self.starts
+            for i in p.flip(run ^ self.running):
+                starts[i] = t if (run >> i) & 1 else None
+            self.running = run
+        self.t = t
+        self.bits = bits
+        entry = p.table[self.mode][bits]
+        if entry is None:
+            return ()
+        return self._fire(entry, t, bits)
+
+    def _fire(self, entry: Any, t: float, bits: int) -> tuple[Event, ...]:
+        p = self.program
+        starts = self.starts
+        events = []
+        mode = self.mode
+        while entry is not None:
+            if type(entry) is int:
+                tr = entry
+            else:
+                tr = next((i for fn, i in entry if fn(t, starts)), -1)
+                if tr < 0:
+                    break
+            target = p.tr_target[tr]
+            events.append(Event(self.person, t, p.states[mode], p.states[target], p.tr_name[tr],
+                                p.tr_path[tr], target == p.goal, p._decoded[bits],
+                                p.timer_values(t, starts)))
+            mode = target
+            for i in p.resets[target]:
+                starts[i] = t if (self.running >> i) & 1 else None
+            if target == p.initial:
+                break
+            entry = p.table[target][bits]
+        self.mode = mode
+        return tuple(events)
+
+    # ----------------------------------------------------------------- state values
+
+    def value(self) -> MachineState:
+        return MachineState(self.state, None if self.t == -math.inf else self.t, self.bits,
+                            tuple(self.starts))
+
+    @classmethod
+    def from_value(cls, program: Program, value: MachineState, *, person: str | None = None) -> Machine:
+        m = cls(program, person=person)
+        if value.state not in program.index:
+            raise SnapshotError(f"unknown state {value.state!r} for spec {program.spec.name!r}")
+        if len(value.starts) != len(program.timer_names):
+            raise SnapshotError(f"{len(value.starts)} timers given, spec {program.spec.name!r} "
+                                f"has {len(program.timer_names)}")
+        if not 0 <= value.inputs < program.n_bits:
+            raise SnapshotError(f"inputs {value.inputs} out of range")
+        m.mode = program.index[value.state]
+        m.t = -math.inf if value.t is None else value.t
+        m.bits = value.inputs
+        m.starts = list(value.starts)
+        m.running = sum(1 << i for i, s in enumerate(m.starts) if s is not None)
+        for n, s in zip(program.timer_names, m.starts):
+            if s is not None and (not isinstance(s, int | float) or s > m.t):
+                raise SnapshotError(f"timer {n!r} start {s!r} is not a time at or before t={value.t!r}")
+        return m
+
+    def snapshot(self) -> dict[str, Any]:
+        """A JSON-ready dict; :meth:`restore` gives back an identical machine."""
+        v = self.value()
+        p = self.program
+        return {"format": "ioi-machine", "version": 1, "spec": p.spec.name,
+                "digest": p.spec.digest, "time_unit": p.time_unit, "person": self.person,
+                "state": v.state, "t": v.t, "inputs": p.spec.decode(v.inputs),
+                "timers": dict(zip(p.timer_names, v.starts))}
+
+    @classmethod
+    def restore(cls, program: Program, data: Mapping[str, Any]) -> Machine:
+        try:
+            if data.get("format") != "ioi-machine" or data.get("version") != 1:
+                raise SnapshotError("not an ioi-machine v1 snapshot")
+            if data["digest"] != program.spec.digest:
+                raise SnapshotError(f"snapshot was taken with another spec (digest "
+                                    f"{str(data['digest'])[:12]}, this spec "
+                                    f"{program.spec.digest[:12]}: {program.spec.source})")
+            if data.get("time_unit", 1.0) != program.time_unit:
+                raise SnapshotError("snapshot was taken with another time unit")
+            timers = data["timers"]
+            if set(timers) != set(program.timer_names):
+                raise SnapshotError(f"timers {sorted(timers)} do not match {list(program.timer_names)}")
+            value = MachineState(data["state"], data["t"], program.spec.encode(data["inputs"]),
+                                 tuple(timers[n] for n in program.timer_names))
+        except (KeyError, TypeError, AttributeError) as exc:
+            raise SnapshotError(f"malformed snapshot: {exc!r}") from None
+        return cls.from_value(program, value, person=data.get("person"))
+
+
+def advance(program: Program, value: MachineState, t: float, obs: Observation, *,
+            person: str | None = None) -> tuple[MachineState, tuple[Event, ...]]:
+    """The step as a pure function: (state, t, observation) -> (new state, events)."""
+    m = Machine.from_value(program, value, person=person)
+    events = m.step(t, obs)
+    return m.value(), events
+
+
+def _check_time(t: object, person: str | None) -> None:
+    if isinstance(t, bool) or not isinstance(t, int | float) or math.isnan(t) or math.isinf(t):
+        who = f"person {person!r}: " if person is not None else ""
+        raise ObservationError(f"{who}time must be a finite number of seconds, got {t!r}")

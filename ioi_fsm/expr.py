@@ -1,0 +1,441 @@
+"""The guard language: a safe boolean language over inputs, timers and parameters.
+
+A guard is a string such as ``"not s and f and h and t1 >= delta_t1"``. It is
+parsed with :mod:`ast` and checked against a whitelist, then turned into a
+small tree (:class:`Expr`) and compiled once into closures. Nothing in a spec
+is ever evaluated as Python: names are looked up in the spec's own tables,
+and every node outside the whitelist is refused with a :class:`GuardError`.
+
+The language:
+
+* inputs (booleans, e.g. ``s``), ``true``/``false``, ``and``, ``or``, ``not``, parentheses;
+* comparisons of one timer with a constant: ``t1 >= delta_t1``, ``ts == 0``,
+  ``2 < t2``, chains such as ``0 < t2 < delta_t2``;
+* constants: numbers, parameter names, and ``+``/``-`` between them
+  (``delta_t1 + delta_t2``).
+
+Timers are compared only with constants, never with each other or with inputs,
+which is what makes the model checker's discretization exact (docs/verification.md).
+"""
+
+from __future__ import annotations
+
+import ast
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+
+from .errors import GuardError
+
+__all__ = [
+    "Expr",
+    "Const",
+    "Var",
+    "Cmp",
+    "And",
+    "Or",
+    "Not",
+    "parse_expr",
+    "specialize",
+    "compile_values",
+    "compile_timed",
+    "evaluate",
+    "atoms",
+    "inputs_of",
+    "timers_of",
+    "to_text",
+]
+
+OPS = ("<", "<=", ">", ">=", "==", "!=")
+_AST_OPS: dict[type, str] = {ast.Lt: "<", ast.LtE: "<=", ast.Gt: ">", ast.GtE: ">=",
+                             ast.Eq: "==", ast.NotEq: "!="}
+_FLIP = {"<": ">", "<=": ">=", ">": "<", ">=": "<=", "==": "==", "!=": "!="}
+_BOOL_NAMES = {"true": True, "false": False, "True": True, "False": False}
+
+# Plain words for the nodes people try to smuggle in, for the error message.
+_FORBIDDEN = {
+    ast.Call: "function calls", ast.Attribute: "attribute access", ast.Lambda: "lambdas",
+    ast.ListComp: "comprehensions", ast.SetComp: "comprehensions",
+    ast.DictComp: "comprehensions", ast.GeneratorExp: "comprehensions",
+    ast.Subscript: "subscripts", ast.Starred: "starred expressions",
+    ast.NamedExpr: "assignment expressions", ast.IfExp: "conditional expressions",
+    ast.JoinedStr: "f-strings", ast.List: "lists", ast.Tuple: "tuples",
+    ast.Dict: "dicts", ast.Set: "sets", ast.Await: "await",
+}
+
+
+@dataclass(frozen=True)
+class Const:
+    value: bool
+
+
+@dataclass(frozen=True)
+class Var:
+    """A boolean input, by name and bit index."""
+    name: str
+    index: int
+
+
+@dataclass(frozen=True)
+class Cmp:
+    """``timer op value``; ``label`` is the constant as written (e.g. ``delta_t1``)."""
+    timer: str
+    index: int
+    op: str
+    value: float
+    label: str
+
+
+@dataclass(frozen=True)
+class And:
+    items: tuple[Expr, ...]
+
+
+@dataclass(frozen=True)
+class Or:
+    items: tuple[Expr, ...]
+
+
+@dataclass(frozen=True)
+class Not:
+    item: Expr
+
+
+Expr = Const | Var | Cmp | And | Or | Not
+TRUE = Const(True)
+FALSE = Const(False)
+
+
+# --------------------------------------------------------------------------- parsing
+
+class _Parser:
+    def __init__(self, text: str, inputs: Sequence[str], timers: Sequence[str],
+                 params: Mapping[str, float], *, source: str, line: int | None,
+                 where: str) -> None:
+        self.text = text
+        self.inputs = {n: i for i, n in enumerate(inputs)}
+        self.timers = {n: i for i, n in enumerate(timers)}
+        self.params = params
+        self.source, self.line, self.where = source, line, where
+
+    def fail(self, node: ast.AST | None, problem: str) -> GuardError:
+        col = getattr(node, "col_offset", None)
+        at = f" (at column {col + 1})" if col is not None else ""
+        return GuardError(f"guard {self.text!r}: {problem}{at}", source=self.source,
+                          line=self.line, where=self.where)
+
+    def forbidden(self, node: ast.AST) -> GuardError:
+        what = _FORBIDDEN.get(type(node))
+        if what is None:
+            what = f"{type(node).__name__} expressions"
+        return self.fail(node, f"{what} are not allowed in the guard language")
+
+    # boolean context
+    def boolean(self, node: ast.AST) -> Expr:
+        if isinstance(node, ast.BoolOp):
+            items = tuple(self.boolean(v) for v in node.values)
+            return And(items) if isinstance(node.op, ast.And) else Or(items)
+        if isinstance(node, ast.UnaryOp):
+            if isinstance(node.op, ast.Not):
+                return Not(self.boolean(node.operand))
+            raise self.fail(node, "a number is not a condition")
+        if isinstance(node, ast.Compare):
+            return self.compare(node)
+        if isinstance(node, ast.Name):
+            if node.id in _BOOL_NAMES:
+                return Const(_BOOL_NAMES[node.id])
+            if node.id in self.inputs:
+                return Var(node.id, self.inputs[node.id])
+            if node.id in self.timers:
+                raise self.fail(node, f"timer {node.id!r} must be compared with a constant,"
+                                      f" e.g. '{node.id} >= ...'")
+            if node.id in self.params:
+                raise self.fail(node, f"parameter {node.id!r} is a number, not a condition")
+            raise self.fail(node, f"unknown name {node.id!r}; known inputs: "
+                                  f"{', '.join(self.inputs) or 'none'}")
+        if isinstance(node, ast.Constant):
+            if isinstance(node.value, bool):
+                return Const(node.value)
+            raise self.fail(node, f"constant {node.value!r} is not a condition")
+        if isinstance(node, ast.BinOp):
+            raise self.fail(node, "arithmetic is allowed only between constants inside a comparison")
+        raise self.forbidden(node)
+
+    def compare(self, node: ast.Compare) -> Expr:
+        operands = [node.left, *node.comparators]
+        parts: list[Expr] = []
+        for (a, b), op in zip(zip(operands, operands[1:]), node.ops):
+            sym = _AST_OPS.get(type(op))
+            if sym is None:
+                raise self.fail(node, f"operator {type(op).__name__} is not allowed; use "
+                                      + " ".join(OPS))
+            ta, tb = self.timer_ref(a), self.timer_ref(b)
+            if ta is not None and tb is not None:
+                raise self.fail(node, "two timers cannot be compared with each other")
+            if ta is None and tb is None:
+                raise self.fail(node, "a comparison needs one timer on one side")
+            if ta is not None:
+                value, label = self.constant(b)
+                parts.append(Cmp(ta, self.timers[ta], sym, value, label))
+            else:
+                assert tb is not None
+                value, label = self.constant(a)
+                parts.append(Cmp(tb, self.timers[tb], _FLIP[sym], value, label))
+        return parts[0] if len(parts) == 1 else And(tuple(parts))
+
+    def timer_ref(self, node: ast.AST) -> str | None:
+        if isinstance(node, ast.Name) and node.id in self.timers:
+            return node.id
+        if isinstance(node, ast.Name) and node.id in self.inputs:
+            raise self.fail(node, f"input {node.id!r} is a boolean: use it directly"
+                                  f" ('{node.id}' or 'not {node.id}'), not in a comparison")
+        return None
+
+    def constant(self, node: ast.AST) -> tuple[float, str]:
+        value = self.number(node)
+        label = ast.get_source_segment(self.text, node) or ast.unparse(node)
+        return value, label
+
+    def number(self, node: ast.AST) -> float:
+        if isinstance(node, ast.Constant):
+            if isinstance(node.value, bool) or not isinstance(node.value, int | float):
+                raise self.fail(node, f"{node.value!r} is not a number")
+            return float(node.value)
+        if isinstance(node, ast.Name):
+            if node.id in self.params:
+                return float(self.params[node.id])
+            raise self.fail(node, f"unknown parameter {node.id!r}; known: "
+                                  f"{', '.join(self.params) or 'none'}")
+        if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub | ast.UAdd):
+            v = self.number(node.operand)
+            return -v if isinstance(node.op, ast.USub) else v
+        if isinstance(node, ast.BinOp) and isinstance(node.op, ast.Add | ast.Sub):
+            a, b = self.number(node.left), self.number(node.right)
+            return a + b if isinstance(node.op, ast.Add) else a - b
+        if isinstance(node, ast.BinOp):
+            raise self.fail(node, "only + and - are allowed between constants")
+        raise self.forbidden(node)
+
+
+def parse_expr(text: object, *, inputs: Sequence[str], timers: Sequence[str] = (),
+               params: Mapping[str, float] | None = None, source: str = "<spec>",
+               line: int | None = None, where: str = "") -> Expr:
+    """Parse and check one guard; raise :class:`GuardError` naming the place on any problem.
+
+    A YAML boolean (``true``/``false`` unquoted) is accepted as a constant.
+    """
+    params = params or {}
+    if isinstance(text, bool):
+        return Const(text)
+    p = _Parser(str(text), inputs, timers, params, source=source, line=line, where=where)
+    if not isinstance(text, str) or not text.strip():
+        raise p.fail(None, "a guard must be a non-empty string")
+    if len(text) > 2000:
+        raise p.fail(None, "guard longer than 2000 characters")
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except SyntaxError as exc:
+        raise p.fail(None, f"syntax error: {exc.msg}") from None
+    p.text = text.strip()
+    return _simplify(p.boolean(tree.body))
+
+
+# --------------------------------------------------------------------------- transforms
+
+def _simplify(e: Expr) -> Expr:
+    if isinstance(e, And | Or):
+        unit = isinstance(e, And)  # And: True is neutral, False absorbs
+        items: list[Expr] = []
+        for it in (_simplify(i) for i in e.items):
+            if isinstance(it, Const):
+                if it.value is unit:
+                    continue
+                return Const(not unit)
+            if type(it) is type(e):
+                items.extend(it.items)  # type: ignore[union-attr]
+            else:
+                items.append(it)
+        if not items:
+            return Const(unit)
+        if len(items) == 1:
+            return items[0]
+        return And(tuple(items)) if unit else Or(tuple(items))
+    if isinstance(e, Not):
+        inner = _simplify(e.item)
+        if isinstance(inner, Const):
+            return Const(not inner.value)
+        if isinstance(inner, Not):
+            return inner.item
+        return Not(inner)
+    return e
+
+
+def specialize(e: Expr, bits: int) -> Expr:
+    """Substitute the inputs' values (bit i = input i) and simplify: a residual over timers."""
+    def sub(x: Expr) -> Expr:
+        if isinstance(x, Var):
+            return Const(bool((bits >> x.index) & 1))
+        if isinstance(x, And):
+            return And(tuple(sub(i) for i in x.items))
+        if isinstance(x, Or):
+            return Or(tuple(sub(i) for i in x.items))
+        if isinstance(x, Not):
+            return Not(sub(x.item))
+        return x
+    return _simplify(sub(e))
+
+
+def atoms(e: Expr) -> set[Cmp]:
+    """Every timer comparison in the expression."""
+    if isinstance(e, Cmp):
+        return {e}
+    if isinstance(e, And | Or):
+        return set().union(*(atoms(i) for i in e.items))
+    if isinstance(e, Not):
+        return atoms(e.item)
+    return set()
+
+
+def inputs_of(e: Expr) -> set[str]:
+    if isinstance(e, Var):
+        return {e.name}
+    if isinstance(e, And | Or):
+        return set().union(*(inputs_of(i) for i in e.items))
+    if isinstance(e, Not):
+        return inputs_of(e.item)
+    return set()
+
+
+def timers_of(e: Expr) -> set[str]:
+    return {a.timer for a in atoms(e)}
+
+
+def _cmp(op: str, a: float, b: float) -> bool:
+    if op == "<":
+        return a < b
+    if op == "<=":
+        return a <= b
+    if op == ">":
+        return a > b
+    if op == ">=":
+        return a >= b
+    if op == "==":
+        return a == b
+    return a != b
+
+
+def evaluate(e: Expr, bits: int, values: Sequence[float]) -> bool:
+    """Reference evaluation (a plain recursive walk), used to test the compiled closures."""
+    if isinstance(e, Const):
+        return e.value
+    if isinstance(e, Var):
+        return bool((bits >> e.index) & 1)
+    if isinstance(e, Cmp):
+        return _cmp(e.op, values[e.index], e.value)
+    if isinstance(e, And):
+        return all(evaluate(i, bits, values) for i in e.items)
+    if isinstance(e, Or):
+        return any(evaluate(i, bits, values) for i in e.items)
+    return not evaluate(e.item, bits, values)
+
+
+# --------------------------------------------------------------------------- compilation
+
+ValuesFn = Callable[[int, Sequence[float]], bool]
+TimedFn = Callable[[float, Sequence["float | None"]], bool]
+
+
+def _combine(kind: type, fs: list[Callable[..., bool]]) -> Callable[..., bool]:
+    if kind is And:
+        if len(fs) == 2:
+            f0, f1 = fs
+            return lambda a, b: f0(a, b) and f1(a, b)
+        return lambda a, b: all(f(a, b) for f in fs)
+    if len(fs) == 2:
+        f0, f1 = fs
+        return lambda a, b: f0(a, b) or f1(a, b)
+    return lambda a, b: any(f(a, b) for f in fs)
+
+
+def compile_values(e: Expr) -> ValuesFn:
+    """Closure ``f(bits, timer_values) -> bool``."""
+    if isinstance(e, Const):
+        v = e.value
+        return lambda b, tv: v
+    if isinstance(e, Var):
+        m = 1 << e.index
+        return lambda b, tv: (b & m) != 0
+    if isinstance(e, Cmp):
+        i, c, op = e.index, e.value, e.op
+        if op == ">=":
+            return lambda b, tv: tv[i] >= c
+        if op == ">":
+            return lambda b, tv: tv[i] > c
+        if op == "<":
+            return lambda b, tv: tv[i] < c
+        if op == "<=":
+            return lambda b, tv: tv[i] <= c
+        if op == "==":
+            return lambda b, tv: tv[i] == c
+        return lambda b, tv: tv[i] != c
+    if isinstance(e, And | Or):
+        return _combine(type(e), [compile_values(i) for i in e.items])
+    f = compile_values(e.item)
+    return lambda b, tv: not f(b, tv)
+
+
+def compile_timed(e: Expr) -> TimedFn:
+    """Closure ``f(t, starts) -> bool`` for an input-free residual guard.
+
+    A timer's value is ``t - starts[i]`` while it runs and 0 while it is stopped
+    (``starts[i] is None``).
+    """
+    if isinstance(e, Const):
+        v = e.value
+        return lambda t, st: v
+    if isinstance(e, Var):
+        raise ValueError("compile_timed needs a residual without inputs; specialize first")
+    if isinstance(e, Cmp):
+        i, c, op = e.index, e.value, e.op
+
+        def val(t: float, st: Sequence[float | None]) -> float:
+            s = st[i]
+            return 0.0 if s is None else t - s
+        if op == ">=":
+            if c <= 0:
+                return lambda t, st: True
+            return lambda t, st: st[i] is not None and t - st[i] >= c  # type: ignore[operator]
+        if op == ">":
+            return lambda t, st: val(t, st) > c
+        if op == "<":
+            return lambda t, st: val(t, st) < c
+        if op == "<=":
+            return lambda t, st: val(t, st) <= c
+        if op == "==":
+            return lambda t, st: val(t, st) == c
+        return lambda t, st: val(t, st) != c
+    if isinstance(e, And | Or):
+        return _combine(type(e), [compile_timed(i) for i in e.items])
+    f = compile_timed(e.item)
+    return lambda t, st: not f(t, st)
+
+
+# --------------------------------------------------------------------------- rendering
+
+def to_text(e: Expr) -> str:
+    """Canonical text of an expression, with constants as written in the spec."""
+    def go(x: Expr, prec: int) -> str:
+        if isinstance(x, Const):
+            return "true" if x.value else "false"
+        if isinstance(x, Var):
+            return x.name
+        if isinstance(x, Cmp):
+            return f"{x.timer} {x.op} {x.label}"
+        if isinstance(x, Not):
+            s = "not " + go(x.item, 3)
+            return s if prec <= 3 else f"({s})"
+        if isinstance(x, And):
+            s = " and ".join(go(i, 2) for i in x.items)
+            return s if prec <= 2 else f"({s})"
+        s = " or ".join(go(i, 1) for i in x.items)
+        return s if prec <= 1 else f"({s})"
+    return go(e, 0)

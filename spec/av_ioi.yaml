@@ -1,0 +1,148 @@
+# AV-IoI: the audio and vision path only (Table 1, first row): the model of
+# spec/ioi.yaml with the vision-only path (visual attention, eqs. 3-5) removed.
+# Everything it keeps is written exactly as in spec/ioi.yaml.
+format: ioi-spec
+version: 1
+name: av_ioi
+doc: >
+  AV-IoI. A person initiates interaction only by speaking while facing the robot
+  (eq. 2, z_IoI = z_a); a silent gazer is never detected.
+
+inputs:
+  s:
+    doc: speech source associated with this person by eq. (1) (localization within delta_l)
+  f:
+    doc: frontal face of this person toward the robot (head-pose face direction)
+  h:
+    doc: this person is tracked by person detection and tracking
+    presence: true
+  e:
+    doc: >
+      end of interaction requested by the application (extension; leave false to
+      reproduce the paper, whose IoI state is never left)
+
+parameters:
+  delta_l:
+    value: 15.0
+    unit: deg
+    doc: largest angle between a sound's direction and the speaker (eq. 1; used by localization)
+  delta_v:
+    value: 0.0
+    unit: s
+    doc: >
+      how long vocal attention waits for the speaker's frontal face (extension; 0 is
+      the paper's immediate check)
+  delta_away:
+    value: 3.0
+    unit: s
+    doc: >
+      how long a person in IoI may face away before the IoI ends (extension: the
+      paper does not say how IoI ends)
+
+timers:
+  t1:
+    runs_while: f and h
+    reset_on_enter: [monitoring]
+    doc: how long the frontal face has been held while monitoring
+  ts:
+    runs_while: s and h
+    doc: how long this person's current speech has lasted (0 at its onset)
+  tv:
+    runs_while: s and h
+    reset_on_enter: [vocal_attention]
+    doc: time spent in vocal attention
+  ta:
+    runs_while: h and not f
+    reset_on_enter: [ioi]
+    doc: how long the person in IoI has not faced the robot
+
+states:
+  monitoring:
+    initial: true
+    doc: the robot monitors the person
+  vocal_attention:
+    doc: the person's speech has been heard and localized; the robot checks for the frontal face
+  ioi:
+    goal: true
+    doc: initiation of interaction detected
+
+transitions:
+  - name: speech_onset
+    source: monitoring
+    target: vocal_attention
+    guard: s and h and ts == 0
+    paper: "IV-A: When a user begins speaking ... the robot transitions to the vocal attention state"
+    doc: a tracked person begins speaking
+  - name: faces_while_speaking
+    source: monitoring
+    target: vocal_attention
+    guard: s and f and h and ts > 0 and t1 == 0
+    paper: "eq. (2): z_a(s, f, h) = 1 for s = 1, f = 1 and h = 1"
+    doc: a person who is already speaking turns to face the robot
+  - name: audio_ioi
+    source: vocal_attention
+    target: ioi
+    guard: s and f and h
+    path: audio
+    paper: "IV-A: If the frontal face is detected at the localized position, the robot transitions to the IoI state"
+    doc: z_a = 1 (eq. 2)
+  - name: speech_lost
+    source: vocal_attention
+    target: monitoring
+    guard: not (s and h)
+    paper: "IV-A: If there is no tracked person ... the robot's state returns to the previous monitoring state"
+    doc: the speech or the track ended before the frontal face was seen
+  - name: no_frontal_face
+    source: vocal_attention
+    target: monitoring
+    guard: s and h and not f and tv >= delta_v
+    paper: "IV-A: If ... fail to detect the frontal face of the user who speaks ..., the robot's state also returns to the monitoring state"
+    doc: the speaker does not face the robot (talking to someone else)
+  - name: person_lost
+    source: ioi
+    target: monitoring
+    guard: not h
+    doc: the person is no longer tracked
+  - name: interaction_ended
+    source: ioi
+    target: monitoring
+    guard: h and e
+    doc: the application ended the interaction
+  - name: looked_away
+    source: ioi
+    target: monitoring
+    guard: h and not e and ta >= delta_away
+    doc: the person has not faced the robot for delta_away
+
+invariants:
+  - name: no_ioi_without_frontal_face
+    on_enter: ioi
+    requires: f
+    doc: IoI is entered only in a step where the person's frontal face is seen
+  - name: no_ioi_without_tracked_person
+    on_enter: ioi
+    requires: h
+    doc: IoI is entered only for a tracked person
+  - name: no_ioi_without_speech
+    on_enter: ioi
+    requires: s
+    doc: AV-IoI never detects a silent person
+  - name: vocal_attention_needs_evidence
+    while_in: vocal_attention
+    requires: s and h
+    doc: vocal attention never outlives its evidence (the person's speech and track)
+  - name: vocal_timeout_returns_to_monitoring
+    from: vocal_attention
+    when: s and h and not f and tv >= delta_v
+    goes_to: monitoring
+    doc: a speaker who does not face the robot within delta_v is dropped back to monitoring
+  - name: looking_away_ends_ioi
+    from: ioi
+    when: h and not e and ta >= delta_away
+    goes_to: monitoring
+    doc: facing away for delta_away ends the IoI (timeouts return to monitoring)
+  - name: speaking_while_facing_reaches_ioi
+    from: monitoring
+    when: s and f and h and not e and ts == 0
+    goes_to: ioi
+    doc: a tracked person who starts speaking while facing the robot reaches IoI in that step
