@@ -1,0 +1,193 @@
+"""``ioi``: the one command-line entry point.
+
+Exit codes: 0 success; 1 the check ran and found a problem (an invariant is
+violated); 2 bad usage or a spec that does not load (the message says where).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from .engine import Event
+from .errors import IoIError, SpecError
+from .robot import FocusEvent
+from .spec import Spec, load_spec, parse_spec
+
+__all__ = ["main", "builtin_spec", "BUILTIN_SPECS"]
+
+BUILTIN_SPECS = ("ioi", "av_ioi")
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+
+
+def builtin_spec(name: str, *, params: dict[str, float] | None = None) -> Spec:
+    """One of the specs shipped with the package (``spec/ioi.yaml``, ``spec/av_ioi.yaml``)."""
+    if name not in BUILTIN_SPECS:
+        raise SpecError(f"no built-in spec {name!r}; built-in: {', '.join(BUILTIN_SPECS)}")
+    ref = resources.files("ioi_fsm.specs").joinpath(f"{name}.yaml")
+    return parse_spec(ref.read_text(encoding="utf-8"), source=f"spec/{name}.yaml", params=params)
+
+
+def resolve_spec(arg: str, params: dict[str, float] | None = None) -> Spec:
+    """A spec file path, or the name of a built-in spec when no such file exists."""
+    if not Path(arg).exists() and arg in BUILTIN_SPECS:
+        return builtin_spec(arg, params=params)
+    return load_spec(arg, params=params)
+
+
+def _params(items: Sequence[str]) -> dict[str, float]:
+    out: dict[str, float] = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep:
+            raise SpecError(f"--param {item!r}: expected NAME=VALUE, e.g. delta_t1=2.5",
+                            source="command line")
+        try:
+            out[name.strip()] = float(value)
+        except ValueError:
+            raise SpecError(f"--param {item!r}: {value!r} is not a number",
+                            source="command line") from None
+    return out
+
+
+# --------------------------------------------------------------------------- verify
+
+def _cmd_verify(args: argparse.Namespace) -> int:
+    from .verify import format_report, verify
+
+    code = EXIT_OK
+    reports: list[dict[str, Any]] = []
+    for path in args.spec:
+        spec = resolve_spec(path, _params(args.param))
+        rep = verify(spec, dt=args.dt, with_paths=args.paths or args.json)
+        if not rep.ok:
+            code = EXIT_FAILED
+        if args.json:
+            data = rep.to_json()
+            if not args.paths:
+                data.pop("paths")
+            assert spec.analysis is not None
+            data["load_time"] = {"max_transitions_per_step": spec.analysis.max_chain,
+                                 "stays_put": spec.analysis.stay_put}
+            reports.append(data)
+            continue
+        print(_load_time_text(spec))
+        print(format_report(rep))
+        if args.paths:
+            from .verify import format_steps
+            print("shortest frame sequence firing each transition:")
+            for name, steps in rep.paths.items():
+                print(f"  {name} ({len(steps)} frames)")
+                print("\n".join("    " + ln for ln in format_steps(rep, steps)))
+        print()
+    if args.json:
+        print(json.dumps(reports[0] if len(reports) == 1 else reports, indent=2))
+    return code
+
+
+def _load_time_text(spec: Spec) -> str:
+    a = spec.analysis
+    assert a is not None
+    lines = [f"spec {spec.name} ({spec.source}) loaded: {len(spec.states)} states, "
+             f"{len(spec.transitions)} transitions, {len(spec.timers)} timers",
+             "  guards from each state are mutually exclusive over every input valuation and "
+             "timer region (proved by enumeration)",
+             f"  a step takes at most {a.max_chain} transition(s); it never revisits a state",
+             "  staying put is the only default; a state stays when:"]
+    for s in spec.states:
+        stay, total = a.stay_counts[s.name]
+        rows = a.stay_put[s.name] or ["never (some transition is always enabled)"]
+        lines.append(f"    {s.name} ({stay}/{total} valuations):")
+        lines += [f"      {r}" for r in rows]
+    return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------- demo
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from .demo import Scene, run_demo
+
+    spec = resolve_spec(args.spec)
+
+    def emit(t: float, scene: Scene | None, ev: Event | FocusEvent | None) -> None:
+        if args.json:
+            if scene is not None:
+                rec: dict[str, Any] = {"t": t, "scene": scene.note}
+            elif isinstance(ev, Event):
+                rec = {"event": "transition", **ev.to_json()}
+            else:
+                assert ev is not None
+                rec = {"event": "focus", **ev.to_json()}
+            print(json.dumps(rec))
+            return
+        if scene is not None:
+            print(f"\n{t:6.1f} s  -- {scene.note}")
+        elif isinstance(ev, Event):
+            tag = f"   IoI detected ({ev.path} path)" if ev.detected else ""
+            print(f"{t:6.1f} s  {ev.person:<6} {ev.source} -> {ev.target} [{ev.transition}]{tag}")
+        elif isinstance(ev, FocusEvent):
+            who = ev.person if ev.person is not None else "nobody"
+            print(f"{t:6.1f} s  robot attends to {who}")
+
+    if not args.json:
+        print(f"IoI demo: a scripted two-person scene through spec {spec.name} ({spec.source}), "
+              "10 frames per second")
+    detections = run_demo(spec, emit)
+    if args.json:
+        print(json.dumps({"summary": {"detections": [e.to_json() for e in detections]}}))
+    else:
+        print(f"\n{len(detections)} IoI detection(s):")
+        for e in detections:
+            print(f"  t = {e.t:5.1f} s  {e.person:<6} {e.path} path")
+    return EXIT_OK
+
+
+# --------------------------------------------------------------------------- main
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="ioi", description="Initiation-of-interaction detection: "
+                                 "a formally specified state machine and its tools.")
+    sub = ap.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+
+    v = sub.add_parser("verify", help="model-check a spec: prove its invariants, report coverage",
+                       description="Exhaustively explore a spec at a fixed frame period and check "
+                       "the invariants it declares. Exit 0 when all hold, 1 when one is violated "
+                       "(the shortest counterexample is printed), 2 when the spec does not load.")
+    v.add_argument("spec", nargs="+", help="spec file (or built-in name: ioi, av_ioi)")
+    v.add_argument("--dt", type=float, default=0.1, help="frame period in seconds (default 0.1)")
+    v.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                   help="override a spec parameter (repeatable)")
+    v.add_argument("--paths", action="store_true",
+                   help="print the shortest frame sequence that fires each transition")
+    v.add_argument("--json", action="store_true", help="print one JSON object per spec")
+    v.set_defaults(func=_cmd_verify)
+
+    d = sub.add_parser("demo", help="run a scripted two-person scene and print IoI events",
+                       description="Run a scripted two-person scene through the robot-level "
+                       "machine and print every transition and IoI detection as it happens.")
+    d.add_argument("--spec", default="ioi", help="spec file or built-in name (default: ioi)")
+    d.add_argument("--json", action="store_true", help="print JSON lines instead of text")
+    d.set_defaults(func=_cmd_demo)
+    return ap
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except IoIError as exc:
+        print(f"ioi {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except BrokenPipeError:  # e.g. piped into head
+        return EXIT_OK
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,173 @@
+"""Several people: one machine per tracked person, and the robot-level view.
+
+Per-frame contract (``Robot.step(t, frame)``):
+
+1. ``frame`` maps each person seen in this frame to their observation. A person
+   the robot knows but who is missing from the frame is stepped as *absent*
+   (inputs at their defaults, the presence input false).
+2. Every machine is stepped at ``t``, in the order of the person ids (so the
+   result never depends on the order of the mapping).
+3. A person who is absent and back in the initial state is released: their
+   machine is dropped. The loader proved that a lost person returns to the
+   initial state in one step and that a fresh machine would behave exactly like
+   the released one, so memory stays proportional to the people in view.
+4. Arbitration: the robot attends to one person at a time, the *focus*. It is
+   kept by its holder while they stay in the goal state (IoI). When it is free,
+   it goes to the person in the goal state who entered it first; ties within
+   one step go to the better path (``path_priority``, default the order in which
+   paths first appear in the spec: audio before vision), then to the person
+   tracked longest, then to the smallest id. Changes come out as
+   :class:`FocusEvent`.
+
+The robot-level state is the paper's single robot state: the goal state when
+someone holds the focus, else the most advanced state of any person (states
+rank in the order the spec lists them), else the initial state.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from .engine import Event, Machine, Observation, Program
+from .errors import SnapshotError, TimeWentBackwards
+from .spec import Spec
+
+__all__ = ["Robot", "FocusEvent"]
+
+
+@dataclass(frozen=True, slots=True)
+class FocusEvent:
+    """The person the robot attends to changed (``person`` None: nobody)."""
+    t: float
+    person: str | None
+    previous: str | None
+    path: str | None
+
+    def to_json(self) -> dict[str, Any]:
+        return {"t": self.t, "focus": self.person, "previous": self.previous, "path": self.path}
+
+
+class Robot:
+    """Machines for every person in view, released when they are gone."""
+
+    def __init__(self, program: Program | Spec, *, path_priority: Sequence[str] | None = None) -> None:
+        if isinstance(program, Spec):
+            program = Program(program)
+        self.program = program
+        if path_priority is None:
+            path_priority = []
+            for p in program.tr_path:
+                if p is not None and p not in path_priority:
+                    path_priority.append(p)
+        self.path_priority = tuple(path_priority)
+        self._rank = {p: i for i, p in enumerate(self.path_priority)}
+        self.t = float("-inf")
+        self._machines: dict[str, Machine] = {}
+        self._first_seen: dict[str, float] = {}
+        self._entered: dict[str, tuple[float, str | None]] = {}  # in goal: (time, path)
+        self.focus: str | None = None
+
+    # ----------------------------------------------------------------- views
+
+    @property
+    def persons(self) -> Mapping[str, str]:
+        """Current state of every person held (in view, or lost this very frame)."""
+        return {pid: m.state for pid, m in sorted(self._machines.items())}
+
+    def machine(self, person: str) -> Machine:
+        return self._machines[person]
+
+    def __len__(self) -> int:
+        return len(self._machines)
+
+    @property
+    def state(self) -> str:
+        p = self.program
+        if self.focus is not None:
+            return p.states[p.goal]
+        mode = max((m.mode for m in self._machines.values()), default=p.initial)
+        return p.states[mode]
+
+    # ----------------------------------------------------------------- stepping
+
+    def step(self, t: float, frame: Mapping[str, Observation]) -> list[Event | FocusEvent]:
+        """Step every known and every newly seen person at time ``t``."""
+        if not t >= self.t:
+            raise TimeWentBackwards(person=None, previous=self.t, given=t)
+        p = self.program
+        machines = self._machines
+        absent = p.absent_bits
+        out: list[Event | FocusEvent] = []
+        ids = sorted(machines.keys() | frame.keys())
+        gone: list[str] = []
+        for pid in ids:
+            m = machines.get(pid)
+            if m is None:
+                if not isinstance(pid, str):
+                    raise TypeError(f"person ids must be strings, got {pid!r}")
+                m = machines[pid] = Machine(p, person=pid, t=t)
+                self._first_seen[pid] = t
+            obs = frame.get(pid, absent)
+            events = m.step(t, obs)
+            if events:
+                out.extend(events)
+                was = pid in self._entered
+                now = m.mode == p.goal
+                if now and not was:
+                    ev = next(e for e in reversed(events) if e.detected)
+                    self._entered[pid] = (t, ev.path)
+                elif was and not now:  # a step cannot leave and re-enter a state
+                    del self._entered[pid]
+            if m.mode == p.initial and pid not in frame:
+                gone.append(pid)
+        self.t = t
+        for pid in gone:
+            del machines[pid]
+            del self._first_seen[pid]
+        if self.focus is not None and self.focus not in self._entered:
+            out.append(FocusEvent(t, None, self.focus, None))
+            self.focus = None
+        if self.focus is None and self._entered:
+            winner = min(self._entered, key=self._priority)
+            out.append(FocusEvent(t, winner, None, self._entered[winner][1]))
+            self.focus = winner
+        return out
+
+    def _priority(self, pid: str) -> tuple[float, int, float, str]:
+        entered, path = self._entered[pid]
+        return (entered, self._rank.get(path or "", len(self._rank)), self._first_seen[pid], pid)
+
+    # ----------------------------------------------------------------- snapshots
+
+    def snapshot(self) -> dict[str, Any]:
+        return {"format": "ioi-robot", "version": 1, "spec": self.program.spec.name,
+                "digest": self.program.spec.digest,
+                "t": None if self.t == float("-inf") else self.t, "focus": self.focus,
+                "path_priority": list(self.path_priority),
+                "persons": [{"machine": m.snapshot(), "first_seen": self._first_seen[pid],
+                             "entered": list(self._entered[pid]) if pid in self._entered else None}
+                            for pid, m in sorted(self._machines.items())]}
+
+    @classmethod
+    def restore(cls, program: Program, data: Mapping[str, Any]) -> Robot:
+        try:
+            if data.get("format") != "ioi-robot" or data.get("version") != 1:
+                raise SnapshotError("not an ioi-robot v1 snapshot")
+            r = cls(program, path_priority=data["path_priority"])
+            r.t = float("-inf") if data["t"] is None else data["t"]
+            for item in data["persons"]:
+                m = Machine.restore(program, item["machine"])
+                if m.person is None:
+                    raise SnapshotError("a robot snapshot holds a machine without a person id")
+                r._machines[m.person] = m
+                r._first_seen[m.person] = item["first_seen"]
+                if item["entered"] is not None:
+                    r._entered[m.person] = (item["entered"][0], item["entered"][1])
+            r.focus = data["focus"]
+            if r.focus is not None and r.focus not in r._entered:
+                raise SnapshotError(f"focus {r.focus!r} is not a person in the goal state")
+        except (KeyError, TypeError, IndexError) as exc:
+            raise SnapshotError(f"malformed robot snapshot: {exc!r}") from None
+        return r

@@ -1,0 +1,434 @@
+"""Model checking: exhaustive exploration of a spec at a fixed frame period.
+
+Frames come every ``dt`` seconds; at each frame the inputs take any valuation.
+The explored state is the machine's own state, in ticks of ``dt``: its mode
+plus the value of each running timer, capped at one tick past the largest
+constant that timer is compared with. The successor of a state is computed by
+the engine itself (a :class:`~ioi_fsm.engine.Program` running in ticks), so
+what is checked is the code that runs on the robot, not a second model of it.
+
+Why the capped state space is exact (for frames at period ``dt``): every timer
+value is a whole number of ticks; guards and invariants compare a timer only
+with constants; for a timer whose largest constant is ``c`` (in ticks) every
+value ``>= floor(c) + 1`` satisfies exactly the same comparisons, and the
+successor of a capped value (``+1``, or 0 on a restart) is again determined by
+the capped value. So capping merges only states that no guard, invariant or
+future step can tell apart: the quotient is a bisimulation of the concrete
+machine, every concrete run maps onto an explored path and back, and a
+property proved here holds for every run at that frame period. Timers no guard
+or invariant can read before their next restart ("dead" in a state) are
+dropped from the state for the same reason. See docs/verification.md.
+
+The four invariant kinds (declared in the spec, never in code):
+
+* ``on_enter: S, requires: E`` - every transition into S fires in a step where E
+  holds (inputs of the step, timers as the guard saw them); ``path`` restricts
+  it to transitions of that path;
+* ``while_in: S, requires: E`` - after every step that ends in S, E holds;
+* ``from: S, when: E, goes_to: T`` - every step that starts in S with E true at
+  its start ends in T;
+* ``holding: E, within: D, reaches: S`` - bounded response: whenever E holds at
+  every frame of a window spanning D seconds (``ceil(D/dt) + 1`` frames), the
+  machine is in S after one of those frames.
+
+From the same exploration come the shortest input sequence that fires each
+transition (model-based tests, :func:`transition_paths`) and the coverage.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from fractions import Fraction
+from typing import Any
+
+from . import expr as ex
+from .engine import Event, Machine, MachineState, Program, _scale_expr
+from .spec import Invariant, Spec, live_timers, timer_constants
+
+__all__ = ["verify", "Report", "InvariantResult", "Step", "Monitor", "transition_paths", "replay",
+           "format_report", "DEFAULT_DT"]
+
+DEFAULT_DT = 0.1
+Key = tuple[Any, ...]
+ROOT: Key = ("root",)
+
+
+@dataclass(frozen=True)
+class Step:
+    """One frame of a counterexample or test path."""
+    k: int
+    t: float
+    inputs: dict[str, bool]
+    state: str                   # state after the frame
+    transitions: tuple[str, ...]
+
+    def to_json(self) -> dict[str, Any]:
+        return {"k": self.k, "t": self.t, "inputs": self.inputs, "state": self.state,
+                "transitions": list(self.transitions)}
+
+
+@dataclass(frozen=True)
+class InvariantResult:
+    name: str
+    kind: str
+    doc: str
+    ok: bool
+    problem: str = ""
+    counterexample: tuple[Step, ...] = ()
+
+    def to_json(self) -> dict[str, Any]:
+        return {"name": self.name, "kind": self.kind, "ok": self.ok, "problem": self.problem,
+                "counterexample": [s.to_json() for s in self.counterexample]}
+
+
+@dataclass(frozen=True)
+class Report:
+    spec: str
+    source: str
+    dt: float
+    states: int                 # abstract states explored
+    edges: int                  # (state, inputs) pairs explored
+    invariants: tuple[InvariantResult, ...]
+    covered: tuple[str, ...]    # transitions fired somewhere
+    dead: tuple[str, ...]       # transitions that never fire at this frame period
+    paths: dict[str, tuple[Step, ...]] = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()
+
+    @property
+    def ok(self) -> bool:
+        return all(r.ok for r in self.invariants)
+
+    @property
+    def coverage(self) -> float:
+        total = len(self.covered) + len(self.dead)
+        return len(self.covered) / total if total else 1.0
+
+    def to_json(self) -> dict[str, Any]:
+        return {"spec": self.spec, "source": self.source, "dt": self.dt, "ok": self.ok,
+                "states": self.states, "edges": self.edges,
+                "invariants": [r.to_json() for r in self.invariants],
+                "transitions": {"covered": list(self.covered), "dead": list(self.dead),
+                                "coverage": self.coverage},
+                "warnings": list(self.warnings),
+                "paths": {n: [s.to_json() for s in p] for n, p in self.paths.items()}}
+
+
+def _ticks(value: float, dt: float) -> Fraction:
+    return Fraction(repr(value)) / Fraction(repr(dt))
+
+
+class _Explorer:
+    def __init__(self, spec: Spec, dt: float) -> None:
+        self.spec = spec
+        self.dt = dt
+        self.prog = Program(spec, time_unit=dt)
+        consts = timer_constants(spec)
+        self.cap = [math.floor(max((_ticks(c, dt) for c in consts[t.name]), default=Fraction(0))) + 1
+                    for t in spec.timers]
+        live = live_timers(spec)
+        self.dead = [frozenset(range(len(spec.timers))) - live[s.name] for s in spec.states]
+        self.n_bits = 1 << len(spec.inputs)
+        self.warnings: list[str] = []
+        for t in spec.timers:
+            for c in consts[t.name]:
+                if _ticks(c, dt).denominator != 1:
+                    self.warnings.append(f"timer {t.name} is compared with {c:g} s, not a whole "
+                                         f"number of frames at dt={dt:g} s: the check holds for "
+                                         f"this frame period, re-run with a dt that divides it")
+
+    def machine(self, key: Key) -> Machine:
+        if key == ROOT:
+            return Machine(self.prog, t=0)
+        mode, starts = key
+        return Machine.from_value(self.prog, MachineState(self.prog.states[mode], 0, 0, starts))
+
+    def step(self, key: Key, bits: int) -> tuple[Key, tuple[Event, ...], list[float], list[float]]:
+        """Successor of a state under one frame: (next key, events, timers at start, at end)."""
+        m = self.machine(key)
+        elapsed = 0 if key == ROOT else 1
+        run = self.prog.run_mask[bits]
+        before = [float(elapsed - s) if s is not None and (run >> i) & 1 else 0.0
+                  for i, s in enumerate(m.starts)]
+        events = m.step(elapsed, bits)
+        after = [0.0 if s is None else float(elapsed - s) for s in m.starts]
+        dead = self.dead[m.mode]
+        starts = tuple(None if (s is None or i in dead) else -min(elapsed - s, self.cap[i])
+                       for i, s in enumerate(m.starts))
+        return (m.mode, starts), events, before, after
+
+
+def verify(spec: Spec, *, dt: float = DEFAULT_DT, with_paths: bool = True) -> Report:
+    """Explore every reachable state at frame period ``dt`` and check the spec's invariants."""
+    if not dt > 0 or not math.isfinite(dt):
+        raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
+    x = _Explorer(spec, dt)
+    prog = x.prog
+    inv = list(spec.invariants)
+    comp: dict[str, Any] = {}
+    for i in inv:
+        for attr in ("requires", "when", "holding"):
+            e = getattr(i, attr)
+            if e is not None:
+                comp[i.name + "." + attr] = ex.compile_values(_scale_expr(e, dt))
+    tidx = {n: k for k, n in enumerate(prog.timer_names)}
+
+    parent: dict[Key, tuple[Key, int] | None] = {ROOT: None}
+    depth: dict[Key, int] = {ROOT: 0}
+    succ: dict[Key, list[tuple[Key, tuple[Event, ...], list[float]]]] = {}
+    violations: dict[str, tuple[Key, int, str]] = {}
+    first_fire: dict[str, tuple[Key, int]] = {}
+    queue: deque[Key] = deque([ROOT])
+    edges = 0
+    while queue:
+        q = queue.popleft()
+        row = []
+        mode_q = prog.initial if q == ROOT else q[0]
+        for bits in range(x.n_bits):
+            q2, events, before, after = x.step(q, bits)
+            edges += 1
+            row.append((q2, events, before))
+            if q2 not in parent:
+                parent[q2] = (q, bits)
+                depth[q2] = depth[q] + 1
+                queue.append(q2)
+            for e in events:
+                first_fire.setdefault(e.transition, (q, bits))
+            end_state = prog.states[q2[0]]
+            for i in inv:
+                if i.name in violations:
+                    continue
+                bad = _check_step(i, comp, prog, mode_q, bits, events, before, after, end_state, tidx)
+                if bad:
+                    violations[i.name] = (q, bits, bad)
+        succ[q] = row
+
+    results = []
+    for i in inv:
+        if i.kind == "response":
+            results.append(_check_response(i, comp, x, succ, parent, depth))
+        elif i.name in violations:
+            q, bits, problem = violations[i.name]
+            results.append(InvariantResult(i.name, i.kind, i.doc, False, problem,
+                                           _trace(x, parent, q, [bits])))
+        else:
+            results.append(InvariantResult(i.name, i.kind, i.doc, True))
+    covered = tuple(t.name for t in spec.transitions if t.name in first_fire)
+    dead = tuple(t.name for t in spec.transitions if t.name not in first_fire)
+    warnings = list(x.warnings)
+    for d in dead:
+        warnings.append(f"transition {d} never fires at dt={dt:g} s with these parameters")
+    paths = {n: _trace(x, parent, q, [b]) for n, (q, b) in first_fire.items()} if with_paths else {}
+    return Report(spec.name, spec.source, dt, len(parent), edges, tuple(results), covered, dead,
+                  paths, tuple(warnings))
+
+
+def _check_step(i: Invariant, comp: dict[str, Any], prog: Program, mode: int, bits: int,
+                events: tuple[Event, ...], before: list[float], after: list[float],
+                end_state: str, tidx: dict[str, int]) -> str:
+    start_state = prog.states[mode]
+    if i.kind == "on_enter":
+        f = comp[i.name + ".requires"]
+        for e in events:
+            if e.target == i.state and (i.path is None or e.path == i.path):
+                vals = [e.timers[n] for n in prog.timer_names]
+                if not f(bits, vals):
+                    return (f"transition {e.transition} entered {i.state} with {i.text} false "
+                            f"({_evidence(prog, bits, vals)})")
+    elif i.kind == "while_in":
+        if end_state == i.state and not comp[i.name + ".requires"](bits, after):
+            return f"in {i.state} after the step with {i.text} false ({_evidence(prog, bits, after)})"
+    elif i.kind == "from":
+        if start_state == i.state and comp[i.name + ".when"](bits, before) and end_state != i.goes_to:
+            return (f"a step from {i.state} with {i.text} ended in {end_state}, not {i.goes_to} "
+                    f"({_evidence(prog, bits, before)})")
+    return ""
+
+
+def _evidence(prog: Program, bits: int, vals: Sequence[float]) -> str:
+    ins = " ".join(f"{n}={(bits >> k) & 1}" for k, n in enumerate(prog.input_names))
+    unit = Fraction(repr(prog.time_unit))
+    tms = " ".join(f"{n}={float(Fraction(v) * unit):g}s" for n, v in zip(prog.timer_names, vals))
+    return f"{ins}; {tms}"
+
+
+def _check_response(i: Invariant, comp: dict[str, Any], x: _Explorer,
+                    succ: dict[Key, list[tuple[Key, tuple[Event, ...], list[float]]]],
+                    parent: dict[Key, tuple[Key, int] | None], depth: dict[Key, int]) -> InvariantResult:
+    prog = x.prog
+    assert i.within is not None and i.reaches is not None
+    n = math.ceil(_ticks(i.within, x.dt))
+    target = prog.index[i.reaches]
+    hold = comp[i.name + ".holding"]
+    keys = list(succ)
+    allowed = {q: [(b, q2) for b, (q2, _ev, before) in enumerate(succ[q]) if hold(b, before)]
+               for q in keys}
+    # good[j][q]: every window of j+1 holding frames from q is in the target after one of them
+    good: list[dict[Key, bool]] = []
+    prev: dict[Key, bool] = {q: False for q in keys}
+    for _j in range(n + 1):
+        cur = {q: all(q2[0] == target or prev[q2] for _b, q2 in allowed[q]) for q in keys}
+        good.append(cur)
+        prev = cur
+    bad = [q for q in keys if not good[n][q] and allowed[q]]
+    if not bad:
+        return InvariantResult(i.name, i.kind, i.doc, True)
+    q = min(bad, key=lambda k: depth[k])
+    inputs = []
+    cur = q
+    for j in range(n, -1, -1):
+        for b, q2 in allowed[cur]:
+            if q2[0] != target and (j == 0 or not good[j - 1][q2]):
+                inputs.append(b)
+                cur = q2
+                break
+    trace = _trace(x, parent, q, inputs)
+    problem = (f"{i.text} held for {n + 1} frames ({i.within_label} = {i.within:g} s) "
+               f"from frame {len(trace) - len(inputs)} without reaching {i.reaches}")
+    return InvariantResult(i.name, i.kind, i.doc, False, problem, trace)
+
+
+def _trace(x: _Explorer, parent: dict[Key, tuple[Key, int] | None], q: Key,
+           tail: list[int]) -> tuple[Step, ...]:
+    """Replay the shortest input sequence to ``q`` followed by ``tail`` on a fresh machine."""
+    path: list[int] = []
+    cur = q
+    while (p := parent[cur]) is not None:
+        cur, bits = p
+        path.append(bits)
+    path.reverse()
+    return replay(x.spec, path + list(tail), dt=x.dt)
+
+
+def replay(spec: Spec, seq: Sequence[int], *, dt: float) -> tuple[Step, ...]:
+    """Run an input sequence (frames 0, 1, ... at period dt) on a fresh machine, in ticks."""
+    prog = Program(spec, time_unit=dt)
+    m = Machine(prog, t=0)
+    steps = []
+    for k, bits in enumerate(seq):
+        events = m.step(k, bits)
+        steps.append(Step(k, float(Fraction(repr(dt)) * k), spec.decode(bits), m.state,
+                          tuple(e.transition for e in events)))
+    return tuple(steps)
+
+
+def transition_paths(spec: Spec, *, dt: float = DEFAULT_DT) -> dict[str, tuple[Step, ...]]:
+    """For each transition that can fire, the shortest frame sequence whose last frame fires it."""
+    return verify(spec, dt=dt).paths
+
+
+def format_report(rep: Report) -> str:
+    """The human-readable report printed by ``ioi verify``."""
+    lines = [f"spec {rep.spec} ({rep.source}): {rep.states} states, {rep.edges} steps explored "
+             f"at dt = {rep.dt:g} s"]
+    for r in rep.invariants:
+        mark = "ok  " if r.ok else "FAIL"
+        lines.append(f"  {mark} {r.name} ({r.kind})")
+        if not r.ok:
+            lines.append(f"       {r.problem}")
+            lines.append("       shortest counterexample:")
+            lines += ["       " + ln for ln in format_steps(rep, r.counterexample)]
+    total = len(rep.covered) + len(rep.dead)
+    lines.append(f"  transitions fired: {len(rep.covered)}/{total} ({100 * rep.coverage:.0f}%)"
+                 + (f"; never: {', '.join(rep.dead)}" if rep.dead else ""))
+    for w in rep.warnings:
+        lines.append(f"  warning: {w}")
+    lines.append("verified: all invariants hold" if rep.ok else
+                 f"FAILED: {sum(not r.ok for r in rep.invariants)} invariant(s) violated")
+    return "\n".join(lines)
+
+
+def format_steps(rep: Report, steps: Sequence[Step]) -> list[str]:
+    if not steps:
+        return []
+    names = list(steps[0].inputs)
+    out = ["frame     t  " + " ".join(names) + "  state after        transitions"]
+    shown = _elide(list(steps))
+    for s in shown:
+        if s is None:
+            out.append("  ...")
+            continue
+        bits = " ".join(str(int(s.inputs[n])).rjust(len(n)) for n in names)
+        out.append(f"{s.k:5d} {s.t:5.1f}  {bits}  {s.state:<18} {', '.join(s.transitions)}")
+    return out
+
+
+def _elide(steps: list[Step]) -> list[Step | None]:
+    """Collapse runs of identical quiet frames so long counterexamples stay readable."""
+    out: list[Step | None] = []
+    i = 0
+    while i < len(steps):
+        j = i
+        while (j + 1 < len(steps) and not steps[j + 1].transitions and not steps[i].transitions
+               and steps[j + 1].inputs == steps[i].inputs and steps[j + 1].state == steps[i].state):
+            j += 1
+        if j - i >= 3:
+            out += [steps[i], None, steps[j]]
+        else:
+            out += steps[i:j + 1]
+        i = j + 1
+    return out
+
+
+class Monitor:
+    """The spec's invariants checked at run time on a real machine (a property monitor).
+
+    ``on_enter``, ``while_in`` and ``from`` invariants are checked on every step,
+    with the same code the model checker uses. The bounded-response invariants
+    are proved for frames at period ``dt``; pass that ``dt`` to check them too:
+    a gap between frames longer than ``dt`` then restarts the window, and half
+    a frame of slack absorbs the rounding of float timestamps.
+    """
+
+    def __init__(self, program: Program, *, dt: float | None = None) -> None:
+        self.program = program
+        self.dt = dt
+        self._tidx = {n: k for k, n in enumerate(program.timer_names)}
+        self._comp: dict[str, Any] = {}
+        for i in program.spec.invariants:
+            for attr in ("requires", "when", "holding"):
+                e = getattr(i, attr)
+                if e is not None:
+                    self._comp[i.name + "." + attr] = ex.compile_values(
+                        _scale_expr(e, program.time_unit))
+        self._since: dict[str, float | None] = {i.name: None for i in program.spec.invariants
+                                                if i.kind == "response"}
+        self._last_t: float | None = None
+
+    def step(self, machine: Machine, t: float, obs: Any) -> tuple[tuple[Event, ...], list[str]]:
+        """Step ``machine`` and return (events, descriptions of any violated invariant)."""
+        p = self.program
+        bits = p.encode(obs)
+        run = p.run_mask[bits]
+        before = [(t - s) if s is not None and (run >> i) & 1 else 0.0
+                  for i, s in enumerate(machine.starts)]
+        mode = machine.mode
+        events = machine.step(t, bits)
+        after = list(machine.timers().values())
+        end_state = machine.state
+        bad = []
+        gap = self._last_t is not None and self.dt is not None and t - self._last_t > self.dt * (1 + 1e-9)
+        self._last_t = t
+        for i in p.spec.invariants:
+            if i.kind != "response":
+                msg = _check_step(i, self._comp, p, mode, bits, events, before, after, end_state,
+                                  self._tidx)
+                if msg:
+                    bad.append(f"{i.name}: {msg}")
+            elif self.dt is not None:
+                assert i.within is not None
+                since = None if gap else self._since[i.name]
+                if not self._comp[i.name + ".holding"](bits, before) or end_state == i.reaches:
+                    since = None
+                else:
+                    if since is None:
+                        since = t
+                    # half a frame of slack: rounded float timestamps may cross a
+                    # threshold one frame late; the model checker's proof is exact
+                    if t - since >= i.within + 0.5 * self.dt:
+                        bad.append(f"{i.name}: {i.text} held from t={since:g} to t={t:g} without "
+                                   f"reaching {i.reaches}")
+                self._since[i.name] = since
+        return events, bad

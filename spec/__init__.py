@@ -1,0 +1,1 @@
+"""The machine specs shipped with the package (data only; installed as ``ioi_fsm.specs``)."""
