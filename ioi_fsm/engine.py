@@ -213,7 +213,11 @@ class Machine:
 
     def step(self, t: float, obs: Observation) -> tuple[Event, ...]:
         """Advance to time ``t`` with observation ``obs``; return the transitions taken."""
-        if not t >= self.t:  # also catches NaN
+        try:
+            ok = t >= self.t and t - t == 0  # false for NaN and infinities
+        except TypeError:
+            ok = False
+        if not ok:
             _check_time(t, self.person)
             raise TimeWentBackwards(person=self.person, previous=self.t, given=t)
         p = self.program

@@ -30,7 +30,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from .engine import Event, Machine, Observation, Program
+from .engine import Event, Machine, Observation, Program, _check_time
 from .errors import SnapshotError, TimeWentBackwards
 from .spec import Spec
 
@@ -94,7 +94,12 @@ class Robot:
 
     def step(self, t: float, frame: Mapping[str, Observation]) -> list[Event | FocusEvent]:
         """Step every known and every newly seen person at time ``t``."""
-        if not t >= self.t:
+        try:
+            ok = t >= self.t and t - t == 0
+        except TypeError:
+            ok = False
+        if not ok:
+            _check_time(t, None)
             raise TimeWentBackwards(person=None, previous=self.t, given=t)
         p = self.program
         machines = self._machines

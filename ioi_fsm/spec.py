@@ -202,8 +202,14 @@ class _Y:
     line: int | None
 
 
+_STD_TAGS = {"tag:yaml.org,2002:" + t for t in ("map", "seq", "str", "int", "float", "bool", "null")}
+
+
 def _to_y(node: yaml.Node, source: str) -> _Y:
     line = node.start_mark.line + 1
+    if node.tag not in _STD_TAGS:
+        raise SpecFormatError(f"unsupported YAML tag {node.tag!r}: a spec holds plain data only",
+                              source=source, line=line)
     if isinstance(node, yaml.MappingNode):
         out: dict[str, _Y] = {}
         for knode, vnode in node.value:
@@ -320,6 +326,7 @@ def parse_spec(text: str, *, source: str = "<string>",
     inputs: list[Input] = []
     for i, (n, y) in enumerate(section("inputs", dict).value.items()):
         where = f"input {n!r}"
+        y.line = getattr(y, "key_line", y.line)
         claim(n, "an input", y.line, where)
         m = {"doc": y} if isinstance(y.value, str) else r.mapping(y, "an input", where)
         r.keys(m, ("doc", "default", "presence"), y.line, where)
@@ -341,6 +348,7 @@ def parse_spec(text: str, *, source: str = "<string>",
     parameters: list[Parameter] = []
     for n, y in section("parameters", dict).value.items() if "parameters" in top else ():
         where = f"parameter {n!r}"
+        y.line = getattr(y, "key_line", y.line)
         claim(n, "a parameter", y.line, where)
         m = {"value": y} if isinstance(y.value, int | float) and not isinstance(y.value, bool) \
             else r.mapping(y, "a parameter", where)
@@ -367,6 +375,7 @@ def parse_spec(text: str, *, source: str = "<string>",
     sy = section("states", dict)
     for i, (n, y) in enumerate(sy.value.items()):
         where = f"state {n!r}"
+        y.line = getattr(y, "key_line", y.line)
         claim(n, "a state", y.line, where)
         m = {"doc": y} if isinstance(y.value, str) else r.mapping(y, "a state", where)
         r.keys(m, ("doc", "initial", "goal"), y.line, where)
@@ -395,6 +404,7 @@ def parse_spec(text: str, *, source: str = "<string>",
     timers: list[Timer] = []
     timer_items = list(section("timers", dict).value.items()) if "timers" in top else []
     for i, (n, y) in enumerate(timer_items):
+        y.line = getattr(y, "key_line", y.line)
         claim(n, "a timer", y.line, f"timer {n!r}")
     timer_names = [n for n, _ in timer_items]
     for i, (n, y) in enumerate(timer_items):

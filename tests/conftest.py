@@ -1,0 +1,46 @@
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from ioi_fsm import Program, Spec, load_spec
+
+ROOT = Path(__file__).resolve().parent.parent
+SPECS = ROOT / "spec"
+
+
+@pytest.fixture(scope="session")
+def ioi_spec() -> Spec:
+    return load_spec(SPECS / "ioi.yaml")
+
+
+@pytest.fixture(scope="session")
+def av_spec() -> Spec:
+    return load_spec(SPECS / "av_ioi.yaml")
+
+
+@pytest.fixture(scope="session")
+def ioi_program(ioi_spec: Spec) -> Program:
+    return Program(ioi_spec)
+
+
+def spec_text(name: str = "ioi.yaml") -> str:
+    return (SPECS / name).read_text(encoding="utf-8")
+
+
+def edit(text: str, old: str, new: str) -> str:
+    """Replace exactly one occurrence (so a test fails loudly if the spec changes under it)."""
+    assert text.count(old) == 1, f"expected exactly one {old!r} in the spec"
+    return text.replace(old, new)
+
+
+def drop_transition(text: str, name: str) -> str:
+    """Remove the transition block ``- name: NAME`` (up to the next item or section)."""
+    lines = text.splitlines(keepends=True)
+    start = next(i for i, ln in enumerate(lines) if ln.strip() == f"- name: {name}")
+    end = start + 1
+    while end < len(lines) and not lines[end].lstrip().startswith(("- name:", "#")) \
+            and not (lines[end].strip() and not lines[end].startswith(" ")):
+        end += 1
+    return "".join(lines[:start] + lines[end:])
