@@ -15,9 +15,19 @@ engine, and model-checked against the invariants the spec declares.
 
 from .cli import builtin_spec
 from .engine import Event, Machine, MachineState, Observation, Program, advance
-from .errors import (EngineError, GuardError, IoIError, LivelockError, ObservationError,
-                     OverlapError, SnapshotError, SpecError, SpecFormatError, StructureError,
-                     TimeWentBackwards)
+from .errors import (
+                     EngineError,
+                     GuardError,
+                     IoIError,
+                     LivelockError,
+                     ObservationError,
+                     OverlapError,
+                     SnapshotError,
+                     SpecError,
+                     SpecFormatError,
+                     StructureError,
+                     TimeWentBackwards,
+)
 from .robot import FocusEvent, Robot
 from .spec import Spec, load_spec, parse_spec
 from .verify import Monitor, Report, verify

@@ -21,7 +21,7 @@ step costs a table lookup plus, at most, a comparison of a timer with a constant
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
 from typing import Any, Union
@@ -150,7 +150,7 @@ class Program:
                                    f"{list(self.input_names)}")
         return bits
 
-    def timer_values(self, t: float, starts: tuple[float | None, ...] | list[float | None]) -> dict[str, float]:
+    def timer_values(self, t: float, starts: Sequence[float | None]) -> dict[str, float]:
         return {n: (0.0 if s is None else t - s) for n, s in zip(self.timer_names, starts)}
 
     def machine(self, *, person: str | None = None, t: float | None = None) -> Machine:

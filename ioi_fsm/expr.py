@@ -35,6 +35,7 @@ __all__ = [
     "Or",
     "Not",
     "parse_expr",
+    "parse_constant",
     "specialize",
     "compile_values",
     "compile_timed",
@@ -239,6 +240,22 @@ def parse_expr(text: object, *, inputs: Sequence[str], timers: Sequence[str] = (
     return _simplify(p.boolean(tree.body))
 
 
+def parse_constant(text: object, *, params: Mapping[str, float] | None = None,
+                   source: str = "<spec>", line: int | None = None, where: str = "") -> float:
+    """A number, or a constant expression of parameters such as ``delta_t1 + delta_t2``."""
+    p = _Parser(str(text), (), (), params or {}, source=source, line=line, where=where)
+    if isinstance(text, bool) or not isinstance(text, str | int | float):
+        raise p.fail(None, "expected a number or a constant expression of parameters")
+    if isinstance(text, int | float):
+        return float(text)
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except SyntaxError as exc:
+        raise p.fail(None, f"syntax error: {exc.msg}") from None
+    p.text = text.strip()
+    return p.number(tree.body)
+
+
 # --------------------------------------------------------------------------- transforms
 
 def _simplify(e: Expr) -> Expr:
@@ -251,7 +268,7 @@ def _simplify(e: Expr) -> Expr:
                     continue
                 return Const(not unit)
             if type(it) is type(e):
-                items.extend(it.items)  # type: ignore[union-attr]
+                items.extend(it.items)
             else:
                 items.append(it)
         if not items:

@@ -32,8 +32,7 @@ from typing import Any
 import yaml
 
 from . import expr as ex
-from .errors import (GuardError, LivelockError, OverlapError, SpecError, SpecFormatError,
-                     StructureError)
+from .errors import GuardError, LivelockError, OverlapError, SpecError, SpecFormatError, StructureError
 
 __all__ = ["Spec", "Input", "Parameter", "Timer", "State", "Transition", "Invariant",
            "Analysis", "load_spec", "parse_spec", "INVARIANT_KINDS"]
@@ -227,7 +226,7 @@ def _to_y(node: yaml.Node, source: str) -> _Y:
     if isinstance(node, yaml.SequenceNode):
         return _Y([_to_y(n, source) for n in node.value], line)
     if isinstance(node, yaml.ScalarNode):
-        value = yaml.constructor.SafeConstructor().construct_object(node)  # type: ignore[no-untyped-call]
+        value = yaml.constructor.SafeConstructor().construct_object(node)
         if not isinstance(value, str | int | float | bool | type(None)):
             raise SpecFormatError(f"unsupported value {node.value!r} (tag {node.tag})",
                                   source=source, line=line)
@@ -403,7 +402,7 @@ def parse_spec(text: str, *, source: str = "<string>",
     # timers
     timers: list[Timer] = []
     timer_items = list(section("timers", dict).value.items()) if "timers" in top else []
-    for i, (n, y) in enumerate(timer_items):
+    for n, y in timer_items:
         y.line = getattr(y, "key_line", y.line)
         claim(n, "a timer", y.line, f"timer {n!r}")
     timer_names = [n for n, _ in timer_items]
@@ -469,85 +468,67 @@ def parse_spec(text: str, *, source: str = "<string>",
                          t.line, f"transition {t.name!r}")
 
     # invariants
-    invariants: list[Invariant] = []
-    inames: set[str] = set()
-    for i, y in enumerate(top["invariants"].value if "invariants" in top else []):
+    def invariant(i: int, y: _Y) -> Invariant:
         m = r.mapping(y, "an invariant", f"invariant #{i + 1}")
         label = m["name"].value if "name" in m else f"#{i + 1}"
         where = f"invariant {label!r}"
         r.keys(m, ("name", "doc", "on_enter", "path", "requires", "while_in", "from", "when",
                    "goes_to", "holding", "within", "reaches"), y.line, where)
         iname = r.name(r.get(m, "name", str, where, y.line), y.line, where)
-        if iname in inames:
-            raise r.fail(SpecFormatError, "duplicate invariant name", y.line, where)
-        inames.add(iname)
         idoc = r.get(m, "doc", str, where, y.line, "")
         kinds = [k for k in ("on_enter", "while_in", "from", "holding") if k in m]
         if len(kinds) != 1:
             raise r.fail(SpecFormatError, "an invariant needs exactly one of 'on_enter', "
                          "'while_in', 'from' or 'holding' (response)", y.line, where)
         kind = kinds[0]
+        allowed = {"on_enter": ("on_enter", "path", "requires"), "while_in": ("while_in", "requires"),
+                   "from": ("from", "when", "goes_to"), "holding": ("holding", "within", "reaches")}
+        extra = set(m) - {"name", "doc", *allowed[kind]}
+        if extra:
+            raise r.fail(SpecFormatError, f"key(s) {', '.join(sorted(extra))} do not belong "
+                         f"to a '{kind}' invariant", y.line, where)
+        for key in allowed[kind]:
+            if key not in m and key != "path":
+                raise r.fail(SpecFormatError, f"missing required key {key!r}", y.line, where)
 
         def cond(key: str) -> tuple[ex.Expr, str]:
-            if key not in m:
-                raise r.fail(SpecFormatError, f"missing required key {key!r}", y.line, where)
             return parse(m[key].value, m[key].line, where), str(m[key].value)
 
-        def allowed(*keys: str) -> None:
-            extra = set(m) - {"name", "doc", *keys}
-            if extra:
-                raise r.fail(SpecFormatError, f"key(s) {', '.join(sorted(extra))} do not belong "
-                             f"to a '{kind}' invariant", y.line, where)
+        def state(key: str) -> str:
+            return known_state(m[key].value, m[key].line, where, "state")
 
         if kind == "on_enter":
-            allowed("on_enter", "path", "requires")
-            st = known_state(m["on_enter"].value, m["on_enter"].line, where, "state")
+            st = state("on_enter")
             req, txt = cond("requires")
             ipath = r.get(m, "path", str, where, y.line, None)
             if ipath is not None and not any(t.path == ipath and t.target == st for t in transitions):
                 raise r.fail(StructureError, f"no transition into {st!r} has path {ipath!r}",
                              m["path"].line, where)
-            invariants.append(Invariant(iname, "on_enter", idoc, y.line, state=st, path=ipath,
-                                        requires=req, text=txt))
-        elif kind == "while_in":
-            allowed("while_in", "requires")
-            st = known_state(m["while_in"].value, m["while_in"].line, where, "state")
+            return Invariant(iname, "on_enter", idoc, y.line, state=st, path=ipath, requires=req,
+                             text=txt)
+        if kind == "while_in":
             req, txt = cond("requires")
-            invariants.append(Invariant(iname, "while_in", idoc, y.line, state=st,
-                                        requires=req, text=txt))
-        elif kind == "from":
-            allowed("from", "when", "goes_to")
-            st = known_state(m["from"].value, m["from"].line, where, "state")
+            return Invariant(iname, "while_in", idoc, y.line, state=state("while_in"), requires=req,
+                             text=txt)
+        if kind == "from":
             when, txt = cond("when")
-            gy2 = m.get("goes_to")
-            if gy2 is None:
-                raise r.fail(SpecFormatError, "missing required key 'goes_to'", y.line, where)
-            to = known_state(gy2.value, gy2.line, where, "state")
-            invariants.append(Invariant(iname, "from", idoc, y.line, state=st, when=when,
-                                        goes_to=to, text=txt))
-        else:
-            allowed("holding", "within", "reaches")
-            hold, txt = cond("holding")
-            if "within" not in m:
-                raise r.fail(SpecFormatError, "missing required key 'within'", y.line, where)
-            wy = m["within"]
-            probe = parse(f"{timer_names[0]} >= ({wy.value})", wy.line, where) if timer_names \
-                else None
-            if isinstance(wy.value, int | float) and not isinstance(wy.value, bool):
-                within, wlabel = float(wy.value), str(wy.value)
-            elif isinstance(probe, ex.Cmp):
-                within, wlabel = probe.value, str(wy.value)
-            else:
-                raise r.fail(SpecFormatError, "'within' must be a number or a constant "
-                             "expression of parameters", wy.line, where)
-            if within < 0:
-                raise r.fail(SpecFormatError, f"'within' must be >= 0, got {within}", wy.line, where)
-            ry = m.get("reaches")
-            if ry is None:
-                raise r.fail(SpecFormatError, "missing required key 'reaches'", y.line, where)
-            to = known_state(ry.value, ry.line, where, "state")
-            invariants.append(Invariant(iname, "response", idoc, y.line, holding=hold,
-                                        within=within, within_label=wlabel, reaches=to, text=txt))
+            return Invariant(iname, "from", idoc, y.line, state=state("from"), when=when,
+                             goes_to=state("goes_to"), text=txt)
+        hold, txt = cond("holding")
+        wy = m["within"]
+        within = ex.parse_constant(wy.value, params=pvals, source=source, line=wy.line, where=where)
+        if within < 0:
+            raise r.fail(SpecFormatError, f"'within' must be >= 0, got {within:g}", wy.line, where)
+        return Invariant(iname, "response", idoc, y.line, holding=hold, within=within,
+                         within_label=str(wy.value), reaches=state("reaches"), text=txt)
+
+    invariants: list[Invariant] = []
+    for i, y in enumerate(top["invariants"].value if "invariants" in top else []):
+        inv = invariant(i, y)
+        if any(o.name == inv.name for o in invariants):
+            raise r.fail(SpecFormatError, "duplicate invariant name", y.line,
+                         f"invariant {inv.name!r}")
+        invariants.append(inv)
 
     spec = Spec(name, doc, source, tuple(inputs), tuple(parameters), tuple(timers),
                 tuple(states), tuple(transitions), tuple(invariants))
@@ -762,7 +743,8 @@ def _chain(spec: Spec, start: str, bits: int, vals: list[float], out: Mapping[st
            guards: Sequence[ex.ValuesFn], resets: Mapping[str, list[int]]) -> list[Transition] | None:
     """Transitions one step takes from ``start``; None if it would revisit a state."""
     vals = list(vals)
-    state, seen, taken = start, {start}, []
+    state, seen = start, {start}
+    taken: list[Transition] = []
     init = spec.initial.name
     while True:
         nxt = next((t for t in out[state] if guards[t.index](bits, vals)), None)

@@ -237,11 +237,11 @@ def _check_step(i: Invariant, comp: dict[str, Any], prog: Program, mode: int, bi
                 if not f(bits, vals):
                     return (f"transition {e.transition} entered {i.state} with {i.text} false "
                             f"({_evidence(prog, bits, vals)})")
-    elif i.kind == "while_in":
-        if end_state == i.state and not comp[i.name + ".requires"](bits, after):
+    elif i.kind == "while_in" and end_state == i.state:
+        if not comp[i.name + ".requires"](bits, after):
             return f"in {i.state} after the step with {i.text} false ({_evidence(prog, bits, after)})"
-    elif i.kind == "from":
-        if start_state == i.state and comp[i.name + ".when"](bits, before) and end_state != i.goes_to:
+    elif i.kind == "from" and start_state == i.state:
+        if comp[i.name + ".when"](bits, before) and end_state != i.goes_to:
             return (f"a step from {i.state} with {i.text} ended in {end_state}, not {i.goes_to} "
                     f"({_evidence(prog, bits, before)})")
     return ""
@@ -269,9 +269,9 @@ def _check_response(i: Invariant, comp: dict[str, Any], x: _Explorer,
     good: list[dict[Key, bool]] = []
     prev: dict[Key, bool] = {q: False for q in keys}
     for _j in range(n + 1):
-        cur = {q: all(q2[0] == target or prev[q2] for _b, q2 in allowed[q]) for q in keys}
-        good.append(cur)
-        prev = cur
+        level = {q: all(q2[0] == target or prev[q2] for _b, q2 in allowed[q]) for q in keys}
+        good.append(level)
+        prev = level
     bad = [q for q in keys if not good[n][q] and allowed[q]]
     if not bad:
         return InvariantResult(i.name, i.kind, i.doc, True)

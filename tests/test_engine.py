@@ -7,8 +7,16 @@ import math
 
 import pytest
 
-from ioi_fsm import (Machine, MachineState, ObservationError, Program, SnapshotError,
-                     TimeWentBackwards, advance, builtin_spec)
+from ioi_fsm import (
+    Machine,
+    MachineState,
+    ObservationError,
+    Program,
+    SnapshotError,
+    TimeWentBackwards,
+    advance,
+    builtin_spec,
+)
 
 DT = 0.125  # exactly representable, so timer arithmetic in seconds is exact
 

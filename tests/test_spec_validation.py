@@ -8,8 +8,16 @@ from pathlib import Path
 import pytest
 
 from conftest import drop_transition, edit, spec_text
-from ioi_fsm import (GuardError, LivelockError, OverlapError, SpecError, SpecFormatError,
-                     StructureError, load_spec, parse_spec)
+from ioi_fsm import (
+    GuardError,
+    LivelockError,
+    OverlapError,
+    SpecError,
+    SpecFormatError,
+    StructureError,
+    load_spec,
+    parse_spec,
+)
 
 
 def line_of(text: str, needle: str) -> int:

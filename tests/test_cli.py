@@ -1,0 +1,102 @@
+"""The ``ioi`` command: verify and demo, exit codes, JSON output."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from conftest import ROOT, drop_transition, edit, spec_text
+from ioi_fsm.cli import main
+
+
+def run(*args: str, capsys) -> tuple[int, str, str]:
+    code = main(list(args))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_verify_passes_on_shipped_specs(capsys) -> None:
+    code, out, _ = run("verify", str(ROOT / "spec/ioi.yaml"), str(ROOT / "spec/av_ioi.yaml"),
+                       capsys=capsys)
+    assert code == 0
+    assert out.count("verified: all invariants hold") == 2
+    assert "mutually exclusive" in out and "visual_attention (4/28 valuations):" in out
+    assert "s=0 f=1 h=1 and t2 < 2" in out
+
+
+def test_verify_json(capsys) -> None:
+    code, out, _ = run("verify", "ioi", "--json", capsys=capsys)
+    data = json.loads(out)
+    assert code == 0 and data["ok"] is True and data["spec"] == "ioi"
+    assert {i["name"] for i in data["invariants"]} >= {"no_ioi_without_frontal_face",
+                                                       "sustained_gaze_reaches_ioi"}
+    assert data["load_time"]["max_transitions_per_step"] == 3
+    assert "paths" not in data
+
+
+def test_verify_fails_with_counterexample_and_exit_1(tmp_path: Path, capsys) -> None:
+    bad = tmp_path / "no_face.yaml"
+    text = edit(spec_text(), "    guard: s and f and h\n    path: audio\n    paper: \"IV-A",
+                "    guard: s and h\n    path: audio\n    paper: \"IV-A")
+    bad.write_text(drop_transition(text, "no_frontal_face"))
+    code, out, _ = run("verify", str(bad), capsys=capsys)
+    assert code == 1
+    assert "FAIL no_ioi_without_frontal_face" in out
+    assert "shortest counterexample:" in out and "FAILED: " in out
+
+
+def test_verify_refuses_unsafe_spec_with_exit_2(tmp_path: Path, capsys) -> None:
+    marker = tmp_path / "pwned"
+    bad = tmp_path / "evil.yaml"
+    bad.write_text(edit(spec_text(), "guard: h and e", f"guard: __import__('os').system('touch {marker}')"))
+    code, out, err = run("verify", str(bad), capsys=capsys)
+    assert code == 2 and out == ""
+    assert f"{bad}:" in err and "function calls are not allowed" in err
+    assert not marker.exists()
+
+
+def test_param_override_and_bad_param(capsys) -> None:
+    code, out, _ = run("verify", "ioi", "--param", "delta_v=0.5", capsys=capsys)
+    assert code == 0 and "transitions fired: 12/12 (100%)" in out
+    code, _, err = run("verify", "ioi", "--param", "delta_v", capsys=capsys)
+    assert code == 2 and "NAME=VALUE" in err
+
+
+def test_paths_listing(capsys) -> None:
+    code, out, _ = run("verify", "av_ioi", "--paths", capsys=capsys)
+    assert code == 0 and "shortest frame sequence firing each transition:" in out
+    assert "looked_away (32 frames)" in out
+
+
+def test_demo_prints_transitions_and_detections(capsys) -> None:
+    code, out, _ = run("demo", capsys=capsys)
+    assert code == 0
+    assert "alice  visual_attention -> ioi [gaze_ioi]   IoI detected (vision path)" in out
+    assert "bob    vocal_attention -> ioi [audio_ioi]   IoI detected (audio path)" in out
+    assert "bob    vocal_attention -> monitoring [no_frontal_face]" in out
+    assert "2 IoI detection(s):" in out
+
+
+def test_demo_av_ioi_misses_the_silent_gazer(capsys) -> None:
+    code, out, _ = run("demo", "--spec", "av_ioi", "--json", capsys=capsys)
+    lines = [json.loads(ln) for ln in out.splitlines()]
+    summary = lines[-1]["summary"]["detections"]
+    assert code == 0 and [(d["person"], d["path"]) for d in summary] == [("bob", "audio")]
+
+
+def test_console_script_help_and_usage_errors() -> None:
+    exe = Path(sys.executable).parent / "ioi"
+    if not exe.exists():
+        pytest.skip("console script not installed in this environment")
+    r = subprocess.run([str(exe), "--help"], capture_output=True, text=True)
+    assert r.returncode == 0 and "verify" in r.stdout and "demo" in r.stdout
+    r = subprocess.run([str(exe), "verify", "--help"], capture_output=True, text=True)
+    assert r.returncode == 0 and "--dt" in r.stdout
+    r = subprocess.run([str(exe), "frobnicate"], capture_output=True, text=True)
+    assert r.returncode == 2
+    r = subprocess.run([str(exe), "verify", "/nonexistent.yaml"], capture_output=True, text=True)
+    assert r.returncode == 2 and "no such file" in r.stderr and "Traceback" not in r.stderr
