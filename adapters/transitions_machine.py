@@ -20,8 +20,7 @@ import math
 from typing import Any
 
 from ioi_fsm import expr as ex
-from ioi_fsm.engine import Event, Observation, Program
-from ioi_fsm.errors import TimeWentBackwards
+from ioi_fsm.engine import Event, Observation, Program, check_time
 from ioi_fsm.spec import Spec
 
 __all__ = ["TransitionsIoI"]
@@ -85,8 +84,7 @@ class TransitionsIoI:
 
     def step(self, t: float, obs: Observation) -> tuple[Event, ...]:
         """One observation at time ``t``: update the timers, then tick to completion."""
-        if not t >= self.t:
-            raise TimeWentBackwards(person=self.person, previous=self.t, given=t)
+        check_time(t, self.t, self.person)
         self.t = t
         self.bits = self.program.encode(obs)
         for i, run in enumerate(self._runs):

@@ -13,7 +13,6 @@ engine, and model-checked against the invariants the spec declares.
 'ioi'
 """
 
-from .cli import builtin_spec
 from .engine import Event, Machine, MachineState, Observation, Program, advance
 from .errors import (
                      EngineError,
@@ -29,7 +28,7 @@ from .errors import (
                      TimeWentBackwards,
 )
 from .robot import FocusEvent, Robot
-from .spec import Spec, load_spec, parse_spec
+from .spec import Spec, builtin_spec, load_spec, parse_spec
 from .verify import Monitor, Report, verify
 
 __version__ = "0.1.0"

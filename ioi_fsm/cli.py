@@ -10,27 +10,17 @@ import argparse
 import json
 import sys
 from collections.abc import Sequence
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from .engine import Event
 from .errors import IoIError, SpecError
 from .robot import FocusEvent
-from .spec import Spec, load_spec, parse_spec
+from .spec import BUILTIN_SPECS, Spec, builtin_spec, load_spec
 
-__all__ = ["main", "builtin_spec", "BUILTIN_SPECS"]
+__all__ = ["main"]
 
-BUILTIN_SPECS = ("ioi", "av_ioi")
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
-
-
-def builtin_spec(name: str, *, params: dict[str, float] | None = None) -> Spec:
-    """One of the specs shipped with the package (``spec/ioi.yaml``, ``spec/av_ioi.yaml``)."""
-    if name not in BUILTIN_SPECS:
-        raise SpecError(f"no built-in spec {name!r}; built-in: {', '.join(BUILTIN_SPECS)}")
-    ref = resources.files("ioi_fsm.specs").joinpath(f"{name}.yaml")
-    return parse_spec(ref.read_text(encoding="utf-8"), source=f"spec/{name}.yaml", params=params)
 
 
 def resolve_spec(arg: str, params: dict[str, float] | None = None) -> Spec:

@@ -24,7 +24,8 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import Any, Union
+from types import MappingProxyType
+from typing import Any, NoReturn, Union
 
 from . import expr as ex
 from .errors import ObservationError, SnapshotError, TimeWentBackwards
@@ -99,7 +100,7 @@ class Program:
         self.tr_name = tuple(t.name for t in tr)
         self.tr_target = tuple(self.index[t.target] for t in tr)
         self.tr_path = tuple(t.path for t in tr)
-        self._decoded = tuple(spec.decode(b) for b in range(self.n_bits))
+        self._decoded = tuple(MappingProxyType(spec.decode(b)) for b in range(self.n_bits))
         # table[state][bits]: None = stay; int = take that transition; tuple = candidates
         table: list[list[Any]] = []
         for s in spec.states:
@@ -153,8 +154,11 @@ class Program:
     def timer_values(self, t: float, starts: Sequence[float | None]) -> dict[str, float]:
         return {n: (0.0 if s is None else t - s) for n, s in zip(self.timer_names, starts)}
 
-    def machine(self, *, person: str | None = None, t: float | None = None) -> Machine:
-        return Machine(self, person=person, t=t)
+    def values_at_step(self, t: float, starts: Sequence[float | None], bits: int) -> list[float]:
+        """Timer values a step at ``t`` with inputs ``bits`` starts from (after the time update),
+        given the starts before the step."""
+        run = self.run_mask[bits]
+        return [t - s if s is not None and (run >> i) & 1 else 0.0 for i, s in enumerate(starts)]
 
 
 def _scale_expr(e: ex.Expr, unit: float) -> ex.Expr:
@@ -194,7 +198,7 @@ class Machine:
             self.running = 0
             self.starts: list[float | None] = [None] * n
         else:
-            _check_time(t, person)
+            _check_finite(t, person)
             self.t = t
             self.running = program.run_mask[self.bits]
             self.starts = [t if (self.running >> i) & 1 else None for i in range(n)]
@@ -213,13 +217,12 @@ class Machine:
 
     def step(self, t: float, obs: Observation) -> tuple[Event, ...]:
         """Advance to time ``t`` with observation ``obs``; return the transitions taken."""
-        try:
+        try:  # check_time(), inlined on the hot path
             ok = t >= self.t and t - t == 0  # false for NaN and infinities
         except TypeError:
             ok = False
         if not ok:
-            _check_time(t, self.person)
-            raise TimeWentBackwards(person=self.person, previous=self.t, given=t)
+            _bad_time(t, self.t, self.person)
         p = self.program
         bits = obs if type(obs) is int and 0 <= obs < p.n_bits else p.encode(obs)
         run = p.run_mask[bits]
@@ -324,7 +327,22 @@ def advance(program: Program, value: MachineState, t: float, obs: Observation, *
     return m.value(), events
 
 
-def _check_time(t: object, person: str | None) -> None:
+def check_time(t: float, previous: float, person: str | None = None) -> None:
+    """Refuse a step time that is not a finite number or is earlier than ``previous``."""
+    try:
+        ok = t >= previous and t - t == 0
+    except TypeError:
+        ok = False
+    if not ok:
+        _bad_time(t, previous, person)
+
+
+def _bad_time(t: object, previous: float, person: str | None) -> NoReturn:
+    _check_finite(t, person)
+    raise TimeWentBackwards(person=person, previous=previous, given=t)  # type: ignore[arg-type]
+
+
+def _check_finite(t: object, person: str | None) -> None:
     if isinstance(t, bool) or not isinstance(t, int | float) or math.isnan(t) or math.isinf(t):
         who = f"person {person!r}: " if person is not None else ""
         raise ObservationError(f"{who}time must be a finite number of seconds, got {t!r}")

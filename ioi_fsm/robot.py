@@ -30,8 +30,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from .engine import Event, Machine, Observation, Program, _check_time
-from .errors import SnapshotError, TimeWentBackwards
+from .engine import Event, Machine, Observation, Program, check_time
+from .errors import SnapshotError
 from .spec import Spec
 
 __all__ = ["Robot", "FocusEvent"]
@@ -94,13 +94,7 @@ class Robot:
 
     def step(self, t: float, frame: Mapping[str, Observation]) -> list[Event | FocusEvent]:
         """Step every known and every newly seen person at time ``t``."""
-        try:
-            ok = t >= self.t and t - t == 0
-        except TypeError:
-            ok = False
-        if not ok:
-            _check_time(t, None)
-            raise TimeWentBackwards(person=None, previous=self.t, given=t)
+        check_time(t, self.t)
         p = self.program
         machines = self._machines
         absent = p.absent_bits

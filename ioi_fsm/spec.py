@@ -26,6 +26,7 @@ import keyword
 import math
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -35,7 +36,7 @@ from . import expr as ex
 from .errors import GuardError, LivelockError, OverlapError, SpecError, SpecFormatError, StructureError
 
 __all__ = ["Spec", "Input", "Parameter", "Timer", "State", "Transition", "Invariant",
-           "Analysis", "load_spec", "parse_spec", "INVARIANT_KINDS"]
+           "Analysis", "load_spec", "parse_spec", "builtin_spec", "BUILTIN_SPECS", "INVARIANT_KINDS"]
 
 FORMAT = "ioi-spec"
 VERSION = 1
@@ -549,6 +550,18 @@ def load_spec(path: str | Path, *, params: Mapping[str, float] | None = None) ->
     except (OSError, UnicodeDecodeError) as exc:
         raise SpecFormatError(f"cannot read: {exc}", source=str(path)) from None
     return parse_spec(text, source=str(path), params=params)
+
+
+BUILTIN_SPECS = ("ioi", "av_ioi")
+
+
+def builtin_spec(name: str, *, params: Mapping[str, float] | None = None) -> Spec:
+    """A spec shipped with the package: ``"ioi"`` (Full-IoI) or ``"av_ioi"`` (AV-IoI)."""
+    if name not in BUILTIN_SPECS:
+        raise SpecFormatError(f"no built-in spec {name!r}; built-in: {', '.join(BUILTIN_SPECS)}",
+                              source=name)
+    ref = resources.files("ioi_fsm.specs").joinpath(f"{name}.yaml")
+    return parse_spec(ref.read_text(encoding="utf-8"), source=f"spec/{name}.yaml", params=params)
 
 
 def _canonical(spec: Spec) -> dict[str, Any]:

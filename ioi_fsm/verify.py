@@ -149,9 +149,7 @@ class _Explorer:
         """Successor of a state under one frame: (next key, events, timers at start, at end)."""
         m = self.machine(key)
         elapsed = 0 if key == ROOT else 1
-        run = self.prog.run_mask[bits]
-        before = [float(elapsed - s) if s is not None and (run >> i) & 1 else 0.0
-                  for i, s in enumerate(m.starts)]
+        before = self.prog.values_at_step(elapsed, m.starts, bits)
         events = m.step(elapsed, bits)
         after = [0.0 if s is None else float(elapsed - s) for s in m.starts]
         dead = self.dead[m.mode]
@@ -401,9 +399,7 @@ class Monitor:
         """Step ``machine`` and return (events, descriptions of any violated invariant)."""
         p = self.program
         bits = p.encode(obs)
-        run = p.run_mask[bits]
-        before = [(t - s) if s is not None and (run >> i) & 1 else 0.0
-                  for i, s in enumerate(machine.starts)]
+        before = p.values_at_step(t, machine.starts, bits)
         mode = machine.mode
         events = machine.step(t, bits)
         after = list(machine.timers().values())

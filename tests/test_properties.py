@@ -127,3 +127,30 @@ def test_robot_focus_is_always_someone_in_ioi(frames) -> None:
             raise AssertionError("someone is in IoI but the robot attends to nobody")
         assert set(r.persons) >= set(f)
         assert all(s != "monitoring" or p in f for p, s in r.persons.items())
+
+
+def test_macro_rules_reach_every_transition() -> None:
+    """The macro rules are what make deep timer states reachable: a seeded random walk over
+    the same rules fires every transition that can fire at all (speech_lost cannot: with
+    delta_v = 0 vocal attention never outlasts its frame)."""
+    import random
+    rng = random.Random(0)
+    fired: set[str] = set()
+    for _ in range(40):
+        sm = EngineMachine()
+        sm.start("ioi")
+        for _ in range(30):
+            r = rng.random()
+            if r < 0.5:
+                sm.hold(rng.randrange(16), rng.randint(1, 60))
+            elif r < 0.65:
+                sm.dropped_frames(rng.randrange(16), rng.randint(2, 40))
+            elif r < 0.9:
+                sm.look_and_talk(rng.randint(1, 40))
+            elif sm.machine.in_goal:
+                sm.end_interaction()
+        sm.spec_invariants_hold()
+        sm.teardown()
+        fired |= {e.transition for e in sm.events}
+    every = {t.name for t in SPEC_FILES["ioi"].transitions}
+    assert fired == every - {"speech_lost"}
