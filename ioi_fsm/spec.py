@@ -314,25 +314,36 @@ def parse_spec(text: str, *, source: str = "<string>",
                          f"{'mapping' if kind is dict else 'list'}", y.line)
         return y
 
-    taken: dict[str, str] = {}
+    taken: dict[str, tuple[str, int | None]] = {}
 
     def claim(n: str, what: str, line: int | None, where: str) -> None:
         r.name(n, line, where)
         if n in taken:
-            raise r.fail(SpecFormatError, f"name {n!r} is already used by {taken[n]}", line, where)
-        taken[n] = what
+            kind, first = taken[n]
+            raise r.fail(SpecFormatError, f"the name {n!r} is already taken by the {kind} on line "
+                         f"{first}", line, where)
+        taken[n] = (what, line)
+
+    def entries(key: str, what: str, allowed: tuple[str, ...], short: str | None = None
+                ) -> Iterator[tuple[int, str, int | None, dict[str, _Y], str]]:
+        """(index, name, line, fields, where) of each entry of a named section; a bare
+        scalar value stands for the field ``short`` (e.g. ``s: "doc text"``)."""
+        items = section(key, dict).value.items() if key in top else ()
+        for i, (n, y) in enumerate(items):
+            where = f"{what} {n!r}"
+            line = getattr(y, "key_line", y.line)
+            claim(n, what, line, where)
+            scalar = y.value is not None and not isinstance(y.value, dict | list)
+            m = {short: y} if short and scalar else r.mapping(y, f"a {what}", where)
+            r.keys(m, allowed, line, where)
+            yield i, n, line, m, where
 
     # inputs
     inputs: list[Input] = []
-    for i, (n, y) in enumerate(section("inputs", dict).value.items()):
-        where = f"input {n!r}"
-        y.line = getattr(y, "key_line", y.line)
-        claim(n, "an input", y.line, where)
-        m = {"doc": y} if isinstance(y.value, str) else r.mapping(y, "an input", where)
-        r.keys(m, ("doc", "default", "presence"), y.line, where)
-        inputs.append(Input(n, i, r.get(m, "doc", str, where, y.line, ""),
-                            r.get(m, "default", bool, where, y.line, False),
-                            r.get(m, "presence", bool, where, y.line, False), y.line))
+    for i, n, line, m, where in entries("inputs", "input", ("doc", "default", "presence"), "doc"):
+        inputs.append(Input(n, i, r.get(m, "doc", str, where, line, ""),
+                            r.get(m, "default", bool, where, line, False),
+                            r.get(m, "presence", bool, where, line, False), line))
     if not inputs:
         raise r.fail(StructureError, "a spec needs at least one input", top["inputs"].line)
     if len(inputs) > 16:
@@ -346,24 +357,19 @@ def parse_spec(text: str, *, source: str = "<string>",
     # parameters
     overrides = dict(params or {})
     parameters: list[Parameter] = []
-    for n, y in section("parameters", dict).value.items() if "parameters" in top else ():
-        where = f"parameter {n!r}"
-        y.line = getattr(y, "key_line", y.line)
-        claim(n, "a parameter", y.line, where)
-        m = {"value": y} if isinstance(y.value, int | float) and not isinstance(y.value, bool) \
-            else r.mapping(y, "a parameter", where)
-        r.keys(m, ("value", "unit", "doc"), y.line, where)
-        value = float(r.get(m, "value", (int, float), where, y.line))
+    for _i, n, line, m, where in entries("parameters", "parameter", ("value", "unit", "doc"), "value"):
+        value = float(r.get(m, "value", (int, float), where, line))
         if n in overrides:
+            given = overrides.pop(n)
             try:
-                value = float(overrides.pop(n))
+                value = float(given)
             except (TypeError, ValueError):
-                raise r.fail(SpecFormatError, f"override {n}={overrides.get(n)!r} is not a number",
-                             y.line, where) from None
+                raise r.fail(SpecFormatError, f"override {n}={given!r} is not a number",
+                             line, where) from None
         if not math.isfinite(value):
-            raise r.fail(SpecFormatError, f"value {value!r} is not finite", y.line, where)
-        parameters.append(Parameter(n, value, r.get(m, "unit", str, where, y.line, ""),
-                                    r.get(m, "doc", str, where, y.line, ""), y.line))
+            raise r.fail(SpecFormatError, f"value {value!r} is not finite", line, where)
+        parameters.append(Parameter(n, value, r.get(m, "unit", str, where, line, ""),
+                                    r.get(m, "doc", str, where, line, ""), line))
     if overrides:
         known = ", ".join(p.name for p in parameters) or "none"
         raise SpecFormatError(f"unknown parameter(s) {', '.join(sorted(overrides))} given as "
@@ -373,15 +379,10 @@ def parse_spec(text: str, *, source: str = "<string>",
     # states
     states: list[State] = []
     sy = section("states", dict)
-    for i, (n, y) in enumerate(sy.value.items()):
-        where = f"state {n!r}"
-        y.line = getattr(y, "key_line", y.line)
-        claim(n, "a state", y.line, where)
-        m = {"doc": y} if isinstance(y.value, str) else r.mapping(y, "a state", where)
-        r.keys(m, ("doc", "initial", "goal"), y.line, where)
-        states.append(State(n, i, r.get(m, "doc", str, where, y.line, ""),
-                            r.get(m, "initial", bool, where, y.line, False),
-                            r.get(m, "goal", bool, where, y.line, False), y.line))
+    for i, n, line, m, where in entries("states", "state", ("doc", "initial", "goal"), "doc"):
+        states.append(State(n, i, r.get(m, "doc", str, where, line, ""),
+                            r.get(m, "initial", bool, where, line, False),
+                            r.get(m, "goal", bool, where, line, False), line))
     state_names = [s.name for s in states]
     for flag in ("initial", "goal"):
         marked = [s for s in states if getattr(s, flag)]
@@ -405,7 +406,7 @@ def parse_spec(text: str, *, source: str = "<string>",
     timer_items = list(section("timers", dict).value.items()) if "timers" in top else []
     for n, y in timer_items:
         y.line = getattr(y, "key_line", y.line)
-        claim(n, "a timer", y.line, f"timer {n!r}")
+        claim(n, "timer", y.line, f"timer {n!r}")
     timer_names = [n for n, _ in timer_items]
     for i, (n, y) in enumerate(timer_items):
         where = f"timer {n!r}"

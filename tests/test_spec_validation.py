@@ -134,7 +134,7 @@ def test_python_yaml_tags_are_refused(tmp_path: Path) -> None:
     ("  - name: audio_ioi", "  - name: speech_onset", SpecFormatError, "duplicate transition name"),
     ("delta_t2:\n    value: 2.0", "delta_t2:\n    value: fast", SpecFormatError,
      "'value' must be int or float"),
-    ("  s:\n    doc:", "  delta_t1:\n    doc:", SpecFormatError, "already used by"),
+    ("  s:\n    doc:", "  delta_t1:\n    doc:", SpecFormatError, "already taken by the input on line"),
     ("within: delta_t1 + delta_t2", "within: delta_t1 * 2", GuardError, "only + and -"),
 ])
 def test_each_error_names_its_place(old: str, new: str, cls: type, message: str) -> None:
