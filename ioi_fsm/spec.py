@@ -899,18 +899,15 @@ def _ranges(name: str, chosen: Sequence[float], reps: Sequence[float]) -> str:
     last = len(reps) - 1
     for run_ in runs:
         lo, hi = run_[0], run_[-1]
-        lo_v = pts[lo // 2] if lo // 2 < len(pts) else pts[-1]
-        lower = "" if lo == 0 else (f"{name} >= {lo_v:g}" if lo % 2 == 0 else f"{name} > {lo_v:g}")
-        if hi == last:
-            upper = ""
-        elif hi % 2 == 0:
-            upper = f"{name} <= {pts[hi // 2]:g}"
-        else:
-            upper = f"{name} < {pts[hi // 2 + 1]:g}"
+        # lower bound: none from 0; "c <=" from a point; "c <" from an open interval
+        low = "" if lo == 0 else f"{pts[lo // 2]:g} {'<=' if lo % 2 == 0 else '<'} "
+        # upper bound: none to infinity; "<= c" to a point; "< next c" to an open interval
+        high = "" if hi == last else (f" <= {pts[hi // 2]:g}" if hi % 2 == 0
+                                      else f" < {pts[hi // 2 + 1]:g}")
         if lo == hi and lo % 2 == 0 and lo != last:
             parts.append(f"{name} == {pts[lo // 2]:g}")
-        elif lower and upper:
-            parts.append(f"{lower} and {upper}")
+        elif low and not high:
+            parts.append(f"{name} {'>=' if lo % 2 == 0 else '>'} {pts[lo // 2]:g}")
         else:
-            parts.append(lower or upper or f"any {name}")
+            parts.append(f"{low}{name}{high}" if low or high else f"any {name}")
     return parts[0] if len(parts) == 1 else "(" + " or ".join(parts) + ")"

@@ -214,3 +214,15 @@ def test_missing_file_is_a_spec_error(tmp_path: Path) -> None:
     with pytest.raises(SpecError, match="no such file"):
         load_spec(tmp_path / "nope.yaml")
     assert not os.path.exists(tmp_path / "nope.yaml")
+
+
+@pytest.mark.parametrize("chosen, text", [
+    ([0.0, 1.0], "t < 2"), ([2.0], "t == 2"), ([2.5], "2 < t < 3"), ([3.0, 4.0], "t >= 3"),
+    ([4.0], "t > 3"), ([1.0, 2.0], "0 < t <= 2"), ([0.0, 4.0], "(t == 0 or t > 3)"),
+    ([0.0, 1.0, 2.0, 2.5, 3.0, 4.0], "any t"), ([0.0], "t == 0"),
+])
+def test_region_text(chosen: list[float], text: str) -> None:
+    from ioi_fsm.spec import _ranges, region_values
+    reps = region_values([2.0, 3.0])
+    assert reps == (0.0, 1.0, 2.0, 2.5, 3.0, 4.0)
+    assert _ranges("t", chosen, reps) == text
