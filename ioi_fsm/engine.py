@@ -39,7 +39,8 @@ Observation = Union[int, Mapping[str, Any]]
 
 @dataclass(frozen=True, slots=True)
 class Event:
-    """One transition taken. ``path`` is set on transitions into the goal state (IoI)."""
+    """One transition taken. ``path`` names the IoI path the transition belongs to: always set
+    on a transition into the goal state (``detected``), optional elsewhere."""
     person: str | None
     t: float
     source: str

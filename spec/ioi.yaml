@@ -90,12 +90,14 @@ transitions:
     source: monitoring
     target: vocal_attention
     guard: s and h and ts == 0
+    path: audio
     paper: "IV-A: When a user begins speaking ... the robot transitions to the vocal attention state"
     doc: a tracked person begins speaking
   - name: faces_while_speaking
     source: monitoring
     target: vocal_attention
     guard: s and f and h and ts > 0 and t1 == 0
+    path: audio
     paper: "eq. (2): z_a(s, f, h) = 1 for s = 1, f = 1 and h = 1"
     doc: >
       a person who is already speaking turns to face the robot (z_a is a level:
@@ -105,25 +107,26 @@ transitions:
     target: ioi
     guard: s and f and h
     path: audio
-    paper: "IV-A: If the frontal face is detected at the localized position, the robot transitions to the IoI state"
+    paper: "eq. (2); IV-A: If the frontal face is detected at the localized position, the robot transitions to the IoI state"
     doc: z_a = 1 (eq. 2)
   - name: speech_lost
     source: vocal_attention
     target: monitoring
     guard: not (s and h)
-    paper: "IV-A: If there is no tracked person ... the robot's state returns to the previous monitoring state"
+    paper: "IV-A (backward): If there is no tracked person ... the robot's state returns to the previous monitoring state"
     doc: the speech or the track ended before the frontal face was seen
   - name: no_frontal_face
     source: vocal_attention
     target: monitoring
     guard: s and h and not f and tv >= delta_v
-    paper: "IV-A: If ... fail to detect the frontal face of the user who speaks ..., the robot's state also returns to the monitoring state"
+    paper: "IV-A (backward): If ... fail to detect the frontal face of the user who speaks ..., the robot's state also returns to the monitoring state"
     doc: the speaker does not face the robot (talking to someone else)
   # --- vision-only path (Sec. IV-B, solid line of Fig. 3)
   - name: gaze_held
     source: monitoring
     target: visual_attention
     guard: f and h and t1 >= delta_t1 and not (s and ts == 0)
+    path: vision
     paper: "eq. (3): z_v1(t1) = 1 for t1 >= delta_t1"
     doc: the frontal face has been held for delta_t1 (a speech onset at that instant takes the audio path)
   - name: gaze_ioi
@@ -144,7 +147,7 @@ transitions:
     source: visual_attention
     target: monitoring
     guard: not (f and h)
-    paper: "IV-B: Otherwise, the robot state returns to the initial monitoring state"
+    paper: "IV-B (backward): Otherwise, the robot state returns to the initial monitoring state"
     doc: the face turned away (or the track was lost) before delta_t2
   # --- how IoI ends (extension: the paper's IoI state is final)
   - name: person_lost

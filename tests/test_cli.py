@@ -40,8 +40,8 @@ def test_verify_json(capsys) -> None:
 
 def test_verify_fails_with_counterexample_and_exit_1(tmp_path: Path, capsys) -> None:
     bad = tmp_path / "no_face.yaml"
-    text = edit(spec_text(), "    guard: s and f and h\n    path: audio\n    paper: \"IV-A",
-                "    guard: s and h\n    path: audio\n    paper: \"IV-A")
+    text = edit(spec_text(), "    guard: s and f and h\n    path: audio\n    paper: \"eq. (2); IV-A",
+                "    guard: s and h\n    path: audio\n    paper: \"eq. (2); IV-A")
     bad.write_text(drop_transition(text, "no_frontal_face"))
     code, out, _ = run("verify", str(bad), capsys=capsys)
     assert code == 1

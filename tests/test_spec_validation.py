@@ -121,7 +121,7 @@ def test_python_yaml_tags_are_refused(tmp_path: Path) -> None:
     ("  vocal_attention:\n    doc:", "  vocal_attention:\n    initial: true\n    doc:",
      StructureError, "more than one initial state"),
     ("    goal: true\n", "", StructureError, "no goal state"),
-    ("    path: vision\n    paper", "    paper", StructureError, "must say which path"),
+    ("    path: vision\n    paper: \"eqs.", "    paper: \"eqs.", StructureError, "must say which path"),
     ("    guard: not (s and h)\n", "    guard: s and not s\n", GuardError, "can never be true"),
     ("    source: ioi\n    target: monitoring\n    guard: not h",
      "    source: ioi\n    target: ioi\n    guard: not h", StructureError, "self-loop"),

@@ -25,8 +25,8 @@ def test_shipped_specs_verify() -> None:
 
 
 def test_ioi_without_frontal_face_fails_with_counterexample() -> None:
-    text = edit(spec_text(), "    guard: s and f and h\n    path: audio\n    paper: \"IV-A",
-                "    guard: s and h\n    path: audio\n    paper: \"IV-A")
+    text = edit(spec_text(), "    guard: s and f and h\n    path: audio\n    paper: \"eq. (2); IV-A",
+                "    guard: s and h\n    path: audio\n    paper: \"eq. (2); IV-A")
     text = drop_transition(text, "no_frontal_face")
     rep = verify(parse_spec(text, source="bad.yaml"))
     assert not rep.ok
@@ -79,7 +79,7 @@ def test_counterexamples_are_shortest_and_real() -> None:
     import itertools
 
     from ioi_fsm.verify import Monitor
-    text = edit(spec_text(), "    guard: s and f and h\n    path: audio\n    paper: \"IV-A",
+    text = edit(spec_text(), "    guard: s and f and h\n    path: audio\n    paper: \"eq. (2); IV-A",
                 "    guard: s and h and (f or (tv >= 0.1 and tv < delta_v))\n    path: audio\n"
                 "    paper: \"IV-A")
     spec = parse_spec(text, source="bad.yaml", params={"delta_v": 0.2})
