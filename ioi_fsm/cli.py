@@ -1,7 +1,8 @@
 """``ioi``: the one command-line entry point.
 
 Exit codes: 0 success; 1 the check ran and found a problem (an invariant is
-violated); 2 bad usage or a spec that does not load (the message says where).
+violated); 2 bad usage or a spec that does not load (the message says where);
+3 a program the command needs is not installed (e.g. Graphviz for SVG/PNG).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from .diagram import FORMATS, ToolMissingError
 from .engine import Event
 from .errors import IoIError, SpecError
 from .robot import FocusEvent
@@ -20,7 +22,7 @@ from .spec import BUILTIN_SPECS, Spec, builtin_spec, load_spec
 
 __all__ = ["main"]
 
-EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_MISSING_TOOL = 0, 1, 2, 3
 
 
 def resolve_spec(arg: str, params: dict[str, float] | None = None) -> Spec:
@@ -97,6 +99,49 @@ def _load_time_text(spec: Spec) -> str:
     return "\n".join(lines)
 
 
+# --------------------------------------------------------------------------- diagram
+
+def _cmd_diagram(args: argparse.Namespace) -> int:
+    from . import diagram as dg
+    from .scxml import to_scxml
+
+    spec = resolve_spec(args.spec, _params(args.param))
+    fmt = args.format
+    if fmt == "scxml":
+        out: str | bytes = to_scxml(spec)
+    else:
+        d = dg.diagram(spec, highlight=args.highlight)
+        if fmt == "mermaid":
+            out = dg.to_mermaid(d)
+        elif fmt == "plantuml":
+            out = dg.to_plantuml(d)
+        elif fmt == "table":
+            out = dg.to_table(d)
+        elif fmt == "dot":
+            out = dg.to_dot(d)
+        else:
+            if fmt == "png" and args.output in (None, "-") and sys.stdout.isatty():
+                raise SpecError("--format png writes binary data: give -o FILE.png",
+                                source="command line")
+            out = dg.render_graphviz(dg.to_dot(d), fmt)
+    if args.output in (None, "-"):
+        if isinstance(out, bytes):
+            sys.stdout.buffer.write(out)
+        else:
+            sys.stdout.write(out)
+    else:
+        path = Path(args.output)
+        try:
+            if isinstance(out, bytes):
+                path.write_bytes(out)
+            else:
+                path.write_text(out, encoding="utf-8")
+        except OSError as exc:
+            raise SpecError(f"cannot write {path}: {exc.strerror}", source="command line") from None
+        print(f"wrote {path} ({fmt}, {len(out)} bytes)", file=sys.stderr)
+    return EXIT_OK
+
+
 # --------------------------------------------------------------------------- demo
 
 def _cmd_demo(args: argparse.Namespace) -> int:
@@ -158,6 +203,19 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--json", action="store_true", help="print one JSON object per spec")
     v.set_defaults(func=_cmd_verify)
 
+    g = sub.add_parser("diagram", help="draw a spec's state diagram or export it",
+                       description="Generate a state diagram or an interchange file from a spec "
+                       "(no running machine involved). svg and png need Graphviz's dot program; "
+                       "the other formats need nothing.")
+    g.add_argument("spec", help="spec file (or built-in name: ioi, av_ioi)")
+    g.add_argument("--format", "-f", choices=FORMATS, default="dot", help="output format (default dot)")
+    g.add_argument("-o", "--output", metavar="FILE", help="write to FILE instead of standard output")
+    g.add_argument("--highlight", metavar="STATE",
+                   help="mark one state, e.g. the robot-level state of a running robot")
+    g.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                   help="override a spec parameter (repeatable)")
+    g.set_defaults(func=_cmd_diagram)
+
     d = sub.add_parser("demo", help="run a scripted two-person scene and print IoI events",
                        description="Run a scripted two-person scene through the robot-level "
                        "machine and print every transition and IoI detection as it happens.")
@@ -172,6 +230,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = ap.parse_args(argv)
     try:
         return int(args.func(args))
+    except ToolMissingError as exc:
+        print(f"ioi {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_MISSING_TOOL
     except IoIError as exc:
         print(f"ioi {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
