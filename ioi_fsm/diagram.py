@@ -148,7 +148,7 @@ def pretty(e: ex.Expr) -> str:
         if isinstance(x, ex.And):
             s = " ∧ ".join(go(i, 2) for i in x.items)
             return s if prec <= 2 else f"({s})"
-        s = " ∨ ".join(go(i, 1) for i in x.items)
+        s = " ∨ ".join(go(i, 3) for i in x.items)  # (a ∧ b) ∨ c: brackets for readers
         return s if prec <= 1 else f"({s})"
     return go(e, 0)
 

@@ -453,6 +453,6 @@ def to_text(e: Expr) -> str:
         if isinstance(x, And):
             s = " and ".join(go(i, 2) for i in x.items)
             return s if prec <= 2 else f"({s})"
-        s = " or ".join(go(i, 1) for i in x.items)
+        s = " or ".join(go(i, 3) for i in x.items)  # (a and b) or c: brackets for readers
         return s if prec <= 1 else f"({s})"
     return go(e, 0)

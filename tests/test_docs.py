@@ -1,0 +1,82 @@
+"""Docs that cannot drift: generated files are current (they are also the renderers' golden
+files), and the shell commands shown in the README and docs run as shown.
+(The Python examples in README.md and docs/*.md run as doctests: see pyproject.toml.)"""
+
+from __future__ import annotations
+
+import importlib.util
+import re
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from conftest import ROOT
+
+spec_ = importlib.util.spec_from_file_location("docs_generate", ROOT / "docs" / "generate.py")
+assert spec_ is not None and spec_.loader is not None
+generate = importlib.util.module_from_spec(spec_)
+spec_.loader.exec_module(generate)
+
+
+@pytest.mark.parametrize("path", sorted(generate.text_artifacts()), ids=lambda p: str(p.relative_to(ROOT)))
+def test_generated_file_is_current(path: Path) -> None:
+    """Golden files and docs in one: regenerate with `make docs` after changing a spec or a renderer."""
+    want = generate.text_artifacts()[path]
+    assert path.exists(), f"{path.relative_to(ROOT)} is missing: run `make docs`"
+    assert path.read_text(encoding="utf-8") == want, f"{path.relative_to(ROOT)} is stale: run `make docs`"
+
+
+@pytest.mark.parametrize("name", generate.SPECS)
+def test_committed_svg_was_drawn_from_the_current_dot(name: str) -> None:
+    base = ROOT / "docs" / "diagrams" / name
+    assert generate.svg_is_current(base.with_suffix(".svg"), base.with_suffix(".dot").read_text()), \
+        f"docs/diagrams/{name}.svg is stale: run `make docs` (needs Graphviz)"
+
+
+def test_stale_files_are_detected(tmp_path, monkeypatch) -> None:
+    svg = tmp_path / "x.svg"
+    svg.write_text("<!-- drawn from DOT sha256 " + "0" * 64 + " -->\n<svg/>")
+    assert not generate.svg_is_current(svg, "digraph {}")
+    assert generate.replace_block(f"a\n{generate.BEGIN}\nold\n{generate.END}\nb", "new") == \
+        f"a\n{generate.BEGIN}\nnew\n{generate.END}\nb"
+
+
+def test_model_page_cites_every_equation_and_backward_transition() -> None:
+    text = (ROOT / "docs" / "model.md").read_text()
+    block = text.split(generate.BEGIN)[1].split(generate.END)[0]
+    for cite in ("eq. (2)", "eq. (3)", "eqs. (4)-(5)", "eq. (6)", "IV-A (backward)", "IV-B (backward)"):
+        assert cite in block
+    for name in ("speech_lost", "no_frontal_face", "gaze_lost", "gaze_held", "gaze_ioi", "audio_ioi"):
+        assert re.search(rf"`{name}` \| `[^`]+` \| spec/ioi\.yaml:\d+ \|", block)
+
+
+def shell_examples() -> list[tuple[str, str]]:
+    """Every `.venv/bin/ioi ...` line in the README's and docs' sh blocks."""
+    found = []
+    for md in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]:
+        for block in re.findall(r"```sh\n(.*?)```", md.read_text(), re.S):
+            for line in block.splitlines():
+                cmd = line.split("#", 1)[0].strip()
+                if cmd.startswith(".venv/bin/ioi "):
+                    found.append((md.name, cmd))
+    return found
+
+
+@pytest.mark.parametrize("where, cmd", shell_examples(), ids=[c for _, c in shell_examples()])
+def test_shell_example_runs(where: str, cmd: str, tmp_path: Path) -> None:
+    exe = Path(sys.executable).parent / "ioi"
+    if not exe.exists():
+        pytest.skip("console script not installed")
+    argv = shlex.split(cmd)
+    argv[0] = str(exe)
+    for i, a in enumerate(argv[:-1]):  # outputs go to a temporary folder, not into the repository
+        if a in ("-o", "--output"):
+            argv[i + 1] = str(tmp_path / Path(argv[i + 1]).name)
+    if any(a in ("svg", "png") for a in argv) and not __import__("shutil").which("dot"):
+        pytest.skip("Graphviz's dot is not installed")
+    r = subprocess.run(argv, cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, f"{where}: {cmd}\n{r.stdout[-2000:]}\n{r.stderr[-2000:]}"
+    assert "Traceback" not in r.stderr
