@@ -255,10 +255,10 @@ def to_mermaid(d: Diagram) -> str:
     """Mermaid ``stateDiagram-v2``; renders on GitHub and most Markdown viewers."""
     out = ["---", f"title: {d.name}", "---", "stateDiagram-v2", "    direction LR"]
     for s in d.states:
-        desc = "goal: IoI detected" if s.goal else ("initial" if s.initial else "")
-        if s.restarts:
-            desc += ("; " if desc else "") + "restarts " + ", ".join(s.restarts)
-        out.append(f"    {s.name} : {s.name}" + (f"<br/>{desc}" if desc else ""))
+        lines = [s.name, *(["goal (IoI detected)"] if s.goal else []),
+                 *(["initial"] if s.initial else []),
+                 *([f"restarts {', '.join(s.restarts)}"] if s.restarts else [])]
+        out.append(f"    {s.name} : " + "<br/>".join(_mermaid_text(x) for x in lines))
     initial = next(s for s in d.states if s.initial)
     out.append(f"    [*] --> {initial.name}")
     for t in d.transitions:

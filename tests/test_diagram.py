@@ -51,6 +51,10 @@ def test_mermaid_names_every_state_and_transition_once(spec) -> None:
     states = {s.name for s in spec.states}
     assert all(a in states and b in states for a, b, _ in edges)
     assert mmd.count("[*] --> monitoring") == 1
+    # ';' ends a Mermaid statement anywhere on a line (it once split a state description into
+    # stray states when the diagram was rendered): only the entity '#59;' may contain one
+    body = mmd.split("stateDiagram-v2", 1)[1]
+    assert ";" not in re.sub(r"#\d+;", "", body)
 
 
 def test_plantuml_and_table_cover_the_spec(spec) -> None:
