@@ -23,25 +23,20 @@ bench: $(VENV)/.test          ## engine vs transitions adapter, and verify time
 docs: $(VENV)/.core sysdeps   ## regenerate the diagrams and generated tables under docs/
 	$(BIN)/python docs/generate.py
 
-# Graphviz draws the SVG/PNG diagrams; installed with apt-get when running as root
-# (as CI does), otherwise the tests that need it are skipped and say so.
+# Graphviz draws the SVG/PNG diagrams and PlantUML checks the PlantUML output; both are
+# installed with apt-get when running as root (as CI does). Without them the tests that
+# need them are skipped, and say so.
 sysdeps:
-	@command -v dot >/dev/null 2>&1 || { [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null && \
-	  { apt-get update -q >/dev/null && apt-get install -y -q graphviz >/dev/null; } ; } || \
-	  echo "note: Graphviz (dot) is not installed: SVG/PNG tests will be skipped"
-
-$(BIN)/python:
-	$(PYTHON) -m venv $(VENV) || { [ "$$(id -u)" = 0 ] && apt-get update -q && \
-	  apt-get install -y -q python3-venv && $(PYTHON) -m venv $(VENV); }
-	$(BIN)/python -m pip install -q --upgrade pip
-
-$(VENV)/.core: pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install -q -e .
-	touch $@
-
-$(VENV)/.test: pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install -q -e '.[test]'
-	touch $@ $(VENV)/.core
+	@missing=""; command -v dot >/dev/null 2>&1 || missing="graphviz"; \
+	command -v plantuml >/dev/null 2>&1 || missing="$$missing plantuml"; \
+	if [ -n "$$missing" ]; then \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	    echo "installing Debian packages:$$missing"; \
+	    apt-get update -q >/dev/null && \
+	    apt-get install -y -q --no-install-recommends $$missing >/dev/null || \
+	    echo "note: could not install$$missing: the tests that need them will be skipped"; \
+	  else echo "note: not installed:$$missing (tests that need them will be skipped)"; fi; \
+	fi
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache .mypy_cache .ruff_cache .hypothesis

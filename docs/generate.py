@@ -46,7 +46,16 @@ def text_artifacts() -> dict[Path, str]:
             "# State diagrams", "",
             "Generated from the specs by `ioi diagram` (see [spec-format.md](spec-format.md)); "
             "the audio path is dashed, the vision-only path bold, transitions back toward "
-            "monitoring dotted.", ""]
+            "monitoring dotted.", "",
+            "The SCXML files use the ECMAScript data model. Send one `observe` event per frame "
+            "with `_event.data = {t, s, f, h, e}` (absent inputs take their defaults). Timers are "
+            "data-model values kept in step with the frame time (`NAME_start`, `NAME`), not "
+            "`<send delay>`: delayed events would need a clock inside the interpreter, while the "
+            "machine's time is the observation's. Every spec transition is an eventless "
+            "transition whose `cond` is its guard, so one macrostep is one engine step; entering "
+            "the initial state clears `step_open`, which the transitions out of it require, so "
+            "entering it ends the step as in the engine; each transition `<log>`s its name. The "
+            "test suite runs these files on a small SCXML interpreter against the engine.", ""]
     for name in SPECS:
         spec = load(name)
         d = diagram(spec)

@@ -141,3 +141,19 @@ def test_cli_formats(capsys, tmp_path) -> None:
     assert target.read_text().startswith("---\ntitle: ioi")
     assert main(["diagram", "ioi", "-o", str(tmp_path / "no" / "dir.dot")]) == 2
     assert "cannot write" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(shutil.which("plantuml") is None, reason="PlantUML is not installed")
+def test_plantuml_renders(spec, tmp_path) -> None:
+    """The real PlantUML accepts the output (and refuses a broken file, so the check bites)."""
+    import subprocess
+    good, bad = tmp_path / "good.puml", tmp_path / "bad.puml"
+    good.write_text(to_plantuml(diagram(spec)))
+    bad.write_text("@startuml\nmonitoring -[#zz,,]-> : :\n@enduml\n")
+    r = subprocess.run(["plantuml", "-tsvg", "-failfast2", str(good)], capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert (tmp_path / "good.svg").read_text().count("<svg") == 1
+    r = subprocess.run(["plantuml", "-tsvg", "-failfast2", str(bad)], capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode != 0
