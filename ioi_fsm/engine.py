@@ -216,7 +216,7 @@ class Machine:
         """Timer values at ``t`` (default: the last step's time)."""
         return self.program.timer_values(self.t if t is None else t, self.starts)
 
-    def step(self, t: float, obs: Observation) -> tuple[Event, ...]:
+    def step(self, t: float, obs: Observation) -> tuple[Event, ...]:  # noqa: C901 - hot path
         """Advance to time ``t`` with observation ``obs``; return the transitions taken."""
         try:  # check_time(), inlined on the hot path
             ok = t >= self.t and t - t == 0  # false for NaN and infinities
@@ -225,19 +225,20 @@ class Machine:
         if not ok:
             _bad_time(t, self.t, self.person)
         p = self.program
-        bits = obs if type(obs) is int and 0 <= obs < p.n_bits else p.encode(obs)
-        run = p.run_mask[bits]
+        if type(obs) is not int or not 0 <= obs < p.n_bits:
+            obs = p.encode(obs)
+        run = p.run_mask[obs]
         if run != self.running:
             starts = self.starts
             for i in p.flip(run ^ self.running):
                 starts[i] = t if (run >> i) & 1 else None
             self.running = run
         self.t = t
-        self.bits = bits
-        entry = p.table[self.mode][bits]
+        self.bits = obs
+        entry = p.table[self.mode][obs]
         if entry is None:
             return ()
-        return self._fire(entry, t, bits)
+        return self._fire(entry, t, obs)
 
     def _fire(self, entry: Any, t: float, bits: int) -> tuple[Event, ...]:
         p = self.program

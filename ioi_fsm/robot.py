@@ -65,6 +65,7 @@ class Robot:
         self._rank = {p: i for i, p in enumerate(self.path_priority)}
         self.t = float("-inf")
         self._machines: dict[str, Machine] = {}
+        self._order: list[str] = []  # sorted(self._machines), kept up to date
         self._first_seen: dict[str, float] = {}
         self._entered: dict[str, tuple[float, str | None]] = {}  # in goal: (time, path)
         self.focus: str | None = None
@@ -99,17 +100,20 @@ class Robot:
         machines = self._machines
         absent = p.absent_bits
         out: list[Event | FocusEvent] = []
-        ids = sorted(machines.keys() | frame.keys())
-        gone: list[str] = []
-        for pid in ids:
-            m = machines.get(pid)
-            if m is None:
+        if frame.keys() == machines.keys():  # the usual frame: the same people as before
+            ids = self._order
+        else:
+            for pid in frame.keys() - machines.keys():
                 if not isinstance(pid, str):
                     raise TypeError(f"person ids must be strings, got {pid!r}")
-                m = machines[pid] = Machine(p, person=pid, t=t)
+                machines[pid] = Machine(p, person=pid, t=t)
                 self._first_seen[pid] = t
-            obs = frame.get(pid, absent)
-            events = m.step(t, obs)
+            ids = self._order = sorted(machines)
+        gone: list[str] = []
+        initial = p.initial
+        for pid in ids:
+            m = machines[pid]
+            events = m.step(t, frame.get(pid, absent))
             if events:
                 out.extend(events)
                 was = pid in self._entered
@@ -119,12 +123,14 @@ class Robot:
                     self._entered[pid] = (t, ev.path)
                 elif was and not now:  # a step cannot leave and re-enter a state
                     del self._entered[pid]
-            if m.mode == p.initial and pid not in frame:
+            if m.mode == initial and pid not in frame:
                 gone.append(pid)
         self.t = t
-        for pid in gone:
-            del machines[pid]
-            del self._first_seen[pid]
+        if gone:
+            for pid in gone:
+                del machines[pid]
+                del self._first_seen[pid]
+            self._order = sorted(machines)
         if self.focus is not None and self.focus not in self._entered:
             out.append(FocusEvent(t, None, self.focus, None))
             self.focus = None
@@ -161,6 +167,7 @@ class Robot:
                 if m.person is None:
                     raise SnapshotError("a robot snapshot holds a machine without a person id")
                 r._machines[m.person] = m
+                r._order = sorted(r._machines)
                 r._first_seen[m.person] = item["first_seen"]
                 if item["entered"] is not None:
                     r._entered[m.person] = (item["entered"][0], item["entered"][1])

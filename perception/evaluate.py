@@ -1,0 +1,199 @@
+"""Evaluation: event-level matching of IoI detections against ground-truth intervals.
+
+A detection of person p at time t is a true positive when it falls in a ground-truth
+interval of p, from the interval's start to its end plus ``tolerance`` (default 1.0 s).
+Each interval and each detection matches at most once; unmatched detections are false
+positives, unmatched intervals false negatives. Matching takes detections in time order
+and gives each the open interval (of that person, containing it) that ends first, which
+is a maximum matching for points against intervals. Latency is detection time minus the
+interval's start.
+
+Where a detector exposes a per-frame score (the probabilistic detectors do), the
+frame-level AUROC is computed too: every person-frame is labelled positive when it lies
+inside one of that person's intervals.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from .trace import Truth
+
+__all__ = ["Detection", "Matching", "Scores", "match", "auroc", "percentile", "KEYS"]
+
+KEYS = ("precision", "recall", "f1", "tp", "fp", "fn", "latency_median_s", "latency_p90_s",
+        "false_alarms_per_hour")
+
+
+@dataclass(frozen=True)
+class Detection:
+    person: str
+    t: float
+    path: str | None
+
+
+@dataclass(frozen=True)
+class Matching:
+    tp: list[tuple[Detection, Truth]]
+    fp: list[Detection]
+    fn: list[Truth]
+
+
+def match(detections: Iterable[Detection], truths: Iterable[Truth], *, tolerance: float = 1.0) -> Matching:
+    by_person: dict[str, list[Truth]] = {}
+    for tr in truths:
+        by_person.setdefault(tr.person, []).append(tr)
+    used: set[int] = set()
+    tp: list[tuple[Detection, Truth]] = []
+    fp: list[Detection] = []
+    for d in sorted(detections, key=lambda d: (d.t, d.person)):
+        open_ = [tr for tr in by_person.get(d.person, ())
+                 if id(tr) not in used and tr.start <= d.t <= tr.end + tolerance]
+        if open_:
+            best = min(open_, key=lambda tr: (tr.end, tr.start))
+            used.add(id(best))
+            tp.append((d, best))
+        else:
+            fp.append(d)
+    fn = [tr for trs in by_person.values() for tr in trs if id(tr) not in used]
+    return Matching(tp, fp, sorted(fn, key=lambda tr: (tr.start, tr.person)))
+
+
+def percentile(values: Sequence[float], q: float) -> float | None:
+    """Linear-interpolation percentile (numpy's default), None for no values."""
+    if not values:
+        return None
+    xs = sorted(values)
+    pos = (len(xs) - 1) * q / 100.0
+    lo, hi = math.floor(pos), math.ceil(pos)
+    return xs[lo] + (xs[hi] - xs[lo]) * (pos - lo)
+
+
+def auroc(scores: Sequence[float], labels: Sequence[bool]) -> float | None:
+    """Area under the ROC curve (Mann-Whitney U with ties counted half); None without both classes."""
+    pairs = sorted(zip(scores, labels))
+    n_pos = sum(1 for _, y in pairs if y)
+    n_neg = len(pairs) - n_pos
+    if n_pos == 0 or n_neg == 0:
+        return None
+    rank_sum = 0.0
+    i = 0
+    while i < len(pairs):
+        j = i
+        while j + 1 < len(pairs) and pairs[j + 1][0] == pairs[i][0]:
+            j += 1
+        mid = (i + j) / 2 + 1  # average 1-based rank of the tied block
+        rank_sum += mid * sum(1 for k in range(i, j + 1) if pairs[k][1])
+        i = j + 1
+    return (rank_sum - n_pos * (n_pos + 1) / 2) / (n_pos * n_neg)
+
+
+@dataclass
+class Scores:
+    """Totals over one or many traces."""
+    tp: int = 0
+    fp: int = 0
+    fn: int = 0
+    latencies: list[float] = field(default_factory=list)
+    duration_s: float = 0.0
+    frames: int = 0
+    person_frames: int = 0
+    traces: int = 0
+    skipped_lines: int = 0
+    by_kind: dict[str, list[int]] = field(default_factory=dict)   # kind -> [detected, total]
+    frame_scores: list[float] = field(default_factory=list)
+    frame_labels: list[bool] = field(default_factory=list)
+
+    def add(self, m: Matching) -> None:
+        self.tp += len(m.tp)
+        self.fp += len(m.fp)
+        self.fn += len(m.fn)
+        self.latencies += [d.t - tr.start for d, tr in m.tp]
+        for _d, tr in m.tp:
+            self.by_kind.setdefault(tr.kind, [0, 0])[0] += 1
+            self.by_kind[tr.kind][1] += 1
+        for tr in m.fn:
+            self.by_kind.setdefault(tr.kind, [0, 0])[1] += 1
+
+    @property
+    def precision(self) -> float | None:
+        return self.tp / (self.tp + self.fp) if self.tp + self.fp else None
+
+    @property
+    def recall(self) -> float | None:
+        return self.tp / (self.tp + self.fn) if self.tp + self.fn else None
+
+    @property
+    def f1(self) -> float | None:
+        p, r = self.precision, self.recall
+        if p is None or r is None:
+            return None
+        return 2 * p * r / (p + r) if p + r else 0.0
+
+    def to_json(self) -> dict[str, Any]:
+        hours = self.duration_s / 3600
+        lat = self.latencies
+        out: dict[str, Any] = {
+            "precision": self.precision, "recall": self.recall, "f1": self.f1,
+            "tp": self.tp, "fp": self.fp, "fn": self.fn,
+            "latency_median_s": statistics.median(lat) if lat else None,
+            "latency_p90_s": percentile(lat, 90),
+            "false_alarms_per_hour": self.fp / hours if hours > 0 else None,
+            "frame_auroc": auroc(self.frame_scores, self.frame_labels) if self.frame_scores else None,
+            "recall_by_kind": {k: v[0] / v[1] for k, v in sorted(self.by_kind.items()) if v[1]},
+            "traces": self.traces, "frames": self.frames, "person_frames": self.person_frames,
+            "duration_s": self.duration_s, "skipped_lines": self.skipped_lines,
+        }
+        return out
+
+
+def evaluate_stream(detector: Any, frames: Iterable[tuple[float, list[dict[str, Any]], list[dict[str, Any]]]],
+                    *, on_event: Any = None) -> tuple[list[Detection], int, int]:
+    """Run a detector over validated frames: (IoI detections, frames, person-frames)."""
+    from ioi_fsm import Event
+
+    detections: list[Detection] = []
+    n = pf = 0
+    process = detector.process
+    for t, persons, sounds in frames:
+        n += 1
+        pf += len(persons)
+        events = process(t, persons, sounds)
+        if events:
+            for e in events:
+                if type(e) is Event and e.detected:
+                    detections.append(Detection(e.person, e.t, e.path))
+            if on_event is not None:
+                on_event(t, events)
+    return detections, n, pf
+
+
+def evaluate_files(paths: Sequence[Any], make_detector: Any, *, tolerance: float = 1.0,
+                   skip_bad_lines: bool = False, on_trace: Any = None, on_event: Any = None) -> Scores:
+    """Evaluate one fresh detector (``make_detector()``) per trace file; totals over all of them.
+
+    ``on_trace(path, reader, matching)`` is called after each trace; ``on_event(path, t, events)``
+    for every frame with events.
+    """
+    from .trace import TraceReader
+
+    scores = Scores()
+    for path in paths:
+        reader = TraceReader(path, skip_bad_lines=skip_bad_lines)
+        det = make_detector()
+        cb = (lambda t, ev, _p=path: on_event(_p, t, ev)) if on_event is not None else None
+        detections, n, pf = evaluate_stream(det, reader, on_event=cb)
+        m = match(detections, reader.truths, tolerance=tolerance)
+        scores.add(m)
+        scores.frames += n
+        scores.person_frames += pf
+        scores.duration_s += reader.duration
+        scores.traces += 1
+        scores.skipped_lines += len(reader.skipped)
+        if on_trace is not None:
+            on_trace(path, reader, m)
+    return scores
