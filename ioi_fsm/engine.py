@@ -103,9 +103,13 @@ class Program:
         self.tr_path = tuple(t.path for t in tr)
         self._decoded = tuple(MappingProxyType(spec.decode(b)) for b in range(self.n_bits))
         # table[state][bits]: None = stay; int = take that transition; tuple = candidates
+        # clocks[state][bits]: the (timer, constant) pairs of the candidates' comparisons; with
+        # the inputs unchanged, no candidate can change its value before some start + constant
         table: list[list[Any]] = []
+        clocks: list[list[tuple[tuple[int, float], ...]]] = []
         for s in spec.states:
             row: list[Any] = []
+            crow: list[tuple[tuple[int, float], ...]] = []
             for bits in range(self.n_bits):
                 cands = []
                 for t in spec.transitions_from(s.name):
@@ -119,8 +123,11 @@ class Program:
                     row.append(cands[0][1])
                 else:
                     row.append(tuple((ex.compile_timed(r), i) for r, i in cands))
+                crow.append(tuple(sorted({(a.index, a.value) for r, _ in cands for a in ex.atoms(r)})))
             table.append(row)
+            clocks.append(crow)
         self.table = tuple(tuple(r) for r in table)
+        self.clocks = tuple(tuple(r) for r in clocks)
 
     def flip(self, changed: int) -> tuple[int, ...]:
         f = self._flip.get(changed)
@@ -183,7 +190,7 @@ class Machine:
     then. Without it the machine behaves as if created at its first step.
     """
 
-    __slots__ = ("program", "person", "mode", "t", "bits", "running", "starts")
+    __slots__ = ("program", "person", "mode", "t", "bits", "running", "starts", "quiet")
 
     def __init__(self, program: Program | Spec, *, person: str | None = None,
                  t: float | None = None) -> None:
@@ -191,6 +198,7 @@ class Machine:
             program = Program(program)
         self.program = program
         self.person = person
+        self.quiet = -math.inf  # until then, with the same inputs, no transition can fire
         self.mode = program.initial
         self.bits = program.absent_bits
         n = len(program.timer_names)
@@ -224,6 +232,9 @@ class Machine:
             ok = False
         if not ok:
             _bad_time(t, self.t, self.person)
+        if obs == self.bits and t < self.quiet and type(obs) is int:
+            self.t = t  # same inputs, before any timer comparison can change: nothing fires
+            return ()
         p = self.program
         if type(obs) is not int or not 0 <= obs < p.n_bits:
             obs = p.encode(obs)
@@ -237,6 +248,7 @@ class Machine:
         self.bits = obs
         entry = p.table[self.mode][obs]
         if entry is None:
+            self.quiet = math.inf
             return ()
         return self._fire(entry, t, obs)
 
@@ -260,10 +272,38 @@ class Machine:
             for i in p.resets[target]:
                 starts[i] = t if (self.running >> i) & 1 else None
             if target == p.initial:
+                mode = -1 - mode  # the step ended on entering the initial state
                 break
             entry = p.table[target][bits]
-        self.mode = mode
+        if mode < 0:  # transitions out of the initial state are evaluated next step
+            self.mode = -1 - mode
+            self.quiet = t
+        else:
+            self.mode = mode
+            self.quiet = self._next_change(t, p.clocks[mode][bits])
         return tuple(events)
+
+    def _next_change(self, t: float, clocks: tuple[tuple[int, float], ...]) -> float:
+        """How long, with the same inputs, the current candidates surely stay disabled.
+
+        A running timer only grows, so a comparison ``timer op c`` can change only when the
+        timer crosses c, at ``start + c``; once well past it, it never changes again. A margin
+        covers float rounding: a crossing within the margin of ``t`` forces a full step next
+        time (returns ``t``), a later one bounds the quiet time (less the margin)."""
+        quiet = math.inf
+        starts = self.starts
+        for i, c in clocks:
+            s = starts[i]
+            if s is None:
+                continue  # a stopped timer stays 0 until the inputs change
+            when = s + c
+            margin = 1e-9 + 1e-12 * abs(when)
+            if when > t + margin:
+                if when - margin < quiet:
+                    quiet = when - margin
+            elif when >= t - margin:
+                return t
+        return quiet
 
     # ----------------------------------------------------------------- state values
 

@@ -95,7 +95,12 @@ class Robot:
 
     def step(self, t: float, frame: Mapping[str, Observation]) -> list[Event | FocusEvent]:
         """Step every known and every newly seen person at time ``t``."""
-        check_time(t, self.t)
+        try:  # check_time(t, self.t), inlined on the hot path
+            ok = t >= self.t and t - t == 0
+        except TypeError:
+            ok = False
+        if not ok:
+            check_time(t, self.t)
         p = self.program
         machines = self._machines
         absent = p.absent_bits

@@ -31,9 +31,11 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields, replace
-from typing import Any
+from typing import Any, NamedTuple
 
-__all__ = ["PerceptionConfig", "Debounce", "sound_vector", "localize", "is_frontal", "Association"]
+from .trace import Person, Sound
+
+__all__ = ["PerceptionConfig", "Debounce", "debounce", "sound_vector", "localize", "is_frontal", "Association"]
 
 
 @dataclass(frozen=True)
@@ -76,9 +78,23 @@ class PerceptionConfig:
         return replace(self, **changes)
 
 
+def debounce(out: bool, since: float | None, raw: bool, t: float, on: float, off: float
+             ) -> tuple[bool, float | None]:
+    """One step of the hysteresis filter: (output, time the raw value began to differ from it).
+
+    The output follows ``raw`` once ``raw`` has differed from it for ``on`` seconds (to switch
+    on) or ``off`` seconds (to switch off)."""
+    if raw is out:
+        return out, None
+    if since is None:
+        since = t
+    if t - since >= (on if raw else off):
+        return raw, None
+    return out, since
+
+
 class Debounce:
-    """Hysteresis over time: the output follows the raw detection only once the raw value has
-    differed from it for ``on`` seconds (to switch on) or ``off`` seconds (to switch off)."""
+    """The hysteresis filter of :func:`debounce` as an object."""
 
     __slots__ = ("on", "off", "out", "since")
 
@@ -88,42 +104,35 @@ class Debounce:
         self.since: float | None = None
 
     def update(self, t: float, raw: bool) -> bool:
-        if raw is self.out:
-            self.since = None
-            return raw
-        if self.since is None:
-            self.since = t
-        if t - self.since >= (self.on if raw else self.off):
-            self.out = raw
-            self.since = None
+        self.out, self.since = debounce(self.out, self.since, raw, t, self.on, self.off)
         return self.out
 
 
-def sound_vector(sound: Mapping[str, Any]) -> tuple[float, float, float, bool]:
+def sound_vector(sound: Sound) -> tuple[float, float, float, bool]:
     """(x, y, z, planar) unit direction of a sound; planar when it has no elevation (a horizontal
     bearing only: localization then compares bearings in the horizontal plane)."""
-    az = sound.get("azimuth_deg")
+    az = sound.azimuth_deg
     if az is not None:
-        el = sound.get("elevation_deg")
+        el = sound.elevation_deg
         a = math.radians(az)
         if el is None:
             return math.cos(a), math.sin(a), 0.0, True
         e = math.radians(el)
         return math.cos(e) * math.cos(a), math.cos(e) * math.sin(a), math.sin(e), False
-    x, y, z = sound["direction"]
+    assert sound.direction is not None
+    x, y, z = sound.direction
     n = math.sqrt(x * x + y * y + z * z)
     return x / n, y / n, z / n, False
 
 
-@dataclass(frozen=True)
-class Association:
+class Association(NamedTuple):
     """Where one sound went: ``person`` (None: rejected), the angle to the best candidate."""
     person: str | None
     candidate: str | None   # the argmax of eq. (1), even when rejected
     angle_deg: float        # angle between the candidate and the sound (nan: nobody to pick)
 
 
-def localize(positions: Sequence[tuple[str, float, float, float]], sound: Mapping[str, Any],
+def localize(positions: Sequence[tuple[str, float, float, float]], sound: Sound,
              delta_l_deg: float = 15.0, metric: str = "dot") -> Association:
     """Eq. (1): X_hat = argmax_i <X_i, S>, rejected when angle(X_hat, S) > delta_l.
 
@@ -149,15 +158,15 @@ def localize(positions: Sequence[tuple[str, float, float, float]], sound: Mappin
     return Association(best if angle <= delta_l_deg else None, best, angle)
 
 
-def is_frontal(person: Mapping[str, Any], yaw_max_deg: float = 20.0, pitch_max_deg: float = 25.0) -> bool:
+def is_frontal(person: Person, yaw_max_deg: float = 20.0, pitch_max_deg: float = 25.0) -> bool:
     """The frontal-face decision: the detector's ``frontal`` verdict when given, otherwise
     ``|yaw| <= yaw_max`` and ``|pitch| <= pitch_max`` (a missing pitch is not checked); no
     face fields at all means no face was seen."""
-    fr = person.get("frontal")
+    fr = person.frontal
     if fr is not None:
-        return bool(fr)
-    yaw = person.get("yaw_deg")
+        return fr
+    yaw = person.yaw_deg
     if yaw is None:
         return False
-    pitch = person.get("pitch_deg")
+    pitch = person.pitch_deg
     return abs(yaw) <= yaw_max_deg and (pitch is None or abs(pitch) <= pitch_max_deg)

@@ -24,20 +24,23 @@ from typing import Any
 
 from ioi_fsm import Event, FocusEvent, Program, Robot, Spec
 
-from .cues import Association, Debounce, PerceptionConfig, localize
-from .trace import check_frame
+from .cues import Association, PerceptionConfig, debounce, localize
+from .trace import Person, Sound, check_frame
 
 __all__ = ["Detector"]
 
 
 class _Track:
-    __slots__ = ("pos", "h", "f", "s")
+    """One person's last position and debounced cues (output, and when the raw cue began
+    to differ from it; see :func:`debounce`)."""
+    __slots__ = ("pos", "h", "hs", "f", "fs", "s", "ss")
 
-    def __init__(self, cfg: PerceptionConfig) -> None:
-        self.pos: list[float] = [0.0, 0.0, 0.0]  # last seen position
-        self.h = Debounce(cfg.h_on, cfg.h_off)
-        self.f = Debounce(cfg.f_on, cfg.f_off)
-        self.s = Debounce(cfg.s_on, cfg.s_off)
+    def __init__(self) -> None:
+        self.pos: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self.h = self.f = self.s = False
+        self.hs: float | None = None
+        self.fs: float | None = None
+        self.ss: float | None = None
 
 
 class Detector:
@@ -58,8 +61,11 @@ class Detector:
         self.config = cfg
         self.program = program
         self.robot = Robot(program, path_priority=path_priority)
-        self._bit = {n: 1 << names.index(n) for n in ("s", "f", "h")}
         self._bit_e = 1 << names.index("e") if "e" in names else 0
+        # everything the per-frame code reads, in one tuple (one load per frame)
+        self._consts = (1 << names.index("s"), 1 << names.index("f"), 1 << names.index("h"),
+                        cfg.yaw_max_deg, cfg.pitch_max_deg, cfg.h_on, cfg.h_off, cfg.f_on,
+                        cfg.f_off, cfg.s_on, cfg.s_off, cfg.delta_l_deg, cfg.metric)
         self._tracks: dict[str, _Track] = {}
         self.t = -math.inf
         self.last_associations: list[Association] = []
@@ -68,90 +74,84 @@ class Detector:
     def tracks(self) -> Collection[str]:
         return self._tracks.keys()
 
-    def step(self, t: float, persons: Sequence[Mapping[str, Any]] = (),
-             sounds: Sequence[Mapping[str, Any]] = (), *, end: Collection[str] = ()
+    def step(self, t: float, persons: Sequence[Mapping[str, Any] | Person] = (),
+             sounds: Sequence[Mapping[str, Any] | Sound] = (), *, end: Collection[str] = ()
              ) -> list[Event | FocusEvent]:
-        """One frame (validated first; ValueError names the problem). ``end``: ids whose
-        interaction the application ends in this frame (the spec's input e)."""
+        """One frame, persons and sounds as in ``ioi-trace`` (dicts, or Person/Sound values).
+
+        It is validated first (a ValueError names the problem, and nothing changes).
+        ``end``: ids whose interaction the application ends in this frame (the spec's input e).
+        """
         t, ps, ss = check_frame({"t": t, "persons": list(persons), "sounds": list(sounds)}, self.t)
         return self.process(t, ps, ss, end=end)
 
-    def process(self, t: float, persons: list[dict[str, Any]], sounds: list[dict[str, Any]], *,
+    def process(self, t: float, persons: Sequence[Person], sounds: Sequence[Sound], *,
                 end: Collection[str] = ()) -> list[Event | FocusEvent]:
-        """One frame already validated by :func:`check_frame` (the trace reader does that)."""
-        cfg = self.config
+        """One frame already validated (by :func:`check_frame`, or read by a TraceReader)."""
         tracks = self._tracks
+        (bs, bf, bh, yaw_max, pitch_max, h_on, h_off, f_on, f_off, s_on, s_off, delta_l,
+         metric) = self._consts
         speaking: set[str] | tuple[()] = ()
         if sounds:  # eq. (1) over everyone in view, and those in a dropout at their last position
-            where = [(p["id"], *p["position"]) for p in persons]
-            if len(tracks) > len(persons) or any(p["id"] not in tracks for p in persons):
-                here = {p["id"] for p in persons}
+            where = [(p.id, *p.position) for p in persons]
+            if len(tracks) > len(persons) or any(p.id not in tracks for p in persons):
+                here = {p.id for p in persons}
                 where += [(pid, *tr.pos) for pid, tr in tracks.items() if pid not in here]
-            delta_l = cfg.delta_l_deg
-            assert delta_l is not None
-            self.last_associations = [localize(where, s, delta_l, cfg.metric) for s in sounds]
+            self.last_associations = [localize(where, s, delta_l, metric) for s in sounds]
             speaking = {a.person for a in self.last_associations if a.person is not None}
         elif self.last_associations:
             self.last_associations = []
-        bs, bf, bh = self._bit["s"], self._bit["f"], self._bit["h"]
-        yaw_max, pitch_max = cfg.yaw_max_deg, cfg.pitch_max_deg
         frame: dict[str, int] = {}
+        e_bit = self._bit_e if end else 0
         for p in persons:
-            pid = p["id"]
+            pid = p.id
             tr = tracks.get(pid)
             if tr is None:
-                tr = tracks[pid] = _Track(cfg)
-            tr.pos = p["position"]
-            # each debouncer is updated only when its raw input differs from its output or a
-            # change is pending (otherwise Debounce.update would return at once)
-            d = tr.h
-            if not d.out or d.since is not None:
-                d.update(t, True)
-                if not d.out:
+                tr = tracks[pid] = _Track()
+            tr.pos = p.position
+            # each debouncer steps only when its raw cue differs from its output or a change
+            # is pending (otherwise debounce() would return its inputs unchanged)
+            if not tr.h or tr.hs is not None:
+                tr.h, tr.hs = debounce(tr.h, tr.hs, True, t, h_on, h_off)
+                if not tr.h:
                     continue
             # is_frontal(p, yaw_max, pitch_max), inlined on the hot path
-            raw_f = p.get("frontal")
+            raw_f = p.frontal
             if raw_f is None:
-                yaw = p.get("yaw_deg")
+                yaw = p.yaw_deg
                 if yaw is None:
                     raw_f = False
                 else:
-                    pitch = p.get("pitch_deg")
+                    pitch = p.pitch_deg
                     raw_f = -yaw_max <= yaw <= yaw_max and (pitch is None or -pitch_max <= pitch <= pitch_max)
-            d = tr.f
-            if raw_f is not d.out or d.since is not None:
-                d.update(t, raw_f)
-            bits = bh | bf if d.out else bh
-            d = tr.s
+            if raw_f is not tr.f or tr.fs is not None:
+                tr.f, tr.fs = debounce(tr.f, tr.fs, raw_f, t, f_on, f_off)
             raw_s = pid in speaking
-            if raw_s is not d.out or d.since is not None:
-                d.update(t, raw_s)
-            if d.out:
-                bits |= bs
-            if end and pid in end:
-                bits |= self._bit_e
+            if raw_s is not tr.s or tr.ss is not None:
+                tr.s, tr.ss = debounce(tr.s, tr.ss, raw_s, t, s_on, s_off)
+            bits = (bh | bf if tr.f else bh) | (bs if tr.s else 0)
+            if e_bit and pid in end:
+                bits |= e_bit
             frame[pid] = bits
         if len(tracks) > len(frame):  # tracks not seen in this frame (or not yet confirmed)
-            here = {p["id"] for p in persons}
+            here = {p.id for p in persons}
             gone = []
             for pid, tr in tracks.items():
                 if pid in here:
                     continue
-                if not tr.h.update(t, False):
+                tr.h, tr.hs = debounce(tr.h, tr.hs, False, t, h_on, h_off)
+                if not tr.h:
                     gone.append(pid)
                     continue
-                bits = bh
-                if tr.f.update(t, False):
-                    bits |= bf
-                if tr.s.update(t, pid in speaking):
-                    bits |= bs
-                frame[pid] = bits
+                tr.f, tr.fs = debounce(tr.f, tr.fs, False, t, f_on, f_off)
+                tr.s, tr.ss = debounce(tr.s, tr.ss, pid in speaking, t, s_on, s_off)
+                frame[pid] = (bh | bf if tr.f else bh) | (bs if tr.s else 0)
             for pid in gone:
                 del tracks[pid]
         self.t = t
         return self.robot.step(t, frame)
 
-    def run(self, frames: Iterable[tuple[float, list[dict[str, Any]], list[dict[str, Any]]]]
+    def run(self, frames: Iterable[tuple[float, Sequence[Person], Sequence[Sound]]]
             ) -> Iterator[tuple[float, list[Event | FocusEvent]]]:
         """Offline: (t, events) for every frame of a validated stream (e.g. a TraceReader)."""
         for t, persons, sounds in frames:

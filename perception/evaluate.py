@@ -151,7 +151,7 @@ class Scores:
         return out
 
 
-def evaluate_stream(detector: Any, frames: Iterable[tuple[float, list[dict[str, Any]], list[dict[str, Any]]]],
+def evaluate_stream(detector: Any, frames: Iterable[tuple[float, Sequence[Any], Sequence[Any]]],
                     *, on_event: Any = None) -> tuple[list[Detection], int, int]:
     """Run a detector over validated frames: (IoI detections, frames, person-frames)."""
     from ioi_fsm import Event

@@ -43,7 +43,7 @@ from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
-from .trace import TraceWriter, Truth
+from .trace import Person, Sound, TraceWriter, Truth
 
 __all__ = ["SensorModel", "NOISE_LEVELS", "SCENE_TYPES", "Session", "make_session", "make_suite",
            "write_suite", "PLACES", "RADIO"]
@@ -118,7 +118,7 @@ class Session:
     duration: float
     truths: list[Truth] | None = None                  # with track ids, after frames() ran
 
-    def frames(self) -> Iterator[tuple[float, list[dict[str, Any]], list[dict[str, Any]]]]:
+    def frames(self) -> Iterator[tuple[float, list[Person], list[Sound]]]:
         """The sensor view, frame by frame; fills ``self.truths`` with track ids as it goes."""
         return _render(self)
 
@@ -271,7 +271,7 @@ def make_suite(seed: int = 1, *, sessions: int = 10, per_type: int = 2,
 
 # --------------------------------------------------------------------------- sensors
 
-def _render(s: Session) -> Iterator[tuple[float, list[dict[str, Any]], list[dict[str, Any]]]]:
+def _render(s: Session) -> Iterator[tuple[float, list[Person], list[Sound]]]:
     sm = s.sensors
     rng = random.Random(s.seed * 7919 + 17)
     dt = 1.0 / sm.rate_hz
@@ -286,8 +286,8 @@ def _render(s: Session) -> Iterator[tuple[float, list[dict[str, Any]], list[dict
     k = 0
     while (t := round(k * dt, 6)) < s.duration:
         k += 1
-        persons: list[dict[str, Any]] = []
-        sounds: list[dict[str, Any]] = []
+        persons: list[Person] = []
+        sounds: list[Sound] = []
         true_pos: dict[str, tuple[float, float, float]] = {}
         for who, segs in s.segments.items():
             while ptr[who] < len(segs) - 1 and segs[ptr[who]].t1 <= t:
@@ -318,15 +318,17 @@ def _render(s: Session) -> Iterator[tuple[float, list[dict[str, Any]], list[dict
                 yaw, pitch = _yaw_towards(pos, seg.place1) if seg.place1 != seg.place0 else 90.0, 0.0
             else:
                 yaw, pitch = _yaw_towards(pos, LOOK_TARGETS[seg.look]), -10.0
-            p: dict[str, Any] = {"id": ids[who], "position": [
-                round(x + rng.gauss(0, sm.position_sigma_m), 3),
-                round(y + rng.gauss(0, sm.position_sigma_m), 3),
-                round(z + rng.gauss(0, sm.position_sigma_m), 3)]}
+            position = (round(x + rng.gauss(0, sm.position_sigma_m), 3),
+                        round(y + rng.gauss(0, sm.position_sigma_m), 3),
+                        round(z + rng.gauss(0, sm.position_sigma_m), 3))
             miss = sm.face_miss_prob + sm.face_miss_per_m * max(0.0, dist - 1.0)
             if abs(yaw) < 90.0 and rng.random() >= miss:
-                p["yaw_deg"] = round(yaw + rng.gauss(0, sm.yaw_sigma_deg), 1)
-                p["pitch_deg"] = round(pitch + sm.pitch_bias_deg + rng.gauss(0, sm.pitch_sigma_deg), 1)
-            persons.append(p)
+                persons.append(Person(ids[who], position,
+                                      yaw_deg=round(yaw + rng.gauss(0, sm.yaw_sigma_deg), 1),
+                                      pitch_deg=round(pitch + sm.pitch_bias_deg
+                                                      + rng.gauss(0, sm.pitch_sigma_deg), 1)))
+            else:
+                persons.append(Person(ids[who], position))
             if seg.speaking:
                 miss = sm.speech_miss_prob + sm.speech_miss_per_m * max(0.0, dist - 1.0)
                 if rng.random() >= miss:
@@ -334,7 +336,7 @@ def _render(s: Session) -> Iterator[tuple[float, list[dict[str, Any]], list[dict
         if any(a <= t < b for a, b in radio) and rng.random() >= sm.radio_miss_prob:
             sounds.append(_sound(rng, sm, _bearing(RADIO)))
         if rng.random() < sm.false_sound_rate_hz * dt:
-            sounds.append({"azimuth_deg": round(rng.uniform(-90, 90), 1), "power": 0.2})
+            sounds.append(Sound(azimuth_deg=round(rng.uniform(-90, 90), 1), power=0.2))
         yield t, persons, sounds
     for person, start, end, kind in pending:
         truths.append(Truth(ids[person], start, end, kind))
@@ -352,12 +354,12 @@ def _pitch_to_robot(pos: tuple[float, float, float]) -> float:
     return math.degrees(math.atan2(ROBOT[2] - pos[2], math.hypot(pos[0], pos[1])))
 
 
-def _sound(rng: random.Random, sm: SensorModel, bearing: float) -> dict[str, Any]:
+def _sound(rng: random.Random, sm: SensorModel, bearing: float) -> Sound:
     if rng.random() < sm.doa_outlier_prob:
         az = rng.uniform(-90, 90)
     else:
         az = bearing + rng.gauss(0, sm.doa_sigma_deg)
-    return {"azimuth_deg": round(az, 1), "power": round(rng.uniform(0.5, 1.0), 2)}
+    return Sound(azimuth_deg=round(az, 1), power=round(rng.uniform(0.5, 1.0), 2))
 
 
 # --------------------------------------------------------------------------- files

@@ -25,21 +25,25 @@ import math
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, Annotated, Any, Literal
 
 from ioi_fsm.errors import IoIError
 
-try:  # a faster JSON parser when installed (pip install 'ioi-fsm[perception]')
-    import orjson as _orjson
-except ImportError:  # pragma: no cover - depends on the environment
-    _orjson = None
+try:
+    import msgspec
+except ImportError as exc:  # pragma: no cover - depends on the environment
+    raise ImportError("ioi_fsm.perception needs msgspec: pip install 'ioi-fsm[perception]'") from exc
 
-__all__ = ["TraceError", "Truth", "TraceReader", "TraceWriter", "EventLog", "check_frame",
-           "check_truth", "FORMAT", "VERSION", "TRUTH_KINDS"]
+__all__ = ["TraceError", "Truth", "Person", "Sound", "TraceReader", "TraceWriter", "EventLog",
+           "check_frame", "FORMAT", "VERSION", "TRUTH_KINDS"]
 
 FORMAT, VERSION = "ioi-trace", 1
+HEADER_TEXT = '{"format": "ioi-trace", "version": 1}'
 TRUTH_KINDS = ("speak_and_look", "look")
-_NUM = (int, float)
+
+# A finite number: JSON has no NaN or infinity, and out-of-range exponents are refused.
+Fin = Annotated[float, msgspec.Meta(ge=-1.7e308, le=1.7e308)]
+Id = Annotated[str, msgspec.Meta(min_length=1)]
 
 
 class TraceError(IoIError):
@@ -49,6 +53,47 @@ class TraceError(IoIError):
         self.source, self.line, self.problem = source, line, problem
         loc = source if line is None else f"{source}:{line}"
         super().__init__(f"{loc}: {problem}")
+
+
+class Person(msgspec.Struct, gc=False):
+    """A tracked person in one frame; no face fields (or null) means no face was seen."""
+    id: Id
+    position: tuple[Fin, Fin, Fin]
+    frontal: bool | None = None
+    yaw_deg: Fin | None = None
+    pitch_deg: Fin | None = None
+
+
+class Sound(msgspec.Struct, gc=False):
+    """A sound source: a bearing (with an optional elevation) or a direction vector."""
+    azimuth_deg: Fin | None = None
+    elevation_deg: Fin | None = None
+    power: Fin | None = None
+    direction: tuple[Fin, Fin, Fin] | None = None
+
+
+class _TruthRecord(msgspec.Struct, gc=False):
+    person: Id
+    start: Fin
+    end: Fin
+    kind: Literal["speak_and_look", "look"]
+
+
+class _Line(msgspec.Struct, gc=False):
+    t: Fin | None = None
+    persons: list[Person] | None = None
+    sounds: list[Sound] | None = None
+    truth: _TruthRecord | None = None
+
+
+class _Header(msgspec.Struct):
+    format: str
+    version: int
+    meta: dict[str, Any] = {}
+
+
+_decode_line = msgspec.json.Decoder(_Line).decode
+_decode_header = msgspec.json.Decoder(_Header).decode
 
 
 @dataclass(frozen=True)
@@ -65,161 +110,50 @@ class Truth:
                           "kind": self.kind}}
 
 
-def _finite(v: object) -> bool:
-    return type(v) in _NUM and v == v and v not in (math.inf, -math.inf)  # type: ignore[comparison-overlap]
-
-
-def _vec3(v: object) -> bool:
-    return type(v) is list and len(v) == 3 and _finite(v[0]) and _finite(v[1]) and _finite(v[2])
-
-
-def check_frame(obj: object, previous_t: float) -> tuple[float, list[dict[str, Any]], list[dict[str, Any]]]:
-    """Validate one frame object; return (t, persons, sounds) or raise ValueError(problem).
-
-    A fast path accepts well-formed frames with few operations per value (``v - v == 0``
-    holds exactly for finite numbers, and raises for non-numbers); anything it does not
-    accept goes through the detailed check, which names the problem.
-    """
-    if type(obj) is dict:
-        t = obj.get("t")
-        persons = obj.get("persons")
-        sounds = obj.get("sounds")
-        if persons is None:
-            persons = []
-        if sounds is None:
-            sounds = []
-        try:
-            ok = (t >= previous_t and t - t == 0 and type(t) is not bool  # type: ignore[operator]
-                  and type(persons) is list and type(sounds) is list)
-            if ok and persons:
-                ids: set[str] = set()
-                for p in persons:
-                    pid = p["id"]
-                    pos = p["position"]
-                    x, y, z = pos
-                    yaw, pitch, fr = p.get("yaw_deg"), p.get("pitch_deg"), p.get("frontal")
-                    if not (type(pid) is str and pid and pid not in ids and type(pos) is list
-                            and x - x == 0 and y - y == 0 and z - z == 0
-                            and type(x) is not bool and type(y) is not bool and type(z) is not bool
-                            and (yaw is None or (yaw - yaw == 0 and type(yaw) is not bool))
-                            and (pitch is None or (pitch - pitch == 0 and type(pitch) is not bool))
-                            and (fr is None or type(fr) is bool)):
-                        ok = False
-                        break
-                    ids.add(pid)
-            if ok and sounds:
-                for snd in sounds:
-                    az = snd.get("azimuth_deg")
-                    el, pw = snd.get("elevation_deg"), snd.get("power")
-                    if not (az is not None and az - az == 0 and type(az) is not bool
-                            and (el is None or (el - el == 0 and type(el) is not bool))
-                            and (pw is None or (pw - pw == 0 and type(pw) is not bool))):
-                        ok = False
-                        break
-        except (TypeError, ValueError, KeyError, AttributeError):
-            ok = False
-        if ok:
-            return t, persons, sounds  # type: ignore[return-value]
-    return _check_frame_detailed(obj, previous_t)
-
-
-def _check_frame_detailed(obj: object, previous_t: float
-                          ) -> tuple[float, list[dict[str, Any]], list[dict[str, Any]]]:
-    if type(obj) is not dict:
-        raise ValueError(f"a frame must be a JSON object, got {type(obj).__name__}")
-    t = obj.get("t")
-    if t is None:
-        raise ValueError("missing 't' (a frame needs its time in seconds)")
-    if not _finite(t) or type(t) is bool:
-        raise ValueError(f"'t' must be a finite number of seconds, got {t!r}")
+def _check_rest(line: _Line, previous_t: float) -> None:
+    """What the typed decoder cannot say: time order, unique ids, a sound's direction."""
+    t = line.t
+    assert t is not None
     if t < previous_t:
         raise ValueError(f"time went backwards: t={t!r} after t={previous_t!r}")
-    persons = obj.get("persons")
-    if persons is None:
-        persons = []
-    elif type(persons) is not list:
-        raise ValueError("'persons' must be a list")
-    seen: set[str] = set()
-    for k, p in enumerate(persons):
-        if type(p) is not dict:
-            raise ValueError(f"persons[{k}] must be an object")
-        pid = p.get("id")
-        if type(pid) is not str or not pid:
-            raise ValueError(f"persons[{k}]: 'id' must be a non-empty string, got {pid!r}")
-        if pid in seen:
-            raise ValueError(f"persons[{k}]: id {pid!r} appears twice in one frame")
-        seen.add(pid)
-        if not _vec3(p.get("position")):
-            raise ValueError(f"persons[{k}] ({pid}): 'position' must be 3 finite numbers "
-                             f"[x, y, z] in metres, got {p.get('position')!r}")
-        fr = p.get("frontal")
-        if fr is not None and type(fr) is not bool:
-            raise ValueError(f"persons[{k}] ({pid}): 'frontal' must be true, false or null, got {fr!r}")
-        for key in ("yaw_deg", "pitch_deg"):
-            v = p.get(key)
-            if v is not None and (not _finite(v) or type(v) is bool):
-                raise ValueError(f"persons[{k}] ({pid}): {key!r} must be a finite number or null, "
-                                 f"got {v!r}")
-    sounds = obj.get("sounds")
-    if sounds is None:
-        sounds = []
-    elif type(sounds) is not list:
-        raise ValueError("'sounds' must be a list")
-    for k, s in enumerate(sounds):
-        if type(s) is not dict:
-            raise ValueError(f"sounds[{k}] must be an object")
-        az = s.get("azimuth_deg")
-        if az is not None:
-            if not _finite(az) or type(az) is bool:
-                raise ValueError(f"sounds[{k}]: 'azimuth_deg' must be a finite number, got {az!r}")
-            el = s.get("elevation_deg")
-            if el is not None and (not _finite(el) or type(el) is bool):
-                raise ValueError(f"sounds[{k}]: 'elevation_deg' must be a finite number, got {el!r}")
-        elif "direction" in s:
-            d = s["direction"]
-            if not _vec3(d) or (d[0] == 0 and d[1] == 0 and d[2] == 0):
-                raise ValueError(f"sounds[{k}]: 'direction' must be 3 finite numbers, not all 0, "
-                                 f"got {d!r}")
-        else:
-            raise ValueError(f"sounds[{k}] needs 'azimuth_deg' or 'direction'")
-        pw = s.get("power")
-        if pw is not None and (not _finite(pw) or type(pw) is bool):
-            raise ValueError(f"sounds[{k}]: 'power' must be a finite number, got {pw!r}")
-    return t, persons, sounds
+    persons = line.persons
+    if persons is not None and len(persons) > 1 and (
+            persons[0].id == persons[1].id if len(persons) == 2
+            else len({p.id for p in persons}) != len(persons)):
+        seen: set[str] = set()
+        for k, p in enumerate(persons):
+            if p.id in seen:
+                raise ValueError(f"persons[{k}]: id {p.id!r} appears twice in one frame")
+            seen.add(p.id)
+    if line.sounds:
+        for k, snd in enumerate(line.sounds):
+            if snd.azimuth_deg is None:
+                d = snd.direction
+                if d is None:
+                    raise ValueError(f"sounds[{k}] needs 'azimuth_deg' or 'direction'")
+                if d[0] == 0 and d[1] == 0 and d[2] == 0:
+                    raise ValueError(f"sounds[{k}]: 'direction' must not be all 0")
 
 
-def check_truth(obj: object, line: int | None = None) -> Truth:
-    if type(obj) is not dict:
-        raise ValueError("'truth' must be an object")
-    p, start, end, kind = obj.get("person"), obj.get("start"), obj.get("end"), obj.get("kind")
-    if type(p) is not str or not p:
-        raise ValueError(f"truth: 'person' must be a non-empty string, got {p!r}")
-    for key, v in (("start", start), ("end", end)):
-        if not _finite(v) or type(v) is bool:
-            raise ValueError(f"truth: {key!r} must be a finite number of seconds, got {v!r}")
-    if end < start:  # type: ignore[operator]
-        raise ValueError(f"truth: 'end' ({end}) is before 'start' ({start})")
-    if kind not in TRUTH_KINDS:
-        raise ValueError(f"truth: 'kind' must be one of {', '.join(TRUTH_KINDS)}, got {kind!r}")
-    return Truth(p, float(start), float(end), kind, line)  # type: ignore[arg-type]
-
-
-def _reject_constant(name: str) -> float:
-    raise ValueError(f"{name} is not a number in JSON")
-
-
-def _loads_std(text: str | bytes) -> Any:
-    return json.loads(text, parse_constant=_reject_constant)
-
-
-_loads = _orjson.loads if _orjson is not None else _loads_std
+def check_frame(obj: Any, previous_t: float = -math.inf) -> tuple[float, list[Person], list[Sound]]:
+    """Validate one frame given as Python objects (a dict as in the trace, or a mapping with
+    Person/Sound values); return (t, persons, sounds) or raise ValueError naming the problem."""
+    try:
+        line = msgspec.convert(obj, _Line)
+    except msgspec.ValidationError as exc:
+        raise ValueError(str(exc)) from None
+    if line.t is None:
+        raise ValueError("missing 't' (a frame needs its time in seconds)")
+    _check_rest(line, previous_t)
+    return line.t, line.persons or [], line.sounds or []
 
 
 @dataclass
 class TraceReader:
     """Iterate the frames of one trace; truths, meta and skipped-line counts fill in as it goes.
 
-    ``for t, persons, sounds in TraceReader(path): ...`` reads one line at a time.
+    ``for t, persons, sounds in TraceReader(path): ...`` reads one line at a time; persons
+    and sounds come as :class:`Person` and :class:`Sound` values.
     """
     path: str | Path
     skip_bad_lines: bool = False
@@ -235,64 +169,78 @@ class TraceReader:
             raise TraceError(problem, source=str(self.path), line=line)
         self.skipped.append((line, problem))
 
-    def __iter__(self) -> Iterator[tuple[float, list[dict[str, Any]], list[dict[str, Any]]]]:
+    def __iter__(self) -> Iterator[tuple[float, list[Person], list[Sound]]]:
         source = str(self.path)
         try:
             fh: IO[bytes] = open(self.path, "rb")  # noqa: SIM115 - closed below
         except OSError as exc:
             raise TraceError(f"cannot open: {exc.strerror}", source=source) from None
+        empty: list[Any] = []
         with fh:
             prev = -math.inf
-            header_seen = False
-            for n, raw in enumerate(fh, 1):
-                if not raw.strip():
+            n = frames = 0
+            for raw in fh:
+                n += 1
+                if n == 1:
+                    self._header(raw, n)
                     continue
                 try:
-                    obj = _loads(raw)
-                except (ValueError, UnicodeDecodeError) as exc:
-                    problem = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-                    if not header_seen:
-                        raise TraceError(f"bad JSON in the header: {problem}", source=source,
-                                         line=n) from None
-                    self._bad(n, f"bad JSON: {problem}")
-                    continue
-                if not header_seen:
-                    self._header(obj, n)
-                    header_seen = True
-                    continue
-                if type(obj) is dict and "truth" in obj and "t" not in obj:
-                    try:
-                        self.truths.append(check_truth(obj["truth"], n))
-                    except ValueError as exc:
-                        self._bad(n, str(exc))
-                    continue
-                try:
-                    t, persons, sounds = check_frame(obj, prev)
-                except ValueError as exc:
+                    line = _decode_line(raw)
+                except msgspec.ValidationError as exc:
                     self._bad(n, str(exc))
                     continue
-                prev = t
-                self.frames_read += 1
-                if self.first_t is None:
+                except msgspec.DecodeError as exc:
+                    if not raw.strip():
+                        continue  # blank lines are allowed
+                    self._bad(n, f"bad JSON: {exc}")
+                    continue
+                t = line.t
+                if t is None:
+                    self._truth(line, n)
+                    continue
+                persons, sounds = line.persons or empty, line.sounds or empty
+                # _check_rest() only when it could find something (it is called rarely)
+                if (t < prev or (len(persons) > 1 and (len(persons) > 2 or persons[0].id == persons[1].id))
+                        or (sounds and any(x.azimuth_deg is None for x in sounds))):
+                    try:
+                        _check_rest(line, prev)
+                    except ValueError as exc:
+                        self._bad(n, str(exc))
+                        continue
+                if prev == -math.inf:
                     self.first_t = t
-                self.last_t = t
+                prev = t
+                frames += 1
                 yield t, persons, sounds
-            if not header_seen:
-                raise TraceError("empty trace: the first line must be the header "
-                                 '{"format": "ioi-trace", "version": 1}', source=source, line=1)
+            self.frames_read = frames
+            self.last_t = None if prev == -math.inf else prev
+            if n == 0:
+                raise TraceError(f"empty trace: the first line must be the header {HEADER_TEXT}",
+                                 source=source, line=1)
 
-    def _header(self, obj: object, n: int) -> None:
+    def _truth(self, line: _Line, n: int) -> None:
+        tr = line.truth
+        if tr is None:
+            self._bad(n, "missing 't' (a frame needs its time in seconds)")
+        elif tr.end < tr.start:
+            self._bad(n, f"truth: 'end' ({tr.end}) is before 'start' ({tr.start})")
+        else:
+            self.truths.append(Truth(tr.person, tr.start, tr.end, tr.kind, n))
+
+    def _header(self, raw: bytes, n: int) -> None:
         source = str(self.path)
-        if type(obj) is not dict or obj.get("format") != FORMAT:
-            raise TraceError('the first line must be the header {"format": "ioi-trace", '
-                             '"version": 1}', source=source, line=n)
-        if obj.get("version") != VERSION:
-            raise TraceError(f"unsupported ioi-trace version {obj.get('version')!r}; this reader "
+        try:
+            head = _decode_header(raw)
+        except (msgspec.ValidationError, msgspec.DecodeError) as exc:
+            raise TraceError(f"the first line must be the header {HEADER_TEXT} ({exc})",
+                             source=source, line=n) from None
+        if head.format != FORMAT:
+            raise TraceError(f"the first line must be the header {HEADER_TEXT}, got format "
+                             f"{head.format!r}", source=source, line=n)
+        if head.version != VERSION:
+            raise TraceError(f"unsupported ioi-trace version {head.version!r}; this reader "
                              f"knows {VERSION}", source=source, line=n)
-        meta = obj.get("meta", {})
-        if type(meta) is not dict:
-            raise TraceError("'meta' must be an object", source=source, line=n)
-        self.meta = meta
+        self.meta = head.meta
 
     @property
     def duration(self) -> float:
@@ -320,10 +268,10 @@ class TraceWriter:
 
     def frame(self, t: float, persons: Sequence[Mapping[str, Any]] = (),
               sounds: Sequence[Mapping[str, Any]] = ()) -> None:
-        rec: dict[str, Any] = {"t": t, "persons": list(persons)}
+        rec: dict[str, Any] = {"t": t, "persons": [_plain(p) for p in persons]}
         if sounds:
-            rec["sounds"] = list(sounds)
-        check_frame(json.loads(_dumps(rec)), self._last)  # refuse to write what cannot be read
+            rec["sounds"] = [_plain(x) for x in sounds]
+        check_frame(rec, self._last)  # refuse to write what could not be read back
         self._last = t
         self._fh.write(_dumps(rec) + "\n")
 
@@ -339,6 +287,14 @@ class TraceWriter:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _plain(obj: Any) -> dict[str, Any]:
+    """A Person/Sound or a mapping, as the dict written to the file (unset optional fields left out)."""
+    if isinstance(obj, msgspec.Struct):
+        return {k: (list(v) if isinstance(v, tuple) else v)
+                for k, v in msgspec.structs.asdict(obj).items() if v is not None}
+    return dict(obj)
 
 
 class EventLog:

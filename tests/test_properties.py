@@ -154,3 +154,23 @@ def test_macro_rules_reach_every_transition() -> None:
         fired |= {e.transition for e in sm.events}
     every = {t.name for t in SPEC_FILES["ioi"].transitions}
     assert fired == every - {"speech_lost"}
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.sampled_from(sorted(PROGRAMS)),
+       st.lists(st.tuples(st.sampled_from([0.0, 0.01, 0.1, 0.3, 1 / 3, 0.7, 1.0, 1.9999999, 2.0]),
+                          inputs, st.integers(1, 50)), min_size=1, max_size=25),
+       st.floats(0, 2e9))
+def test_quiet_fast_path_changes_nothing(which, segments, origin) -> None:
+    """A step skipped before the machine's deadline (same inputs, no comparison can change)
+    gives what a full step gives: checked against the same machine forced to step fully,
+    with timestamps accumulated in floats (rounding near thresholds) and epoch-sized origins."""
+    prog = PROGRAMS[which]
+    fast, full = Machine(prog), Machine(prog)
+    t = origin
+    for gap, bits, n in segments:
+        for _ in range(n):
+            t += gap
+            full.quiet = -float("inf")
+            assert fast.step(t, bits) == full.step(t, bits)
+            assert fast.value() == full.value()
