@@ -8,6 +8,7 @@ violated); 2 bad usage or a spec that does not load (the message says where);
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import sys
 from collections.abc import Sequence
@@ -45,6 +46,10 @@ def _params(items: Sequence[str]) -> dict[str, float]:
             raise SpecError(f"--param {item!r}: {value!r} is not a number",
                             source="command line") from None
     return out
+
+
+class UsageError(Exception):
+    """A command-line problem that is not about a spec (exit code 2)."""
 
 
 # --------------------------------------------------------------------------- verify
@@ -144,7 +149,34 @@ def _cmd_diagram(args: argparse.Namespace) -> int:
 
 # --------------------------------------------------------------------------- demo
 
+def _perception() -> Any:
+    try:  # imported by name: the core itself never depends on perception
+        commands = importlib.import_module("ioi_fsm.perception.commands")
+    except ImportError as exc:
+        raise UsageError(f"{exc}; the perception commands need the extra: "
+                         "pip install 'ioi-fsm[perception]'") from None
+    return commands
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    return int(_perception().cmd_simulate(args))
+
+
+def _cmd_eval(args: argparse.Namespace) -> int:
+    return int(_perception().cmd_eval(args, resolve_spec(args.spec, _params(args.param))))
+
+
+def _cmd_paper_table(args: argparse.Namespace) -> int:
+    return int(_perception().cmd_paper_table(args))
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
+    if not args.scripted:
+        return int(_perception().cmd_main_job(args, resolve_spec(args.spec)))
+    return _scripted_demo(args)
+
+
+def _scripted_demo(args: argparse.Namespace) -> int:
     from .demo import Scene, run_demo
 
     spec = resolve_spec(args.spec)
@@ -216,12 +248,64 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override a spec parameter (repeatable)")
     g.set_defaults(func=_cmd_diagram)
 
-    d = sub.add_parser("demo", help="run a scripted two-person scene and print IoI events",
-                       description="Run a scripted two-person scene through the robot-level "
-                       "machine and print every transition and IoI detection as it happens.")
+    d = sub.add_parser("demo", help="the main job: a simulated living room through the detector",
+                       description="Simulate a domestic scene (two people, a radio; the paper's "
+                       "situations), run the IoI detector on it, print IoI events as they happen "
+                       "and end with the evaluation. --scripted runs a short scripted scene "
+                       "through the machine alone instead.")
     d.add_argument("--spec", default="ioi", help="spec file or built-in name (default: ioi)")
-    d.add_argument("--json", action="store_true", help="print JSON lines instead of text")
+    d.add_argument("--seed", type=int, default=7, help="simulation seed (default 7)")
+    d.add_argument("--noise", default="paper", choices=("none", "paper", "high"),
+                   help="sensor noise level (default paper)")
+    d.add_argument("--per-type", type=int, default=2, help="scenes of each type (default 2)")
+    d.add_argument("--tolerance", type=float, default=1.0, help="matching tolerance, s")
+    d.add_argument("--scripted", action="store_true",
+                   help="the scripted two-person scene through the machine, without perception")
+    d.add_argument("--json", action="store_true", help="with --scripted: JSON lines")
     d.set_defaults(func=_cmd_demo)
+
+    m = sub.add_parser("simulate", help="write a simulated suite of ioi-trace files",
+                       description="Simulate the paper's experiment (docs/simulation.md) and "
+                       "write one ioi-trace file per session, with ground truth, plus suite.json.")
+    m.add_argument("-o", "--output", required=True, metavar="DIR", help="folder to write")
+    m.add_argument("--sessions", type=int, default=10, help="sessions (default 10)")
+    m.add_argument("--per-type", type=int, default=2, help="scenes of each type per session")
+    m.add_argument("--seed", type=int, default=1, help="suite seed (default 1)")
+    m.add_argument("--noise", default="paper", choices=("none", "paper", "high"))
+    m.add_argument("--json", action="store_true", help="print a JSON summary")
+    m.set_defaults(func=_cmd_simulate)
+
+    e = sub.add_parser("eval", help="evaluate IoI detection on ioi-trace files",
+                       description="Run the detector on traces and match its IoI detections to "
+                       "the ground truth (event level): precision, recall, F-measure, latency, "
+                       "false alarms per hour. A folder stands for all its *.jsonl files.")
+    e.add_argument("traces", nargs="+", metavar="TRACE", help="ioi-trace files or folders")
+    e.add_argument("--spec", default="ioi", help="spec file or built-in name (default: ioi)")
+    e.add_argument("--tolerance", type=float, default=1.0,
+                   help="a detection up to this long after an interval's end still matches (s)")
+    e.add_argument("--skip-bad-lines", action="store_true",
+                   help="skip malformed lines (the count is reported) instead of stopping")
+    e.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="perception setting, e.g. metric=cosine, s_on=0.2 (docs/perception.md)")
+    e.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                   help="override a spec parameter")
+    e.add_argument("--events", metavar="FILE", help="also write the decisions as JSON lines")
+    e.add_argument("--json", action="store_true", help="print one JSON object")
+    e.set_defaults(func=_cmd_eval)
+
+    t = sub.add_parser("paper-table", help="reproduce Table 1 (AV-IoI vs Full-IoI) in simulation",
+                       description="Run AV-IoI (spec/av_ioi.yaml) and Full-IoI (spec/ioi.yaml) on "
+                       "the same simulated suite and print the table in the paper's layout "
+                       "beside the paper's figures.")
+    t.add_argument("--sessions", type=int, default=10, help="sessions (default 10)")
+    t.add_argument("--per-type", type=int, default=2, help="scenes of each type per session")
+    t.add_argument("--seed", type=int, default=1, help="suite seed (default 1)")
+    t.add_argument("--noise", default="paper", choices=("none", "paper", "high"))
+    t.add_argument("--tolerance", type=float, default=1.0, help="matching tolerance, s")
+    t.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="perception setting, e.g. metric=cosine")
+    t.add_argument("--json", action="store_true", help="print one JSON object")
+    t.set_defaults(func=_cmd_paper_table)
     return ap
 
 
@@ -233,7 +317,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ToolMissingError as exc:
         print(f"ioi {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_MISSING_TOOL
-    except IoIError as exc:
+    except (IoIError, UsageError) as exc:
+        print(f"ioi {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except ValueError as exc:  # a bad option value (e.g. --set metric=euclid)
         print(f"ioi {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except BrokenPipeError:  # e.g. piped into head

@@ -35,7 +35,8 @@ from typing import Any, NamedTuple
 
 from .trace import Person, Sound
 
-__all__ = ["PerceptionConfig", "Debounce", "debounce", "sound_vector", "localize", "is_frontal", "Association"]
+__all__ = ["PerceptionConfig", "Debounce", "debounce", "sound_vector", "localize", "is_frontal",
+           "Association"]
 
 
 @dataclass(frozen=True)

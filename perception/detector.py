@@ -7,8 +7,9 @@ Per-frame contract (``Detector.step(t, persons, sounds)``, the frame as in ``ioi
 3. every sound is associated by eq. (1) with at most one person among the tracks in view
    (or within their dropout tolerance, at their last position); a sound associated with
    nobody (a radio, a TV) is recorded as rejected in ``last_associations`` and sets nobody's s;
-4. each track's raw s, f, h go through its debouncers; a track whose debounced h is off is
-   dropped (the robot then releases the person);
+4. each track's raw s, f, h go through its debouncers; a person missing from the frame has
+   raw h false, and their f holds (no face evidence either way) while h's dropout tolerance
+   runs; a track whose debounced h is off is dropped (the robot then releases the person);
 5. the debounced inputs of every live track step the robot-level machine (``ioi_fsm.Robot``),
    whose events are returned.
 
@@ -143,7 +144,8 @@ class Detector:
                 if not tr.h:
                     gone.append(pid)
                     continue
-                tr.f, tr.fs = debounce(tr.f, tr.fs, False, t, f_on, f_off)
+                # not observed at all: no face evidence either way, so f holds while the
+                # track's own dropout tolerance (h_off) runs
                 tr.s, tr.ss = debounce(tr.s, tr.ss, pid in speaking, t, s_on, s_off)
                 frame[pid] = (bh | bf if tr.f else bh) | (bs if tr.s else 0)
             for pid in gone:

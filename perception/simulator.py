@@ -41,7 +41,6 @@ import random
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
-from typing import Any
 
 from .trace import Person, Sound, TraceWriter, Truth
 
@@ -305,7 +304,8 @@ def _render(s: Session) -> Iterator[tuple[float, list[Person], list[Sound]]]:
             if t < dropout_until[who]:
                 continue
             if rng.random() < sm.dropout_rate_hz * dt:
-                dropout_until[who] = t + rng.expovariate(1.0 / sm.dropout_mean_s) if sm.dropout_mean_s > 0 else t
+                mean = sm.dropout_mean_s
+                dropout_until[who] = t + rng.expovariate(1.0 / mean) if mean > 0 else t
                 continue
             x, y, z = pos
             dist = math.hypot(x, y)

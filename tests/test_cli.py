@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -72,8 +73,8 @@ def test_paths_listing(capsys) -> None:
     assert "looked_away (32 frames)" in out
 
 
-def test_demo_prints_transitions_and_detections(capsys) -> None:
-    code, out, _ = run("demo", capsys=capsys)
+def test_scripted_demo_prints_transitions_and_detections(capsys) -> None:
+    code, out, _ = run("demo", "--scripted", capsys=capsys)
     assert code == 0
     assert "alice  visual_attention -> ioi [gaze_ioi]   IoI detected (vision path)" in out
     assert "bob    vocal_attention -> ioi [audio_ioi]   IoI detected (audio path)" in out
@@ -81,11 +82,43 @@ def test_demo_prints_transitions_and_detections(capsys) -> None:
     assert "2 IoI detection(s):" in out
 
 
-def test_demo_av_ioi_misses_the_silent_gazer(capsys) -> None:
-    code, out, _ = run("demo", "--spec", "av_ioi", "--json", capsys=capsys)
+def test_scripted_demo_av_ioi_misses_the_silent_gazer(capsys) -> None:
+    code, out, _ = run("demo", "--scripted", "--spec", "av_ioi", "--json", capsys=capsys)
     lines = [json.loads(ln) for ln in out.splitlines()]
     summary = lines[-1]["summary"]["detections"]
     assert code == 0 and [(d["person"], d["path"]) for d in summary] == [("bob", "audio")]
+
+
+def test_main_job_runs_the_simulated_scene(capsys) -> None:
+    code, out, _ = run("demo", capsys=capsys)
+    assert code == 0
+    assert "IoI detection on a simulated living room" in out
+    assert re.search(r"IoI  person p\d \((audio|vision) path\) - inside a (look|speak_and_look)", out)
+    assert "evaluation (tolerance 1 s):" in out and "precision" in out and "recall" in out
+
+
+def test_paper_table_prints_both_rows(capsys) -> None:
+    code, out, _ = run("paper-table", "--sessions", "3", capsys=capsys)
+    assert code == 0
+    assert re.search(r"^AV-IoI +\d+\.\d\d % +\d+\.\d\d % +\d+\.\d\d % +82\.35 % +70 % +75\.68 %$", out, re.M)
+    assert re.search(r"^Full-IoI .* 86\.36 % +95 % +90\.48 %$", out, re.M)
+    code, out, _ = run("paper-table", "--sessions", "2", "--json", capsys=capsys)
+    data = json.loads(out)
+    assert set(data["rows"]) == {"AV-IoI", "Full-IoI"} and data["paper"]["AV-IoI"]["recall"] == 70.0
+
+
+def test_simulate_then_eval_a_folder(tmp_path: Path, capsys) -> None:
+    code, out, _ = run("simulate", "-o", str(tmp_path), "--sessions", "2", "--json", capsys=capsys)
+    assert code == 0 and json.loads(out)["sessions"] == 2
+    events = tmp_path / "events.jsonl"
+    code, out, _ = run("eval", str(tmp_path), "--events", str(events), "--json", capsys=capsys)
+    data = json.loads(out)
+    assert code == 0 and data["traces"] == 2 and data["tp"] > 0
+    lines = [json.loads(x) for x in events.read_text().splitlines()]
+    assert lines[0]["format"] == "ioi-events"
+    assert sum(1 for x in lines[1:] if x.get("detected")) == data["tp"] + data["fp"]
+    code, _, err = run("eval", str(tmp_path), "--set", "metric=euclid", capsys=capsys)
+    assert code == 2 and "metric" in err
 
 
 def test_console_script_help_and_usage_errors() -> None:

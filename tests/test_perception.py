@@ -1,0 +1,298 @@
+"""Cues (eq. 1, face decision, debouncing), the detector (online equals offline), the simulator
+(seeded, the radio never yields IoI) and the evaluation (matching, AUROC, Table 1's finding)."""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import math
+import random
+from pathlib import Path
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from ioi_fsm import Event, builtin_spec
+from ioi_fsm.perception.commands import paper_table
+from ioi_fsm.perception.cues import Debounce, PerceptionConfig, debounce, is_frontal, localize
+from ioi_fsm.perception.detector import Detector
+from ioi_fsm.perception.evaluate import Detection, auroc, match, percentile
+from ioi_fsm.perception.simulator import NOISE_LEVELS, make_session, make_suite, write_suite
+from ioi_fsm.perception.trace import Person, Sound, TraceReader, Truth
+
+FULL, AV = builtin_spec("ioi"), builtin_spec("av_ioi")
+
+
+def at(bearing_deg: float, dist: float, z: float = 0.0) -> tuple[float, float, float]:
+    a = math.radians(bearing_deg)
+    return dist * math.cos(a), dist * math.sin(a), z
+
+
+# ----------------------------------------------------------------------------- eq. (1)
+
+@pytest.mark.parametrize("offset, accepted", [(0.0, True), (14.9, True), (15.0, True),
+                                              (15.1, False), (40.0, False)])
+def test_eq1_gate_at_15_degrees(offset: float, accepted: bool) -> None:
+    """The argmax person is accepted exactly when the angle is at most delta_l = 15 deg."""
+    who = [("p", *at(20.0 + offset, 2.0, 1.3))]
+    a = localize(who, Sound(azimuth_deg=20.0))
+    assert a.candidate == "p" and a.angle_deg == pytest.approx(offset, abs=1e-9)
+    assert (a.person == "p") is accepted
+
+
+def test_detector_takes_delta_l_from_the_spec() -> None:
+    from conftest import spec_text
+    from ioi_fsm import parse_spec
+    assert Detector(FULL).config.delta_l_deg == 15.0
+    wide = parse_spec(spec_text(), params={"delta_l": 40.0})
+    assert Detector(wide).config.delta_l_deg == 40.0
+    assert Detector(wide, config=PerceptionConfig(delta_l_deg=10.0)).config.delta_l_deg == 10.0
+
+
+def test_dot_product_favours_people_further_away() -> None:
+    """eq. (1) as written: a far person 12 deg off the bearing beats a near person right on it;
+    the angle check then rejects the far one, so the speaker's sound is lost. The cosine
+    variant picks the speaker."""
+    near, far = ("near", *at(30.0, 1.2)), ("far", *at(42.0, 3.0))
+    sound = Sound(azimuth_deg=30.0)
+    a = localize([near, far], sound)
+    assert a.candidate == "far" and a.person == "far"  # 12 deg: within the gate, wrongly
+    b = localize([near, ("far", *at(50.0, 3.0))], sound)
+    assert b.candidate == "far" and b.person is None     # 20 deg: rejected, speaker lost
+    c = localize([near, ("far", *at(50.0, 3.0))], sound, metric="cosine")
+    assert c.person == "near"
+
+
+def test_each_sound_goes_to_at_most_one_person_and_radio_is_rejected() -> None:
+    people = [("a", *at(10.0, 2.0)), ("b", *at(-20.0, 2.5))]
+    radio = Sound(azimuth_deg=67.0)
+    r = localize(people, radio)
+    assert r.person is None and r.candidate == "a" and r.angle_deg == pytest.approx(57.0)
+    det = Detector(FULL)
+    persons = [Person("a", at(10.0, 2.0), frontal=True), Person("b", at(-20.0, 2.5), frontal=True)]
+    for k in range(40):  # the radio plays for 4 s while both face the robot for less than 2 s
+        det.step(k * 0.1, persons if k < 15 else [Person(p.id, p.position) for p in persons], [radio])
+        assert all(a.person is None for a in det.last_associations)
+    assert set(det.robot.persons.values()) == {"monitoring"}
+
+
+def test_planar_and_3d_sounds() -> None:
+    who = [("p", 2.0, 0.0, 1.5)]  # a head 1.5 m above the robot frame's origin, straight ahead
+    assert localize(who, Sound(azimuth_deg=0.0)).angle_deg == pytest.approx(0.0)  # bearing only
+    el = math.degrees(math.atan2(1.5, 2.0))
+    assert localize(who, Sound(azimuth_deg=0.0, elevation_deg=0.0)).angle_deg == pytest.approx(el)
+    assert localize(who, Sound(direction=(2.0, 0.0, 1.5))).angle_deg == pytest.approx(0.0, abs=1e-6)
+    assert localize([], Sound(azimuth_deg=0.0)).person is None
+
+
+# ----------------------------------------------------------------------------- face, debounce
+
+@pytest.mark.parametrize("person, frontal", [
+    (Person("a", (1, 0, 1), frontal=True, yaw_deg=80.0), True),    # the detector's verdict wins
+    (Person("a", (1, 0, 1), frontal=False, yaw_deg=0.0), False),
+    (Person("a", (1, 0, 1), yaw_deg=19.9, pitch_deg=-24.0), True),
+    (Person("a", (1, 0, 1), yaw_deg=-20.1), False),
+    (Person("a", (1, 0, 1), yaw_deg=5.0, pitch_deg=30.0), False),
+    (Person("a", (1, 0, 1), yaw_deg=5.0), True),                    # no pitch: yaw alone decides
+    (Person("a", (1, 0, 1)), False),                                # no face seen
+])
+def test_frontal_face_decision(person: Person, frontal: bool) -> None:
+    assert is_frontal(person) is frontal
+
+
+def test_debounce_tolerates_dropouts_and_filters_blips() -> None:
+    d = Debounce(0.15, 0.5)
+    seq = [(0.0, True), (0.1, True), (0.2, True), (0.3, False), (0.6, False), (0.7, True),
+           (0.8, False), (1.0, False), (1.3, False)]
+    out = [d.update(t, raw) for t, raw in seq]
+    assert out == [False, False, True, True, True, True, True, True, False]
+    assert debounce(False, None, True, 5.0, 0.0, 0.0) == (True, None)  # zero delays follow at once
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(st.floats(0, 0.5), st.booleans()), max_size=60),
+       st.floats(0, 1), st.floats(0, 1))
+def test_debounce_matches_its_definition(steps, on: float, off: float) -> None:
+    """The output changes exactly when the raw value has differed from it for on/off seconds."""
+    d = Debounce(on, off)
+    t, hist = 0.0, []
+    for gap, raw in steps:
+        t += gap
+        hist.append((t, raw))
+        out = d.update(t, raw)
+        prev = hist[-2][1] if len(hist) > 1 else None
+        del prev
+        # brute force: replay the definition from scratch
+        o, since = False, None
+        for tt, rr in hist:
+            if rr == o:
+                since = None
+            else:
+                since = tt if since is None else since
+                if tt - since >= (on if rr else off):
+                    o, since = rr, None
+        assert out == o
+
+
+# ----------------------------------------------------------------------------- detector
+
+def test_online_equals_offline(tmp_path: Path) -> None:
+    """Frame by frame with dicts (any runtime) and a trace file give the same decisions."""
+    session = make_session(5, sensors=NOISE_LEVELS["paper"], per_type=1)
+    path = write_suite(tmp_path, [session], noise="paper")[0]
+    online, offline = Detector(FULL), Detector(FULL)
+    got_online = []
+    for t, persons, sounds in session.frames():
+        as_dicts = [{k: v for k, v in (("id", p.id), ("position", list(p.position)),
+                                       ("yaw_deg", p.yaw_deg), ("pitch_deg", p.pitch_deg)) if v is not None}
+                    for p in persons]
+        got_online.append((t, online.step(t, as_dicts, [{"azimuth_deg": s.azimuth_deg} for s in sounds])))
+    got_offline = list(offline.run(TraceReader(path)))
+    assert got_online == got_offline
+    assert any(isinstance(e, Event) and e.detected for _, ev in got_online for e in ev)
+
+
+def test_step_validates_before_changing_anything() -> None:
+    det = Detector(FULL)
+    det.step(1.0, [{"id": "a", "position": [2, 0, 1], "frontal": True}])
+    with pytest.raises(ValueError, match="position"):
+        det.step(1.1, [{"id": "a", "position": [2, 0]}])
+    with pytest.raises(ValueError, match="time went backwards"):
+        det.step(0.5, [])
+    assert det.t == 1.0 and list(det.tracks) == ["a"]
+
+
+def test_track_dropouts_are_bridged_and_lost_people_released() -> None:
+    det = Detector(FULL)
+    p = Person("a", (2.0, 0.0, 1.2), frontal=True)
+    events = []
+    for k in range(60):
+        t = k * 0.1
+        seen = [] if 20 <= k < 24 else [p]  # a 0.4 s dropout in the middle of a 6 s gaze
+        events += [e for e in det.process(t, seen, []) if isinstance(e, Event)]
+    assert [e.transition for e in events] == ["gaze_held", "gaze_ioi"]
+    assert events[-1].t == pytest.approx(4.0)
+    for k in range(60, 70):
+        det.process(k * 0.1, [], [])
+    assert list(det.tracks) == [] and len(det.robot) == 0
+
+
+def test_end_of_interaction_input() -> None:
+    det = Detector(FULL)
+    p = [Person("a", (2.0, 0.0, 1.2), frontal=True)]
+    for k in range(45):
+        det.process(k * 0.1, p, [])
+    assert det.robot.persons == {"a": "ioi"}
+    ev = det.process(4.5, p, [], end={"a"})
+    assert [e.transition for e in ev if isinstance(e, Event)] == ["interaction_ended"]
+
+
+# ----------------------------------------------------------------------------- simulator
+
+def test_simulator_is_seeded_and_reproducible(tmp_path: Path) -> None:
+    def digest(folder: Path) -> str:
+        h = hashlib.sha256()
+        for p in sorted(folder.glob("*.jsonl")):
+            h.update(p.read_bytes())
+        return h.hexdigest()
+    a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
+    write_suite(a, make_suite(3, sessions=2))
+    write_suite(b, make_suite(3, sessions=2))
+    write_suite(c, make_suite(4, sessions=2))
+    assert digest(a) == digest(b) != digest(c)
+    r = TraceReader(a / "session_00.jsonl")
+    list(r)
+    assert {t.kind for t in r.truths} == {"speak_and_look", "look"}
+    assert {s["type"] for s in r.meta["scenes"]} == {"speak", "look", "glance", "radio",
+                                                     "conversation", "walk"}
+
+
+def test_people_stay_in_the_field_of_view_and_noise_levels_scale() -> None:
+    s = make_session(1, sensors=NOISE_LEVELS["none"])
+    for _t, persons, _sounds in itertools.islice(s.frames(), 0, None, 7):
+        for p in persons:
+            assert abs(math.degrees(math.atan2(p.position[1], p.position[0]))) <= 37.5
+    assert NOISE_LEVELS["none"].doa_sigma_deg == 0 and NOISE_LEVELS["high"].doa_sigma_deg == 10.0
+    assert NOISE_LEVELS["high"].rate_hz == NOISE_LEVELS["paper"].rate_hz
+
+
+def _detections(spec, session, cfg=None):
+    det = Detector(spec, config=cfg)
+    out = []
+    for t, persons, sounds in session.frames():
+        out += [Detection(e.person, e.t, e.path) for e in det.process(t, persons, sounds)
+                if isinstance(e, Event) and e.detected]
+    return out
+
+
+@pytest.mark.parametrize("noise", ["none", "paper", "high"])
+def test_radio_scenes_never_yield_ioi(noise: str) -> None:
+    """The suite's radio scenes (radio on, people silent, one glance) give no detection; with
+    the eq. (1) gate opened (delta_l = 180 deg) the radio is pinned on the glancing person."""
+    open_gate = PerceptionConfig(delta_l_deg=180.0)
+    in_radio = {"gate": 0, "open": 0}
+    for s in make_suite(1, sessions=10, sensors=NOISE_LEVELS[noise]):
+        radio = [(a, b) for k, a, b, _w in s.scenes if k == "radio"]
+        for key, cfg in (("gate", None), ("open", open_gate)):
+            for spec in (FULL, AV):
+                dets = _detections(spec, s, cfg)
+                in_radio[key] += sum(1 for d in dets if any(a <= d.t < b for a, b in radio))
+    assert in_radio["gate"] == 0
+    if noise != "high":  # at high noise the glance's face is often missed
+        assert in_radio["open"] > 0
+
+
+# ----------------------------------------------------------------------------- evaluation
+
+def test_matching_rules() -> None:
+    truths = [Truth("a", 10.0, 12.0, "look"), Truth("a", 20.0, 21.0, "speak_and_look"),
+              Truth("b", 10.0, 12.0, "look")]
+    dets = [Detection("a", 9.9, "vision"),    # before the start: false positive
+            Detection("a", 11.0, "vision"),   # TP
+            Detection("a", 11.5, "vision"),   # the interval is used up: FP
+            Detection("a", 21.9, "audio"),    # within end + 1.0 s: TP
+            Detection("b", 13.5, "vision")]   # past end + tolerance: FP; b's interval is a FN
+    m = match(dets, truths, tolerance=1.0)
+    assert [(d.t, tr.start) for d, tr in m.tp] == [(11.0, 10.0), (21.9, 20.0)]
+    assert [d.t for d in m.fp] == [9.9, 11.5, 13.5]
+    assert m.fn == [truths[2]]
+    assert len(match(dets, truths, tolerance=2.0).tp) == 3
+
+
+def test_matching_is_maximal_with_overlapping_intervals() -> None:
+    truths = [Truth("a", 0.0, 10.0, "look"), Truth("a", 2.0, 3.0, "look")]
+    m = match([Detection("a", 2.5, None), Detection("a", 5.0, None)], truths, tolerance=0.0)
+    assert len(m.tp) == 2 and not m.fp and not m.fn
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.tuples(st.floats(0, 1), st.booleans()), min_size=2, max_size=40))
+def test_auroc_equals_pairwise_definition(pairs) -> None:
+    scores, labels = [round(s, 1) for s, _ in pairs], [y for _, y in pairs]
+    pos = [s for s, y in zip(scores, labels) if y]
+    neg = [s for s, y in zip(scores, labels) if not y]
+    got = auroc(scores, labels)
+    if not pos or not neg:
+        assert got is None
+        return
+    want = sum(1.0 if p > n else 0.5 if p == n else 0.0 for p in pos for n in neg) / (len(pos) * len(neg))
+    assert got == pytest.approx(want)
+
+
+def test_percentile() -> None:
+    assert percentile([], 90) is None
+    assert percentile([1.0, 2.0, 3.0, 4.0], 90) == pytest.approx(3.7)
+    xs = [random.Random(1).random() for _ in range(11)]
+    assert percentile(xs, 50) == pytest.approx(sorted(xs)[5])
+
+
+def test_table1_finding_comes_out_of_the_simulation() -> None:
+    """AV-IoI misses silent gazers (lower recall); the vision-only path adds recall without
+    adding false alarms, so precision stays comparable."""
+    res = paper_table(seed=1, sessions=10)
+    av, full = res["rows"]["AV-IoI"], res["rows"]["Full-IoI"]
+    assert av["recall_by_kind"]["look"] == 0.0 and full["recall_by_kind"]["look"] >= 0.9
+    assert av["recall"] < full["recall"] - 0.3
+    assert full["fp"] - av["fp"] <= 2
+    assert abs(av["precision"] - full["precision"]) < 0.2
