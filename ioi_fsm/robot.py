@@ -65,7 +65,7 @@ class Robot:
         self._rank = {p: i for i, p in enumerate(self.path_priority)}
         self.t = float("-inf")
         self._machines: dict[str, Machine] = {}
-        self._order: list[str] = []  # sorted(self._machines), kept up to date
+        self._pairs: list[tuple[str, Machine]] = []  # sorted(self._machines.items()), kept up to date
         self._first_seen: dict[str, float] = {}
         self._entered: dict[str, tuple[float, str | None]] = {}  # in goal: (time, path)
         self.focus: str | None = None
@@ -105,37 +105,34 @@ class Robot:
         machines = self._machines
         absent = p.absent_bits
         out: list[Event | FocusEvent] = []
+        gone: list[str] = []
         if frame.keys() == machines.keys():  # the usual frame: the same people as before
-            ids = self._order
+            for pid, m in self._pairs:
+                events = m.step(t, frame[pid])
+                if events:
+                    out.extend(events)
+                    self._note(pid, m, events, t)
         else:
             for pid in frame.keys() - machines.keys():
                 if not isinstance(pid, str):
                     raise TypeError(f"person ids must be strings, got {pid!r}")
                 machines[pid] = Machine(p, person=pid, t=t)
                 self._first_seen[pid] = t
-            ids = self._order = sorted(machines)
-        gone: list[str] = []
-        initial = p.initial
-        for pid in ids:
-            m = machines[pid]
-            events = m.step(t, frame.get(pid, absent))
-            if events:
-                out.extend(events)
-                was = pid in self._entered
-                now = m.mode == p.goal
-                if now and not was:
-                    ev = next(e for e in reversed(events) if e.detected)
-                    self._entered[pid] = (t, ev.path)
-                elif was and not now:  # a step cannot leave and re-enter a state
-                    del self._entered[pid]
-            if m.mode == initial and pid not in frame:
-                gone.append(pid)
+            self._sort()
+            initial = p.initial
+            for pid, m in self._pairs:
+                events = m.step(t, frame.get(pid, absent))
+                if events:
+                    out.extend(events)
+                    self._note(pid, m, events, t)
+                if m.mode == initial and pid not in frame:
+                    gone.append(pid)
         self.t = t
         if gone:
             for pid in gone:
                 del machines[pid]
                 del self._first_seen[pid]
-            self._order = sorted(machines)
+            self._sort()
         if self.focus is not None and self.focus not in self._entered:
             out.append(FocusEvent(t, None, self.focus, None))
             self.focus = None
@@ -144,6 +141,19 @@ class Robot:
             out.append(FocusEvent(t, winner, None, self._entered[winner][1]))
             self.focus = winner
         return out
+
+    def _sort(self) -> None:
+        self._pairs = [(pid, self._machines[pid]) for pid in sorted(self._machines)]
+
+    def _note(self, pid: str, m: Machine, events: tuple[Event, ...], t: float) -> None:
+        """Keep track of who is in the goal state, and since when, by which path."""
+        was = pid in self._entered
+        now = m.mode == self.program.goal
+        if now and not was:
+            ev = next(e for e in reversed(events) if e.detected)
+            self._entered[pid] = (t, ev.path)
+        elif was and not now:  # a step cannot leave and re-enter a state
+            del self._entered[pid]
 
     def _priority(self, pid: str) -> tuple[float, int, float, str]:
         entered, path = self._entered[pid]
@@ -172,10 +182,10 @@ class Robot:
                 if m.person is None:
                     raise SnapshotError("a robot snapshot holds a machine without a person id")
                 r._machines[m.person] = m
-                r._order = sorted(r._machines)
                 r._first_seen[m.person] = item["first_seen"]
                 if item["entered"] is not None:
                     r._entered[m.person] = (item["entered"][0], item["entered"][1])
+            r._sort()
             r.focus = data["focus"]
             if r.focus is not None and r.focus not in r._entered:
                 raise SnapshotError(f"focus {r.focus!r} is not a person in the goal state")

@@ -95,8 +95,8 @@ class Detector:
         speaking: set[str] | tuple[()] = ()
         if sounds:  # eq. (1) over everyone in view, and those in a dropout at their last position
             where = [(p.id, *p.position) for p in persons]
-            if len(tracks) > len(persons) or any(p.id not in tracks for p in persons):
-                here = {p.id for p in persons}
+            here = {w[0] for w in where}
+            if not here.issuperset(tracks):  # in the order the tracks began: deterministic
                 where += [(pid, *tr.pos) for pid, tr in tracks.items() if pid not in here]
             self.last_associations = [localize(where, s, delta_l, metric) for s in sounds]
             speaking = {a.person for a in self.last_associations if a.person is not None}
