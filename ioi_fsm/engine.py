@@ -16,6 +16,11 @@ Per-step contract (``Machine.step(t, obs)``):
 Guards are mutually exclusive (also proved at load), so no ordering decides.
 Compilation partially evaluates every guard for each (state, inputs) pair, so a
 step costs a table lookup plus, at most, a comparison of a timer with a constant.
+After a step that leaves no transition enabled, the machine records until when
+(``quiet``) none can become enabled with the same inputs: the next time one of the
+candidate guards' timers crosses its constant, less a margin for float rounding.
+A step with the same inputs before then only records the time (it could not fire
+anything); a property test checks this against full steps.
 """
 
 from __future__ import annotations

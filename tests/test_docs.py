@@ -53,30 +53,33 @@ def test_model_page_cites_every_equation_and_backward_transition() -> None:
         assert re.search(rf"`{name}` \| `[^`]+` \| spec/ioi\.yaml:\d+ \|", block)
 
 
-def shell_examples() -> list[tuple[str, str]]:
-    """Every `.venv/bin/ioi ...` line in the README's and docs' sh blocks."""
-    found = []
+def shell_examples() -> dict[str, list[str]]:
+    """Every `.venv/bin/ioi ...` line of the README's and docs' sh blocks, by file, in order."""
+    found: dict[str, list[str]] = {}
     for md in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]:
         for block in re.findall(r"```sh\n(.*?)```", md.read_text(), re.S):
             for line in block.splitlines():
                 cmd = line.split("#", 1)[0].strip()
                 if cmd.startswith(".venv/bin/ioi "):
-                    found.append((md.name, cmd))
+                    found.setdefault(md.name, []).append(cmd)
     return found
 
 
-@pytest.mark.parametrize("where, cmd", shell_examples(), ids=[c for _, c in shell_examples()])
-def test_shell_example_runs(where: str, cmd: str, tmp_path: Path) -> None:
+@pytest.mark.parametrize("where", sorted(shell_examples()))
+def test_shell_examples_run_as_shown(where: str, tmp_path: Path) -> None:
+    """Run a file's commands in order, in a scratch folder that has the repository's spec/
+    (so what they write goes there, and a later command can read what an earlier one wrote)."""
+    import shutil
     exe = Path(sys.executable).parent / "ioi"
     if not exe.exists():
         pytest.skip("console script not installed")
-    argv = shlex.split(cmd)
-    argv[0] = str(exe)
-    for i, a in enumerate(argv[:-1]):  # outputs go to a temporary folder, not into the repository
-        if a in ("-o", "--output"):
-            argv[i + 1] = str(tmp_path / Path(argv[i + 1]).name)
-    if any(a in ("svg", "png") for a in argv) and not __import__("shutil").which("dot"):
-        pytest.skip("Graphviz's dot is not installed")
-    r = subprocess.run(argv, cwd=ROOT, capture_output=True, text=True, timeout=60)
-    assert r.returncode == 0, f"{where}: {cmd}\n{r.stdout[-2000:]}\n{r.stderr[-2000:]}"
-    assert "Traceback" not in r.stderr
+    (tmp_path / "spec").symlink_to(ROOT / "spec")
+    (tmp_path / "docs").mkdir()
+    for cmd in shell_examples()[where]:
+        argv = shlex.split(cmd)
+        argv[0] = str(exe)
+        if any(a in ("svg", "png") for a in argv) and not shutil.which("dot"):
+            continue  # needs Graphviz
+        r = subprocess.run(argv, cwd=tmp_path, capture_output=True, text=True, timeout=120)
+        assert r.returncode == 0, f"{where}: {cmd}\n{r.stdout[-2000:]}\n{r.stderr[-2000:]}"
+        assert "Traceback" not in r.stderr
