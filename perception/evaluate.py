@@ -23,7 +23,8 @@ from typing import Any
 
 from .trace import Truth
 
-__all__ = ["Detection", "Matching", "Scores", "match", "auroc", "percentile", "KEYS"]
+__all__ = ["Detection", "Matching", "Scores", "match", "auroc", "percentile", "label_frames",
+           "evaluate_stream", "evaluate_files", "KEYS"]
 
 KEYS = ("precision", "recall", "f1", "tp", "fp", "fn", "latency_median_s", "latency_p90_s",
         "false_alarms_per_hour")
@@ -152,13 +153,19 @@ class Scores:
 
 
 def evaluate_stream(detector: Any, frames: Iterable[tuple[float, Sequence[Any], Sequence[Any]]],
-                    *, on_event: Any = None) -> tuple[list[Detection], int, int]:
-    """Run a detector over validated frames: (IoI detections, frames, person-frames)."""
+                    *, on_event: Any = None, scored: list[tuple[float, str, float]] | None = None
+                    ) -> tuple[list[Detection], int, int]:
+    """Run a detector over validated frames: (IoI detections, frames, person-frames).
+
+    A detector with a ``frame_scores()`` method (a mapping person -> score after each frame,
+    e.g. a probability of intent) has every score appended to ``scored`` as (t, person, score).
+    """
     from ioi_fsm import Event
 
     detections: list[Detection] = []
     n = pf = 0
     process = detector.process
+    scorer = getattr(detector, "frame_scores", None) if scored is not None else None
     for t, persons, sounds in frames:
         n += 1
         pf += len(persons)
@@ -169,7 +176,23 @@ def evaluate_stream(detector: Any, frames: Iterable[tuple[float, Sequence[Any], 
                     detections.append(Detection(e.person, e.t, e.path))
             if on_event is not None:
                 on_event(t, events)
+        if scorer is not None and scored is not None:
+            scored.extend((t, pid, v) for pid, v in scorer().items())
     return detections, n, pf
+
+
+def label_frames(scored: Iterable[tuple[float, str, float]], truths: Iterable[Truth]
+                 ) -> tuple[list[float], list[bool]]:
+    """(scores, labels) for frame-level AUROC: a person-frame is positive inside one of that
+    person's ground-truth intervals."""
+    by_person: dict[str, list[tuple[float, float]]] = {}
+    for tr in truths:
+        by_person.setdefault(tr.person, []).append((tr.start, tr.end))
+    scores, labels = [], []
+    for t, pid, v in scored:
+        scores.append(v)
+        labels.append(any(a <= t <= b for a, b in by_person.get(pid, ())))
+    return scores, labels
 
 
 def evaluate_files(paths: Sequence[Any], make_detector: Any, *, tolerance: float = 1.0,
@@ -186,8 +209,13 @@ def evaluate_files(paths: Sequence[Any], make_detector: Any, *, tolerance: float
         reader = TraceReader(path, skip_bad_lines=skip_bad_lines)
         det = make_detector()
         cb = (lambda t, ev, _p=path: on_event(_p, t, ev)) if on_event is not None else None
-        detections, n, pf = evaluate_stream(det, reader, on_event=cb)
+        scored: list[tuple[float, str, float]] | None = [] if hasattr(det, "frame_scores") else None
+        detections, n, pf = evaluate_stream(det, reader, on_event=cb, scored=scored)
         m = match(detections, reader.truths, tolerance=tolerance)
+        if scored is not None:
+            fs, fl = label_frames(scored, reader.truths)
+            scores.frame_scores += fs
+            scores.frame_labels += fl
         scores.add(m)
         scores.frames += n
         scores.person_frames += pf

@@ -296,3 +296,19 @@ def test_table1_finding_comes_out_of_the_simulation() -> None:
     assert av["recall"] < full["recall"] - 0.3
     assert full["fp"] - av["fp"] <= 2
     assert abs(av["precision"] - full["precision"]) < 0.2
+
+
+def test_frame_level_auroc_for_a_detector_that_scores(tmp_path: Path) -> None:
+    """A detector exposing frame_scores() gets a frame-level AUROC; ours exposes none."""
+    from ioi_fsm.perception.evaluate import evaluate_files
+
+    class Scoring(Detector):
+        def frame_scores(self):  # a crude score: 1 when the robot-level machine says IoI
+            return {pid: float(state == "ioi") for pid, state in self.robot.persons.items()}
+
+    paths = write_suite(tmp_path, make_suite(2, sessions=2))
+    plain = evaluate_files(paths, lambda: Detector(FULL)).to_json()
+    scored = evaluate_files(paths, lambda: Scoring(FULL)).to_json()
+    assert plain["frame_auroc"] is None
+    assert 0.5 < scored["frame_auroc"] <= 1.0
+    assert {k: scored[k] for k in ("tp", "fp", "fn")} == {k: plain[k] for k in ("tp", "fp", "fn")}
