@@ -216,6 +216,16 @@ def _scripted_demo(args: argparse.Namespace) -> int:
 
 # --------------------------------------------------------------------------- main
 
+def _suite_options(p: argparse.ArgumentParser, *, sessions: bool = True, seed: int = 1) -> None:
+    """The options that choose a simulated suite (docs/simulation.md)."""
+    if sessions:
+        p.add_argument("--sessions", type=int, default=10, help="sessions (default 10)")
+    p.add_argument("--per-type", type=int, default=2, help="scenes of each type per session (default 2)")
+    p.add_argument("--seed", type=int, default=seed, help=f"simulation seed (default {seed})")
+    p.add_argument("--noise", default="paper", choices=("none", "paper", "high"),
+                   help="sensor noise level (default paper)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="ioi", description="Initiation-of-interaction detection: "
                                  "a formally specified state machine and its tools.")
@@ -254,10 +264,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "and end with the evaluation. --scripted runs a short scripted scene "
                        "through the machine alone instead.")
     d.add_argument("--spec", default="ioi", help="spec file or built-in name (default: ioi)")
-    d.add_argument("--seed", type=int, default=7, help="simulation seed (default 7)")
-    d.add_argument("--noise", default="paper", choices=("none", "paper", "high"),
-                   help="sensor noise level (default paper)")
-    d.add_argument("--per-type", type=int, default=2, help="scenes of each type (default 2)")
+    _suite_options(d, sessions=False, seed=7)
     d.add_argument("--tolerance", type=float, default=1.0, help="matching tolerance, s")
     d.add_argument("--scripted", action="store_true",
                    help="the scripted two-person scene through the machine, without perception")
@@ -268,10 +275,7 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Simulate the paper's experiment (docs/simulation.md) and "
                        "write one ioi-trace file per session, with ground truth, plus suite.json.")
     m.add_argument("-o", "--output", required=True, metavar="DIR", help="folder to write")
-    m.add_argument("--sessions", type=int, default=10, help="sessions (default 10)")
-    m.add_argument("--per-type", type=int, default=2, help="scenes of each type per session")
-    m.add_argument("--seed", type=int, default=1, help="suite seed (default 1)")
-    m.add_argument("--noise", default="paper", choices=("none", "paper", "high"))
+    _suite_options(m)
     m.add_argument("--json", action="store_true", help="print a JSON summary")
     m.set_defaults(func=_cmd_simulate)
 
@@ -297,10 +301,7 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Run AV-IoI (spec/av_ioi.yaml) and Full-IoI (spec/ioi.yaml) on "
                        "the same simulated suite and print the table in the paper's layout "
                        "beside the paper's figures.")
-    t.add_argument("--sessions", type=int, default=10, help="sessions (default 10)")
-    t.add_argument("--per-type", type=int, default=2, help="scenes of each type per session")
-    t.add_argument("--seed", type=int, default=1, help="suite seed (default 1)")
-    t.add_argument("--noise", default="paper", choices=("none", "paper", "high"))
+    _suite_options(t)
     t.add_argument("--tolerance", type=float, default=1.0, help="matching tolerance, s")
     t.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="perception setting, e.g. metric=cosine")

@@ -248,6 +248,16 @@ class TraceReader:
         return 0.0 if self.first_t is None or self.last_t is None else self.last_t - self.first_t
 
 
+def _open_for_writing(target: str | Path | IO[str]) -> tuple[IO[str], bool]:
+    """(file, whether we opened it and so must close it)."""
+    if isinstance(target, str | Path):
+        try:
+            return open(target, "w", encoding="utf-8"), True  # noqa: SIM115 - closed by close()
+        except OSError as exc:
+            raise TraceError(f"cannot write: {exc.strerror}", source=str(target)) from None
+    return target, False
+
+
 def _dumps(obj: Any) -> str:
     return json.dumps(obj, separators=(",", ":"), allow_nan=False)
 
@@ -256,11 +266,7 @@ class TraceWriter:
     """Write an ``ioi-trace`` v1 file (or stream) one line at a time."""
 
     def __init__(self, target: str | Path | IO[str], *, meta: Mapping[str, Any] | None = None) -> None:
-        if isinstance(target, str | Path):
-            self._fh: IO[str] = open(target, "w", encoding="utf-8")  # noqa: SIM115
-            self._own = True
-        else:
-            self._fh, self._own = target, False
+        self._fh, self._own = _open_for_writing(target)
         header: dict[str, Any] = {"format": FORMAT, "version": VERSION}
         if meta:
             header["meta"] = dict(meta)
@@ -302,11 +308,7 @@ class EventLog:
     """JSON Lines log of the decisions: a header, then one line per transition or focus change."""
 
     def __init__(self, target: str | Path | IO[str], *, spec: str, source: str = "") -> None:
-        if isinstance(target, str | Path):
-            self._fh: IO[str] = open(target, "w", encoding="utf-8")  # noqa: SIM115
-            self._own = True
-        else:
-            self._fh, self._own = target, False
+        self._fh, self._own = _open_for_writing(target)
         self._fh.write(_dumps({"format": "ioi-events", "version": 1, "spec": spec,
                                "trace": source}) + "\n")
 
