@@ -28,7 +28,19 @@ from ioi_fsm import Event, FocusEvent, Program, Robot, Spec
 from .cues import Association, PerceptionConfig, debounce, localize
 from .trace import Person, Sound, check_frame
 
-__all__ = ["Detector"]
+__all__ = ["Detector", "associate"]
+
+
+def associate(tracks: Mapping[str, Any], persons: Sequence[Person], sounds: Sequence[Sound],
+              delta_l: float, metric: str) -> tuple[list[Association], set[str]]:
+    """Eq. (1) for every sound, over the people in view and those still tracked in a dropout
+    (at their last position, ``tracks[id].pos``): (associations, ids with speech)."""
+    where = [(p.id, *p.position) for p in persons]
+    here = {w[0] for w in where}
+    if not here.issuperset(tracks):  # in the order the tracks began: deterministic
+        where += [(pid, *tr.pos) for pid, tr in tracks.items() if pid not in here]
+    found = [localize(where, s, delta_l, metric) for s in sounds]
+    return found, {a.person for a in found if a.person is not None}
 
 
 class _Track:
@@ -93,13 +105,8 @@ class Detector:
         (bs, bf, bh, yaw_max, pitch_max, h_on, h_off, f_on, f_off, s_on, s_off, delta_l,
          metric) = self._consts
         speaking: set[str] | tuple[()] = ()
-        if sounds:  # eq. (1) over everyone in view, and those in a dropout at their last position
-            where = [(p.id, *p.position) for p in persons]
-            here = {w[0] for w in where}
-            if not here.issuperset(tracks):  # in the order the tracks began: deterministic
-                where += [(pid, *tr.pos) for pid, tr in tracks.items() if pid not in here]
-            self.last_associations = [localize(where, s, delta_l, metric) for s in sounds]
-            speaking = {a.person for a in self.last_associations if a.person is not None}
+        if sounds:
+            self.last_associations, speaking = associate(tracks, persons, sounds, delta_l, metric)
         elif self.last_associations:
             self.last_associations = []
         frame: dict[str, int] = {}

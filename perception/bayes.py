@@ -1,0 +1,264 @@
+"""Online Bayes filtering of noisy detections: per-cue HMMs and a joint intent HMM.
+
+Per-cue filter. For each person and each cue (s, f, h), a two-state hidden Markov model
+of the true cue x (0 or 1) behind the noisy detection z. The true cue switches as a
+continuous-time Markov chain with expected dwell times ``dwell_on`` and ``dwell_off``
+(rates a = 1/dwell_off for 0 -> 1 and b = 1/dwell_on for 1 -> 0), so frames may come at
+any times; the detector reports z = 1 with probability ``hit`` when x = 1 and
+``false_alarm`` when x = 0. The filter is causal (it never looks at later frames):
+
+    predict:  p- = pi + (p - pi) exp(-(a + b) dt)         pi = a / (a + b)   (eq. P1)
+    update:   c  = L1 p- + L0 (1 - p-)                    L_x = P(z | x)      (eq. P2)
+              p  = L1 p- / c,   log_evidence += log c                          (eq. P3)
+
+where p = P(x = 1 | z_1..t). A frame without an observation of the cue is a predict-only
+step. A decision layer turns beliefs back into the inputs of the unchanged machine with
+hysteresis: on when p >= ``on``, off when p <= ``off``; so the formal guarantees of the
+core hold downstream of the filter.
+
+Joint filter. One HMM per person over the interaction intent I in {idle, attending,
+initiating}, with s, f, h conditionally independent given I, and transitions from a rate
+matrix Q (per second): P(dt) = expm(Q dt). The same predict / update:
+
+    predict:  b- = P(dt)^T b                                                   (eq. J1)
+    update:   c  = sum_i L_i b-_i,  b = L * b- / c,  L_i = prod_cue P(z_cue | I = i)  (eq. J2)
+
+The per-frame probability P(I = initiating) is the detector's score (for frame-level
+AUROC), and it detects an IoI when that probability rises past ``on`` (hysteresis down to
+``off``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+__all__ = ["CueModel", "CueFilter", "predict_belief", "update_belief", "JointModel",
+           "JointFilter", "FilterParams", "expm", "DEFAULT_PARAMS"]
+
+
+@dataclass(frozen=True)
+class CueModel:
+    """A two-state HMM of one cue (times in seconds, probabilities per frame)."""
+    dwell_on: float
+    dwell_off: float
+    hit: float
+    false_alarm: float
+
+    def __post_init__(self) -> None:
+        if not (self.dwell_on > 0 and self.dwell_off > 0):
+            raise ValueError(f"dwell times must be > 0, got {self.dwell_on}, {self.dwell_off}")
+        if not (0 < self.hit < 1 and 0 < self.false_alarm < 1):
+            raise ValueError(f"hit and false_alarm must be in (0, 1), got {self.hit}, {self.false_alarm}")
+
+    @property
+    def prior(self) -> float:
+        """The stationary P(x = 1): dwell_on / (dwell_on + dwell_off)."""
+        return self.dwell_on / (self.dwell_on + self.dwell_off)
+
+    @property
+    def rate(self) -> float:
+        """a + b, the speed at which the chain forgets its state."""
+        return 1.0 / self.dwell_on + 1.0 / self.dwell_off
+
+
+def predict_belief(p: float, dt: float, m: CueModel) -> float:
+    """eq. P1: the belief after ``dt`` seconds with no observation."""
+    pi = m.prior
+    return pi + (p - pi) * math.exp(-m.rate * dt)
+
+
+def update_belief(p: float, z: bool, m: CueModel) -> tuple[float, float]:
+    """eqs. P2-P3: (posterior, evidence c) after observing z."""
+    l1 = m.hit if z else 1.0 - m.hit                    # P(z | x = 1)
+    l0 = m.false_alarm if z else 1.0 - m.false_alarm    # P(z | x = 0)
+    c = l1 * p + l0 * (1.0 - p)                         # P(z | z_1..t-1)
+    return l1 * p / c, c
+
+
+class CueFilter:
+    """One cue of one person: predict over the elapsed time, update with the detection."""
+
+    __slots__ = ("m", "p", "t", "log_evidence", "out", "on", "off", "_decay", "_dt", "_pi")
+
+    def __init__(self, m: CueModel, *, on: float = 0.7, off: float = 0.3, p: float | None = None) -> None:
+        self.m = m
+        self.p = m.prior if p is None else p
+        self.t: float | None = None
+        self.log_evidence = 0.0
+        self.on, self.off = on, off
+        self.out = self.p >= on
+        self._dt, self._decay, self._pi = -1.0, 1.0, m.prior
+
+    def step(self, t: float, z: bool | None) -> bool:
+        """Advance to ``t`` (predict), then observe ``z`` (None: no observation); the decision."""
+        if self.t is not None:
+            dt = t - self.t
+            if dt != self._dt:  # exp() once per distinct frame period
+                self._dt, self._decay = dt, math.exp(-self.m.rate * dt)
+            self.p = self._pi + (self.p - self._pi) * self._decay      # eq. P1
+        self.t = t
+        if z is not None:
+            m = self.m
+            l1 = m.hit if z else 1.0 - m.hit                           # eq. P2
+            l0 = m.false_alarm if z else 1.0 - m.false_alarm
+            c = l1 * self.p + l0 * (1.0 - self.p)
+            self.p = l1 * self.p / c                                   # eq. P3
+            self.log_evidence += math.log(c)
+        if self.out:
+            if self.p <= self.off:
+                self.out = False
+        elif self.p >= self.on:
+            self.out = True
+        return self.out
+
+
+# --------------------------------------------------------------------------- joint model
+
+STATES = ("idle", "attending", "initiating")
+
+
+def expm(q: Sequence[Sequence[float]], dt: float) -> list[list[float]]:
+    """exp(Q dt) for a small generator matrix: scaling and squaring of a Taylor series."""
+    n = len(q)
+    a = [[q[i][j] * dt for j in range(n)] for i in range(n)]
+    norm = max(sum(abs(x) for x in row) for row in a)
+    k = max(0, math.ceil(math.log2(norm)) + 1) if norm > 0 else 0
+    a = [[x / 2 ** k for x in row] for row in a]
+    result = [[float(i == j) for j in range(n)] for i in range(n)]
+    term = [row[:] for row in result]
+    for order in range(1, 16):
+        term = [[sum(term[i][m] * a[m][j] for m in range(n)) / order for j in range(n)] for i in range(n)]
+        result = [[result[i][j] + term[i][j] for j in range(n)] for i in range(n)]
+    for _ in range(k):
+        result = [[sum(result[i][m] * result[m][j] for m in range(n)) for j in range(n)] for i in range(n)]
+    return result
+
+
+@dataclass(frozen=True)
+class JointModel:
+    """Rates between intents (per second) and P(cue = 1 | intent), intents in STATES order."""
+    rates: tuple[tuple[float, float, float], ...]       # rates[i][j], i != j
+    emit: dict[str, tuple[float, float, float]]         # cue -> P(cue = 1 | intent)
+
+    def generator(self) -> list[list[float]]:
+        q = [[float(self.rates[i][j]) if i != j else 0.0 for j in range(3)] for i in range(3)]
+        for i in range(3):
+            q[i][i] = -sum(q[i][j] for j in range(3) if j != i)
+        return q
+
+
+class JointFilter:
+    """The intent of one person: belief over STATES, score P(initiating), detection hysteresis."""
+
+    __slots__ = ("model", "b", "t", "log_evidence", "out", "on", "off", "_cache", "_q", "_lik")
+
+    def __init__(self, model: JointModel, *, on: float = 0.7, off: float = 0.3) -> None:
+        self.model = model
+        self.b = [0.9, 0.08, 0.02]
+        self.t: float | None = None
+        self.log_evidence = 0.0
+        self.on, self.off = on, off
+        self.out = False
+        self._cache: dict[float, list[list[float]]] = {}
+        self._q = model.generator()
+        # likelihood of each (s, f, h) valuation for each intent: eq. J2's product, precomputed
+        e = model.emit
+        self._lik = [[(e["s"][i] if bits & 1 else 1 - e["s"][i])
+                      * (e["f"][i] if bits & 2 else 1 - e["f"][i])
+                      * (e["h"][i] if bits & 4 else 1 - e["h"][i]) for i in range(3)]
+                     for bits in range(8)]
+
+    def step(self, t: float, s: bool, f: bool, h: bool) -> tuple[float, bool]:
+        """(P(initiating), detection state) after the frame."""
+        if self.t is not None and t > self.t:
+            dt = round(t - self.t, 9)
+            p = self._cache.get(dt)
+            if p is None:
+                if len(self._cache) >= 64:  # irregular frame times: keep the cache small
+                    self._cache.clear()
+                p = self._cache[dt] = expm(self._q, dt)
+            b = self.b
+            self.b = [b[0] * p[0][j] + b[1] * p[1][j] + b[2] * p[2][j] for j in range(3)]  # eq. J1
+        self.t = t
+        lik = self._lik[s | f << 1 | h << 2]
+        un = [lik[i] * self.b[i] for i in range(3)]                                        # eq. J2
+        c = un[0] + un[1] + un[2]
+        self.b = [x / c for x in un]
+        self.log_evidence += math.log(c)
+        score = self.b[2]
+        if self.out:
+            if score <= self.off:
+                self.out = False
+        elif score >= self.on:
+            self.out = True
+        return score, self.out
+
+
+# --------------------------------------------------------------------------- parameters
+
+@dataclass(frozen=True)
+class FilterParams:
+    """Everything the probabilistic detectors need; saved to and loaded from a YAML file."""
+    cues: dict[str, CueModel]
+    joint: JointModel
+    on: float = 0.7
+    off: float = 0.3
+    source: str = "defaults"
+    notes: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"format": "ioi-filter-params", "version": 1, "source": self.source,
+                "thresholds": {"on": self.on, "off": self.off},
+                "cues": {k: asdict(v) for k, v in self.cues.items()},
+                "joint": {"states": list(STATES),
+                          "rates_per_s": [list(r) for r in self.joint.rates],
+                          "emit": {k: list(v) for k, v in self.joint.emit.items()}},
+                "notes": self.notes}
+
+    def save(self, path: str | Path) -> None:
+        import yaml
+        Path(path).write_text(yaml.safe_dump(self.to_dict(), sort_keys=False), encoding="utf-8")
+
+    @classmethod
+    def load(cls, path: str | Path) -> FilterParams:
+        import yaml
+        try:
+            data = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
+            return cls.from_dict(data)
+        except (OSError, yaml.YAMLError, KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"{path}: not a valid ioi-filter-params file: {exc}") from None
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> FilterParams:
+        if data.get("format") != "ioi-filter-params" or data.get("version") != 1:
+            raise ValueError("format must be ioi-filter-params, version 1")
+        cues = {k: CueModel(**{f: float(v[f]) for f in ("dwell_on", "dwell_off", "hit", "false_alarm")})
+                for k, v in data["cues"].items()}
+        if set(cues) != {"s", "f", "h"}:
+            raise ValueError("cues must be s, f and h")
+        j = data["joint"]
+        rates = tuple(tuple(float(x) for x in row) for row in j["rates_per_s"])
+        emit = {k: tuple(float(x) for x in v) for k, v in j["emit"].items()}
+        if len(rates) != 3 or any(len(r) != 3 for r in rates) or set(emit) != {"s", "f", "h"}:
+            raise ValueError("joint: 3x3 rates and emissions for s, f, h expected")
+        th = data.get("thresholds", {})
+        return cls(cues, JointModel(rates, emit), float(th.get("on", 0.7)), float(th.get("off", 0.3)),  # type: ignore[arg-type]
+                   str(data.get("source", "")), dict(data.get("notes", {})))
+
+
+# Chosen from the simulator's sensor model at its 'paper' noise level (docs/bayes.md);
+# ``ioi fit`` learns them from traces instead.
+DEFAULT_PARAMS = FilterParams(
+    cues={
+        "h": CueModel(dwell_on=120.0, dwell_off=10.0, hit=0.97, false_alarm=0.01),
+        "f": CueModel(dwell_on=3.0, dwell_off=8.0, hit=0.90, false_alarm=0.02),
+        "s": CueModel(dwell_on=2.0, dwell_off=8.0, hit=0.85, false_alarm=0.01),
+    },
+    joint=JointModel(
+        rates=((0.0, 0.08, 0.01), (0.6, 0.0, 0.35), (0.25, 0.05, 0.0)),
+        emit={"s": (0.03, 0.05, 0.35), "f": (0.02, 0.85, 0.88), "h": (0.97, 0.97, 0.97)}),
+)

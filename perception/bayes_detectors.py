@@ -1,0 +1,176 @@
+"""The probabilistic detectors, on the same frames as :class:`~.detector.Detector`.
+
+* :class:`FilteredDetector`: the deterministic detector with its debouncers replaced by
+  per-cue Bayes filters (``bayes.CueFilter``) and their hysteresis decision layer; the
+  decisions feed the same, unchanged machine, so the core's proved invariants still hold.
+* :class:`JointDetector`: one intent HMM per person (``bayes.JointFilter``) over the raw
+  cues; it detects an IoI when P(initiating) crosses its threshold, and exposes that
+  probability per frame (``frame_scores``) for the frame-level AUROC.
+
+Both follow the detector's per-frame contract: validated frames in, time from ``t``, eq.
+(1) for the sounds (shared code), identical online and offline.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Collection, Mapping, Sequence
+from types import MappingProxyType
+from typing import Any
+
+from ioi_fsm import Event, FocusEvent, Program, Spec
+
+from .bayes import DEFAULT_PARAMS, CueFilter, FilterParams, JointFilter
+from .cues import PerceptionConfig
+from .detector import Detector, associate
+from .trace import Person, Sound
+
+__all__ = ["FilteredDetector", "JointDetector"]
+
+
+def _raw_face(p: Person, yaw_max: float, pitch_max: float) -> bool:
+    if p.frontal is not None:
+        return p.frontal
+    yaw, pitch = p.yaw_deg, p.pitch_deg
+    return yaw is not None and -yaw_max <= yaw <= yaw_max and (pitch is None or -pitch_max <= pitch <= pitch_max)
+
+
+class _FTrack:
+    __slots__ = ("pos", "h", "f", "s")
+
+    def __init__(self, params: FilterParams) -> None:
+        self.pos: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        on, off = params.on, params.off
+        self.h = CueFilter(params.cues["h"], on=on, off=off)
+        self.f = CueFilter(params.cues["f"], on=on, off=off)
+        self.s = CueFilter(params.cues["s"], on=on, off=off)
+
+
+class FilteredDetector(Detector):
+    """Per-cue Bayes filters and hysteresis in front of the unchanged machine."""
+
+    def __init__(self, spec: Spec | Program, *, params: FilterParams = DEFAULT_PARAMS,
+                 config: PerceptionConfig | None = None, path_priority: Sequence[str] | None = None) -> None:
+        super().__init__(spec, config=config, path_priority=path_priority)
+        self.params = params
+        self._ftracks: dict[str, _FTrack] = {}
+
+    @property
+    def tracks(self) -> Collection[str]:
+        return self._ftracks.keys()
+
+    def beliefs(self) -> dict[str, tuple[float, float, float]]:
+        """P(s), P(f), P(h) of every track after the last frame."""
+        return {pid: (tr.s.p, tr.f.p, tr.h.p) for pid, tr in self._ftracks.items()}
+
+    def process(self, t: float, persons: Sequence[Person], sounds: Sequence[Sound], *,
+                end: Collection[str] = ()) -> list[Event | FocusEvent]:
+        (bs, bf, bh, yaw_max, pitch_max, *_rest, delta_l, metric) = self._consts
+        tracks = self._ftracks
+        speaking: set[str] | tuple[()] = ()
+        if sounds:
+            self.last_associations, speaking = associate(tracks, persons, sounds, delta_l, metric)
+        elif self.last_associations:
+            self.last_associations = []
+        frame: dict[str, int] = {}
+        seen = set()
+        for p in persons:
+            pid = p.id
+            seen.add(pid)
+            tr = tracks.get(pid)
+            if tr is None:
+                tr = tracks[pid] = _FTrack(self.params)
+            tr.pos = p.position
+            h = tr.h.step(t, True)
+            f = tr.f.step(t, _raw_face(p, yaw_max, pitch_max))
+            s = tr.s.step(t, pid in speaking)
+            if h:
+                bits = (bh | bf if f else bh) | (bs if s else 0)
+                frame[pid] = bits | self._bit_e if end and pid in end else bits
+        if len(tracks) > len(seen):
+            gone = []
+            for pid, tr in tracks.items():
+                if pid in seen:
+                    continue
+                h = tr.h.step(t, False)          # not detected: an observation of h
+                f = tr.f.step(t, None)           # no face evidence: predict only
+                s = tr.s.step(t, pid in speaking)
+                if h:
+                    frame[pid] = (bh | bf if f else bh) | (bs if s else 0)
+                elif tr.h.p < 0.05:              # surely gone: forget the track
+                    gone.append(pid)
+            for pid in gone:
+                del tracks[pid]
+        self.t = t
+        return self.robot.step(t, frame)
+
+
+class JointDetector(Detector):
+    """An intent HMM per person over the raw cues; IoI when P(initiating) crosses ``on``."""
+
+    def __init__(self, spec: Spec | Program, *, params: FilterParams = DEFAULT_PARAMS,
+                 config: PerceptionConfig | None = None) -> None:
+        super().__init__(spec, config=config)
+        self.params = params
+        self._jtracks: dict[str, _JTrack] = {}
+
+    @property
+    def tracks(self) -> Collection[str]:
+        return self._jtracks.keys()
+
+    def frame_scores(self) -> Mapping[str, float]:
+        """P(initiating) of every person after the last frame."""
+        return {pid: tr.score for pid, tr in self._jtracks.items()}
+
+    def process(self, t: float, persons: Sequence[Person], sounds: Sequence[Sound], *,
+                end: Collection[str] = ()) -> list[Event | FocusEvent]:
+        (_bs, _bf, _bh, yaw_max, pitch_max, *_rest, delta_l, metric) = self._consts
+        tracks = self._jtracks
+        speaking: set[str] | tuple[()] = ()
+        if sounds:
+            self.last_associations, speaking = associate(tracks, persons, sounds, delta_l, metric)
+        elif self.last_associations:
+            self.last_associations = []
+        out: list[Event | FocusEvent] = []
+        seen = set()
+        for p in persons:
+            pid = p.id
+            seen.add(pid)
+            tr = tracks.get(pid)
+            if tr is None:
+                tr = tracks[pid] = _JTrack(self.params)
+            tr.pos = p.position
+            f = _raw_face(p, yaw_max, pitch_max)
+            tr.observe(t, pid in speaking, f, True, pid, out)
+        if len(tracks) > len(seen):
+            gone = []
+            for pid, tr in tracks.items():
+                if pid not in seen:
+                    tr.observe(t, pid in speaking, False, False, pid, out)
+                    if tr.filter.b[0] > 0.999 and t - tr.last_seen > 5.0:
+                        gone.append(pid)
+            for pid in gone:
+                del tracks[pid]
+        self.t = t
+        return out
+
+
+class _JTrack:
+    __slots__ = ("pos", "filter", "score", "last_seen")
+
+    def __init__(self, params: FilterParams) -> None:
+        self.pos: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self.filter = JointFilter(params.joint, on=params.on, off=params.off)
+        self.score = 0.0
+        self.last_seen = 0.0
+
+    def observe(self, t: float, s: bool, f: bool, h: bool, pid: str, out: list[Any]) -> None:
+        was = self.filter.out
+        self.score, now = self.filter.step(t, s, f, h)
+        if h:
+            self.last_seen = t
+        if now and not was:
+            b = self.filter.b
+            out.append(Event(pid, t, "attending" if b[1] >= b[0] else "idle", "initiating",
+                             "intent_posterior", "audio" if s else "vision", True,
+                             MappingProxyType({"s": s, "f": f, "h": h}),
+                             MappingProxyType({"p_initiating": self.score})))

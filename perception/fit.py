@@ -1,0 +1,237 @@
+"""Learning the probabilistic detectors' parameters from traces (``ioi fit``).
+
+* Per-cue models (s, f, h) from the raw detections, unlabelled: Baum-Welch (EM) on each
+  track's raw cue sequence, a two-state HMM with Bernoulli emissions at the traces'
+  frame period, from several starts (EM finds local optima; the best log-likelihood
+  wins), then converted to dwell times (dwell = frame period / P(leave)). The state
+  with the higher hit rate is "on" (the labels of a two-state HMM are arbitrary).
+* The joint intent model from labelled traces, by counting: each person-frame is
+  labelled initiating (inside a ground-truth interval), attending (a frontal face
+  outside one) or idle; rates are transitions per second spent in a state, emissions
+  the share of frames with each cue on in each state (with add-one smoothing).
+
+Both use the detector's own association (eq. 1) and face decision, so what is learned is
+what the detector will see.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from .bayes import DEFAULT_PARAMS, CueModel, FilterParams, JointModel
+from .cues import PerceptionConfig
+from .detector import associate
+from .trace import TraceReader, Truth
+
+__all__ = ["raw_cues", "baum_welch", "fit_cue", "count_joint", "fit_params", "RawTrack"]
+
+
+@dataclass
+class RawTrack:
+    """One track's raw cues per frame (s, f, h as 0/1) and frame times."""
+    times: list[float]
+    s: list[int]
+    f: list[int]
+    h: list[int]
+
+
+def raw_cues(frames: Iterable[tuple[float, Sequence[object], Sequence[object]]], *,
+             config: PerceptionConfig | None = None, delta_l: float = 15.0) -> dict[str, RawTrack]:
+    """Every track's raw per-frame cues, from its first frame to its last."""
+    cfg = config or PerceptionConfig()
+    dl = cfg.delta_l_deg if cfg.delta_l_deg is not None else delta_l
+
+    class _Pos:
+        __slots__ = ("pos",)
+
+        def __init__(self, pos: tuple[float, float, float]) -> None:
+            self.pos = pos
+
+    tracks: dict[str, RawTrack] = {}
+    last: dict[str, _Pos] = {}
+    for t, persons, sounds in frames:
+        _, speaking = associate(last, persons, sounds, dl, cfg.metric) if sounds else ([], set())
+        here = set()
+        for p in persons:  # type: ignore[assignment]
+            pid = p.id  # type: ignore[attr-defined]
+            here.add(pid)
+            last[pid] = _Pos(p.position)  # type: ignore[attr-defined]
+            fr = p.frontal  # type: ignore[attr-defined]
+            if fr is None:
+                yaw, pitch = p.yaw_deg, p.pitch_deg  # type: ignore[attr-defined]
+                fr = yaw is not None and abs(yaw) <= cfg.yaw_max_deg and (pitch is None or abs(pitch) <= cfg.pitch_max_deg)
+            tr = tracks.setdefault(pid, RawTrack([], [], [], []))
+            tr.times.append(t)
+            tr.s.append(int(pid in speaking))
+            tr.f.append(int(fr))
+            tr.h.append(1)
+        for pid, tr in tracks.items():
+            if pid not in here and tr.times and t - tr.times[-1] < 5.0:  # short absences: h = 0
+                tr.times.append(t)
+                tr.s.append(int(pid in speaking))
+                tr.f.append(0)
+                tr.h.append(0)
+    return tracks
+
+
+def baum_welch(seqs: Sequence[Sequence[int]], *, starts: int = 4, iterations: int = 50,
+               tol: float = 1e-5, seed: int = 0) -> tuple[list[list[float]], list[float], list[float], float]:
+    """Fit a two-state HMM with Bernoulli emissions to 0/1 sequences.
+
+    Returns (transition matrix A, emission P(z = 1 | state), initial distribution, log-likelihood)
+    of the best of ``starts`` random starts. Scaled forward-backward (Rabiner 1989):
+        alpha_t(j) = [sum_i alpha_t-1(i) A_ij] B_j(z_t) / c_t,   beta from the same c_t,
+        gamma_t(i) = alpha_t(i) beta_t(i),   xi_t(i, j) = alpha_t(i) A_ij B_j(z_t+1) beta_t+1(j) / c_t+1
+    """
+    rng = random.Random(seed)
+    best: tuple[list[list[float]], list[float], list[float], float] | None = None
+    for _ in range(starts):
+        a = [[0.9 + 0.09 * rng.random(), 0.0], [0.0, 0.9 + 0.09 * rng.random()]]
+        a[0][1], a[1][0] = 1 - a[0][0], 1 - a[1][1]
+        e = sorted([0.05 + 0.4 * rng.random(), 0.5 + 0.45 * rng.random()])
+        pi = [0.5, 0.5]
+        prev_ll = -math.inf
+        ll = -math.inf
+        for _it in range(iterations):
+            num_a = [[1e-9, 1e-9], [1e-9, 1e-9]]
+            den_a = [2e-9, 2e-9]
+            num_e = [1e-9, 1e-9]
+            den_e = [2e-9, 2e-9]
+            pi_acc = [1e-9, 1e-9]
+            ll = 0.0
+            for z in seqs:
+                n = len(z)
+                if n == 0:
+                    continue
+                b = [[1 - e[0], 1 - e[1]], [e[0], e[1]]]  # b[z][state]
+                alpha = [[0.0, 0.0] for _ in range(n)]
+                cs = [0.0] * n
+                x0, x1 = pi[0] * b[z[0]][0], pi[1] * b[z[0]][1]
+                c = x0 + x1
+                alpha[0] = [x0 / c, x1 / c]
+                cs[0] = c
+                for t in range(1, n):
+                    p0, p1 = alpha[t - 1]
+                    bz = b[z[t]]
+                    x0 = (p0 * a[0][0] + p1 * a[1][0]) * bz[0]
+                    x1 = (p0 * a[0][1] + p1 * a[1][1]) * bz[1]
+                    c = x0 + x1
+                    alpha[t] = [x0 / c, x1 / c]
+                    cs[t] = c
+                ll += sum(math.log(c) for c in cs)
+                beta = [1.0, 1.0]
+                g = alpha[n - 1]
+                for i in range(2):
+                    num_e[i] += g[i] * z[n - 1]
+                    den_e[i] += g[i]
+                for t in range(n - 2, -1, -1):
+                    bz = b[z[t + 1]]
+                    c = cs[t + 1]
+                    al = alpha[t]
+                    for i in range(2):
+                        for j in range(2):
+                            num_a[i][j] += al[i] * a[i][j] * bz[j] * beta[j] / c
+                    beta = [(a[0][0] * bz[0] * beta[0] + a[0][1] * bz[1] * beta[1]) / c,
+                            (a[1][0] * bz[0] * beta[0] + a[1][1] * bz[1] * beta[1]) / c]
+                    g0, g1 = al[0] * beta[0], al[1] * beta[1]
+                    s = g0 + g1
+                    g0, g1 = g0 / s, g1 / s
+                    den_a[0] += g0
+                    den_a[1] += g1
+                    num_e[0] += g0 * z[t]
+                    num_e[1] += g1 * z[t]
+                    den_e[0] += g0
+                    den_e[1] += g1
+                    if t == 0:
+                        pi_acc[0] += g0
+                        pi_acc[1] += g1
+            a = [[num_a[i][j] / (num_a[i][0] + num_a[i][1]) for j in range(2)] for i in range(2)]
+            e = [min(max(num_e[i] / den_e[i], 1e-4), 1 - 1e-4) for i in range(2)]
+            total = pi_acc[0] + pi_acc[1]
+            pi = [pi_acc[0] / total, pi_acc[1] / total]
+            if ll - prev_ll < tol * abs(ll):
+                break
+            prev_ll = ll
+        if best is None or ll > best[3]:
+            best = (a, e, pi, ll)
+    assert best is not None
+    return best
+
+
+def fit_cue(seqs: Sequence[Sequence[int]], frame_dt: float, **kw: int) -> tuple[CueModel, float]:
+    """A CueModel from raw 0/1 sequences at period ``frame_dt``; (model, log-likelihood)."""
+    a, e, _pi, ll = baum_welch(seqs, **kw)
+    on = 1 if e[1] >= e[0] else 0
+    off = 1 - on
+    leave_on, leave_off = max(a[on][off], 1e-6), max(a[off][on], 1e-6)
+    return CueModel(dwell_on=frame_dt / leave_on, dwell_off=frame_dt / leave_off,
+                    hit=e[on], false_alarm=e[off]), ll
+
+
+def count_joint(tracks: dict[str, RawTrack], truths: Sequence[Truth]) -> JointModel:
+    """The intent model by counting labelled frames (add-one smoothed)."""
+    by_person: dict[str, list[tuple[float, float]]] = {}
+    for tr in truths:
+        by_person.setdefault(tr.person, []).append((tr.start, tr.end))
+    trans = [[0.0] * 3 for _ in range(3)]
+    time_in = [1e-9] * 3
+    on = {c: [1.0, 1.0, 1.0] for c in "sfh"}
+    total = [2.0, 2.0, 2.0]
+    for pid, tr in tracks.items():
+        iv = by_person.get(pid, [])
+        prev = None
+        for k, t in enumerate(tr.times):
+            lab = 2 if any(a <= t <= b for a, b in iv) else (1 if tr.f[k] else 0)
+            total[lab] += 1
+            on["s"][lab] += tr.s[k]
+            on["f"][lab] += tr.f[k]
+            on["h"][lab] += tr.h[k]
+            if prev is not None:
+                dt = t - tr.times[k - 1]
+                time_in[prev] += dt
+                if lab != prev:
+                    trans[prev][lab] += 1
+            prev = lab
+    rates = tuple(tuple((trans[i][j] + 0.5) / (time_in[i] + 1.0) if i != j else 0.0 for j in range(3))
+                  for i in range(3))
+    emit = {c: tuple(on[c][i] / total[i] for i in range(3)) for c in "sfh"}
+    return JointModel(rates, emit)  # type: ignore[arg-type]
+
+
+def fit_params(paths: Sequence[str | Path], *, config: PerceptionConfig | None = None,
+               max_frames: int = 60_000, starts: int = 4, seed: int = 0) -> FilterParams:
+    """Per-cue models by EM (unlabelled) and the joint model by counting (needs ground truth)."""
+    tracks: dict[str, RawTrack] = {}
+    truths: list[Truth] = []
+    gaps: list[float] = []
+    for i, path in enumerate(paths):
+        reader = TraceReader(path)
+        for pid, tr in raw_cues(reader, config=config).items():
+            tracks[f"{i}:{pid}"] = tr
+            gaps += [b - a for a, b in zip(tr.times[:50], tr.times[1:51])]
+        truths += [Truth(f"{i}:{t.person}", t.start, t.end, t.kind) for t in reader.truths]
+    if not tracks:
+        raise ValueError("no tracks in the traces given")
+    frame_dt = sorted(gaps)[len(gaps) // 2] if gaps else 0.1
+    cues = {}
+    notes: dict[str, object] = {"frame_dt_s": frame_dt, "traces": len(paths), "tracks": len(tracks)}
+    for cue in "sfh":
+        seqs, n = [], 0
+        for tr in tracks.values():
+            if n >= max_frames:
+                break
+            seq = getattr(tr, cue)[: max_frames - n]
+            seqs.append(seq)
+            n += len(seq)
+        model, ll = fit_cue(seqs, frame_dt, starts=starts, seed=seed)
+        cues[cue] = model
+        notes[f"{cue}_log_likelihood"] = round(ll, 3)
+        notes[f"{cue}_frames"] = n
+    joint = count_joint(tracks, truths) if truths else DEFAULT_PARAMS.joint
+    notes["joint"] = "counted from ground truth" if truths else "defaults (no ground truth in the traces)"
+    return FilterParams(cues, joint, DEFAULT_PARAMS.on, DEFAULT_PARAMS.off,
+                        source=f"ioi fit on {len(paths)} trace(s)", notes=notes)
