@@ -170,6 +170,14 @@ def _cmd_paper_table(args: argparse.Namespace) -> int:
     return int(_perception().cmd_paper_table(args))
 
 
+def _cmd_compare(args: argparse.Namespace) -> int:
+    return int(_perception().cmd_compare(args, resolve_spec(args.spec, _params(args.param))))
+
+
+def _cmd_fit(args: argparse.Namespace) -> int:
+    return int(_perception().cmd_fit(args))
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     if not args.scripted:
         return int(_perception().cmd_main_job(args, resolve_spec(args.spec)))
@@ -307,6 +315,41 @@ def build_parser() -> argparse.ArgumentParser:
                    help="perception setting, e.g. metric=cosine")
     t.add_argument("--json", action="store_true", help="print one JSON object")
     t.set_defaults(func=_cmd_paper_table)
+
+    c = sub.add_parser("compare", help="deterministic vs filtered vs joint detectors, side by side",
+                       description="Evaluate the deterministic (debounced), the filtered (per-cue "
+                       "Bayes filters) and the joint (intent HMM) detectors on the same traces, "
+                       "or with --sweep on simulated suites across noise levels (docs/bayes.md).")
+    c.add_argument("traces", nargs="*", metavar="TRACE", help="ioi-trace files or folders")
+    c.add_argument("--spec", default="ioi", help="spec file or built-in name (default: ioi)")
+    c.add_argument("--params", metavar="FILE", help="filter parameters from 'ioi fit' (default: built in)")
+    c.add_argument("--sweep", action="store_true", help="simulate and compare across noise levels")
+    c.add_argument("--levels", metavar="K,K,...",
+                   help="noise levels for --sweep, times the 'paper' setting (default 0,0.5,...,3)")
+    c.add_argument("--sessions", type=int, default=10, help="sessions per level with --sweep")
+    c.add_argument("--seed", type=int, default=1, help="suite seed with --sweep (default 1)")
+    c.add_argument("--plots", metavar="DIR", help="with --sweep: write PNG plots to DIR")
+    c.add_argument("--tolerance", type=float, default=1.0, help="matching tolerance, s")
+    c.add_argument("--skip-bad-lines", action="store_true", help="skip malformed trace lines")
+    c.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="perception setting (docs/perception.md)")
+    c.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                   help="override a spec parameter")
+    c.add_argument("--json", action="store_true", help="print one JSON object")
+    c.set_defaults(func=_cmd_compare)
+
+    f = sub.add_parser("fit", help="learn the probabilistic detectors' parameters from traces",
+                       description="Fit the per-cue HMMs by EM (Baum-Welch, several starts) on the "
+                       "raw detections, and the joint intent model by counting frames labelled "
+                       "by the ground truth; write them to a YAML file for 'ioi compare --params'.")
+    f.add_argument("traces", nargs="+", metavar="TRACE", help="ioi-trace files or folders")
+    f.add_argument("-o", "--output", required=True, metavar="FILE", help="parameters file to write")
+    f.add_argument("--starts", type=int, default=4, help="EM starts per cue (default 4)")
+    f.add_argument("--max-frames", type=int, default=60_000, help="frames per cue for EM")
+    f.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="perception setting (docs/perception.md)")
+    f.add_argument("--json", action="store_true", help="print the parameters as JSON")
+    f.set_defaults(func=_cmd_fit)
     return ap
 
 

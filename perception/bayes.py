@@ -205,14 +205,17 @@ class FilterParams:
     """Everything the probabilistic detectors need; saved to and loaded from a YAML file."""
     cues: dict[str, CueModel]
     joint: JointModel
-    on: float = 0.7
+    on: float = 0.7          # per-cue decision layer: on at P >= on, off at P <= off
     off: float = 0.3
+    joint_on: float = 0.97   # joint detector: IoI when P(initiating) >= joint_on ...
+    joint_off: float = 0.3   # ... re-armed once it falls to joint_off
     source: str = "defaults"
     notes: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         return {"format": "ioi-filter-params", "version": 1, "source": self.source,
-                "thresholds": {"on": self.on, "off": self.off},
+                "thresholds": {"on": self.on, "off": self.off, "joint_on": self.joint_on,
+                               "joint_off": self.joint_off},
                 "cues": {k: asdict(v) for k, v in self.cues.items()},
                 "joint": {"states": list(STATES),
                           "rates_per_s": [list(r) for r in self.joint.rates],
@@ -246,12 +249,17 @@ class FilterParams:
         if len(rates) != 3 or any(len(r) != 3 for r in rates) or set(emit) != {"s", "f", "h"}:
             raise ValueError("joint: 3x3 rates and emissions for s, f, h expected")
         th = data.get("thresholds", {})
-        return cls(cues, JointModel(rates, emit), float(th.get("on", 0.7)), float(th.get("off", 0.3)),  # type: ignore[arg-type]
-                   str(data.get("source", "")), dict(data.get("notes", {})))
+        return cls(cues, JointModel(rates, emit), float(th.get("on", 0.7)),  # type: ignore[arg-type]
+                   float(th.get("off", 0.3)), float(th.get("joint_on", 0.97)),
+                   float(th.get("joint_off", 0.3)), str(data.get("source", "")),
+                   dict(data.get("notes", {})))
 
 
-# Chosen from the simulator's sensor model at its 'paper' noise level (docs/bayes.md);
-# ``ioi fit`` learns them from traces instead.
+# The per-cue models were set from the simulator's sensor model at its 'paper' noise level
+# (docs/bayes.md), before any evaluation; the joint model was counted (``count_joint``, as
+# ``ioi fit`` does) on a training suite that the evaluations never use: ``ioi simulate
+# --seed 2`` (10 sessions, 'paper' noise), rounded to 4 decimals (a test recounts it), and
+# its thresholds calibrated there too (the best F-measure of ``ioi fit``'s grid).
 DEFAULT_PARAMS = FilterParams(
     cues={
         "h": CueModel(dwell_on=120.0, dwell_off=10.0, hit=0.97, false_alarm=0.01),
@@ -259,6 +267,8 @@ DEFAULT_PARAMS = FilterParams(
         "s": CueModel(dwell_on=2.0, dwell_off=8.0, hit=0.85, false_alarm=0.01),
     },
     joint=JointModel(
-        rates=((0.0, 0.08, 0.01), (0.6, 0.0, 0.35), (0.25, 0.05, 0.0)),
-        emit={"s": (0.03, 0.05, 0.35), "f": (0.02, 0.85, 0.88), "h": (0.97, 0.97, 0.97)}),
+        rates=((0.0, 0.1307, 0.0139), (2.6307, 0.0, 0.0033), (0.116, 0.116, 0.0)),
+        emit={"s": (0.046, 0.1978, 0.1148), "f": (0.0001, 0.9993, 0.8455),
+              "h": (0.9385, 0.9993, 0.9733)}),
+    source="built in: cue models from the sensor model; joint model counted on seed 2",
 )

@@ -20,18 +20,11 @@ from typing import Any
 from ioi_fsm import Event, FocusEvent, Program, Spec
 
 from .bayes import DEFAULT_PARAMS, CueFilter, FilterParams, JointFilter
-from .cues import PerceptionConfig
+from .cues import PerceptionConfig, is_frontal
 from .detector import Detector, associate
 from .trace import Person, Sound
 
 __all__ = ["FilteredDetector", "JointDetector"]
-
-
-def _raw_face(p: Person, yaw_max: float, pitch_max: float) -> bool:
-    if p.frontal is not None:
-        return p.frontal
-    yaw, pitch = p.yaw_deg, p.pitch_deg
-    return yaw is not None and -yaw_max <= yaw <= yaw_max and (pitch is None or -pitch_max <= pitch <= pitch_max)
 
 
 class _FTrack:
@@ -81,7 +74,7 @@ class FilteredDetector(Detector):
                 tr = tracks[pid] = _FTrack(self.params)
             tr.pos = p.position
             h = tr.h.step(t, True)
-            f = tr.f.step(t, _raw_face(p, yaw_max, pitch_max))
+            f = tr.f.step(t, is_frontal(p, yaw_max, pitch_max))
             s = tr.s.step(t, pid in speaking)
             if h:
                 bits = (bh | bf if f else bh) | (bs if s else 0)
@@ -139,7 +132,7 @@ class JointDetector(Detector):
             if tr is None:
                 tr = tracks[pid] = _JTrack(self.params)
             tr.pos = p.position
-            f = _raw_face(p, yaw_max, pitch_max)
+            f = is_frontal(p, yaw_max, pitch_max)
             tr.observe(t, pid in speaking, f, True, pid, out)
         if len(tracks) > len(seen):
             gone = []
@@ -159,7 +152,7 @@ class _JTrack:
 
     def __init__(self, params: FilterParams) -> None:
         self.pos: tuple[float, float, float] = (0.0, 0.0, 0.0)
-        self.filter = JointFilter(params.joint, on=params.on, off=params.off)
+        self.filter = JointFilter(params.joint, on=params.joint_on, off=params.joint_off)
         self.score = 0.0
         self.last_seen = 0.0
 

@@ -263,3 +263,122 @@ def cmd_main_job(args: argparse.Namespace, spec: Spec) -> int:
     print(format_scores(scores, title=f"evaluation (tolerance {args.tolerance:g} s):"))
     print("\nthe whole paper-style comparison: ioi paper-table   (AV-IoI against Full-IoI)")
     return 0
+
+
+# --------------------------------------------------------------------------- probabilistic
+
+DETECTORS = ("deterministic", "filtered", "joint")
+SWEEP_LEVELS = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0)
+
+
+def _make(name: str, program: Program, params: Any, cfg: PerceptionConfig) -> Callable[[], Any]:
+    from .bayes_detectors import FilteredDetector, JointDetector
+    if name == "deterministic":
+        return lambda: Detector(program, config=cfg)
+    if name == "filtered":
+        return lambda: FilteredDetector(program, params=params, config=cfg)
+    return lambda: JointDetector(program, params=params, config=cfg)
+
+
+def _params(path: str | None) -> Any:
+    from .bayes import DEFAULT_PARAMS, FilterParams
+    return FilterParams.load(path) if path else DEFAULT_PARAMS
+
+
+def compare_files(paths: Sequence[Path], spec: Spec, *, params: Any = None,
+                  cfg: PerceptionConfig | None = None, tolerance: float = 1.0,
+                  skip_bad_lines: bool = False) -> list[dict[str, Any]]:
+    """The three detectors on the same traces: one result per detector, as ``ioi eval --json``."""
+    program, cfg = Program(spec), cfg or PerceptionConfig()
+    params = params if params is not None else _params(None)
+    rows = []
+    for name in DETECTORS:
+        s = evaluate_files(paths, _make(name, program, params, cfg), tolerance=tolerance,
+                           skip_bad_lines=skip_bad_lines)
+        rows.append({"detector": name, **s.to_json()})
+    return rows
+
+
+def _table(rows: Sequence[dict[str, Any]]) -> str:
+    out = [f"{'detector':15}{'precision':>11}{'recall':>10}{'F':>9}{'TP':>5}{'FP':>5}{'FN':>5}"
+           f"{'latency med/p90 (s)':>22}{'FA/h':>8}{'AUROC':>8}"]
+    for r in rows:
+        lat = (f"{r['latency_median_s']:.2f} / {r['latency_p90_s']:.2f}"
+               if r["latency_median_s"] is not None else "n/a")
+        au = f"{r['frame_auroc']:.3f}" if r["frame_auroc"] is not None else "n/a"
+        fa = f"{r['false_alarms_per_hour']:.1f}" if r["false_alarms_per_hour"] is not None else "n/a"
+        out.append(f"{r['detector']:15}{_pct(r['precision']):>11}{_pct(r['recall']):>10}"
+                   f"{_pct(r['f1']):>9}{r['tp']:>5}{r['fp']:>5}{r['fn']:>5}{lat:>22}{fa:>8}{au:>8}")
+    return "\n".join(out)
+
+
+def sweep(spec: Spec, *, levels: Sequence[float] = SWEEP_LEVELS, seed: int = 1, sessions: int = 10,
+          per_type: int = 2, params: Any = None, cfg: PerceptionConfig | None = None,
+          tolerance: float = 1.0, on_level: Callable[[float], None] | None = None) -> list[dict[str, Any]]:
+    """The three detectors on simulated suites at noise levels ``k`` times the 'paper' setting."""
+    from .simulator import SensorModel
+    program, cfg = Program(spec), cfg or PerceptionConfig()
+    params = params if params is not None else _params(None)
+    out = []
+    with tempfile.TemporaryDirectory(prefix="ioi-sweep-") as tmp:
+        for k in levels:
+            if on_level is not None:
+                on_level(k)
+            folder = Path(tmp) / f"noise_{k:g}"
+            paths = write_suite(folder, make_suite(seed, sessions=sessions, per_type=per_type,
+                                                   sensors=SensorModel().scaled(k)), noise=f"paper x {k:g}")
+            for name in DETECTORS:
+                s = evaluate_files(paths, _make(name, program, params, cfg), tolerance=tolerance)
+                out.append({"noise": k, "detector": name, **s.to_json()})
+    return out
+
+
+def cmd_compare(args: argparse.Namespace, spec: Spec) -> int:
+    cfg = _config(args.set)
+    params = _params(args.params)
+    if args.sweep:
+        levels = [float(x) for x in args.levels.split(",")] if args.levels else list(SWEEP_LEVELS)
+        show = _progress(sys.stderr.isatty() and not args.json)
+        rows = sweep(spec, levels=levels, seed=args.seed, sessions=args.sessions, params=params,
+                     cfg=cfg, tolerance=args.tolerance,
+                     on_level=lambda k: show(f"noise level {k:g} ({levels.index(k) + 1}/{len(levels)})"))
+        show("")
+        written: list[str] = []
+        if args.plots:
+            from .plots import plot_sweep, plot_timeline
+            written = plot_sweep(rows, args.plots)
+            written.append(plot_timeline(spec, params, cfg, args.plots, noise=2.5, seed=args.seed))
+        if args.json:
+            print(json.dumps({"sweep": rows, "plots": written}))
+            return 0
+        for k in levels:
+            print(f"noise level {k:g} x 'paper':")
+            print("  " + _table([r for r in rows if r["noise"] == k]).replace("\n", "\n  "))
+        for p in written:
+            print(f"wrote {p}")
+        return 0
+    if not args.traces:
+        raise ValueError("give TRACE files or folders, or --sweep")
+    rows = compare_files(_trace_paths(args.traces), spec, params=params, cfg=cfg,
+                         tolerance=args.tolerance, skip_bad_lines=args.skip_bad_lines)
+    if args.json:
+        print(json.dumps({"detectors": rows}))
+    else:
+        print(_table(rows))
+    return 0
+
+
+def cmd_fit(args: argparse.Namespace) -> int:
+    from .fit import fit_params
+    params = fit_params(_trace_paths(args.traces), config=_config(args.set), starts=args.starts,
+                        max_frames=args.max_frames)
+    params.save(args.output)
+    if args.json:
+        print(json.dumps(params.to_dict()))
+    else:
+        for cue, m in params.cues.items():
+            print(f"{cue}: dwell on {m.dwell_on:.2f} s, off {m.dwell_off:.2f} s, hit {m.hit:.3f}, "
+                  f"false alarm {m.false_alarm:.4f}")
+        print(f"joint: {params.notes.get('joint')}")
+        print(f"wrote {args.output}")
+    return 0

@@ -19,11 +19,11 @@ from __future__ import annotations
 import math
 import random
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from .bayes import DEFAULT_PARAMS, CueModel, FilterParams, JointModel
-from .cues import PerceptionConfig
+from .cues import PerceptionConfig, is_frontal
 from .detector import associate
 from .trace import TraceReader, Truth
 
@@ -60,10 +60,7 @@ def raw_cues(frames: Iterable[tuple[float, Sequence[object], Sequence[object]]],
             pid = p.id  # type: ignore[attr-defined]
             here.add(pid)
             last[pid] = _Pos(p.position)  # type: ignore[attr-defined]
-            fr = p.frontal  # type: ignore[attr-defined]
-            if fr is None:
-                yaw, pitch = p.yaw_deg, p.pitch_deg  # type: ignore[attr-defined]
-                fr = yaw is not None and abs(yaw) <= cfg.yaw_max_deg and (pitch is None or abs(pitch) <= cfg.pitch_max_deg)
+            fr = is_frontal(p, cfg.yaw_max_deg, cfg.pitch_max_deg)  # type: ignore[arg-type]
             tr = tracks.setdefault(pid, RawTrack([], [], [], []))
             tr.times.append(t)
             tr.s.append(int(pid in speaking))
@@ -233,5 +230,31 @@ def fit_params(paths: Sequence[str | Path], *, config: PerceptionConfig | None =
         notes[f"{cue}_frames"] = n
     joint = count_joint(tracks, truths) if truths else DEFAULT_PARAMS.joint
     notes["joint"] = "counted from ground truth" if truths else "defaults (no ground truth in the traces)"
-    return FilterParams(cues, joint, DEFAULT_PARAMS.on, DEFAULT_PARAMS.off,
-                        source=f"ioi fit on {len(paths)} trace(s)", notes=notes)
+    params = FilterParams(cues, joint, DEFAULT_PARAMS.on, DEFAULT_PARAMS.off,
+                          source=f"ioi fit on {len(paths)} trace(s)", notes=notes)
+    if truths:
+        on, f1 = calibrate_joint(params, paths, config=config)
+        params = replace(params, joint_on=on, joint_off=min(0.3, round(on - 0.2, 4)))
+        notes["joint_threshold_f1_on_these_traces"] = round(f1, 4)
+    return params
+
+
+JOINT_GRID = (0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.97, 0.98)
+
+
+def calibrate_joint(params: FilterParams, paths: Sequence[str | Path], *,
+                    config: PerceptionConfig | None = None) -> tuple[float, float]:
+    """The joint detector's threshold (from JOINT_GRID) with the best F-measure on labelled traces."""
+    from ioi_fsm import builtin_spec
+
+    from .bayes_detectors import JointDetector
+    from .evaluate import evaluate_files
+
+    spec = builtin_spec("ioi")
+    best = (JOINT_GRID[0], -1.0)
+    for on in JOINT_GRID:
+        p = replace(params, joint_on=on, joint_off=min(0.3, round(on - 0.2, 4)))
+        f1 = evaluate_files(paths, lambda p=p: JointDetector(spec, params=p, config=config)).f1 or 0.0
+        if f1 > best[1]:
+            best = (on, f1)
+    return best
