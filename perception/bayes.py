@@ -95,23 +95,29 @@ class CueFilter:
 
     def step(self, t: float, z: bool | None) -> bool:
         """Advance to ``t`` (predict), then observe ``z`` (None: no observation); the decision."""
-        if self.t is not None:
-            dt = t - self.t
+        p = self.p
+        last = self.t
+        if last is not None:
+            dt = t - last
             if dt != self._dt:  # exp() once per distinct frame period
                 self._dt, self._decay = dt, math.exp(-self.m.rate * dt)
-            self.p = self._pi + (self.p - self._pi) * self._decay      # eq. P1
+            pi = self._pi
+            p = pi + (p - pi) * self._decay                                # eq. P1
         self.t = t
         if z is not None:
             m = self.m
-            l1 = m.hit if z else 1.0 - m.hit                           # eq. P2
-            l0 = m.false_alarm if z else 1.0 - m.false_alarm
-            c = l1 * self.p + l0 * (1.0 - self.p)
-            self.p = l1 * self.p / c                                   # eq. P3
+            if z:
+                l1, l0 = m.hit, m.false_alarm                              # eq. P2
+            else:
+                l1, l0 = 1.0 - m.hit, 1.0 - m.false_alarm
+            c = l1 * p + l0 * (1.0 - p)
+            p = l1 * p / c                                                 # eq. P3
             self.log_evidence += math.log(c)
+        self.p = p
         if self.out:
-            if self.p <= self.off:
+            if p <= self.off:
                 self.out = False
-        elif self.p >= self.on:
+        elif p >= self.on:
             self.out = True
         return self.out
 
@@ -154,42 +160,56 @@ class JointModel:
 class JointFilter:
     """The intent of one person: belief over STATES, score P(initiating), detection hysteresis."""
 
-    __slots__ = ("model", "b", "t", "log_evidence", "out", "on", "off", "_cache", "_q", "_lik")
+    __slots__ = ("model", "b0", "b1", "b2", "t", "log_evidence", "out", "on", "off", "_cache",
+                 "_q", "_lik", "_dt", "_p")
 
     def __init__(self, model: JointModel, *, on: float = 0.7, off: float = 0.3) -> None:
         self.model = model
-        self.b = [0.9, 0.08, 0.02]
+        self.b0, self.b1, self.b2 = 0.9, 0.08, 0.02
         self.t: float | None = None
         self.log_evidence = 0.0
         self.on, self.off = on, off
         self.out = False
-        self._cache: dict[float, list[list[float]]] = {}
+        self._cache: dict[float, tuple[float, ...]] = {}
         self._q = model.generator()
+        self._dt = -1.0
+        self._p: tuple[float, ...] = ()
         # likelihood of each (s, f, h) valuation for each intent: eq. J2's product, precomputed
         e = model.emit
-        self._lik = [[(e["s"][i] if bits & 1 else 1 - e["s"][i])
-                      * (e["f"][i] if bits & 2 else 1 - e["f"][i])
-                      * (e["h"][i] if bits & 4 else 1 - e["h"][i]) for i in range(3)]
+        self._lik = [tuple((e["s"][i] if bits & 1 else 1 - e["s"][i])
+                           * (e["f"][i] if bits & 2 else 1 - e["f"][i])
+                           * (e["h"][i] if bits & 4 else 1 - e["h"][i]) for i in range(3))
                      for bits in range(8)]
+
+    @property
+    def b(self) -> list[float]:
+        return [self.b0, self.b1, self.b2]
 
     def step(self, t: float, s: bool, f: bool, h: bool) -> tuple[float, bool]:
         """(P(initiating), detection state) after the frame."""
+        b0, b1, b2 = self.b0, self.b1, self.b2
         if self.t is not None and t > self.t:
-            dt = round(t - self.t, 9)
-            p = self._cache.get(dt)
-            if p is None:
-                if len(self._cache) >= 64:  # irregular frame times: keep the cache small
-                    self._cache.clear()
-                p = self._cache[dt] = expm(self._q, dt)
-            b = self.b
-            self.b = [b[0] * p[0][j] + b[1] * p[1][j] + b[2] * p[2][j] for j in range(3)]  # eq. J1
+            dt = t - self.t
+            if dt != self._dt:
+                key = round(dt, 9)
+                p = self._cache.get(key)
+                if p is None:
+                    if len(self._cache) >= 64:  # irregular frame times: keep the cache small
+                        self._cache.clear()
+                    m = expm(self._q, key)
+                    p = self._cache[key] = tuple(m[i][j] for i in range(3) for j in range(3))
+                self._dt, self._p = dt, p
+            p = self._p
+            b0, b1, b2 = (b0 * p[0] + b1 * p[3] + b2 * p[6],                    # eq. J1
+                          b0 * p[1] + b1 * p[4] + b2 * p[7],
+                          b0 * p[2] + b1 * p[5] + b2 * p[8])
         self.t = t
-        lik = self._lik[s | f << 1 | h << 2]
-        un = [lik[i] * self.b[i] for i in range(3)]                                        # eq. J2
-        c = un[0] + un[1] + un[2]
-        self.b = [x / c for x in un]
+        l0, l1, l2 = self._lik[s | f << 1 | h << 2]
+        b0, b1, b2 = l0 * b0, l1 * b1, l2 * b2                                    # eq. J2
+        c = b0 + b1 + b2
+        self.b0, self.b1, self.b2 = b0 / c, b1 / c, b2 / c
         self.log_evidence += math.log(c)
-        score = self.b[2]
+        score = self.b2
         if self.out:
             if score <= self.off:
                 self.out = False

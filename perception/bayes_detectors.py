@@ -20,7 +20,7 @@ from typing import Any
 from ioi_fsm import Event, FocusEvent, Program, Spec
 
 from .bayes import DEFAULT_PARAMS, CueFilter, FilterParams, JointFilter
-from .cues import PerceptionConfig, is_frontal
+from .cues import PerceptionConfig
 from .detector import Detector, associate
 from .trace import Person, Sound
 
@@ -73,8 +73,13 @@ class FilteredDetector(Detector):
             if tr is None:
                 tr = tracks[pid] = _FTrack(self.params)
             tr.pos = p.position
+            raw_f = p.frontal  # is_frontal(p, yaw_max, pitch_max), inlined on the hot path
+            if raw_f is None:
+                yaw, pitch = p.yaw_deg, p.pitch_deg
+                raw_f = yaw is not None and -yaw_max <= yaw <= yaw_max and (
+                    pitch is None or -pitch_max <= pitch <= pitch_max)
             h = tr.h.step(t, True)
-            f = tr.f.step(t, is_frontal(p, yaw_max, pitch_max))
+            f = tr.f.step(t, raw_f)
             s = tr.s.step(t, pid in speaking)
             if h:
                 bits = (bh | bf if f else bh) | (bs if s else 0)
@@ -105,6 +110,7 @@ class JointDetector(Detector):
         super().__init__(spec, config=config)
         self.params = params
         self._jtracks: dict[str, _JTrack] = {}
+        self.record: list[tuple[float, str, float]] | None = None  # if a list: (t, id, score) per frame
 
     @property
     def tracks(self) -> Collection[str]:
@@ -132,17 +138,28 @@ class JointDetector(Detector):
             if tr is None:
                 tr = tracks[pid] = _JTrack(self.params)
             tr.pos = p.position
-            f = is_frontal(p, yaw_max, pitch_max)
-            tr.observe(t, pid in speaking, f, True, pid, out)
+            f = p.frontal  # is_frontal(p, yaw_max, pitch_max), inlined on the hot path
+            if f is None:
+                yaw, pitch = p.yaw_deg, p.pitch_deg
+                f = yaw is not None and -yaw_max <= yaw <= yaw_max and (
+                    pitch is None or -pitch_max <= pitch <= pitch_max)
+            jf = tr.filter
+            was = jf.out
+            tr.score, now = jf.step(t, pid in speaking, f, True)
+            tr.last_seen = t
+            if now and not was:
+                tr.detected(t, pid, pid in speaking, f, True, out)
         if len(tracks) > len(seen):
             gone = []
             for pid, tr in tracks.items():
                 if pid not in seen:
                     tr.observe(t, pid in speaking, False, False, pid, out)
-                    if tr.filter.b[0] > 0.999 and t - tr.last_seen > 5.0:
+                    if tr.filter.b0 > 0.999 and t - tr.last_seen > 5.0:
                         gone.append(pid)
             for pid in gone:
                 del tracks[pid]
+        if self.record is not None:
+            self.record.extend((t, pid, tr.score) for pid, tr in tracks.items())
         self.t = t
         return out
 
@@ -157,13 +174,17 @@ class _JTrack:
         self.last_seen = 0.0
 
     def observe(self, t: float, s: bool, f: bool, h: bool, pid: str, out: list[Any]) -> None:
+        """One frame for this person (the detector inlines this for people in view)."""
         was = self.filter.out
         self.score, now = self.filter.step(t, s, f, h)
         if h:
             self.last_seen = t
         if now and not was:
-            b = self.filter.b
-            out.append(Event(pid, t, "attending" if b[1] >= b[0] else "idle", "initiating",
-                             "intent_posterior", "audio" if s else "vision", True,
-                             MappingProxyType({"s": s, "f": f, "h": h}),
-                             MappingProxyType({"p_initiating": self.score})))
+            self.detected(t, pid, s, f, h, out)
+
+    def detected(self, t: float, pid: str, s: bool, f: bool, h: bool, out: list[Any]) -> None:
+        jf = self.filter
+        out.append(Event(pid, t, "attending" if jf.b1 >= jf.b0 else "idle", "initiating",
+                         "intent_posterior", "audio" if s else "vision", True,
+                         MappingProxyType({"s": s, "f": f, "h": h}),
+                         MappingProxyType({"p_initiating": self.score})))

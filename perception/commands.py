@@ -17,9 +17,9 @@ from ioi_fsm import Event, FocusEvent, Program, Spec
 
 from .cues import PerceptionConfig
 from .detector import Detector
-from .evaluate import Detection, Scores, evaluate_files, evaluate_stream, match
+from .evaluate import Detection, Scores, evaluate_files, evaluate_stream, label_frames, match
 from .simulator import NOISE_LEVELS, SCENE_TYPES, Session, make_session, make_suite, write_suite
-from .trace import EventLog, TraceError
+from .trace import EventLog, TraceError, TraceReader
 
 __all__ = ["cmd_simulate", "cmd_eval", "cmd_paper_table", "cmd_main_job", "PAPER_TABLE"]
 
@@ -291,12 +291,35 @@ def compare_files(paths: Sequence[Path], spec: Spec, *, params: Any = None,
     """The three detectors on the same traces: one result per detector, as ``ioi eval --json``."""
     program, cfg = Program(spec), cfg or PerceptionConfig()
     params = params if params is not None else _params(None)
-    rows = []
-    for name in DETECTORS:
-        s = evaluate_files(paths, _make(name, program, params, cfg), tolerance=tolerance,
-                           skip_bad_lines=skip_bad_lines)
-        rows.append({"detector": name, **s.to_json()})
-    return rows
+    makers = [_make(name, program, params, cfg) for name in DETECTORS]
+    totals = [Scores() for _ in DETECTORS]
+    for path in paths:  # each trace is read once and fed to the three detectors in step
+        reader = TraceReader(path, skip_bad_lines=skip_bad_lines)
+        dets = [make() for make in makers]
+        found: list[list[Detection]] = [[] for _ in dets]
+        scored: list[tuple[float, str, float]] = []
+        dets[2].record = scored  # the joint detector appends (t, person, score) per frame
+        p0, p1, p2 = (d.process for d in dets)
+        n = pf = 0
+        for t, persons, sounds in reader:
+            n += 1
+            pf += len(persons)
+            for k, events in enumerate((p0(t, persons, sounds), p1(t, persons, sounds),
+                                        p2(t, persons, sounds))):
+                for e in events:
+                    if type(e) is Event and e.detected:
+                        found[k].append(Detection(e.person, e.t, e.path))
+        for k, sc in enumerate(totals):
+            sc.add(match(found[k], reader.truths, tolerance=tolerance))
+            sc.frames += n
+            sc.person_frames += pf
+            sc.duration_s += reader.duration
+            sc.traces += 1
+            sc.skipped_lines += len(reader.skipped)
+        fs, fl = label_frames(scored, reader.truths)
+        totals[2].frame_scores += fs
+        totals[2].frame_labels += fl
+    return [{"detector": name, **sc.to_json()} for name, sc in zip(DETECTORS, totals)]
 
 
 def _table(rows: Sequence[dict[str, Any]]) -> str:
