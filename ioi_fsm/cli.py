@@ -234,6 +234,20 @@ def _suite_options(p: argparse.ArgumentParser, *, sessions: bool = True, seed: i
                    help="sensor noise level (default paper)")
 
 
+def _evaluation_options(p: argparse.ArgumentParser) -> None:
+    """The options of the commands that evaluate detectors on traces."""
+    p.add_argument("--spec", default="ioi", help="spec file or built-in name (default: ioi)")
+    p.add_argument("--tolerance", type=float, default=1.0,
+                   help="a detection up to this long after an interval's end still matches (s)")
+    p.add_argument("--skip-bad-lines", action="store_true",
+                   help="skip malformed lines (the count is reported) instead of stopping")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="perception setting, e.g. metric=cosine, s_on=0.2 (docs/perception.md)")
+    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                   help="override a spec parameter")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="ioi", description="Initiation-of-interaction detection: "
                                  "a formally specified state machine and its tools.")
@@ -292,17 +306,8 @@ def build_parser() -> argparse.ArgumentParser:
                        "the ground truth (event level): precision, recall, F-measure, latency, "
                        "false alarms per hour. A folder stands for all its *.jsonl files.")
     e.add_argument("traces", nargs="+", metavar="TRACE", help="ioi-trace files or folders")
-    e.add_argument("--spec", default="ioi", help="spec file or built-in name (default: ioi)")
-    e.add_argument("--tolerance", type=float, default=1.0,
-                   help="a detection up to this long after an interval's end still matches (s)")
-    e.add_argument("--skip-bad-lines", action="store_true",
-                   help="skip malformed lines (the count is reported) instead of stopping")
-    e.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
-                   help="perception setting, e.g. metric=cosine, s_on=0.2 (docs/perception.md)")
-    e.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
-                   help="override a spec parameter")
+    _evaluation_options(e)
     e.add_argument("--events", metavar="FILE", help="also write the decisions as JSON lines")
-    e.add_argument("--json", action="store_true", help="print one JSON object")
     e.set_defaults(func=_cmd_eval)
 
     t = sub.add_parser("paper-table", help="reproduce Table 1 (AV-IoI vs Full-IoI) in simulation",
@@ -321,7 +326,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "Bayes filters) and the joint (intent HMM) detectors on the same traces, "
                        "or with --sweep on simulated suites across noise levels (docs/bayes.md).")
     c.add_argument("traces", nargs="*", metavar="TRACE", help="ioi-trace files or folders")
-    c.add_argument("--spec", default="ioi", help="spec file or built-in name (default: ioi)")
+    _evaluation_options(c)
     c.add_argument("--params", metavar="FILE", help="filter parameters from 'ioi fit' (default: built in)")
     c.add_argument("--sweep", action="store_true", help="simulate and compare across noise levels")
     c.add_argument("--levels", metavar="K,K,...",
@@ -329,13 +334,6 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--sessions", type=int, default=10, help="sessions per level with --sweep")
     c.add_argument("--seed", type=int, default=1, help="suite seed with --sweep (default 1)")
     c.add_argument("--plots", metavar="DIR", help="with --sweep: write PNG plots to DIR")
-    c.add_argument("--tolerance", type=float, default=1.0, help="matching tolerance, s")
-    c.add_argument("--skip-bad-lines", action="store_true", help="skip malformed trace lines")
-    c.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
-                   help="perception setting (docs/perception.md)")
-    c.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
-                   help="override a spec parameter")
-    c.add_argument("--json", action="store_true", help="print one JSON object")
     c.set_defaults(func=_cmd_compare)
 
     f = sub.add_parser("fit", help="learn the probabilistic detectors' parameters from traces",

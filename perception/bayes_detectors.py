@@ -20,8 +20,8 @@ from typing import Any
 from ioi_fsm import Event, FocusEvent, Program, Spec
 
 from .bayes import DEFAULT_PARAMS, CueFilter, FilterParams, JointFilter
-from .cues import PerceptionConfig
-from .detector import Detector, associate
+from .cues import PerceptionConfig, is_frontal
+from .detector import Detector
 from .trace import Person, Sound
 
 __all__ = ["FilteredDetector", "JointDetector"]
@@ -57,13 +57,9 @@ class FilteredDetector(Detector):
 
     def process(self, t: float, persons: Sequence[Person], sounds: Sequence[Sound], *,
                 end: Collection[str] = ()) -> list[Event | FocusEvent]:
-        (bs, bf, bh, yaw_max, pitch_max, *_rest, delta_l, metric) = self._consts
+        bs, bf, bh, yaw_max, pitch_max = self._consts[:5]
         tracks = self._ftracks
-        speaking: set[str] | tuple[()] = ()
-        if sounds:
-            self.last_associations, speaking = associate(tracks, persons, sounds, delta_l, metric)
-        elif self.last_associations:
-            self.last_associations = []
+        speaking = self._hear(tracks, persons, sounds)
         frame: dict[str, int] = {}
         seen = set()
         for p in persons:
@@ -73,13 +69,8 @@ class FilteredDetector(Detector):
             if tr is None:
                 tr = tracks[pid] = _FTrack(self.params)
             tr.pos = p.position
-            raw_f = p.frontal  # is_frontal(p, yaw_max, pitch_max), inlined on the hot path
-            if raw_f is None:
-                yaw, pitch = p.yaw_deg, p.pitch_deg
-                raw_f = yaw is not None and -yaw_max <= yaw <= yaw_max and (
-                    pitch is None or -pitch_max <= pitch <= pitch_max)
             h = tr.h.step(t, True)
-            f = tr.f.step(t, raw_f)
+            f = tr.f.step(t, is_frontal(p, yaw_max, pitch_max))
             s = tr.s.step(t, pid in speaking)
             if h:
                 bits = (bh | bf if f else bh) | (bs if s else 0)
@@ -122,13 +113,9 @@ class JointDetector(Detector):
 
     def process(self, t: float, persons: Sequence[Person], sounds: Sequence[Sound], *,
                 end: Collection[str] = ()) -> list[Event | FocusEvent]:
-        (_bs, _bf, _bh, yaw_max, pitch_max, *_rest, delta_l, metric) = self._consts
+        yaw_max, pitch_max = self._consts[3:5]
         tracks = self._jtracks
-        speaking: set[str] | tuple[()] = ()
-        if sounds:
-            self.last_associations, speaking = associate(tracks, persons, sounds, delta_l, metric)
-        elif self.last_associations:
-            self.last_associations = []
+        speaking = self._hear(tracks, persons, sounds)
         out: list[Event | FocusEvent] = []
         seen = set()
         for p in persons:
@@ -138,17 +125,7 @@ class JointDetector(Detector):
             if tr is None:
                 tr = tracks[pid] = _JTrack(self.params)
             tr.pos = p.position
-            f = p.frontal  # is_frontal(p, yaw_max, pitch_max), inlined on the hot path
-            if f is None:
-                yaw, pitch = p.yaw_deg, p.pitch_deg
-                f = yaw is not None and -yaw_max <= yaw <= yaw_max and (
-                    pitch is None or -pitch_max <= pitch <= pitch_max)
-            jf = tr.filter
-            was = jf.out
-            tr.score, now = jf.step(t, pid in speaking, f, True)
-            tr.last_seen = t
-            if now and not was:
-                tr.detected(t, pid, pid in speaking, f, True, out)
+            tr.observe(t, pid in speaking, is_frontal(p, yaw_max, pitch_max), True, pid, out)
         if len(tracks) > len(seen):
             gone = []
             for pid, tr in tracks.items():
@@ -174,17 +151,14 @@ class _JTrack:
         self.last_seen = 0.0
 
     def observe(self, t: float, s: bool, f: bool, h: bool, pid: str, out: list[Any]) -> None:
-        """One frame for this person (the detector inlines this for people in view)."""
-        was = self.filter.out
-        self.score, now = self.filter.step(t, s, f, h)
+        """One frame for this person; a detection (an Event) is appended to ``out``."""
+        jf = self.filter
+        was = jf.out
+        self.score, now = jf.step(t, s, f, h)
         if h:
             self.last_seen = t
         if now and not was:
-            self.detected(t, pid, s, f, h, out)
-
-    def detected(self, t: float, pid: str, s: bool, f: bool, h: bool, out: list[Any]) -> None:
-        jf = self.filter
-        out.append(Event(pid, t, "attending" if jf.b1 >= jf.b0 else "idle", "initiating",
-                         "intent_posterior", "audio" if s else "vision", True,
-                         MappingProxyType({"s": s, "f": f, "h": h}),
-                         MappingProxyType({"p_initiating": self.score})))
+            out.append(Event(pid, t, "attending" if jf.b1 >= jf.b0 else "idle", "initiating",
+                             "intent_posterior", "audio" if s else "vision", True,
+                             MappingProxyType({"s": s, "f": f, "h": h}),
+                             MappingProxyType({"p_initiating": self.score})))

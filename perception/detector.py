@@ -102,13 +102,9 @@ class Detector:
                 end: Collection[str] = ()) -> list[Event | FocusEvent]:
         """One frame already validated (by :func:`check_frame`, or read by a TraceReader)."""
         tracks = self._tracks
-        (bs, bf, bh, yaw_max, pitch_max, h_on, h_off, f_on, f_off, s_on, s_off, delta_l,
-         metric) = self._consts
-        speaking: set[str] | tuple[()] = ()
-        if sounds:
-            self.last_associations, speaking = associate(tracks, persons, sounds, delta_l, metric)
-        elif self.last_associations:
-            self.last_associations = []
+        (bs, bf, bh, yaw_max, pitch_max, h_on, h_off, f_on, f_off, s_on, s_off, _delta_l,
+         _metric) = self._consts
+        speaking = self._hear(tracks, persons, sounds)
         frame: dict[str, int] = {}
         e_bit = self._bit_e if end else 0
         for p in persons:
@@ -159,6 +155,17 @@ class Detector:
                 del tracks[pid]
         self.t = t
         return self.robot.step(t, frame)
+
+    def _hear(self, tracks: Mapping[str, Any], persons: Sequence[Person], sounds: Sequence[Sound]
+              ) -> set[str] | tuple[()]:
+        """Step 3 of the contract: associate the frame's sounds (eq. 1); the ids with speech."""
+        if sounds:
+            delta_l, metric = self._consts[-2], self._consts[-1]
+            self.last_associations, speaking = associate(tracks, persons, sounds, delta_l, metric)
+            return speaking
+        if self.last_associations:
+            self.last_associations = []
+        return ()
 
     def run(self, frames: Iterable[tuple[float, Sequence[Person], Sequence[Sound]]]
             ) -> Iterator[tuple[float, list[Event | FocusEvent]]]:
