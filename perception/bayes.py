@@ -11,8 +11,9 @@ any times; the detector reports z = 1 with probability ``hit`` when x = 1 and
     update:   c  = L1 p- + L0 (1 - p-)                    L_x = P(z | x)      (eq. P2)
               p  = L1 p- / c,   log_evidence += log c                          (eq. P3)
 
-where p = P(x = 1 | z_1..t). A frame without an observation of the cue is a predict-only
-step. A decision layer turns beliefs back into the inputs of the unchanged machine with
+where p = P(x = 1 | z_1..t), and dt is the elapsed time rounded to the nanosecond (so
+that frames at a steady rate share one exp() and one fixed point, below). A frame without
+an observation of the cue is a predict-only step. A decision layer turns beliefs back into the inputs of the unchanged machine with
 hysteresis: on when p >= ``on``, off when p <= ``off``; so the formal guarantees of the
 core hold downstream of the filter.
 
@@ -82,7 +83,8 @@ def update_belief(p: float, z: bool, m: CueModel) -> tuple[float, float]:
 class CueFilter:
     """One cue of one person: predict over the elapsed time, update with the detection."""
 
-    __slots__ = ("m", "p", "t", "log_evidence", "out", "on", "off", "_decay", "_dt", "_pi")
+    __slots__ = ("m", "p", "t", "log_evidence", "out", "on", "off", "_decay", "_dt", "_pi",
+                 "_fixed", "_fz", "_flog")
 
     def __init__(self, m: CueModel, *, on: float = 0.7, off: float = 0.3, p: float | None = None) -> None:
         self.m = m
@@ -92,18 +94,29 @@ class CueFilter:
         self.on, self.off = on, off
         self.out = self.p >= on
         self._dt, self._decay, self._pi = -1.0, 1.0, m.prior
+        self._fixed = False          # the last step left p exactly unchanged ...
+        self._fz: bool | None = None  # ... with this observation ...
+        self._flog = 0.0             # ... and this log evidence
 
     def step(self, t: float, z: bool | None) -> bool:
-        """Advance to ``t`` (predict), then observe ``z`` (None: no observation); the decision."""
-        p = self.p
+        """Advance to ``t`` (predict), then observe ``z`` (None: no observation); the decision.
+
+        A step is a fixed function of (p, dt, z); when the last one mapped p exactly onto
+        itself, the same dt and z map it onto itself again, so only the evidence is added."""
         last = self.t
+        dt = -1.0 if last is None else round(t - last, 9)  # elapsed time, to the nanosecond
+        if self._fixed and z is self._fz and dt == self._dt:
+            self.t = t
+            self.log_evidence += self._flog
+            return self.out
+        p0 = p = self.p
         if last is not None:
-            dt = t - last
             if dt != self._dt:  # exp() once per distinct frame period
                 self._dt, self._decay = dt, math.exp(-self.m.rate * dt)
             pi = self._pi
             p = pi + (p - pi) * self._decay                                # eq. P1
         self.t = t
+        log_c = 0.0
         if z is not None:
             m = self.m
             if z:
@@ -112,8 +125,10 @@ class CueFilter:
                 l1, l0 = 1.0 - m.hit, 1.0 - m.false_alarm
             c = l1 * p + l0 * (1.0 - p)
             p = l1 * p / c                                                 # eq. P3
-            self.log_evidence += math.log(c)
+            log_c = math.log(c)
+            self.log_evidence += log_c
         self.p = p
+        self._fixed, self._fz, self._flog = (p == p0 and last is not None), z, log_c
         if self.out:
             if p <= self.off:
                 self.out = False
@@ -189,9 +204,9 @@ class JointFilter:
         """(P(initiating), detection state) after the frame."""
         b0, b1, b2 = self.b0, self.b1, self.b2
         if self.t is not None and t > self.t:
-            dt = t - self.t
+            dt = round(t - self.t, 9)  # elapsed time, to the nanosecond
             if dt != self._dt:
-                key = round(dt, 9)
+                key = dt
                 p = self._cache.get(key)
                 if p is None:
                     if len(self._cache) >= 64:  # irregular frame times: keep the cache small

@@ -256,3 +256,25 @@ def test_fit_command(tmp_path: Path, capsys) -> None:
     assert params.source.startswith("ioi fit") and params.notes["joint"] == "counted from ground truth"
     assert main(["compare", str(tmp_path / "train"), "--params", str(out), "--json"]) == 0
     assert len(json.loads(capsys.readouterr().out.splitlines()[-1])["detectors"]) == 3
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.tuples(st.sampled_from([True, False, None]), st.integers(1, 400)), min_size=1, max_size=6),
+       st.sampled_from([0.1, 1 / 30, 0.25]))
+def test_fixed_point_shortcut_is_exact(runs, dt) -> None:
+    """Long steady runs reach the belief's float fixed point; skipping steps there changes
+    nothing: the belief and the evidence equal the plain fold, bit for bit (evidence to 1e-9)."""
+    f = CueFilter(M)
+    p, log_ev, k = M.prior, 0.0, 0
+    for z, n in runs:
+        for _ in range(n):
+            t = k * dt
+            f.step(t, z)
+            if k:  # the filter's dt: the elapsed time rounded to the nanosecond
+                p = predict_belief(p, round(t - (k - 1) * dt, 9), M)
+            if z is not None:
+                p, c = update_belief(p, z, M)
+                log_ev += math.log(c)
+            k += 1
+            assert f.p == p
+    assert f.log_evidence == pytest.approx(log_ev, rel=1e-9, abs=1e-9)
