@@ -12,8 +12,9 @@ any times; the detector reports z = 1 with probability ``hit`` when x = 1 and
               p  = L1 p- / c,   log_evidence += log c                          (eq. P3)
 
 where p = P(x = 1 | z_1..t), and dt is the elapsed time rounded to the nanosecond (so
-that frames at a steady rate share one exp() and one fixed point, below). A frame without
-an observation of the cue is a predict-only step. A decision layer turns beliefs back into the inputs of the unchanged machine with
+that frames at a steady rate share one exp() and reach one fixed point: see
+``CueFilter.step``). A frame without an observation of the cue is a predict-only step.
+A decision layer turns beliefs back into the inputs of the unchanged machine with
 hysteresis: on when p >= ``on``, off when p <= ``off``; so the formal guarantees of the
 core hold downstream of the filter.
 
