@@ -178,6 +178,10 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     return int(_perception().cmd_fit(args))
 
 
+def _cmd_ssl(args: argparse.Namespace) -> int:
+    return int(_perception().cmd_ssl(args))
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     if not args.scripted:
         return int(_perception().cmd_main_job(args, resolve_spec(args.spec)))
@@ -348,6 +352,31 @@ def build_parser() -> argparse.ArgumentParser:
                    help="perception setting (docs/perception.md)")
     f.add_argument("--json", action="store_true", help="print the parameters as JSON")
     f.set_defaults(func=_cmd_fit)
+
+    a = sub.add_parser("ssl", help="sound source localization from a multichannel WAV file",
+                       description="Localize sound sources in a multichannel PCM WAV file (one "
+                       "channel per microphone) with MUSIC, NormMUSIC or SRP-PHAT, track them, "
+                       "and write an ioi-trace whose frames carry only sounds (t = each block's "
+                       "centre time in the file), to merge with a vision trace (docs/ssl.md).")
+    a.add_argument("wav", help="multichannel 16- or 32-bit PCM WAV file")
+    a.add_argument("--array", default="kinect7",
+                   help="kinect7, respeaker4, respeaker6, or an array file (JSON/YAML: mics in metres)")
+    a.add_argument("--method", default="music", choices=("music", "normmusic", "srp"))
+    a.add_argument("--sources", type=int, default=2, help="sources to look for per block (default 2)")
+    a.add_argument("--rate", type=int, default=16000, help="the file's sample rate, Hz (default 16000)")
+    a.add_argument("--nfft", type=int, default=512, help="STFT length (default 512)")
+    a.add_argument("--block-frames", type=int, default=16, help="STFT frames per block (default 16)")
+    a.add_argument("--band", default="300,3500", help="frequency band, Hz (default 300,3500)")
+    a.add_argument("--step", type=float, default=1.0, help="azimuth grid step, degrees (default 1)")
+    a.add_argument("--threshold-db", type=float, default=None,
+                   help="peak prominence over the spectrum's median to count as a source "
+                        "(default 3 for MUSIC, 1 for SRP)")
+    a.add_argument("--min-interval", type=float, default=20.0,
+                   help="sources closer than this (degrees) are one (default 20)")
+    a.add_argument("--yaw-deg", type=float, default=0.0,
+                   help="the array's mounting yaw in the robot frame (degrees)")
+    a.add_argument("-o", "--output", metavar="FILE", help="ioi-trace to write (default: standard output)")
+    a.set_defaults(func=_cmd_ssl)
     return ap
 
 

@@ -405,3 +405,35 @@ def cmd_fit(args: argparse.Namespace) -> int:
         print(f"joint: {params.notes.get('joint')}")
         print(f"wrote {args.output}")
     return 0
+
+
+# --------------------------------------------------------------------------- sound source localization
+
+def cmd_ssl(args: argparse.Namespace) -> int:
+    from .ssl import DEFAULT_THRESHOLD_DB, PRESETS, Localizer, MicArray, SourceTracker, locate_wav
+    from .trace import TraceWriter
+
+    array = PRESETS[args.array] if args.array in PRESETS else MicArray.load(args.array)
+    lo, _, hi = args.band.partition(",")
+    localizer = Localizer(array, fs=args.rate, nfft=args.nfft, band=(float(lo), float(hi)),
+                          azimuth_step_deg=args.step, method=args.method, sources=args.sources)
+    threshold = args.threshold_db if args.threshold_db is not None else DEFAULT_THRESHOLD_DB[args.method]
+    tracker = SourceTracker(threshold_db=threshold, min_interval_deg=args.min_interval)
+    show = _progress(sys.stderr.isatty())
+    blocks = detected = 0
+    meta = {"source": str(args.wav), "array": array.name, "method": args.method, "nfft": args.nfft,
+            "band_hz": [float(lo), float(hi)], "threshold_db": threshold, "yaw_deg": args.yaw_deg}
+    out = sys.stdout if args.output in (None, "-") else args.output
+    with TraceWriter(out, meta=meta) as w:
+        for t, sounds in locate_wav(args.wav, localizer, tracker, block_frames=args.block_frames,
+                                    yaw_deg=args.yaw_deg):
+            w.frame(t, [], sounds)
+            blocks += 1
+            detected += len(sounds)
+            if blocks % 20 == 0:
+                show(f"  {t:7.1f} s of audio, {detected} source detections")
+    show("")
+    if args.output not in (None, "-"):
+        print(f"wrote {args.output}: {blocks} blocks, {detected} source detections "
+              f"({args.method}, array {array.name})", file=sys.stderr)
+    return 0

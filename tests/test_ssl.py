@@ -1,0 +1,165 @@
+"""Sound source localization: MUSIC, NormMUSIC and SRP-PHAT on synthetic plane waves, the
+array presets, the tracker, and `ioi ssl` on multichannel WAV files."""
+
+from __future__ import annotations
+
+import json
+import math
+import wave
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ioi_fsm.cli import main
+from ioi_fsm.perception.ssl import PRESETS, Localizer, MicArray, SourceTracker, peaks
+from ioi_fsm.perception.trace import TraceReader
+
+FS = 16000
+
+
+def plane_waves(array: MicArray, sources: list[tuple[float, float]], n: int, *, snr_db: float = 20.0,
+                seed: int = 0, elevation: float = 0.0) -> np.ndarray:
+    """Far-field broadband noise sources (azimuth_deg, amplitude), delayed per microphone in the
+    frequency domain, plus uncorrelated sensor noise: channels x n samples."""
+    rng = np.random.default_rng(seed)
+    out = np.zeros((len(array.positions), n))
+    f = np.fft.rfftfreq(n + 256, 1 / FS)
+    for az, amp in sources:
+        s = np.fft.rfft(rng.standard_normal(n + 256))
+        e, a = math.radians(elevation), math.radians(az)
+        u = np.array([math.cos(e) * math.cos(a), math.cos(e) * math.sin(a), math.sin(e)])
+        tau = -(array.xyz @ u) / 343.0
+        x = np.fft.irfft(s[None, :] * np.exp(-2j * np.pi * f[None, :] * tau[:, None]), n=n + 256)
+        out += amp * x[:, 128:128 + n]
+    return out + rng.standard_normal(out.shape) * out.std() * 10 ** (-snr_db / 20)
+
+
+def err(a: float, b: float) -> float:
+    return abs((a - b + 180.0) % 360.0 - 180.0)
+
+
+def test_presets() -> None:
+    k = PRESETS["kinect7"]
+    assert len(k.positions) == 7 and k.planar
+    radii = sorted(round(math.hypot(x, y), 4) for x, y, _ in k.positions)
+    assert radii == [0.0] + [0.04] * 6
+    assert len(PRESETS["respeaker4"].positions) == 4 and len(PRESETS["respeaker6"].positions) == 6
+
+
+@pytest.mark.parametrize("method", ["music", "normmusic", "srp"])
+@pytest.mark.parametrize("array", ["kinect7", "respeaker4", "respeaker6"])
+def test_single_source_is_found_everywhere(method: str, array: str) -> None:
+    arr = PRESETS[array]
+    loc = Localizer(arr, method=method)
+    for az in range(0, 360, 29):
+        spec = loc.spectrum(plane_waves(arr, [(az, 1.0)], 4608, seed=az))
+        (found, _el, _v), = peaks(spec, loc.azimuths, 1)
+        assert err(found, az) <= 2.0, (method, array, az, found)
+
+
+def test_two_sources_120_degrees_apart() -> None:
+    arr = PRESETS["kinect7"]
+    loc = Localizer(arr, method="music", sources=2)
+    spec = loc.spectrum(plane_waves(arr, [(30.0, 1.0), (150.0, 0.8)], 4608))
+    found = sorted(p[0] for p in peaks(spec, loc.azimuths, 2))
+    assert err(found[0], 30.0) <= 3 and err(found[1], 150.0) <= 3
+
+
+def test_vectorised_music_equals_a_naive_loop() -> None:
+    """The batched implementation against a per-frequency, per-direction loop of the equations."""
+    arr = PRESETS["respeaker4"]
+    loc = Localizer(arr, method="music", azimuth_step_deg=10.0, sources=1)
+    x = plane_waves(arr, [(70.0, 1.0)], 2048)
+    from ioi_fsm.perception.ssl import stft_block
+    spec = stft_block(x, loc.nfft)[:, :, loc.bins]
+    fast = loc.spectrum_stft(spec)[0]
+    freqs = np.fft.rfftfreq(loc.nfft, 1 / FS)[loc.bins]
+    naive = np.zeros(len(loc.azimuths))
+    for fi, f in enumerate(freqs):
+        xs = spec[:, :, fi].T                              # (M, B)
+        r = xs @ xs.conj().T / xs.shape[1]                 # S1
+        _w, v = np.linalg.eigh(r)
+        en = v[:, : r.shape[0] - 1]                        # noise subspace
+        for gi, az in enumerate(loc.azimuths):
+            u = np.array([math.cos(math.radians(az)), math.sin(math.radians(az)), 0.0])
+            a = np.exp(-2j * np.pi * f * (-(arr.xyz @ u) / 343.0))   # S2
+            naive[gi] += 1.0 / np.linalg.norm(en.conj().T @ a) ** 2   # S3
+    assert np.allclose(fast, naive, rtol=1e-6)
+
+
+def test_elevation_grid_and_arguments() -> None:
+    tetra = MicArray("tetra", ((0.03, 0, 0), (-0.03, 0, 0), (0, 0.03, 0), (0, 0, 0.03)))
+    assert not tetra.planar
+    loc = Localizer(tetra, elevations_deg=(0.0, 20.0, 40.0))
+    spec = loc.spectrum(plane_waves(tetra, [(60.0, 1.0)], 4608, elevation=40.0))
+    (az, el, _v), = peaks(spec, loc.azimuths, 1, elevations=(0.0, 20.0, 40.0))
+    assert err(az, 60) <= 3 and el == 40.0
+    with pytest.raises(ValueError, match="method"):
+        Localizer(tetra, method="beamforming")
+    with pytest.raises(ValueError, match="sources"):
+        Localizer(tetra, sources=4)
+    with pytest.raises(ValueError, match="channels"):
+        loc.spectrum(np.zeros((3, 4608)))
+
+
+def test_array_file(tmp_path: Path) -> None:
+    p = tmp_path / "mine.json"
+    p.write_text(json.dumps({"name": "line", "mics": [[0, -0.05, 0], [0, 0, 0], [0, 0.05, 0]]}))
+    arr = MicArray.load(p)
+    assert arr.name == "line" and len(arr.positions) == 3
+    p.write_text('{"mics": [[0, 0]]}')
+    with pytest.raises(ValueError, match="at least two"):
+        MicArray.load(p)
+
+
+def test_tracker_ids_onsets_merging_and_threshold() -> None:
+    tr = SourceTracker(threshold_db=3.0, min_interval_deg=20.0, pause_s=0.5)
+    a = tr.update(0.0, [(30.0, 0.0, 100.0), (35.0, 0.0, 90.0)], median=1.0)  # one source, two peaks
+    assert [(s["source_id"], s["onset"]) for s in a] == [(1, True)]
+    b = tr.update(0.3, [(33.0, 0.0, 100.0), (200.0, 0.0, 50.0)], median=1.0)
+    assert [(s["source_id"], s["onset"]) for s in b] == [(1, False), (2, True)]
+    assert tr.update(0.6, [(90.0, 0.0, 1.5)], median=1.0) == []  # 1.8 dB: below the threshold
+    c = tr.update(1.5, [(33.0, 0.0, 100.0)], median=1.0)        # after the pause: a new source
+    assert [(s["source_id"], s["onset"]) for s in c] == [(3, True)]
+
+
+def write_wav(path: Path, x: np.ndarray, *, width: int = 2) -> None:
+    scale = 0.5 / np.abs(x).max()
+    dtype = "<i2" if width == 2 else "<i4"
+    data = (x * scale * (2 ** (8 * width - 1) - 1)).astype(dtype)
+    with wave.open(str(path), "wb") as w:
+        w.setnchannels(x.shape[0])
+        w.setsampwidth(width)
+        w.setframerate(FS)
+        w.writeframes(data.T.tobytes())
+
+
+@pytest.mark.parametrize("width", [2, 4])
+def test_ioi_ssl_writes_a_sounds_only_trace(tmp_path: Path, width: int) -> None:
+    arr = PRESETS["kinect7"]
+    x = np.concatenate([plane_waves(arr, [(40.0, 1.0)], FS * 2, seed=1),
+                        plane_waves(arr, [(-100.0, 1.0)], FS * 2, seed=2)], axis=1)
+    wav, out = tmp_path / "two.wav", tmp_path / "sounds.jsonl"
+    write_wav(wav, x, width=width)
+    assert main(["ssl", str(wav), "--array", "kinect7", "--sources", "1", "--yaw-deg", "10",
+                 "-o", str(out)]) == 0
+    frames = list(TraceReader(out))
+    assert frames and all(persons == [] for _t, persons, _s in frames)
+    ts = [t for t, _p, _s in frames]
+    assert ts == sorted(ts) and abs(ts[0] - (512 + 15 * 256) / 2 / FS) < 1e-6  # the block's centre
+    first = [s for t, _p, ss in frames if t < 1.8 for s in ss]
+    second = [s for t, _p, ss in frames if t > 2.3 for s in ss]
+    assert first and all(err(s.azimuth_deg, 50.0) <= 3 for s in first)      # 40 + mounting yaw 10
+    assert second and all(err(s.azimuth_deg, -90.0) <= 3 for s in second)
+    assert all(s.elevation_deg is None for s in first)  # a planar array gives bearings only
+
+
+def test_ioi_ssl_refuses_a_wrong_file(tmp_path: Path, capsys) -> None:
+    wav = tmp_path / "stereo.wav"
+    write_wav(wav, np.random.default_rng(0).standard_normal((2, FS)))
+    assert main(["ssl", str(wav), "--array", "kinect7", "-o", str(tmp_path / "o.jsonl")]) == 2
+    assert "2 channels, array kinect7 has 7 microphones" in capsys.readouterr().err
+    (tmp_path / "junk.wav").write_bytes(b"not a wav")
+    assert main(["ssl", str(tmp_path / "junk.wav")]) == 2
+    assert "not a readable WAV file" in capsys.readouterr().err
