@@ -361,7 +361,8 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("wav", help="multichannel 16- or 32-bit PCM WAV file")
     a.add_argument("--array", default="kinect7",
                    help="kinect7, respeaker4, respeaker6, or an array file (JSON/YAML: mics in metres)")
-    a.add_argument("--method", default="music", choices=("music", "normmusic", "srp"))
+    a.add_argument("--method", default="normmusic", choices=("music", "normmusic", "srp"),
+                   help="localization method (default normmusic: the best in docs/ssl.md)")
     a.add_argument("--sources", type=int, default=2, help="sources to look for per block (default 2)")
     a.add_argument("--rate", type=int, default=16000, help="the file's sample rate, Hz (default 16000)")
     a.add_argument("--nfft", type=int, default=512, help="STFT length (default 512)")

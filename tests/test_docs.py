@@ -75,6 +75,7 @@ def test_shell_examples_run_as_shown(where: str, tmp_path: Path) -> None:
         pytest.skip("console script not installed")
     (tmp_path / "spec").symlink_to(ROOT / "spec")
     (tmp_path / "docs").mkdir()
+    _example_inputs(tmp_path)
     for cmd in shell_examples()[where]:
         argv = shlex.split(cmd)
         argv[0] = str(exe)
@@ -83,3 +84,21 @@ def test_shell_examples_run_as_shown(where: str, tmp_path: Path) -> None:
         r = subprocess.run(argv, cwd=tmp_path, capture_output=True, text=True, timeout=120)
         assert r.returncode == 0, f"{where}: {cmd}\n{r.stdout[-2000:]}\n{r.stderr[-2000:]}"
         assert "Traceback" not in r.stderr
+
+
+def _example_inputs(folder: Path) -> None:
+    """The input files the docs' examples name: a 7-channel recording and an array file."""
+    import wave
+
+    import numpy as np
+
+    from ioi_fsm.perception.ssl import PRESETS
+    rng = np.random.default_rng(0)
+    x = (rng.standard_normal((7, 16000)) * 3000).astype("<i2")
+    with wave.open(str(folder / "room.wav"), "wb") as w:
+        w.setnchannels(7)
+        w.setsampwidth(2)
+        w.setframerate(16000)
+        w.writeframes(x.T.tobytes())
+    mics = "\n".join(f"  - [{x:.4f}, {y:.4f}, {z:.4f}]" for x, y, z in PRESETS["kinect7"].positions)
+    (folder / "my_array.yaml").write_text(f"name: my_array\nmics:\n{mics}\n")

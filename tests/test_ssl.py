@@ -163,3 +163,33 @@ def test_ioi_ssl_refuses_a_wrong_file(tmp_path: Path, capsys) -> None:
     (tmp_path / "junk.wav").write_bytes(b"not a wav")
     assert main(["ssl", str(tmp_path / "junk.wav")]) == 2
     assert "not a readable WAV file" in capsys.readouterr().err
+
+
+def test_speech_like_signal() -> None:
+    from ioi_fsm.perception.acoustics import speech, speech_like
+    x = speech_like(2.0, FS, seed=3)
+    assert x.shape == (2 * FS,) and np.abs(x).max() == pytest.approx(1.0)
+    spec = np.abs(np.fft.rfft(x)) ** 2
+    f = np.fft.rfftfreq(x.size, 1 / FS)
+    in_band = spec[(f > 300) & (f < 3500)].sum() / spec.sum()
+    assert in_band > 0.99
+    env = np.convolve(np.abs(x), np.ones(160) / 160, mode="same")  # 10 ms envelope
+    assert (env < 0.02).mean() > 0.2  # syllables and pauses, not a steady noise
+    assert np.array_equal(speech_like(1.0, FS, seed=3), speech_like(1.0, FS, seed=3))
+    y, kind = speech(1.0, FS, seed=1)
+    assert kind in ("espeak-ng", "speech-like") and y.shape == (FS,)
+
+
+def test_room_recording_is_localized() -> None:
+    pytest.importorskip("pyroomacoustics")
+    from ioi_fsm.perception.acoustics import room_recording, speech_like
+    arr = PRESETS["kinect7"]
+    sig = speech_like(1.5, FS, seed=0)
+    x = room_recording(arr.xyz, [((1.2, 1.2, 0.3), sig)], fs=FS, rt60=0.3, snr_db=20)
+    assert x.shape[0] == 7 and x.shape[1] >= sig.size
+    loc = Localizer(arr, method="normmusic")
+    energy = [np.sum(sig[k:k + 4608] ** 2) for k in range(0, sig.size - 4608, 512)]
+    start = 512 * int(np.argmax(energy))  # where the speech is loudest
+    block = x[:, start:start + 4608]
+    (az, _el, _v), = peaks(loc.spectrum(block), loc.azimuths, 1)
+    assert err(az, 45.0) <= 5.0
