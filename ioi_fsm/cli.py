@@ -182,6 +182,10 @@ def _cmd_ssl(args: argparse.Namespace) -> int:
     return int(_perception().cmd_ssl(args))
 
 
+def _cmd_merge(args: argparse.Namespace) -> int:
+    return int(_perception().cmd_merge(args))
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     if not args.scripted:
         return int(_perception().cmd_main_job(args, resolve_spec(args.spec)))
@@ -302,6 +306,9 @@ def build_parser() -> argparse.ArgumentParser:
                        "write one ioi-trace file per session, with ground truth, plus suite.json.")
     m.add_argument("-o", "--output", required=True, metavar="DIR", help="folder to write")
     _suite_options(m)
+    m.add_argument("--audio", action="store_true",
+                   help="also render what the robot's array hears (one WAV per session; needs "
+                        "pyroomacoustics)")
     m.add_argument("--json", action="store_true", help="print a JSON summary")
     m.set_defaults(func=_cmd_simulate)
 
@@ -378,6 +385,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the array's mounting yaw in the robot frame (degrees)")
     a.add_argument("-o", "--output", metavar="FILE", help="ioi-trace to write (default: standard output)")
     a.set_defaults(func=_cmd_ssl)
+
+    g2 = sub.add_parser("merge", help="put the sounds of an 'ioi ssl' trace into a vision trace",
+                        description="Write VISION with its sounds replaced by those of SOUNDS (a "
+                        "sounds-only trace from 'ioi ssl'): each frame takes the sounds of the "
+                        "audio block whose span contains its time. Ground truth is kept.")
+    g2.add_argument("vision", help="ioi-trace with persons (and ground truth)")
+    g2.add_argument("sounds", help="sounds-only ioi-trace from 'ioi ssl'")
+    g2.add_argument("-o", "--output", required=True, metavar="FILE", help="merged ioi-trace")
+    g2.set_defaults(func=_cmd_merge)
     return ap
 
 

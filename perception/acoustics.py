@@ -16,7 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["speech_like", "espeak", "speech", "room_recording"]
+from .simulator import RADIO, Session
+
+__all__ = ["speech_like", "espeak", "speech", "room_recording", "render_session", "write_wav", "ROOM",
+           "ROBOT_IN_ROOM"]
 
 SENTENCES = ("hello robot, can you help me", "what time is it", "please turn on the light",
              "could you bring my glasses", "the weather is nice today", "let us call my daughter")
@@ -87,3 +90,60 @@ def room_recording(array_xyz: np.ndarray, sources: Sequence[tuple[Sequence[float
     rng = np.random.default_rng(seed)
     noise = rng.standard_normal(x.shape) * x.std() * 10 ** (-snr_db / 20)
     return x + noise
+
+
+# Where the robot stands in the simulated room (pyroomacoustics needs room coordinates):
+# the robot frame's origin, x forward along the room's length.
+ROOM = (6.5, 7.0, 2.7)
+ROBOT_IN_ROOM = (0.5, 3.5, 0.0)
+
+
+def render_session(session: Session, array_xyz: np.ndarray, *, fs: int = 16000, rt60: float = 0.3,
+                   snr_db: float = 20.0, array_height: float = 1.0, seed: int = 0) -> tuple[np.ndarray, str]:
+    """What the robot's array hears in a simulated session (``simulator.Session``): every
+    utterance at its speaker's place, the radio while it plays, in a reverberant room.
+    Returns (channels x samples, the kind of speech signal used)."""
+    import pyroomacoustics as pra
+
+    segments, duration = session.segments, float(session.duration)
+    absorption, max_order = pra.inverse_sabine(rt60, list(ROOM))
+    room = pra.ShoeBox(list(ROOM), fs=fs, materials=pra.Material(absorption), max_order=min(max_order, 12))
+    base = np.asarray(ROBOT_IN_ROOM, dtype=float)
+    kinds = set()
+    k = 0
+    for segs in segments.values():
+        for seg in segs:
+            if not seg.speaking or seg.t1 <= seg.t0:
+                continue
+            sig, kind = speech(seg.t1 - seg.t0, fs, seed=seed * 1000 + k)
+            kinds.add(kind)
+            room.add_source((base + np.asarray(seg.place0)).tolist(), signal=sig, delay=seg.t0)
+            k += 1
+    for a, b in session.radio:
+        sig, _ = speech(b - a, fs, seed=seed * 1000 + 999)
+        room.add_source((base + np.asarray(RADIO)).tolist(), signal=0.8 * sig, delay=a)
+    centre = base + np.array([0.0, 0.0, array_height])
+    room.add_microphone_array(pra.MicrophoneArray((centre[None, :] + array_xyz).T, fs))
+    n = int(duration * fs)
+    if not room.sources:
+        x = np.zeros((len(array_xyz), n))
+    else:
+        room.simulate()
+        x = np.asarray(room.mic_array.signals, dtype=float)[:, :n]
+        if x.shape[1] < n:
+            x = np.pad(x, ((0, 0), (0, n - x.shape[1])))
+    rng = np.random.default_rng(seed)
+    level = x.std() if x.std() > 0 else 1e-3
+    x = x + rng.standard_normal(x.shape) * level * 10 ** (-snr_db / 20)
+    return x, ", ".join(sorted(kinds)) or "none"
+
+
+def write_wav(path: str | Path, x: np.ndarray, fs: int = 16000) -> None:
+    """16-bit PCM, one channel per row, peak-normalised to half scale."""
+    peak = float(np.abs(x).max()) or 1.0
+    data = (x / peak * 0.5 * 32767).astype("<i2")
+    with wave.open(str(path), "wb") as w:
+        w.setnchannels(x.shape[0])
+        w.setsampwidth(2)
+        w.setframerate(fs)
+        w.writeframes(data.T.tobytes())

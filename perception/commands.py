@@ -93,13 +93,25 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     sensors = NOISE_LEVELS[args.noise]
     suite = make_suite(args.seed, sessions=args.sessions, per_type=args.per_type, sensors=sensors)
     paths = write_suite(args.output, suite, noise=args.noise)
+    kinds_audio: set[str] = set()
+    if args.audio:  # what the robot's Kinect array hears, one WAV per session
+        from .acoustics import render_session, write_wav
+        from .ssl import PRESETS
+        show = _progress(sys.stderr.isatty() and not args.json)
+        for i, (session, path) in enumerate(zip(suite, paths)):
+            show(f"rendering audio {i + 1}/{len(paths)}")
+            x, kind = render_session(session, PRESETS["kinect7"].xyz, seed=session.seed)
+            kinds_audio.add(kind)
+            write_wav(path.with_suffix(".wav"), x)
+        show("")
     kinds: dict[str, int] = {}
     for s in suite:
         for _p, _a, _b, k in s.truths_true:
             kinds[k] = kinds.get(k, 0) + 1
     summary = {"folder": str(args.output), "sessions": len(paths), "noise": args.noise,
                "seed": args.seed, "duration_s": round(sum(s.duration for s in suite), 1),
-               "scenes_per_type": args.per_type * len(suite), "truths": kinds}
+               "scenes_per_type": args.per_type * len(suite), "truths": kinds,
+               "audio": sorted(kinds_audio) if args.audio else None}
     if args.json:
         print(json.dumps(summary))
     else:
@@ -107,6 +119,17 @@ def cmd_simulate(args: argparse.Namespace) -> int:
               f"noise {args.noise}, seed {args.seed}); each scene type "
               f"({', '.join(SCENE_TYPES)}) {summary['scenes_per_type']} times; ground truth: "
               + ", ".join(f"{v} {k}" for k, v in sorted(kinds.items())))
+        if args.audio:
+            print(f"and one 7-channel WAV per session (Kinect array, 16 kHz, speech: "
+                  f"{', '.join(sorted(kinds_audio))})")
+    return 0
+
+
+def cmd_merge(args: argparse.Namespace) -> int:
+    from .trace import merge_sounds
+    n, with_sounds = merge_sounds(args.vision, args.sounds, args.output)
+    print(f"wrote {args.output}: {n} frames, {with_sounds} with sounds from {args.sounds}",
+          file=sys.stderr)
     return 0
 
 

@@ -193,3 +193,32 @@ def test_room_recording_is_localized() -> None:
     block = x[:, start:start + 4608]
     (az, _el, _v), = peaks(loc.spectrum(block), loc.azimuths, 1)
     assert err(az, 45.0) <= 5.0
+
+
+def test_end_to_end_from_waveforms(tmp_path: Path, capsys) -> None:
+    """Simulated session -> its room audio -> ioi ssl -> merged into the vision trace -> the
+    detector: speech is localized onto the speaker (an audio-path IoI), the radio onto nobody."""
+    pytest.importorskip("pyroomacoustics")
+    assert main(["simulate", "-o", str(tmp_path), "--sessions", "1", "--per-type", "1", "--seed", "7",
+                 "--audio", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["audio"] and (tmp_path / "session_00.wav").exists()
+    sounds, merged = tmp_path / "sounds.jsonl", tmp_path / "merged" / "session_00.jsonl"
+    merged.parent.mkdir()
+    assert main(["ssl", str(tmp_path / "session_00.wav"), "-o", str(sounds)]) == 0
+    assert main(["merge", str(tmp_path / "session_00.jsonl"), str(sounds), "-o", str(merged)]) == 0
+    capsys.readouterr()
+    assert main(["eval", str(merged), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["recall_by_kind"]["speak_and_look"] == 1.0 and out["recall"] == 1.0
+    reader = TraceReader(merged)
+    frames = list(reader)
+    assert reader.truths and sum(1 for _t, _p, s in frames if s) > 50
+    radio = [(s["start"], s["end"]) for s in reader.meta["scenes"] if s["type"] == "radio"]
+    from ioi_fsm import Event, builtin_spec
+    from ioi_fsm.perception.detector import Detector
+    det = Detector(builtin_spec("ioi"))
+    for t, ps, ss in frames:
+        for e in det.process(t, ps, ss):
+            if isinstance(e, Event) and e.detected:
+                assert not any(a <= t < b for a, b in radio)
