@@ -23,12 +23,15 @@ bench: $(VENV)/.test          ## engine vs transitions adapter, and verify time
 docs: $(VENV)/.core sysdeps   ## regenerate the diagrams and generated tables under docs/
 	$(BIN)/python docs/generate.py
 
-# Graphviz draws the SVG/PNG diagrams and PlantUML checks the PlantUML output; both are
-# installed with apt-get when running as root (as CI does). Without them the tests that
-# need them are skipped, and say so.
+# Graphviz draws the SVG/PNG diagrams, PlantUML checks the PlantUML output, espeak-ng and
+# sox synthesise speech for the audio simulation; all are installed with apt-get when
+# running as root (as CI does). Without them the tests that need them are skipped (and
+# say so), and the audio simulation falls back to a speech-like signal.
 sysdeps:
 	@missing=""; command -v dot >/dev/null 2>&1 || missing="graphviz"; \
 	command -v plantuml >/dev/null 2>&1 || missing="$$missing plantuml"; \
+	command -v espeak-ng >/dev/null 2>&1 || missing="$$missing espeak-ng"; \
+	command -v sox >/dev/null 2>&1 || missing="$$missing sox"; \
 	if [ -n "$$missing" ]; then \
 	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
 	    echo "installing Debian packages:$$missing"; \

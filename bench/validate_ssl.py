@@ -12,9 +12,10 @@ same STFT blocks:
 
 Then the time per block of this MUSIC and of pyroomacoustics' MUSIC, side by side on the
 same blocks and grid, and this MUSIC's real-time factor on one core (STFT included).
-Targets: A mean error <= 3 deg; B >= 90 %; real-time factor <= 0.02; >= 3x faster than
-pyroomacoustics' MUSIC. Speech is espeak-ng's when installed, otherwise speech-like noise
-(printed). Usage: python bench/validate_ssl.py [--trials N] [--json]
+Targets: A mean error <= 3 deg and B >= 90 % with the default method of ``ioi ssl``
+(NormMUSIC); a real-time factor <= 0.02 and >= 3x faster than pyroomacoustics' MUSIC.
+Speech is espeak-ng's when installed (``make`` installs it as root), otherwise a
+speech-like signal (printed). Usage: python bench/validate_ssl.py [--trials N] [--json]
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ from ioi_fsm.perception.acoustics import room_recording, speech
 from ioi_fsm.perception.ssl import PRESETS, Localizer, peaks, stft_block
 
 FS, NFFT, BLOCK = 16000, 512, 16
+DEFAULT = "normmusic"  # the default method of `ioi ssl`
 BAND = (300.0, 3500.0)
 
 
@@ -185,10 +187,12 @@ def main() -> int:
         f"pyroomacoustics MUSIC {pra_ms:.2f} ms per block: {speed['ratio']:.1f}x faster")
     say(f"real-time factor of this MUSIC with its STFT, one core: {speed['rtf_with_stft']:.4f} "
         f"({1000 * t_full:.2f} ms per {block_s:.3f} s block)")
-    ok = {"A_mean_le_3": results["A ours music"]["mean_deg"] <= 3.0,
-          "B_ge_90": results["B ours music"]["speaker_within_10"] >= 0.9,
+    # the accuracy targets are judged on the method `ioi ssl` uses by default
+    ok = {"A_mean_le_3": results[f"A ours {DEFAULT}"]["mean_deg"] <= 3.0,
+          "B_ge_90": results[f"B ours {DEFAULT}"]["speaker_within_10"] >= 0.9,
           "rtf_le_0.02": speed["rtf_with_stft"] <= 0.02, "ratio_ge_3": speed["ratio"] >= 3.0}
-    say("targets: " + ", ".join(f"{k} {'met' if v else 'MISSED'}" for k, v in ok.items()))
+    say(f"targets (accuracy with {DEFAULT}, the default of ioi ssl; speed with MUSIC): "
+        + ", ".join(f"{k} {'met' if v else 'MISSED'}" for k, v in ok.items()))
     if args.json:
         print(json.dumps({"signal": sorted(kinds), "results": results, "speed": speed, "targets": ok}))
     return 0 if all(ok.values()) else 1
