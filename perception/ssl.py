@@ -222,10 +222,13 @@ class SourceTracker:
         self.pause = pause_s
         self._active: list[_Source] = []
         self._next = 1
+        self.ended: list[int] = []  # ids whose offset the last update found
 
     def update(self, t: float, found: Sequence[tuple[float, float, float]], median: float
                ) -> list[dict[str, Any]]:
-        """Sources in this block: dicts with source_id, azimuth_deg, elevation_deg, power (dB), onset."""
+        """Sources in this block: dicts with source_id, azimuth_deg, elevation_deg, power (dB),
+        onset (True on a source's first block); the ids that ended are in ``self.ended``."""
+        self.ended = [s.id for s in self._active if t - s.last_t > self.pause]
         self._active = [s for s in self._active if t - s.last_t <= self.pause]
         out = []
         for az, el, value in found:
@@ -305,7 +308,8 @@ def locate_wav(path: str | Path, localizer: Localizer, tracker: SourceTracker, *
         sounds = []
         for src in tracker.update(t, found, float(np.median(spec))):
             az = (src["azimuth_deg"] + yaw_deg + 180.0) % 360.0 - 180.0
-            sound = {"azimuth_deg": round(az, 2), "power": src["power"], "source_id": src["source_id"]}
+            sound = {"azimuth_deg": round(az, 2), "power": src["power"], "source_id": src["source_id"],
+                     "onset": src["onset"]}
             if not localizer.array.planar:
                 sound["elevation_deg"] = src["elevation_deg"]
             sounds.append(sound)

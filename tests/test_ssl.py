@@ -122,6 +122,7 @@ def test_tracker_ids_onsets_merging_and_threshold() -> None:
     assert tr.update(0.6, [(90.0, 0.0, 1.5)], median=1.0) == []  # 1.8 dB: below the threshold
     c = tr.update(1.5, [(33.0, 0.0, 100.0)], median=1.0)        # after the pause: a new source
     assert [(s["source_id"], s["onset"]) for s in c] == [(3, True)]
+    assert tr.ended == [1, 2]                                   # the offsets of the first two
 
 
 def write_wav(path: Path, x: np.ndarray, *, width: int = 2) -> None:
@@ -222,3 +223,21 @@ def test_end_to_end_from_waveforms(tmp_path: Path, capsys) -> None:
         for e in det.process(t, ps, ss):
             if isinstance(e, Event) and e.detected:
                 assert not any(a <= t < b for a, b in radio)
+
+
+def test_wav_is_read_in_bounded_memory(tmp_path: Path) -> None:
+    """A long recording is localized block by block: memory does not grow with the file."""
+    import tracemalloc
+
+    from ioi_fsm.perception.ssl import locate_wav
+    arr = PRESETS["respeaker4"]
+    one = plane_waves(arr, [(30.0, 1.0)], FS * 2, seed=5)
+    wav = tmp_path / "long.wav"
+    write_wav(wav, np.tile(one, (1, 20)))  # 40 s, 5 MB
+    loc = Localizer(arr)
+    tracemalloc.start()
+    n = sum(1 for _ in locate_wav(wav, loc, SourceTracker()))
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert wav.stat().st_size > 5_000_000 and n > 100
+    assert peak < 3_000_000, peak  # the steering vectors and one block, not the file
