@@ -59,7 +59,9 @@ def _cmd_verify(args: argparse.Namespace) -> int:
 
     code = EXIT_OK
     reports: list[dict[str, Any]] = []
-    for path in args.spec:
+    for n, path in enumerate(args.spec):
+        if n and not args.json:
+            print()
         spec = resolve_spec(path, _params(args.param))
         rep = verify(spec, dt=args.dt, with_paths=args.paths or args.json)
         if not rep.ok:
@@ -81,7 +83,6 @@ def _cmd_verify(args: argparse.Namespace) -> int:
             for name, steps in rep.paths.items():
                 print(f"  {name} ({len(steps)} frames)")
                 print("\n".join("    " + ln for ln in format_steps(rep, steps)))
-        print()
     if args.json:
         print(json.dumps(reports[0] if len(reports) == 1 else reports, indent=2))
     return code
