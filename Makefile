@@ -12,6 +12,7 @@ demo: $(VENV)/.core           ## run the main job on its embedded default
 test: $(VENV)/.test sysdeps   ## install what the tests need, then lint, type-check and run them all
 	$(BIN)/ruff check ioi_fsm perception adapters tests bench docs
 	$(BIN)/mypy
+	$(BIN)/mypy --strict --ignore-missing-imports perception adapters
 	$(BIN)/python -m pytest -q
 
 verify: $(VENV)/.core         ## model-check both shipped specs

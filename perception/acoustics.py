@@ -38,8 +38,9 @@ def speech_like(seconds: float, fs: int = 16000, *, seed: int = 0) -> np.ndarray
     rate = 4.0 + rng.uniform(-0.5, 0.5)
     env = np.clip(np.sin(2 * np.pi * rate * t + rng.uniform(0, 6.3)), 0, None) ** 1.5
     words = (np.sin(2 * np.pi * 0.9 * t + rng.uniform(0, 6.3)) > -0.6).astype(float)
-    y = x * env * words
-    return y / (np.abs(y).max() + 1e-12)
+    y: np.ndarray = x * env * words
+    out: np.ndarray = y / (np.abs(y).max() + 1e-12)
+    return out
 
 
 def espeak(text: str, fs: int = 16000) -> np.ndarray | None:
@@ -52,8 +53,9 @@ def espeak(text: str, fs: int = 16000) -> np.ndarray | None:
         subprocess.run(["sox", str(raw), "-r", str(fs), "-c", "1", "-b", "16", str(out)], check=True,
                        capture_output=True)
         with wave.open(str(out), "rb") as w:
-            data = np.frombuffer(w.readframes(w.getnframes()), dtype="<i2").astype(float) / 32768
-    return data / (np.abs(data).max() + 1e-12)
+            data: np.ndarray = np.frombuffer(w.readframes(w.getnframes()), dtype="<i2").astype(float)
+    voice: np.ndarray = data / (np.abs(data).max() + 1e-12)
+    return voice
 
 
 def speech(seconds: float, fs: int = 16000, *, seed: int = 0) -> tuple[np.ndarray, str]:
@@ -88,8 +90,9 @@ def room_recording(array_xyz: np.ndarray, sources: Sequence[tuple[Sequence[float
     r.simulate()
     x = np.asarray(r.mic_array.signals, dtype=float)
     rng = np.random.default_rng(seed)
-    noise = rng.standard_normal(x.shape) * x.std() * 10 ** (-snr_db / 20)
-    return x + noise
+    noise: np.ndarray = rng.standard_normal(x.shape) * x.std() * 10 ** (-snr_db / 20)
+    out: np.ndarray = x + noise
+    return out
 
 
 # Where the robot stands in the simulated room (pyroomacoustics needs room coordinates):

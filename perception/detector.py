@@ -160,7 +160,8 @@ class Detector:
               ) -> set[str] | tuple[()]:
         """Step 3 of the contract: associate the frame's sounds (eq. 1); the ids with speech."""
         if sounds:
-            delta_l, metric = self._consts[-2], self._consts[-1]
+            delta_l, metric = self.config.delta_l_deg, self.config.metric
+            assert delta_l is not None  # resolved from the spec in __init__
             self.last_associations, speaking = associate(tracks, persons, sounds, delta_l, metric)
             return speaking
         if self.last_associations:

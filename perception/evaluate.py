@@ -32,7 +32,7 @@ KEYS = ("precision", "recall", "f1", "tp", "fp", "fn", "latency_median_s", "late
 
 @dataclass(frozen=True)
 class Detection:
-    person: str
+    person: str | None
     t: float
     path: str | None
 
@@ -52,7 +52,7 @@ def match(detections: Iterable[Detection], truths: Iterable[Truth], *, tolerance
     tp: list[tuple[Detection, Truth]] = []
     fp: list[Detection] = []
     for d in sorted(detections, key=lambda d: (d.t, d.person)):
-        open_ = [tr for tr in by_person.get(d.person, ())
+        open_ = [tr for tr in (by_person.get(d.person, ()) if d.person is not None else ())
                  if id(tr) not in used and tr.start <= d.t <= tr.end + tolerance]
         if open_:
             best = min(open_, key=lambda tr: (tr.end, tr.start))

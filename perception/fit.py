@@ -25,7 +25,7 @@ from pathlib import Path
 from .bayes import DEFAULT_PARAMS, CueModel, FilterParams, JointModel
 from .cues import PerceptionConfig, is_frontal
 from .detector import associate
-from .trace import TraceReader, Truth
+from .trace import Person, Sound, TraceReader, Truth
 
 __all__ = ["raw_cues", "baum_welch", "fit_cue", "count_joint", "fit_params", "RawTrack"]
 
@@ -39,7 +39,7 @@ class RawTrack:
     h: list[int]
 
 
-def raw_cues(frames: Iterable[tuple[float, Sequence[object], Sequence[object]]], *,
+def raw_cues(frames: Iterable[tuple[float, Sequence[Person], Sequence[Sound]]], *,
              config: PerceptionConfig | None = None, delta_l: float = 15.0) -> dict[str, RawTrack]:
     """Every track's raw per-frame cues, from its first frame to its last."""
     cfg = config or PerceptionConfig()
@@ -56,11 +56,11 @@ def raw_cues(frames: Iterable[tuple[float, Sequence[object], Sequence[object]]],
     for t, persons, sounds in frames:
         _, speaking = associate(last, persons, sounds, dl, cfg.metric) if sounds else ([], set())
         here = set()
-        for p in persons:  # type: ignore[assignment]
-            pid = p.id  # type: ignore[attr-defined]
+        for p in persons:
+            pid = p.id
             here.add(pid)
-            last[pid] = _Pos(p.position)  # type: ignore[attr-defined]
-            fr = is_frontal(p, cfg.yaw_max_deg, cfg.pitch_max_deg)  # type: ignore[arg-type]
+            last[pid] = _Pos(p.position)
+            fr = is_frontal(p, cfg.yaw_max_deg, cfg.pitch_max_deg)
             tr = tracks.setdefault(pid, RawTrack([], [], [], []))
             tr.times.append(t)
             tr.s.append(int(pid in speaking))
@@ -172,8 +172,8 @@ def fit_cue(seqs: Sequence[Sequence[int]], frame_dt: float, **kw: int) -> tuple[
 def count_joint(tracks: dict[str, RawTrack], truths: Sequence[Truth]) -> JointModel:
     """The intent model by counting labelled frames (add-one smoothed)."""
     by_person: dict[str, list[tuple[float, float]]] = {}
-    for tr in truths:
-        by_person.setdefault(tr.person, []).append((tr.start, tr.end))
+    for truth in truths:
+        by_person.setdefault(truth.person, []).append((truth.start, truth.end))
     trans = [[0.0] * 3 for _ in range(3)]
     time_in = [1e-9] * 3
     on = {c: [1.0, 1.0, 1.0] for c in "sfh"}

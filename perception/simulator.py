@@ -293,8 +293,10 @@ def _render(s: Session) -> Iterator[tuple[float, list[Person], list[Sound]]]:
                 ptr[who] += 1
             seg = segs[ptr[who]]
             frac = 0.0 if seg.t1 <= seg.t0 else min(1.0, max(0.0, (t - seg.t0) / (seg.t1 - seg.t0)))
-            pos = tuple(a + (b - a) * frac for a, b in zip(seg.place0, seg.place1))
-            true_pos[who] = pos  # type: ignore[assignment]
+            p0, p1 = seg.place0, seg.place1
+            pos = (p0[0] + (p1[0] - p0[0]) * frac, p0[1] + (p1[1] - p0[1]) * frac,
+                   p0[2] + (p1[2] - p0[2]) * frac)
+            true_pos[who] = pos
             if rng.random() < sm.id_switch_rate_per_h / 3600 * dt:
                 ids[who] = f"p{next_id}"
                 next_id += 1

@@ -101,7 +101,8 @@ def stft_block(x: np.ndarray, nfft: int) -> np.ndarray:
         raise ValueError(f"a block needs at least {nfft} samples, got {x.shape[1]}")
     idx = np.arange(nfft)[None, :] + hop * np.arange(n_frames)[:, None]
     frames = x[:, idx] * np.hanning(nfft)[None, None, :]          # (channels, frames, nfft)
-    return np.fft.rfft(frames, axis=2).transpose(1, 0, 2)         # (frames, channels, bins)
+    out: np.ndarray = np.fft.rfft(frames, axis=2).transpose(1, 0, 2)  # (frames, channels, bins)
+    return out
 
 
 @dataclass
@@ -146,7 +147,8 @@ class Localizer:
         if x.ndim != 2 or x.shape[0] != len(self.array.positions):
             raise ValueError(f"expected {len(self.array.positions)} channels, got {x.shape[0]}")
         spec = stft_block(np.asarray(x, dtype=float), self.nfft)[:, :, self.bins]  # (B, M, F)
-        return self.spectrum_stft(spec)
+        out: np.ndarray = self.spectrum_stft(spec)
+        return out
 
     def spectrum_stft(self, spec: np.ndarray) -> np.ndarray:
         """The pseudo-spectrum from STFT frames (frames, channels, bins of the band)."""
@@ -170,7 +172,8 @@ class Localizer:
             if self.method == "normmusic":
                 pf = pf / pf.max(axis=1, keepdims=True)                  # eq. S4
             p = pf.sum(axis=0)
-        return p.reshape(self._shape)
+        out: np.ndarray = p.reshape(self._shape)
+        return out
 
 
 def peaks(spectrum: np.ndarray, azimuths: np.ndarray, k: int, *, elevations: Sequence[float] = (0.0,),
@@ -230,7 +233,7 @@ class SourceTracker:
         onset (True on a source's first block); the ids that ended are in ``self.ended``."""
         self.ended = [s.id for s in self._active if t - s.last_t > self.pause]
         self._active = [s for s in self._active if t - s.last_t <= self.pause]
-        out = []
+        out: list[dict[str, Any]] = []
         for az, el, value in found:
             prominence = 10.0 * math.log10(max(value, 1e-300) / max(median, 1e-300))
             if prominence < self.threshold_db:

@@ -274,8 +274,8 @@ class TraceWriter:
         self._fh.write(_dumps(header) + "\n")
         self._last = -math.inf
 
-    def frame(self, t: float, persons: Sequence[Mapping[str, Any]] = (),
-              sounds: Sequence[Mapping[str, Any]] = ()) -> None:
+    def frame(self, t: float, persons: Sequence[Mapping[str, Any] | Person] = (),
+              sounds: Sequence[Mapping[str, Any] | Sound] = ()) -> None:
         rec: dict[str, Any] = {"t": t, "persons": [_plain(p) for p in persons]}
         if sounds:
             rec["sounds"] = [_plain(x) for x in sounds]
