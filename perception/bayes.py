@@ -177,7 +177,7 @@ class JointFilter:
     """The intent of one person: belief over STATES, score P(initiating), detection hysteresis."""
 
     __slots__ = ("model", "b0", "b1", "b2", "t", "log_evidence", "out", "on", "off", "_cache",
-                 "_q", "_lik", "_dt", "_p")
+                 "_q", "_lik", "_dt", "_p", "_fixed", "_fbits", "_flog")
 
     def __init__(self, model: JointModel, *, on: float = 0.7, off: float = 0.3) -> None:
         self.model = model
@@ -190,6 +190,7 @@ class JointFilter:
         self._q = model.generator()
         self._dt = -1.0
         self._p: tuple[float, ...] = ()
+        self._fixed, self._fbits, self._flog = False, -1, 0.0  # see CueFilter: a fixed point
         # likelihood of each (s, f, h) valuation for each intent: eq. J2's product, precomputed
         e = model.emit
         self._lik = [tuple((e["s"][i] if bits & 1 else 1 - e["s"][i])
@@ -202,10 +203,18 @@ class JointFilter:
         return [self.b0, self.b1, self.b2]
 
     def step(self, t: float, s: bool, f: bool, h: bool) -> tuple[float, bool]:
-        """(P(initiating), detection state) after the frame."""
+        """(P(initiating), detection state) after the frame (a step that maps the belief exactly
+        onto itself, as CueFilter's, is skipped when repeated: only the evidence is added)."""
+        bits = s | f << 1 | h << 2
+        last = self.t
+        dt = round(t - last, 9) if last is not None and t > last else 0.0
+        if self._fixed and bits == self._fbits and dt == self._dt and dt > 0:
+            self.t = t
+            self.log_evidence += self._flog
+            return self.b2, self.out
         b0, b1, b2 = self.b0, self.b1, self.b2
-        if self.t is not None and t > self.t:
-            dt = round(t - self.t, 9)  # elapsed time, to the nanosecond
+        old = (b0, b1, b2)
+        if dt > 0:  # elapsed time, to the nanosecond
             if dt != self._dt:
                 key = dt
                 p = self._cache.get(key)
@@ -220,11 +229,14 @@ class JointFilter:
                           b0 * p[1] + b1 * p[4] + b2 * p[7],
                           b0 * p[2] + b1 * p[5] + b2 * p[8])
         self.t = t
-        l0, l1, l2 = self._lik[s | f << 1 | h << 2]
+        l0, l1, l2 = self._lik[bits]
         b0, b1, b2 = l0 * b0, l1 * b1, l2 * b2                                    # eq. J2
         c = b0 + b1 + b2
         self.b0, self.b1, self.b2 = b0 / c, b1 / c, b2 / c
-        self.log_evidence += math.log(c)
+        log_c = math.log(c)
+        self.log_evidence += log_c
+        self._fixed = (self.b0, self.b1, self.b2) == old and dt > 0 and dt == self._dt
+        self._fbits, self._flog = bits, log_c
         score = self.b2
         if self.out:
             if score <= self.off:

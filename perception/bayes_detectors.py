@@ -136,7 +136,7 @@ class JointDetector(Detector):
             for pid in gone:
                 del tracks[pid]
         if self.record is not None:
-            self.record.extend((t, pid, tr.score) for pid, tr in tracks.items())
+            self.record += [(t, pid, tr.score) for pid, tr in tracks.items()]
         self.t = t
         return out
 

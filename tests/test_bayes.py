@@ -278,3 +278,20 @@ def test_fixed_point_shortcut_is_exact(runs, dt) -> None:
             k += 1
             assert f.p == p
     assert f.log_evidence == pytest.approx(log_ev, rel=1e-9, abs=1e-9)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 7), st.integers(1, 300)), min_size=1, max_size=6),
+       st.sampled_from([0.1, 1 / 30, 0.25]))
+def test_joint_fixed_point_shortcut_is_exact(runs, dt) -> None:
+    """The joint filter skipping repeated fixed-point steps equals one forced to step fully."""
+    fast, full = JointFilter(DEFAULT_PARAMS.joint), JointFilter(DEFAULT_PARAMS.joint)
+    k = 0
+    for bits, n in runs:
+        for _ in range(n):
+            full._fixed = False
+            a = fast.step(k * dt, bool(bits & 1), bool(bits & 2), bool(bits & 4))
+            b = full.step(k * dt, bool(bits & 1), bool(bits & 2), bool(bits & 4))
+            assert a == b and fast.b == full.b
+            k += 1
+    assert fast.log_evidence == pytest.approx(full.log_evidence, rel=1e-12)
