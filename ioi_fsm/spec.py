@@ -249,7 +249,7 @@ class _Reader:
             raise self.fail(SpecFormatError, f"{what} must be a mapping", y.line, where)
         return y.value
 
-    def keys(self, m: dict[str, _Y], allowed: Iterable[str], line: int | None, where: str) -> None:
+    def keys(self, m: dict[str, _Y], allowed: Iterable[str], where: str) -> None:
         allowed = tuple(allowed)
         for k, v in m.items():
             if k not in allowed:
@@ -294,7 +294,7 @@ def parse_spec(text: str, *, source: str = "<string>",
     r = _Reader(source)
     top = r.mapping(_to_y(node, source), "the spec")
     r.keys(top, ("format", "version", "name", "doc", "inputs", "parameters", "timers",
-                 "states", "transitions", "invariants"), 1, "")
+                 "states", "transitions", "invariants"), "")
     fmt = r.get(top, "format", str, "", 1)
     if fmt != FORMAT:
         raise r.fail(SpecFormatError, f"format must be {FORMAT!r}, got {fmt!r}", top["format"].line)
@@ -335,7 +335,7 @@ def parse_spec(text: str, *, source: str = "<string>",
             claim(n, what, line, where)
             scalar = y.value is not None and not isinstance(y.value, dict | list)
             m = {short: y} if short and scalar else r.mapping(y, f"a {what}", where)
-            r.keys(m, allowed, line, where)
+            r.keys(m, allowed, where)
             yield i, n, line, m, where
 
     # inputs
@@ -411,7 +411,7 @@ def parse_spec(text: str, *, source: str = "<string>",
     for i, (n, y) in enumerate(timer_items):
         where = f"timer {n!r}"
         m = r.mapping(y, "a timer", where)
-        r.keys(m, ("runs_while", "reset_on_enter", "doc"), y.line, where)
+        r.keys(m, ("runs_while", "reset_on_enter", "doc"), where)
         rw_y = m.get("runs_while", _Y(True, y.line))
         rw_text = rw_y.value if isinstance(rw_y.value, str) else str(rw_y.value).lower()
         try:
@@ -440,7 +440,7 @@ def parse_spec(text: str, *, source: str = "<string>",
         m = r.mapping(y, "a transition", f"transition #{i + 1}")
         label = m["name"].value if "name" in m and isinstance(m["name"].value, str) else f"#{i + 1}"
         where = f"transition {label!r}"
-        r.keys(m, ("name", "source", "target", "guard", "path", "doc", "paper"), y.line, where)
+        r.keys(m, ("name", "source", "target", "guard", "path", "doc", "paper"), where)
         tname = r.name(r.get(m, "name", str, where, y.line), m["name"].line, where)
         if tname in names_seen:
             raise r.fail(SpecFormatError, f"duplicate transition name (first on line "
@@ -475,7 +475,7 @@ def parse_spec(text: str, *, source: str = "<string>",
         label = m["name"].value if "name" in m else f"#{i + 1}"
         where = f"invariant {label!r}"
         r.keys(m, ("name", "doc", "on_enter", "path", "requires", "while_in", "from", "when",
-                   "goes_to", "holding", "within", "reaches"), y.line, where)
+                   "goes_to", "holding", "within", "reaches"), where)
         iname = r.name(r.get(m, "name", str, where, y.line), y.line, where)
         idoc = r.get(m, "doc", str, where, y.line, "")
         kinds = [k for k in ("on_enter", "while_in", "from", "holding") if k in m]
@@ -653,7 +653,7 @@ def runs_mask(spec: Spec) -> list[int]:
     return [sum(1 << i for i, f in enumerate(fs) if f(b, ())) for b in range(1 << len(spec.inputs))]
 
 
-def timer_valuations(spec: Spec, bits: int, timers: Sequence[int], regions: Mapping[str, tuple[float, ...]],
+def timer_valuations(spec: Spec, timers: Sequence[int], regions: Mapping[str, tuple[float, ...]],
                      running: int) -> Iterator[list[float]]:
     """Every consistent assignment of region values to the given timers (others 0)."""
     choices = []
@@ -695,7 +695,7 @@ def _analyse(spec: Spec, r: _Reader) -> Analysis:
         stays: dict[int, list[tuple[float, ...]]] = {}
         total = staying = 0
         for bits in range(n_bits):
-            for vals in timer_valuations(spec, bits, used, regions, run[bits]):
+            for vals in timer_valuations(spec, used, regions, run[bits]):
                 total += 1
                 on = [t for t in trs if guards[t.index](bits, vals)]
                 for t in on:
@@ -730,7 +730,7 @@ def _analyse(spec: Spec, r: _Reader) -> Analysis:
     absent = spec.absent_bits
     for s in spec.states:
         for bits in range(n_bits):
-            for vals in timer_valuations(spec, bits, all_timers, regions, run[bits]):
+            for vals in timer_valuations(spec, all_timers, regions, run[bits]):
                 chain = _chain(spec, s.name, bits, vals, out, guards, resets)
                 if chain is None:
                     raise LivelockError(
@@ -841,7 +841,7 @@ def _describe_stays(spec: Spec, stays: Mapping[int, list[tuple[float, ...]]], us
         patterns.setdefault(key, set()).add(bits)
     lines = []
     for key, bitset in patterns.items():
-        for cube in _cubes(bitset, n):
+        for cube in _cubes(bitset):
             conds = " ".join(f"{i.name}={(cube[1] >> i.index) & 1}" for i in spec.inputs
                              if not (cube[0] >> i.index) & 1) or "any inputs"
             if key == "always":
@@ -852,7 +852,7 @@ def _describe_stays(spec: Spec, stays: Mapping[int, list[tuple[float, ...]]], us
     return lines
 
 
-def _cubes(bitset: set[int], n: int) -> list[tuple[int, int]]:
+def _cubes(bitset: set[int]) -> list[tuple[int, int]]:
     """Merge valuations into cubes (don't-care mask, value); a small Quine-McCluskey pass."""
     cubes = {(0, b) for b in bitset}
     while True:

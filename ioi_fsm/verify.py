@@ -171,7 +171,6 @@ def verify(spec: Spec, *, dt: float = DEFAULT_DT, with_paths: bool = True) -> Re
             e = getattr(i, attr)
             if e is not None:
                 comp[i.name + "." + attr] = ex.compile_values(_scale_expr(e, dt))
-    tidx = {n: k for k, n in enumerate(prog.timer_names)}
 
     parent: dict[Key, tuple[Key, int] | None] = {ROOT: None}
     depth: dict[Key, int] = {ROOT: 0}
@@ -198,7 +197,7 @@ def verify(spec: Spec, *, dt: float = DEFAULT_DT, with_paths: bool = True) -> Re
             for i in inv:
                 if i.name in violations:
                     continue
-                bad = _check_step(i, comp, prog, mode_q, bits, events, before, after, end_state, tidx)
+                bad = _check_step(i, comp, prog, mode_q, bits, events, before, after, end_state)
                 if bad:
                     violations[i.name] = (q, bits, bad)
         succ[q] = row
@@ -225,7 +224,7 @@ def verify(spec: Spec, *, dt: float = DEFAULT_DT, with_paths: bool = True) -> Re
 
 def _check_step(i: Invariant, comp: dict[str, Any], prog: Program, mode: int, bits: int,
                 events: tuple[Event, ...], before: list[float], after: list[float],
-                end_state: str, tidx: dict[str, int]) -> str:
+                end_state: str) -> str:
     start_state = prog.states[mode]
     if i.kind == "on_enter":
         f = comp[i.name + ".requires"]
@@ -383,7 +382,6 @@ class Monitor:
     def __init__(self, program: Program, *, dt: float | None = None) -> None:
         self.program = program
         self.dt = dt
-        self._tidx = {n: k for k, n in enumerate(program.timer_names)}
         self._comp: dict[str, Any] = {}
         for i in program.spec.invariants:
             for attr in ("requires", "when", "holding"):
@@ -409,8 +407,7 @@ class Monitor:
         self._last_t = t
         for i in p.spec.invariants:
             if i.kind != "response":
-                msg = _check_step(i, self._comp, p, mode, bits, events, before, after, end_state,
-                                  self._tidx)
+                msg = _check_step(i, self._comp, p, mode, bits, events, before, after, end_state)
                 if msg:
                     bad.append(f"{i.name}: {msg}")
             elif self.dt is not None:

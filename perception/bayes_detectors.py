@@ -113,6 +113,9 @@ class JointDetector(Detector):
 
     def process(self, t: float, persons: Sequence[Person], sounds: Sequence[Sound], *,
                 end: Collection[str] = ()) -> list[Event | FocusEvent]:
+        """One validated frame. ``end`` is accepted like the other detectors' and has no
+        effect: this detector has no machine, so no interaction to end."""
+        del end
         yaw_max, pitch_max = self._consts[3:5]
         tracks = self._jtracks
         speaking = self._hear(tracks, persons, sounds)
