@@ -6,13 +6,13 @@ from pathlib import Path
 import pytest
 from hypothesis import settings
 
+from ioi_fsm import Program, Spec, load_spec
+
 # In CI (CI=true) property tests are derandomized: the same examples every run, so a landing
 # never depends on luck; locally they explore new examples each time.
 settings.register_profile("ci", derandomize=True, print_blob=True)
 if os.environ.get("CI") == "true":
     settings.load_profile("ci")
-
-from ioi_fsm import Program, Spec, load_spec
 
 ROOT = Path(__file__).resolve().parent.parent
 SPECS = ROOT / "spec"
