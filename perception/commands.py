@@ -17,8 +17,8 @@ from ioi_fsm import Event, FocusEvent, Program, Spec
 
 from .cues import PerceptionConfig
 from .detector import Detector
-from .evaluate import Detection, Scores, evaluate_files, evaluate_stream, label_frames, match
-from .simulator import NOISE_LEVELS, SCENE_TYPES, Session, make_session, make_suite, write_suite
+from .evaluate import Detection, Scores, evaluate_files, label_frames, match
+from .simulator import NOISE_LEVELS, SCENE_TYPES, make_session, make_suite, write_suite
 from .trace import EventLog, TraceError, TraceReader
 
 __all__ = ["cmd_simulate", "cmd_eval", "cmd_paper_table", "cmd_main_job", "PAPER_TABLE"]
@@ -171,21 +171,6 @@ def cmd_eval(args: argparse.Namespace, spec: Spec) -> int:
 
 
 # --------------------------------------------------------------------------- paper table
-
-def _suite_scores(program: Program, suite: list[Session], cfg: PerceptionConfig,
-                  tolerance: float) -> Scores:
-    scores = Scores()
-    for s in suite:
-        det = Detector(program, config=cfg)
-        detections, n, pf = evaluate_stream(det, s.frames())
-        assert s.truths is not None
-        scores.add(match(detections, s.truths, tolerance=tolerance))
-        scores.frames += n
-        scores.person_frames += pf
-        scores.duration_s += s.duration
-        scores.traces += 1
-    return scores
-
 
 def paper_table(*, seed: int = 1, sessions: int = 10, per_type: int = 2, noise: str = "paper",
                 cfg: PerceptionConfig | None = None, tolerance: float = 1.0,

@@ -278,7 +278,6 @@ def read_wav_blocks(path: str | Path, *, block_samples: int, hop_samples: int
         scale = float(2 ** (8 * width - 1))
         buf = np.zeros((ch, 0))
         start = 0
-        yield_info = (rate, ch)
         while True:
             need = block_samples - buf.shape[1]
             raw = wf.readframes(max(need, 0))
@@ -287,7 +286,7 @@ def read_wav_blocks(path: str | Path, *, block_samples: int, hop_samples: int
                 buf = np.concatenate([buf, data], axis=1)
             if buf.shape[1] < block_samples:
                 return
-            yield start, buf[:, :block_samples], *yield_info
+            yield start, buf[:, :block_samples], rate, ch
             buf = buf[:, hop_samples:]
             start += hop_samples
 

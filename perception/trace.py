@@ -263,15 +263,35 @@ def _dumps(obj: Any) -> str:
     return json.dumps(obj, separators=(",", ":"), allow_nan=False)
 
 
-class TraceWriter:
+class _LineWriter:
+    """A JSON Lines output: a file it opened (and closes) or a stream it was given."""
+
+    def __init__(self, target: str | Path | IO[str]) -> None:
+        self._fh, self._own = _open_for_writing(target)
+
+    def _line(self, obj: Any) -> None:
+        self._fh.write(_dumps(obj) + "\n")
+
+    def close(self) -> None:
+        if self._own:
+            self._fh.close()
+
+    def __enter__(self) -> Any:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class TraceWriter(_LineWriter):
     """Write an ``ioi-trace`` v1 file (or stream) one line at a time."""
 
     def __init__(self, target: str | Path | IO[str], *, meta: Mapping[str, Any] | None = None) -> None:
-        self._fh, self._own = _open_for_writing(target)
+        super().__init__(target)
         header: dict[str, Any] = {"format": FORMAT, "version": VERSION}
         if meta:
             header["meta"] = dict(meta)
-        self._fh.write(_dumps(header) + "\n")
+        self._line(header)
         self._last = -math.inf
 
     def frame(self, t: float, persons: Sequence[Mapping[str, Any] | Person] = (),
@@ -281,20 +301,10 @@ class TraceWriter:
             rec["sounds"] = [_plain(x) for x in sounds]
         check_frame(rec, self._last)  # refuse to write what could not be read back
         self._last = t
-        self._fh.write(_dumps(rec) + "\n")
+        self._line(rec)
 
     def truth(self, truth: Truth) -> None:
-        self._fh.write(_dumps(truth.to_json()) + "\n")
-
-    def close(self) -> None:
-        if self._own:
-            self._fh.close()
-
-    def __enter__(self) -> TraceWriter:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+        self._line(truth.to_json())
 
 
 def _plain(obj: Any) -> dict[str, Any]:
@@ -305,29 +315,17 @@ def _plain(obj: Any) -> dict[str, Any]:
     return dict(obj)
 
 
-class EventLog:
+class EventLog(_LineWriter):
     """JSON Lines log of the decisions: a header, then one line per transition or focus change."""
 
     def __init__(self, target: str | Path | IO[str], *, spec: str, source: str = "") -> None:
-        self._fh, self._own = _open_for_writing(target)
-        self._fh.write(_dumps({"format": "ioi-events", "version": 1, "spec": spec,
-                               "trace": source}) + "\n")
+        super().__init__(target)
+        self._line({"format": "ioi-events", "version": 1, "spec": spec, "trace": source})
 
     def write(self, events: Iterable[Any]) -> None:
         for e in events:
             rec = e.to_json()
-            self._fh.write(_dumps({"event": "focus" if "focus" in rec else "transition", **rec})
-                           + "\n")
-
-    def close(self) -> None:
-        if self._own:
-            self._fh.close()
-
-    def __enter__(self) -> EventLog:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+            self._line({"event": "focus" if "focus" in rec else "transition", **rec})
 
 
 def merge_sounds(vision: str | Path, sounds: str | Path, out: str | Path) -> tuple[int, int]:
