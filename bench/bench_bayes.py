@@ -3,8 +3,9 @@
 Measures, on the documented simulated suite (10 sessions, seed 1, noise 'paper'), in one run:
   * what the per-cue filters add per person-frame: FilteredDetector.process against
     Detector.process on the same frames, already read (CPU time, best of 5);
-  * the comparison of all three detectors (ioi compare: deterministic, filtered, joint, each
-    reading the traces) against the deterministic detector alone (ioi eval), CPU time ratio.
+  * the comparison of all three detectors (ioi compare: deterministic, filtered, joint, on
+    each trace read once) against the deterministic detector alone (ioi eval): CPU time
+    ratio, the two run alternately five times each, the best of each.
 Targets: at most 2 us added per person-frame; the comparison within 3x the deterministic one.
 Usage: python bench/bench_bayes.py [--json]
 """
@@ -65,8 +66,12 @@ def main() -> int:
         say(f"per person-frame, frames already read: deterministic {det / pf * 1e6:.3f} us, "
             f"filtered {filt / pf * 1e6:.3f} us, joint {joint / pf * 1e6:.3f} us")
         say(f"the per-cue filters add {added:.3f} us per person-frame (target <= 2 us)")
-        alone = cpu(lambda: evaluate_files(paths, lambda: Detector(program)), runs=3)
-        three = cpu(lambda: compare_files(paths, spec), runs=3)
+        # side by side: the two alternate, so that a change in the machine's load between
+        # them cannot skew the ratio; the best of each
+        alone = three = float("inf")
+        for _ in range(5):
+            alone = min(alone, cpu(lambda: evaluate_files(paths, lambda: Detector(program)), runs=1))
+            three = min(three, cpu(lambda: compare_files(paths, spec), runs=1))
         ratio = three / alone
         say(f"evaluation from the files: deterministic alone {alone:.3f} s CPU, all three "
             f"(ioi compare) {three:.3f} s CPU: {ratio:.2f}x (target <= 3x)")

@@ -11,9 +11,9 @@ any times; the detector reports z = 1 with probability ``hit`` when x = 1 and
     update:   c  = L1 p- + L0 (1 - p-)                    L_x = P(z | x)      (eq. P2)
               p  = L1 p- / c,   log_evidence += log c                          (eq. P3)
 
-where p = P(x = 1 | z_1..t), and dt is the elapsed time rounded to the nanosecond (so
-that frames at a steady rate share one exp() and reach one fixed point: see
-``CueFilter.step``). A frame without an observation of the cue is a predict-only step.
+where p = P(x = 1 | z_1..t), and dt is the elapsed time rounded to whole nanoseconds
+(``elapsed``: frames at a steady rate share one exp() and reach one fixed point; see
+``CueFilter.advance``). A frame without an observation of the cue is a predict-only step.
 A decision layer turns beliefs back into the inputs of the unchanged machine with
 hysteresis: on when p >= ``on``, off when p <= ``off``; so the formal guarantees of the
 core hold downstream of the filter.
@@ -38,7 +38,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-__all__ = ["CueModel", "CueFilter", "predict_belief", "update_belief", "JointModel",
+__all__ = ["CueModel", "CueFilter", "elapsed", "predict_belief", "update_belief", "JointModel",
            "JointFilter", "FilterParams", "expm", "DEFAULT_PARAMS"]
 
 
@@ -81,6 +81,13 @@ def update_belief(p: float, z: bool, m: CueModel) -> tuple[float, float]:
     return l1 * p / c, c
 
 
+def elapsed(dt: float) -> float:
+    """An elapsed time rounded to whole nanoseconds: the ``dt`` the filters use, so that frames
+    at a steady rate (``t = k / 30``, whose float differences vary in the last bits) share one
+    exp() and let a steady cue reach an exact fixed point of its belief."""
+    return int(dt * 1e9 + 0.5) * 1e-9
+
+
 class CueFilter:
     """One cue of one person: predict over the elapsed time, update with the detection."""
 
@@ -90,7 +97,7 @@ class CueFilter:
     def __init__(self, m: CueModel, *, on: float = 0.7, off: float = 0.3, p: float | None = None) -> None:
         self.m = m
         self.p = m.prior if p is None else p
-        self.t: float | None = None
+        self.t: float | None = None  # the time of the last step() (advance() leaves it alone)
         self.log_evidence = 0.0
         self.on, self.off = on, off
         self.out = self.p >= on
@@ -100,23 +107,29 @@ class CueFilter:
         self._flog = 0.0             # ... and this log evidence
 
     def step(self, t: float, z: bool | None) -> bool:
-        """Advance to ``t`` (predict), then observe ``z`` (None: no observation); the decision.
+        """Advance to ``t`` (predict), then observe ``z`` (None: no observation); the decision."""
+        last = self.t
+        if last is not None and t < last:
+            raise ValueError(f"time goes backwards: t = {t} after {last}")
+        self.t = t
+        return self.advance(None if last is None else elapsed(t - last), z)
+
+    def advance(self, dt: float | None, z: bool | None) -> bool:
+        """One step ``dt`` seconds after the last (rounded by :func:`elapsed`; None: the first
+        step, no prediction), observing ``z``; the decision. For callers that keep the time
+        themselves, as the detectors do: one ``elapsed`` per frame for all the filters.
 
         A step is a fixed function of (p, dt, z); when the last one mapped p exactly onto
         itself, the same dt and z map it onto itself again, so only the evidence is added."""
-        last = self.t
-        dt = -1.0 if last is None else round(t - last, 9)  # elapsed time, to the nanosecond
         if self._fixed and z is self._fz and dt == self._dt:
-            self.t = t
             self.log_evidence += self._flog
             return self.out
         p0 = p = self.p
-        if last is not None:
+        if dt is not None:
             if dt != self._dt:  # exp() once per distinct frame period
                 self._dt, self._decay = dt, math.exp(-self.m.rate * dt)
             pi = self._pi
             p = pi + (p - pi) * self._decay                                # eq. P1
-        self.t = t
         log_c = 0.0
         if z is not None:
             m = self.m
@@ -129,7 +142,7 @@ class CueFilter:
             log_c = math.log(c)
             self.log_evidence += log_c
         self.p = p
-        self._fixed, self._fz, self._flog = (p == p0 and last is not None), z, log_c
+        self._fixed, self._fz, self._flog = (p == p0 and dt is not None), z, log_c
         if self.out:
             if p <= self.off:
                 self.out = False
@@ -203,47 +216,52 @@ class JointFilter:
         return [self.b0, self.b1, self.b2]
 
     def step(self, t: float, s: bool, f: bool, h: bool) -> tuple[float, bool]:
-        """(P(initiating), detection state) after the frame (a step that maps the belief exactly
-        onto itself, as CueFilter's, is skipped when repeated: only the evidence is added)."""
-        bits = s | f << 1 | h << 2
+        """(P(initiating), detection state) after the frame at ``t`` with cues s, f, h."""
         last = self.t
-        dt = round(t - last, 9) if last is not None and t > last else 0.0
-        if self._fixed and bits == self._fbits and dt == self._dt and dt > 0:
-            self.t = t
+        if last is not None and t < last:
+            raise ValueError(f"time goes backwards: t = {t} after {last}")
+        self.t = t
+        self.advance(None if last is None else elapsed(t - last), s | f << 1 | h << 2)
+        return self.b2, self.out
+
+    def advance(self, dt: float | None, bits: int) -> bool:
+        """One step ``dt`` seconds after the last (rounded by :func:`elapsed`; None or 0: no
+        prediction) with the cues as bits (s 1, f 2, h 4); the detection state. A step that
+        maps the belief exactly onto itself, as CueFilter's, is skipped when repeated: only
+        the evidence is added."""
+        if self._fixed and bits == self._fbits and dt == self._dt:
             self.log_evidence += self._flog
-            return self.b2, self.out
-        b0, b1, b2 = self.b0, self.b1, self.b2
-        old = (b0, b1, b2)
-        if dt > 0:  # elapsed time, to the nanosecond
+            return self.out
+        o0, o1, o2 = b0, b1, b2 = self.b0, self.b1, self.b2
+        if dt:
             if dt != self._dt:
-                key = dt
-                p = self._cache.get(key)
+                p = self._cache.get(dt)
                 if p is None:
                     if len(self._cache) >= 64:  # irregular frame times: keep the cache small
                         self._cache.clear()
-                    m = expm(self._q, key)
-                    p = self._cache[key] = tuple(m[i][j] for i in range(3) for j in range(3))
+                    m = expm(self._q, dt)
+                    p = self._cache[dt] = tuple(m[i][j] for i in range(3) for j in range(3))
                 self._dt, self._p = dt, p
             p = self._p
             b0, b1, b2 = (b0 * p[0] + b1 * p[3] + b2 * p[6],                    # eq. J1
                           b0 * p[1] + b1 * p[4] + b2 * p[7],
                           b0 * p[2] + b1 * p[5] + b2 * p[8])
-        self.t = t
         l0, l1, l2 = self._lik[bits]
         b0, b1, b2 = l0 * b0, l1 * b1, l2 * b2                                    # eq. J2
         c = b0 + b1 + b2
-        self.b0, self.b1, self.b2 = b0 / c, b1 / c, b2 / c
+        b0, b1, b2 = b0 / c, b1 / c, b2 / c
+        self.b0, self.b1, self.b2 = b0, b1, b2
         log_c = math.log(c)
         self.log_evidence += log_c
-        self._fixed = (self.b0, self.b1, self.b2) == old and dt > 0 and dt == self._dt
+        self._fixed = b0 == o0 and b1 == o1 and b2 == o2 and bool(dt) and dt == self._dt
         self._fbits, self._flog = bits, log_c
-        score = self.b2
+        score = b2
         if self.out:
             if score <= self.off:
                 self.out = False
         elif score >= self.on:
             self.out = True
-        return score, self.out
+        return self.out
 
 
 # --------------------------------------------------------------------------- parameters

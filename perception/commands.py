@@ -279,13 +279,14 @@ DETECTORS = ("deterministic", "filtered", "joint")
 SWEEP_LEVELS = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0)
 
 
-def _make(name: str, program: Program, params: Any, cfg: PerceptionConfig) -> Callable[[], Any]:
+def _make(name: str, program: Program, params: Any, cfg: PerceptionConfig) -> Callable[..., Any]:
+    """A maker of fresh detectors ``name``; ``make(hearing=h)`` shares an eq. (1) front end."""
     from .bayes_detectors import FilteredDetector, JointDetector
     if name == "deterministic":
-        return lambda: Detector(program, config=cfg)
+        return lambda hearing=None: Detector(program, config=cfg, hearing=hearing)
     if name == "filtered":
-        return lambda: FilteredDetector(program, params=params, config=cfg)
-    return lambda: JointDetector(program, params=params, config=cfg)
+        return lambda hearing=None: FilteredDetector(program, params=params, config=cfg, hearing=hearing)
+    return lambda hearing=None: JointDetector(program, params=params, config=cfg, hearing=hearing)
 
 
 def _params(path: str | None) -> Any:
@@ -303,7 +304,8 @@ def compare_files(paths: Sequence[Path], spec: Spec, *, params: Any = None,
     totals = [Scores() for _ in DETECTORS]
     for path in paths:  # each trace is read once and fed to the three detectors in step
         reader = TraceReader(path, skip_bad_lines=skip_bad_lines)
-        dets = [make() for make in makers]
+        first = makers[0]()  # the three share one eq. (1) front end: each frame associated once
+        dets = [first] + [make(hearing=first.hearing) for make in makers[1:]]
         found: list[list[Detection]] = [[] for _ in dets]
         scored: list[tuple[float, str, float]] = []
         dets[2].record = scored  # the joint detector appends (t, person, score) per frame
@@ -312,11 +314,11 @@ def compare_files(paths: Sequence[Path], spec: Spec, *, params: Any = None,
         for t, persons, sounds in reader:
             n += 1
             pf += len(persons)
-            for k, events in enumerate((p0(t, persons, sounds), p1(t, persons, sounds),
-                                        p2(t, persons, sounds))):
-                for e in events:
-                    if type(e) is Event and e.detected:
-                        found[k].append(Detection(e.person, e.t, e.path))
+            e0, e1, e2 = p0(t, persons, sounds), p1(t, persons, sounds), p2(t, persons, sounds)
+            if e0 or e1 or e2:
+                for k, events in enumerate((e0, e1, e2)):
+                    found[k] += [Detection(e.person, e.t, e.path) for e in events
+                                 if type(e) is Event and e.detected]
         for k, sc in enumerate(totals):
             sc.add(match(found[k], reader.truths, tolerance=tolerance))
             sc.frames += n

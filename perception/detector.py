@@ -28,7 +28,7 @@ from ioi_fsm import Event, FocusEvent, Program, Robot, Spec
 from .cues import Association, PerceptionConfig, debounce, localize
 from .trace import Person, Sound, check_frame
 
-__all__ = ["Detector", "associate"]
+__all__ = ["Detector", "Hearing", "associate"]
 
 
 def associate(tracks: Mapping[str, Any], persons: Sequence[Person], sounds: Sequence[Sound],
@@ -41,6 +41,42 @@ def associate(tracks: Mapping[str, Any], persons: Sequence[Person], sounds: Sequ
         where += [(pid, *tr.pos) for pid, tr in tracks.items() if pid not in here]
     found = [localize(where, s, delta_l, metric) for s in sounds]
     return found, {a.person for a in found if a.person is not None}
+
+
+class Hearing:
+    """Step 3 of the contract: eq. (1) for each frame's sounds, remembering the last frame.
+
+    Detectors that run in lockstep on the same frames (as in ``ioi compare``) may share one
+    (``Detector(..., hearing=h)``): a frame (the same ``t`` and the same lists, not changed
+    while the detectors step through it) is then associated once for all of them whenever
+    their candidates agree (no track in a dropout, or the same ones at the same places);
+    otherwise it is associated anew. Either way the result is :func:`associate`'s."""
+
+    __slots__ = ("delta_l", "metric", "_frame", "_here", "_extra", "_result")
+
+    def __init__(self, delta_l: float, metric: str) -> None:
+        self.delta_l, self.metric = delta_l, metric
+        self._frame: tuple[float, Sequence[Person], Sequence[Sound]] | None = None
+        self._here: set[str] = set()
+        self._extra: list[tuple[str, float, float, float]] = []
+        self._result: tuple[list[Association], set[str]] = ([], set())
+
+    def __call__(self, t: float, tracks: Mapping[str, Any], persons: Sequence[Person],
+                 sounds: Sequence[Sound]) -> tuple[list[Association], set[str]]:
+        """(associations, ids with speech) for the sounds of the frame at ``t``."""
+        frame = self._frame
+        same = frame is not None and frame[0] == t and frame[1] is persons and frame[2] is sounds
+        here = self._here if same else {p.id for p in persons}
+        # the tracks in a dropout, at their last position, in the order the tracks began
+        extra = [] if here.issuperset(tracks) else [(pid, *tr.pos) for pid, tr in tracks.items()
+                                                     if pid not in here]
+        if same and extra == self._extra:
+            return self._result
+        where = [(p.id, *p.position) for p in persons] + extra
+        found = [localize(where, s, self.delta_l, self.metric) for s in sounds]
+        self._frame, self._here, self._extra = (t, persons, sounds), here, extra
+        self._result = found, {a.person for a in found if a.person is not None}
+        return self._result
 
 
 class _Track:
@@ -60,7 +96,7 @@ class Detector:
     """Detections to IoI events for one robot, with the machine of ``spec``."""
 
     def __init__(self, spec: Spec | Program, *, config: PerceptionConfig | None = None,
-                 path_priority: Sequence[str] | None = None) -> None:
+                 path_priority: Sequence[str] | None = None, hearing: Hearing | None = None) -> None:
         program = spec if isinstance(spec, Program) else Program(spec)
         names = program.input_names
         missing = [n for n in ("s", "f", "h") if n not in names]
@@ -72,6 +108,13 @@ class Detector:
             params = {p.name: p.value for p in program.spec.parameters}
             cfg = cfg.with_values({"delta_l_deg": params.get("delta_l", 15.0)})
         self.config = cfg
+        assert cfg.delta_l_deg is not None
+        if hearing is None:
+            hearing = Hearing(cfg.delta_l_deg, cfg.metric)
+        elif (hearing.delta_l, hearing.metric) != (cfg.delta_l_deg, cfg.metric):
+            raise ValueError(f"hearing: delta_l {hearing.delta_l} deg and metric {hearing.metric!r} "
+                             f"differ from this detector's {cfg.delta_l_deg} deg and {cfg.metric!r}")
+        self.hearing = hearing
         self.program = program
         self.robot = Robot(program, path_priority=path_priority)
         self._bit_e = 1 << names.index("e") if "e" in names else 0
@@ -104,7 +147,7 @@ class Detector:
         tracks = self._tracks
         (bs, bf, bh, yaw_max, pitch_max, h_on, h_off, f_on, f_off, s_on, s_off, _delta_l,
          _metric) = self._consts
-        speaking = self._hear(tracks, persons, sounds)
+        speaking = self._hear(t, tracks, persons, sounds)
         frame: dict[str, int] = {}
         e_bit = self._bit_e if end else 0
         for p in persons:
@@ -156,13 +199,11 @@ class Detector:
         self.t = t
         return self.robot.step(t, frame)
 
-    def _hear(self, tracks: Mapping[str, Any], persons: Sequence[Person], sounds: Sequence[Sound]
-              ) -> set[str] | tuple[()]:
+    def _hear(self, t: float, tracks: Mapping[str, Any], persons: Sequence[Person],
+              sounds: Sequence[Sound]) -> set[str] | tuple[()]:
         """Step 3 of the contract: associate the frame's sounds (eq. 1); the ids with speech."""
         if sounds:
-            delta_l, metric = self.config.delta_l_deg, self.config.metric
-            assert delta_l is not None  # resolved from the spec in __init__
-            self.last_associations, speaking = associate(tracks, persons, sounds, delta_l, metric)
+            self.last_associations, speaking = self.hearing(t, tracks, persons, sounds)
             return speaking
         if self.last_associations:
             self.last_associations = []

@@ -15,8 +15,11 @@ inside one of that person's intervals.
 
 from __future__ import annotations
 
+import itertools
 import math
 import statistics
+from bisect import bisect_right
+from collections import Counter
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -75,21 +78,24 @@ def percentile(values: Sequence[float], q: float) -> float | None:
 
 
 def auroc(scores: Sequence[float], labels: Sequence[bool]) -> float | None:
-    """Area under the ROC curve (Mann-Whitney U with ties counted half); None without both classes."""
-    pairs = sorted(zip(scores, labels))
-    n_pos = sum(1 for _, y in pairs if y)
-    n_neg = len(pairs) - n_pos
+    """Area under the ROC curve (Mann-Whitney U with ties counted half); None without both classes.
+
+    U = R_pos - n_pos (n_pos + 1) / 2, R_pos the sum of the positives' ranks (a tied block of
+    scores shares its average rank); AUROC = U / (n_pos n_neg)."""
+    total = Counter(scores)                                   # frames per distinct score
+    positive = Counter(itertools.compress(scores, labels))    # positive frames per score
+    n_pos = sum(positive.values())
+    n_neg = len(scores) - n_pos
     if n_pos == 0 or n_neg == 0:
         return None
     rank_sum = 0.0
-    i = 0
-    while i < len(pairs):
-        j = i
-        while j + 1 < len(pairs) and pairs[j + 1][0] == pairs[i][0]:
-            j += 1
-        mid = (i + j) / 2 + 1  # average 1-based rank of the tied block
-        rank_sum += mid * sum(1 for k in range(i, j + 1) if pairs[k][1])
-        i = j + 1
+    below = 0  # frames with a lower score
+    for v in sorted(total):
+        n = total[v]
+        k = positive.get(v)
+        if k:
+            rank_sum += k * (below + (n + 1) / 2)  # the block's average 1-based rank
+        below += n
     return (rank_sum - n_pos * (n_pos + 1) / 2) / (n_pos * n_neg)
 
 
@@ -184,14 +190,22 @@ def evaluate_stream(detector: Any, frames: Iterable[tuple[float, Sequence[Any], 
 def label_frames(scored: Iterable[tuple[float, str, float]], truths: Iterable[Truth]
                  ) -> tuple[list[float], list[bool]]:
     """(scores, labels) for frame-level AUROC: a person-frame is positive inside one of that
-    person's ground-truth intervals."""
-    by_person: dict[str, list[tuple[float, float]]] = {}
-    for tr in truths:
-        by_person.setdefault(tr.person, []).append((tr.start, tr.end))
+    person's ground-truth intervals (ends included)."""
+    spans: dict[str, tuple[list[float], list[float]]] = {}  # person -> merged (starts, ends)
+    for tr in sorted(truths, key=lambda tr: tr.start):
+        starts, ends = spans.setdefault(tr.person, ([], []))
+        if ends and tr.start <= ends[-1]:
+            ends[-1] = max(ends[-1], tr.end)
+        else:
+            starts.append(tr.start)
+            ends.append(tr.end)
     scores, labels = [], []
+    none: tuple[list[float], list[float]] = ([], [])
     for t, pid, v in scored:
+        starts, ends = spans.get(pid, none)
+        i = bisect_right(starts, t) - 1  # the last interval that starts at or before t
         scores.append(v)
-        labels.append(any(a <= t <= b for a, b in by_person.get(pid, ())))
+        labels.append(i >= 0 and t <= ends[i])
     return scores, labels
 
 

@@ -13,7 +13,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ioi_fsm import Event, builtin_spec
+from ioi_fsm import Event, Program, builtin_spec
 from ioi_fsm.cli import main
 from ioi_fsm.perception.bayes import (
     DEFAULT_PARAMS,
@@ -21,15 +21,19 @@ from ioi_fsm.perception.bayes import (
     CueModel,
     FilterParams,
     JointFilter,
+    elapsed,
     expm,
     predict_belief,
     update_belief,
 )
 from ioi_fsm.perception.bayes_detectors import FilteredDetector, JointDetector
-from ioi_fsm.perception.commands import sweep
+from ioi_fsm.perception.commands import DETECTORS, _make, compare_files, sweep
+from ioi_fsm.perception.cues import PerceptionConfig
+from ioi_fsm.perception.detector import Detector, Hearing, associate
+from ioi_fsm.perception.evaluate import evaluate_files
 from ioi_fsm.perception.fit import baum_welch, count_joint, fit_cue, raw_cues
 from ioi_fsm.perception.simulator import NOISE_LEVELS, make_session, make_suite, write_suite
-from ioi_fsm.perception.trace import TraceReader, Truth
+from ioi_fsm.perception.trace import Person, Sound, TraceReader, Truth
 
 FULL = builtin_spec("ioi")
 M = CueModel(dwell_on=2.0, dwell_off=5.0, hit=0.85, false_alarm=0.05)
@@ -271,7 +275,7 @@ def test_fixed_point_shortcut_is_exact(runs, dt) -> None:
             t = k * dt
             f.step(t, z)
             if k:  # the filter's dt: the elapsed time rounded to the nanosecond
-                p = predict_belief(p, round(t - (k - 1) * dt, 9), M)
+                p = predict_belief(p, elapsed(t - (k - 1) * dt), M)
             if z is not None:
                 p, c = update_belief(p, z, M)
                 log_ev += math.log(c)
@@ -295,3 +299,65 @@ def test_joint_fixed_point_shortcut_is_exact(runs, dt) -> None:
             assert a == b and fast.b == full.b
             k += 1
     assert fast.log_evidence == pytest.approx(full.log_evidence, rel=1e-12)
+
+
+def test_filtered_detector_steady_tracks_equal_full_steps() -> None:
+    """Skipping a track's three filters at their joint fixed point changes nothing: the
+    events, decisions and beliefs equal a detector forced to step every filter."""
+    session = make_session(4, sensors=NOISE_LEVELS["high"], per_type=1)
+    fast, full = FilteredDetector(FULL), FilteredDetector(FULL)
+    skipped = 0
+    for t, persons, sounds in session.frames():
+        skipped += sum(tr.steady for tr in fast._ftracks.values())
+        for tr in full._ftracks.values():
+            tr.steady = False
+        assert fast.process(t, persons, sounds) == full.process(t, persons, sounds)
+        assert fast.beliefs() == full.beliefs()
+    assert skipped > 100  # the shortcut was there to take
+    for pid, tr in fast._ftracks.items():
+        other = full._ftracks[pid]
+        assert [c.log_evidence for c in (tr.h, tr.f, tr.s)] == pytest.approx(
+            [c.log_evidence for c in (other.h, other.f, other.s)], rel=1e-12)
+
+
+def test_elapsed_rounds_to_whole_nanoseconds_and_time_only_goes_forward() -> None:
+    assert elapsed(0.1 * 3 - 0.1 * 2) == elapsed(0.1) == elapsed(0.1000000004)
+    assert elapsed(1 / 30) != elapsed(1 / 30 + 2e-9) and elapsed(0.0) == 0.0
+    cue, joint = CueFilter(M), JointFilter(DEFAULT_PARAMS.joint)
+    cue.step(1.0, True)
+    joint.step(1.0, True, True, True)
+    with pytest.raises(ValueError, match="backwards"):
+        cue.step(0.5, True)
+    with pytest.raises(ValueError, match="backwards"):
+        joint.step(0.5, True, True, True)
+    assert cue.t == joint.t == 1.0  # nothing changed
+
+
+def test_compare_in_lockstep_equals_each_detector_alone(tmp_path: Path) -> None:
+    """ioi compare reads each trace once and shares eq. (1) between the three detectors; its
+    figures are those of each detector evaluated on its own (noisy traces: track dropouts,
+    so the detectors' candidates for eq. (1) differ at times)."""
+    paths = write_suite(tmp_path, make_suite(3, sessions=3, sensors=NOISE_LEVELS["high"]))
+    cfg = PerceptionConfig()
+    together = compare_files(paths, FULL, cfg=cfg)
+    program = Program(FULL)
+    alone = [{"detector": name, **evaluate_files(paths, _make(name, program, DEFAULT_PARAMS, cfg)).to_json()}
+             for name in DETECTORS]
+    assert together == alone
+
+
+def test_shared_hearing_equals_eq1_for_every_detector() -> None:
+    """Two detectors share a Hearing while one of them still tracks a person in a dropout:
+    each gets associate()'s answer for its own candidates."""
+    hearing = Hearing(15.0, "dot")
+    a, b = Detector(FULL, hearing=hearing), Detector(FULL, hearing=hearing)
+    bob = Person(id="bob", position=(2.0, 0.0, 1.0))
+    for k in range(30):
+        a.process(k * 0.1, [bob], [])
+    sound, nobody = [Sound(azimuth_deg=0.0)], []  # one frame, the same lists for both
+    for det, want in ((a, "bob"), (b, None), (a, "bob")):  # a: bob in a dropout; b never saw him
+        got = det._hear(3.0, det._tracks, nobody, sound)
+        assert got == associate(det._tracks, nobody, sound, 15.0, "dot")[1]
+        assert (next(iter(got)) if got else None) == want
+    with pytest.raises(ValueError, match="hearing"):
+        Detector(FULL, hearing=Hearing(10.0, "dot"))

@@ -17,7 +17,7 @@ from ioi_fsm import Event, builtin_spec
 from ioi_fsm.perception.commands import paper_table
 from ioi_fsm.perception.cues import Debounce, PerceptionConfig, debounce, is_frontal, localize
 from ioi_fsm.perception.detector import Detector
-from ioi_fsm.perception.evaluate import Detection, auroc, match, percentile
+from ioi_fsm.perception.evaluate import Detection, auroc, label_frames, match, percentile
 from ioi_fsm.perception.simulator import NOISE_LEVELS, make_session, make_suite, write_suite
 from ioi_fsm.perception.trace import Person, Sound, TraceReader, Truth
 
@@ -278,6 +278,20 @@ def test_auroc_equals_pairwise_definition(pairs) -> None:
         return
     want = sum(1.0 if p > n else 0.5 if p == n else 0.0 for p in pos for n in neg) / (len(pos) * len(neg))
     assert got == pytest.approx(want)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.tuples(st.sampled_from(["a", "b"]), st.integers(0, 20), st.integers(0, 8)), max_size=5),
+       st.lists(st.tuples(st.integers(0, 30), st.sampled_from(["a", "b", "c"])), max_size=30))
+def test_label_frames_equals_its_definition(intervals, frames) -> None:
+    """A person-frame is positive iff it lies in one of that person's intervals (ends included),
+    overlapping intervals too."""
+    truths = [Truth(pid, a / 2, (a + n) / 2, "speech", 0) for pid, a, n in intervals]
+    scored = [(t / 2, pid, float(k)) for k, (t, pid) in enumerate(frames)]
+    scores, labels = label_frames(scored, truths)
+    assert scores == [v for _, _, v in scored]
+    assert labels == [any(tr.person == pid and tr.start <= t <= tr.end for tr in truths)
+                      for t, pid, _ in scored]
 
 
 def test_percentile() -> None:
