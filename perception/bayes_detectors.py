@@ -97,14 +97,8 @@ class FilteredDetector(Detector):
             for pid, tr in tracks.items():
                 if pid in here:
                     continue
-                key = int(pid in speaking)  # not detected: h observed off, no face (predict only)
-                if tr.steady and key == tr.key and dt == tr.dt:
-                    h, s = tr.h, tr.s
-                    h.log_evidence += h._flog
-                    s.log_evidence += s._flog
-                    bits = tr.bits
-                else:
-                    bits = self._step(tr, dt, key, bh, bf, bs)
+                # not detected: h observed off, no face observation (f only predicts)
+                bits = self._step(tr, dt, int(pid in speaking), bh, bf, bs)
                 if bits:
                     frame[pid] = bits
                 elif tr.h.p < 0.05:              # surely gone: forget the track
