@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -50,6 +51,45 @@ def _params(items: Sequence[str]) -> dict[str, float]:
 
 class UsageError(Exception):
     """A command-line problem that is not about a spec (exit code 2)."""
+
+
+def _integer(low: int) -> Any:
+    """An argparse type: a whole number >= ``low`` (a bad value is a usage error naming it)."""
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+        if v < low:
+            raise argparse.ArgumentTypeError(f"{text!r}: must be at least {low}")
+        return v
+    return parse
+
+
+def _real(*, low: float | None = None, above: float | None = None) -> Any:
+    """An argparse type: a finite number, >= ``low`` or > ``above`` when given."""
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+        if not math.isfinite(v):
+            raise argparse.ArgumentTypeError(f"{text!r}: must be finite")
+        if low is not None and v < low:
+            raise argparse.ArgumentTypeError(f"{text!r}: must be at least {low:g}")
+        if above is not None and v <= above:
+            raise argparse.ArgumentTypeError(f"{text!r}: must be greater than {above:g}")
+        return v
+    return parse
+
+
+def _levels(text: str) -> list[float]:
+    """An argparse type: comma-separated noise levels, each a finite number >= 0, no repeats."""
+    parse = _real(low=0.0)
+    levels = [parse(item.strip()) for item in text.split(",")]
+    if len(set(levels)) != len(levels):
+        raise argparse.ArgumentTypeError(f"{text!r}: a level is repeated")
+    return levels
 
 
 # --------------------------------------------------------------------------- verify
@@ -236,8 +276,9 @@ def _scripted_demo(args: argparse.Namespace) -> int:
 def _suite_options(p: argparse.ArgumentParser, *, sessions: bool = True, seed: int = 1) -> None:
     """The options that choose a simulated suite (docs/simulation.md)."""
     if sessions:
-        p.add_argument("--sessions", type=int, default=10, help="sessions (default 10)")
-    p.add_argument("--per-type", type=int, default=2, help="scenes of each type per session (default 2)")
+        p.add_argument("--sessions", type=_integer(1), default=10, help="sessions (default 10)")
+    p.add_argument("--per-type", type=_integer(1), default=2,
+                   help="scenes of each type per session (default 2)")
     p.add_argument("--seed", type=int, default=seed, help=f"simulation seed (default {seed})")
     p.add_argument("--noise", default="paper", choices=("none", "paper", "high"),
                    help="sensor noise level (default paper)")
@@ -246,7 +287,7 @@ def _suite_options(p: argparse.ArgumentParser, *, sessions: bool = True, seed: i
 def _evaluation_options(p: argparse.ArgumentParser) -> None:
     """The options of the commands that evaluate detectors on traces."""
     p.add_argument("--spec", default="ioi", help="spec file or built-in name (default: ioi)")
-    p.add_argument("--tolerance", type=float, default=1.0,
+    p.add_argument("--tolerance", type=_real(low=0.0), default=1.0,
                    help="a detection up to this long after an interval's end still matches (s)")
     p.add_argument("--skip-bad-lines", action="store_true",
                    help="skip malformed lines (the count is reported) instead of stopping")
@@ -268,7 +309,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "the invariants it declares. Exit 0 when all hold, 1 when one is violated "
                        "(the shortest counterexample is printed), 2 when the spec does not load.")
     v.add_argument("spec", nargs="+", help="spec file (or built-in name: ioi, av_ioi)")
-    v.add_argument("--dt", type=float, default=0.1, help="frame period in seconds (default 0.1)")
+    v.add_argument("--dt", type=_real(above=0.0), default=0.1, help="frame period in seconds (default 0.1)")
     v.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="override a spec parameter (repeatable)")
     v.add_argument("--paths", action="store_true",
@@ -296,7 +337,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "through the machine alone instead.")
     d.add_argument("--spec", default="ioi", help="spec file or built-in name (default: ioi)")
     _suite_options(d, sessions=False, seed=7)
-    d.add_argument("--tolerance", type=float, default=1.0, help="matching tolerance, s")
+    d.add_argument("--tolerance", type=_real(low=0.0), default=1.0, help="matching tolerance, s")
     d.add_argument("--scripted", action="store_true",
                    help="the scripted two-person scene through the machine, without perception")
     d.add_argument("--json", action="store_true", help="with --scripted: JSON lines")
@@ -327,7 +368,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "the same simulated suite and print the table in the paper's layout "
                        "beside the paper's figures.")
     _suite_options(t)
-    t.add_argument("--tolerance", type=float, default=1.0, help="matching tolerance, s")
+    t.add_argument("--tolerance", type=_real(low=0.0), default=1.0, help="matching tolerance, s")
     t.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="perception setting, e.g. metric=cosine")
     t.add_argument("--json", action="store_true", help="print one JSON object")
@@ -341,9 +382,9 @@ def build_parser() -> argparse.ArgumentParser:
     _evaluation_options(c)
     c.add_argument("--params", metavar="FILE", help="filter parameters from 'ioi fit' (default: built in)")
     c.add_argument("--sweep", action="store_true", help="simulate and compare across noise levels")
-    c.add_argument("--levels", metavar="K,K,...",
+    c.add_argument("--levels", metavar="K,K,...", type=_levels,
                    help="noise levels for --sweep, times the 'paper' setting (default 0,0.5,...,3)")
-    c.add_argument("--sessions", type=int, default=10, help="sessions per level with --sweep")
+    c.add_argument("--sessions", type=_integer(1), default=10, help="sessions per level with --sweep")
     c.add_argument("--seed", type=int, default=1, help="suite seed with --sweep (default 1)")
     c.add_argument("--plots", metavar="DIR", help="with --sweep: write PNG plots to DIR")
     c.set_defaults(func=_cmd_compare)
@@ -354,8 +395,8 @@ def build_parser() -> argparse.ArgumentParser:
                        "by the ground truth; write them to a YAML file for 'ioi compare --params'.")
     f.add_argument("traces", nargs="+", metavar="TRACE", help="ioi-trace files or folders")
     f.add_argument("-o", "--output", required=True, metavar="FILE", help="parameters file to write")
-    f.add_argument("--starts", type=int, default=4, help="EM starts per cue (default 4)")
-    f.add_argument("--max-frames", type=int, default=60_000, help="frames per cue for EM")
+    f.add_argument("--starts", type=_integer(1), default=4, help="EM starts per cue (default 4)")
+    f.add_argument("--max-frames", type=_integer(100), default=60_000, help="frames per cue for EM")
     f.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="perception setting (docs/perception.md)")
     f.add_argument("--json", action="store_true", help="print the parameters as JSON")
@@ -371,18 +412,20 @@ def build_parser() -> argparse.ArgumentParser:
                    help="kinect7, respeaker4, respeaker6, or an array file (JSON/YAML: mics in metres)")
     a.add_argument("--method", default="normmusic", choices=("music", "normmusic", "srp"),
                    help="localization method (default normmusic: the best in docs/ssl.md)")
-    a.add_argument("--sources", type=int, default=2, help="sources to look for per block (default 2)")
-    a.add_argument("--rate", type=int, default=16000, help="the file's sample rate, Hz (default 16000)")
-    a.add_argument("--nfft", type=int, default=512, help="STFT length (default 512)")
-    a.add_argument("--block-frames", type=int, default=16, help="STFT frames per block (default 16)")
+    a.add_argument("--sources", type=_integer(1), default=2, help="sources to look for per block (default 2)")
+    a.add_argument("--rate", type=_integer(1), default=16000,
+                   help="the file's sample rate, Hz (default 16000)")
+    a.add_argument("--nfft", type=_integer(8), default=512, help="STFT length (default 512)")
+    a.add_argument("--block-frames", type=_integer(1), default=16, help="STFT frames per block (default 16)")
     a.add_argument("--band", default="300,3500", help="frequency band, Hz (default 300,3500)")
-    a.add_argument("--step", type=float, default=1.0, help="azimuth grid step, degrees (default 1)")
-    a.add_argument("--threshold-db", type=float, default=None,
+    a.add_argument("--step", type=_real(above=0.0), default=1.0,
+                   help="azimuth grid step, degrees (default 1)")
+    a.add_argument("--threshold-db", type=_real(), default=None,
                    help="peak prominence over the spectrum's median to count as a source "
                         "(default 3 for MUSIC, 1 for SRP)")
-    a.add_argument("--min-interval", type=float, default=20.0,
+    a.add_argument("--min-interval", type=_real(low=0.0), default=20.0,
                    help="sources closer than this (degrees) are one (default 20)")
-    a.add_argument("--yaw-deg", type=float, default=0.0,
+    a.add_argument("--yaw-deg", type=_real(), default=0.0,
                    help="the array's mounting yaw in the robot frame (degrees)")
     a.add_argument("-o", "--output", metavar="FILE", help="ioi-trace to write (default: standard output)")
     a.set_defaults(func=_cmd_ssl)

@@ -370,7 +370,7 @@ def cmd_compare(args: argparse.Namespace, spec: Spec) -> int:
     cfg = _config(args.set)
     params = _params(args.params)
     if args.sweep:
-        levels = [float(x) for x in args.levels.split(",")] if args.levels else list(SWEEP_LEVELS)
+        levels = args.levels or list(SWEEP_LEVELS)  # parsed and checked by the command line
         show = _progress(sys.stderr.isatty() and not args.json)
         rows = sweep(spec, levels=levels, seed=args.seed, sessions=args.sessions, params=params,
                      cfg=cfg, tolerance=args.tolerance,

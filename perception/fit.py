@@ -84,6 +84,8 @@ def baum_welch(seqs: Sequence[Sequence[int]], *, starts: int = 4, iterations: in
         alpha_t(j) = [sum_i alpha_t-1(i) A_ij] B_j(z_t) / c_t,   beta from the same c_t,
         gamma_t(i) = alpha_t(i) beta_t(i),   xi_t(i, j) = alpha_t(i) A_ij B_j(z_t+1) beta_t+1(j) / c_t+1
     """
+    if starts < 1 or iterations < 1:
+        raise ValueError(f"baum_welch: starts and iterations must be >= 1, got {starts} and {iterations}")
     rng = random.Random(seed)
     best: tuple[list[list[float]], list[float], list[float], float] | None = None
     for _ in range(starts):
@@ -202,6 +204,8 @@ def count_joint(tracks: dict[str, RawTrack], truths: Sequence[Truth]) -> JointMo
 def fit_params(paths: Sequence[str | Path], *, config: PerceptionConfig | None = None,
                max_frames: int = 60_000, starts: int = 4, seed: int = 0) -> FilterParams:
     """Per-cue models by EM (unlabelled) and the joint model by counting (needs ground truth)."""
+    if starts < 1 or max_frames < 1:
+        raise ValueError(f"fit: starts and max_frames must be >= 1, got {starts} and {max_frames}")
     tracks: dict[str, RawTrack] = {}
     truths: list[Truth] = []
     gaps: list[float] = []

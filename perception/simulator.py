@@ -82,6 +82,8 @@ class SensorModel:
 
     def scaled(self, k: float) -> SensorModel:
         """Every noise parameter (all but the frame rate) times ``k``; probabilities capped at 0.95."""
+        if not (math.isfinite(k) and k >= 0):
+            raise ValueError(f"a noise level must be a finite number >= 0, got {k}")
         changes: dict[str, float] = {}
         for f in fields(self):
             if f.name == "rate_hz":

@@ -133,3 +133,23 @@ def test_console_script_help_and_usage_errors() -> None:
     assert r.returncode == 2
     r = subprocess.run([str(exe), "verify", "/nonexistent.yaml"], capture_output=True, text=True)
     assert r.returncode == 2 and "no such file" in r.stderr and "Traceback" not in r.stderr
+
+
+@pytest.mark.parametrize("argv, option, why", [
+    (["simulate", "-o", "out", "--sessions", "0"], "--sessions", "at least 1"),
+    (["simulate", "-o", "out", "--per-type", "two"], "--per-type", "not a whole number"),
+    (["eval", "x.jsonl", "--tolerance", "-1"], "--tolerance", "at least 0"),
+    (["compare", "--sweep", "--levels", "0,abc"], "--levels", "'abc' is not a number"),
+    (["compare", "--sweep", "--levels", "-0.5"], "--levels", "at least 0"),
+    (["compare", "--sweep", "--levels", "1,nan"], "--levels", "finite"),
+    (["compare", "--sweep", "--levels", "1,1"], "--levels", "repeated"),
+    (["fit", "x.jsonl", "-o", "p.yaml", "--starts", "0"], "--starts", "at least 1"),
+    (["verify", "ioi", "--dt", "0"], "--dt", "greater than 0"),
+    (["ssl", "x.wav", "--step", "-1"], "--step", "greater than 0"),
+])
+def test_bad_numbers_are_usage_errors_that_name_the_option(argv, option, why, capsys) -> None:
+    """Refused before anything runs (exit 2), naming the option and what is wrong."""
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and f"argument {option}" in err and why in err
