@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 __all__ = ["MicArray", "PRESETS", "Localizer", "SourceTracker", "stft_block", "peaks",
-           "read_wav_blocks", "locate_wav", "SPEED_OF_SOUND", "METHODS", "DEFAULT_THRESHOLD_DB"]
+           "check_wav", "read_wav_blocks", "locate_wav", "SPEED_OF_SOUND", "METHODS", "DEFAULT_THRESHOLD_DB"]
 
 SPEED_OF_SOUND = 343.0
 METHODS = ("music", "normmusic", "srp")
@@ -261,19 +261,40 @@ def _angle(a: float, b: float) -> float:
 
 # --------------------------------------------------------------------------- WAV files
 
+def _open_wav(path: str | Path) -> Any:
+    """The open ``wave`` reader of a 16- or 32-bit PCM WAV file; a ValueError names the file."""
+    import wave
+    try:
+        wf = wave.open(str(path), "rb")  # noqa: SIM115 - the caller closes it
+    except (OSError, EOFError, wave.Error) as exc:
+        why = str(exc) or "it ends before its header does"
+        raise ValueError(f"{path}: not a readable WAV file ({why})") from None
+    width = wf.getsampwidth()
+    if width not in (2, 4):
+        wf.close()
+        raise ValueError(f"{path}: {8 * width}-bit samples; 16- and 32-bit PCM are supported")
+    return wf
+
+
+def check_wav(path: str | Path, localizer: Localizer) -> tuple[int, int]:
+    """(sample rate, channels) of a WAV file that ``localizer`` can read, or a ValueError that
+    names the file and the mismatch: call it before writing anything."""
+    with _open_wav(path) as wf:
+        rate, ch = wf.getframerate(), wf.getnchannels()
+    if rate != localizer.fs:
+        raise ValueError(f"{path}: sample rate {rate} Hz, the localizer expects {localizer.fs} Hz")
+    if ch != len(localizer.array.positions):
+        raise ValueError(f"{path}: {ch} channels, array {localizer.array.name} has "
+                         f"{len(localizer.array.positions)} microphones")
+    return rate, ch
+
+
 def read_wav_blocks(path: str | Path, *, block_samples: int, hop_samples: int
                     ) -> Any:
     """(start sample, channels x samples float array, rate, channels) for consecutive blocks of a
     PCM WAV file, read incrementally (memory bounded by one block)."""
-    import wave
-    try:
-        wf = wave.open(str(path), "rb")  # noqa: SIM115 - closed by the with below
-    except (OSError, EOFError, wave.Error) as exc:
-        raise ValueError(f"{path}: not a readable WAV file ({exc})") from None
-    with wf:
+    with _open_wav(path) as wf:
         ch, width, rate = wf.getnchannels(), wf.getsampwidth(), wf.getframerate()
-        if width not in (2, 4):
-            raise ValueError(f"{path}: {8 * width}-bit samples; 16- and 32-bit PCM are supported")
         dtype = "<i2" if width == 2 else "<i4"
         scale = float(2 ** (8 * width - 1))
         buf = np.zeros((ch, 0))
@@ -297,12 +318,8 @@ def locate_wav(path: str | Path, localizer: Localizer, tracker: SourceTracker, *
     (the array's azimuths turned by its mounting ``yaw_deg``), as ``ioi-trace`` sound dicts."""
     hop = localizer.nfft // 2
     block = localizer.nfft + (block_frames - 1) * hop
-    for start, x, rate, ch in read_wav_blocks(path, block_samples=block, hop_samples=block_frames * hop):
-        if rate != localizer.fs:
-            raise ValueError(f"{path}: sample rate {rate} Hz, the localizer expects {localizer.fs} Hz")
-        if ch != len(localizer.array.positions):
-            raise ValueError(f"{path}: {ch} channels, array {localizer.array.name} has "
-                             f"{len(localizer.array.positions)} microphones")
+    check_wav(path, localizer)
+    for start, x, rate, _ch in read_wav_blocks(path, block_samples=block, hop_samples=block_frames * hop):
         spec = localizer.spectrum(x)
         found = peaks(spec, localizer.azimuths, localizer.sources,
                       elevations=list(localizer.elevations_deg), min_separation_deg=tracker.min_interval)

@@ -161,9 +161,14 @@ def test_ioi_ssl_refuses_a_wrong_file(tmp_path: Path, capsys) -> None:
     write_wav(wav, np.random.default_rng(0).standard_normal((2, FS)))
     assert main(["ssl", str(wav), "--array", "kinect7", "-o", str(tmp_path / "o.jsonl")]) == 2
     assert "2 channels, array kinect7 has 7 microphones" in capsys.readouterr().err
+    assert not (tmp_path / "o.jsonl").exists()  # refused before anything is written
     (tmp_path / "junk.wav").write_bytes(b"not a wav")
     assert main(["ssl", str(tmp_path / "junk.wav")]) == 2
-    assert "not a readable WAV file" in capsys.readouterr().err
+    out, err = capsys.readouterr()
+    assert "not a readable WAV file" in err and out == ""  # no header on standard output either
+    (tmp_path / "short.wav").write_bytes(b"RIFF")
+    assert main(["ssl", str(tmp_path / "short.wav")]) == 2
+    assert "(it ends before its header does)" in capsys.readouterr().err
 
 
 def test_speech_like_signal() -> None:
