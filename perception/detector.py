@@ -65,18 +65,30 @@ class Hearing:
                  sounds: Sequence[Sound]) -> tuple[list[Association], set[str]]:
         """(associations, ids with speech) for the sounds of the frame at ``t``."""
         frame = self._frame
-        same = frame is not None and frame[0] == t and frame[1] is persons and frame[2] is sounds
-        here = self._here if same else {p.id for p in persons}
-        # the tracks in a dropout, at their last position, in the order the tracks began
-        extra = [] if here.issuperset(tracks) else [(pid, *tr.pos) for pid, tr in tracks.items()
-                                                     if pid not in here]
-        if same and extra == self._extra:
-            return self._result
-        where = [(p.id, *p.position) for p in persons] + extra
+        if frame is not None and frame[0] == t and frame[1] is persons and frame[2] is sounds:
+            here = self._here  # the frame seen last: the same people in view
+            extra = self._dropouts(tracks, here)
+            if extra == self._extra:
+                return self._result
+            where = [(p.id, *p.position) for p in persons] + extra
+        else:
+            where = [(p.id, *p.position) for p in persons]
+            here = {w[0] for w in where}
+            extra = self._dropouts(tracks, here)
+            if extra:
+                where += extra
         found = [localize(where, s, self.delta_l, self.metric) for s in sounds]
         self._frame, self._here, self._extra = (t, persons, sounds), here, extra
         self._result = found, {a.person for a in found if a.person is not None}
         return self._result
+
+    @staticmethod
+    def _dropouts(tracks: Mapping[str, Any], here: set[str]) -> list[tuple[str, float, float, float]]:
+        """The tracks in a dropout (not in view), at their last position, in the order the
+        tracks began."""
+        if here.issuperset(tracks):
+            return []
+        return [(pid, *tr.pos) for pid, tr in tracks.items() if pid not in here]
 
 
 class _Track:
