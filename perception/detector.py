@@ -28,17 +28,26 @@ from ioi_fsm import Event, FocusEvent, Program, Robot, Spec
 from .cues import Association, PerceptionConfig, debounce, localize
 from .trace import Person, Sound, check_frame
 
-__all__ = ["Detector", "Hearing", "associate"]
+__all__ = ["Detector", "Hearing", "associate", "candidates"]
+
+
+def candidates(tracks: Mapping[str, Any], persons: Sequence[Person]
+               ) -> tuple[list[tuple[str, float, float, float]], set[str]]:
+    """The candidates of eq. (1) as (id, x, y, z): the people in view, then the tracks in a
+    dropout at their last position (``tracks[id].pos``, in the order the tracks began:
+    deterministic); and the ids in view."""
+    where = [(p.id, *p.position) for p in persons]
+    here = {w[0] for w in where}
+    if not here.issuperset(tracks):
+        where += [(pid, *tr.pos) for pid, tr in tracks.items() if pid not in here]
+    return where, here
 
 
 def associate(tracks: Mapping[str, Any], persons: Sequence[Person], sounds: Sequence[Sound],
               delta_l: float, metric: str) -> tuple[list[Association], set[str]]:
     """Eq. (1) for every sound, over the people in view and those still tracked in a dropout
     (at their last position, ``tracks[id].pos``): (associations, ids with speech)."""
-    where = [(p.id, *p.position) for p in persons]
-    here = {w[0] for w in where}
-    if not here.issuperset(tracks):  # in the order the tracks began: deterministic
-        where += [(pid, *tr.pos) for pid, tr in tracks.items() if pid not in here]
+    where, _ = candidates(tracks, persons)
     found = [localize(where, s, delta_l, metric) for s in sounds]
     return found, {a.person for a in found if a.person is not None}
 
@@ -52,13 +61,13 @@ class Hearing:
     their candidates agree (no track in a dropout, or the same ones at the same places);
     otherwise it is associated anew. Either way the result is :func:`associate`'s."""
 
-    __slots__ = ("delta_l", "metric", "_frame", "_here", "_extra", "_result")
+    __slots__ = ("delta_l", "metric", "_frame", "_here", "_where", "_result")
 
     def __init__(self, delta_l: float, metric: str) -> None:
         self.delta_l, self.metric = delta_l, metric
         self._frame: tuple[float, Sequence[Person], Sequence[Sound]] | None = None
         self._here: set[str] = set()
-        self._extra: list[tuple[str, float, float, float]] = []
+        self._where: list[tuple[str, float, float, float]] = []
         self._result: tuple[list[Association], set[str]] = ([], set())
 
     def __call__(self, t: float, tracks: Mapping[str, Any], persons: Sequence[Person],
@@ -66,29 +75,18 @@ class Hearing:
         """(associations, ids with speech) for the sounds of the frame at ``t``."""
         frame = self._frame
         if frame is not None and frame[0] == t and frame[1] is persons and frame[2] is sounds:
-            here = self._here  # the frame seen last: the same people in view
-            extra = self._dropouts(tracks, here)
-            if extra == self._extra:
+            # the frame seen last: the answer holds when the candidates are the same
+            if len(self._where) == len(persons) and self._here.issuperset(tracks):
+                return self._result  # nobody in a dropout, for this detector or the last
+            where, here = candidates(tracks, persons)
+            if where == self._where:
                 return self._result
-            where = [(p.id, *p.position) for p in persons] + extra
         else:
-            where = [(p.id, *p.position) for p in persons]
-            here = {w[0] for w in where}
-            extra = self._dropouts(tracks, here)
-            if extra:
-                where += extra
+            where, here = candidates(tracks, persons)
         found = [localize(where, s, self.delta_l, self.metric) for s in sounds]
-        self._frame, self._here, self._extra = (t, persons, sounds), here, extra
+        self._frame, self._here, self._where = (t, persons, sounds), here, where
         self._result = found, {a.person for a in found if a.person is not None}
         return self._result
-
-    @staticmethod
-    def _dropouts(tracks: Mapping[str, Any], here: set[str]) -> list[tuple[str, float, float, float]]:
-        """The tracks in a dropout (not in view), at their last position, in the order the
-        tracks began."""
-        if here.issuperset(tracks):
-            return []
-        return [(pid, *tr.pos) for pid, tr in tracks.items() if pid not in here]
 
 
 class _Track:
