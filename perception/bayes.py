@@ -253,7 +253,7 @@ class JointFilter:
         self.b0, self.b1, self.b2 = b0, b1, b2
         log_c = math.log(c)
         self.log_evidence += log_c
-        self._fixed = b0 == o0 and b1 == o1 and b2 == o2 and bool(dt) and dt == self._dt
+        self._fixed = b0 == o0 and b1 == o1 and b2 == o2 and bool(dt)  # (self._dt is dt now)
         self._fbits, self._flog = bits, log_c
         score = b2
         if self.out:

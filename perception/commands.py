@@ -420,7 +420,7 @@ def cmd_fit(args: argparse.Namespace) -> int:
 # --------------------------------------------------------------------------- sound source localization
 
 def cmd_ssl(args: argparse.Namespace) -> int:
-    from .ssl import DEFAULT_THRESHOLD_DB, PRESETS, Localizer, MicArray, SourceTracker, check_wav, locate_wav
+    from .ssl import DEFAULT_THRESHOLD_DB, PRESETS, Localizer, MicArray, SourceTracker, locate_wav
     from .trace import TraceWriter
 
     array = PRESETS[args.array] if args.array in PRESETS else MicArray.load(args.array)
@@ -433,11 +433,11 @@ def cmd_ssl(args: argparse.Namespace) -> int:
     blocks = detected = 0
     meta = {"source": str(args.wav), "array": array.name, "method": args.method, "nfft": args.nfft,
             "band_hz": [float(lo), float(hi)], "threshold_db": threshold, "yaw_deg": args.yaw_deg}
-    check_wav(args.wav, localizer)  # before anything is written
+    located = locate_wav(args.wav, localizer, tracker, block_frames=args.block_frames,
+                         yaw_deg=args.yaw_deg)  # checks the file before anything is written
     out = sys.stdout if args.output in (None, "-") else args.output
     with TraceWriter(out, meta=meta) as w:
-        for t, sounds in locate_wav(args.wav, localizer, tracker, block_frames=args.block_frames,
-                                    yaw_deg=args.yaw_deg):
+        for t, sounds in located:
             w.frame(t, [], sounds)
             blocks += 1
             detected += len(sounds)

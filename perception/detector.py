@@ -28,10 +28,10 @@ from ioi_fsm import Event, FocusEvent, Program, Robot, Spec
 from .cues import Association, PerceptionConfig, debounce, localize
 from .trace import Person, Sound, check_frame
 
-__all__ = ["Detector", "Hearing", "associate", "candidates"]
+__all__ = ["Detector", "Hearing", "associate"]
 
 
-def candidates(tracks: Mapping[str, Any], persons: Sequence[Person]
+def _candidates(tracks: Mapping[str, Any], persons: Sequence[Person]
                ) -> tuple[list[tuple[str, float, float, float]], set[str]]:
     """The candidates of eq. (1) as (id, x, y, z): the people in view, then the tracks in a
     dropout at their last position (``tracks[id].pos``, in the order the tracks began:
@@ -47,7 +47,7 @@ def associate(tracks: Mapping[str, Any], persons: Sequence[Person], sounds: Sequ
               delta_l: float, metric: str) -> tuple[list[Association], set[str]]:
     """Eq. (1) for every sound, over the people in view and those still tracked in a dropout
     (at their last position, ``tracks[id].pos``): (associations, ids with speech)."""
-    where, _ = candidates(tracks, persons)
+    where, _ = _candidates(tracks, persons)
     found = [localize(where, s, delta_l, metric) for s in sounds]
     return found, {a.person for a in found if a.person is not None}
 
@@ -78,11 +78,11 @@ class Hearing:
             # the frame seen last: the answer holds when the candidates are the same
             if len(self._where) == len(persons) and self._here.issuperset(tracks):
                 return self._result  # nobody in a dropout, for this detector or the last
-            where, here = candidates(tracks, persons)
+            where, here = _candidates(tracks, persons)
             if where == self._where:
                 return self._result
         else:
-            where, here = candidates(tracks, persons)
+            where, here = _candidates(tracks, persons)
         found = [localize(where, s, self.delta_l, self.metric) for s in sounds]
         self._frame, self._here, self._where = (t, persons, sounds), here, where
         self._result = found, {a.person for a in found if a.person is not None}

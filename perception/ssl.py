@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 __all__ = ["MicArray", "PRESETS", "Localizer", "SourceTracker", "stft_block", "peaks",
-           "check_wav", "read_wav_blocks", "locate_wav", "SPEED_OF_SOUND", "METHODS", "DEFAULT_THRESHOLD_DB"]
+           "read_wav_blocks", "locate_wav", "SPEED_OF_SOUND", "METHODS", "DEFAULT_THRESHOLD_DB"]
 
 SPEED_OF_SOUND = 343.0
 METHODS = ("music", "normmusic", "srp")
@@ -276,9 +276,9 @@ def _open_wav(path: str | Path) -> Any:
     return wf
 
 
-def check_wav(path: str | Path, localizer: Localizer) -> tuple[int, int]:
+def _check_wav(path: str | Path, localizer: Localizer) -> tuple[int, int]:
     """(sample rate, channels) of a WAV file that ``localizer`` can read, or a ValueError that
-    names the file and the mismatch: call it before writing anything."""
+    names the file and the mismatch."""
     with _open_wav(path) as wf:
         rate, ch = wf.getframerate(), wf.getnchannels()
     if rate != localizer.fs:
@@ -313,12 +313,21 @@ def read_wav_blocks(path: str | Path, *, block_samples: int, hop_samples: int
 
 
 def locate_wav(path: str | Path, localizer: Localizer, tracker: SourceTracker, *,
-               block_frames: int = 16, yaw_deg: float = 0.0) -> Any:
+               block_frames: int = 16, yaw_deg: float = 0.0) -> Iterator[tuple[float, list[dict[str, Any]]]]:
     """(t, sounds) per block: t is the block's centre time in the file, sounds in the robot frame
-    (the array's azimuths turned by its mounting ``yaw_deg``), as ``ioi-trace`` sound dicts."""
+    (the array's azimuths turned by its mounting ``yaw_deg``), as ``ioi-trace`` sound dicts.
+
+    The file is checked when this is called, not when the first block is read: a file the
+    localizer cannot read (not a WAV, another rate, another channel count) is a ValueError
+    before the caller has written anything."""
+    _check_wav(path, localizer)
+    return _locate_blocks(path, localizer, tracker, block_frames, yaw_deg)
+
+
+def _locate_blocks(path: str | Path, localizer: Localizer, tracker: SourceTracker, block_frames: int,
+                   yaw_deg: float) -> Iterator[tuple[float, list[dict[str, Any]]]]:
     hop = localizer.nfft // 2
     block = localizer.nfft + (block_frames - 1) * hop
-    check_wav(path, localizer)
     for start, x, rate, _ch in read_wav_blocks(path, block_samples=block, hop_samples=block_frames * hop):
         spec = localizer.spectrum(x)
         found = peaks(spec, localizer.azimuths, localizer.sources,
