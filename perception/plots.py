@@ -15,7 +15,7 @@ from typing import Any
 
 from ioi_fsm import Program, Spec
 
-from .cues import PerceptionConfig
+from .frontend.config import PerceptionConfig
 
 __all__ = ["plot_sweep", "plot_timeline"]
 
@@ -64,9 +64,9 @@ def plot_timeline(spec: Spec, params: Any, cfg: PerceptionConfig, folder: str | 
     """One 'look' scene of the suite's first session at ``noise`` x the 'paper' setting."""
     from ioi_fsm import Event
 
-    from .bayes_detectors import FilteredDetector, JointDetector
-    from .detector import Detector
-    from .simulator import SensorModel, make_session
+    from .detectors.detector import Detector, filtered_detector
+    from .detectors.joint import JointDetector
+    from .simulation.simulator import SensorModel, make_session
 
     plt = _plt()
     session = make_session(seed * 1000, sensors=SensorModel().scaled(noise))
@@ -76,7 +76,8 @@ def plot_timeline(spec: Spec, params: Any, cfg: PerceptionConfig, folder: str | 
     pid = truth.person
     program = Program(spec)
     det = Detector(program, config=cfg)
-    filt = FilteredDetector(program, params=params, config=cfg)
+    filt = filtered_detector(program, params=params, config=cfg)
+    fb, hb = det.layout.bits["f"], det.layout.bits["h"]
     joint = JointDetector(program, params=params, config=cfg)
     rows: list[dict[str, Any]] = []
     for t, persons, sounds in frames:
@@ -85,19 +86,20 @@ def plot_timeline(spec: Spec, params: Any, cfg: PerceptionConfig, folder: str | 
         if not a - 2 <= t <= b + 8:
             continue
         me = next((p for p in persons if p.id == pid), None)
-        tr = det._tracks.get(pid)
-        belief = filt.beliefs().get(pid, (0.0, 0.0, 0.0))
+        tr = det.decisions().get(pid)
+        fs = filt.decisions().get(pid)
+        belief = fs.beliefs if fs is not None else {}
         rows.append({
             "t": t, "raw_h": me is not None,
             "raw_f": me is not None and me.yaw_deg is not None and abs(me.yaw_deg) <= cfg.yaw_max_deg,
             "raw_s": any(x.person == pid for x in det.last_associations),
-            "det_f": bool(tr and tr.f), "pf": belief[1], "ph": belief[2],
+            "det_f": bool(tr and tr.out & fb), "pf": belief.get(fb, 0.0), "ph": belief.get(hb, 0.0),
             "det_state": det.robot.persons.get(pid, "monitoring"),
             "filt_state": filt.robot.persons.get(pid, "monitoring"),
             "joint": joint.frame_scores().get(pid, 0.0),
             "det_ioi": any(isinstance(e, Event) and e.detected and e.person == pid for e in d_ev),
             "filt_ioi": any(isinstance(e, Event) and e.detected and e.person == pid for e in f_ev),
-            "joint_ioi": any(isinstance(e, Event) and e.detected and e.person == pid for e in j_ev),
+            "joint_ioi": any(e.person == pid for e in j_ev),
         })
     states = [s.name for s in spec.states]
     ts = [r["t"] for r in rows]

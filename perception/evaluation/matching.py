@@ -24,10 +24,10 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from .trace import Truth
+from ..frame import Truth
 
 __all__ = ["Detection", "Matching", "Scores", "match", "auroc", "percentile", "label_frames",
-           "evaluate_stream", "evaluate_files", "KEYS"]
+           "KEYS"]
 
 KEYS = ("precision", "recall", "f1", "tp", "fp", "fn", "latency_median_s", "latency_p90_s",
         "false_alarms_per_hour")
@@ -158,35 +158,6 @@ class Scores:
         return out
 
 
-def evaluate_stream(detector: Any, frames: Iterable[tuple[float, Sequence[Any], Sequence[Any]]],
-                    *, on_event: Any = None, scored: list[tuple[float, str, float]] | None = None
-                    ) -> tuple[list[Detection], int, int]:
-    """Run a detector over validated frames: (IoI detections, frames, person-frames).
-
-    A detector with a ``frame_scores()`` method (a mapping person -> score after each frame,
-    e.g. a probability of intent) has every score appended to ``scored`` as (t, person, score).
-    """
-    from ioi_fsm import Event
-
-    detections: list[Detection] = []
-    n = pf = 0
-    process = detector.process
-    scorer = getattr(detector, "frame_scores", None) if scored is not None else None
-    for t, persons, sounds in frames:
-        n += 1
-        pf += len(persons)
-        events = process(t, persons, sounds)
-        if events:
-            for e in events:
-                if type(e) is Event and e.detected:
-                    detections.append(Detection(e.person, e.t, e.path))
-            if on_event is not None:
-                on_event(t, events)
-        if scorer is not None and scored is not None:
-            scored.extend((t, pid, v) for pid, v in scorer().items())
-    return detections, n, pf
-
-
 def label_frames(scored: Iterable[tuple[float, str, float]], truths: Iterable[Truth]
                  ) -> tuple[list[float], list[bool]]:
     """(scores, labels) for frame-level AUROC: a person-frame is positive inside one of that
@@ -207,35 +178,3 @@ def label_frames(scored: Iterable[tuple[float, str, float]], truths: Iterable[Tr
         scores.append(v)
         labels.append(i >= 0 and t <= ends[i])
     return scores, labels
-
-
-def evaluate_files(paths: Sequence[Any], make_detector: Any, *, tolerance: float = 1.0,
-                   skip_bad_lines: bool = False, on_trace: Any = None, on_event: Any = None) -> Scores:
-    """Evaluate one fresh detector (``make_detector()``) per trace file; totals over all of them.
-
-    ``on_trace(path, reader, matching)`` is called after each trace; ``on_event(path, t, events)``
-    for every frame with events.
-    """
-    from .trace import TraceReader
-
-    scores = Scores()
-    for path in paths:
-        reader = TraceReader(path, skip_bad_lines=skip_bad_lines)
-        det = make_detector()
-        cb = (lambda t, ev, _p=path: on_event(_p, t, ev)) if on_event is not None else None
-        scored: list[tuple[float, str, float]] | None = [] if hasattr(det, "frame_scores") else None
-        detections, n, pf = evaluate_stream(det, reader, on_event=cb, scored=scored)
-        m = match(detections, reader.truths, tolerance=tolerance)
-        if scored is not None:
-            fs, fl = label_frames(scored, reader.truths)
-            scores.frame_scores += fs
-            scores.frame_labels += fl
-        scores.add(m)
-        scores.frames += n
-        scores.person_frames += pf
-        scores.duration_s += reader.duration
-        scores.traces += 1
-        scores.skipped_lines += len(reader.skipped)
-        if on_trace is not None:
-            on_trace(path, reader, m)
-    return scores

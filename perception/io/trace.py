@@ -1,4 +1,4 @@
-"""The ``ioi-trace`` v1 format (JSON Lines): streaming reader and writer, and the event log.
+"""The ``ioi-trace`` v1 format (JSON Lines): the streaming reader and writer.
 
 Format (a public interface; docs/trace-format.md has the full text):
 
@@ -18,73 +18,25 @@ and the problem; with ``skip_bad_lines=True`` it is skipped and counted instead.
 Nothing is read whole: frames are yielded one line at a time.
 """
 
+
 from __future__ import annotations
 
-import itertools
 import json
 import math
-from collections.abc import Iterable, Iterator, Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Annotated, Any, Literal
+from typing import IO, Any
 
-from ioi_fsm.errors import IoIError
+import msgspec
 
-try:
-    import msgspec
-except ImportError as exc:  # pragma: no cover - depends on the environment
-    raise ImportError("ioi_fsm.perception needs msgspec: pip install 'ioi-fsm[perception]'") from exc
+from ..errors import TraceError
+from ..frame import Line, Person, Sound, Truth, check_frame, check_rest
 
-__all__ = ["TraceError", "Truth", "Person", "Sound", "TraceReader", "TraceWriter", "EventLog",
-           "check_frame", "merge_sounds", "FORMAT", "VERSION", "TRUTH_KINDS"]
+__all__ = ["TraceReader", "TraceWriter", "LineWriter", "FORMAT", "VERSION", "HEADER_TEXT"]
 
 FORMAT, VERSION = "ioi-trace", 1
 HEADER_TEXT = '{"format": "ioi-trace", "version": 1}'
-TRUTH_KINDS = ("speak_and_look", "look")
-
-# A finite number: JSON has no NaN or infinity, and out-of-range exponents are refused.
-Fin = Annotated[float, msgspec.Meta(ge=-1.7e308, le=1.7e308)]
-Id = Annotated[str, msgspec.Meta(min_length=1)]
-
-
-class TraceError(IoIError):
-    """A trace line is malformed; ``source``, ``line`` and ``problem`` say where and what."""
-
-    def __init__(self, problem: str, *, source: str = "<trace>", line: int | None = None) -> None:
-        self.source, self.line, self.problem = source, line, problem
-        loc = source if line is None else f"{source}:{line}"
-        super().__init__(f"{loc}: {problem}")
-
-
-class Person(msgspec.Struct, gc=False):
-    """A tracked person in one frame; no face fields (or null) means no face was seen."""
-    id: Id
-    position: tuple[Fin, Fin, Fin]
-    frontal: bool | None = None
-    yaw_deg: Fin | None = None
-    pitch_deg: Fin | None = None
-
-
-class Sound(msgspec.Struct, gc=False):
-    """A sound source: a bearing (with an optional elevation) or a direction vector."""
-    azimuth_deg: Fin | None = None
-    elevation_deg: Fin | None = None
-    power: Fin | None = None
-    direction: tuple[Fin, Fin, Fin] | None = None
-
-
-class _TruthRecord(msgspec.Struct, gc=False):
-    person: Id
-    start: Fin
-    end: Fin
-    kind: Literal["speak_and_look", "look"]
-
-
-class _Line(msgspec.Struct, gc=False):
-    t: Fin | None = None
-    persons: list[Person] | None = None
-    sounds: list[Sound] | None = None
-    truth: _TruthRecord | None = None
 
 
 class _Header(msgspec.Struct):
@@ -93,60 +45,8 @@ class _Header(msgspec.Struct):
     meta: dict[str, Any] = {}
 
 
-_decode_line = msgspec.json.Decoder(_Line).decode
+_decode_line = msgspec.json.Decoder(Line).decode
 _decode_header = msgspec.json.Decoder(_Header).decode
-
-
-@dataclass(frozen=True)
-class Truth:
-    """A ground-truth interval: ``person`` is initiating interaction from ``start`` to ``end``."""
-    person: str
-    start: float
-    end: float
-    kind: str
-    line: int | None = None
-
-    def to_json(self) -> dict[str, Any]:
-        return {"truth": {"person": self.person, "start": self.start, "end": self.end,
-                          "kind": self.kind}}
-
-
-def _check_rest(line: _Line, previous_t: float) -> None:
-    """What the typed decoder cannot say: time order, unique ids, a sound's direction."""
-    t = line.t
-    assert t is not None
-    if t < previous_t:
-        raise ValueError(f"time went backwards: t={t!r} after t={previous_t!r}")
-    persons = line.persons
-    if persons is not None and len(persons) > 1 and (
-            persons[0].id == persons[1].id if len(persons) == 2
-            else len({p.id for p in persons}) != len(persons)):
-        seen: set[str] = set()
-        for k, p in enumerate(persons):
-            if p.id in seen:
-                raise ValueError(f"persons[{k}]: id {p.id!r} appears twice in one frame")
-            seen.add(p.id)
-    if line.sounds:
-        for k, snd in enumerate(line.sounds):
-            if snd.azimuth_deg is None:
-                d = snd.direction
-                if d is None:
-                    raise ValueError(f"sounds[{k}] needs 'azimuth_deg' or 'direction'")
-                if d[0] == 0 and d[1] == 0 and d[2] == 0:
-                    raise ValueError(f"sounds[{k}]: 'direction' must not be all 0")
-
-
-def check_frame(obj: Any, previous_t: float = -math.inf) -> tuple[float, list[Person], list[Sound]]:
-    """Validate one frame given as Python objects (a dict as in the trace, or a mapping with
-    Person/Sound values); return (t, persons, sounds) or raise ValueError naming the problem."""
-    try:
-        line = msgspec.convert(obj, _Line)
-    except msgspec.ValidationError as exc:
-        raise ValueError(str(exc)) from None
-    if line.t is None:
-        raise ValueError("missing 't' (a frame needs its time in seconds)")
-    _check_rest(line, previous_t)
-    return line.t, line.persons or [], line.sounds or []
 
 
 @dataclass
@@ -200,12 +100,12 @@ class TraceReader:
                     self._truth(line, n)
                     continue
                 persons, sounds = line.persons or empty, line.sounds or empty
-                # _check_rest() only when it could find something (it is called rarely)
+                # check_rest() only when it could find something (it is called rarely)
                 if (t < prev or (len(persons) > 1 and (len(persons) > 2 or persons[0].id == persons[1].id))
                         or (sounds and (sounds[0].azimuth_deg is None or len(sounds) > 1
                                         and any(x.azimuth_deg is None for x in sounds)))):
                     try:
-                        _check_rest(line, prev)
+                        check_rest(line, prev)
                     except ValueError as exc:
                         self._bad(n, str(exc))
                         continue
@@ -220,7 +120,7 @@ class TraceReader:
                 raise TraceError(f"empty trace: the first line must be the header {HEADER_TEXT}",
                                  source=source, line=1)
 
-    def _truth(self, line: _Line, n: int) -> None:
+    def _truth(self, line: Line, n: int) -> None:
         tr = line.truth
         if tr is None:
             self._bad(n, "missing 't' (a frame needs its time in seconds)")
@@ -245,6 +145,10 @@ class TraceReader:
         self.meta = head.meta
 
     @property
+    def name(self) -> str:
+        return str(self.path)
+
+    @property
     def duration(self) -> float:
         return 0.0 if self.first_t is None or self.last_t is None else self.last_t - self.first_t
 
@@ -263,7 +167,7 @@ def _dumps(obj: Any) -> str:
     return json.dumps(obj, separators=(",", ":"), allow_nan=False)
 
 
-class _LineWriter:
+class LineWriter:
     """A JSON Lines output: a file it opened (and closes) or a stream it was given."""
 
     def __init__(self, target: str | Path | IO[str]) -> None:
@@ -283,7 +187,7 @@ class _LineWriter:
         self.close()
 
 
-class TraceWriter(_LineWriter):
+class TraceWriter(LineWriter):
     """Write an ``ioi-trace`` v1 file (or stream) one line at a time."""
 
     def __init__(self, target: str | Path | IO[str], *, meta: Mapping[str, Any] | None = None) -> None:
@@ -307,6 +211,7 @@ class TraceWriter(_LineWriter):
         self._line(truth.to_json())
 
 
+
 def _plain(obj: Any) -> dict[str, Any]:
     """A Person/Sound or a mapping, as the dict written to the file (unset optional fields left out)."""
     if isinstance(obj, msgspec.Struct):
@@ -314,46 +219,3 @@ def _plain(obj: Any) -> dict[str, Any]:
                 for k, v in msgspec.structs.asdict(obj).items() if v is not None}
     return dict(obj)
 
-
-class EventLog(_LineWriter):
-    """JSON Lines log of the decisions: a header, then one line per transition or focus change."""
-
-    def __init__(self, target: str | Path | IO[str], *, spec: str, source: str = "") -> None:
-        super().__init__(target)
-        self._line({"format": "ioi-events", "version": 1, "spec": spec, "trace": source})
-
-    def write(self, events: Iterable[Any]) -> None:
-        for e in events:
-            rec = e.to_json()
-            self._line({"event": "focus" if "focus" in rec else "transition", **rec})
-
-
-def merge_sounds(vision: str | Path, sounds: str | Path, out: str | Path) -> tuple[int, int]:
-    """Write ``vision`` with its sounds replaced by those of a sounds-only trace (``ioi ssl``):
-    each frame takes the sounds of the audio block whose span contains its time (blocks are
-    centred at their ``t`` and as long as the step between them). Both are read as streams.
-    Returns (frames written, frames that got sounds)."""
-    audio = iter(TraceReader(sounds))
-    cur = next(audio, None)
-    nxt = next(audio, None)
-    vis = TraceReader(vision)
-    frames = iter(vis)
-    first = next(frames, None)  # reading the first frame reads the header (and its meta)
-    n = with_sounds = 0
-    with TraceWriter(out, meta={**vis.meta, "sounds_from": str(sounds)}) as w:
-        for t, persons, _own in itertools.chain([first] if first is not None else [], frames):
-            # advance to the block whose span (midway to its neighbours) contains t
-            while cur is not None and nxt is not None and t >= (cur[0] + nxt[0]) / 2:
-                cur, nxt = nxt, next(audio, None)
-            block = cur[2] if cur is not None and abs(t - cur[0]) <= _half_span(cur, nxt) else []
-            w.frame(t, persons, block)
-            n += 1
-            with_sounds += bool(block)
-        for tr in vis.truths:  # complete once the vision trace has been read
-            w.truth(tr)
-    return n, with_sounds
-
-
-def _half_span(cur: Any, nxt: Any) -> float:
-    """Half a block's length: half the step to the next block (the last block: 0.5 s)."""
-    return (nxt[0] - cur[0]) / 2 if nxt is not None else 0.5

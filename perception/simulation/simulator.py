@@ -42,7 +42,8 @@ from collections.abc import Iterator
 from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 
-from .trace import Person, Sound, TraceWriter, Truth
+from ..frame import Person, Sound, Truth
+from ..io.trace import TraceWriter
 
 __all__ = ["SensorModel", "NOISE_LEVELS", "SCENE_TYPES", "Session", "make_session", "make_suite",
            "write_suite", "PLACES", "RADIO"]
@@ -375,7 +376,7 @@ def write_suite(directory: str | Path, suite: list[Session], *, noise: str = "cu
     paths = []
     for i, s in enumerate(suite):
         path = out / f"session_{i:02d}.jsonl"
-        meta = {"simulator": "ioi_fsm.perception.simulator", "seed": s.seed, "noise": noise,
+        meta = {"simulator": "ioi_fsm.perception.simulation.simulator", "seed": s.seed, "noise": noise,
                 "sensors": asdict(s.sensors), "duration_s": round(s.duration, 3),
                 "scenes": [{"type": k, "start": round(a, 3), "end": round(b, 3), "person": w}
                            for k, a, b, w in s.scenes]}

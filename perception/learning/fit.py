@@ -21,11 +21,16 @@ import random
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
-from .bayes import DEFAULT_PARAMS, CueModel, FilterParams, JointModel
-from .cues import PerceptionConfig, is_frontal
-from .detector import associate
-from .trace import Person, Sound, TraceReader, Truth
+from ..decisions.bayes_filter import CueModel
+from ..detectors.intent_model import JointModel
+from ..detectors.params import DEFAULT_PARAMS, FilterParams
+from ..frame import Person, Sound, Truth
+from ..frontend.association import associate
+from ..frontend.config import PerceptionConfig
+from ..frontend.face import is_frontal
+from ..io.sources import open_source
 
 __all__ = ["raw_cues", "baum_welch", "fit_cue", "count_joint", "fit_params", "RawTrack"]
 
@@ -202,16 +207,18 @@ def count_joint(tracks: dict[str, RawTrack], truths: Sequence[Truth]) -> JointMo
 
 
 def fit_params(paths: Sequence[str | Path], *, config: PerceptionConfig | None = None,
-               max_frames: int = 60_000, starts: int = 4, seed: int = 0) -> FilterParams:
+               max_frames: int = 60_000, starts: int = 4, seed: int = 0, spec: Any = None,
+               format: str | None = None) -> FilterParams:
     """Per-cue models by EM (unlabelled) and the joint model by counting (needs ground truth)."""
     if starts < 1 or max_frames < 1:
         raise ValueError(f"fit: starts and max_frames must be >= 1, got {starts} and {max_frames}")
     tracks: dict[str, RawTrack] = {}
     truths: list[Truth] = []
     gaps: list[float] = []
+    delta_l = {p.name: p.value for p in spec.parameters}.get("delta_l", 15.0) if spec is not None else 15.0
     for i, path in enumerate(paths):
-        reader = TraceReader(path)
-        for pid, tr in raw_cues(reader, config=config).items():
+        reader = open_source(path, format=format)
+        for pid, tr in raw_cues(reader, config=config, delta_l=delta_l).items():
             tracks[f"{i}:{pid}"] = tr
             gaps += [b - a for a, b in zip(tr.times[:50], tr.times[1:51])]
         truths += [Truth(f"{i}:{t.person}", t.start, t.end, t.kind) for t in reader.truths]
@@ -237,7 +244,7 @@ def fit_params(paths: Sequence[str | Path], *, config: PerceptionConfig | None =
     params = FilterParams(cues, joint, DEFAULT_PARAMS.on, DEFAULT_PARAMS.off,
                           source=f"ioi fit on {len(paths)} trace(s)", notes=notes)
     if truths:
-        on, f1 = calibrate_joint(params, paths, config=config)
+        on, f1 = calibrate_joint(params, paths, config=config, spec=spec)
         params = replace(params, joint_on=on, joint_off=min(0.3, round(on - 0.2, 4)))
         notes["joint_threshold_f1_on_these_traces"] = round(f1, 4)
     return params
@@ -247,14 +254,14 @@ JOINT_GRID = (0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.97, 0.98)
 
 
 def calibrate_joint(params: FilterParams, paths: Sequence[str | Path], *,
-                    config: PerceptionConfig | None = None) -> tuple[float, float]:
+                    config: PerceptionConfig | None = None, spec: Any = None) -> tuple[float, float]:
     """The joint detector's threshold (from JOINT_GRID) with the best F-measure on labelled traces."""
     from ioi_fsm import builtin_spec
 
-    from .bayes_detectors import JointDetector
-    from .evaluate import evaluate_files
+    from ..detectors.joint import JointDetector
+    from ..evaluation.evaluate import evaluate_files
 
-    spec = builtin_spec("ioi")
+    spec = spec if spec is not None else builtin_spec("ioi")
     best = (JOINT_GRID[0], -1.0)
     for on in JOINT_GRID:
         p = replace(params, joint_on=on, joint_off=min(0.3, round(on - 0.2, 4)))

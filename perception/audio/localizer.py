@@ -1,0 +1,140 @@
+"""Sound source localization from a microphone array: MUSIC, NormMUSIC and SRP-PHAT.
+
+For any array geometry (microphone positions in metres, in the array's frame: x forward,
+y left, z up), on STFT frames grouped in blocks:
+
+* the spatial covariance per frequency bin, averaged over the block's frames:
+      R(f) = 1/B sum_b X_b(f) X_b(f)^H                                            (S1)
+* MUSIC (Schmidt 1986): the noise subspace E_n(f) is spanned by the M - K eigenvectors
+  of R(f) with the smallest eigenvalues; for a far-field steering vector
+      a_f(theta)_m = exp(-j 2 pi f tau_m(theta)),  tau_m = -(p_m . u(theta)) / c    (S2)
+  the narrowband pseudo-spectrum is P_f(theta) = 1 / ||E_n(f)^H a_f(theta)||^2 and the
+  broadband one their sum over the band (incoherent)                               (S3)
+* NormMUSIC: each P_f is divided by its maximum over the grid before the sum, so that
+  no frequency dominates                                                           (S4)
+* SRP-PHAT: the steered response power of the PHAT-weighted cross-spectra,
+      P(theta) = sum_f sum_{i<j} Re(C_ij(f) conj(a_f(theta)_i) a_f(theta)_j),
+      C_ij(f) = 1/B sum_b X_i X_j^* / |X_i X_j^*|                                    (S5)
+
+Steering vectors are precomputed for the grid; a block is a few batched numpy calls
+(no Python loop over frequencies or grid points). ``peaks`` returns up to K local maxima.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .arrays import SPEED_OF_SOUND, MicArray
+
+__all__ = ["Localizer", "METHODS", "peaks", "stft_block"]
+
+METHODS = ("music", "normmusic", "srp")
+
+
+def stft_block(x: np.ndarray, nfft: int) -> np.ndarray:
+    """STFT of a block of samples (channels x samples), hop nfft / 2, Hann window:
+    (frames, channels, bins)."""
+    hop = nfft // 2
+    n_frames = 1 + (x.shape[1] - nfft) // hop
+    if n_frames < 1:
+        raise ValueError(f"a block needs at least {nfft} samples, got {x.shape[1]}")
+    idx = np.arange(nfft)[None, :] + hop * np.arange(n_frames)[:, None]
+    frames = x[:, idx] * np.hanning(nfft)[None, None, :]          # (channels, frames, nfft)
+    out: np.ndarray = np.fft.rfft(frames, axis=2).transpose(1, 0, 2)  # (frames, channels, bins)
+    return out
+
+
+@dataclass
+class Localizer:
+    """One array, one grid, one band: the precomputed steering vectors, and a block -> spectrum."""
+    array: MicArray
+    fs: int = 16000
+    nfft: int = 512
+    band: tuple[float, float] = (300.0, 3500.0)
+    azimuth_step_deg: float = 1.0
+    elevations_deg: Sequence[float] = (0.0,)
+    method: str = "music"
+    sources: int = 1             # K, the signal subspace's dimension (MUSIC)
+    c: float = SPEED_OF_SOUND
+    _a: np.ndarray = field(init=False, repr=False)
+    _a_conj: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ValueError(f"method must be one of {', '.join(METHODS)}, got {self.method!r}")
+        m = len(self.array.positions)
+        if not 1 <= self.sources < m:
+            raise ValueError(f"sources must be between 1 and {m - 1} for {m} microphones")
+        freqs = np.fft.rfftfreq(self.nfft, 1.0 / self.fs)
+        self.bins = np.flatnonzero((freqs >= self.band[0]) & (freqs <= self.band[1]))
+        if self.bins.size == 0:
+            raise ValueError(f"no STFT bin in the band {self.band} Hz at fs={self.fs}, nfft={self.nfft}")
+        f = freqs[self.bins]
+        self.azimuths = np.arange(0.0, 360.0, self.azimuth_step_deg)
+        az = np.radians(self.azimuths)
+        el = np.radians(np.asarray(self.elevations_deg, dtype=float))
+        az_g, el_g = np.meshgrid(az, el)                                  # (E, A)
+        u = np.stack([np.cos(el_g) * np.cos(az_g), np.cos(el_g) * np.sin(az_g), np.sin(el_g)], -1)
+        self.grid = u.reshape(-1, 3)                                      # (G, 3)
+        tau = -(self.grid @ self.array.xyz.T) / self.c                   # (G, M), eq. S2
+        self._a = np.exp(-2j * np.pi * f[:, None, None] * tau[None, :, :])  # (F, G, M)
+        self._a_conj = np.ascontiguousarray(self._a.conj())
+        self._shape = (len(el), len(az))
+
+    def spectrum(self, x: np.ndarray) -> np.ndarray:
+        """The pseudo-spectrum of one block of samples (channels x samples): (elevations, azimuths)."""
+        if x.ndim != 2 or x.shape[0] != len(self.array.positions):
+            raise ValueError(f"expected {len(self.array.positions)} channels, got {x.shape[0]}")
+        spec = stft_block(np.asarray(x, dtype=float), self.nfft)[:, :, self.bins]  # (B, M, F)
+        out: np.ndarray = self.spectrum_stft(spec)
+        return out
+
+    def spectrum_stft(self, spec: np.ndarray) -> np.ndarray:
+        """The pseudo-spectrum from STFT frames (frames, channels, bins of the band)."""
+        a_conj = self._a_conj
+        x = spec.transpose(2, 1, 0)                                      # (F, M, B)
+        if self.method == "srp":
+            w = x / np.maximum(np.abs(x), 1e-12)                         # PHAT weighting
+            c = (w @ w.conj().transpose(0, 2, 1)) / x.shape[2]           # eq. S5, (F, M, M)
+            # sum over all pairs i, j of C_ij conj(a_i) a_j: conj(a) C a per grid point (the
+            # diagonal adds a constant, and the i > j half mirrors the i < j half)
+            ca = a_conj @ c                                              # (F, G, M)
+            p = np.einsum("fgm,fgm->g", ca, self._a).real
+        else:
+            r = (x @ x.conj().transpose(0, 2, 1)) / x.shape[2]           # eq. S1, (F, M, M)
+            _w, v = np.linalg.eigh(r)                                    # ascending eigenvalues
+            es = v[:, :, r.shape[1] - self.sources:]                     # signal subspace (F, M, K)
+            # ||E_n^H a||^2 = ||a||^2 - ||E_s^H a||^2, and ||a||^2 = M: K columns, not M - K
+            proj = a_conj @ es                                           # (F, G, K)
+            denom = r.shape[1] - (proj.real ** 2 + proj.imag ** 2).sum(axis=2)
+            pf = 1.0 / np.maximum(denom, 1e-9)                           # eq. S3, per bin
+            if self.method == "normmusic":
+                pf = pf / pf.max(axis=1, keepdims=True)                  # eq. S4
+            p = pf.sum(axis=0)
+        out: np.ndarray = p.reshape(self._shape)
+        return out
+
+
+def peaks(spectrum: np.ndarray, azimuths: np.ndarray, k: int, *, elevations: Sequence[float] = (0.0,),
+          min_separation_deg: float = 20.0) -> list[tuple[float, float, float]]:
+    """Up to k local maxima (azimuth_deg, elevation_deg, value), strongest first, at least
+    ``min_separation_deg`` apart in azimuth (the circular azimuth grid wraps around)."""
+    best_el = spectrum.argmax(axis=0)                        # per azimuth, the best elevation
+    prof = spectrum[best_el, np.arange(spectrum.shape[1])]
+    left, right = np.roll(prof, 1), np.roll(prof, -1)
+    cand = np.flatnonzero((prof >= left) & (prof > right))
+    cand = cand[np.argsort(prof[cand])[::-1]]
+    out: list[tuple[float, float, float]] = []
+    for i in cand:
+        az = float(azimuths[i])
+        if all(abs((az - o[0] + 180.0) % 360.0 - 180.0) >= min_separation_deg for o in out):
+            out.append((az, float(elevations[best_el[i]]), float(prof[i])))
+            if len(out) == k:
+                break
+    return out
+
+
+# --------------------------------------------------------------------------- tracking

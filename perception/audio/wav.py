@@ -1,0 +1,97 @@
+"""Multichannel WAV files: checked, read in blocks, localized block by block."""
+
+from __future__ import annotations
+
+import wave
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .localizer import Localizer, peaks
+from .tracker import SourceTracker
+
+__all__ = ["read_wav_blocks", "locate_wav"]
+
+
+def _open_wav(path: str | Path) -> Any:
+    """The open ``wave`` reader of a 16- or 32-bit PCM WAV file; a ValueError names the file."""
+    try:
+        wf = wave.open(str(path), "rb")  # noqa: SIM115 - the caller closes it
+    except (OSError, EOFError, wave.Error) as exc:
+        why = str(exc) or "it ends before its header does"
+        raise ValueError(f"{path}: not a readable WAV file ({why})") from None
+    width = wf.getsampwidth()
+    if width not in (2, 4):
+        wf.close()
+        raise ValueError(f"{path}: {8 * width}-bit samples; 16- and 32-bit PCM are supported")
+    return wf
+
+
+def _check_wav(path: str | Path, localizer: Localizer) -> tuple[int, int]:
+    """(sample rate, channels) of a WAV file that ``localizer`` can read, or a ValueError that
+    names the file and the mismatch."""
+    with _open_wav(path) as wf:
+        rate, ch = wf.getframerate(), wf.getnchannels()
+    if rate != localizer.fs:
+        raise ValueError(f"{path}: sample rate {rate} Hz, the localizer expects {localizer.fs} Hz")
+    if ch != len(localizer.array.positions):
+        raise ValueError(f"{path}: {ch} channels, array {localizer.array.name} has "
+                         f"{len(localizer.array.positions)} microphones")
+    return rate, ch
+
+
+def read_wav_blocks(path: str | Path, *, block_samples: int, hop_samples: int
+                    ) -> Any:
+    """(start sample, channels x samples float array, rate, channels) for consecutive blocks of a
+    PCM WAV file, read incrementally (memory bounded by one block)."""
+    with _open_wav(path) as wf:
+        ch, width, rate = wf.getnchannels(), wf.getsampwidth(), wf.getframerate()
+        dtype = "<i2" if width == 2 else "<i4"
+        scale = float(2 ** (8 * width - 1))
+        buf = np.zeros((ch, 0))
+        start = 0
+        while True:
+            need = block_samples - buf.shape[1]
+            raw = wf.readframes(max(need, 0))
+            if raw:
+                data = np.frombuffer(raw, dtype=dtype).reshape(-1, ch).T / scale
+                buf = np.concatenate([buf, data], axis=1)
+            if buf.shape[1] < block_samples:
+                return
+            yield start, buf[:, :block_samples], rate, ch
+            buf = buf[:, hop_samples:]
+            start += hop_samples
+
+
+def locate_wav(path: str | Path, localizer: Localizer, tracker: SourceTracker, *,
+               block_frames: int = 16, yaw_deg: float = 0.0) -> Iterator[tuple[float, list[dict[str, Any]]]]:
+    """(t, sounds) per block: t is the block's centre time in the file, sounds in the robot frame
+    (the array's azimuths turned by its mounting ``yaw_deg``), as ``ioi-trace`` sound dicts.
+
+    The file is checked when this is called, not when the first block is read: a file the
+    localizer cannot read (not a WAV, another rate, another channel count) is a ValueError
+    before the caller has written anything."""
+    _check_wav(path, localizer)
+    return _locate_blocks(path, localizer, tracker, block_frames, yaw_deg)
+
+
+def _locate_blocks(path: str | Path, localizer: Localizer, tracker: SourceTracker, block_frames: int,
+                   yaw_deg: float) -> Iterator[tuple[float, list[dict[str, Any]]]]:
+    hop = localizer.nfft // 2
+    block = localizer.nfft + (block_frames - 1) * hop
+    for start, x, rate, _ch in read_wav_blocks(path, block_samples=block, hop_samples=block_frames * hop):
+        spec = localizer.spectrum(x)
+        found = peaks(spec, localizer.azimuths, localizer.sources,
+                      elevations=list(localizer.elevations_deg), min_separation_deg=tracker.min_interval)
+        t = (start + block / 2) / rate
+        sounds = []
+        for src in tracker.update(t, found, float(np.median(spec))):
+            az = (src["azimuth_deg"] + yaw_deg + 180.0) % 360.0 - 180.0
+            sound = {"azimuth_deg": round(az, 2), "power": src["power"], "source_id": src["source_id"],
+                     "onset": src["onset"]}
+            if not localizer.array.planar:
+                sound["elevation_deg"] = src["elevation_deg"]
+            sounds.append(sound)
+        yield round(t, 6), sounds

@@ -1,0 +1,111 @@
+"""What the perception commands share: option groups, option types, settings, progress,
+and the text form of the scores."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from ioi_fsm.cli import real, resolve_spec, spec_params, whole
+
+__all__ = ["suite_options", "evaluation_options", "settings", "levels", "progress", "format_scores",
+           "pct", "num", "spec_of", "real", "whole"]
+
+NOISE_CHOICES = ("none", "paper", "high")
+
+
+def spec_of(args: argparse.Namespace) -> Any:
+    """The spec named by ``--spec`` with the ``--param`` overrides."""
+    return resolve_spec(args.spec, spec_params(getattr(args, "param", [])))
+
+
+def levels(text: str) -> list[float]:
+    """An argparse type: comma-separated noise levels, each a finite number >= 0, no repeats."""
+    parse = real(low=0.0)
+    out = [parse(item.strip()) for item in text.split(",")]
+    if len(set(out)) != len(out):
+        raise argparse.ArgumentTypeError(f"{text!r}: a level is repeated")
+    return out
+
+
+def settings(items: Sequence[str]) -> Any:
+    """The perception settings from ``--set NAME=VALUE`` items."""
+    from ..errors import SettingError
+    from ..frontend.config import PerceptionConfig
+    values: dict[str, str] = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep:
+            raise SettingError(f"{item!r}: expected NAME=VALUE, e.g. s_on=0.2", field="--set")
+        values[name.strip()] = value.strip()
+    return PerceptionConfig().with_values(values)
+
+
+def suite_options(p: argparse.ArgumentParser, *, sessions: bool = True, seed: int = 1) -> None:
+    """The options that choose a simulated suite (docs/simulation.md)."""
+    if sessions:
+        p.add_argument("--sessions", type=whole(1), default=10, help="sessions (default 10)")
+    p.add_argument("--per-type", type=whole(1), default=2,
+                   help="scenes of each type per session (default 2)")
+    p.add_argument("--seed", type=int, default=seed, help=f"simulation seed (default {seed})")
+    p.add_argument("--noise", default="paper", choices=NOISE_CHOICES,
+                   help="sensor noise level (default paper)")
+
+
+def evaluation_options(p: argparse.ArgumentParser) -> None:
+    """The options of the commands that evaluate detectors on frame sources."""
+    p.add_argument("--spec", default="ioi", help="spec file or built-in name (default: ioi)")
+    p.add_argument("--format", default=None, metavar="NAME",
+                   help="the sources' format (default: by file suffix; ioi-trace for .jsonl)")
+    p.add_argument("--tolerance", type=real(low=0.0), default=1.0,
+                   help="a detection up to this long after an interval's end still matches (s)")
+    p.add_argument("--skip-bad-lines", action="store_true",
+                   help="skip malformed lines (the count is reported) instead of stopping")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="perception setting, e.g. metric=cosine, s_on=0.2 (docs/perception.md)")
+    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                   help="override a spec parameter")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def source_paths(items: Sequence[str], fmt: str | None) -> list[Any]:
+    from ..io.sources import source_paths as paths
+    return paths(items, format=fmt)
+
+
+def progress(enabled: bool) -> Callable[[str], None]:
+    """A one-line progress display on standard error (a terminal only); "" clears it."""
+    def show(text: str) -> None:
+        if enabled:
+            sys.stderr.write("\r" + text[:79].ljust(79) + ("\r" if not text else ""))
+            sys.stderr.flush()
+    return show
+
+
+def pct(v: float | None) -> str:
+    return "   n/a  " if v is None else f"{100 * v:6.2f} %"
+
+
+def num(v: float | None, unit: str = "") -> str:
+    return "n/a" if v is None else f"{v:.2f}{unit}"
+
+
+def format_scores(scores: Any, *, title: str = "") -> str:
+    j = scores.to_json()
+    lines = [title] if title else []
+    lines += [
+        f"  precision  {pct(j['precision'])}    TP {j['tp']}   FP {j['fp']}   FN {j['fn']}",
+        f"  recall     {pct(j['recall'])}    latency from interval start: median "
+        f"{num(j['latency_median_s'], ' s')}, p90 {num(j['latency_p90_s'], ' s')}",
+        f"  F-measure  {pct(j['f1'])}    false alarms per hour: {num(j['false_alarms_per_hour'])}",
+        "  frame-level AUROC: " + (num(j["frame_auroc"]) if j["frame_auroc"] is not None
+                                   else "n/a (this detector exposes no per-frame score)"),
+        "  recall by kind: " + (", ".join(f"{k} {100 * v:.0f} %" for k, v in j["recall_by_kind"].items())
+                                or "n/a"),
+        f"  {j['traces']} trace(s), {j['frames']} frames, {j['person_frames']} person-frames, "
+        f"{j['duration_s'] / 60:.1f} min" + (f"; skipped {j['skipped_lines']} bad line(s)"
+                                             if j["skipped_lines"] else ""),
+    ]
+    return "\n".join(lines)

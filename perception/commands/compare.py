@@ -1,0 +1,88 @@
+"""``ioi compare``: the deterministic, filtered and joint detectors side by side."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+from ioi_fsm.cli import UsageError
+
+from .common import evaluation_options, levels, pct, progress, settings, source_paths, spec_of, whole
+
+__all__ = ["register"]
+
+
+def register(sub: Any) -> None:
+    c = sub.add_parser("compare", help="deterministic vs filtered vs joint detectors, side by side",
+                       description="Evaluate the deterministic (debounced), the filtered (per-cue "
+                       "Bayes filters) and the joint (intent HMM) detectors on the same traces, "
+                       "or with --sweep on simulated suites across noise levels (docs/bayes.md).")
+    c.add_argument("traces", nargs="*", metavar="TRACE", help="ioi-trace files or folders")
+    evaluation_options(c)
+    c.add_argument("--params", metavar="FILE", help="filter parameters from 'ioi fit' (default: built in)")
+    c.add_argument("--sweep", action="store_true", help="simulate and compare across noise levels")
+    c.add_argument("--levels", metavar="K,K,...", type=levels,
+                   help="noise levels for --sweep, times the 'paper' setting (default 0,0.5,...,3)")
+    c.add_argument("--sessions", type=whole(1), default=10, help="sessions per level with --sweep")
+    c.add_argument("--seed", type=int, default=1, help="suite seed with --sweep (default 1)")
+    c.add_argument("--plots", metavar="DIR", help="with --sweep: write PNG plots to DIR")
+    c.set_defaults(func=run)
+
+
+def _params(path: str | None) -> Any:
+    from ..detectors.params import DEFAULT_PARAMS, FilterParams
+    return FilterParams.load(path) if path else DEFAULT_PARAMS
+
+
+def _table(rows: Sequence[dict[str, Any]]) -> str:
+    out = [f"{'detector':15}{'precision':>11}{'recall':>10}{'F':>9}{'TP':>5}{'FP':>5}{'FN':>5}"
+           f"{'latency med/p90 (s)':>22}{'FA/h':>8}{'AUROC':>8}"]
+    for r in rows:
+        lat = (f"{r['latency_median_s']:.2f} / {r['latency_p90_s']:.2f}"
+               if r["latency_median_s"] is not None else "n/a")
+        au = f"{r['frame_auroc']:.3f}" if r["frame_auroc"] is not None else "n/a"
+        fa = f"{r['false_alarms_per_hour']:.1f}" if r["false_alarms_per_hour"] is not None else "n/a"
+        out.append(f"{r['detector']:15}{pct(r['precision']):>11}{pct(r['recall']):>10}"
+                   f"{pct(r['f1']):>9}{r['tp']:>5}{r['fp']:>5}{r['fn']:>5}{lat:>22}{fa:>8}{au:>8}")
+    return "\n".join(out)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..evaluation.evaluate import SWEEP_LEVELS, compare_files, sweep
+
+    spec = spec_of(args)
+    cfg = settings(args.set)
+    params = _params(args.params)
+    if args.sweep:
+        chosen = args.levels or list(SWEEP_LEVELS)  # parsed and checked by the command line
+        show = progress(sys.stderr.isatty() and not args.json)
+        rows = sweep(spec, levels=chosen, seed=args.seed, sessions=args.sessions, params=params,
+                     cfg=cfg, tolerance=args.tolerance,
+                     on_level=lambda k: show(f"noise level {k:g} ({chosen.index(k) + 1}/{len(chosen)})"))
+        show("")
+        written: list[str] = []
+        if args.plots:
+            from ..plots import plot_sweep, plot_timeline
+            written = plot_sweep(rows, args.plots)
+            written.append(plot_timeline(spec, params, cfg, args.plots, noise=2.5, seed=args.seed))
+        if args.json:
+            print(json.dumps({"sweep": rows, "plots": written}))
+            return 0
+        for k in chosen:
+            print(f"noise level {k:g} x 'paper':")
+            print("  " + _table([r for r in rows if r["noise"] == k]).replace("\n", "\n  "))
+        for p in written:
+            print(f"wrote {p}")
+        return 0
+    if not args.traces:
+        raise UsageError("give TRACE files or folders, or --sweep")
+    rows = compare_files(source_paths(args.traces, args.format), spec, params=params, cfg=cfg,
+                         tolerance=args.tolerance, skip_bad_lines=args.skip_bad_lines, format=args.format)
+    if args.json:
+        print(json.dumps({"detectors": rows}))
+    else:
+        print(_table(rows))
+    return 0

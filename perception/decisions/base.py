@@ -1,0 +1,49 @@
+"""The decision layer's seam: a strategy turns each track's raw cues into the machine's inputs.
+
+A :class:`DecisionStrategy` is bound once to a detector's cue layout; the bound strategy
+makes one :class:`TrackDecision` per track. Per frame, the detector gives each track's
+decision the raw cue bits of that frame (``seen``: the person is in view; a track out of
+view has no observation of its ``unobserved`` cues) and gets back the decided bits: 0 when
+the presence cue is decided off (the person is not given to the machine), otherwise the
+presence bit with the decided cues that are on. ``present`` is the track table's absence
+policy (``frontend.tracks``): whether a track out of view is kept.
+
+Strategies: ``decisions.debounce.Debounced`` (hysteresis times, the paper's deterministic
+detector) and ``decisions.bayes_filter.BayesFiltered`` (per-cue HMM filters with a
+hysteresis on the belief). Both decide every cue the same way; the machine downstream is
+unchanged, so the core's proved invariants hold whatever the strategy.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Protocol
+
+from ..frontend.config import PerceptionConfig
+from ..frontend.cues import CueLayout
+
+__all__ = ["TrackDecision", "DecisionStrategy"]
+
+
+class TrackDecision(Protocol):
+    """One track's decision state."""
+
+    def decide(self, t: float, dt: float | None, raw: int, seen: bool) -> int:
+        """The decided input bits at ``t`` (``dt``: seconds since the detector's last frame,
+        rounded by ``bayes_filter.elapsed``; None when the strategy needs no elapsed time)."""
+        ...
+
+    def present(self, t: float, last_seen: float) -> bool:
+        """Whether the track, out of view at ``t``, is still kept (the absence policy)."""
+        ...
+
+
+class DecisionStrategy(Protocol):
+    """A per-cue decision strategy."""
+
+    needs_dt: bool  # whether decide() uses dt (the detector computes it once per frame if so)
+
+    def bind(self, layout: CueLayout, config: PerceptionConfig) -> Callable[[], TrackDecision]:
+        """A maker of fresh per-track decisions for this layout (a SettingError or ParamsError
+        when the strategy cannot decide one of its cues)."""
+        ...

@@ -1,0 +1,150 @@
+"""The detector: a frame of detections in, IoI decisions out.
+
+Per-frame contract (``Detector.step(t, persons, sounds)``, the frame as in ``ioi-trace``):
+
+1. the frame is validated (time non-decreasing, positions, faces, sounds);
+2. the front end (``frontend.front_end``) associates every sound by eq. (1) with at most
+   one person among the tracks in view or out of view at their last position (a sound
+   associated with nobody, a radio or a TV, is recorded as rejected in
+   ``last_associations`` and sets nobody's s), updates the track table, and gives each
+   person's raw cues (``frontend.cues``: s, f, h in the shipped specs);
+3. the decision strategy (``decisions``: debouncing by default, or Bayes filters) turns each
+   track's raw cues into the machine's inputs; a person out of view has presence off and
+   no face observation; a track whose decision no longer holds it present is forgotten;
+4. the decided inputs of every present track step the robot-level machine
+   (``ioi_fsm.Robot``), whose events are returned.
+
+Offline (``run`` over a trace) calls the same per-frame code, so online and offline
+results are identical. No clock is read: the frame's ``t`` is the time.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Collection, Iterable, Iterator, Mapping, Sequence
+from typing import Any
+
+from ioi_fsm import Event, FocusEvent, Program, Robot, Spec
+
+from ..decisions.base import DecisionStrategy
+from ..decisions.bayes_filter import BayesFiltered, elapsed
+from ..decisions.debounce import Debounced
+from ..errors import SettingError
+from ..frame import Person, Sound, check_frame
+from ..frontend.association import Association, Hearing
+from ..frontend.config import PerceptionConfig
+from ..frontend.cues import CueFactory, cue_layout
+from ..frontend.front_end import FrontEnd
+
+__all__ = ["Detector", "filtered_detector"]
+
+
+class Detector:
+    """Detections to IoI events for one robot, with the machine of ``spec``.
+
+    ``decision``: the per-cue decision strategy (default :class:`~..decisions.debounce.Debounced`);
+    ``cues``: extractors for spec inputs, overriding the registry (``frontend.cues``);
+    ``hearing``: an eq. (1) front end shared with detectors that run in lockstep on the same
+    frames (``ioi compare``)."""
+
+    def __init__(self, spec: Spec | Program, *, config: PerceptionConfig | None = None,
+                 decision: DecisionStrategy | None = None, cues: Mapping[str, CueFactory] | None = None,
+                 path_priority: Sequence[str] | None = None, hearing: Hearing | None = None) -> None:
+        program = spec if isinstance(spec, Program) else Program(spec)
+        layout = cue_layout(program.spec, program.input_names, config, cues=cues, hearing=hearing)
+        self.program = program
+        self.layout = layout
+        self.config = layout.config
+        self.decision = decision or Debounced()
+        self._needs_dt = self.decision.needs_dt
+        self.front = FrontEnd(layout, self.decision.bind(layout, layout.config))
+        self.robot = Robot(program, path_priority=path_priority)
+        self._given = dict(layout.given)
+        self.t = -math.inf
+
+    @property
+    def tracks(self) -> Collection[str]:
+        """The ids of the tracks kept (in view, or out of view within the absence policy)."""
+        return self.front.tracks.keys()
+
+    @property
+    def last_associations(self) -> list[Association]:
+        """Where each sound of the last frame went (eq. 1)."""
+        return self.front.last_associations
+
+    @property
+    def hearing(self) -> Hearing | None:
+        """The eq. (1) front end, to share with detectors in lockstep."""
+        speech = self.front.layout.extractor("frame")
+        return speech.hearing if speech is not None else None
+
+    def decisions(self) -> dict[str, Any]:
+        """Every track's decision state (``decisions``), e.g. ``.beliefs`` of the Bayes filters."""
+        return {pid: tr.state for pid, tr in self.front.tracks.items()}
+
+    def step(self, t: float, persons: Sequence[Mapping[str, Any] | Person] = (),
+             sounds: Sequence[Mapping[str, Any] | Sound] = (), *, end: Collection[str] = (),
+             given: Mapping[str, Collection[str]] | None = None) -> list[Event | FocusEvent]:
+        """One frame, persons and sounds as in ``ioi-trace`` (dicts, or Person/Sound values).
+
+        It is validated first (a FrameError, a ValueError, names the problem, and nothing
+        changes). ``end``: ids whose interaction the application ends in this frame (the
+        spec's input e); ``given``: the ids for which each application-given input holds.
+        """
+        t, ps, ss = check_frame({"t": t, "persons": list(persons), "sounds": list(sounds)}, self.t)
+        return self.process(t, ps, ss, end=end, given=given)
+
+    def process(self, t: float, persons: Sequence[Person], sounds: Sequence[Sound], *,
+                end: Collection[str] = (), given: Mapping[str, Collection[str]] | None = None
+                ) -> list[Event | FocusEvent]:
+        """One frame already validated (by :func:`check_frame`, or read by a FrameSource)."""
+        front = self.front
+        table = front.tracks
+        dt = elapsed(t - self.t) if self._needs_dt and table else None
+        raw = front.observe(t, persons, sounds)
+        frame: dict[str, int] = {}
+        for pid, bits in raw.items():
+            out = table[pid].state.decide(t, dt, bits, True)
+            if out:
+                frame[pid] = out
+        if len(table) > len(raw):  # tracks out of view
+            absent = front.out_of_view(raw)
+            for pid, tr, bits in absent:
+                out = tr.state.decide(t, dt, bits, False)
+                if out:
+                    frame[pid] = out
+            table.forget_absent([(pid, tr) for pid, tr, _ in absent], t)
+        if end or given:
+            self._apply_given(frame, raw, end, given)
+        self.t = t
+        return self.robot.step(t, frame)
+
+    def _apply_given(self, frame: dict[str, int], here: Mapping[str, int], end: Collection[str],
+                     given: Mapping[str, Collection[str]] | None) -> None:
+        """The application's inputs (e), for the present people in view that they name."""
+        values = dict(given or {})
+        if end:
+            values["e"] = end
+        for name, ids in values.items():
+            bit = self._given.get(name)
+            if bit is None:
+                raise SettingError(f"the spec has no application-given input {name!r} "
+                                   f"(it has {sorted(self._given)})", field="given")
+            for pid in ids:
+                if pid in frame and pid in here:
+                    frame[pid] |= bit
+
+    def run(self, frames: Iterable[tuple[float, Sequence[Person], Sequence[Sound]]]
+            ) -> Iterator[tuple[float, list[Event | FocusEvent]]]:
+        """Offline: (t, events) for every frame of a validated stream (e.g. a TraceReader)."""
+        for t, persons, sounds in frames:
+            yield t, self.process(t, persons, sounds)
+
+
+def filtered_detector(spec: Spec | Program, *, params: Any = None, **options: Any) -> Detector:
+    """The detector with per-cue Bayes filters (``decisions.bayes_filter``) in front of the
+    unchanged machine; ``params`` a FilterParams (default: the built-in ones)."""
+    if params is None:
+        from .params import DEFAULT_PARAMS
+        params = DEFAULT_PARAMS
+    return Detector(spec, decision=BayesFiltered(params), **options)

@@ -1,0 +1,96 @@
+"""The parameters of the probabilistic detectors (per-cue HMMs, the joint intent model, the
+decision thresholds), and their file format ``ioi-filter-params`` (YAML, written by ``ioi fit``)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..decisions.bayes_filter import CueModel
+from ..errors import ParamsError
+from .intent_model import STATES, JointModel
+
+__all__ = ["FilterParams", "DEFAULT_PARAMS"]
+
+
+@dataclass(frozen=True)
+class FilterParams:
+    """Everything the probabilistic detectors need; saved to and loaded from a YAML file."""
+    cues: dict[str, CueModel]
+    joint: JointModel
+    on: float = 0.7          # per-cue decision layer: on at P >= on, off at P <= off
+    off: float = 0.3
+    joint_on: float = 0.97   # joint detector: IoI when P(initiating) >= joint_on ...
+    joint_off: float = 0.3   # ... re-armed once it falls to joint_off
+    source: str = "defaults"
+    notes: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"format": "ioi-filter-params", "version": 1, "source": self.source,
+                "thresholds": {"on": self.on, "off": self.off, "joint_on": self.joint_on,
+                               "joint_off": self.joint_off},
+                "cues": {k: asdict(v) for k, v in self.cues.items()},
+                "joint": {"states": list(STATES),
+                          "rates_per_s": [list(r) for r in self.joint.rates],
+                          "emit": {k: list(v) for k, v in self.joint.emit.items()}},
+                "notes": self.notes}
+
+    def save(self, path: str | Path) -> None:
+        import yaml
+        Path(path).write_text(yaml.safe_dump(self.to_dict(), sort_keys=False), encoding="utf-8")
+
+    @classmethod
+    def load(cls, path: str | Path) -> FilterParams:
+        import yaml
+        try:
+            data = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
+            return cls.from_dict(data)
+        except (OSError, yaml.YAMLError, KeyError, TypeError, AttributeError, ValueError) as exc:
+            problem = exc.problem if isinstance(exc, ParamsError) else str(exc)
+            raise ParamsError(f"not a valid ioi-filter-params file: {problem}", source=str(path)) from None
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> FilterParams:
+        """Parameters from a parsed file; a :class:`ParamsError` names what is wrong. The cue
+        names are the spec's inputs (s, f, h for the shipped specs): a detector checks that
+        every cue it decides has a model."""
+        if not isinstance(data, Mapping) or data.get("format") != "ioi-filter-params" \
+                or data.get("version") != 1:
+            raise ParamsError("format must be ioi-filter-params, version 1")
+        cues = {k: CueModel(**{f: float(v[f]) for f in ("dwell_on", "dwell_off", "hit", "false_alarm")})
+                for k, v in data["cues"].items()}
+        if not cues:
+            raise ParamsError("cues: a model for each cue is needed (s, f and h for the shipped specs)",
+                              field="cues")
+        j = data["joint"]
+        rates = tuple(tuple(float(x) for x in row) for row in j["rates_per_s"])
+        emit = {k: tuple(float(x) for x in v) for k, v in j["emit"].items()}
+        if len(rates) != 3 or any(len(r) != 3 for r in rates) or not emit \
+                or any(len(v) != 3 for v in emit.values()):
+            raise ParamsError("3x3 rates and, for each cue, one emission per intent expected", field="joint")
+        th = data.get("thresholds", {})
+        return cls(cues, JointModel(rates, emit), float(th.get("on", 0.7)),  # type: ignore[arg-type]
+                   float(th.get("off", 0.3)), float(th.get("joint_on", 0.97)),
+                   float(th.get("joint_off", 0.3)), str(data.get("source", "")),
+                   dict(data.get("notes", {})))
+
+
+# The per-cue models were set from the simulator's sensor model at its 'paper' noise level
+# (docs/bayes.md), before any evaluation; the joint model was counted (``count_joint``, as
+# ``ioi fit`` does) on a training suite that the evaluations never use: ``ioi simulate
+# --seed 2`` (10 sessions, 'paper' noise), rounded to 4 decimals (a test recounts it), and
+# its thresholds calibrated there too (the best F-measure of ``ioi fit``'s grid).
+DEFAULT_PARAMS = FilterParams(
+    cues={
+        "h": CueModel(dwell_on=120.0, dwell_off=10.0, hit=0.97, false_alarm=0.01),
+        "f": CueModel(dwell_on=3.0, dwell_off=8.0, hit=0.90, false_alarm=0.02),
+        "s": CueModel(dwell_on=2.0, dwell_off=8.0, hit=0.85, false_alarm=0.01),
+    },
+    joint=JointModel(
+        rates=((0.0, 0.1307, 0.0139), (2.6307, 0.0, 0.0033), (0.116, 0.116, 0.0)),
+        emit={"s": (0.046, 0.1978, 0.1148), "f": (0.0001, 0.9993, 0.8455),
+              "h": (0.9385, 0.9993, 0.9733)}),
+    source="built in: cue models from the sensor model; joint model counted on seed 2",
+)

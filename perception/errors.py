@@ -1,0 +1,55 @@
+"""The errors perception raises: each says where (file and line, field, or the frame's time
+and person) and what.
+
+All derive from :class:`PerceptionError`, itself an :class:`ioi_fsm.IoIError` (so the command
+line reports it as a usage error, exit 2) and a :class:`ValueError` (what a bad value given
+to a function has always been).
+"""
+
+from __future__ import annotations
+
+from ioi_fsm.errors import IoIError
+
+__all__ = ["PerceptionError", "TraceError", "FrameError", "SettingError", "ParamsError", "AudioError"]
+
+
+class PerceptionError(IoIError, ValueError):
+    """A problem with perception's input; ``source``, ``line``, ``field``, ``t``, ``person`` say
+    where (each None when it does not apply) and ``problem`` what."""
+
+    def __init__(self, problem: str, *, source: str | None = None, line: int | None = None,
+                 field: str | None = None, t: float | None = None, person: str | None = None) -> None:
+        self.problem, self.source, self.line, self.field = problem, source, line, field
+        self.t, self.person = t, person
+        where = [] if source is None else [source if line is None else f"{source}:{line}"]
+        if t is not None:
+            where.append(f"t={t!r}")
+        if person is not None:
+            where.append(f"person {person!r}")
+        if field is not None:
+            where.append(field)
+        super().__init__(": ".join([" ".join(where[:2]), *where[2:], problem] if where else [problem]))
+
+
+class TraceError(PerceptionError):
+    """A trace or event-log file is malformed, cannot be read, or cannot be written."""
+
+    def __init__(self, problem: str, *, source: str = "<trace>", line: int | None = None,
+                 field: str | None = None) -> None:
+        super().__init__(problem, source=source, line=line, field=field)
+
+
+class FrameError(PerceptionError):
+    """A frame given to a detector or a writer is not a valid frame (nothing has changed)."""
+
+
+class SettingError(PerceptionError):
+    """A perception setting or option has a bad value (``field`` names it)."""
+
+
+class ParamsError(PerceptionError):
+    """A filter-parameters file (``ioi fit``'s output) is malformed."""
+
+
+class AudioError(PerceptionError):
+    """A WAV or microphone-array file cannot be used."""

@@ -1,0 +1,129 @@
+"""The frame contract: what one frame of perception holds, as typed values.
+
+A frame is ``(t, persons, sounds)`` (a :class:`Frame`): the time in seconds, the tracked
+people (:class:`Person`) and the localized sounds (:class:`Sound`), in the robot frame
+(metres, robot at the origin, x forward, y left, z up: REP 103). Ground truth, where a
+recording has it, is a list of :class:`Truth` intervals. Every source of frames (a trace
+file, an importer, a camera, a ROS subscriber) produces these values, and every detector
+consumes them; :func:`check_frame` validates a frame given as plain Python objects.
+
+The values are msgspec structs, so a trace line is decoded and validated into them in C.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Annotated, Any, Literal, NamedTuple
+
+from .errors import FrameError
+
+try:
+    import msgspec
+except ImportError as exc:  # pragma: no cover - depends on the environment
+    raise ImportError("ioi_fsm.perception needs msgspec: pip install 'ioi-fsm[perception]'") from exc
+
+__all__ = ["Person", "Sound", "Truth", "Frame", "check_frame", "TRUTH_KINDS"]
+
+TRUTH_KINDS = ("speak_and_look", "look")
+
+# A finite number: JSON has no NaN or infinity, and out-of-range exponents are refused.
+Fin = Annotated[float, msgspec.Meta(ge=-1.7e308, le=1.7e308)]
+Id = Annotated[str, msgspec.Meta(min_length=1)]
+
+
+
+class Person(msgspec.Struct, gc=False):
+    """A tracked person in one frame; no face fields (or null) means no face was seen."""
+    id: Id
+    position: tuple[Fin, Fin, Fin]
+    frontal: bool | None = None
+    yaw_deg: Fin | None = None
+    pitch_deg: Fin | None = None
+
+
+class Sound(msgspec.Struct, gc=False):
+    """A sound source: a bearing (with an optional elevation) or a direction vector."""
+    azimuth_deg: Fin | None = None
+    elevation_deg: Fin | None = None
+    power: Fin | None = None
+    direction: tuple[Fin, Fin, Fin] | None = None
+    source_id: int | str | None = None  # the sound localizer's id of the source (kept across blocks)
+    onset: bool | None = None           # True on the first block of a source (``ioi ssl``)
+
+
+class _TruthRecord(msgspec.Struct, gc=False):
+    person: Id
+    start: Fin
+    end: Fin
+    kind: Literal["speak_and_look", "look"]
+
+
+class Line(msgspec.Struct, gc=False):
+    t: Fin | None = None
+    persons: list[Person] | None = None
+    sounds: list[Sound] | None = None
+    truth: _TruthRecord | None = None
+
+
+
+
+class Frame(NamedTuple):
+    """One frame: what a :class:`~ioi_fsm.perception.io.sources.FrameSource` yields (a plain
+    ``(t, persons, sounds)`` tuple is accepted wherever a Frame is)."""
+    t: float
+    persons: list[Person]
+    sounds: list[Sound]
+
+
+@dataclass(frozen=True)
+class Truth:
+    """A ground-truth interval: ``person`` is initiating interaction from ``start`` to ``end``."""
+    person: str
+    start: float
+    end: float
+    kind: str
+    line: int | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        return {"truth": {"person": self.person, "start": self.start, "end": self.end,
+                          "kind": self.kind}}
+
+
+def check_rest(line: Line, previous_t: float) -> None:
+    """What the typed decoder cannot say: time order, unique ids, a sound's direction."""
+    t = line.t
+    assert t is not None
+    if t < previous_t:
+        raise FrameError(f"time went backwards: t={t!r} after t={previous_t!r}")
+    persons = line.persons
+    if persons is not None and len(persons) > 1 and (
+            persons[0].id == persons[1].id if len(persons) == 2
+            else len({p.id for p in persons}) != len(persons)):
+        seen: set[str] = set()
+        for k, p in enumerate(persons):
+            if p.id in seen:
+                raise FrameError(f"persons[{k}]: id {p.id!r} appears twice in one frame")
+            seen.add(p.id)
+    if line.sounds:
+        for k, snd in enumerate(line.sounds):
+            if snd.azimuth_deg is None:
+                d = snd.direction
+                if d is None:
+                    raise FrameError(f"sounds[{k}] needs 'azimuth_deg' or 'direction'")
+                if d[0] == 0 and d[1] == 0 and d[2] == 0:
+                    raise FrameError(f"sounds[{k}]: 'direction' must not be all 0")
+
+
+def check_frame(obj: Any, previous_t: float = -math.inf) -> tuple[float, list[Person], list[Sound]]:
+    """Validate one frame given as Python objects (a dict as in the trace, or a mapping with
+    Person/Sound values); return (t, persons, sounds) or raise FrameError naming the problem."""
+    try:
+        line = msgspec.convert(obj, Line)
+    except msgspec.ValidationError as exc:
+        raise FrameError(str(exc)) from None
+    if line.t is None:
+        raise FrameError("missing 't' (a frame needs its time in seconds)")
+    check_rest(line, previous_t)
+    return line.t, line.persons or [], line.sounds or []
+

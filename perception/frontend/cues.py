@@ -1,0 +1,206 @@
+"""The cue set as data: which extractor computes each input a spec names.
+
+A spec's inputs (``s``, ``f``, ``h``, ``e`` in the shipped specs) are the machine's view of a
+person; the *cue extractors* registered here compute them from a frame. Four kinds:
+
+* ``presence``: on for every person in view, off for a track out of view (the tracker's
+  verdict; the spec marks this input ``presence: true``) - :class:`Tracked` (``h``);
+* ``person``: a function of one person's own detection; a track out of view has no
+  observation of it (``absent = "unobserved"``: the decision layer holds or predicts it) or
+  reads off (``absent = "off"``) - :class:`FrontalFace` (``f``);
+* ``frame``: the ids for which the cue holds in the whole frame, tracks out of view
+  included - :class:`Speech` (``s``: eq. (1) over the frame's sounds);
+* ``given``: supplied by the application with each frame (``Detector.step(..., given=...)``),
+  passed to the machine without a decision - :class:`EndOfInteraction` (``e``).
+
+Adding a cue that a spec names (a proximity, a gaze flag from an eye tracker) is one class
+with a ``kind`` and one :func:`register_cue` call; the detectors, the decision strategies
+and the learning code take the cue set from the spec and this registry.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Collection, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, ClassVar, Literal, Protocol
+
+from ..errors import SettingError
+from ..frame import Person, Sound
+from .association import Association, Hearing
+from .config import PerceptionConfig
+
+__all__ = ["CueExtractor", "CueLayout", "CUES", "register_cue", "cue_layout", "Tracked", "FrontalFace",
+           "Speech", "EndOfInteraction", "Kind"]
+
+Kind = Literal["presence", "person", "frame", "given"]
+
+
+class CueExtractor(Protocol):
+    """What every extractor declares; ``person`` and ``frame`` extractors are also callable
+    (``extract(person) -> bool`` and ``extract(t, persons, sounds, tracks) -> ids``)."""
+    kind: ClassVar[Kind]
+    absent: ClassVar[Literal["off", "unobserved"]]
+    debounce: ClassVar[tuple[float, float]]   # default (on, off) seconds for the debounce decision
+
+
+# A factory: (settings, objects shared between detectors in lockstep, e.g. "hearing") -> extractor
+CueFactory = Callable[..., Any]
+CUES: dict[str, CueFactory] = {}
+
+
+def register_cue(name: str, factory: CueFactory) -> None:
+    """Register the extractor ``factory(config, **shared)`` for the spec input ``name``."""
+    if not name.isidentifier():
+        raise SettingError("a cue name is a spec input name (an identifier)", field=repr(name))
+    CUES[name] = factory
+
+
+class Tracked:
+    """``h``: the person is tracked (in view in this frame)."""
+    kind: ClassVar[Kind] = "presence"
+    absent: ClassVar[Literal["off", "unobserved"]] = "off"
+    debounce: ClassVar[tuple[float, float]] = (0.0, 0.5)
+
+    def __init__(self, config: PerceptionConfig, **_: Any) -> None:
+        pass
+
+
+class FrontalFace:
+    """``f``: the frontal-face decision (``frontend.face.is_frontal``), inlined."""
+    kind: ClassVar[Kind] = "person"
+    absent: ClassVar[Literal["off", "unobserved"]] = "unobserved"
+    debounce: ClassVar[tuple[float, float]] = (0.0, 0.3)
+
+    __slots__ = ("yaw_max", "pitch_max")
+
+    def __init__(self, config: PerceptionConfig, **_: Any) -> None:
+        self.yaw_max, self.pitch_max = config.yaw_max_deg, config.pitch_max_deg
+
+    def __call__(self, p: Person) -> bool:
+        fr = p.frontal
+        if fr is not None:
+            return fr
+        yaw = p.yaw_deg
+        if yaw is None:
+            return False
+        pitch = p.pitch_deg
+        ym, pm = self.yaw_max, self.pitch_max
+        return -ym <= yaw <= ym and (pitch is None or -pm <= pitch <= pm)
+
+
+class Speech:
+    """``s``: a sound associated with the person by eq. (1) (``frontend.association``), over
+    the people in view and the tracks out of view at their last position."""
+    kind: ClassVar[Kind] = "frame"
+    absent: ClassVar[Literal["off", "unobserved"]] = "off"
+    debounce: ClassVar[tuple[float, float]] = (0.15, 0.5)
+
+    __slots__ = ("hearing", "last_associations")
+
+    def __init__(self, config: PerceptionConfig, *, hearing: Hearing | None = None, **_: Any) -> None:
+        dl = config.delta_l_deg
+        assert dl is not None  # resolved from the spec by cue_layout()
+        if hearing is None:
+            hearing = Hearing(dl, config.metric)
+        elif (hearing.delta_l, hearing.metric) != (dl, config.metric):
+            raise SettingError(f"the shared eq. (1) front end has delta_l {hearing.delta_l} deg and metric "
+                               f"{hearing.metric!r}, this detector {dl} deg and {config.metric!r}",
+                               field="hearing")
+        self.hearing = hearing
+        self.last_associations: list[Association] = []
+
+    def __call__(self, t: float, persons: Sequence[Person], sounds: Sequence[Sound],
+                 tracks: Mapping[str, Any]) -> Collection[str]:
+        if sounds:
+            self.last_associations, speaking = self.hearing(t, tracks, persons, sounds)
+            return speaking
+        if self.last_associations:
+            self.last_associations = []
+        return ()
+
+
+class EndOfInteraction:
+    """``e``: the application ends the interaction (``Detector.step(..., end=ids)``)."""
+    kind: ClassVar[Kind] = "given"
+    absent: ClassVar[Literal["off", "unobserved"]] = "off"
+    debounce: ClassVar[tuple[float, float]] = (0.0, 0.0)
+
+    def __init__(self, config: PerceptionConfig, **_: Any) -> None:
+        pass
+
+
+register_cue("h", Tracked)
+register_cue("f", FrontalFace)
+register_cue("s", Speech)
+register_cue("e", EndOfInteraction)
+
+
+@dataclass(frozen=True)
+class CueLayout:
+    """The cue set of one detector: each spec input's extractor and bit (the spec's own
+    encoding, ``Program.encode``), grouped by kind; the presence cue first of the decided."""
+    names: tuple[str, ...]                     # every input, in the spec's order
+    bits: Mapping[str, int]                    # input -> its bit in the machine's input mask
+    extractors: Mapping[str, Any]
+    presence: str                              # the presence input (h)
+    person: tuple[tuple[int, Any], ...]        # (bit, extractor) of the person cues
+    frame: tuple[tuple[int, Any], ...]         # (bit, extractor) of the frame cues
+    given: tuple[tuple[str, int], ...]         # (name, bit) of the inputs the application gives
+    decided: tuple[str, ...]                   # presence, then the person and frame cues, spec order
+    unobserved_absent: int                     # bits with no observation for a track out of view
+    config: PerceptionConfig
+
+    @property
+    def presence_bit(self) -> int:
+        return self.bits[self.presence]
+
+    def extractor(self, kind: Kind) -> Any | None:
+        """The first extractor of ``kind`` with a ``last_associations`` (eq. 1), or None."""
+        return next((x for x in self.extractors.values() if x.kind == kind
+                     and hasattr(x, "last_associations")), None)
+
+
+def cue_layout(spec: Any, input_names: Sequence[str], config: PerceptionConfig | None = None, *,
+               cues: Mapping[str, CueFactory] | None = None, **shared: Any) -> CueLayout:
+    """The layout for a spec: an extractor for each of its inputs, from ``cues`` (overrides) or
+    the registry; ``config.delta_l_deg`` unset takes the spec's parameter ``delta_l`` (15 deg
+    when it has none)."""
+    cfg = config or PerceptionConfig()
+    if cfg.delta_l_deg is None:
+        params = {p.name: p.value for p in spec.parameters}
+        cfg = cfg.with_values({"delta_l_deg": params.get("delta_l", 15.0)})
+    table = {**CUES, **(cues or {})}
+    missing = [n for n in input_names if n not in table]
+    if missing:
+        raise SettingError(f"spec {spec.name!r} names the input(s) {missing}, for which no cue extractor is "
+                           f"registered (known: {sorted(table)}); see ioi_fsm.perception.frontend.cues",
+                           field="cues")
+    extractors = {n: table[n](cfg, **shared) for n in input_names}
+    bits = {n: 1 << k for k, n in enumerate(input_names)}
+    presence = [n for n in input_names if extractors[n].kind == "presence"]
+    declared = [i.name for i in spec.inputs if getattr(i, "presence", False)]
+    if len(presence) != 1:
+        raise SettingError(f"spec {spec.name!r}: exactly one input must be the tracker's presence cue "
+                           f"(an extractor of kind 'presence', such as h); found {presence}", field="cues")
+    if declared and declared != presence:
+        raise SettingError(f"spec {spec.name!r} marks {declared} as presence but the presence cue's "
+                           f"extractor is registered for {presence}", field="cues")
+    order = [presence[0]] + [n for n in input_names if extractors[n].kind in ("person", "frame")]
+    for n in order:
+        x = extractors[n]
+        if x.kind in ("person", "frame") and not callable(x):
+            raise SettingError(f"the {x.kind} cue extractor for {n!r} is not callable", field="cues")
+        if x.absent not in ("off", "unobserved"):
+            raise SettingError(f"cue {n!r}: absent must be 'off' or 'unobserved'", field="cues")
+        on, off = x.debounce
+        if not (math.isfinite(on) and math.isfinite(off) and on >= 0 and off >= 0):
+            raise SettingError(f"cue {n!r}: debounce times must be finite and >= 0", field="cues")
+    return CueLayout(
+        names=tuple(input_names), bits=bits, extractors=extractors, presence=presence[0],
+        person=tuple((bits[n], extractors[n]) for n in input_names if extractors[n].kind == "person"),
+        frame=tuple((bits[n], extractors[n]) for n in input_names if extractors[n].kind == "frame"),
+        given=tuple((n, bits[n]) for n in input_names if extractors[n].kind == "given"),
+        decided=tuple(order),
+        unobserved_absent=sum(bits[n] for n in order if extractors[n].absent == "unobserved"),
+        config=cfg)

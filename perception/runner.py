@@ -1,0 +1,87 @@
+"""The ``Runner``: pumps a frame source through one or more detectors (in lockstep, each frame
+read once) into event sinks, with hooks; what every command and the main job use.
+
+Hooks (each optional): ``before_frame(t, persons, sounds)``, ``after_frame(t, events)`` (the
+first detector's events), ``on_error(exc, t) -> bool`` (an exception from a detector at frame
+``t``: True skips the frame and goes on, False re-raises). Sinks get the first detector's
+events. A detector with a ``record`` attribute (the joint detector) has its per-frame scores
+recorded, for the frame-level AUROC.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from .evaluation.matching import Detection
+from .io.sinks import EventSink
+from .io.sources import FrameSource
+
+__all__ = ["Runner", "RunResult"]
+
+
+@dataclass
+class RunResult:
+    """What one source gave: each detector's IoI detections (and per-frame scores, or None)."""
+    detections: list[list[Detection]]
+    frames: int = 0
+    person_frames: int = 0
+    scored: list[list[tuple[float, str, float]] | None] = field(default_factory=list)
+
+
+class Runner:
+    """One source, detectors in lockstep, sinks and hooks."""
+
+    def __init__(self, *, sinks: Sequence[EventSink] = (),
+                 before_frame: Callable[[float, Any, Any], None] | None = None,
+                 after_frame: Callable[[float, list[Any]], None] | None = None,
+                 on_error: Callable[[Exception, float], bool] | None = None) -> None:
+        self.sinks = list(sinks)
+        self.before_frame, self.after_frame, self.on_error = before_frame, after_frame, on_error
+
+    def run(self, source: FrameSource, detectors: Sequence[Any]) -> RunResult:
+        """Every frame of ``source`` through ``detectors`` (fresh ones: they keep state)."""
+        found: list[list[Detection]] = [[] for _ in detectors]
+        scored: list[list[tuple[float, str, float]] | None] = []
+        for d in detectors:
+            if hasattr(d, "record"):
+                d.record = []
+            scored.append(getattr(d, "record", None))
+        for sink in self.sinks:
+            sink.begin(source)
+        procs = [d.process for d in detectors]
+        first = procs[0]
+        rest = list(enumerate(procs))[1:]
+        sinks, before, after, on_error = self.sinks, self.before_frame, self.after_frame, self.on_error
+        hooked = before is not None or after is not None or on_error is not None
+        n = pf = 0
+        for t, persons, sounds in source:
+            n += 1
+            pf += len(persons)
+            if hooked:
+                if before is not None:
+                    before(t, persons, sounds)
+                try:
+                    events = first(t, persons, sounds)
+                except Exception as exc:
+                    if on_error is not None and on_error(exc, t):
+                        continue
+                    raise
+                if after is not None:
+                    after(t, events)
+            else:
+                events = first(t, persons, sounds)
+            if events:
+                found[0] += [Detection(e.person, e.t, e.path) for e in events
+                             if getattr(e, "detected", False)]
+                for sink in sinks:
+                    sink.write(t, events)
+            for k, proc in rest:
+                ev = proc(t, persons, sounds)
+                if ev:
+                    found[k] += [Detection(e.person, e.t, e.path) for e in ev
+                                 if getattr(e, "detected", False)]
+        for sink in sinks:
+            sink.end(source)
+        return RunResult(found, n, pf, scored)
