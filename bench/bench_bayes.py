@@ -20,12 +20,13 @@ import time
 from pathlib import Path
 
 from ioi_fsm import Program, load_spec
-from ioi_fsm.perception.bayes_detectors import FilteredDetector, JointDetector
-from ioi_fsm.perception.commands import compare_files
-from ioi_fsm.perception.detector import Detector
-from ioi_fsm.perception.evaluate import evaluate_files
-from ioi_fsm.perception.simulator import make_suite, write_suite
-from ioi_fsm.perception.trace import TraceReader
+from ioi_fsm.perception.detectors.detector import filtered_detector
+from ioi_fsm.perception.detectors.joint import JointDetector
+from ioi_fsm.perception.evaluation.evaluate import compare_files
+from ioi_fsm.perception.detectors.detector import Detector
+from ioi_fsm.perception.evaluation.evaluate import evaluate_files
+from ioi_fsm.perception.simulation.simulator import make_suite, write_suite
+from ioi_fsm.perception.io.trace import TraceReader
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -59,7 +60,7 @@ def main() -> int:
                         d.process(t, ps, ss)
             return go
         det = cpu(run(lambda: Detector(program)))
-        filt = cpu(run(lambda: FilteredDetector(program)))
+        filt = cpu(run(lambda: filtered_detector(program)))
         joint = cpu(run(lambda: JointDetector(program)))
         added = (filt - det) / pf * 1e6
         say(f"suite: {len(paths)} traces, {pf} person-frames")

@@ -23,9 +23,9 @@ import time
 from pathlib import Path
 
 from ioi_fsm import Program, load_spec
-from ioi_fsm.perception.detector import Detector
-from ioi_fsm.perception.evaluate import evaluate_files
-from ioi_fsm.perception.simulator import make_suite, write_suite
+from ioi_fsm.perception.detectors.detector import Detector
+from ioi_fsm.perception.evaluation.evaluate import evaluate_files
+from ioi_fsm.perception.simulation.simulator import make_suite, write_suite
 
 ROOT = Path(__file__).resolve().parent.parent
 TARGET = 500_000

@@ -4,8 +4,9 @@ read once) into event sinks, with hooks; what every command and the main job use
 Hooks (each optional): ``before_frame(t, persons, sounds)``, ``after_frame(t, events)`` (the
 first detector's events), ``on_error(exc, t) -> bool`` (an exception from a detector at frame
 ``t``: True skips the frame and goes on, False re-raises). Sinks get the first detector's
-events. A detector with a ``record`` attribute (the joint detector) has its per-frame scores
-recorded, for the frame-level AUROC.
+events. A detector that scores frames, for the frame-level AUROC, either has a ``record``
+attribute (set to a list, to which it appends (t, person, score) per person-frame: the joint
+detector) or a ``frame_scores()`` method (person -> score after each frame).
 """
 
 from __future__ import annotations
@@ -44,10 +45,16 @@ class Runner:
         """Every frame of ``source`` through ``detectors`` (fresh ones: they keep state)."""
         found: list[list[Detection]] = [[] for _ in detectors]
         scored: list[list[tuple[float, str, float]] | None] = []
+        scorers = []  # detectors with frame_scores() but no record: asked after every frame
         for d in detectors:
             if hasattr(d, "record"):
                 d.record = []
-            scored.append(getattr(d, "record", None))
+                scored.append(d.record)
+            elif hasattr(d, "frame_scores"):
+                scored.append([])
+                scorers.append((d.frame_scores, scored[-1]))
+            else:
+                scored.append(None)
         for sink in self.sinks:
             sink.begin(source)
         procs = [d.process for d in detectors]
@@ -82,6 +89,9 @@ class Runner:
                 if ev:
                     found[k] += [Detection(e.person, e.t, e.path) for e in ev
                                  if getattr(e, "detected", False)]
+            if scorers:
+                for scores, into in scorers:
+                    into.extend((t, pid, v) for pid, v in scores().items())
         for sink in sinks:
             sink.end(source)
         return RunResult(found, n, pf, scored)

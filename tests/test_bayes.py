@@ -15,25 +15,20 @@ from hypothesis import strategies as st
 
 from ioi_fsm import Event, Program, builtin_spec
 from ioi_fsm.cli import main
-from ioi_fsm.perception.bayes import (
-    DEFAULT_PARAMS,
-    CueFilter,
-    CueModel,
-    FilterParams,
-    JointFilter,
-    elapsed,
-    expm,
-    predict_belief,
-    update_belief,
-)
-from ioi_fsm.perception.bayes_detectors import FilteredDetector, JointDetector
-from ioi_fsm.perception.commands import DETECTORS, _make, compare_files, sweep
-from ioi_fsm.perception.cues import PerceptionConfig
-from ioi_fsm.perception.detector import Detector, Hearing, associate
-from ioi_fsm.perception.evaluate import evaluate_files
-from ioi_fsm.perception.fit import baum_welch, count_joint, fit_cue, raw_cues
-from ioi_fsm.perception.simulator import NOISE_LEVELS, make_session, make_suite, write_suite
-from ioi_fsm.perception.trace import Person, Sound, TraceReader, Truth
+from ioi_fsm.perception.decisions.bayes_filter import CueFilter, CueModel, elapsed, predict_belief, update_belief
+from ioi_fsm.perception.detectors.intent_model import JointFilter, expm
+from ioi_fsm.perception.detectors.params import DEFAULT_PARAMS, FilterParams
+from ioi_fsm.perception.detectors.detector import filtered_detector
+from ioi_fsm.perception.detectors.joint import JointDetector
+from ioi_fsm.perception.evaluation.evaluate import DETECTORS, compare_files, detector_maker, sweep
+from ioi_fsm.perception.frontend.config import PerceptionConfig
+from ioi_fsm.perception.detectors.detector import Detector
+from ioi_fsm.perception.frontend.association import Hearing, associate
+from ioi_fsm.perception.evaluation.evaluate import evaluate_files
+from ioi_fsm.perception.learning.fit import baum_welch, count_joint, fit_cue, raw_cues
+from ioi_fsm.perception.simulation.simulator import NOISE_LEVELS, make_session, make_suite, write_suite
+from ioi_fsm.perception.frame import Person, Sound, Truth
+from ioi_fsm.perception.io.trace import TraceReader
 
 FULL = builtin_spec("ioi")
 M = CueModel(dwell_on=2.0, dwell_off=5.0, hit=0.85, false_alarm=0.05)
@@ -143,7 +138,7 @@ def test_joint_filter_equals_brute_force(steps) -> None:
     t = 0.0
     for k, (gap, bits) in enumerate(steps):
         t += gap if k else 0.0
-        jf.step(t, bool(bits & 1), bool(bits & 2), bool(bits & 4))
+        jf.step(t, bits)
         assert sum(jf.b) == pytest.approx(1.0) and min(jf.b) >= 0
     post = [0.0, 0.0, 0.0]
     for path in itertools.product(range(3), repeat=len(steps)):
@@ -205,7 +200,7 @@ def test_params_file_round_trip_and_errors(tmp_path: Path) -> None:
 def test_filtered_detector_online_equals_offline_and_keeps_the_invariants(tmp_path: Path) -> None:
     session = make_session(9, sensors=NOISE_LEVELS["high"], per_type=1)
     path = write_suite(tmp_path, [session])[0]
-    det_a, det_b = FilteredDetector(FULL), FilteredDetector(FULL)
+    det_a, det_b = filtered_detector(FULL), filtered_detector(FULL)
     online = [(t, det_a.process(t, p, s)) for t, p, s in session.frames()]
     offline = list(det_b.run(TraceReader(path)))
     assert online == offline
@@ -294,8 +289,8 @@ def test_joint_fixed_point_shortcut_is_exact(runs, dt) -> None:
     for bits, n in runs:
         for _ in range(n):
             full._fixed = False
-            a = fast.step(k * dt, bool(bits & 1), bool(bits & 2), bool(bits & 4))
-            b = full.step(k * dt, bool(bits & 1), bool(bits & 2), bool(bits & 4))
+            a = fast.step(k * dt, bits)
+            b = full.step(k * dt, bits)
             assert a == b and fast.b == full.b
             k += 1
     assert fast.log_evidence == pytest.approx(full.log_evidence, rel=1e-12)
@@ -305,19 +300,20 @@ def test_filtered_detector_steady_tracks_equal_full_steps() -> None:
     """Skipping a track's three filters at their joint fixed point changes nothing: the
     events, decisions and beliefs equal a detector forced to step every filter."""
     session = make_session(4, sensors=NOISE_LEVELS["high"], per_type=1)
-    fast, full = FilteredDetector(FULL), FilteredDetector(FULL)
+    fast, full = filtered_detector(FULL), filtered_detector(FULL)
     skipped = 0
     for t, persons, sounds in session.frames():
-        skipped += sum(tr.steady for tr in fast._ftracks.values())
-        for tr in full._ftracks.values():
+        skipped += sum(tr.steady for tr in fast.decisions().values())
+        for tr in full.decisions().values():
             tr.steady = False
         assert fast.process(t, persons, sounds) == full.process(t, persons, sounds)
-        assert fast.beliefs() == full.beliefs()
+        assert {k: v.beliefs for k, v in fast.decisions().items()} == \
+            {k: v.beliefs for k, v in full.decisions().items()}
     assert skipped > 100  # the shortcut was there to take
-    for pid, tr in fast._ftracks.items():
-        other = full._ftracks[pid]
-        assert [c.log_evidence for c in (tr.h, tr.f, tr.s)] == pytest.approx(
-            [c.log_evidence for c in (other.h, other.f, other.s)], rel=1e-12)
+    for pid, tr in fast.decisions().items():
+        other = full.decisions()[pid]
+        assert [c.log_evidence for _, c in tr.filters] == pytest.approx(
+            [c.log_evidence for _, c in other.filters], rel=1e-12)
 
 
 def test_elapsed_rounds_to_whole_nanoseconds_and_time_only_goes_forward() -> None:
@@ -325,11 +321,11 @@ def test_elapsed_rounds_to_whole_nanoseconds_and_time_only_goes_forward() -> Non
     assert elapsed(1 / 30) != elapsed(1 / 30 + 2e-9) and elapsed(0.0) == 0.0
     cue, joint = CueFilter(M), JointFilter(DEFAULT_PARAMS.joint)
     cue.step(1.0, True)
-    joint.step(1.0, True, True, True)
+    joint.step(1.0, 7)
     with pytest.raises(ValueError, match="backwards"):
         cue.step(0.5, True)
     with pytest.raises(ValueError, match="backwards"):
-        joint.step(0.5, True, True, True)
+        joint.step(0.5, 7)
     assert cue.t == joint.t == 1.0  # nothing changed
 
 
@@ -341,7 +337,7 @@ def test_compare_in_lockstep_equals_each_detector_alone(tmp_path: Path) -> None:
     cfg = PerceptionConfig()
     together = compare_files(paths, FULL, cfg=cfg)
     program = Program(FULL)
-    alone = [{"detector": name, **evaluate_files(paths, _make(name, program, DEFAULT_PARAMS, cfg)).to_json()}
+    alone = [{"detector": name, **evaluate_files(paths, detector_maker(name, program, DEFAULT_PARAMS, cfg)).to_json()}
              for name in DETECTORS]
     assert together == alone
 
@@ -356,8 +352,9 @@ def test_shared_hearing_equals_eq1_for_every_detector() -> None:
         a.process(k * 0.1, [bob], [])
     sound, nobody = [Sound(azimuth_deg=0.0)], []  # one frame, the same lists for both
     for det, want in ((a, "bob"), (b, None), (a, "bob")):  # a: bob in a dropout; b never saw him
-        got = det._hear(3.0, det._tracks, nobody, sound)
-        assert got == associate(det._tracks, nobody, sound, 15.0, "dot")[1]
+        tracks = det.front.tracks
+        got = det.hearing(3.0, tracks, nobody, sound)[1]
+        assert got == associate(tracks, nobody, sound, 15.0, "dot")[1]
         assert (next(iter(got)) if got else None) == want
     with pytest.raises(ValueError, match="hearing"):
         Detector(FULL, hearing=Hearing(10.0, "dot"))

@@ -92,7 +92,7 @@ def _example_inputs(folder: Path) -> None:
 
     import numpy as np
 
-    from ioi_fsm.perception.ssl import PRESETS
+    from ioi_fsm.perception.audio.arrays import PRESETS
     rng = np.random.default_rng(0)
     x = (rng.standard_normal((7, 16000)) * 3000).astype("<i2")
     with wave.open(str(folder / "room.wav"), "wb") as w:

@@ -14,12 +14,16 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from ioi_fsm import Event, builtin_spec
-from ioi_fsm.perception.commands import paper_table
-from ioi_fsm.perception.cues import Debounce, PerceptionConfig, debounce, is_frontal, localize
-from ioi_fsm.perception.detector import Detector
-from ioi_fsm.perception.evaluate import Detection, auroc, label_frames, match, percentile
-from ioi_fsm.perception.simulator import NOISE_LEVELS, make_session, make_suite, write_suite
-from ioi_fsm.perception.trace import Person, Sound, TraceReader, Truth
+from ioi_fsm.perception.evaluation.paper_table import paper_table
+from ioi_fsm.perception.decisions.debounce import Debounce, debounce
+from ioi_fsm.perception.frontend.association import localize
+from ioi_fsm.perception.frontend.config import PerceptionConfig
+from ioi_fsm.perception.frontend.face import is_frontal
+from ioi_fsm.perception.detectors.detector import Detector
+from ioi_fsm.perception.evaluation.matching import Detection, auroc, label_frames, match, percentile
+from ioi_fsm.perception.simulation.simulator import NOISE_LEVELS, make_session, make_suite, write_suite
+from ioi_fsm.perception.frame import Person, Sound, Truth
+from ioi_fsm.perception.io.trace import TraceReader
 
 FULL, AV = builtin_spec("ioi"), builtin_spec("av_ioi")
 
@@ -314,7 +318,7 @@ def test_table1_finding_comes_out_of_the_simulation() -> None:
 
 def test_frame_level_auroc_for_a_detector_that_scores(tmp_path: Path) -> None:
     """A detector exposing frame_scores() gets a frame-level AUROC; ours exposes none."""
-    from ioi_fsm.perception.evaluate import evaluate_files
+    from ioi_fsm.perception.evaluation.evaluate import evaluate_files
 
     class Scoring(Detector):
         def frame_scores(self):  # a crude score: 1 when the robot-level machine says IoI

@@ -222,7 +222,8 @@ def test_missing_file_is_a_spec_error(tmp_path: Path) -> None:
     ([0.0, 1.0, 2.0, 2.5, 3.0, 4.0], "any t"), ([0.0], "t == 0"),
 ])
 def test_region_text(chosen: list[float], text: str) -> None:
-    from ioi_fsm.spec import _ranges, region_values
+    from ioi_fsm.spec.regions import region_values
+    from ioi_fsm.spec.stays import _ranges
     reps = region_values([2.0, 3.0])
     assert reps == (0.0, 1.0, 2.0, 2.5, 3.0, 4.0)
     assert _ranges("t", chosen, reps) == text

@@ -12,8 +12,10 @@ import numpy as np
 import pytest
 
 from ioi_fsm.cli import main
-from ioi_fsm.perception.ssl import PRESETS, Localizer, MicArray, SourceTracker, peaks
-from ioi_fsm.perception.trace import TraceReader
+from ioi_fsm.perception.audio.arrays import PRESETS, MicArray
+from ioi_fsm.perception.audio.localizer import Localizer, peaks
+from ioi_fsm.perception.audio.tracker import SourceTracker
+from ioi_fsm.perception.io.trace import TraceReader
 
 FS = 16000
 
@@ -71,7 +73,7 @@ def test_vectorised_music_equals_a_naive_loop() -> None:
     arr = PRESETS["respeaker4"]
     loc = Localizer(arr, method="music", azimuth_step_deg=10.0, sources=1)
     x = plane_waves(arr, [(70.0, 1.0)], 2048)
-    from ioi_fsm.perception.ssl import stft_block
+    from ioi_fsm.perception.audio.localizer import stft_block
     spec = stft_block(x, loc.nfft)[:, :, loc.bins]
     fast = loc.spectrum_stft(spec)[0]
     freqs = np.fft.rfftfreq(loc.nfft, 1 / FS)[loc.bins]
@@ -172,7 +174,7 @@ def test_ioi_ssl_refuses_a_wrong_file(tmp_path: Path, capsys) -> None:
 
 
 def test_speech_like_signal() -> None:
-    from ioi_fsm.perception.acoustics import speech, speech_like
+    from ioi_fsm.perception.simulation.rooms import speech, speech_like
     x = speech_like(2.0, FS, seed=3)
     assert x.shape == (2 * FS,) and np.abs(x).max() == pytest.approx(1.0)
     spec = np.abs(np.fft.rfft(x)) ** 2
@@ -188,7 +190,7 @@ def test_speech_like_signal() -> None:
 
 def test_room_recording_is_localized() -> None:
     pytest.importorskip("pyroomacoustics")
-    from ioi_fsm.perception.acoustics import room_recording, speech_like
+    from ioi_fsm.perception.simulation.rooms import room_recording, speech_like
     arr = PRESETS["kinect7"]
     sig = speech_like(1.5, FS, seed=0)
     x = room_recording(arr.xyz, [((1.2, 1.2, 0.3), sig)], fs=FS, rt60=0.3, snr_db=20)
@@ -222,7 +224,7 @@ def test_end_to_end_from_waveforms(tmp_path: Path, capsys) -> None:
     assert reader.truths and sum(1 for _t, _p, s in frames if s) > 50
     radio = [(s["start"], s["end"]) for s in reader.meta["scenes"] if s["type"] == "radio"]
     from ioi_fsm import Event, builtin_spec
-    from ioi_fsm.perception.detector import Detector
+    from ioi_fsm.perception.detectors.detector import Detector
     det = Detector(builtin_spec("ioi"))
     for t, ps, ss in frames:
         for e in det.process(t, ps, ss):
@@ -234,7 +236,7 @@ def test_wav_is_read_in_bounded_memory(tmp_path: Path) -> None:
     """A long recording is localized block by block: memory does not grow with the file."""
     import tracemalloc
 
-    from ioi_fsm.perception.ssl import locate_wav
+    from ioi_fsm.perception.audio.wav import locate_wav
     arr = PRESETS["respeaker4"]
     one = plane_waves(arr, [(30.0, 1.0)], FS * 2, seed=5)
     wav = tmp_path / "long.wav"

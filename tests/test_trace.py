@@ -9,7 +9,9 @@ from pathlib import Path
 import pytest
 
 from ioi_fsm.cli import main
-from ioi_fsm.perception.trace import Person, Sound, TraceError, TraceReader, TraceWriter, Truth
+from ioi_fsm.perception.errors import TraceError
+from ioi_fsm.perception.frame import Person, Sound, Truth
+from ioi_fsm.perception.io.trace import TraceReader, TraceWriter
 
 HAND_WRITTEN = """\
 {"format": "ioi-trace", "version": 1, "meta": {"room": "lab", "written": "by hand"}}

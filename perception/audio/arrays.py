@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import AudioError
+
 __all__ = ["MicArray", "PRESETS", "SPEED_OF_SOUND"]
 
 SPEED_OF_SOUND = 343.0
@@ -44,10 +46,10 @@ class MicArray:
             mics = data["mics"]
             pos = tuple((float(m[0]), float(m[1]), float(m[2]) if len(m) > 2 else 0.0) for m in mics)
         except (ValueError, KeyError, TypeError, IndexError) as exc:
-            raise ValueError(f"{path}: an array file is {{\"name\": ..., \"mics\": [[x, y, z], ...]}} "
+            raise AudioError(f"{path}: an array file is {{\"name\": ..., \"mics\": [[x, y, z], ...]}} "
                              f"in metres ({exc})") from None
         if len(pos) < 2 or not all(math.isfinite(v) for p in pos for v in p):
-            raise ValueError(f"{path}: at least two microphones with finite coordinates are needed")
+            raise AudioError(f"{path}: at least two microphones with finite coordinates are needed")
         return cls(str(data.get("name", Path(path).stem)), pos)
 
 

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..errors import SettingError
 from .arrays import SPEED_OF_SOUND, MicArray
 
 __all__ = ["Localizer", "METHODS", "peaks", "stft_block"]
@@ -40,7 +41,7 @@ def stft_block(x: np.ndarray, nfft: int) -> np.ndarray:
     hop = nfft // 2
     n_frames = 1 + (x.shape[1] - nfft) // hop
     if n_frames < 1:
-        raise ValueError(f"a block needs at least {nfft} samples, got {x.shape[1]}")
+        raise SettingError(f"a block needs at least {nfft} samples, got {x.shape[1]}")
     idx = np.arange(nfft)[None, :] + hop * np.arange(n_frames)[:, None]
     frames = x[:, idx] * np.hanning(nfft)[None, None, :]          # (channels, frames, nfft)
     out: np.ndarray = np.fft.rfft(frames, axis=2).transpose(1, 0, 2)  # (frames, channels, bins)
@@ -64,14 +65,14 @@ class Localizer:
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
-            raise ValueError(f"method must be one of {', '.join(METHODS)}, got {self.method!r}")
+            raise SettingError(f"method must be one of {', '.join(METHODS)}, got {self.method!r}")
         m = len(self.array.positions)
         if not 1 <= self.sources < m:
-            raise ValueError(f"sources must be between 1 and {m - 1} for {m} microphones")
+            raise SettingError(f"sources must be between 1 and {m - 1} for {m} microphones")
         freqs = np.fft.rfftfreq(self.nfft, 1.0 / self.fs)
         self.bins = np.flatnonzero((freqs >= self.band[0]) & (freqs <= self.band[1]))
         if self.bins.size == 0:
-            raise ValueError(f"no STFT bin in the band {self.band} Hz at fs={self.fs}, nfft={self.nfft}")
+            raise SettingError(f"no STFT bin in the band {self.band} Hz at fs={self.fs}, nfft={self.nfft}")
         f = freqs[self.bins]
         self.azimuths = np.arange(0.0, 360.0, self.azimuth_step_deg)
         az = np.radians(self.azimuths)
@@ -87,7 +88,7 @@ class Localizer:
     def spectrum(self, x: np.ndarray) -> np.ndarray:
         """The pseudo-spectrum of one block of samples (channels x samples): (elevations, azimuths)."""
         if x.ndim != 2 or x.shape[0] != len(self.array.positions):
-            raise ValueError(f"expected {len(self.array.positions)} channels, got {x.shape[0]}")
+            raise SettingError(f"expected {len(self.array.positions)} channels, got {x.shape[0]}")
         spec = stft_block(np.asarray(x, dtype=float), self.nfft)[:, :, self.bins]  # (B, M, F)
         out: np.ndarray = self.spectrum_stft(spec)
         return out

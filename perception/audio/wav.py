@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import AudioError
 from .localizer import Localizer, peaks
 from .tracker import SourceTracker
 
@@ -16,28 +17,28 @@ __all__ = ["read_wav_blocks", "locate_wav"]
 
 
 def _open_wav(path: str | Path) -> Any:
-    """The open ``wave`` reader of a 16- or 32-bit PCM WAV file; a ValueError names the file."""
+    """The open ``wave`` reader of a 16- or 32-bit PCM WAV file; an AudioError names the file."""
     try:
         wf = wave.open(str(path), "rb")  # noqa: SIM115 - the caller closes it
     except (OSError, EOFError, wave.Error) as exc:
         why = str(exc) or "it ends before its header does"
-        raise ValueError(f"{path}: not a readable WAV file ({why})") from None
+        raise AudioError(f"{path}: not a readable WAV file ({why})") from None
     width = wf.getsampwidth()
     if width not in (2, 4):
         wf.close()
-        raise ValueError(f"{path}: {8 * width}-bit samples; 16- and 32-bit PCM are supported")
+        raise AudioError(f"{path}: {8 * width}-bit samples; 16- and 32-bit PCM are supported")
     return wf
 
 
 def _check_wav(path: str | Path, localizer: Localizer) -> tuple[int, int]:
-    """(sample rate, channels) of a WAV file that ``localizer`` can read, or a ValueError that
+    """(sample rate, channels) of a WAV file that ``localizer`` can read, or an AudioError that
     names the file and the mismatch."""
     with _open_wav(path) as wf:
         rate, ch = wf.getframerate(), wf.getnchannels()
     if rate != localizer.fs:
-        raise ValueError(f"{path}: sample rate {rate} Hz, the localizer expects {localizer.fs} Hz")
+        raise AudioError(f"{path}: sample rate {rate} Hz, the localizer expects {localizer.fs} Hz")
     if ch != len(localizer.array.positions):
-        raise ValueError(f"{path}: {ch} channels, array {localizer.array.name} has "
+        raise AudioError(f"{path}: {ch} channels, array {localizer.array.name} has "
                          f"{len(localizer.array.positions)} microphones")
     return rate, ch
 
@@ -71,7 +72,7 @@ def locate_wav(path: str | Path, localizer: Localizer, tracker: SourceTracker, *
     (the array's azimuths turned by its mounting ``yaw_deg``), as ``ioi-trace`` sound dicts.
 
     The file is checked when this is called, not when the first block is read: a file the
-    localizer cannot read (not a WAV, another rate, another channel count) is a ValueError
+    localizer cannot read (not a WAV, another rate, another channel count) is an AudioError
     before the caller has written anything."""
     _check_wav(path, localizer)
     return _locate_blocks(path, localizer, tracker, block_frames, yaw_deg)

@@ -1,7 +1,8 @@
 """The decision layer's seam: a strategy turns each track's raw cues into the machine's inputs.
 
 A :class:`DecisionStrategy` is bound once to a detector's cue layout; the bound strategy
-makes one :class:`TrackDecision` per track. Per frame, the detector gives each track's
+makes one track (a ``frontend.tracks.Track`` subclass holding the decision state) per
+person id. Per frame, the detector gives each track's
 decision the raw cue bits of that frame (``seen``: the person is in view; a track out of
 view has no observation of its ``unobserved`` cues) and gets back the decided bits: 0 when
 the presence cue is decided off (the person is not given to the machine), otherwise the
@@ -21,21 +22,9 @@ from typing import Protocol
 
 from ..frontend.config import PerceptionConfig
 from ..frontend.cues import CueLayout
+from ..frontend.tracks import Track
 
-__all__ = ["TrackDecision", "DecisionStrategy"]
-
-
-class TrackDecision(Protocol):
-    """One track's decision state."""
-
-    def decide(self, t: float, dt: float | None, raw: int, seen: bool) -> int:
-        """The decided input bits at ``t`` (``dt``: seconds since the detector's last frame,
-        rounded by ``bayes_filter.elapsed``; None when the strategy needs no elapsed time)."""
-        ...
-
-    def present(self, t: float, last_seen: float) -> bool:
-        """Whether the track, out of view at ``t``, is still kept (the absence policy)."""
-        ...
+__all__ = ["DecisionStrategy"]
 
 
 class DecisionStrategy(Protocol):
@@ -43,7 +32,7 @@ class DecisionStrategy(Protocol):
 
     needs_dt: bool  # whether decide() uses dt (the detector computes it once per frame if so)
 
-    def bind(self, layout: CueLayout, config: PerceptionConfig) -> Callable[[], TrackDecision]:
+    def bind(self, layout: CueLayout, config: PerceptionConfig) -> Callable[[], Track]:
         """A maker of fresh per-track decisions for this layout (a SettingError or ParamsError
         when the strategy cannot decide one of its cues)."""
         ...

@@ -29,6 +29,7 @@ from typing import Any
 from ..errors import FrameError, ParamsError
 from ..frontend.config import PerceptionConfig
 from ..frontend.cues import CueLayout
+from ..frontend.tracks import Track
 
 __all__ = ["CueModel", "CueFilter", "BayesFiltered", "elapsed", "predict_belief", "update_belief",
            "FORGET_BELOW"]
@@ -170,7 +171,7 @@ class BayesFiltered:
         return lambda: _FilteredTrack(models, on, off, unobserved, presence)
 
 
-class _FilteredTrack:
+class _FilteredTrack(Track):
     """The filters of one track (presence first), and what its last step gave: the observation
     (``key``), the elapsed time, the decided bits, and whether every filter sits at a fixed
     point (``steady``: the same observation after the same dt changes nothing)."""
@@ -179,6 +180,7 @@ class _FilteredTrack:
 
     def __init__(self, models: tuple[tuple[int, CueModel], ...], on: float, off: float, unobserved: int,
                  presence: int) -> None:
+        super().__init__()
         self.filters = tuple((bit, CueFilter(m, on=on, off=off)) for bit, m in models)
         self.unobserved, self.presence = unobserved, presence
         self.steady, self.key, self.dt, self.bits, self.started = False, -1, None, 0, False
@@ -201,7 +203,7 @@ class _FilteredTrack:
         self.bits = out if out & self.presence else 0
         return self.bits
 
-    def present(self, t: float, last_seen: float) -> bool:
+    def present(self, t: float) -> bool:
         h = self.filters[0][1]
         return h.out or h.p >= FORGET_BELOW
 

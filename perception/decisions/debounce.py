@@ -10,6 +10,7 @@ from collections.abc import Callable
 
 from ..frontend.config import PerceptionConfig
 from ..frontend.cues import CueLayout
+from ..frontend.tracks import Track
 
 __all__ = ["debounce", "Debounce", "Debounced"]
 
@@ -65,16 +66,18 @@ class Debounced:
         return lambda: _DebouncedTrack(*spec)
 
 
-class _DebouncedTrack:
+class _DebouncedTrack(Track):
     """The debouncers of one track, on bit masks: ``out`` the decided bits, ``pending`` the cues
     whose raw value differs from their output (since ``since[i]``)."""
 
-    __slots__ = ("cues", "presence", "unobserved", "out", "pending", "since")
+    __slots__ = ("cues", "presence", "unobserved", "out", "pending", "since", "settled")
 
     def __init__(self, cues: tuple[tuple[int, float, float], ...], presence: int, unobserved: int) -> None:
+        super().__init__()
         self.cues, self.presence, self.unobserved = cues, presence, unobserved
         self.out = self.pending = 0
         self.since: list[float | None] = [None] * len(cues)
+        self.settled = False  # nothing pending: the same raw cues again give the same output
 
     def decide(self, t: float, dt: float | None, raw: int, seen: bool) -> int:
         out = self.out
@@ -102,7 +105,8 @@ class _DebouncedTrack:
             if not i and not out & bit:
                 break  # not present: the other cues wait
         self.out, self.pending = out, pending
+        self.settled = not pending
         return out if out & self.presence else 0
 
-    def present(self, t: float, last_seen: float) -> bool:
+    def present(self, t: float) -> bool:
         return bool(self.out & self.presence)

@@ -20,21 +20,19 @@ results are identical. No clock is read: the frame's ``t`` is the time.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Collection, Iterable, Iterator, Mapping, Sequence
 from typing import Any
 
 from ioi_fsm import Event, FocusEvent, Program, Robot, Spec
 
 from ..decisions.base import DecisionStrategy
-from ..decisions.bayes_filter import BayesFiltered, elapsed
+from ..decisions.bayes_filter import BayesFiltered
 from ..decisions.debounce import Debounced
-from ..errors import SettingError
 from ..frame import Person, Sound, check_frame
 from ..frontend.association import Association, Hearing
 from ..frontend.config import PerceptionConfig
 from ..frontend.cues import CueFactory, cue_layout
-from ..frontend.front_end import FrontEnd
+from ..frontend.front_end import FrontEnd, Pipeline
 
 __all__ = ["Detector", "filtered_detector"]
 
@@ -56,11 +54,16 @@ class Detector:
         self.layout = layout
         self.config = layout.config
         self.decision = decision or Debounced()
-        self._needs_dt = self.decision.needs_dt
         self.front = FrontEnd(layout, self.decision.bind(layout, layout.config))
         self.robot = Robot(program, path_priority=path_priority)
-        self._given = dict(layout.given)
-        self.t = -math.inf
+        # process(t, persons, sounds, *, end=(), given=None): one frame already validated
+        # (by check_frame, or read by a FrameSource); the front end's pipeline into the robot
+        self.process: Pipeline = self.front.pipeline(self.robot.step, timed=self.decision.needs_dt)
+
+    @property
+    def t(self) -> float:
+        """The time of the last frame (-inf before the first)."""
+        return self.front.t
 
     @property
     def tracks(self) -> Collection[str]:
@@ -79,8 +82,8 @@ class Detector:
         return speech.hearing if speech is not None else None
 
     def decisions(self) -> dict[str, Any]:
-        """Every track's decision state (``decisions``), e.g. ``.beliefs`` of the Bayes filters."""
-        return {pid: tr.state for pid, tr in self.front.tracks.items()}
+        """Every track (with its decision state, ``decisions``; e.g. the Bayes filters' ``beliefs``)."""
+        return dict(self.front.tracks)
 
     def step(self, t: float, persons: Sequence[Mapping[str, Any] | Person] = (),
              sounds: Sequence[Mapping[str, Any] | Sound] = (), *, end: Collection[str] = (),
@@ -93,46 +96,6 @@ class Detector:
         """
         t, ps, ss = check_frame({"t": t, "persons": list(persons), "sounds": list(sounds)}, self.t)
         return self.process(t, ps, ss, end=end, given=given)
-
-    def process(self, t: float, persons: Sequence[Person], sounds: Sequence[Sound], *,
-                end: Collection[str] = (), given: Mapping[str, Collection[str]] | None = None
-                ) -> list[Event | FocusEvent]:
-        """One frame already validated (by :func:`check_frame`, or read by a FrameSource)."""
-        front = self.front
-        table = front.tracks
-        dt = elapsed(t - self.t) if self._needs_dt and table else None
-        raw = front.observe(t, persons, sounds)
-        frame: dict[str, int] = {}
-        for pid, bits in raw.items():
-            out = table[pid].state.decide(t, dt, bits, True)
-            if out:
-                frame[pid] = out
-        if len(table) > len(raw):  # tracks out of view
-            absent = front.out_of_view(raw)
-            for pid, tr, bits in absent:
-                out = tr.state.decide(t, dt, bits, False)
-                if out:
-                    frame[pid] = out
-            table.forget_absent([(pid, tr) for pid, tr, _ in absent], t)
-        if end or given:
-            self._apply_given(frame, raw, end, given)
-        self.t = t
-        return self.robot.step(t, frame)
-
-    def _apply_given(self, frame: dict[str, int], here: Mapping[str, int], end: Collection[str],
-                     given: Mapping[str, Collection[str]] | None) -> None:
-        """The application's inputs (e), for the present people in view that they name."""
-        values = dict(given or {})
-        if end:
-            values["e"] = end
-        for name, ids in values.items():
-            bit = self._given.get(name)
-            if bit is None:
-                raise SettingError(f"the spec has no application-given input {name!r} "
-                                   f"(it has {sorted(self._given)})", field="given")
-            for pid in ids:
-                if pid in frame and pid in here:
-                    frame[pid] |= bit
 
     def run(self, frames: Iterable[tuple[float, Sequence[Person], Sequence[Sound]]]
             ) -> Iterator[tuple[float, list[Event | FocusEvent]]]:

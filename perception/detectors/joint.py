@@ -10,7 +10,6 @@ and it has been unseen for longer than ``forget_after`` seconds.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
@@ -18,12 +17,12 @@ from typing import Any
 
 from ioi_fsm import Program, Spec
 
-from ..decisions.bayes_filter import elapsed
-from ..frame import Person, Sound
+from ..frame import Person, Sound, check_frame
 from ..frontend.association import Association, Hearing
 from ..frontend.config import PerceptionConfig
 from ..frontend.cues import CueFactory, CueLayout, cue_layout
-from ..frontend.front_end import FrontEnd
+from ..frontend.front_end import FrontEnd, Pipeline
+from ..frontend.tracks import Track
 from .intent_model import JointFilter
 from .params import DEFAULT_PARAMS, FilterParams
 
@@ -49,26 +48,30 @@ class IntentDetection:
                 "p_initiating": self.p_initiating, "came_from": self.came_from, "cues": dict(self.cues)}
 
 
-class _IntentTrack:
-    """The intent filter of one track, and the absence policy's thresholds."""
+FIRED = 1 << 62  # in a decided value: the intent filter's detection switched on (with the raw bits)
+
+
+class _IntentTrack(Track):
+    """The intent filter of one track; its decision is ``raw | FIRED`` in the frame its
+    detection switches on, 0 otherwise; the absence policy's thresholds."""
     __slots__ = ("filter", "forget_idle", "forget_after", "started")
 
     def __init__(self, params: FilterParams, bits: Mapping[str, int], forget_idle: float,
                  forget_after: float) -> None:
+        super().__init__()
         self.filter = JointFilter(params.joint, on=params.joint_on, off=params.joint_off, bits=bits)
         self.forget_idle, self.forget_after = forget_idle, forget_after
         self.started = False
 
-    def advance(self, dt: float | None, bits: int) -> bool:
-        """One frame (the first: no prediction); True when the detection state switches on."""
+    def decide(self, t: float, dt: float | None, raw: int, seen: bool) -> int:
         jf = self.filter
         was = jf.out
-        if not self.started:
+        if not self.started:  # the first observation: no prediction
             dt, self.started = None, True
-        return jf.advance(dt, bits) and not was
+        return raw | FIRED if jf.advance(dt, raw) and not was else 0
 
-    def present(self, t: float, last_seen: float) -> bool:
-        return not (self.filter.b0 > self.forget_idle and t - last_seen > self.forget_after)
+    def present(self, t: float) -> bool:
+        return not (self.filter.b0 > self.forget_idle and t - self.last_seen > self.forget_after)
 
 
 class JointDetector:
@@ -88,8 +91,14 @@ class JointDetector:
         self._audio = sum(b for n, b in self._cue_bits if layout.extractors[n].kind == "frame")
         JointFilter(params.joint, bits=observed)  # the model must fit the cues: fail here, not per track
         self.front = FrontEnd(layout, lambda: _IntentTrack(params, observed, forget_idle, forget_after))
-        self.t = -math.inf
         self.record: list[tuple[float, str, float]] | None = None  # a list: (t, id, score) per person-frame
+        # process(t, persons, sounds, *, end=()): one validated frame; ``end`` has no effect
+        # (this detector has no machine, so no interaction to end)
+        self.process: Pipeline = self.front.pipeline(self._after, timed=True)
+
+    @property
+    def t(self) -> float:
+        return self.front.t
 
     @property
     def tracks(self) -> Collection[str]:
@@ -106,37 +115,23 @@ class JointDetector:
 
     def frame_scores(self) -> Mapping[str, float]:
         """P(initiating) of every person after the last frame."""
-        return {pid: tr.state.filter.b2 for pid, tr in self.front.tracks.items()}
+        return {pid: tr.filter.b2 for pid, tr in self.front.tracks.items()}  # type: ignore[attr-defined]
 
-    def process(self, t: float, persons: Sequence[Person], sounds: Sequence[Sound], *,
-                end: Collection[str] = ()) -> list[IntentDetection]:
-        """One validated frame. ``end`` is accepted like the other detectors' and has no
-        effect: this detector has no machine, so no interaction to end."""
-        del end
-        front = self.front
-        table = front.tracks
-        dt = elapsed(t - self.t) if table else None  # every filter stepped at the last frame
-        raw = front.observe(t, persons, sounds)
-        rec = self.record
-        out: list[IntentDetection] = []
-        for pid, bits in raw.items():
-            state = table[pid].state
-            if state.advance(dt, bits):
-                out.append(self._detection(pid, t, state.filter, bits))
-            if rec is not None:
-                rec.append((t, pid, state.filter.b2))
-        if len(table) > len(raw):
-            absent = front.out_of_view(raw)
-            for pid, tr, bits in absent:
-                if tr.state.advance(dt, bits):
-                    out.append(self._detection(pid, t, tr.state.filter, bits))
-            table.forget_absent([(pid, tr) for pid, tr, _ in absent], t)
-            if rec is not None:
-                rec += [(t, pid, tr.state.filter.b2) for pid, tr, _ in absent if pid in table]
-        self.t = t
-        return out
+    def step(self, t: float, persons: Sequence[Mapping[str, Any] | Person] = (),
+             sounds: Sequence[Mapping[str, Any] | Sound] = (), *, end: Collection[str] = ()
+             ) -> list[IntentDetection]:
+        """One frame as in ``ioi-trace``, validated first (a FrameError changes nothing)."""
+        t, ps, ss = check_frame({"t": t, "persons": list(persons), "sounds": list(sounds)}, self.t)
+        return self.process(t, ps, ss, end=end)
 
-    def _detection(self, pid: str, t: float, jf: JointFilter, bits: int) -> IntentDetection:
+    def _after(self, t: float, fired: dict[str, int]) -> list[IntentDetection]:
+        """The pipeline's last step: the detections of the frame, and the scores recorded."""
+        if self.record is not None:  # every track kept: those in view and those out of view
+            self.record += [(t, pid, tr.filter.b2) for pid, tr in self.front.tracks.items()]  # type: ignore[attr-defined]
+        return [self._detection(pid, t, bits) for pid, bits in fired.items()] if fired else []
+
+    def _detection(self, pid: str, t: float, bits: int) -> IntentDetection:
+        jf = self.front.tracks[pid].filter  # type: ignore[attr-defined]
         cues = MappingProxyType({n: bool(bits & b) for n, b in self._cue_bits})
         return IntentDetection(pid, t, "audio" if bits & self._audio else "vision", jf.b2,
                                "attending" if jf.b1 >= jf.b0 else "idle", cues)

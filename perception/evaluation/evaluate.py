@@ -8,6 +8,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from ..errors import SettingError
 from ..io.sinks import EventSink
 from ..io.sources import open_source
 from ..runner import Runner, RunResult
@@ -78,7 +79,7 @@ def detector_maker(name: str, program: Any, params: Any, cfg: Any) -> Callable[.
         return lambda hearing=None: filtered_detector(program, params=params, config=cfg, hearing=hearing)
     if name == "joint":
         return lambda hearing=None: JointDetector(program, params=params, config=cfg, hearing=hearing)
-    raise ValueError(f"unknown detector {name!r}; known: {', '.join(DETECTORS)}")
+    raise SettingError(f"unknown detector {name!r}; known: {', '.join(DETECTORS)}")
 
 
 def compare_files(paths: Sequence[str | Path], spec: Any, *, params: Any = None, cfg: Any = None,

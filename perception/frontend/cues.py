@@ -9,7 +9,8 @@ person; the *cue extractors* registered here compute them from a frame. Four kin
   observation of it (``absent = "unobserved"``: the decision layer holds or predicts it) or
   reads off (``absent = "off"``) - :class:`FrontalFace` (``f``);
 * ``frame``: the ids for which the cue holds in the whole frame, tracks out of view
-  included - :class:`Speech` (``s``: eq. (1) over the frame's sounds);
+  included - :class:`Speech` (``s``: eq. (1) over the frame's sounds; ``needs_sounds``: it is
+  not called for a frame without sounds);
 * ``given``: supplied by the application with each frame (``Detector.step(..., given=...)``),
   passed to the machine without a decision - :class:`EndOfInteraction` (``e``).
 
@@ -95,6 +96,7 @@ class Speech:
     kind: ClassVar[Kind] = "frame"
     absent: ClassVar[Literal["off", "unobserved"]] = "off"
     debounce: ClassVar[tuple[float, float]] = (0.15, 0.5)
+    needs_sounds: ClassVar[bool] = True  # nobody speaks in a frame without sounds: not called then
 
     __slots__ = ("hearing", "last_associations")
 
@@ -112,12 +114,8 @@ class Speech:
 
     def __call__(self, t: float, persons: Sequence[Person], sounds: Sequence[Sound],
                  tracks: Mapping[str, Any]) -> Collection[str]:
-        if sounds:
-            self.last_associations, speaking = self.hearing(t, tracks, persons, sounds)
-            return speaking
-        if self.last_associations:
-            self.last_associations = []
-        return ()
+        self.last_associations, speaking = self.hearing(t, tracks, persons, sounds)
+        return speaking
 
 
 class EndOfInteraction:

@@ -1,90 +1,142 @@
-"""The per-frame front end shared by every detector: track table, eq. (1), raw cues.
+"""The per-frame front end shared by every detector: track table, eq. (1), raw cues, decisions.
 
-For each validated frame (``t``, persons, sounds) it
+For each validated frame (``t``, persons, sounds) the pipeline that :meth:`FrontEnd.pipeline`
+builds
 
 1. computes the frame cues (speech: eq. (1) for every sound, over the people in view and
-   the tracks out of view at their last position);
-2. updates the track table (a new id begins a track whose decision state comes from the
-   detector's strategy; a seen one takes its new position and time);
-3. returns the raw cue bits of everyone in view (the presence bit always set), in the
-   frame's order; :meth:`FrontEnd.out_of_view` gives those of the tracks out of view
-   (presence off, the frame cues that name them, no person cue).
+   the tracks out of view at their last position; not called in a silent frame);
+2. updates the track table (a new id begins a track, made by the detector's decision
+   strategy; a seen one takes its new position and time);
+3. computes the raw cue bits of everyone in view (the presence bit always set) and has the
+   track decide them (``decisions``); a track at rest (``settled``) that sees the same raw
+   bits again keeps its decision without a call;
+4. does the same for the tracks out of view (presence off, the frame cues that name them,
+   no person cue), then applies the table's absence policy;
+5. sets the application-given inputs (e) of the people in view that the caller names, and
+   hands ``(t, decided bits by id)`` to the detector's ``after`` (the robot's
+   machines, or the intent detector's events), whose result it returns.
 
-What happens next (decisions, the machine, forgetting tracks) is the detector's.
+The pipeline is one closure with everything it reads bound once: it is the detector's
+per-frame hot path, so it takes no attribute lookups it can avoid.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Collection, Sequence
+import math
+from collections.abc import Callable, Collection, Mapping, Sequence
+from typing import Any
 
+from ..decisions.bayes_filter import elapsed
+from ..errors import SettingError
 from ..frame import Person, Sound
 from .association import Association
 from .cues import CueLayout
-from .tracks import Track, TrackState, TrackTable
+from .tracks import Track, TrackTable
 
-__all__ = ["FrontEnd"]
+__all__ = ["FrontEnd", "Pipeline"]
+
+# (t, persons, sounds, *, end=(), given=None) -> what ``after`` returns
+Pipeline = Callable[..., Any]
 
 
 class FrontEnd:
     """The front end of one detector (its own track table) over a cue layout."""
 
-    __slots__ = ("layout", "tracks", "new_state", "_presence", "_person", "_frame", "_frame_ids",
-                 "_speech")
-
-    def __init__(self, layout: CueLayout, new_state: Callable[[], TrackState]) -> None:
+    def __init__(self, layout: CueLayout, new_track: Callable[[], Track]) -> None:
         self.layout = layout
         self.tracks = TrackTable()
-        self.new_state = new_state
-        self._presence = layout.presence_bit
-        self._person = layout.person
-        self._frame = layout.frame
-        self._frame_ids: list[tuple[int, Collection[str]]] = []
+        self.new_track = new_track
+        self.t = -math.inf          # the time of the last frame
+        self.heard = False          # whether the last frame had sounds
         self._speech = layout.extractor("frame")
 
     @property
     def last_associations(self) -> list[Association]:
         """Where each sound of the last frame went (eq. 1)."""
-        return self._speech.last_associations if self._speech is not None else []
+        return self._speech.last_associations if self._speech is not None and self.heard else []
 
-    def observe(self, t: float, persons: Sequence[Person], sounds: Sequence[Sound]) -> dict[str, int]:
-        """Steps 1-3 for one frame: person id -> raw cue bits, for everyone in view."""
-        tracks = self.tracks
-        fids = self._frame_ids = [(bit, ids) for bit, x in self._frame
-                                  if (ids := x(t, persons, sounds, tracks))]
-        base = self._presence
-        person_cues = self._person
-        new = self.new_state
-        raw: dict[str, int] = {}
-        for p in persons:
-            pid = p.id
-            tr = tracks.get(pid)
-            if tr is None:
-                tracks[pid] = Track(new(), p.position, t)
+    def pipeline(self, after: Callable[[float, dict[str, int]], Any], *,
+                 timed: bool) -> Pipeline:
+        """The per-frame function (see the module's text); ``timed``: the decisions use the
+        elapsed time (computed once per frame, ``bayes_filter.elapsed``)."""
+        layout = self.layout
+        tracks, new = self.tracks, self.new_track
+        base = layout.presence_bit
+        # one person cue (the face, in the shipped specs) is called directly, more in a loop
+        # (bound __call__ methods: CPython calls them faster than the instances)
+        person = tuple((bit, x.__call__) for bit, x in layout.person)
+        one_bit, one = person[0] if len(person) == 1 else (0, None)
+        more = person if len(person) > 1 else ()
+        frame_cues = layout.frame
+        silent = any(not getattr(x, "needs_sounds", False) for _, x in frame_cues)
+        given_bits = dict(layout.given)
+        forget = tracks.forget_absent
+        front = self
+        no_ids: tuple[tuple[int, Collection[str]], ...] = ()
+
+        def run(t: float, persons: Sequence[Person], sounds: Sequence[Sound], *,
+                end: Collection[str] = (), given: Mapping[str, Collection[str]] | None = None) -> Any:
+            dt = elapsed(t - front.t) if timed and tracks else None
+            front.heard = bool(sounds)
+            if sounds or silent:  # step 1
+                fids: Any = []
+                for bit, x in frame_cues:
+                    ids = x(t, persons, sounds, tracks)
+                    if ids:
+                        fids.append((bit, ids))
             else:
+                fids = no_ids
+            out: dict[str, int] = {}
+            for p in persons:  # steps 2-3
+                pid = p.id
+                tr = tracks.get(pid)
+                if tr is None:
+                    tr = tracks[pid] = new()
                 tr.pos = p.position
                 tr.last_seen = t
-            bits = base
-            for bit, x in person_cues:
-                if x(p):
-                    bits |= bit
-            for bit, ids in fids:
-                if pid in ids:
-                    bits |= bit
-            raw[pid] = bits
-        return raw
+                bits = base | one_bit if one is not None and one(p) else base
+                if more:
+                    for bit, x in more:
+                        if x(p):
+                            bits |= bit
+                if fids:
+                    for bit, ids in fids:
+                        if pid in ids:
+                            bits |= bit
+                if bits == tr.raw and tr.settled:  # deciding the same raw cues again changes nothing
+                    d = tr.decided
+                else:
+                    d = tr.decided = tr.decide(t, dt, bits, True)
+                    tr.raw = bits
+                if d:
+                    out[pid] = d
+            if len(tracks) > len(persons):  # step 4: tracks out of view
+                here = {p.id for p in persons}
+                absent = [(pid, tr) for pid, tr in tracks.items() if pid not in here]
+                for pid, tr in absent:
+                    bits = 0
+                    for bit, ids in fids:
+                        if pid in ids:
+                            bits |= bit
+                    d = tr.decide(t, dt, bits, False)
+                    tr.raw = -1  # the next decision in view is made in full
+                    if d:
+                        out[pid] = d
+                forget(absent, t)
+            if end or given:  # step 5
+                values = dict(given or {})
+                if end:
+                    values["e"] = end
+                here = {p.id for p in persons}
+                for name, who in values.items():
+                    bit = given_bits.get(name)
+                    if bit is None:
+                        raise SettingError(f"the spec has no application-given input {name!r} "
+                                           f"(it has {sorted(given_bits)})", field="given")
+                    for pid in who:
+                        if pid in out and pid in here:
+                            out[pid] |= bit
+            front.t = t
+            return after(t, out)
 
-    def out_of_view(self, here: dict[str, int]) -> list[tuple[str, Track, int]]:
-        """(id, track, raw bits) of every track not in ``here`` (the ids in view), in table
-        order: presence off, the frame cues of the last :meth:`observe`."""
-        fids = self._frame_ids
-        out = []
-        for pid, tr in self.tracks.items():
-            if pid not in here:
-                bits = 0
-                for bit, ids in fids:
-                    if pid in ids:
-                        bits |= bit
-                out.append((pid, tr, bits))
-        return out
-
-
+        return run

@@ -3,51 +3,56 @@
 A *track* here is the detector's memory of one person id from the upstream tracker (the
 ids of ``Person.id``): the last position (a candidate for eq. (1) while the person is out
 of view), when it was last seen, and the per-track state of the detector's decision layer
-(debouncers, Bayes filters or an intent filter). Sound sources kept across audio blocks
-are ``audio.tracker``'s business, not this table's.
+(debouncers, Bayes filters or an intent filter: each a :class:`Track` subclass). Sound
+sources kept across audio blocks are ``audio.tracker``'s business, not this table's.
 
 Absence policy (one for every detector): a track out of view is kept, at its last
 position, for as long as its decision state says the person may still be there
-(:meth:`TrackState.present`), and forgotten at the first frame at which it does not.
+(:meth:`Track.present`), and forgotten at the first frame at which it does not.
 """
 
 from __future__ import annotations
 
-from typing import Protocol
+import math
 
-__all__ = ["Track", "TrackState", "TrackTable"]
-
-
-class TrackState(Protocol):
-    """The decision layer's state for one track (see ``decisions.base``)."""
-
-    def present(self, t: float, last_seen: float) -> bool:
-        """Whether a track out of view at ``t`` (last seen at ``last_seen``) is still kept."""
-        ...
+__all__ = ["Track", "TrackTable"]
 
 
 class Track:
-    """One person id: last position (m, robot frame), last time seen (s), decision state."""
+    """One person id: last position (m, robot frame), last time seen (s), and the raw cue
+    bits of its last decision in view with what that decision gave; subclasses (in
+    ``decisions``) add the decision state."""
 
-    __slots__ = ("pos", "last_seen", "state")
+    __slots__ = ("pos", "last_seen", "raw", "decided")
+    settled = False  # True promises: deciding the same raw bits in view again changes nothing
 
-    def __init__(self, state: TrackState, pos: tuple[float, float, float], t: float) -> None:
-        self.state = state
-        self.pos = pos
-        self.last_seen = t
+    def __init__(self) -> None:
+        self.pos: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self.last_seen = -math.inf
+        self.raw = -1
+        self.decided = 0
+
+    def decide(self, t: float, dt: float | None, raw: int, seen: bool) -> int:
+        """The decided input bits at ``t`` (0: not given to the machine); ``dt`` the seconds
+        since the detector's last frame (None when the strategy needs none), ``seen`` whether
+        the person is in view."""
+        raise NotImplementedError
+
+    def present(self, t: float) -> bool:
+        """Whether the track, out of view at ``t``, is still kept (the absence policy)."""
+        raise NotImplementedError
 
 
 class TrackTable(dict[str, Track]):
     """Tracks by person id, in the order they began (deterministic: eq. (1) breaks ties in
     this order). A dict, so that the per-frame code reads it at C speed."""
 
-    def out_of_view(self, here: dict[str, int] | set[str]) -> list[tuple[str, Track]]:
+    def out_of_view(self, here: set[str] | dict[str, int]) -> list[tuple[str, Track]]:
         """The tracks whose id is not in ``here`` (the ids in view), in table order."""
         return [(pid, tr) for pid, tr in self.items() if pid not in here]
 
     def forget_absent(self, absent: list[tuple[str, Track]], t: float) -> None:
-        """The absence policy, applied to tracks out of view at ``t``: forget those whose
-        state no longer holds them present."""
+        """The absence policy, applied to tracks out of view at ``t``."""
         for pid, tr in absent:
-            if not tr.state.present(t, tr.last_seen):
+            if not tr.present(t):
                 del self[pid]

@@ -26,6 +26,7 @@ from typing import Any
 from ..decisions.bayes_filter import CueModel
 from ..detectors.intent_model import JointModel
 from ..detectors.params import DEFAULT_PARAMS, FilterParams
+from ..errors import SettingError
 from ..frame import Person, Sound, Truth
 from ..frontend.association import associate
 from ..frontend.config import PerceptionConfig
@@ -90,7 +91,7 @@ def baum_welch(seqs: Sequence[Sequence[int]], *, starts: int = 4, iterations: in
         gamma_t(i) = alpha_t(i) beta_t(i),   xi_t(i, j) = alpha_t(i) A_ij B_j(z_t+1) beta_t+1(j) / c_t+1
     """
     if starts < 1 or iterations < 1:
-        raise ValueError(f"baum_welch: starts and iterations must be >= 1, got {starts} and {iterations}")
+        raise SettingError(f"baum_welch: starts and iterations must be >= 1, got {starts} and {iterations}")
     rng = random.Random(seed)
     best: tuple[list[list[float]], list[float], list[float], float] | None = None
     for _ in range(starts):
@@ -211,7 +212,7 @@ def fit_params(paths: Sequence[str | Path], *, config: PerceptionConfig | None =
                format: str | None = None) -> FilterParams:
     """Per-cue models by EM (unlabelled) and the joint model by counting (needs ground truth)."""
     if starts < 1 or max_frames < 1:
-        raise ValueError(f"fit: starts and max_frames must be >= 1, got {starts} and {max_frames}")
+        raise SettingError(f"fit: starts and max_frames must be >= 1, got {starts} and {max_frames}")
     tracks: dict[str, RawTrack] = {}
     truths: list[Truth] = []
     gaps: list[float] = []
@@ -223,7 +224,7 @@ def fit_params(paths: Sequence[str | Path], *, config: PerceptionConfig | None =
             gaps += [b - a for a, b in zip(tr.times[:50], tr.times[1:51])]
         truths += [Truth(f"{i}:{t.person}", t.start, t.end, t.kind) for t in reader.truths]
     if not tracks:
-        raise ValueError("no tracks in the traces given")
+        raise SettingError("no tracks in the traces given")
     frame_dt = sorted(gaps)[len(gaps) // 2] if gaps else 0.1
     cues = {}
     notes: dict[str, object] = {"frame_dt_s": frame_dt, "traces": len(paths), "tracks": len(tracks)}

@@ -42,6 +42,7 @@ from collections.abc import Iterator
 from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 
+from ..errors import SettingError
 from ..frame import Person, Sound, Truth
 from ..io.trace import TraceWriter
 
@@ -84,7 +85,7 @@ class SensorModel:
     def scaled(self, k: float) -> SensorModel:
         """Every noise parameter (all but the frame rate) times ``k``; probabilities capped at 0.95."""
         if not (math.isfinite(k) and k >= 0):
-            raise ValueError(f"a noise level must be a finite number >= 0, got {k}")
+            raise SettingError(f"a noise level must be a finite number >= 0, got {k}")
         changes: dict[str, float] = {}
         for f in fields(self):
             if f.name == "rate_hz":
@@ -241,7 +242,7 @@ class _Builder:
             end = t0 + pre + walk + r.uniform(2, 4)
             self.idle(a, t0 + pre + walk, end)
         else:
-            raise ValueError(f"unknown scene type {kind!r}")
+            raise SettingError(f"unknown scene type {kind!r}")
         if kind != "conversation":
             self.idle(b, t0, end)
         self.scenes.append((kind, t0, end, a))
