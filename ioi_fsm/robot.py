@@ -69,6 +69,13 @@ class Robot:
         self._first_seen: dict[str, float] = {}
         self._entered: dict[str, tuple[float, str | None]] = {}  # in goal: (time, path)
         self.focus: str | None = None
+        # The quiet shortcut: the last frame (a copy, when all its values are bit masks) and the
+        # earliest quiet time of the machines after it; the same frame again before then
+        # would take every machine's own quiet path (the engine's), fire nothing and release
+        # nobody, so it is skipped; the machines' times are brought up to date when read.
+        self._last: dict[str, Observation] | None = None
+        self._quiet = float("-inf")
+        self._lag = False
 
     # ----------------------------------------------------------------- views
 
@@ -78,7 +85,15 @@ class Robot:
         return {pid: m.state for pid, m in sorted(self._machines.items())}
 
     def machine(self, person: str) -> Machine:
+        if self._lag:
+            self._sync()
         return self._machines[person]
+
+    def _sync(self) -> None:
+        """Bring every machine's time up to the robot's (after quiet steps it skipped)."""
+        for m in self._machines.values():
+            m.t = self.t
+        self._lag = False
 
     def __len__(self) -> int:
         return len(self._machines)
@@ -101,6 +116,10 @@ class Robot:
             ok = False
         if not ok:
             check_time(t, self.t)
+        if t < self._quiet and frame == self._last:
+            self.t = t
+            self._lag = True
+            return []
         p = self.program
         machines = self._machines
         absent = p.absent_bits
@@ -128,6 +147,7 @@ class Robot:
                 if m.mode == initial and pid not in frame:
                     gone.append(pid)
         self.t = t
+        self._lag = False
         if gone:
             for pid in gone:
                 del machines[pid]
@@ -140,6 +160,11 @@ class Robot:
             winner = min(self._entered, key=self._priority)
             out.append(FocusEvent(t, winner, None, self._entered[winner][1]))
             self.focus = winner
+        if all(type(v) is int for v in frame.values()):
+            self._last = dict(frame)
+            self._quiet = min((m.quiet for m in machines.values()), default=float("inf"))
+        else:
+            self._last, self._quiet = None, float("-inf")
         return out
 
     def _sort(self) -> None:
@@ -162,6 +187,8 @@ class Robot:
     # ----------------------------------------------------------------- snapshots
 
     def snapshot(self) -> dict[str, Any]:
+        if self._lag:
+            self._sync()
         return {"format": "ioi-robot", "version": 1, "spec": self.program.spec.name,
                 "digest": self.program.spec.digest,
                 "t": None if self.t == float("-inf") else self.t, "focus": self.focus,

@@ -174,3 +174,28 @@ def test_quiet_fast_path_changes_nothing(which, segments, origin) -> None:
             full.quiet = -float("inf")
             assert fast.step(t, bits) == full.step(t, bits)
             assert fast.value() == full.value()
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.sampled_from(sorted(PROGRAMS)),
+       st.lists(st.tuples(st.sampled_from([0.0, 0.01, 0.1, 1 / 3, 0.7, 1.9999999, 2.0]),
+                          st.dictionaries(st.sampled_from(["a", "b", "c"]), inputs, max_size=3),
+                          st.integers(1, 40)), min_size=1, max_size=20),
+       st.floats(0, 2e9))
+def test_robot_quiet_shortcut_changes_nothing(which, segments, origin) -> None:
+    """The robot's shortcut (the same frame again before every machine's quiet time) gives
+    what stepping every machine gives: the same events, states, focus, machine times and
+    snapshots, against a robot forced to step fully."""
+    prog = PROGRAMS[which]
+    fast, full = Robot(prog), Robot(prog)
+    t = origin
+    skipped = 0
+    for gap, frame, n in segments:
+        for _ in range(n):
+            t += gap
+            full._quiet = -float("inf")
+            skipped += t < fast._quiet and frame == fast._last
+            assert fast.step(t, dict(frame)) == full.step(t, dict(frame))
+            assert (fast.persons, fast.focus, fast.state) == (full.persons, full.focus, full.state)
+        assert fast.snapshot() == full.snapshot()
+        assert all(fast.machine(p).t == full.machine(p).t == t for p in full.persons)

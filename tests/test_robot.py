@@ -122,3 +122,15 @@ def test_robot_time_must_not_go_backwards(ioi_program: Program) -> None:
     with pytest.raises(TimeWentBackwards, match="t=1.0 after t=2.0"):
         r.step(1.0, {"a": o("h")})
     assert r.persons == {"a": "monitoring"}
+
+
+def test_the_same_frame_again_is_skipped_until_a_timer_could_fire(ioi_program: Program) -> None:
+    """The quiet shortcut is taken (and the gaze timers still fire on time)."""
+    r = Robot(ioi_program)
+    bits = ioi_program.encode({"f": True, "h": True})
+    skipped, fired = 0, []
+    for k in range(41):
+        skipped += k > 0 and k / 10 < r._quiet and {"a": bits} == r._last
+        fired += [e.target for e in r.step(k / 10, {"a": bits}) if hasattr(e, "target")]
+    assert fired == ["visual_attention", "ioi"] and skipped > 30
+    assert r.machine("a").t == 4.0  # brought up to date when read
