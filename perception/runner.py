@@ -18,6 +18,7 @@ from typing import Any
 from .evaluation.matching import Detection
 from .io.sinks import EventSink
 from .io.sources import FrameSource
+from .specialize import own_code
 
 __all__ = ["Runner", "RunResult"]
 
@@ -29,6 +30,20 @@ class RunResult:
     frames: int = 0
     person_frames: int = 0
     scored: list[list[tuple[float, str, float]] | None] = field(default_factory=list)
+
+
+def _link(proc: Callable[..., Any], found: list[Detection], nxt: Callable[..., None] | None
+          ) -> Callable[..., None]:
+    """One follower detector in lockstep: step it, keep its detections, step the next. Each
+    link has its own code (``specialize.own_code``), so every call site in it stays
+    specialized for its one detector."""
+    def step(t: float, persons: Any, sounds: Any) -> None:
+        ev = proc(t, persons, sounds)
+        if ev:
+            found.extend([Detection(e.person, e.t, e.path) for e in ev if getattr(e, "detected", False)])
+        if nxt is not None:
+            nxt(t, persons, sounds)
+    return own_code(step)
 
 
 class Runner:
@@ -59,7 +74,9 @@ class Runner:
             sink.begin(source)
         procs = [d.process for d in detectors]
         first = procs[0]
-        rest = list(enumerate(procs))[1:]
+        rest = None  # the other detectors, chained: each step calls the next
+        for k in range(len(procs) - 1, 0, -1):
+            rest = _link(procs[k], found[k], rest)
         sinks, before, after, on_error = self.sinks, self.before_frame, self.after_frame, self.on_error
         hooked = before is not None or after is not None or on_error is not None
         n = pf = 0
@@ -84,11 +101,8 @@ class Runner:
                              if getattr(e, "detected", False)]
                 for sink in sinks:
                     sink.write(t, events)
-            for k, proc in rest:
-                ev = proc(t, persons, sounds)
-                if ev:
-                    found[k] += [Detection(e.person, e.t, e.path) for e in ev
-                                 if getattr(e, "detected", False)]
+            if rest is not None:
+                rest(t, persons, sounds)
             if scorers:
                 for scores, into in scorers:
                     into.extend((t, pid, v) for pid, v in scores().items())

@@ -31,8 +31,9 @@ class DecisionStrategy(Protocol):
     """A per-cue decision strategy."""
 
     needs_dt: bool  # whether decide() uses dt (the detector computes it once per frame if so)
+    counts: bool    # whether its tracks count the decisions the front end skips (Track.repeats)
 
-    def bind(self, layout: CueLayout, config: PerceptionConfig) -> Callable[[], Track]:
-        """A maker of fresh per-track decisions for this layout (a SettingError or ParamsError
+    def bind(self, layout: CueLayout, config: PerceptionConfig) -> Callable[[str], Track]:
+        """A maker of fresh tracks (given the person id) for this layout (a SettingError or ParamsError
         when the strategy cannot decide one of its cues)."""
         ...

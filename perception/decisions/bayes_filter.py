@@ -155,11 +155,12 @@ class BayesFiltered:
     with no observation (a face while out of view) is a predict-only step."""
 
     needs_dt = True
+    counts = True  # a skipped (settled) step still adds its evidence, later (Track.flush)
 
     def __init__(self, params: Any) -> None:
         self.params = params  # a detectors.params.FilterParams
 
-    def bind(self, layout: CueLayout, config: PerceptionConfig) -> Callable[[], _FilteredTrack]:
+    def bind(self, layout: CueLayout, config: PerceptionConfig) -> Callable[[str], _FilteredTrack]:
         params = self.params
         missing = [n for n in layout.decided if n not in params.cues]
         if missing:
@@ -168,7 +169,7 @@ class BayesFiltered:
                               source=params.source, field="cues")
         models = tuple((layout.bits[n], params.cues[n]) for n in layout.decided)
         on, off, unobserved, presence = params.on, params.off, layout.unobserved_absent, layout.presence_bit
-        return lambda: _FilteredTrack(models, on, off, unobserved, presence)
+        return lambda _pid: _FilteredTrack(models, on, off, unobserved, presence)
 
 
 class _FilteredTrack(Track):
@@ -176,7 +177,7 @@ class _FilteredTrack(Track):
     (``key``), the elapsed time, the decided bits, and whether every filter sits at a fixed
     point (``steady``: the same observation after the same dt changes nothing)."""
 
-    __slots__ = ("filters", "unobserved", "presence", "steady", "key", "dt", "bits", "started")
+    __slots__ = ("filters", "unobserved", "presence", "steady", "key", "dt", "bits", "started", "settled")
 
     def __init__(self, models: tuple[tuple[int, CueModel], ...], on: float, off: float, unobserved: int,
                  presence: int) -> None:
@@ -184,10 +185,13 @@ class _FilteredTrack(Track):
         self.filters = tuple((bit, CueFilter(m, on=on, off=off)) for bit, m in models)
         self.unobserved, self.presence = unobserved, presence
         self.steady, self.key, self.dt, self.bits, self.started = False, -1, None, 0, False
+        self.settled = False  # = steady: at rest, the front end may skip the same step (exact)
 
     def decide(self, t: float, dt: float | None, raw: int, seen: bool) -> int:
         if not self.started:  # the first observation: no prediction
             dt, self.started = None, True
+        if self.repeats:
+            self.flush()
         if self.steady and raw == self.key and dt == self.dt:  # a fixed point: the evidence only
             for _bit, f in self.filters:
                 f.log_evidence += f._flog
@@ -199,9 +203,19 @@ class _FilteredTrack(Track):
             if f.advance(dt, None if bit & skip else bool(raw & bit)):
                 out |= bit
             steady = steady and f._fixed
-        self.steady, self.key, self.dt = steady, raw, dt
+        self.steady = self.settled = steady
+        self.key, self.dt = raw, dt
         self.bits = out if out & self.presence else 0
         return self.bits
+
+    def flush(self) -> None:
+        """The evidence of the steps skipped at the fixed point, added one step at a time (the
+        same sums as stepping)."""
+        n, self.repeats = self.repeats, 0
+        for _bit, f in self.filters:
+            flog = f._flog
+            for _ in range(n):
+                f.log_evidence += flog
 
     def present(self, t: float) -> bool:
         h = self.filters[0][1]
@@ -211,3 +225,9 @@ class _FilteredTrack(Track):
     def beliefs(self) -> dict[int, float]:
         """P(cue) of each decided cue, by its bit."""
         return {bit: f.p for bit, f in self.filters}
+
+    @property
+    def cue_filters(self) -> dict[int, CueFilter]:
+        """The filter of each decided cue, by its bit, up to date (evidence included)."""
+        self.flush()
+        return dict(self.filters)

@@ -55,15 +55,16 @@ class Debounced:
     view) holds."""
 
     needs_dt = False
+    counts = False
 
-    def bind(self, layout: CueLayout, config: PerceptionConfig) -> Callable[[], _DebouncedTrack]:
+    def bind(self, layout: CueLayout, config: PerceptionConfig) -> Callable[[str], _DebouncedTrack]:
         cues = []
         for name in layout.decided:
             on_d, off_d = layout.extractors[name].debounce
             cues.append((layout.bits[name], getattr(config, f"{name}_on", on_d),
                          getattr(config, f"{name}_off", off_d)))
         spec = (tuple(cues), layout.presence_bit, layout.unobserved_absent)
-        return lambda: _DebouncedTrack(*spec)
+        return lambda _pid: _DebouncedTrack(*spec)
 
 
 class _DebouncedTrack(Track):

@@ -58,7 +58,8 @@ class Detector:
         self.robot = Robot(program, path_priority=path_priority)
         # process(t, persons, sounds, *, end=(), given=None): one frame already validated
         # (by check_frame, or read by a FrameSource); the front end's pipeline into the robot
-        self.process: Pipeline = self.front.pipeline(self.robot.step, timed=self.decision.needs_dt)
+        self.process: Pipeline = self.front.pipeline(self.robot.step, timed=self.decision.needs_dt,
+                                                     counts=self.decision.counts)
 
     @property
     def t(self) -> float:
@@ -83,6 +84,8 @@ class Detector:
 
     def decisions(self) -> dict[str, Any]:
         """Every track (with its decision state, ``decisions``; e.g. the Bayes filters' ``beliefs``)."""
+        for tr in self.front.tracks.values():
+            tr.flush()
         return dict(self.front.tracks)
 
     def step(self, t: float, persons: Sequence[Mapping[str, Any] | Person] = (),

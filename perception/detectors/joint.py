@@ -54,21 +54,39 @@ FIRED = 1 << 62  # in a decided value: the intent filter's detection switched on
 class _IntentTrack(Track):
     """The intent filter of one track; its decision is ``raw | FIRED`` in the frame its
     detection switches on, 0 otherwise; the absence policy's thresholds."""
-    __slots__ = ("filter", "forget_idle", "forget_after", "started")
+    __slots__ = ("filter", "forget_idle", "forget_after", "started", "settled", "pid", "box")
 
-    def __init__(self, params: FilterParams, bits: Mapping[str, int], forget_idle: float,
-                 forget_after: float) -> None:
+    def __init__(self, pid: str, box: list[Any], params: FilterParams, bits: Mapping[str, int],
+                 forget_idle: float, forget_after: float) -> None:
         super().__init__()
+        self.pid, self.box = pid, box  # box[0]: the detector's record (or None); box[1]: fired tracks
         self.filter = JointFilter(params.joint, on=params.joint_on, off=params.joint_off, bits=bits)
         self.forget_idle, self.forget_after = forget_idle, forget_after
         self.started = False
+        self.settled = False  # the filter at a fixed point and no detection now: may be skipped
 
     def decide(self, t: float, dt: float | None, raw: int, seen: bool) -> int:
         jf = self.filter
+        if self.repeats:
+            self.flush()
         was = jf.out
         if not self.started:  # the first observation: no prediction
             dt, self.started = None, True
-        return raw | FIRED if jf.advance(dt, raw) and not was else 0
+        fired = jf.advance(dt, raw) and not was
+        if fired:
+            self.box[1][self.pid] = self  # for the event, even if the track is forgotten now
+        rec = self.box[0]
+        if rec is None:
+            self.settled = jf._fixed and not fired
+        elif seen or self.present(t):  # a track about to be forgotten is not scored
+            rec.append((t, self.pid, jf.b2))
+        return raw | FIRED if fired else 0
+
+    def flush(self) -> None:
+        """The evidence of the steps skipped at the fixed point, one step at a time."""
+        jf, n, self.repeats = self.filter, self.repeats, 0
+        for _ in range(n):
+            jf.log_evidence += jf._flog
 
     def present(self, t: float) -> bool:
         return not (self.filter.b0 > self.forget_idle and t - self.last_seen > self.forget_after)
@@ -90,11 +108,26 @@ class JointDetector:
         self._cue_bits = tuple((n, layout.bits[n]) for n in layout.decided)
         self._audio = sum(b for n, b in self._cue_bits if layout.extractors[n].kind == "frame")
         JointFilter(params.joint, bits=observed)  # the model must fit the cues: fail here, not per track
-        self.front = FrontEnd(layout, lambda: _IntentTrack(params, observed, forget_idle, forget_after))
-        self.record: list[tuple[float, str, float]] | None = None  # a list: (t, id, score) per person-frame
-        # process(t, persons, sounds, *, end=()): one validated frame; ``end`` has no effect
-        # (this detector has no machine, so no interaction to end)
-        self.process: Pipeline = self.front.pipeline(self._after, timed=True)
+        box: list[Any] = [None, {}]  # the record and this frame's fired tracks, shared with the tracks
+        self._box = box
+        self.front = FrontEnd(layout, lambda pid: _IntentTrack(pid, box, params, observed, forget_idle,
+                                                               forget_after))
+        # process(t, persons, sounds, *, end=()): one validated frame (``end`` has no effect:
+        # this detector has no machine, so no interaction to end)
+        self.process: Pipeline = self.front.pipeline(self._after, timed=True, counts=True, always=False)
+
+    @property
+    def record(self) -> list[tuple[float, str, float]] | None:
+        """A list to which every frame appends (t, id, P(initiating)) for every track it keeps
+        (in view, then out of view), or None. Set it before the first frame."""
+        rec: list[tuple[float, str, float]] | None = self._box[0]
+        return rec
+
+    @record.setter
+    def record(self, value: list[tuple[float, str, float]] | None) -> None:
+        self._box[0] = value
+        for tr in self.front.tracks.values():
+            tr.settled = False  # type: ignore[misc]
 
     @property
     def t(self) -> float:
@@ -125,13 +158,15 @@ class JointDetector:
         return self.process(t, ps, ss, end=end)
 
     def _after(self, t: float, fired: dict[str, int]) -> list[IntentDetection]:
-        """The pipeline's last step: the detections of the frame, and the scores recorded."""
-        if self.record is not None:  # every track kept: those in view and those out of view
-            self.record += [(t, pid, tr.filter.b2) for pid, tr in self.front.tracks.items()]  # type: ignore[attr-defined]
-        return [self._detection(pid, t, bits) for pid, bits in fired.items()] if fired else []
+        """The pipeline's last step, for a frame in which some detection switched on."""
+        if not fired:
+            return []
+        tracks = self._box[1]
+        out = [self._detection(pid, t, tracks[pid].filter, bits) for pid, bits in fired.items()]
+        tracks.clear()
+        return out
 
-    def _detection(self, pid: str, t: float, bits: int) -> IntentDetection:
-        jf = self.front.tracks[pid].filter  # type: ignore[attr-defined]
+    def _detection(self, pid: str, t: float, jf: JointFilter, bits: int) -> IntentDetection:
         cues = MappingProxyType({n: bool(bits & b) for n, b in self._cue_bits})
         return IntentDetection(pid, t, "audio" if bits & self._audio else "vision", jf.b2,
                                "attending" if jf.b1 >= jf.b0 else "idle", cues)

@@ -29,6 +29,7 @@ from typing import Any
 from ..decisions.bayes_filter import elapsed
 from ..errors import SettingError
 from ..frame import Person, Sound
+from ..specialize import own_code
 from .association import Association
 from .cues import CueLayout
 from .tracks import Track, TrackTable
@@ -42,23 +43,26 @@ Pipeline = Callable[..., Any]
 class FrontEnd:
     """The front end of one detector (its own track table) over a cue layout."""
 
-    def __init__(self, layout: CueLayout, new_track: Callable[[], Track]) -> None:
+    def __init__(self, layout: CueLayout, new_track: Callable[[str], Track]) -> None:
         self.layout = layout
         self.tracks = TrackTable()
         self.new_track = new_track
         self.t = -math.inf          # the time of the last frame
-        self.heard = False          # whether the last frame had sounds
+        self.heard = -math.inf      # the time of the last frame with sounds
         self._speech = layout.extractor("frame")
 
     @property
     def last_associations(self) -> list[Association]:
         """Where each sound of the last frame went (eq. 1)."""
-        return self._speech.last_associations if self._speech is not None and self.heard else []
+        return self._speech.last_associations if self._speech is not None and self.heard == self.t else []
 
-    def pipeline(self, after: Callable[[float, dict[str, int]], Any], *,
-                 timed: bool) -> Pipeline:
+    def pipeline(self, after: Callable[[float, dict[str, int]], Any], *, timed: bool,
+                 counts: bool = False, always: bool = True) -> Pipeline:
         """The per-frame function (see the module's text); ``timed``: the decisions use the
-        elapsed time (computed once per frame, ``bayes_filter.elapsed``)."""
+        elapsed time (computed once per frame, ``bayes_filter.elapsed``); ``counts``: a
+        skipped decision is counted in the track's ``repeats``; ``always``: ``after`` is
+        called for every frame (otherwise only when some decision is not 0, and an empty
+        list is returned for the others)."""
         layout = self.layout
         tracks, new = self.tracks, self.new_track
         base = layout.presence_bit
@@ -73,11 +77,18 @@ class FrontEnd:
         forget = tracks.forget_absent
         front = self
         no_ids: tuple[tuple[int, Collection[str]], ...] = ()
+        last_dt: list[float | None] = [None]
 
         def run(t: float, persons: Sequence[Person], sounds: Sequence[Sound], *,
                 end: Collection[str] = (), given: Mapping[str, Collection[str]] | None = None) -> Any:
-            dt = elapsed(t - front.t) if timed and tracks else None
-            front.heard = bool(sounds)
+            if timed:
+                dt = elapsed(t - front.t) if tracks else None
+                same_dt = dt == last_dt[0]
+                last_dt[0] = dt
+            else:
+                dt, same_dt = None, True
+            if sounds:
+                front.heard = t
             if sounds or silent:  # step 1
                 fids: Any = []
                 for bit, x in frame_cues:
@@ -91,9 +102,8 @@ class FrontEnd:
                 pid = p.id
                 tr = tracks.get(pid)
                 if tr is None:
-                    tr = tracks[pid] = new()
+                    tr = tracks[pid] = new(pid)
                 tr.pos = p.position
-                tr.last_seen = t
                 bits = base | one_bit if one is not None and one(p) else base
                 if more:
                     for bit, x in more:
@@ -103,8 +113,10 @@ class FrontEnd:
                     for bit, ids in fids:
                         if pid in ids:
                             bits |= bit
-                if bits == tr.raw and tr.settled:  # deciding the same raw cues again changes nothing
+                if bits == tr.raw and tr.settled and same_dt:  # the same decision again
                     d = tr.decided
+                    if counts:
+                        tr.repeats += 1
                 else:
                     d = tr.decided = tr.decide(t, dt, bits, True)
                     tr.raw = bits
@@ -114,6 +126,8 @@ class FrontEnd:
                 here = {p.id for p in persons}
                 absent = [(pid, tr) for pid, tr in tracks.items() if pid not in here]
                 for pid, tr in absent:
+                    if tr.raw != -1:  # in view at the last frame: last seen then
+                        tr.last_seen = front.t
                     bits = 0
                     for bit, ids in fids:
                         if pid in ids:
@@ -137,6 +151,6 @@ class FrontEnd:
                         if pid in out and pid in here:
                             out[pid] |= bit
             front.t = t
-            return after(t, out)
+            return after(t, out) if out or always else []
 
-        return run
+        return own_code(run)  # specialized for this detector's kind (see ..specialize)

@@ -23,14 +23,17 @@ class Track:
     bits of its last decision in view with what that decision gave; subclasses (in
     ``decisions``) add the decision state."""
 
-    __slots__ = ("pos", "last_seen", "raw", "decided")
-    settled = False  # True promises: deciding the same raw bits in view again changes nothing
+    __slots__ = ("pos", "last_seen", "raw", "decided", "repeats")
+    # True promises: deciding the same raw bits in view again, after the same elapsed time,
+    # changes nothing but what ``repeats`` counts (the front end then skips the call)
+    settled = False
 
     def __init__(self) -> None:
         self.pos: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self.last_seen = -math.inf
         self.raw = -1
         self.decided = 0
+        self.repeats = 0   # decisions skipped since the last one made (see ``settled``)
 
     def decide(self, t: float, dt: float | None, raw: int, seen: bool) -> int:
         """The decided input bits at ``t`` (0: not given to the machine); ``dt`` the seconds
@@ -41,6 +44,10 @@ class Track:
     def present(self, t: float) -> bool:
         """Whether the track, out of view at ``t``, is still kept (the absence policy)."""
         raise NotImplementedError
+
+    def flush(self) -> None:
+        """Bring the state up to date with the skipped decisions (``repeats``): for states
+        that count something per step (a filter's evidence). Called before it is read."""
 
 
 class TrackTable(dict[str, Track]):
