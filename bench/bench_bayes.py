@@ -20,13 +20,11 @@ import time
 from pathlib import Path
 
 from ioi_fsm import Program, load_spec
-from ioi_fsm.perception.detectors.detector import filtered_detector
+from ioi_fsm.perception.detectors.detector import Detector, filtered_detector
 from ioi_fsm.perception.detectors.joint import JointDetector
-from ioi_fsm.perception.evaluation.evaluate import compare_files
-from ioi_fsm.perception.detectors.detector import Detector
-from ioi_fsm.perception.evaluation.evaluate import evaluate_files
-from ioi_fsm.perception.simulation.simulator import make_suite, write_suite
+from ioi_fsm.perception.evaluation.evaluate import compare_files, evaluate_files
 from ioi_fsm.perception.io.trace import TraceReader
+from ioi_fsm.perception.simulation.simulator import make_suite, write_suite
 
 ROOT = Path(__file__).resolve().parent.parent
 

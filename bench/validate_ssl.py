@@ -29,9 +29,9 @@ import time
 
 import numpy as np
 
-from ioi_fsm.perception.simulation.rooms import room_recording, speech
 from ioi_fsm.perception.audio.arrays import PRESETS
 from ioi_fsm.perception.audio.localizer import Localizer, peaks, stft_block
+from ioi_fsm.perception.simulation.rooms import room_recording, speech
 
 FS, NFFT, BLOCK = 16000, 512, 16
 DEFAULT = "normmusic"  # the default method of `ioi ssl`

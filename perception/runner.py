@@ -60,14 +60,16 @@ class Runner:
         """Every frame of ``source`` through ``detectors`` (fresh ones: they keep state)."""
         found: list[list[Detection]] = [[] for _ in detectors]
         scored: list[list[tuple[float, str, float]] | None] = []
-        scorers = []  # detectors with frame_scores() but no record: asked after every frame
+        # detectors with frame_scores() but no record: asked after every frame
+        scorers: list[tuple[Callable[[], Any], list[tuple[float, str, float]]]] = []
         for d in detectors:
             if hasattr(d, "record"):
                 d.record = []
                 scored.append(d.record)
             elif hasattr(d, "frame_scores"):
-                scored.append([])
-                scorers.append((d.frame_scores, scored[-1]))
+                into: list[tuple[float, str, float]] = []
+                scored.append(into)
+                scorers.append((d.frame_scores, into))
             else:
                 scored.append(None)
         for sink in self.sinks:

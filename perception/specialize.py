@@ -20,8 +20,8 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 def own_code(fn: F) -> F:
     """``fn`` with a private copy of its code (same globals, defaults and closure)."""
-    f = fn  # a Python function
-    copy = types.FunctionType(f.__code__.replace(), f.__globals__, f.__name__,  # type: ignore[attr-defined]
-                              f.__defaults__, f.__closure__)  # type: ignore[attr-defined]
-    copy.__kwdefaults__ = f.__kwdefaults__  # type: ignore[attr-defined]
-    return copy  # type: ignore[return-value]
+    f: Any = fn  # a Python function
+    copy = types.FunctionType(f.__code__.replace(), f.__globals__, f.__name__, f.__defaults__, f.__closure__)
+    copy.__kwdefaults__ = f.__kwdefaults__
+    result: F = copy  # type: ignore[assignment]
+    return result

@@ -15,20 +15,30 @@ from hypothesis import strategies as st
 
 from ioi_fsm import Event, Program, builtin_spec
 from ioi_fsm.cli import main
-from ioi_fsm.perception.decisions.bayes_filter import CueFilter, CueModel, elapsed, predict_belief, update_belief
+from ioi_fsm.perception.decisions.bayes_filter import (
+    CueFilter,
+    CueModel,
+    elapsed,
+    predict_belief,
+    update_belief,
+)
+from ioi_fsm.perception.detectors.detector import Detector, filtered_detector
 from ioi_fsm.perception.detectors.intent_model import JointFilter, expm
-from ioi_fsm.perception.detectors.params import DEFAULT_PARAMS, FilterParams
-from ioi_fsm.perception.detectors.detector import filtered_detector
 from ioi_fsm.perception.detectors.joint import JointDetector
-from ioi_fsm.perception.evaluation.evaluate import DETECTORS, compare_files, detector_maker, sweep
-from ioi_fsm.perception.frontend.config import PerceptionConfig
-from ioi_fsm.perception.detectors.detector import Detector
+from ioi_fsm.perception.detectors.params import DEFAULT_PARAMS, FilterParams
+from ioi_fsm.perception.evaluation.evaluate import (
+    DETECTORS,
+    compare_files,
+    detector_maker,
+    evaluate_files,
+    sweep,
+)
+from ioi_fsm.perception.frame import Person, Sound, Truth
 from ioi_fsm.perception.frontend.association import Hearing, associate
-from ioi_fsm.perception.evaluation.evaluate import evaluate_files
+from ioi_fsm.perception.frontend.config import PerceptionConfig
+from ioi_fsm.perception.io.trace import TraceReader
 from ioi_fsm.perception.learning.fit import baum_welch, count_joint, fit_cue, raw_cues
 from ioi_fsm.perception.simulation.simulator import NOISE_LEVELS, make_session, make_suite, write_suite
-from ioi_fsm.perception.frame import Person, Sound, Truth
-from ioi_fsm.perception.io.trace import TraceReader
 
 FULL = builtin_spec("ioi")
 M = CueModel(dwell_on=2.0, dwell_off=5.0, hit=0.85, false_alarm=0.05)
@@ -337,7 +347,8 @@ def test_compare_in_lockstep_equals_each_detector_alone(tmp_path: Path) -> None:
     cfg = PerceptionConfig()
     together = compare_files(paths, FULL, cfg=cfg)
     program = Program(FULL)
-    alone = [{"detector": name, **evaluate_files(paths, detector_maker(name, program, DEFAULT_PARAMS, cfg)).to_json()}
+    alone = [{"detector": name,
+              **evaluate_files(paths, detector_maker(name, program, DEFAULT_PARAMS, cfg)).to_json()}
              for name in DETECTORS]
     assert together == alone
 

@@ -14,16 +14,16 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from ioi_fsm import Event, builtin_spec
-from ioi_fsm.perception.evaluation.paper_table import paper_table
 from ioi_fsm.perception.decisions.debounce import Debounce, debounce
+from ioi_fsm.perception.detectors.detector import Detector
+from ioi_fsm.perception.evaluation.matching import Detection, auroc, label_frames, match, percentile
+from ioi_fsm.perception.evaluation.paper_table import paper_table
+from ioi_fsm.perception.frame import Person, Sound, Truth
 from ioi_fsm.perception.frontend.association import localize
 from ioi_fsm.perception.frontend.config import PerceptionConfig
 from ioi_fsm.perception.frontend.face import is_frontal
-from ioi_fsm.perception.detectors.detector import Detector
-from ioi_fsm.perception.evaluation.matching import Detection, auroc, label_frames, match, percentile
-from ioi_fsm.perception.simulation.simulator import NOISE_LEVELS, make_session, make_suite, write_suite
-from ioi_fsm.perception.frame import Person, Sound, Truth
 from ioi_fsm.perception.io.trace import TraceReader
+from ioi_fsm.perception.simulation.simulator import NOISE_LEVELS, make_session, make_suite, write_suite
 
 FULL, AV = builtin_spec("ioi"), builtin_spec("av_ioi")
 

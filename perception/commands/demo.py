@@ -41,37 +41,39 @@ def main_job(args: argparse.Namespace, spec: Any) -> int:
     """Simulate a domestic scene, run the detector on it, print IoI events as they happen,
     and end with the evaluation."""
     from ..detectors.detector import Detector
-    from ..evaluation.matching import Detection, Scores, match
-    from ..simulation.simulator import NOISE_LEVELS, make_session
+    from ..evaluation.matching import Scores, match
+    from ..io.sinks import ConsoleSink
+    from ..runner import Runner
+    from ..simulation.simulator import NOISE_LEVELS, SessionSource, make_session
 
     session = make_session(args.seed, sensors=NOISE_LEVELS[args.noise], per_type=args.per_type)
-    det = Detector(spec)
     show = progress(sys.stderr.isatty())
     print(f"IoI detection on a simulated living room: {len(session.scenes)} scenes, "
           f"{session.duration / 60:.1f} min at {session.sensors.rate_hz:g} Hz, two people, noise "
           f"'{args.noise}', seed {args.seed}; spec {spec.name} ({spec.source})")
     scenes = iter(session.scenes)
-    next_scene = next(scenes, None)
-    detections: list[Detection] = []
-    person_frames = 0
-    for t, persons, sounds in session.frames():
-        person_frames += len(persons)
-        while next_scene is not None and next_scene[1] <= t:
+    next_scene = [next(scenes, None)]
+
+    def announce(t: float, _persons: Any, _sounds: Any) -> None:  # before each frame
+        while next_scene[0] is not None and next_scene[0][1] <= t:
             show("")
-            print(f"{t:7.1f} s  scene: {next_scene[0]}")
-            next_scene = next(scenes, None)
-        for e in det.process(t, persons, sounds):
-            if isinstance(e, Event) and e.detected:
-                detections.append(Detection(e.person, e.t, e.path))
-                assert session.truths is not None
-                hit = next((tr for tr in session.truths if tr.person == e.person
-                            and tr.start <= e.t <= tr.end + args.tolerance), None)
-                verdict = (f"inside a {hit.kind} interval from {hit.start:.1f} s" if hit
-                           else "no ground-truth interval: a false alarm")
-                show("")
-                print(f"{t:7.1f} s  IoI  person {e.person} ({e.path} path) - {verdict}")
+            print(f"{t:7.1f} s  scene: {next_scene[0][0]}")
+            next_scene[0] = next(scenes, None)
+
+    def tick(t: float, _events: Any) -> None:  # after each frame
         if int(t * 10) % 50 == 0:
             show(f"  {t:6.1f} / {session.duration:.0f} s simulated")
+
+    def verdict(e: Any) -> str:  # the truths so far are filled in as the frames are rendered
+        hit = next((tr for tr in session.truths or [] if tr.person == e.person
+                    and tr.start <= e.t <= tr.end + args.tolerance), None)
+        return (f"inside a {hit.kind} interval from {hit.start:.1f} s" if hit
+                else "no ground-truth interval: a false alarm")
+
+    runner = Runner(sinks=[ConsoleSink(describe=verdict, before=lambda: show(""))],
+                    before_frame=announce, after_frame=tick)
+    result = runner.run(SessionSource(session), [Detector(spec)])
+    detections, person_frames = result.detections[0], result.person_frames
     show("")
     assert session.truths is not None
     scores = Scores()

@@ -184,7 +184,8 @@ class _FilteredTrack(Track):
         super().__init__()
         self.filters = tuple((bit, CueFilter(m, on=on, off=off)) for bit, m in models)
         self.unobserved, self.presence = unobserved, presence
-        self.steady, self.key, self.dt, self.bits, self.started = False, -1, None, 0, False
+        self.steady, self.key, self.bits, self.started = False, -1, 0, False
+        self.dt: float | None = None
         self.settled = False  # = steady: at rest, the front end may skip the same step (exact)
 
     def decide(self, t: float, dt: float | None, raw: int, seen: bool) -> int:

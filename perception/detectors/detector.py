@@ -98,7 +98,8 @@ class Detector:
         spec's input e); ``given``: the ids for which each application-given input holds.
         """
         t, ps, ss = check_frame({"t": t, "persons": list(persons), "sounds": list(sounds)}, self.t)
-        return self.process(t, ps, ss, end=end, given=given)
+        events: list[Event | FocusEvent] = self.process(t, ps, ss, end=end, given=given)
+        return events
 
     def run(self, frames: Iterable[tuple[float, Sequence[Person], Sequence[Sound]]]
             ) -> Iterator[tuple[float, list[Event | FocusEvent]]]:

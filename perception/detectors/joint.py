@@ -155,7 +155,8 @@ class JointDetector:
              ) -> list[IntentDetection]:
         """One frame as in ``ioi-trace``, validated first (a FrameError changes nothing)."""
         t, ps, ss = check_frame({"t": t, "persons": list(persons), "sounds": list(sounds)}, self.t)
-        return self.process(t, ps, ss, end=end)
+        events: list[IntentDetection] = self.process(t, ps, ss, end=end)
+        return events
 
     def _after(self, t: float, fired: dict[str, int]) -> list[IntentDetection]:
         """The pipeline's last step, for a frame in which some detection switched on."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import tempfile
 from typing import Any
 
@@ -32,7 +33,8 @@ def paper_table(*, seed: int = 1, sessions: int = 10, per_type: int = 2, noise: 
         paths = write_suite(tmp, suite, noise=noise)
         for name, spec in specs.items():
             program = Program(spec)
-            scores = evaluate_files(paths, lambda p=program: Detector(p, config=cfg), tolerance=tolerance)
+            make = functools.partial(Detector, program, config=cfg)
+            scores = evaluate_files(paths, make, tolerance=tolerance)
             rows[name] = scores.to_json()
     kinds: dict[str, int] = {}
     for s in suite:

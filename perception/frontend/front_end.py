@@ -143,13 +143,13 @@ class FrontEnd:
                     values["e"] = end
                 here = {p.id for p in persons}
                 for name, who in values.items():
-                    bit = given_bits.get(name)
-                    if bit is None:
+                    gbit = given_bits.get(name)
+                    if gbit is None:
                         raise SettingError(f"the spec has no application-given input {name!r} "
                                            f"(it has {sorted(given_bits)})", field="given")
                     for pid in who:
                         if pid in out and pid in here:
-                            out[pid] |= bit
+                            out[pid] |= gbit
             front.t = t
             return after(t, out) if out or always else []
 

@@ -9,7 +9,7 @@ from typing import IO, Any, Protocol
 
 from .events import EventLog
 
-__all__ = ["EventSink", "EventLogSink"]
+__all__ = ["EventSink", "EventLogSink", "ConsoleSink"]
 
 
 class EventSink(Protocol):
@@ -46,3 +46,31 @@ class EventLogSink:
 
     def close(self) -> None:
         self.log.close()
+
+
+class ConsoleSink:
+    """Each IoI detection as a line as it happens: ``  12.3 s  IoI  person p1 (vision path)``,
+    with `` - `` and ``describe(event)`` when given (e.g. the ground truth's verdict);
+    ``before`` is called before each line (to clear a progress display)."""
+
+    def __init__(self, stream: IO[str] | None = None, *, describe: Any = None, before: Any = None) -> None:
+        self.stream, self.describe, self.before = stream, describe, before
+
+    def begin(self, source: Any) -> None:
+        pass
+
+    def write(self, t: float, events: Sequence[Any]) -> None:
+        import sys
+        out = self.stream if self.stream is not None else sys.stdout
+        for e in events:
+            if getattr(e, "detected", False):
+                if self.before is not None:
+                    self.before()
+                extra = f" - {self.describe(e)}" if self.describe is not None else ""
+                print(f"{t:7.1f} s  IoI  person {e.person} ({e.path} path){extra}", file=out)
+
+    def end(self, source: Any) -> None:
+        pass
+
+    def close(self) -> None:
+        pass

@@ -16,6 +16,7 @@ what the detector will see.
 
 from __future__ import annotations
 
+import functools
 import math
 import random
 from collections.abc import Iterable, Sequence
@@ -23,14 +24,17 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from ioi_fsm import Program, builtin_spec
+
 from ..decisions.bayes_filter import CueModel
 from ..detectors.intent_model import JointModel
 from ..detectors.params import DEFAULT_PARAMS, FilterParams
 from ..errors import SettingError
 from ..frame import Person, Sound, Truth
-from ..frontend.association import associate
 from ..frontend.config import PerceptionConfig
-from ..frontend.face import is_frontal
+from ..frontend.cues import cue_layout
+from ..frontend.front_end import FrontEnd
+from ..frontend.tracks import Track
 from ..io.sources import open_source
 
 __all__ = ["raw_cues", "baum_welch", "fit_cue", "count_joint", "fit_params", "RawTrack"]
@@ -38,47 +42,58 @@ __all__ = ["raw_cues", "baum_welch", "fit_cue", "count_joint", "fit_params", "Ra
 
 @dataclass
 class RawTrack:
-    """One track's raw cues per frame (s, f, h as 0/1) and frame times."""
+    """One track's raw cues per frame (0/1 per cue name, the spec's inputs) and frame times."""
     times: list[float]
-    s: list[int]
-    f: list[int]
-    h: list[int]
+    cues: dict[str, list[int]]
+
+
+# A raw track is kept while frames keep coming: recorded (h = 0 while out of view) until a
+# gap of this many seconds between two of its frames.
+RAW_GAP_S = 5.0
+
+
+class _Recorder(Track):
+    """The decision layer of ``raw_cues``: it decides nothing, it records the raw cues."""
+    __slots__ = ("times", "seqs", "last")
+
+    def __init__(self, bits: Sequence[tuple[list[int], int]]) -> None:
+        super().__init__()
+        self.times: list[float] = []
+        self.seqs = bits
+        self.last = -math.inf
+
+    def decide(self, t: float, dt: float | None, raw: int, seen: bool) -> int:
+        self.times.append(t)
+        self.last = t
+        for seq, bit in self.seqs:
+            seq.append(1 if raw & bit else 0)
+        return 0
+
+    def present(self, t: float) -> bool:
+        return t - self.last < RAW_GAP_S
 
 
 def raw_cues(frames: Iterable[tuple[float, Sequence[Person], Sequence[Sound]]], *,
-             config: PerceptionConfig | None = None, delta_l: float = 15.0) -> dict[str, RawTrack]:
-    """Every track's raw per-frame cues, from its first frame to its last."""
-    cfg = config or PerceptionConfig()
-    dl = cfg.delta_l_deg if cfg.delta_l_deg is not None else delta_l
+             config: PerceptionConfig | None = None, spec: Any = None) -> dict[str, RawTrack]:
+    """Every track's raw per-frame cues (the detectors' front end: eq. (1), the cue
+    extractors, the track table), from its first frame on: a track out of view reads h = 0
+    and no face, until a gap of RAW_GAP_S seconds in its frames."""
+    program = Program(spec if spec is not None else builtin_spec("ioi"))
+    layout = cue_layout(program.spec, program.input_names, config)
+    names = [n for n in layout.names if n in layout.decided]  # the spec's order
+    out: dict[str, RawTrack] = {}
 
-    class _Pos:
-        __slots__ = ("pos",)
+    def new(pid: str) -> _Recorder:
+        cues: dict[str, list[int]] = {n: [] for n in names}
+        tr = _Recorder([(cues[n], layout.bits[n]) for n in names])
+        out[pid] = RawTrack(tr.times, cues)
+        return tr
 
-        def __init__(self, pos: tuple[float, float, float]) -> None:
-            self.pos = pos
-
-    tracks: dict[str, RawTrack] = {}
-    last: dict[str, _Pos] = {}
+    front = FrontEnd(layout, new)
+    step = front.pipeline(lambda _t, _frame: None, timed=False, always=False)
     for t, persons, sounds in frames:
-        _, speaking = associate(last, persons, sounds, dl, cfg.metric) if sounds else ([], set())
-        here = set()
-        for p in persons:
-            pid = p.id
-            here.add(pid)
-            last[pid] = _Pos(p.position)
-            fr = is_frontal(p, cfg.yaw_max_deg, cfg.pitch_max_deg)
-            tr = tracks.setdefault(pid, RawTrack([], [], [], []))
-            tr.times.append(t)
-            tr.s.append(int(pid in speaking))
-            tr.f.append(int(fr))
-            tr.h.append(1)
-        for pid, tr in tracks.items():
-            if pid not in here and tr.times and t - tr.times[-1] < 5.0:  # short absences: h = 0
-                tr.times.append(t)
-                tr.s.append(int(pid in speaking))
-                tr.f.append(0)
-                tr.h.append(0)
-    return tracks
+        step(t, persons, sounds)
+    return out
 
 
 def baum_welch(seqs: Sequence[Sequence[int]], *, starts: int = 4, iterations: int = 50,
@@ -177,24 +192,26 @@ def fit_cue(seqs: Sequence[Sequence[int]], frame_dt: float, **kw: int) -> tuple[
                     hit=e[on], false_alarm=e[off]), ll
 
 
-def count_joint(tracks: dict[str, RawTrack], truths: Sequence[Truth]) -> JointModel:
-    """The intent model by counting labelled frames (add-one smoothed)."""
+def count_joint(tracks: dict[str, RawTrack], truths: Sequence[Truth], *, attending: str = "f") -> JointModel:
+    """The intent model by counting labelled frames (add-one smoothed): initiating inside a
+    ground-truth interval, attending where the cue ``attending`` (the frontal face) is on
+    outside one, idle otherwise; emissions for every cue of the tracks."""
+    names = list(next(iter(tracks.values())).cues) if tracks else ["s", "f", "h"]
     by_person: dict[str, list[tuple[float, float]]] = {}
     for truth in truths:
         by_person.setdefault(truth.person, []).append((truth.start, truth.end))
     trans = [[0.0] * 3 for _ in range(3)]
     time_in = [1e-9] * 3
-    on = {c: [1.0, 1.0, 1.0] for c in "sfh"}
+    on = {c: [1.0, 1.0, 1.0] for c in names}
     total = [2.0, 2.0, 2.0]
     for pid, tr in tracks.items():
         iv = by_person.get(pid, [])
         prev = None
         for k, t in enumerate(tr.times):
-            lab = 2 if any(a <= t <= b for a, b in iv) else (1 if tr.f[k] else 0)
+            lab = 2 if any(a <= t <= b for a, b in iv) else (1 if tr.cues[attending][k] else 0)
             total[lab] += 1
-            on["s"][lab] += tr.s[k]
-            on["f"][lab] += tr.f[k]
-            on["h"][lab] += tr.h[k]
+            for c in names:
+                on[c][lab] += tr.cues[c][k]
             if prev is not None:
                 dt = t - tr.times[k - 1]
                 time_in[prev] += dt
@@ -203,8 +220,14 @@ def count_joint(tracks: dict[str, RawTrack], truths: Sequence[Truth]) -> JointMo
             prev = lab
     rates = tuple(tuple((trans[i][j] + 0.5) / (time_in[i] + 1.0) if i != j else 0.0 for j in range(3))
                   for i in range(3))
-    emit = {c: tuple(on[c][i] / total[i] for i in range(3)) for c in "sfh"}
+    emit = {c: tuple(on[c][i] / total[i] for i in range(3)) for c in names}
     return JointModel(rates, emit)  # type: ignore[arg-type]
+
+
+def _kind(spec: Any, config: PerceptionConfig | None, name: str) -> str:
+    """The kind of the extractor of cue ``name`` (frontend.cues)."""
+    program = Program(spec if spec is not None else builtin_spec("ioi"))
+    return str(cue_layout(program.spec, program.input_names, config).extractors[name].kind)
 
 
 def fit_params(paths: Sequence[str | Path], *, config: PerceptionConfig | None = None,
@@ -216,31 +239,32 @@ def fit_params(paths: Sequence[str | Path], *, config: PerceptionConfig | None =
     tracks: dict[str, RawTrack] = {}
     truths: list[Truth] = []
     gaps: list[float] = []
-    delta_l = {p.name: p.value for p in spec.parameters}.get("delta_l", 15.0) if spec is not None else 15.0
     for i, path in enumerate(paths):
         reader = open_source(path, format=format)
-        for pid, tr in raw_cues(reader, config=config, delta_l=delta_l).items():
+        for pid, tr in raw_cues(reader, config=config, spec=spec).items():
             tracks[f"{i}:{pid}"] = tr
             gaps += [b - a for a, b in zip(tr.times[:50], tr.times[1:51])]
         truths += [Truth(f"{i}:{t.person}", t.start, t.end, t.kind) for t in reader.truths]
     if not tracks:
         raise SettingError("no tracks in the traces given")
     frame_dt = sorted(gaps)[len(gaps) // 2] if gaps else 0.1
+    cue_names = list(next(iter(tracks.values())).cues)
     cues = {}
     notes: dict[str, object] = {"frame_dt_s": frame_dt, "traces": len(paths), "tracks": len(tracks)}
-    for cue in "sfh":
+    for cue in cue_names:
         seqs, n = [], 0
         for tr in tracks.values():
             if n >= max_frames:
                 break
-            seq = getattr(tr, cue)[: max_frames - n]
+            seq = tr.cues[cue][: max_frames - n]
             seqs.append(seq)
             n += len(seq)
         model, ll = fit_cue(seqs, frame_dt, starts=starts, seed=seed)
         cues[cue] = model
         notes[f"{cue}_log_likelihood"] = round(ll, 3)
         notes[f"{cue}_frames"] = n
-    joint = count_joint(tracks, truths) if truths else DEFAULT_PARAMS.joint
+    attending = next((n for n in cue_names if _kind(spec, config, n) == "person"), cue_names[0])
+    joint = count_joint(tracks, truths, attending=attending) if truths else DEFAULT_PARAMS.joint
     notes["joint"] = "counted from ground truth" if truths else "defaults (no ground truth in the traces)"
     params = FilterParams(cues, joint, DEFAULT_PARAMS.on, DEFAULT_PARAMS.off,
                           source=f"ioi fit on {len(paths)} trace(s)", notes=notes)
@@ -257,8 +281,6 @@ JOINT_GRID = (0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.97, 0.98)
 def calibrate_joint(params: FilterParams, paths: Sequence[str | Path], *,
                     config: PerceptionConfig | None = None, spec: Any = None) -> tuple[float, float]:
     """The joint detector's threshold (from JOINT_GRID) with the best F-measure on labelled traces."""
-    from ioi_fsm import builtin_spec
-
     from ..detectors.joint import JointDetector
     from ..evaluation.evaluate import evaluate_files
 
@@ -266,7 +288,7 @@ def calibrate_joint(params: FilterParams, paths: Sequence[str | Path], *,
     best = (JOINT_GRID[0], -1.0)
     for on in JOINT_GRID:
         p = replace(params, joint_on=on, joint_off=min(0.3, round(on - 0.2, 4)))
-        f1 = evaluate_files(paths, lambda p=p: JointDetector(spec, params=p, config=config)).f1 or 0.0
+        f1 = evaluate_files(paths, functools.partial(JointDetector, spec, params=p, config=config)).f1 or 0.0
         if f1 > best[1]:
             best = (on, f1)
     return best

@@ -41,13 +41,14 @@ import random
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
+from typing import Any
 
 from ..errors import SettingError
 from ..frame import Person, Sound, Truth
 from ..io.trace import TraceWriter
 
-__all__ = ["SensorModel", "NOISE_LEVELS", "SCENE_TYPES", "Session", "make_session", "make_suite",
-           "write_suite", "PLACES", "RADIO"]
+__all__ = ["SensorModel", "NOISE_LEVELS", "SCENE_TYPES", "Session", "SessionSource", "make_session",
+           "make_suite", "write_suite", "PLACES", "RADIO"]
 
 SCENE_TYPES = ("speak", "look", "glance", "radio", "conversation", "walk")
 FOV_DEG = 37.5
@@ -393,3 +394,26 @@ def write_suite(directory: str | Path, suite: list[Session], *, noise: str = "cu
         "sensors": asdict(suite[0].sensors) if suite else {},
         "scene_types": list(SCENE_TYPES)}, indent=2) + "\n")
     return paths
+
+
+class SessionSource:
+    """A simulated session as a FrameSource (``io.sources``): its frames rendered on the fly,
+    its ground truth complete once they have been read."""
+
+    def __init__(self, session: Session) -> None:
+        self.session = session
+        self.meta: dict[str, Any] = {"simulator": __name__, "seed": session.seed}
+        self.truths: list[Truth] = []
+        self.skipped: list[tuple[int, str]] = []
+
+    @property
+    def name(self) -> str:
+        return f"simulated session (seed {self.session.seed})"
+
+    @property
+    def duration(self) -> float:
+        return self.session.duration
+
+    def __iter__(self) -> Iterator[tuple[float, list[Person], list[Sound]]]:
+        yield from self.session.frames()
+        self.truths = list(self.session.truths or [])
