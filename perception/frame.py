@@ -23,7 +23,7 @@ try:
 except ImportError as exc:  # pragma: no cover - depends on the environment
     raise ImportError("ioi_fsm.perception needs msgspec: pip install 'ioi-fsm[perception]'") from exc
 
-__all__ = ["Person", "Sound", "Truth", "Frame", "check_frame", "TRUTH_KINDS"]
+__all__ = ["Person", "Sound", "Truth", "Frame", "Detection", "check_frame", "elapsed", "TRUTH_KINDS"]
 
 TRUTH_KINDS = ("speak_and_look", "look")
 
@@ -66,6 +66,21 @@ class Line(msgspec.Struct, gc=False):
     truth: _TruthRecord | None = None
 
 
+
+
+@dataclass(frozen=True)
+class Detection:
+    """What a detector decided: an IoI of ``person`` at ``t`` by ``path`` (audio or vision)."""
+    person: str | None
+    t: float
+    path: str | None
+
+
+def elapsed(dt: float) -> float:
+    """The time between two frames as the detectors use it: rounded to whole nanoseconds, so
+    that frames at a steady rate (``t = k / 30``, whose float differences vary in the last
+    bits) share one elapsed time (the filters' exp() and exact fixed points)."""
+    return int(dt * 1e9 + 0.5) * 1e-9
 
 
 class Frame(NamedTuple):

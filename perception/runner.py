@@ -15,7 +15,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from .evaluation.matching import Detection
+from .frame import Detection
 from .io.sinks import EventSink
 from .io.sources import FrameSource
 from .specialize import own_code

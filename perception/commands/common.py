@@ -8,16 +8,39 @@ import sys
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from ioi_fsm.cli import real, resolve_spec, spec_params, whole
+from ioi_fsm.cli import UsageError, real, resolve_spec, spec_params, whole
 
 __all__ = ["suite_options", "evaluation_options", "settings", "levels", "progress", "format_scores",
-           "pct", "num", "spec_of", "real", "whole"]
+           "pct", "num", "spec_of", "source_paths", "load_plugins", "real", "whole"]
 
 NOISE_CHOICES = ("none", "paper", "high")
 
 
+PLUGIN_GROUP = "ioi_fsm.plugins"
+_loaded: list[str] = []
+
+
+def load_plugins() -> list[str]:
+    """Import the installed extensions once (entry points in the group ``ioi_fsm.plugins``,
+    e.g. ``[project.entry-points."ioi_fsm.plugins"] csv = "mypkg.csv_frames"`` in their
+    pyproject.toml): a module that registers a frame source or a cue. Their names."""
+    if not _loaded:
+        from importlib.metadata import entry_points
+        for ep in entry_points(group=PLUGIN_GROUP):
+            try:
+                ep.load()
+            except Exception as exc:  # the extension's own error: name it, no traceback
+                raise UsageError(f"the extension {ep.name!r} ({ep.value}) failed to load: "
+                                 f"{type(exc).__name__}: {exc}") from None
+            _loaded.append(ep.name)
+        _loaded.append("")  # loaded (even if none)
+    return [n for n in _loaded if n]
+
+
 def spec_of(args: argparse.Namespace) -> Any:
-    """The spec named by ``--spec`` with the ``--param`` overrides."""
+    """The spec named by ``--spec`` with the ``--param`` overrides (extensions loaded first:
+    a spec may name a cue that one registers)."""
+    load_plugins()
     return resolve_spec(args.spec, spec_params(getattr(args, "param", [])))
 
 
@@ -71,7 +94,9 @@ def evaluation_options(p: argparse.ArgumentParser) -> None:
 
 
 def source_paths(items: Sequence[str], fmt: str | None) -> list[Any]:
+    """The files the arguments stand for (``io.sources.source_paths``; extensions loaded first)."""
     from ..io.sources import source_paths as paths
+    load_plugins()
     return paths(items, format=fmt)
 
 

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..errors import FrameError, ParamsError
+from ..frame import elapsed
 from ..frontend.config import PerceptionConfig
 from ..frontend.cues import CueLayout
 from ..frontend.tracks import Track
@@ -72,13 +73,6 @@ def update_belief(p: float, z: bool, m: CueModel) -> tuple[float, float]:
     l0 = m.false_alarm if z else 1.0 - m.false_alarm    # P(z | x = 0)
     c = l1 * p + l0 * (1.0 - p)                         # P(z | z_1..t-1)
     return l1 * p / c, c
-
-
-def elapsed(dt: float) -> float:
-    """An elapsed time rounded to whole nanoseconds: the ``dt`` the filters use, so that frames
-    at a steady rate (``t = k / 30``, whose float differences vary in the last bits) share one
-    exp() and let a steady cue reach an exact fixed point of its belief."""
-    return int(dt * 1e9 + 0.5) * 1e-9
 
 
 class CueFilter:

@@ -18,8 +18,8 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-from ..decisions.bayes_filter import elapsed
 from ..errors import FrameError, ParamsError
+from ..frame import elapsed
 
 __all__ = ["STATES", "expm", "JointModel", "JointFilter", "DEFAULT_BITS"]
 

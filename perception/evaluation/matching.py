@@ -24,20 +24,13 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..frame import Truth
+from ..frame import Detection, Truth
 
 __all__ = ["Detection", "Matching", "Scores", "match", "auroc", "percentile", "label_frames",
            "KEYS"]
 
 KEYS = ("precision", "recall", "f1", "tp", "fp", "fn", "latency_median_s", "latency_p90_s",
         "false_alarms_per_hour")
-
-
-@dataclass(frozen=True)
-class Detection:
-    person: str | None
-    t: float
-    path: str | None
 
 
 @dataclass(frozen=True)

@@ -26,9 +26,8 @@ import math
 from collections.abc import Callable, Collection, Mapping, Sequence
 from typing import Any
 
-from ..decisions.bayes_filter import elapsed
 from ..errors import SettingError
-from ..frame import Person, Sound
+from ..frame import Person, Sound, elapsed
 from ..specialize import own_code
 from .association import Association
 from .cues import CueLayout

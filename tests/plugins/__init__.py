@@ -1,0 +1,1 @@
+"""Example extensions used by tests/test_extensions.py: each is one module with one registration."""
