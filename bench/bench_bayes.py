@@ -1,7 +1,7 @@
 """Benchmark: the cost of the probabilistic detectors.
 
 Measures, on the documented simulated suite (10 sessions, seed 1, noise 'paper'), in one run:
-  * what the per-cue filters add per person-frame: FilteredDetector.process against
+  * what the per-cue filters add per person-frame: filtered_detector's process against
     Detector.process on the same frames, already read (CPU time, best of 5);
   * the comparison of all three detectors (ioi compare: deterministic, filtered, joint, on
     each trace read once) against the deterministic detector alone (ioi eval): CPU time

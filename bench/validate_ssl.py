@@ -1,4 +1,4 @@
-"""Validation and benchmark of ioi_fsm.perception.ssl against pyroomacoustics' DOA algorithms.
+"""Validation and benchmark of ioi_fsm.perception.audio against pyroomacoustics' DOA algorithms.
 
 On clips simulated with pyroomacoustics' image-source method (shoebox 6 x 5 x 2.7 m, RT60
 0.3 s, white sensor noise at SNR 20 dB, the Azure Kinect 7-mic array, 16 kHz, STFT 512,

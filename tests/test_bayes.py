@@ -369,3 +369,16 @@ def test_shared_hearing_equals_eq1_for_every_detector() -> None:
         assert (next(iter(got)) if got else None) == want
     with pytest.raises(ValueError, match="hearing"):
         Detector(FULL, hearing=Hearing(10.0, "dot"))
+
+
+def test_ioi_fit_uses_the_spec_it_is_given(tmp_path: Path, capsys) -> None:
+    """eq. (1) with the spec's delta_l, and the joint threshold calibrated for that spec's
+    detector (it used to be the built-in spec whatever the user gave)."""
+    write_suite(tmp_path / "suite", make_suite(5, sessions=2))
+    out = {}
+    for name, extra in (("default", []), ("narrow", ["--param", "delta_l=2"])):
+        assert main(["fit", str(tmp_path / "suite"), "-o", str(tmp_path / f"{name}.yaml"), "--json", *extra]) == 0
+        out[name] = json.loads(capsys.readouterr().out)
+    # a 2 deg acceptance cone hears far less speech: the speech cue's model changes
+    assert out["narrow"]["cues"]["s"] != out["default"]["cues"]["s"]
+    assert out["narrow"]["cues"]["h"] == out["default"]["cues"]["h"]

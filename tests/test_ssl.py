@@ -156,6 +156,15 @@ def test_ioi_ssl_writes_a_sounds_only_trace(tmp_path: Path, width: int) -> None:
     assert first and all(err(s.azimuth_deg, 50.0) <= 3 for s in first)      # 40 + mounting yaw 10
     assert second and all(err(s.azimuth_deg, -90.0) <= 3 for s in second)
     assert all(s.elevation_deg is None for s in first)  # a planar array gives bearings only
+    # the tracker's source ids and onsets are part of the Sound, and survive ioi merge
+    assert {s.source_id for s in first} and all(isinstance(s.onset, bool) for s in first + second)
+    assert first[0].onset is True and not all(s.onset for s in first)  # a source begins once
+    vision = tmp_path / "vision.jsonl"
+    vision.write_text('{"format": "ioi-trace", "version": 1}\n'
+                      + "".join(f'{{"t": {t}, "persons": []}}\n' for t in ts))
+    merged = tmp_path / "merged.jsonl"
+    assert main(["merge", str(vision), str(out), "-o", str(merged)]) == 0
+    assert [s for _t, _p, ss in TraceReader(merged) for s in ss] == [s for _t, _p, ss in frames for s in ss]
 
 
 def test_ioi_ssl_refuses_a_wrong_file(tmp_path: Path, capsys) -> None:
@@ -171,6 +180,20 @@ def test_ioi_ssl_refuses_a_wrong_file(tmp_path: Path, capsys) -> None:
     (tmp_path / "short.wav").write_bytes(b"RIFF")
     assert main(["ssl", str(tmp_path / "short.wav")]) == 2
     assert "(it ends before its header does)" in capsys.readouterr().err
+    for band, why in (("300", "expected LO,HI"), ("3500,300", "LO must be below HI"), ("a,b", "not a number"),
+                      ("-5,300", "at least 0"), ("300,9000", "above half the sample rate")):
+        with pytest.raises(SystemExit) if why != "above half the sample rate" else _nothing():
+            code = main(["ssl", str(wav), f"--band={band}"])
+            assert code == 2
+        assert why in capsys.readouterr().err, band
+
+
+class _nothing:
+    def __enter__(self) -> None:
+        return None
+
+    def __exit__(self, *exc: object) -> None:
+        return None
 
 
 def test_speech_like_signal() -> None:
