@@ -15,6 +15,9 @@ if os.environ.get("CI") == "true":
     settings.load_profile("ci")
 
 ROOT = Path(__file__).resolve().parent.parent
+# tests/plugins/ holds example extensions that register themselves when imported: only the
+# tests that use them import them (and undo it), never the collection of doctests
+collect_ignore = ["plugins"]
 SPECS = ROOT / "spec"
 
 

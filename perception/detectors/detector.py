@@ -20,7 +20,7 @@ results are identical. No clock is read: the frame's ``t`` is the time.
 
 from __future__ import annotations
 
-from collections.abc import Collection, Iterable, Iterator, Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from typing import Any
 
 from ioi_fsm import Event, FocusEvent, Program, Robot, Spec
@@ -28,16 +28,17 @@ from ioi_fsm import Event, FocusEvent, Program, Robot, Spec
 from ..decisions.base import DecisionStrategy
 from ..decisions.bayes_filter import BayesFiltered
 from ..decisions.debounce import Debounced
-from ..frame import Person, Sound, check_frame
-from ..frontend.association import Association, Hearing
+from ..frame import Person, Sound
+from ..frontend.association import Hearing
 from ..frontend.config import PerceptionConfig
 from ..frontend.cues import CueFactory, cue_layout
 from ..frontend.front_end import FrontEnd, Pipeline
+from .base import FrontEndDetector
 
 __all__ = ["Detector", "filtered_detector"]
 
 
-class Detector:
+class Detector(FrontEndDetector):
     """Detections to IoI events for one robot, with the machine of ``spec``.
 
     ``decision``: the per-cue decision strategy (default :class:`~..decisions.debounce.Debounced`);
@@ -61,51 +62,19 @@ class Detector:
         self.process: Pipeline = self.front.pipeline(self.robot.step, timed=self.decision.needs_dt,
                                                      counts=self.decision.counts)
 
-    @property
-    def t(self) -> float:
-        """The time of the last frame (-inf before the first)."""
-        return self.front.t
-
-    @property
-    def tracks(self) -> Collection[str]:
-        """The ids of the tracks kept (in view, or out of view within the absence policy)."""
-        return self.front.tracks.keys()
-
-    @property
-    def last_associations(self) -> list[Association]:
-        """Where each sound of the last frame went (eq. 1)."""
-        return self.front.last_associations
-
-    @property
-    def hearing(self) -> Hearing | None:
-        """The eq. (1) front end, to share with detectors in lockstep."""
-        speech = self.front.layout.extractor("frame")
-        return speech.hearing if speech is not None else None
-
     def decisions(self) -> dict[str, Any]:
         """Every track (with its decision state, ``decisions``; e.g. the Bayes filters' ``beliefs``)."""
         for tr in self.front.tracks.values():
             tr.flush()
         return dict(self.front.tracks)
 
-    def step(self, t: float, persons: Sequence[Mapping[str, Any] | Person] = (),
+    def step(self, t: float, persons: Sequence[Mapping[str, Any] | Person] = (),  # type: ignore[override]
              sounds: Sequence[Mapping[str, Any] | Sound] = (), *, end: Collection[str] = (),
              given: Mapping[str, Collection[str]] | None = None) -> list[Event | FocusEvent]:
-        """One frame, persons and sounds as in ``ioi-trace`` (dicts, or Person/Sound values).
-
-        It is validated first (a FrameError, a ValueError, names the problem, and nothing
-        changes). ``end``: ids whose interaction the application ends in this frame (the
-        spec's input e); ``given``: the ids for which each application-given input holds.
-        """
-        t, ps, ss = check_frame({"t": t, "persons": list(persons), "sounds": list(sounds)}, self.t)
-        events: list[Event | FocusEvent] = self.process(t, ps, ss, end=end, given=given)
-        return events
-
-    def run(self, frames: Iterable[tuple[float, Sequence[Person], Sequence[Sound]]]
-            ) -> Iterator[tuple[float, list[Event | FocusEvent]]]:
-        """Offline: (t, events) for every frame of a validated stream (e.g. a TraceReader)."""
-        for t, persons, sounds in frames:
-            yield t, self.process(t, persons, sounds)
+        """One frame (see ``FrontEndDetector.step``). ``end``: ids whose interaction the
+        application ends in this frame (the spec's input e); ``given``: the ids for which
+        each application-given input holds."""
+        return super().step(t, persons, sounds, end=end, given=given)
 
 
 def filtered_detector(spec: Spec | Program, *, params: Any = None, **options: Any) -> Detector:

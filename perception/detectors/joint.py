@@ -10,19 +10,19 @@ and it has been unseen for longer than ``forget_after`` seconds.
 
 from __future__ import annotations
 
-from collections.abc import Collection, Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any
 
 from ioi_fsm import Program, Spec
 
-from ..frame import Person, Sound, check_frame
-from ..frontend.association import Association, Hearing
+from ..frontend.association import Hearing
 from ..frontend.config import PerceptionConfig
 from ..frontend.cues import CueFactory, CueLayout, cue_layout
 from ..frontend.front_end import FrontEnd, Pipeline
 from ..frontend.tracks import Track
+from .base import FrontEndDetector
 from .intent_model import JointFilter
 from .params import DEFAULT_PARAMS, FilterParams
 
@@ -92,7 +92,7 @@ class _IntentTrack(Track):
         return not (self.filter.b0 > self.forget_idle and t - self.last_seen > self.forget_after)
 
 
-class JointDetector:
+class JointDetector(FrontEndDetector):
     """An intent HMM per person over the raw cues; IoI when P(initiating) crosses ``on``."""
 
     def __init__(self, spec: Spec | Program, *, params: FilterParams = DEFAULT_PARAMS,
@@ -129,34 +129,9 @@ class JointDetector:
         for tr in self.front.tracks.values():
             tr.settled = False  # type: ignore[misc]
 
-    @property
-    def t(self) -> float:
-        return self.front.t
-
-    @property
-    def tracks(self) -> Collection[str]:
-        return self.front.tracks.keys()
-
-    @property
-    def last_associations(self) -> list[Association]:
-        return self.front.last_associations
-
-    @property
-    def hearing(self) -> Hearing | None:
-        speech = self.layout.extractor("frame")
-        return speech.hearing if speech is not None else None
-
     def frame_scores(self) -> Mapping[str, float]:
         """P(initiating) of every person after the last frame."""
         return {pid: tr.filter.b2 for pid, tr in self.front.tracks.items()}  # type: ignore[attr-defined]
-
-    def step(self, t: float, persons: Sequence[Mapping[str, Any] | Person] = (),
-             sounds: Sequence[Mapping[str, Any] | Sound] = (), *, end: Collection[str] = ()
-             ) -> list[IntentDetection]:
-        """One frame as in ``ioi-trace``, validated first (a FrameError changes nothing)."""
-        t, ps, ss = check_frame({"t": t, "persons": list(persons), "sounds": list(sounds)}, self.t)
-        events: list[IntentDetection] = self.process(t, ps, ss, end=end)
-        return events
 
     def _after(self, t: float, fired: dict[str, int]) -> list[IntentDetection]:
         """The pipeline's last step, for a frame in which some detection switched on."""

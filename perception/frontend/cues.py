@@ -30,6 +30,7 @@ from ..errors import SettingError
 from ..frame import Person, Sound
 from .association import Association, Hearing
 from .config import PerceptionConfig
+from .face import FrontalFace
 
 __all__ = ["CueExtractor", "CueLayout", "CUES", "register_cue", "cue_layout", "Tracked", "FrontalFace",
            "Speech", "EndOfInteraction", "Kind"]
@@ -65,29 +66,6 @@ class Tracked:
 
     def __init__(self, config: PerceptionConfig, **_: Any) -> None:
         pass
-
-
-class FrontalFace:
-    """``f``: the frontal-face decision (``frontend.face.is_frontal``), inlined."""
-    kind: ClassVar[Kind] = "person"
-    absent: ClassVar[Literal["off", "unobserved"]] = "unobserved"
-    debounce: ClassVar[tuple[float, float]] = (0.0, 0.3)
-
-    __slots__ = ("yaw_max", "pitch_max")
-
-    def __init__(self, config: PerceptionConfig, **_: Any) -> None:
-        self.yaw_max, self.pitch_max = config.yaw_max_deg, config.pitch_max_deg
-
-    def __call__(self, p: Person) -> bool:
-        fr = p.frontal
-        if fr is not None:
-            return fr
-        yaw = p.yaw_deg
-        if yaw is None:
-            return False
-        pitch = p.pitch_deg
-        ym, pm = self.yaw_max, self.pitch_max
-        return -ym <= yaw <= ym and (pitch is None or -pm <= pitch <= pm)
 
 
 class Speech:

@@ -1,21 +1,43 @@
-"""The frontal-face decision, from head pose relative to the line of sight to the robot."""
+"""The frontal-face decision, from head pose relative to the line of sight to the robot: the
+cue extractor of ``f`` (:class:`FrontalFace`, registered in ``frontend.cues``)."""
 
 from __future__ import annotations
 
+from typing import Any, ClassVar, Literal
+
 from ..frame import Person
 
-__all__ = ["is_frontal"]
+__all__ = ["FrontalFace", "is_frontal"]
+
+
+class FrontalFace:
+    """``f``: the detector's ``frontal`` verdict when given, otherwise ``|yaw| <= yaw_max`` and
+    ``|pitch| <= pitch_max`` (a missing pitch is not checked); no face fields at all means no
+    face was seen."""
+    kind: ClassVar[Literal["person"]] = "person"
+    absent: ClassVar[Literal["off", "unobserved"]] = "unobserved"
+    debounce: ClassVar[tuple[float, float]] = (0.0, 0.3)
+
+    __slots__ = ("yaw_max", "pitch_max")
+
+    def __init__(self, config: Any = None, *, yaw_max_deg: float = 20.0, pitch_max_deg: float = 25.0,
+                 **_: Any) -> None:
+        """Limits from the settings (``PerceptionConfig``) when given, else from the keywords."""
+        self.yaw_max = yaw_max_deg if config is None else config.yaw_max_deg
+        self.pitch_max = pitch_max_deg if config is None else config.pitch_max_deg
+
+    def __call__(self, p: Person) -> bool:
+        fr = p.frontal
+        if fr is not None:
+            return fr
+        yaw = p.yaw_deg
+        if yaw is None:
+            return False
+        pitch = p.pitch_deg
+        ym, pm = self.yaw_max, self.pitch_max
+        return -ym <= yaw <= ym and (pitch is None or -pm <= pitch <= pm)
 
 
 def is_frontal(person: Person, yaw_max_deg: float = 20.0, pitch_max_deg: float = 25.0) -> bool:
-    """The frontal-face decision: the detector's ``frontal`` verdict when given, otherwise
-    ``|yaw| <= yaw_max`` and ``|pitch| <= pitch_max`` (a missing pitch is not checked); no
-    face fields at all means no face was seen."""
-    fr = person.frontal
-    if fr is not None:
-        return fr
-    yaw = person.yaw_deg
-    if yaw is None:
-        return False
-    pitch = person.pitch_deg
-    return abs(yaw) <= yaw_max_deg and (pitch is None or abs(pitch) <= pitch_max_deg)
+    """The frontal-face decision of :class:`FrontalFace` for given limits (degrees)."""
+    return FrontalFace(yaw_max_deg=yaw_max_deg, pitch_max_deg=pitch_max_deg)(person)
