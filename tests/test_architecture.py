@@ -76,7 +76,7 @@ def test_every_folder_imports_only_what_the_architecture_allows() -> None:
 CORE_ONLY = """
 import sys
 import ioi_fsm, ioi_fsm.cli, ioi_fsm.verify, ioi_fsm.diagram, ioi_fsm.scxml, ioi_fsm.demo
-core = sorted(m for m in sys.modules if m.startswith("ioi_fsm.perception") or m.startswith("ioi_fsm.adapters"))
+core = sorted(m for m in sys.modules if m.startswith(("ioi_fsm.perception", "ioi_fsm.adapters")))
 heavy = sorted(m for m in ("numpy", "msgspec", "matplotlib", "transitions") if m in sys.modules)
 ioi_fsm.cli.build_parser()  # registers the perception commands, which load nothing heavy
 parser = sorted(m for m in sys.modules if m.startswith("ioi_fsm.perception")

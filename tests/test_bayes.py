@@ -377,7 +377,8 @@ def test_ioi_fit_uses_the_spec_it_is_given(tmp_path: Path, capsys) -> None:
     write_suite(tmp_path / "suite", make_suite(5, sessions=2))
     out = {}
     for name, extra in (("default", []), ("narrow", ["--param", "delta_l=2"])):
-        assert main(["fit", str(tmp_path / "suite"), "-o", str(tmp_path / f"{name}.yaml"), "--json", *extra]) == 0
+        params = str(tmp_path / f"{name}.yaml")
+        assert main(["fit", str(tmp_path / "suite"), "-o", params, "--json", *extra]) == 0
         out[name] = json.loads(capsys.readouterr().out)
     # a 2 deg acceptance cone hears far less speech: the speech cue's model changes
     assert out["narrow"]["cues"]["s"] != out["default"]["cues"]["s"]

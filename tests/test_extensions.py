@@ -49,7 +49,8 @@ def write_csv(path: Path) -> Path:
 
 def near_spec(tmp_path: Path) -> Path:
     """ioi.yaml with the input n, and the gaze timer running only while the person is near."""
-    text = edit(spec_text(), "  e:\n    doc: >", "  n:\n    doc: the person is near the robot\n  e:\n    doc: >")
+    near = "  n:\n    doc: the person is near the robot\n"
+    text = edit(spec_text(), "  e:\n    doc: >", near + "  e:\n    doc: >")
     text = edit(text, "  t1:\n    runs_while: f and h\n", "  t1:\n    runs_while: f and h and n\n")
     path = tmp_path / "near.yaml"
     path.write_text(text, encoding="utf-8")

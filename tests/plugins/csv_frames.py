@@ -57,8 +57,9 @@ class CsvFrames:
                     self._first = t if self._first is None else self._first
                     self._last = t
                     if row[1]:
-                        persons.append(Person(id=row[1], position=(float(row[2]), float(row[3]), float(row[4])),
-                                              yaw_deg=float(row[5]), pitch_deg=float(row[6])))
+                        where = (float(row[2]), float(row[3]), float(row[4]))
+                        persons.append(Person(id=row[1], position=where, yaw_deg=float(row[5]),
+                                              pitch_deg=float(row[6])))
                     if row[7]:
                         sounds.append(Sound(azimuth_deg=float(row[7])))
                 except (IndexError, ValueError) as exc:
