@@ -81,31 +81,30 @@ class _DebouncedTrack(Track):
         self.settled = False  # nothing pending: the same raw cues again give the same output
 
     def decide(self, t: float, dt: float | None, raw: int, seen: bool) -> int:
-        out = self.out
-        if raw == out and not self.pending:  # in view, every raw cue equal to its output
-            return out
-        skip = 0 if seen else self.unobserved
-        since, pending = self.since, self.pending
-        for i, (bit, on, off) in enumerate(self.cues):
-            if bit & skip:
-                continue  # no observation: the cue holds, a pending change waits
-            r = raw & bit
-            if (out & bit) == r:
-                if pending & bit:
-                    since[i] = None
-                    pending ^= bit
-            else:
-                s0 = since[i]
-                if s0 is None:
-                    s0 = since[i] = t
-                    pending |= bit
-                if t - s0 >= (on if r else off):      # the hysteresis of debounce()
-                    out ^= bit
-                    since[i] = None
-                    pending ^= bit
-            if not i and not out & bit:
-                break  # not present: the other cues wait
-        self.out, self.pending = out, pending
+        out, pending = self.out, self.pending
+        todo = (raw ^ out) | pending  # the cues whose raw value differs, or did until now
+        if not seen:
+            todo &= ~self.unobserved  # no observation: the cue holds, a pending change waits
+        if todo:
+            since = self.since
+            for i, (bit, on, off) in enumerate(self.cues):
+                if bit & todo:
+                    r = raw & bit
+                    if (out & bit) == r:
+                        since[i] = None
+                        pending &= ~bit
+                    else:
+                        s0 = since[i]
+                        if s0 is None:
+                            s0 = since[i] = t
+                            pending |= bit
+                        if t - s0 >= (on if r else off):      # the hysteresis of debounce()
+                            out ^= bit
+                            since[i] = None
+                            pending &= ~bit
+                if not i and not out & bit:
+                    break  # not present: the other cues wait
+            self.out, self.pending = out, pending
         self.settled = not pending
         return out if out & self.presence else 0
 

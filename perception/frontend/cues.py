@@ -76,7 +76,7 @@ class Speech:
     debounce: ClassVar[tuple[float, float]] = (0.15, 0.5)
     needs_sounds: ClassVar[bool] = True  # nobody speaks in a frame without sounds: not called then
 
-    __slots__ = ("hearing", "last_associations")
+    __slots__ = ("hearing", "last_associations", "_hear")
 
     def __init__(self, config: PerceptionConfig, *, hearing: Hearing | None = None, **_: Any) -> None:
         dl = config.delta_l_deg
@@ -88,11 +88,12 @@ class Speech:
                                f"{hearing.metric!r}, this detector {dl} deg and {config.metric!r}",
                                field="hearing")
         self.hearing = hearing
+        self._hear = hearing.__call__  # (a bound method: CPython calls it faster than the instance)
         self.last_associations: list[Association] = []
 
     def __call__(self, t: float, persons: Sequence[Person], sounds: Sequence[Sound],
                  tracks: Mapping[str, Any]) -> Collection[str]:
-        self.last_associations, speaking = self.hearing(t, tracks, persons, sounds)
+        self.last_associations, speaking = self._hear(t, tracks, persons, sounds)
         return speaking
 
 

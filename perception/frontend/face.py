@@ -26,6 +26,11 @@ class FrontalFace:
         self.yaw_max = yaw_max_deg if config is None else config.yaw_max_deg
         self.pitch_max = pitch_max_deg if config is None else config.pitch_max_deg
 
+    @property
+    def pose(self) -> tuple[float, float]:
+        """(yaw, pitch) limits in degrees: the front end evaluates this cue inline with them."""
+        return self.yaw_max, self.pitch_max
+
     def __call__(self, p: Person) -> bool:
         fr = p.frontal
         if fr is not None:

@@ -65,13 +65,15 @@ class FrontEnd:
         layout = self.layout
         tracks, new = self.tracks, self.new_track
         base = layout.presence_bit
-        # one person cue (the face, in the shipped specs) is called directly, more in a loop
-        # (bound __call__ methods: CPython calls them faster than the instances)
-        person = tuple((bit, x.__call__) for bit, x in layout.person)
-        one_bit, one = person[0] if len(person) == 1 else (0, None)
-        more = person if len(person) > 1 else ()
-        frame_cues = layout.frame
-        silent = any(not getattr(x, "needs_sounds", False) for _, x in frame_cues)
+        # A head-pose cue (the frontal face, in the shipped specs: an extractor with ``pose``
+        # limits) is evaluated here, inline: a call per person-frame costs as much as the rest
+        # of this loop (``tests/test_perception.py`` checks it against the extractor's own
+        # __call__). Other person cues are called (bound __call__: faster than the instance).
+        pose = [(bit, x.pose) for bit, x in layout.person if getattr(x, "pose", None) is not None]
+        pose_bit, (yaw_max, pitch_max) = pose[0] if pose else (0, (0.0, 0.0))
+        person = tuple((bit, x.__call__) for bit, x in layout.person if bit != pose_bit)
+        frame_cues = tuple((bit, x.__call__) for bit, x in layout.frame)
+        silent = any(not getattr(x, "needs_sounds", False) for _, x in layout.frame)
         given_bits = dict(layout.given)
         forget = tracks.forget_absent
         front = self
@@ -103,9 +105,20 @@ class FrontEnd:
                 if tr is None:
                     tr = tracks[pid] = new(pid)
                 tr.pos = p.position
-                bits = base | one_bit if one is not None and one(p) else base
-                if more:
-                    for bit, x in more:
+                bits = base
+                if pose_bit:  # FrontalFace.__call__, inline
+                    fr = p.frontal
+                    if fr is None:
+                        yaw = p.yaw_deg
+                        if yaw is not None:
+                            pitch = p.pitch_deg
+                            if -yaw_max <= yaw <= yaw_max and (
+                                    pitch is None or -pitch_max <= pitch <= pitch_max):
+                                bits |= pose_bit
+                    elif fr:
+                        bits |= pose_bit
+                if person:
+                    for bit, x in person:
                         if x(p):
                             bits |= bit
                 if fids:
