@@ -13,7 +13,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ioi_fsm import Event, builtin_spec
+from ioi_fsm import Event, Program, builtin_spec
 from ioi_fsm.perception.decisions.debounce import Debounce, debounce
 from ioi_fsm.perception.detectors.detector import Detector
 from ioi_fsm.perception.evaluation.matching import Detection, auroc, label_frames, match, percentile
@@ -330,3 +330,37 @@ def test_frame_level_auroc_for_a_detector_that_scores(tmp_path: Path) -> None:
     assert plain["frame_auroc"] is None
     assert 0.5 < scored["frame_auroc"] <= 1.0
     assert {k: scored[k] for k in ("tp", "fp", "fn")} == {k: plain[k] for k in ("tp", "fp", "fn")}
+
+
+_angles = st.one_of(st.none(), st.floats(-90, 90), st.sampled_from([-20.0, 20.0, -25.0, 25.0, 0.0]))
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.tuples(st.one_of(st.none(), st.booleans()), _angles, _angles), min_size=1, max_size=4),
+       st.sampled_from([0.0, 10.0, 20.0]), st.sampled_from([0.0, 25.0, 40.0]))
+def test_the_front_ends_inline_face_cue_equals_the_extractor(faces, yaw_max, pitch_max) -> None:
+    """The front end evaluates the head-pose cue inline (for speed); it must say what
+    FrontalFace.__call__ says, for any face fields and limits."""
+    from ioi_fsm.perception.frontend.cues import cue_layout
+    from ioi_fsm.perception.frontend.face import FrontalFace
+    from ioi_fsm.perception.frontend.front_end import FrontEnd
+    from ioi_fsm.perception.frontend.tracks import Track
+
+    class Raw(Track):
+        __slots__ = ()
+
+        def decide(self, t, dt, raw, seen):
+            return raw
+
+        def present(self, t):
+            return False
+
+    cfg = PerceptionConfig(yaw_max_deg=yaw_max, pitch_max_deg=pitch_max)
+    program = Program(FULL)
+    layout = cue_layout(FULL, program.input_names, cfg)
+    persons = [Person(id=f"p{k}", position=(2.0, 0.0, 1.0), frontal=fr, yaw_deg=y, pitch_deg=pi)
+               for k, (fr, y, pi) in enumerate(faces)]
+    got = FrontEnd(layout, lambda pid: Raw()).pipeline(lambda t, out: out, timed=False)(0.0, persons, [])
+    face = FrontalFace(cfg)
+    assert {pid: bool(bits & layout.bits["f"]) for pid, bits in got.items()} == \
+        {p.id: face(p) for p in persons}
