@@ -78,6 +78,8 @@ def main() -> int:
     say("targets: " + ("met" if ok else "MISSED"))
     if args.json:
         print(json.dumps({"person_frames": pf, "added_us_per_person_frame": added,
+                          "deterministic_us": det / pf * 1e6, "filtered_us": filt / pf * 1e6,
+                          "joint_us": joint / pf * 1e6,
                           "deterministic_s": alone, "compare_s": three, "ratio": ratio, "met": ok}))
     return 0 if ok else 1
 
