@@ -37,7 +37,7 @@ class FrontEndDetector:
     @property
     def hearing(self) -> Hearing | None:
         """The eq. (1) front end, to share with detectors in lockstep (``hearing=``)."""
-        speech = self.front.layout.extractor("frame")
+        speech = self.front.layout.speech()
         return speech.hearing if speech is not None else None
 
     def step(self, t: float, persons: Sequence[Mapping[str, Any] | Person] = (),

@@ -36,6 +36,7 @@ __all__ = ["CueExtractor", "CueLayout", "CUES", "register_cue", "cue_layout", "T
            "Speech", "EndOfInteraction", "Kind"]
 
 Kind = Literal["presence", "person", "frame", "given"]
+KINDS = ("presence", "person", "frame", "given")
 
 
 class CueExtractor(Protocol):
@@ -132,9 +133,9 @@ class CueLayout:
     def presence_bit(self) -> int:
         return self.bits[self.presence]
 
-    def extractor(self, kind: Kind) -> Any | None:
-        """The first extractor of ``kind`` with a ``last_associations`` (eq. 1), or None."""
-        return next((x for x in self.extractors.values() if x.kind == kind
+    def speech(self) -> Any | None:
+        """The frame cue that keeps eq. (1)'s ``last_associations`` (``Speech``), or None."""
+        return next((x for x in self.extractors.values() if x.kind == "frame"
                      and hasattr(x, "last_associations")), None)
 
 
@@ -153,7 +154,21 @@ def cue_layout(spec: Any, input_names: Sequence[str], config: PerceptionConfig |
         raise SettingError(f"spec {spec.name!r} names the input(s) {missing}, for which no cue extractor is "
                            f"registered (known: {sorted(table)}); see ioi_fsm.perception.frontend.cues",
                            field="cues")
-    extractors = {n: table[n](cfg, **shared) for n in input_names}
+    extractors = {}
+    for n in input_names:
+        try:
+            extractors[n] = x = table[n](cfg, **shared)
+        except SettingError:
+            raise
+        except Exception as exc:  # an extension's factory: say which, no traceback
+            raise SettingError(f"the cue extractor for {n!r} could not be made: {type(exc).__name__}: {exc}",
+                               field="cues") from None
+        missing_attrs = [a for a in ("kind", "absent", "debounce") if not hasattr(x, a)]
+        if missing_attrs:
+            raise SettingError(f"the cue extractor for {n!r} ({type(x).__name__}) lacks {missing_attrs}",
+                               field="cues")
+        if x.kind not in KINDS:
+            raise SettingError(f"cue {n!r}: kind must be one of {list(KINDS)}, got {x.kind!r}", field="cues")
     bits = {n: 1 << k for k, n in enumerate(input_names)}
     presence = [n for n in input_names if extractors[n].kind == "presence"]
     declared = [i.name for i in spec.inputs if getattr(i, "presence", False)]
@@ -170,9 +185,11 @@ def cue_layout(spec: Any, input_names: Sequence[str], config: PerceptionConfig |
             raise SettingError(f"the {x.kind} cue extractor for {n!r} is not callable", field="cues")
         if x.absent not in ("off", "unobserved"):
             raise SettingError(f"cue {n!r}: absent must be 'off' or 'unobserved'", field="cues")
-        on, off = x.debounce
-        if not (math.isfinite(on) and math.isfinite(off) and on >= 0 and off >= 0):
-            raise SettingError(f"cue {n!r}: debounce times must be finite and >= 0", field="cues")
+        deb = x.debounce
+        if not (isinstance(deb, tuple) and len(deb) == 2 and all(isinstance(v, int | float) for v in deb)
+                and all(math.isfinite(v) and v >= 0 for v in deb)):
+            raise SettingError(f"cue {n!r}: debounce must be (on, off) seconds, finite and >= 0, got {deb!r}",
+                               field="cues")
     return CueLayout(
         names=tuple(input_names), bits=bits, extractors=extractors, presence=presence[0],
         person=tuple((bits[n], extractors[n]) for n in input_names if extractors[n].kind == "person"),

@@ -48,7 +48,7 @@ class FrontEnd:
         self.new_track = new_track
         self.t = -math.inf          # the time of the last frame
         self.heard = -math.inf      # the time of the last frame with sounds
-        self._speech = layout.extractor("frame")
+        self._speech = layout.speech()
 
     @property
     def last_associations(self) -> list[Association]:
