@@ -1,0 +1,56 @@
+"""The Runner: a frame source through detectors in lockstep into sinks, with hooks."""
+
+from __future__ import annotations
+
+import io
+
+import pytest
+
+from ioi_fsm import IoIError, builtin_spec
+from ioi_fsm.perception.detectors.detector import Detector, filtered_detector
+from ioi_fsm.perception.detectors.joint import JointDetector
+from ioi_fsm.perception.frame import Person
+from ioi_fsm.perception.io.sinks import ConsoleSink, EventLogSink
+from ioi_fsm.perception.runner import Runner
+
+FULL = builtin_spec("ioi")
+
+
+class Source:
+    """A made-up source: ann faces the robot for 5 s at 10 Hz (frame 20 is bad on request)."""
+
+    def __init__(self, bad_at: int | None = None) -> None:
+        self.meta: dict = {}
+        self.truths: list = []
+        self.skipped: list = []
+        self.bad_at = bad_at
+
+    name = "made-up"
+    duration = 4.9
+
+    def __iter__(self):
+        for k in range(50):
+            persons = [Person(id="ann", position=(2.0, 0.0, 1.2), yaw_deg=0.0)]
+            yield (k / 10 if k != self.bad_at else "not a time"), persons, []
+
+
+def test_hooks_sinks_and_lockstep_detectors() -> None:
+    seen, after, log, console = [], [], io.StringIO(), io.StringIO()
+    sinks = [EventLogSink(log, spec="ioi"), ConsoleSink(console)]
+    runner = Runner(sinks=sinks, before_frame=lambda t, p, s: seen.append(t),
+                    after_frame=lambda t, ev: after.append(len(ev)))
+    result = runner.run(Source(), [Detector(FULL), filtered_detector(FULL), JointDetector(FULL)])
+    assert len(seen) == len(after) == result.frames == 50 and result.person_frames == 50
+    assert [d.t for d in result.detections[0]] == [4.0]            # the vision path: 2 s + 2 s
+    assert [d.path for d in result.detections[1]] == ["vision"]    # the filtered one too
+    assert result.scored[2] and result.scored[0] is None           # the joint detector scores frames
+    assert "IoI  person ann (vision path)" in console.getvalue()
+    assert log.getvalue().count('"detected":true') == 1
+
+
+def test_an_error_in_a_frame_is_raised_or_skipped_as_the_hook_says() -> None:
+    with pytest.raises(IoIError):
+        Runner().run(Source(bad_at=20), [Detector(FULL)])
+    errors: list = []
+    result = Runner(on_error=lambda exc, t: errors.append(t) or True).run(Source(bad_at=20), [Detector(FULL)])
+    assert errors == ["not a time"] and result.frames == 50 and len(result.detections[0]) == 1
