@@ -6,8 +6,9 @@ first detector's events), ``on_error(exc, t) -> bool`` (an exception from a dete
 ``t``: True skips the frame and goes on, False re-raises; a detector that fails inside a frame
 may have taken part of it: frames from a FrameSource are validated before they reach it).
 Sinks get the first detector's events. A detector that scores frames, for the frame-level
-AUROC, either has a ``record`` attribute (set to a list, to which it appends (t, person, score) per person-frame: the joint
-detector) or a ``frame_scores()`` method (person -> score after each frame).
+AUROC, either has a ``record`` attribute (set to a list, to which it appends (t, person,
+score) per person-frame: the joint detector) or a ``frame_scores()`` method (person -> score
+after each frame).
 """
 
 from __future__ import annotations
