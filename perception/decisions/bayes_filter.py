@@ -171,20 +171,18 @@ class _FilteredTrack(Track):
     (``key``), the elapsed time, the decided bits, and whether every filter sits at a fixed
     point (``steady``: the same observation after the same dt changes nothing)."""
 
-    __slots__ = ("filters", "unobserved", "presence", "steady", "key", "dt", "bits", "started", "settled")
+    __slots__ = ("filters", "unobserved", "presence", "steady", "key", "dt", "bits", "settled")
 
     def __init__(self, models: tuple[tuple[int, CueModel], ...], on: float, off: float, unobserved: int,
                  presence: int) -> None:
         super().__init__()
         self.filters = tuple((bit, CueFilter(m, on=on, off=off)) for bit, m in models)
         self.unobserved, self.presence = unobserved, presence
-        self.steady, self.key, self.bits, self.started = False, -1, 0, False
+        self.steady, self.key, self.bits = False, -1, 0
         self.dt: float | None = None
         self.settled = False  # = steady: at rest, the front end may skip the same step (exact)
 
     def decide(self, t: float, dt: float | None, raw: int, seen: bool) -> int:
-        if not self.started:  # the first observation: no prediction
-            dt, self.started = None, True
         if self.repeats:
             self.flush()
         if self.steady and raw == self.key and dt == self.dt:  # a fixed point: the evidence only

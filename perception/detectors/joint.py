@@ -54,7 +54,7 @@ FIRED = 1 << 62  # in a decided value: the intent filter's detection switched on
 class _IntentTrack(Track):
     """The intent filter of one track; its decision is ``raw | FIRED`` in the frame its
     detection switches on, 0 otherwise; the absence policy's thresholds."""
-    __slots__ = ("filter", "forget_idle", "forget_after", "started", "settled", "pid", "box")
+    __slots__ = ("filter", "forget_idle", "forget_after", "settled", "pid", "box")
 
     def __init__(self, pid: str, box: list[Any], params: FilterParams, bits: Mapping[str, int],
                  forget_idle: float, forget_after: float) -> None:
@@ -62,7 +62,6 @@ class _IntentTrack(Track):
         self.pid, self.box = pid, box  # box[0]: the detector's record (or None); box[1]: fired tracks
         self.filter = JointFilter(params.joint, on=params.joint_on, off=params.joint_off, bits=bits)
         self.forget_idle, self.forget_after = forget_idle, forget_after
-        self.started = False
         self.settled = False  # the filter at a fixed point and no detection now: may be skipped
 
     def decide(self, t: float, dt: float | None, raw: int, seen: bool) -> int:
@@ -70,8 +69,6 @@ class _IntentTrack(Track):
         if self.repeats:
             self.flush()
         was = jf.out
-        if not self.started:  # the first observation: no prediction
-            dt, self.started = None, True
         fired = jf.advance(dt, raw) and not was
         if fired:
             self.box[1][self.pid] = self  # for the event, even if the track is forgotten now

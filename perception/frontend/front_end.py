@@ -8,8 +8,9 @@ builds
 2. updates the track table (a new id begins a track, made by the detector's decision
    strategy; a seen one takes its new position and time);
 3. computes the raw cue bits of everyone in view (the presence bit always set) and has the
-   track decide them (``decisions``); a track at rest (``settled``) that sees the same raw
-   bits again keeps its decision without a call;
+   track decide them (``decisions``; a new track decides its first frame with no elapsed
+   time); a track at rest (``settled``) that sees the same raw bits again keeps its
+   decision without a call;
 4. does the same for the tracks out of view (presence off, the frame cues that name them,
    no person cue), then applies the table's absence policy;
 5. sets the application-given inputs (e) of the people in view that the caller names, and
@@ -102,8 +103,11 @@ class FrontEnd:
             for p in persons:  # steps 2-3
                 pid = p.id
                 tr = tracks.get(pid)
-                if tr is None:
+                if tr is None:  # a new track: its first decision has no elapsed time
                     tr = tracks[pid] = new(pid)
+                    tdt = None
+                else:
+                    tdt = dt
                 tr.pos = p.position
                 bits = base
                 if pose_bit:  # FrontalFace.__call__, inline
@@ -130,7 +134,7 @@ class FrontEnd:
                     if counts:
                         tr.repeats += 1
                 else:
-                    d = tr.decided = tr.decide(t, dt, bits, True)
+                    d = tr.decided = tr.decide(t, tdt, bits, True)
                     tr.raw = bits
                 if d:
                     out[pid] = d
