@@ -88,3 +88,63 @@ def test_a_spec_input_without_an_extractor_is_a_clear_error(tmp_path: Path,
     assert code == 2 and "names the input(s) ['n']" in err and "no cue extractor is registered" in err
     code = main(["eval", str(csv_file), "--format", "nope"])
     assert code == 2 and "unknown source format 'nope'" in capsys.readouterr().err
+
+
+def test_frames_from_a_registered_source_are_validated(plugins, tmp_path: Path,
+                                                       capsys: pytest.CaptureFixture[str]) -> None:
+    """A source that does not validate its frames gets them checked as they are read."""
+    from ioi_fsm.perception.frame import Person
+
+    class Bad:
+        meta: dict = {}
+        truths: list = []
+        skipped: list = []
+        name = "bad-source"
+        duration = 1.0
+
+        def __init__(self, path, **_):
+            self.rows = {"dup.bad": [(0.0, [Person(id="a", position=(1.0, 0.0, 0.0))] * 2, [])],
+                         "back.bad": [(1.0, [], []), (0.5, [], [])],
+                         "dict.bad": [(0.0, [{"id": "a", "position": [1, 0, 0]}], [])],
+                         "pair.bad": [(0.0, [])],
+                         "nosound.bad": [(0.0, [], [{}])]}[Path(path).name]
+
+        def __iter__(self):
+            yield from self.rows
+
+    sources.register_source("bad", Bad, suffixes=(".bad",))
+    for name, why in (("dup.bad", "frame 1 (t=0.0): persons[1]: id 'a' appears twice"),
+                      ("back.bad", "frame 2 (t=0.5): time went backwards"),
+                      ("pair.bad", "frame 1: a frame is (t, persons, sounds)"),
+                      ("nosound.bad", "frame 1 (t=0.0): sounds[0] needs 'azimuth_deg' or 'direction'")):
+        (tmp_path / name).write_text("x")
+        for command in ("eval", "compare", "fit"):
+            extra = ["-o", str(tmp_path / "p.yaml")] if command == "fit" else []
+            assert main([command, str(tmp_path / name), *extra]) == 2, (name, command)
+            err = capsys.readouterr().err
+            assert f"bad-source: {why}" in err, (name, command, err)
+    (tmp_path / "dict.bad").write_text("x")  # plain dicts are converted, as Detector.step does
+    assert main(["eval", str(tmp_path / "dict.bad"), "--json"]) == 0
+
+
+def test_an_extractor_of_the_wrong_shape_is_refused_at_load(plugins) -> None:
+    from ioi_fsm import builtin_spec
+    from ioi_fsm.perception.detectors.detector import Detector
+    from ioi_fsm.perception.errors import SettingError
+
+    class Frameish:  # says "frame" but takes one person
+        kind, absent, debounce = "frame", "off", (0.0, 0.0)
+
+        def __init__(self, config, **_):
+            pass
+
+        def __call__(self, p):
+            return ()
+
+    class BoolDebounce(Frameish):
+        kind, debounce = "person", (True, False)
+
+    for factory, why in ((Frameish, r"must take \(t, persons, sounds, tracks\)"),
+                         (BoolDebounce, "debounce must be")):
+        with pytest.raises(SettingError, match=why):
+            Detector(builtin_spec("ioi"), cues={"s": factory})

@@ -165,6 +165,13 @@ def test_ioi_ssl_writes_a_sounds_only_trace(tmp_path: Path, width: int) -> None:
     merged = tmp_path / "merged.jsonl"
     assert main(["merge", str(vision), str(out), "-o", str(merged)]) == 0
     assert [s for _t, _p, ss in TraceReader(merged) for s in ss] == [s for _t, _p, ss in frames for s in ss]
+    # two vision frames per audio block: both get its sounds, only the first its onsets
+    vision.write_text('{"format": "ioi-trace", "version": 1}\n' + "".join(
+        f'{{"t": {t + d}, "persons": []}}\n' for t in ts for d in (-0.05, 0.05)))
+    assert main(["merge", str(vision), str(out), "-o", str(merged)]) == 0
+    twice = [s for _t, _p, ss in TraceReader(merged) for s in ss]
+    assert len(twice) == 2 * len([s for _t, _p, ss in frames for s in ss])
+    assert sum(bool(s.onset) for s in twice) == sum(bool(s.onset) for _t, _p, ss in frames for s in ss)
 
 
 def test_ioi_ssl_refuses_a_wrong_file(tmp_path: Path, capsys) -> None:

@@ -36,16 +36,21 @@ class MicArray:
     @classmethod
     def load(cls, path: str | Path) -> MicArray:
         """An array from a JSON or YAML file: {"name": ..., "mics": [[x, y, z], ...]} (metres)."""
-        text = Path(path).read_text(encoding="utf-8")
+        import yaml
+        try:
+            text = Path(path).read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            why = exc.strerror if isinstance(exc, OSError) else "not UTF-8 text"
+            raise AudioError(f"{path}: cannot read the array file ({why}); --array takes kinect7, "
+                             f"respeaker4, respeaker6 or an array file") from None
         try:
             if str(path).endswith((".yaml", ".yml")):
-                import yaml
                 data = yaml.safe_load(text)
             else:
                 data = json.loads(text)
             mics = data["mics"]
             pos = tuple((float(m[0]), float(m[1]), float(m[2]) if len(m) > 2 else 0.0) for m in mics)
-        except (ValueError, KeyError, TypeError, IndexError) as exc:
+        except (ValueError, KeyError, TypeError, IndexError, AttributeError, yaml.YAMLError) as exc:
             raise AudioError(f"{path}: an array file is {{\"name\": ..., \"mics\": [[x, y, z], ...]}} "
                              f"in metres ({exc})") from None
         if len(pos) < 2 or not all(math.isfinite(v) for p in pos for v in p):

@@ -11,7 +11,7 @@ from typing import Any
 from ioi_fsm.cli import UsageError, real, resolve_spec, spec_params, whole
 
 __all__ = ["suite_options", "evaluation_options", "settings", "levels", "progress", "format_scores",
-           "pct", "num", "spec_of", "source_paths", "load_plugins", "real", "whole"]
+           "pct", "num", "spec_of", "source_paths", "load_plugins", "output_path", "real", "whole"]
 
 NOISE_CHOICES = ("none", "paper", "high")
 
@@ -44,10 +44,27 @@ def spec_of(args: argparse.Namespace) -> Any:
     return resolve_spec(args.spec, spec_params(getattr(args, "param", [])))
 
 
+def output_path(option: str, path: str, *, folder: bool = False) -> None:
+    """Refuse, before any work, an output the command could not write: a folder where a file
+    is wanted (or a file where a folder is), or a file in a folder that does not exist."""
+    from pathlib import Path
+
+    p = Path(path)
+    if folder and p.exists() and not p.is_dir():
+        raise UsageError(f"{option} {path}: exists and is not a folder")
+    if not folder and p.is_dir():
+        raise UsageError(f"{option} {path}: is a folder; give a file name")
+    if not folder and not p.parent.is_dir():
+        raise UsageError(f"{option} {path}: the folder {p.parent} does not exist")
+
+
 def levels(text: str) -> list[float]:
-    """An argparse type: comma-separated noise levels, each a finite number >= 0, no repeats."""
+    """An argparse type: comma-separated noise levels, each a finite number from 0 to 100 (times
+    the 'paper' setting), no repeats."""
     parse = real(low=0.0)
     out = [parse(item.strip()) for item in text.split(",")]
+    if any(v > 100 for v in out):
+        raise argparse.ArgumentTypeError(f"{text!r}: a noise level is at most 100 (times 'paper')")
     if len(set(out)) != len(out):
         raise argparse.ArgumentTypeError(f"{text!r}: a level is repeated")
     return out
@@ -60,7 +77,7 @@ def settings(items: Sequence[str]) -> Any:
     values: dict[str, str] = {}
     for item in items:
         name, sep, value = item.partition("=")
-        if not sep:
+        if not sep or not name.strip():
             raise SettingError(f"{item!r}: expected NAME=VALUE, e.g. s_on=0.2", field="--set")
         values[name.strip()] = value.strip()
     return PerceptionConfig().with_values(values)

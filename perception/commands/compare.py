@@ -10,7 +10,17 @@ from typing import Any
 
 from ioi_fsm.cli import UsageError
 
-from .common import evaluation_options, levels, pct, progress, settings, source_paths, spec_of, whole
+from .common import (
+    evaluation_options,
+    levels,
+    output_path,
+    pct,
+    progress,
+    settings,
+    source_paths,
+    spec_of,
+    whole,
+)
 
 __all__ = ["register"]
 
@@ -55,6 +65,10 @@ def run(args: argparse.Namespace) -> int:
 
     spec = spec_of(args)
     cfg = settings(args.set)
+    if args.plots:
+        output_path("--plots", args.plots, folder=True)
+    if not args.sweep and (args.plots or args.levels or args.sessions != 10 or args.seed != 1):
+        raise UsageError("--plots, --levels, --sessions and --seed go with --sweep")
     params = _params(args.params)
     if args.sweep:
         chosen = args.levels or list(SWEEP_LEVELS)  # parsed and checked by the command line

@@ -9,9 +9,8 @@ import sys
 from typing import Any
 
 from ioi_fsm import Event, FocusEvent
-from ioi_fsm.cli import resolve_spec
 
-from .common import format_scores, progress, real, suite_options
+from .common import format_scores, progress, real, spec_of, suite_options
 
 __all__ = ["register"]
 
@@ -34,7 +33,7 @@ def register(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.scripted:
         return scripted(args)
-    return main_job(args, resolve_spec(args.spec))
+    return main_job(args, spec_of(args))
 
 
 def main_job(args: argparse.Namespace, spec: Any) -> int:
@@ -91,7 +90,7 @@ def main_job(args: argparse.Namespace, spec: Any) -> int:
 def scripted(args: argparse.Namespace) -> int:
     from ioi_fsm.demo import Scene, run_demo
 
-    spec = resolve_spec(args.spec)
+    spec = spec_of(args)
 
     def emit(t: float, scene: Scene | None, ev: Event | FocusEvent | None) -> None:
         if args.json:

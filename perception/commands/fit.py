@@ -6,7 +6,7 @@ import argparse
 import json
 from typing import Any
 
-from .common import settings, source_paths, spec_of, whole
+from .common import output_path, settings, source_paths, spec_of, whole
 
 __all__ = ["register"]
 
@@ -34,6 +34,7 @@ def register(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..learning.fit import fit_params
+    output_path("-o", args.output)
     params = fit_params(source_paths(args.traces, args.format), config=settings(args.set),
                         starts=args.starts, max_frames=args.max_frames, spec=spec_of(args),
                         format=args.format)

@@ -7,7 +7,7 @@ import json
 import sys
 from typing import Any
 
-from .common import progress, suite_options
+from .common import output_path, progress, suite_options
 
 __all__ = ["register"]
 
@@ -28,6 +28,7 @@ def register(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..simulation.simulator import NOISE_LEVELS, SCENE_TYPES, make_suite, write_suite
 
+    output_path("-o", args.output, folder=True)
     sensors = NOISE_LEVELS[args.noise]
     suite = make_suite(args.seed, sessions=args.sessions, per_type=args.per_type, sensors=sensors)
     paths = write_suite(args.output, suite, noise=args.noise)

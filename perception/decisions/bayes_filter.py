@@ -152,15 +152,18 @@ class BayesFiltered:
     counts = True  # a skipped (settled) step still adds its evidence, later (Track.flush)
 
     def __init__(self, params: Any) -> None:
+        if not hasattr(params, "cues") or not hasattr(params, "on"):
+            raise ParamsError(f"a FilterParams is expected (FilterParams.load(path) reads a file), "
+                              f"got {type(params).__name__}", field="params")
         self.params = params  # a detectors.params.FilterParams
 
     def bind(self, layout: CueLayout, config: PerceptionConfig) -> Callable[[str], _FilteredTrack]:
         params = self.params
         missing = [n for n in layout.decided if n not in params.cues]
         if missing:
-            raise ParamsError(f"no cue model for {missing} (the spec's cues are {list(layout.decided)}); "
-                              f"fit them with 'ioi fit' or add them to the parameters file",
-                              source=params.source, field="cues")
+            raise ParamsError(f"the filter parameters ({params.source}) have no cue model for {missing} "
+                              f"(the spec's cues are {list(layout.decided)}): fit them with 'ioi fit "
+                              f"--spec SPEC' or add them to the parameters file", field="cues")
         models = tuple((layout.bits[n], params.cues[n]) for n in layout.decided)
         on, off, unobserved, presence = params.on, params.off, layout.unobserved_absent, layout.presence_bit
         return lambda _pid: _FilteredTrack(models, on, off, unobserved, presence)

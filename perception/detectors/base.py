@@ -45,7 +45,8 @@ class FrontEndDetector:
         """One frame, persons and sounds as in ``ioi-trace`` (dicts, or Person/Sound values),
         validated first (a FrameError, a ValueError, names the problem, and nothing changes);
         ``options`` as ``process`` takes them (``end=``, ``given=``)."""
-        t, ps, ss = check_frame({"t": t, "persons": list(persons), "sounds": list(sounds)}, self.t)
+        frame = {"t": t, "persons": persons, "sounds": sounds}  # null persons or sounds: none
+        t, ps, ss = check_frame(frame, self.t)
         events: list[Any] = self.process(t, ps, ss, **options)
         return events
 

@@ -3,6 +3,7 @@ decision thresholds), and their file format ``ioi-filter-params`` (YAML, written
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -39,7 +40,10 @@ class FilterParams:
 
     def save(self, path: str | Path) -> None:
         import yaml
-        Path(path).write_text(yaml.safe_dump(self.to_dict(), sort_keys=False), encoding="utf-8")
+        try:
+            Path(path).write_text(yaml.safe_dump(self.to_dict(), sort_keys=False), encoding="utf-8")
+        except OSError as exc:
+            raise ParamsError(f"cannot write: {exc.strerror or exc}", source=str(path)) from None
 
     @classmethod
     def load(cls, path: str | Path) -> FilterParams:
@@ -48,7 +52,14 @@ class FilterParams:
             data = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
             return cls.from_dict(data)
         except (OSError, yaml.YAMLError, KeyError, TypeError, AttributeError, ValueError) as exc:
-            problem = exc.problem if isinstance(exc, ParamsError) else str(exc)
+            if isinstance(exc, ParamsError):
+                problem = exc.problem if exc.field is None else f"{exc.field}: {exc.problem}"
+            elif isinstance(exc, KeyError):
+                problem = f"missing key {exc}"
+            elif isinstance(exc, OSError):
+                problem = f"cannot read: {exc.strerror or exc}"
+            else:
+                problem = " ".join(str(exc).split())  # YAML's multi-line messages on one line
             raise ParamsError(f"not a valid ioi-filter-params file: {problem}", source=str(path)) from None
 
     @classmethod
@@ -70,11 +81,27 @@ class FilterParams:
         if len(rates) != 3 or any(len(r) != 3 for r in rates) or not emit \
                 or any(len(v) != 3 for v in emit.values()):
             raise ParamsError("3x3 rates and, for each cue, one emission per intent expected", field="joint")
-        th = data.get("thresholds", {})
-        return cls(cues, JointModel(rates, emit), float(th.get("on", 0.7)),  # type: ignore[arg-type]
-                   float(th.get("off", 0.3)), float(th.get("joint_on", 0.97)),
-                   float(th.get("joint_off", 0.3)), str(data.get("source", "")),
-                   dict(data.get("notes", {})))
+        for i, row in enumerate(rates):
+            for k, r in enumerate(row):
+                if i != k and not (math.isfinite(r) and r >= 0):
+                    raise ParamsError(f"rates_per_s[{i}][{k}] must be a finite rate >= 0, got {r}",
+                                      field="joint")
+        for cue, ps in emit.items():
+            if not all(0 < p < 1 for p in ps):
+                raise ParamsError(f"emit.{cue}: probabilities must be in (0, 1), got {list(ps)}",
+                                  field="joint")
+        th = dict(data.get("thresholds") or {})
+        # YAML 1.1 reads an unquoted key on/off as true/false: take them as written
+        for word, value in ((True, "on"), (False, "off")):
+            if word in th:
+                th.setdefault(value, th.pop(word))
+        on, off = float(th.get("on", 0.7)), float(th.get("off", 0.3))
+        joint_on, joint_off = float(th.get("joint_on", 0.97)), float(th.get("joint_off", 0.3))
+        for lo, hi, what in ((off, on, "off < on"), (joint_off, joint_on, "joint_off < joint_on")):
+            if not 0 < lo < hi < 1:
+                raise ParamsError(f"must be 0 < {what} < 1, got {lo} and {hi}", field="thresholds")
+        return cls(cues, JointModel(rates, emit), on, off, joint_on, joint_off,  # type: ignore[arg-type]
+                   str(data.get("source", "")), dict(data.get("notes", {})))
 
 
 # The per-cue models were set from the simulator's sensor model at its 'paper' noise level

@@ -21,6 +21,7 @@ and the learning code take the cue set from the spec and this registry.
 
 from __future__ import annotations
 
+import inspect
 import math
 from collections.abc import Callable, Collection, Mapping, Sequence
 from dataclasses import dataclass
@@ -145,6 +146,9 @@ def cue_layout(spec: Any, input_names: Sequence[str], config: PerceptionConfig |
     the registry; ``config.delta_l_deg`` unset takes the spec's parameter ``delta_l`` (15 deg
     when it has none)."""
     cfg = config or PerceptionConfig()
+    if not isinstance(cfg, PerceptionConfig):
+        raise SettingError(f"must be a PerceptionConfig (e.g. PerceptionConfig().with_values({{...}})), "
+                           f"got {type(cfg).__name__}", field="config")
     if cfg.delta_l_deg is None:
         params = {p.name: p.value for p in spec.parameters}
         cfg = cfg.with_values({"delta_l_deg": params.get("delta_l", 15.0)})
@@ -179,14 +183,25 @@ def cue_layout(spec: Any, input_names: Sequence[str], config: PerceptionConfig |
         raise SettingError(f"spec {spec.name!r} marks {declared} as presence but the presence cue's "
                            f"extractor is registered for {presence}", field="cues")
     order = [presence[0]] + [n for n in input_names if extractors[n].kind in ("person", "frame")]
-    for n in order:
+    for n in input_names:
         x = extractors[n]
-        if x.kind in ("person", "frame") and not callable(x):
-            raise SettingError(f"the {x.kind} cue extractor for {n!r} is not callable", field="cues")
+        if x.kind in ("person", "frame"):
+            if not callable(x):
+                raise SettingError(f"the {x.kind} cue extractor for {n!r} is not callable", field="cues")
+            want = 1 if x.kind == "person" else 4  # (person) or (t, persons, sounds, tracks)
+            try:
+                inspect.signature(x).bind(*range(want))
+            except TypeError:
+                raise SettingError(f"the {x.kind} cue extractor for {n!r} must take "
+                                   f"{'(person)' if want == 1 else '(t, persons, sounds, tracks)'}",
+                                   field="cues") from None
+            except ValueError:
+                pass  # no signature to check (a builtin)
         if x.absent not in ("off", "unobserved"):
             raise SettingError(f"cue {n!r}: absent must be 'off' or 'unobserved'", field="cues")
         deb = x.debounce
-        if not (isinstance(deb, tuple) and len(deb) == 2 and all(isinstance(v, int | float) for v in deb)
+        if not (isinstance(deb, tuple) and len(deb) == 2
+                and all(isinstance(v, int | float) and not isinstance(v, bool) for v in deb)
                 and all(math.isfinite(v) and v >= 0 for v in deb)):
             raise SettingError(f"cue {n!r}: debounce must be (on, off) seconds, finite and >= 0, got {deb!r}",
                                field="cues")

@@ -27,7 +27,7 @@ import math
 from collections.abc import Callable, Collection, Mapping, Sequence
 from typing import Any
 
-from ..errors import SettingError
+from ..errors import FrameError
 from ..frame import Person, Sound, elapsed
 from ..specialize import own_code
 from .association import Association
@@ -38,6 +38,30 @@ __all__ = ["FrontEnd", "Pipeline"]
 
 # (t, persons, sounds, *, end=(), given=None) -> what ``after`` returns
 Pipeline = Callable[..., Any]
+
+
+def _given(end: Any, given: Any, bits: Mapping[str, int], t: float) -> list[tuple[int, Collection[str]]]:
+    """(bit, ids) of the application-given inputs of a frame (``end`` is the input e), checked
+    before the frame changes anything: a FrameError names what is wrong."""
+    values = dict(given) if isinstance(given, Mapping) else None
+    if given is not None and values is None:
+        raise FrameError(f"must map input names to person ids, got {type(given).__name__}", t=t,
+                         field="given")
+    values = values or {}
+    if end:
+        values["e"] = end
+    out = []
+    for name, who in values.items():
+        bit = bits.get(name)
+        if bit is None:
+            raise FrameError(f"the spec has no application-given input {name!r} (it has {sorted(bits)})",
+                             t=t, field="end" if name == "e" and end else "given")
+        if isinstance(who, str) or not isinstance(who, Collection) or \
+                not all(isinstance(p, str) for p in who):
+            raise FrameError(f"{name}: a collection of person ids (strings) is expected, got {who!r}", t=t,
+                             field="end" if name == "e" and end else "given")
+        out.append((bit, who))
+    return out
 
 
 class FrontEnd:
@@ -83,6 +107,7 @@ class FrontEnd:
 
         def run(t: float, persons: Sequence[Person], sounds: Sequence[Sound], *,
                 end: Collection[str] = (), given: Mapping[str, Collection[str]] | None = None) -> Any:
+            values = _given(end, given, given_bits, t) if end or given else None  # checked first
             if timed:
                 dt = elapsed(t - front.t) if tracks else None
                 same_dt = dt == last_dt[0]
@@ -153,16 +178,9 @@ class FrontEnd:
                     if d:
                         out[pid] = d
                 forget(absent, t)
-            if end or given:  # step 5
-                values = dict(given or {})
-                if end:
-                    values["e"] = end
+            if values:  # step 5
                 here = {p.id for p in persons}
-                for name, who in values.items():
-                    gbit = given_bits.get(name)
-                    if gbit is None:
-                        raise SettingError(f"the spec has no application-given input {name!r} "
-                                           f"(it has {sorted(given_bits)})", field="given")
+                for gbit, who in values:
                     for pid in who:
                         if pid in out and pid in here:
                             out[pid] |= gbit

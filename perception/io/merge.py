@@ -6,6 +6,8 @@ import itertools
 from pathlib import Path
 from typing import Any
 
+import msgspec
+
 from .trace import TraceReader, TraceWriter
 
 __all__ = ["merge_sounds"]
@@ -23,12 +25,17 @@ def merge_sounds(vision: str | Path, sounds: str | Path, out: str | Path) -> tup
     frames = iter(vis)
     first = next(frames, None)  # reading the first frame reads the header (and its meta)
     n = with_sounds = 0
+    last_block: Any = None
     with TraceWriter(out, meta={**vis.meta, "sounds_from": str(sounds)}) as w:
         for t, persons, _own in itertools.chain([first] if first is not None else [], frames):
             # advance to the block whose span (midway to its neighbours) contains t
             while cur is not None and nxt is not None and t >= (cur[0] + nxt[0]) / 2:
                 cur, nxt = nxt, next(audio, None)
             block = cur[2] if cur is not None and abs(t - cur[0]) <= _half_span(cur, nxt) else []
+            if block and block is last_block:  # a later frame of the same block: no new onset
+                block = [msgspec.structs.replace(s, onset=False) if s.onset else s for s in block]
+            else:
+                last_block = block
             w.frame(t, persons, block)
             n += 1
             with_sounds += bool(block)

@@ -11,16 +11,18 @@ been iterated, its ground truth (``truths``), the lines it skipped (``skipped``)
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
-from ..errors import TraceError
-from ..frame import Person, Sound, Truth
+from ..errors import FrameError, TraceError
+from ..frame import Person, Sound, Truth, check_frame
 from .trace import TraceReader
 
-__all__ = ["FrameSource", "SourceFormat", "SOURCES", "register_source", "open_source", "source_paths"]
+__all__ = ["FrameSource", "SourceFormat", "SOURCES", "register_source", "open_source", "source_paths",
+           "CheckedSource"]
 
 
 class FrameSource(Protocol):
@@ -41,23 +43,62 @@ class FrameSource(Protocol):
 @dataclass(frozen=True)
 class SourceFormat:
     """A registered format: ``open(path, skip_bad_lines=...)`` gives a FrameSource; a folder
-    given on the command line stands for its files ending in one of ``suffixes``."""
+    given on the command line stands for its files ending in one of ``suffixes``. Unless the
+    format says its frames are ``validated`` (as the ioi-trace reader does, in C), every frame
+    is checked as ``frame.check_frame`` checks a frame given to a detector."""
     name: str
     open: Callable[..., FrameSource]
     suffixes: tuple[str, ...]
     doc: str = ""
+    validated: bool = False
 
 
 SOURCES: dict[str, SourceFormat] = {}
 
 
 def register_source(name: str, opener: Callable[..., FrameSource], *, suffixes: Sequence[str],
-                    doc: str = "") -> None:
-    """Register a frame-source format (the first registered for a suffix is its default)."""
-    SOURCES[name] = SourceFormat(name, opener, tuple(suffixes), doc)
+                    doc: str = "", validated: bool = False) -> None:
+    """Register a frame-source format (the first registered for a suffix is its default);
+    ``validated``: its frames are already valid Person/Sound values in time order."""
+    SOURCES[name] = SourceFormat(name, opener, tuple(suffixes), doc, validated)
 
 
-register_source("ioi-trace", TraceReader, suffixes=(".jsonl",), doc="ioi-trace v1 (JSON Lines)")
+register_source("ioi-trace", TraceReader, suffixes=(".jsonl",), doc="ioi-trace v1 (JSON Lines)",
+                validated=True)
+
+
+class CheckedSource:
+    """A FrameSource whose every frame is validated (``frame.check_frame``) as it is read: a
+    malformed frame, or a failure to read, is a TraceError naming the source and the frame."""
+
+    def __init__(self, source: FrameSource) -> None:
+        self.source = source
+
+    def __getattr__(self, name: str) -> Any:  # meta, truths, skipped, duration, ...
+        return getattr(self.source, name)
+
+    @property
+    def name(self) -> str:
+        return self.source.name
+
+    def __iter__(self) -> Iterator[tuple[float, list[Person], list[Sound]]]:
+        prev = -math.inf
+        k = 0
+        where = self.source.name
+        try:
+            for k, item in enumerate(self.source, start=1):
+                if not (isinstance(item, tuple) and len(item) == 3):
+                    raise TraceError(f"frame {k}: a frame is (t, persons, sounds), got {item!r:.80}",
+                                     source=where)
+                t, persons, sounds = item
+                try:
+                    t, ps, ss = check_frame({"t": t, "persons": persons, "sounds": sounds}, prev)
+                except FrameError as exc:
+                    raise TraceError(f"frame {k} (t={t!r}): {exc.problem}", source=where) from None
+                prev = t
+                yield t, ps, ss
+        except OSError as exc:
+            raise TraceError(f"cannot read after frame {k}: {exc.strerror or exc}", source=where) from None
 
 
 def _format_for(path: Path, fmt: str | None) -> SourceFormat:
@@ -77,7 +118,12 @@ def open_source(path: str | Path, *, format: str | None = None, skip_bad_lines: 
     """The FrameSource of ``path``: of ``format``, or the format its suffix is registered for
     (ioi-trace otherwise)."""
     p = Path(path)
-    return _format_for(p, format).open(p, skip_bad_lines=skip_bad_lines, **options)
+    fmt = _format_for(p, format)
+    try:
+        source = fmt.open(p, skip_bad_lines=skip_bad_lines, **options)
+    except OSError as exc:
+        raise TraceError(f"cannot open: {exc.strerror or exc}", source=str(p)) from None
+    return source if fmt.validated else CheckedSource(source)
 
 
 def source_paths(items: Sequence[str | Path], *, format: str | None = None) -> list[Path]:

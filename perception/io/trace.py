@@ -30,8 +30,8 @@ from typing import IO, Any
 
 import msgspec
 
-from ..errors import TraceError
-from ..frame import Line, Person, Sound, Truth, check_frame, check_rest
+from ..errors import FrameError, TraceError
+from ..frame import TRUTH_KINDS, Line, Person, Sound, Truth, check_frame, check_rest
 
 __all__ = ["TraceReader", "TraceWriter", "LineWriter", "FORMAT", "VERSION", "HEADER_TEXT"]
 
@@ -208,6 +208,14 @@ class TraceWriter(LineWriter):
         self._line(rec)
 
     def truth(self, truth: Truth) -> None:
+        """A ground-truth line (refused, with nothing written, if it could not be read back)."""
+        if not (isinstance(truth.start, int | float) and isinstance(truth.end, int | float)
+                and math.isfinite(truth.start) and math.isfinite(truth.end) and truth.start <= truth.end):
+            raise FrameError(f"truth of {truth.person!r}: start and end must be finite with start <= end, "
+                             f"got {truth.start!r} and {truth.end!r}", field="truth")
+        if truth.kind not in TRUTH_KINDS or not isinstance(truth.person, str) or not truth.person:
+            raise FrameError(f"truth of {truth.person!r}: kind must be one of {list(TRUTH_KINDS)} and "
+                             f"person a non-empty id, got kind {truth.kind!r}", field="truth")
         self._line(truth.to_json())
 
 
