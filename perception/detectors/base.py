@@ -1,6 +1,6 @@
 """What every detector on the front end shows: the time, the tracks, eq. (1)'s associations,
 the shareable eq. (1) front end, and frame-by-frame and offline stepping. A detector sets
-``front`` (its ``frontend.FrontEnd``) and ``process`` (the front end's pipeline into what
+``front`` (its ``frontend.front_end.FrontEnd``) and ``process`` (the front end's pipeline into what
 it decides); nothing here steps anything itself."""
 
 from __future__ import annotations

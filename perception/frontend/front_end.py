@@ -83,7 +83,7 @@ class FrontEnd:
     def pipeline(self, after: Callable[[float, dict[str, int]], Any], *, timed: bool,
                  counts: bool = False, always: bool = True) -> Pipeline:
         """The per-frame function (see the module's text); ``timed``: the decisions use the
-        elapsed time (computed once per frame, ``bayes_filter.elapsed``); ``counts``: a
+        elapsed time (computed once per frame, ``frame.elapsed``); ``counts``: a
         skipped decision is counted in the track's ``repeats``; ``always``: ``after`` is
         called for every frame (otherwise only when some decision is not 0, and an empty
         list is returned for the others)."""
