@@ -7,6 +7,8 @@ import json
 import sys
 from typing import Any
 
+from ioi_fsm.cli import UsageError
+
 from .common import output_path, progress, suite_options
 
 __all__ = ["register"]
@@ -29,6 +31,10 @@ def run(args: argparse.Namespace) -> int:
     from ..simulation.simulator import NOISE_LEVELS, SCENE_TYPES, make_suite, write_suite
 
     output_path("-o", args.output, folder=True)
+    if args.audio:  # checked before anything is written
+        import importlib.util
+        if importlib.util.find_spec("pyroomacoustics") is None:
+            raise UsageError("--audio needs pyroomacoustics: pip install 'ioi-fsm[audio]'")
     sensors = NOISE_LEVELS[args.noise]
     suite = make_suite(args.seed, sessions=args.sessions, per_type=args.per_type, sensors=sensors)
     paths = write_suite(args.output, suite, noise=args.noise)

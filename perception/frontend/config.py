@@ -60,6 +60,8 @@ class PerceptionConfig:
                 continue
             if not isinstance(v, int | float) or not v >= 0 or math.isinf(v):
                 raise SettingError(f"must be a finite number >= 0, got {v!r}", field=f.name)
+            if f.name.endswith("_deg") and v > 180:
+                raise SettingError(f"an angle of at most 180 deg, got {v!r}", field=f.name)
 
     def with_values(self, values: Mapping[str, str | float]) -> PerceptionConfig:
         """A copy with fields set from ``name=value`` pairs (as given on a command line)."""
