@@ -130,11 +130,7 @@ class CueFilter:
             self.log_evidence += log_c
         self.p = p
         self._fixed, self._fz, self._flog = (p == p0 and dt is not None), z, log_c
-        if self.out:
-            if p <= self.off:
-                self.out = False
-        elif p >= self.on:
-            self.out = True
+        self.out = p > self.off if self.out else p >= self.on  # the decision's hysteresis
         return self.out
 
 

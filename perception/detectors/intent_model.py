@@ -141,10 +141,5 @@ class JointFilter:
         self.log_evidence += log_c
         self._fixed = b0 == o0 and b1 == o1 and b2 == o2 and bool(dt)  # (self._dt is dt now)
         self._fbits, self._flog = bits, log_c
-        score = b2
-        if self.out:
-            if score <= self.off:
-                self.out = False
-        elif score >= self.on:
-            self.out = True
+        self.out = b2 > self.off if self.out else b2 >= self.on  # the detection's hysteresis
         return self.out
