@@ -4,7 +4,7 @@
 The folders follow the data, each importing only from those above it:
 
 * ``errors``, ``frame``: the errors (each says where) and the frame contract (Person, Sound,
-  Truth, Frame);
+  Truth, Frame, Detection); ``specialize``: per-instance code copies for the hot loops;
 * ``io``: the ``ioi-trace`` reader and writer, the event log, merging, and the
   ``FrameSource`` / ``EventSink`` seams with their registry of source formats;
 * ``frontend``: the settings, eq. (1), the face decision, the cue registry (the cue set as

@@ -19,9 +19,10 @@ __all__ = ["Track", "TrackTable"]
 
 
 class Track:
-    """One person id: last position (m, robot frame), last time seen (s), and the raw cue
-    bits of its last decision in view with what that decision gave; subclasses (in
-    ``decisions``) add the decision state."""
+    """One person id: last position (m, robot frame); for a track out of view, the time of the
+    last frame it was in view (``last_seen``, s; set when it leaves the view); the raw cue bits
+    of its last decision in view (-1 after one out of view) with what that decision gave;
+    subclasses (in ``decisions``) add the decision state."""
 
     __slots__ = ("pos", "last_seen", "raw", "decided", "repeats")
     # True promises: deciding the same raw bits in view again, after the same elapsed time,
