@@ -347,9 +347,9 @@ def test_the_front_ends_inline_face_cue_equals_the_extractor(faces, yaw_max, pit
     from ioi_fsm.perception.frontend.tracks import Track
 
     class Raw(Track):
-        __slots__ = ()
+        __slots__ = ("pos", "last_seen", "raw", "decided", "repeats")
 
-        def decide(self, t, dt, raw, seen):
+        def decide(self, dt, raw, t, seen):
             return raw
 
         def present(self, t):

@@ -30,7 +30,7 @@ from ..errors import FrameError, ParamsError
 from ..frame import elapsed
 from ..frontend.config import PerceptionConfig
 from ..frontend.cues import CueLayout
-from ..frontend.tracks import Track
+from ..frontend.tracks import TRACK_SLOTS, Track
 
 __all__ = ["CueModel", "CueFilter", "BayesFiltered", "elapsed", "predict_belief", "update_belief",
            "FORGET_BELOW"]
@@ -170,7 +170,7 @@ class _FilteredTrack(Track):
     (``key``), the elapsed time, the decided bits, and whether every filter sits at a fixed
     point (``steady``: the same observation after the same dt changes nothing)."""
 
-    __slots__ = ("filters", "unobserved", "presence", "steady", "key", "dt", "bits", "settled")
+    __slots__ = TRACK_SLOTS + ("filters", "unobserved", "presence", "steady", "key", "dt", "bits", "settled")
 
     def __init__(self, models: tuple[tuple[int, CueModel], ...], on: float, off: float, unobserved: int,
                  presence: int) -> None:
@@ -181,10 +181,10 @@ class _FilteredTrack(Track):
         self.dt: float | None = None
         self.settled = False  # = steady: at rest, the front end may skip the same step (exact)
 
-    def decide(self, t: float, dt: float | None, raw: int, seen: bool) -> int:
+    def decide(self, dt: float | None, obs: int, t: float, seen: bool) -> int:
         if self.repeats:
             self.flush()
-        if self.steady and raw == self.key and dt == self.dt:  # a fixed point: the evidence only
+        if self.steady and obs == self.key and dt == self.dt:  # a fixed point: the evidence only
             for _bit, f in self.filters:
                 f.log_evidence += f._flog
             return self.bits
@@ -192,11 +192,11 @@ class _FilteredTrack(Track):
         out = 0
         steady = True
         for bit, f in self.filters:
-            if f.advance(dt, None if bit & skip else bool(raw & bit)):
+            if f.advance(dt, None if bit & skip else bool(obs & bit)):
                 out |= bit
             steady = steady and f._fixed
         self.steady = self.settled = steady
-        self.key, self.dt = raw, dt
+        self.key, self.dt = obs, dt
         self.bits = out if out & self.presence else 0
         return self.bits
 

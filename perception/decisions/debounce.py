@@ -10,7 +10,7 @@ from collections.abc import Callable
 
 from ..frontend.config import PerceptionConfig
 from ..frontend.cues import CueLayout
-from ..frontend.tracks import Track
+from ..frontend.tracks import TRACK_SLOTS, Track
 
 __all__ = ["debounce", "Debounce", "Debounced"]
 
@@ -71,7 +71,7 @@ class _DebouncedTrack(Track):
     """The debouncers of one track, on bit masks: ``out`` the decided bits, ``pending`` the cues
     whose raw value differs from their output (since ``since[i]``)."""
 
-    __slots__ = ("cues", "presence", "unobserved", "out", "pending", "since", "settled")
+    __slots__ = TRACK_SLOTS + ("cues", "presence", "unobserved", "out", "pending", "since", "settled")
 
     def __init__(self, cues: tuple[tuple[int, float, float], ...], presence: int, unobserved: int) -> None:
         super().__init__()
@@ -80,16 +80,16 @@ class _DebouncedTrack(Track):
         self.since: list[float | None] = [None] * len(cues)
         self.settled = False  # nothing pending: the same raw cues again give the same output
 
-    def decide(self, t: float, dt: float | None, raw: int, seen: bool) -> int:
+    def decide(self, dt: float | None, obs: int, t: float, seen: bool) -> int:
         out, pending = self.out, self.pending
-        todo = (raw ^ out) | pending  # the cues whose raw value differs, or did until now
+        todo = (obs ^ out) | pending  # the cues whose obs value differs, or did until now
         if not seen:
             todo &= ~self.unobserved  # no observation: the cue holds, a pending change waits
         if todo:
             since = self.since
             for i, (bit, on, off) in enumerate(self.cues):
                 if bit & todo:
-                    r = raw & bit
+                    r = obs & bit
                     if (out & bit) == r:
                         since[i] = None
                         pending &= ~bit

@@ -62,7 +62,7 @@ class JointFilter:
     """The intent of one person: belief over STATES, score P(initiating), detection hysteresis."""
 
     __slots__ = ("model", "b0", "b1", "b2", "t", "log_evidence", "out", "on", "off", "_cache",
-                 "_q", "_lik", "_dt", "_p", "_fixed", "_fbits", "_flog")
+                 "_q", "_lik", "_dt", "_p", "_fixed", "last_bits", "_flog", "settled")
 
     def __init__(self, model: JointModel, *, on: float = 0.7, off: float = 0.3,
                  bits: Mapping[str, int] | None = None) -> None:
@@ -76,7 +76,8 @@ class JointFilter:
         self._q = model.generator()
         self._dt = -1.0
         self._p: tuple[float, ...] = ()
-        self._fixed, self._fbits, self._flog = False, -1, 0.0  # see CueFilter: a fixed point
+        self._fixed, self.last_bits, self._flog = False, -1, 0.0  # see CueFilter: a fixed point
+        self.settled = False  # = _fixed, for a front end that skips repeated steps (Track.settled)
         # likelihood of each valuation of the cues (bits: the cue's bit in an observation; the
         # spec's encoding, s 1, f 2, h 4 in the shipped specs) for each intent: eq. J2's product
         e = model.emit
@@ -97,6 +98,13 @@ class JointFilter:
             lik.append(tuple(row))
         self._lik = lik
 
+    def repeat(self, n: int) -> None:
+        """The evidence of ``n`` more steps at the fixed point, added one at a time (the same
+        sums as taking the steps)."""
+        flog = self._flog
+        for _ in range(n):
+            self.log_evidence += flog
+
     @property
     def b(self) -> list[float]:
         return [self.b0, self.b1, self.b2]
@@ -110,12 +118,13 @@ class JointFilter:
         self.advance(None if last is None else elapsed(t - last), bits)
         return self.b2, self.out
 
-    def advance(self, dt: float | None, bits: int) -> bool:
+    def advance(self, dt: float | None, bits: int, t: float = 0.0, seen: bool = True) -> bool:
         """One step ``dt`` seconds after the last (rounded by :func:`elapsed`; None or 0: no
         prediction) with the cues as bits; the detection state. A step that
         maps the belief exactly onto itself, as CueFilter's, is skipped when repeated: only
-        the evidence is added."""
-        if self._fixed and bits == self._fbits and dt == self._dt:
+        the evidence is added. (``t`` and ``seen`` are not used: the signature is a track's
+        decision, ``frontend.tracks.Track.decide``, so that a track can be this filter.)"""
+        if self._fixed and bits == self.last_bits and dt == self._dt:
             self.log_evidence += self._flog
             return self.out
         o0, o1, o2 = b0, b1, b2 = self.b0, self.b1, self.b2
@@ -139,7 +148,7 @@ class JointFilter:
         self.b0, self.b1, self.b2 = b0, b1, b2
         log_c = math.log(c)
         self.log_evidence += log_c
-        self._fixed = b0 == o0 and b1 == o1 and b2 == o2 and bool(dt)  # (self._dt is dt now)
-        self._fbits, self._flog = bits, log_c
+        self._fixed = self.settled = b0 == o0 and b1 == o1 and b2 == o2 and bool(dt)  # (_dt is dt)
+        self.last_bits, self._flog = bits, log_c
         self.out = b2 > self.off if self.out else b2 >= self.on  # the detection's hysteresis
         return self.out

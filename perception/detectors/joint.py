@@ -17,11 +17,12 @@ from typing import Any
 
 from ioi_fsm import Program, Spec
 
+from ..errors import SettingError
 from ..frontend.association import Hearing
 from ..frontend.config import PerceptionConfig
 from ..frontend.cues import CueFactory, CueLayout, cue_layout
 from ..frontend.front_end import FrontEnd, Pipeline
-from ..frontend.tracks import Track
+from ..frontend.tracks import TRACK_SLOTS, Track
 from .base import FrontEndDetector
 from .intent_model import JointFilter
 from .params import DEFAULT_PARAMS, FilterParams
@@ -48,45 +49,45 @@ class IntentDetection:
                 "p_initiating": self.p_initiating, "came_from": self.came_from, "cues": dict(self.cues)}
 
 
-FIRED = 1 << 62  # in a decided value: the intent filter's detection switched on (with the raw bits)
+class _IntentTrack(JointFilter, Track):
+    """A track that is its person's intent filter: its decision is the filter's detection state
+    (``JointFilter.advance``, called by the front end directly); the absence policy's
+    thresholds. A track whose detection is on is kept."""
+    __slots__ = TRACK_SLOTS + ("forget_idle", "forget_after")
 
-
-class _IntentTrack(Track):
-    """The intent filter of one track; its decision is ``raw | FIRED`` in the frame its
-    detection switches on, 0 otherwise; the absence policy's thresholds."""
-    __slots__ = ("filter", "forget_idle", "forget_after", "settled", "pid", "box")
-
-    def __init__(self, pid: str, box: list[Any], params: FilterParams, bits: Mapping[str, int],
-                 forget_idle: float, forget_after: float) -> None:
-        super().__init__()
-        self.pid, self.box = pid, box  # box[0]: the detector's record (or None); box[1]: fired tracks
-        self.filter = JointFilter(params.joint, on=params.joint_on, off=params.joint_off, bits=bits)
+    def __init__(self, params: FilterParams, bits: Mapping[str, int], forget_idle: float,
+                 forget_after: float) -> None:
+        JointFilter.__init__(self, params.joint, on=params.joint_on, off=params.joint_off, bits=bits)
+        Track.__init__(self)
         self.forget_idle, self.forget_after = forget_idle, forget_after
-        self.settled = False  # the filter at a fixed point and no detection now: may be skipped
 
-    def decide(self, t: float, dt: float | None, raw: int, seen: bool) -> int:
-        jf = self.filter
-        if self.repeats:
-            self.flush()
-        was = jf.out
-        fired = jf.advance(dt, raw) and not was
-        if fired:
-            self.box[1][self.pid] = self  # for the event, even if the track is forgotten now
-        rec = self.box[0]
-        if rec is None:
-            self.settled = jf._fixed and not fired
-        elif seen or self.present(t):  # a track about to be forgotten is not scored
-            rec.append((t, self.pid, jf.b2))
-        return raw | FIRED if fired else 0
+    decide = JointFilter.advance
 
     def flush(self) -> None:
-        """The evidence of the steps skipped at the fixed point, one step at a time."""
-        jf, n, self.repeats = self.filter, self.repeats, 0
-        for _ in range(n):
-            jf.log_evidence += jf._flog
+        """The evidence of the steps the front end skipped at the fixed point."""
+        n, self.repeats = self.repeats, 0
+        self.repeat(n)
 
     def present(self, t: float) -> bool:
-        return not (self.filter.b0 > self.forget_idle and t - self.last_seen > self.forget_after)
+        return self.out or not (self.b0 > self.forget_idle and t - self.last_seen > self.forget_after)
+
+
+class _RecordingIntentTrack(_IntentTrack):
+    """The same, recording P(initiating) at every frame (so no step of it is skipped)."""
+    __slots__ = ("pid", "record")
+
+    def __init__(self, pid: str, record: list[tuple[float, str, float]], *args: Any) -> None:
+        super().__init__(*args)
+        self.pid, self.record = pid, record
+
+    def decide(self, dt: float | None, bits: int, t: float = 0.0, seen: bool = True) -> bool:
+        if self.repeats:
+            self.flush()
+        out = JointFilter.advance(self, dt, bits)
+        self.settled = False
+        if seen or self.present(t):  # a track about to be forgotten is not scored
+            self.record.append((t, self.pid, self.b2))
+        return out
 
 
 class JointDetector(FrontEndDetector):
@@ -105,10 +106,16 @@ class JointDetector(FrontEndDetector):
         self._cue_bits = tuple((n, layout.bits[n]) for n in layout.decided)
         self._audio = sum(b for n, b in self._cue_bits if layout.extractors[n].kind == "frame")
         JointFilter(params.joint, bits=observed)  # the model must fit the cues: fail here, not per track
-        box: list[Any] = [None, {}]  # the record and this frame's fired tracks, shared with the tracks
-        self._box = box
-        self.front = FrontEnd(layout, lambda pid: _IntentTrack(pid, box, params, observed, forget_idle,
-                                                               forget_after))
+        args = (params, observed, forget_idle, forget_after)
+
+        def new_track(pid: str) -> _IntentTrack:
+            if self._record is None:
+                return _IntentTrack(*args)
+            return _RecordingIntentTrack(pid, self._record, *args)
+
+        self._record: list[tuple[float, str, float]] | None = None
+        self._on: dict[str, float] = {}  # person -> the last frame's time at which the detection was on
+        self.front = FrontEnd(layout, new_track)
         # process(t, persons, sounds, *, end=()): one validated frame (``end`` has no effect:
         # this detector has no machine, so no interaction to end)
         self.process: Pipeline = self.front.pipeline(self._after, timed=True, counts=True, always=False)
@@ -117,29 +124,29 @@ class JointDetector(FrontEndDetector):
     def record(self) -> list[tuple[float, str, float]] | None:
         """A list to which every frame appends (t, id, P(initiating)) for every track it keeps
         (in view, then out of view), or None. Set it before the first frame."""
-        rec: list[tuple[float, str, float]] | None = self._box[0]
-        return rec
+        return self._record
 
     @record.setter
     def record(self, value: list[tuple[float, str, float]] | None) -> None:
-        self._box[0] = value
-        for tr in self.front.tracks.values():
-            tr.settled = False  # type: ignore[misc]
+        if self.front.tracks:
+            raise SettingError("set the record before the first frame", field="record")
+        self._record = value
 
     def frame_scores(self) -> Mapping[str, float]:
         """P(initiating) of every person after the last frame."""
-        return {pid: tr.filter.b2 for pid, tr in self.front.tracks.items()}  # type: ignore[attr-defined]
+        return {pid: tr.b2 for pid, tr in self.front.tracks.items()}  # type: ignore[attr-defined]
 
-    def _after(self, t: float, fired: dict[str, int]) -> list[IntentDetection]:
-        """The pipeline's last step, for a frame in which some detection switched on."""
-        if not fired:
-            return []
-        tracks = self._box[1]
-        out = [self._detection(pid, t, tracks[pid].filter, bits) for pid, bits in fired.items()]
-        tracks.clear()
+    def _after(self, t: float, on: dict[str, Any]) -> list[IntentDetection]:
+        """The pipeline's last step, for a frame in which someone's detection is on: a
+        detection for each whose was not on at the previous frame."""
+        prev, last = self.front.t, self._on  # (the pipeline sets front.t after this)
+        tracks = self.front.tracks
+        out = [self._detection(pid, t, tracks[pid]) for pid in on if last.get(pid) != prev]
+        self._on = dict.fromkeys(on, t)
         return out
 
-    def _detection(self, pid: str, t: float, jf: JointFilter, bits: int) -> IntentDetection:
+    def _detection(self, pid: str, t: float, jf: Any) -> IntentDetection:
+        bits = jf.last_bits
         cues = MappingProxyType({n: bool(bits & b) for n, b in self._cue_bits})
         return IntentDetection(pid, t, "audio" if bits & self._audio else "vision", jf.b2,
                                "attending" if jf.b1 >= jf.b0 else "idle", cues)

@@ -159,7 +159,7 @@ class FrontEnd:
                     if counts:
                         tr.repeats += 1
                 else:
-                    d = tr.decided = tr.decide(t, tdt, bits, True)
+                    d = tr.decided = tr.decide(tdt, bits, t, True)
                     tr.raw = bits
                 if d:
                     out[pid] = d
@@ -173,7 +173,7 @@ class FrontEnd:
                     for bit, ids in fids:
                         if pid in ids:
                             bits |= bit
-                    d = tr.decide(t, dt, bits, False)
+                    d = tr.decide(dt, bits, t, False)
                     tr.raw = -1  # the next decision in view is made in full
                     if d:
                         out[pid] = d
@@ -184,7 +184,8 @@ class FrontEnd:
                     for pid in who:
                         if pid in out and pid in here:
                             out[pid] |= gbit
-            front.t = t
-            return after(t, out) if out or always else []
+            result = after(t, out) if out or always else []
+            front.t = t  # after ``after``: it may read the previous frame's time
+            return result
 
         return own_code(run)  # specialized for this detector's kind (see ..specialize)

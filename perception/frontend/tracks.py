@@ -14,8 +14,13 @@ position, for as long as its decision state says the person may still be there
 from __future__ import annotations
 
 import math
+from typing import Any
 
-__all__ = ["Track", "TrackTable"]
+__all__ = ["Track", "TrackTable", "TRACK_SLOTS"]
+
+# The fields every track has; each concrete Track class lists them in its own __slots__ (so
+# that a track can also be a filter with slots of its own, as the intent detector's are)
+TRACK_SLOTS = ("pos", "last_seen", "raw", "decided", "repeats")
 
 
 class Track:
@@ -24,22 +29,29 @@ class Track:
     of its last decision in view (-1 after one out of view) with what that decision gave;
     subclasses (in ``decisions``) add the decision state."""
 
-    __slots__ = ("pos", "last_seen", "raw", "decided", "repeats")
+    # (no __slots__ here: a track that is also a slotted filter needs a base without a layout;
+    # every concrete track lists TRACK_SLOTS in its own __slots__, for speed)
+    pos: tuple[float, float, float]
+    last_seen: float
+    raw: int
+    decided: Any
+    repeats: int
     # True promises: deciding the same raw bits in view again, after the same elapsed time,
     # changes nothing but what ``repeats`` counts (the front end then skips the call)
     settled = False
 
     def __init__(self) -> None:
-        self.pos: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self.pos = (0.0, 0.0, 0.0)
         self.last_seen = -math.inf
         self.raw = -1
         self.decided = 0
         self.repeats = 0   # decisions skipped since the last one made (see ``settled``)
 
-    def decide(self, t: float, dt: float | None, raw: int, seen: bool) -> int:
-        """The decided input bits at ``t`` (0: not given to the machine); ``dt`` the seconds
-        since the detector's last frame (None when the strategy needs none), ``seen`` whether
-        the person is in view."""
+    def decide(self, dt: float | None, bits: int, t: float, seen: bool) -> Any:
+        """The decision for the raw cue bits ``bits`` of the frame at ``t``: for the machine's
+        inputs, the decided bits (0: not given to the machine); ``dt`` the seconds since the
+        detector's last frame (None for a track's first frame, or when the strategy needs
+        none), ``seen`` whether the person is in view."""
         raise NotImplementedError
 
     def present(self, t: float) -> bool:

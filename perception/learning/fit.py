@@ -34,7 +34,7 @@ from ..frame import Person, Sound, Truth
 from ..frontend.config import PerceptionConfig
 from ..frontend.cues import cue_layout
 from ..frontend.front_end import FrontEnd
-from ..frontend.tracks import Track
+from ..frontend.tracks import TRACK_SLOTS, Track
 from ..io.sources import open_source
 
 __all__ = ["raw_cues", "baum_welch", "fit_cue", "count_joint", "fit_params", "RawTrack"]
@@ -54,7 +54,7 @@ RAW_GAP_S = 5.0
 
 class _Recorder(Track):
     """The decision layer of ``raw_cues``: it decides nothing, it records the raw cues."""
-    __slots__ = ("times", "seqs", "last")
+    __slots__ = TRACK_SLOTS + ("times", "seqs", "last")
 
     def __init__(self, bits: Sequence[tuple[list[int], int]]) -> None:
         super().__init__()
@@ -62,11 +62,11 @@ class _Recorder(Track):
         self.seqs = bits
         self.last = -math.inf
 
-    def decide(self, t: float, dt: float | None, raw: int, seen: bool) -> int:
+    def decide(self, dt: float | None, obs: int, t: float, seen: bool) -> int:
         self.times.append(t)
         self.last = t
         for seq, bit in self.seqs:
-            seq.append(1 if raw & bit else 0)
+            seq.append(1 if obs & bit else 0)
         return 0
 
     def present(self, t: float) -> bool:
