@@ -98,13 +98,20 @@ def test_main_job_runs_the_simulated_scene(capsys) -> None:
 
 
 def test_paper_table_prints_both_rows(capsys) -> None:
-    code, out, _ = run("paper-table", "--sessions", "3", capsys=capsys)
-    assert code == 0
-    assert re.search(r"^AV-IoI +\d+\.\d\d % +\d+\.\d\d % +\d+\.\d\d % +82\.35 % +70 % +75\.68 %$", out, re.M)
-    assert re.search(r"^Full-IoI .* 86\.36 % +95 % +90\.48 %$", out, re.M)
-    code, out, _ = run("paper-table", "--sessions", "2", "--json", capsys=capsys)
+    code, out, _ = run("paper-table", "--sessions", "2", "--seeds", "1-3", capsys=capsys)
+    assert code == 0 and "mean +- sd over the 3 seed(s)" in out
+    pm = r"\d+\.\d \+- \d+\.\d %"
+    assert re.search(rf"^AV-IoI +{pm} +{pm} +{pm} +82\.35 / 70 / 75\.68 %$", out, re.M), out
+    assert re.search(r"^Full-IoI .* 86\.36 / 95 / 90\.48 %$", out, re.M)
+    code, out, _ = run("paper-table", "--sessions", "2", "--seeds", "4,9", "--json", capsys=capsys)
     data = json.loads(out)
     assert set(data["rows"]) == {"AV-IoI", "Full-IoI"} and data["paper"]["AV-IoI"]["recall"] == 70.0
+    assert [r["seed"] for r in data["per_seed"]] == [4, 9] and data["suite"]["seeds"] == [4, 9]
+    f1 = [r["rows"]["Full-IoI"]["f1"] for r in data["per_seed"]]
+    assert data["summary"]["Full-IoI"]["f1"]["mean"] == pytest.approx(sum(f1) / 2)
+    for bad in ("3-1", "1,1", "x"):
+        with pytest.raises(SystemExit):
+            main(["paper-table", "--seeds", bad])
 
 
 def test_simulate_then_eval_a_folder(tmp_path: Path, capsys) -> None:

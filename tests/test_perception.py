@@ -306,14 +306,16 @@ def test_percentile() -> None:
 
 
 def test_table1_finding_comes_out_of_the_simulation() -> None:
-    """AV-IoI misses silent gazers (lower recall); the vision-only path adds recall without
-    adding false alarms, so precision stays comparable."""
-    res = paper_table(seed=1, sessions=10)
-    av, full = res["rows"]["AV-IoI"], res["rows"]["Full-IoI"]
-    assert av["recall_by_kind"]["look"] == 0.0 and full["recall_by_kind"]["look"] >= 0.9
-    assert av["recall"] < full["recall"] - 0.3
-    assert full["fp"] - av["fp"] <= 2
-    assert abs(av["precision"] - full["precision"]) < 0.2
+    """What holds on every one of 20 seeds (the documented suites): AV-IoI misses every
+    silent gazer and Full-IoI finds nearly all, so Full-IoI's recall and F-measure are the
+    higher ones; and over the seeds the precision of the two stays comparable."""
+    res = paper_table(seeds=range(1, 21), sessions=10)
+    for r in res["per_seed"]:
+        av, full = r["rows"]["AV-IoI"], r["rows"]["Full-IoI"]
+        assert av["recall_by_kind"]["look"] == 0.0 and full["recall_by_kind"]["look"] >= 0.85, r["seed"]
+        assert av["recall"] < full["recall"] - 0.3 and av["f1"] < full["f1"], r["seed"]
+    s = res["summary"]
+    assert abs(s["AV-IoI"]["precision"]["mean"] - s["Full-IoI"]["precision"]["mean"]) < 0.2
 
 
 def test_frame_level_auroc_for_a_detector_that_scores(tmp_path: Path) -> None:

@@ -83,13 +83,15 @@ def settings(items: Sequence[str]) -> Any:
     return PerceptionConfig().with_values(values)
 
 
-def suite_options(p: argparse.ArgumentParser, *, sessions: bool = True, seed: int = 1) -> None:
-    """The options that choose a simulated suite (docs/simulation.md)."""
+def suite_options(p: argparse.ArgumentParser, *, sessions: bool = True, seed: int | None = 1) -> None:
+    """The options that choose a simulated suite (docs/simulation.md); ``seed`` None: the
+    command takes its own seed options."""
     if sessions:
         p.add_argument("--sessions", type=whole(1), default=10, help="sessions (default 10)")
     p.add_argument("--per-type", type=whole(1), default=2,
                    help="scenes of each type per session (default 2)")
-    p.add_argument("--seed", type=int, default=seed, help=f"simulation seed (default {seed})")
+    if seed is not None:
+        p.add_argument("--seed", type=int, default=seed, help=f"simulation seed (default {seed})")
     p.add_argument("--noise", default="paper", choices=NOISE_CHOICES,
                    help="sensor noise level (default paper)")
 

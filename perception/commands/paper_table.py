@@ -4,51 +4,86 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
+import sys
 from typing import Any
 
-from .common import pct, real, settings, suite_options
+from .common import progress, real, settings, suite_options
 
 __all__ = ["register"]
+
+
+def _seeds(text: str) -> list[int]:
+    """An argparse type: seeds as ``A-B`` (inclusive) or ``A,B,C``; at least one, no repeats."""
+    try:
+        if "-" in text.strip("-"):
+            lo, hi = (int(x) for x in text.split("-", 1))
+            out = list(range(lo, hi + 1))
+        else:
+            out = [int(x) for x in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: seeds are A-B or A,B,C (whole numbers)") from None
+    if not out or len(set(out)) != len(out):
+        raise argparse.ArgumentTypeError(f"{text!r}: at least one seed, none repeated")
+    return out
 
 
 def register(sub: Any) -> None:
     t = sub.add_parser("paper-table", help="reproduce Table 1 (AV-IoI vs Full-IoI) in simulation",
                        description="Run AV-IoI (spec/av_ioi.yaml) and Full-IoI (spec/ioi.yaml) on "
-                       "the same simulated suite and print the table in the paper's layout "
-                       "beside the paper's figures.")
-    suite_options(t)
-    t.add_argument("--tolerance", type=real(low=0.0), default=1.0, help="matching tolerance, s")
+                       "the same simulated suites, one per seed, and print the mean +- sd over the "
+                       "seeds in the paper's layout beside the paper's figures.")
+    suite_options(t, seed=None)
+    t.add_argument("--seeds", type=_seeds, default=list(range(1, 21)), metavar="A-B|A,B,...",
+                   help="the suites' seeds (default 1-20)")
+    t.add_argument("--tolerance", type=real(low=0.0), default=1.0, help="matching tolerance, s (default 1)")
     t.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="perception setting, e.g. metric=cosine")
     t.add_argument("--json", action="store_true", help="print one JSON object")
     t.set_defaults(func=run)
 
 
+def _ms(spread: dict[str, Any], scale: float = 100.0, unit: str = " %", digits: int = 1) -> str:
+    if spread["mean"] is None:
+        return "n/a"
+    return f"{scale * spread['mean']:.{digits}f} +- {scale * spread['sd']:.{digits}f}{unit}"
+
+
 def run(args: argparse.Namespace) -> int:
     from ..evaluation.paper_table import PAPER_TABLE, paper_table
 
     cfg = settings(args.set)
-    res = paper_table(seed=args.seed, sessions=args.sessions, per_type=args.per_type,
-                      noise=args.noise, cfg=cfg, tolerance=args.tolerance)
+    show = progress(sys.stderr.isatty() and not args.json)
+    res = paper_table(seeds=args.seeds, sessions=args.sessions, per_type=args.per_type,
+                      noise=args.noise, cfg=cfg, tolerance=args.tolerance,
+                      on_seed=lambda s: show(f"seed {s} ({args.seeds.index(s) + 1}/{len(args.seeds)})"))
+    show("")
     if args.json:
         print(json.dumps(res))
         return 0
-    su = res["suite"]
+    su, summary = res["suite"], res["summary"]
+    n = len(su["seeds"])
+    first, last = su["seeds"][0], su["seeds"][-1]
+    seeds = (f"{first}-{last}" if su["seeds"] == list(range(first, last + 1))
+             else ",".join(map(str, su["seeds"])))
     print("Table 1. Performance comparison of the IoI detection algorithms")
     truths = ", ".join(f"{v} {k}" for k, v in sorted(su["truths"].items()))
-    print(f"simulated suite: {su['sessions']} sessions, {su['minutes']} min, seed {su['seed']}, "
-          f"noise '{su['noise']}'; ground truth {truths}")
+    print(f"simulated suites: {n} seed(s) ({seeds}), each {su['sessions']} sessions; {su['minutes']} min "
+          f"in all, noise '{su['noise']}'; ground truth {truths}")
+    print(f"this simulation: mean +- sd over the {n} seed(s)")
     print()
-    print(f"{'':10}{'this simulation':^36}   {'paper (Yun et al.)':^32}")
-    print(f"{'':10}{'Precision':>11}{'Recall':>11}{'F-measure':>12}   "
-          f"{'Precision':>11}{'Recall':>9}{'F-measure':>12}")
-    for name, row in res["rows"].items():
-        p, r, f = PAPER_TABLE[name]
-        print(f"{name:10}{pct(row['precision']):>11}{pct(row['recall']):>11}{pct(row['f1']):>12}   "
-              f"{p:>9.2f} %{r:>7.0f} %{f:>10.2f} %")
-    av, full = res["rows"]["AV-IoI"], res["rows"]["Full-IoI"]
+    print(f"{'':10}{'Precision':>17}{'Recall':>17}{'F-measure':>17}   paper: P / R / F")
+    for name in summary:
+        p, r, f = PAPER_TABLE.get(name, (math.nan,) * 3)
+        row = summary[name]
+        print(f"{name:10}{_ms(row['precision']):>17}{_ms(row['recall']):>17}{_ms(row['f1']):>17}   "
+              f"{p:.2f} / {r:.0f} / {f:.2f} %")
     print()
-    for name, row in (("AV-IoI", av), ("Full-IoI", full)):
-        kinds = ", ".join(f"{k} {100 * v:.0f} %" for k, v in row["recall_by_kind"].items())
-        print(f"{name} recall by kind: {kinds}; false alarms {row['fp']}")
+    for name, row in summary.items():
+        kinds = ", ".join(f"{k[len('recall_'):]} {_ms(v, digits=0)}" for k, v in row.items()
+                          if k.startswith("recall_"))
+        print(f"{name} recall by kind: {kinds}; false alarms per seed {_ms(row['fp'], 1.0, '', 1)}")
+    if {"AV-IoI", "Full-IoI"} <= set(summary):
+        better = sum(r["rows"]["Full-IoI"]["f1"] > r["rows"]["AV-IoI"]["f1"] for r in res["per_seed"])
+        print(f"Full-IoI's F-measure is above AV-IoI's on {better} of {n} seed(s)")
     return 0

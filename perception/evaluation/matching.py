@@ -119,6 +119,24 @@ class Scores:
         for tr in m.fn:
             self.by_kind.setdefault(tr.kind, [0, 0])[1] += 1
 
+    def merge(self, other: Scores) -> None:
+        """Add another set of totals (e.g. of other traces) to these."""
+        self.tp += other.tp
+        self.fp += other.fp
+        self.fn += other.fn
+        self.latencies += other.latencies
+        self.duration_s += other.duration_s
+        self.frames += other.frames
+        self.person_frames += other.person_frames
+        self.traces += other.traces
+        self.skipped_lines += other.skipped_lines
+        for kind, (hit, total) in other.by_kind.items():
+            mine = self.by_kind.setdefault(kind, [0, 0])
+            mine[0] += hit
+            mine[1] += total
+        self.frame_scores += other.frame_scores
+        self.frame_labels += other.frame_labels
+
     @property
     def precision(self) -> float | None:
         return self.tp / (self.tp + self.fp) if self.tp + self.fp else None
