@@ -11,7 +11,8 @@ from typing import Any
 from ioi_fsm.cli import UsageError, real, resolve_spec, spec_params, whole
 
 __all__ = ["suite_options", "evaluation_options", "settings", "levels", "progress", "format_scores",
-           "pct", "num", "spec_of", "source_paths", "load_plugins", "output_path", "real", "whole"]
+           "pct", "num", "spec_of", "source_paths", "load_plugins", "output_path", "real", "whole",
+           "settings_option", "settings_file"]
 
 NOISE_CHOICES = ("none", "paper", "high")
 
@@ -37,11 +38,22 @@ def load_plugins() -> list[str]:
     return [n for n in _loaded if n]
 
 
+def settings_file(args: argparse.Namespace) -> Any:
+    """The ``--settings`` file's values (``frontend.settings_file.Settings``), or None."""
+    path = getattr(args, "settings", None)
+    if path is None:
+        return None
+    from ..frontend.settings_file import Settings
+    return Settings.load(path)
+
+
 def spec_of(args: argparse.Namespace) -> Any:
-    """The spec named by ``--spec`` with the ``--param`` overrides (extensions loaded first:
-    a spec may name a cue that one registers)."""
+    """The spec named by ``--spec`` with the parameters of the ``--settings`` file and the
+    ``--param`` overrides (extensions loaded first: a spec may name a cue that one registers)."""
     load_plugins()
-    return resolve_spec(args.spec, spec_params(getattr(args, "param", [])))
+    file = settings_file(args)
+    params = {**(file.spec_params if file is not None else {}), **spec_params(getattr(args, "param", []))}
+    return resolve_spec(args.spec, params)
 
 
 def output_path(option: str, path: str, *, folder: bool = False) -> None:
@@ -70,17 +82,27 @@ def levels(text: str) -> list[float]:
     return out
 
 
-def settings(items: Sequence[str]) -> Any:
-    """The perception settings from ``--set NAME=VALUE`` items."""
+def settings(items: Sequence[str], args: argparse.Namespace | None = None) -> Any:
+    """The perception settings: the ``--settings`` file's (when ``args`` has one), then the
+    ``--set NAME=VALUE`` items over them."""
     from ..errors import SettingError
     from ..frontend.config import PerceptionConfig
+    file = settings_file(args) if args is not None else None
+    base = file.perception if file is not None else PerceptionConfig()
     values: dict[str, str] = {}
     for item in items:
         name, sep, value = item.partition("=")
         if not sep or not name.strip():
             raise SettingError(f"{item!r}: expected NAME=VALUE, e.g. s_on=0.2", field="--set")
         values[name.strip()] = value.strip()
-    return PerceptionConfig().with_values(values)
+    return base.with_values(values)
+
+
+def settings_option(p: argparse.ArgumentParser) -> None:
+    """``--settings FILE``: perception settings and spec parameters from a file."""
+    p.add_argument("--settings", metavar="FILE",
+                   help="perception settings and spec parameters from a YAML file (docs/perception.md); "
+                        "--set and --param override it")
 
 
 def suite_options(p: argparse.ArgumentParser, *, sessions: bool = True, seed: int | None = 1) -> None:
@@ -109,6 +131,7 @@ def evaluation_options(p: argparse.ArgumentParser) -> None:
                    help="perception setting, e.g. metric=cosine, s_on=0.2 (docs/perception.md)")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="override a spec parameter")
+    settings_option(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 

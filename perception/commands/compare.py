@@ -64,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
     from ..evaluation.evaluate import SWEEP_LEVELS, compare_files, sweep
 
     spec = spec_of(args)
-    cfg = settings(args.set)
+    cfg = settings(args.set, args)
     if args.plots:
         output_path("--plots", args.plots, folder=True)
     if not args.sweep and (args.plots or args.levels or args.sessions != 10 or args.seed != 1):

@@ -10,7 +10,7 @@ from typing import Any
 
 from ioi_fsm import Event, FocusEvent
 
-from .common import format_scores, progress, real, spec_of, suite_options
+from .common import format_scores, progress, real, settings, settings_option, spec_of, suite_options
 
 __all__ = ["register"]
 
@@ -23,7 +23,8 @@ def register(sub: Any) -> None:
                        "through the machine alone instead.")
     d.add_argument("--spec", default="ioi", help="spec file or built-in name (default: ioi)")
     suite_options(d, sessions=False, seed=7)
-    d.add_argument("--tolerance", type=real(low=0.0), default=1.0, help="matching tolerance, s")
+    d.add_argument("--tolerance", type=real(low=0.0), default=1.0, help="matching tolerance, s (default 1)")
+    settings_option(d)
     d.add_argument("--scripted", action="store_true",
                    help="the scripted two-person scene through the machine, without perception")
     d.add_argument("--json", action="store_true", help="with --scripted: JSON lines")
@@ -71,7 +72,7 @@ def main_job(args: argparse.Namespace, spec: Any) -> int:
 
     runner = Runner(sinks=[ConsoleSink(describe=verdict, before=lambda: show(""))],
                     before_frame=announce, after_frame=tick)
-    result = runner.run(SessionSource(session), [Detector(spec)])
+    result = runner.run(SessionSource(session), [Detector(spec, config=settings([], args))])
     detections, person_frames = result.detections[0], result.person_frames
     show("")
     assert session.truths is not None

@@ -33,7 +33,7 @@ def run(args: argparse.Namespace) -> int:
     from ..io.sinks import EventLogSink
 
     spec = spec_of(args)
-    cfg = settings(args.set)
+    cfg = settings(args.set, args)
     program = Program(spec)
     paths = source_paths(args.traces, args.format)
     show = progress(sys.stderr.isatty() and not args.json and len(paths) > 1)

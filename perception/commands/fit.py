@@ -6,7 +6,7 @@ import argparse
 import json
 from typing import Any
 
-from .common import output_path, settings, source_paths, spec_of, whole
+from .common import output_path, settings, settings_option, source_paths, spec_of, whole
 
 __all__ = ["register"]
 
@@ -23,6 +23,7 @@ def register(sub: Any) -> None:
     f.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="perception setting (docs/perception.md)")
     f.add_argument("--json", action="store_true", help="print the parameters as JSON")
+    settings_option(f)
     f.add_argument("--spec", default="ioi",
                    help="the spec whose detector the joint model's threshold is calibrated for (default ioi)")
     f.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
@@ -35,7 +36,7 @@ def register(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..learning.fit import fit_params
     output_path("-o", args.output)
-    params = fit_params(source_paths(args.traces, args.format), config=settings(args.set),
+    params = fit_params(source_paths(args.traces, args.format), config=settings(args.set, args),
                         starts=args.starts, max_frames=args.max_frames, spec=spec_of(args),
                         format=args.format)
     params.save(args.output)

@@ -39,6 +39,9 @@ def register(sub: Any) -> None:
     t.add_argument("--tolerance", type=real(low=0.0), default=1.0, help="matching tolerance, s (default 1)")
     t.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="perception setting, e.g. metric=cosine")
+    t.add_argument("--settings", metavar="FILE",
+                   help="perception settings from a YAML file (its spec parameters are not used here: "
+                        "the table is of the two shipped specs); --set overrides it")
     t.add_argument("--json", action="store_true", help="print one JSON object")
     t.set_defaults(func=run)
 
@@ -52,7 +55,7 @@ def _ms(spread: dict[str, Any], scale: float = 100.0, unit: str = " %", digits: 
 def run(args: argparse.Namespace) -> int:
     from ..evaluation.paper_table import PAPER_TABLE, paper_table
 
-    cfg = settings(args.set)
+    cfg = settings(args.set, args)
     show = progress(sys.stderr.isatty() and not args.json)
     res = paper_table(seeds=args.seeds, sessions=args.sessions, per_type=args.per_type,
                       noise=args.noise, cfg=cfg, tolerance=args.tolerance,

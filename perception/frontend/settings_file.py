@@ -1,0 +1,137 @@
+"""Settings files (``--settings FILE``): the perception settings and the spec parameters for
+one robot's sensors, in one YAML file, so that they travel with the data they suit::
+
+    format: ioi-settings
+    version: 1
+    perception:          # PerceptionConfig fields (docs/perception.md)
+      metric: cosine
+      s_on: 0.2
+    spec:                # spec parameters (the spec's `parameters:`)
+      delta_t1: 2.5
+
+Both sections are optional. On the command line, ``--set`` and ``--param`` given beside
+``--settings`` override the file's values. A bad file is a SettingError naming the file, the
+line and the key.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from ..errors import SettingError
+from .config import PerceptionConfig
+
+__all__ = ["Settings", "FORMAT", "VERSION"]
+
+FORMAT, VERSION = "ioi-settings", 1
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Perception settings and spec parameters (``spec_params``: name -> value)."""
+    perception: PerceptionConfig = field(default_factory=PerceptionConfig)
+    spec_params: dict[str, float] = field(default_factory=dict)
+    source: str | None = None
+
+    @classmethod
+    def load(cls, path: str | Path) -> Settings:
+        """Read a settings file (see the module's text)."""
+        import yaml
+
+        where = str(path)
+        try:
+            text = Path(path).read_text(encoding="utf-8")
+            root = yaml.compose(text)
+        except OSError as exc:
+            raise SettingError(f"cannot read: {exc.strerror or exc}", source=where) from None
+        except UnicodeDecodeError:
+            raise SettingError("not UTF-8 text", source=where) from None
+        except yaml.YAMLError as exc:
+            mark = getattr(exc, "problem_mark", None)
+            raise SettingError(f"not valid YAML: {' '.join(str(getattr(exc, 'problem', exc)).split())}",
+                               source=where, line=None if mark is None else mark.line + 1) from None
+        top = _mapping(root, where, "the file")
+        for key in top:
+            if key not in ("format", "version", "perception", "spec"):
+                raise SettingError("unknown key; a settings file has format, version, perception, spec",
+                                   source=where, line=top[key][1], field=key)
+        fmt, fline = top.get("format", (None, 1))
+        ver, vline = top.get("version", (None, 1))
+        if _scalar(fmt) != FORMAT or _scalar(ver) != str(VERSION):
+            raise SettingError(f"the file must begin with format: {FORMAT} and version: {VERSION}",
+                               source=where, line=fline if _scalar(fmt) != FORMAT else vline)
+        values: dict[str, str] = {}
+        known = {f.name for f in fields(PerceptionConfig)}
+        if "perception" in top:
+            for name, (node, line) in _mapping(top["perception"][0], where, "perception").items():
+                if name not in known:
+                    raise SettingError(f"unknown perception setting; known: {', '.join(sorted(known))}",
+                                       source=where, line=line, field=f"perception.{name}")
+                values[name] = _scalar(node, where, line, f"perception.{name}")
+        params: dict[str, float] = {}
+        if "spec" in top:
+            for name, (node, line) in _mapping(top["spec"][0], where, "spec").items():
+                text_value = _scalar(node, where, line, f"spec.{name}")
+                try:
+                    number = float(text_value)
+                except ValueError:
+                    number = math.nan
+                if not math.isfinite(number):
+                    raise SettingError(f"a spec parameter is a finite number, got {text_value!r}",
+                                       source=where, line=line, field=f"spec.{name}")
+                params[name] = number
+        try:
+            config = PerceptionConfig().with_values(values)
+        except SettingError as exc:
+            at = _line_of(top["perception"][0], exc.field) if "perception" in top else None
+            raise SettingError(exc.problem, source=where, line=at,
+                               field=f"perception.{exc.field}") from None
+        return cls(config, params, where)
+
+    def with_values(self, perception: Mapping[str, str] | None = None,
+                    spec_params: Mapping[str, float] | None = None) -> Settings:
+        """A copy with some values overridden (as ``--set`` and ``--param`` do)."""
+        return Settings(self.perception.with_values(perception or {}),
+                        {**self.spec_params, **(spec_params or {})}, self.source)
+
+
+def _mapping(node: Any, where: str, what: str) -> dict[str, tuple[Any, int]]:
+    """The keys of a YAML mapping node -> (value node, line)."""
+    import yaml
+
+    if node is None:
+        return {}
+    if not isinstance(node, yaml.MappingNode):
+        raise SettingError(f"{what} must be a mapping of names to values", source=where,
+                           line=node.start_mark.line + 1)
+    out: dict[str, tuple[Any, int]] = {}
+    for key, value in node.value:
+        if not isinstance(key, yaml.ScalarNode):
+            raise SettingError("keys are names", source=where, line=key.start_mark.line + 1)
+        if key.value in out:
+            raise SettingError("a key given twice", source=where, line=key.start_mark.line + 1,
+                               field=key.value)
+        out[key.value] = (value, key.start_mark.line + 1)
+    return out
+
+
+def _scalar(node: Any, where: str = "", line: int | None = None, name: str = "") -> str:
+    """A scalar's text as written (YAML's own typing is not applied: the settings parse it)."""
+    import yaml
+
+    if node is None:
+        return ""
+    if not isinstance(node, yaml.ScalarNode):
+        raise SettingError("a single value is expected", source=where, line=line, field=name)
+    return str(node.value)
+
+
+def _line_of(node: Any, name: str | None) -> int | None:
+    for key, _value in getattr(node, "value", ()):
+        if key.value == name:
+            return int(key.start_mark.line) + 1
+    return None
