@@ -75,6 +75,7 @@ def test_shell_examples_run_as_shown(where: str, tmp_path: Path) -> None:
         pytest.skip("console script not installed")
     (tmp_path / "spec").symlink_to(ROOT / "spec")
     (tmp_path / "docs").mkdir()
+    (tmp_path / "docs" / "examples").symlink_to(ROOT / "docs" / "examples")
     _example_inputs(tmp_path)
     for cmd in shell_examples()[where]:
         argv = shlex.split(cmd)

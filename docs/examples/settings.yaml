@@ -1,0 +1,8 @@
+# An example settings file (docs/perception.md, "Settings files"): ioi eval TRACES --settings docs/examples/settings.yaml
+format: ioi-settings
+version: 1
+perception:        # perception settings (PerceptionConfig fields)
+  metric: cosine
+  s_on: 0.2
+spec:              # the spec's parameters
+  delta_t1: 2.5
