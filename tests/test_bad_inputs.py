@@ -106,3 +106,29 @@ def test_a_truth_that_could_not_be_read_back_is_not_written(tmp_path: Path) -> N
                 w.truth(bad)
         w.truth(Truth("a", 0.0, 1.0, "look"))
     assert out.read_text().count("truth") == 1
+
+
+def test_ssl_and_fit_say_which_option_or_input(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import wave
+
+    import numpy as np
+
+    pair = tmp_path / "pair.json"
+    pair.write_text('{"name": "pair", "mics": [[0, 0, 0], [0.1, 0, 0]]}')
+    wav = tmp_path / "pair.wav"
+    x = (np.random.default_rng(0).standard_normal((2, 16000)) * 1000).astype("<i2")
+    with wave.open(str(wav), "wb") as w:
+        w.setnchannels(2)
+        w.setsampwidth(2)
+        w.setframerate(16000)
+        w.writeframes(x.T.tobytes())
+    assert main(["ssl", str(wav), "--array", str(pair)]) == 2
+    assert "--sources: sources must be between 1 and 1" in capsys.readouterr().err
+    assert main(["ssl", str(wav), "--array", str(pair), "--sources", "1", "--nfft", "8",
+                 "--band", "3000,3100"]) == 2
+    assert "--band/--nfft: no STFT bin" in capsys.readouterr().err
+    still = tmp_path / "still.jsonl"  # every frame at one time
+    still.write_text('{"format": "ioi-trace", "version": 1}\n'
+                     + '{"t": 1.0, "persons": [{"id": "a", "position": [1, 0, 0]}]}\n' * 5)
+    assert main(["fit", str(still), "-o", str(tmp_path / "p.yaml")]) == 2
+    assert "traces: the traces' frames come with no time between them" in capsys.readouterr().err

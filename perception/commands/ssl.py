@@ -66,8 +66,13 @@ def run(args: argparse.Namespace) -> int:
     if hi > args.rate / 2:
         raise SettingError(f"{lo:g},{hi:g}: the band's top is above half the sample rate "
                            f"({args.rate / 2:g} Hz)", field="--band")
-    localizer = Localizer(array, fs=args.rate, nfft=args.nfft, band=(lo, hi),
-                          azimuth_step_deg=args.step, method=args.method, sources=args.sources)
+    try:
+        localizer = Localizer(array, fs=args.rate, nfft=args.nfft, band=(lo, hi),
+                              azimuth_step_deg=args.step, method=args.method, sources=args.sources)
+    except SettingError as exc:  # say which options (the localizer's own words name its fields)
+        options = {"sources": "--sources", "band": "--band/--nfft", "method": "--method"}
+        option = next((o for k, o in options.items() if k in exc.problem), None)
+        raise SettingError(exc.problem, field=option) from None
     threshold = args.threshold_db if args.threshold_db is not None else DEFAULT_THRESHOLD_DB[args.method]
     tracker = SourceTracker(threshold_db=threshold, min_interval_deg=args.min_interval)
     show = progress(sys.stderr.isatty())

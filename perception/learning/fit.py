@@ -248,6 +248,9 @@ def fit_params(paths: Sequence[str | Path], *, config: PerceptionConfig | None =
     if not tracks:
         raise SettingError("no tracks in the traces given")
     frame_dt = sorted(gaps)[len(gaps) // 2] if gaps else 0.1
+    if not frame_dt > 0:
+        raise SettingError("the traces' frames come with no time between them (the median step is "
+                           f"{frame_dt} s): the cue models' dwell times cannot be fitted", field="traces")
     cue_names = list(next(iter(tracks.values())).cues)
     cues = {}
     notes: dict[str, object] = {"frame_dt_s": frame_dt, "traces": len(paths), "tracks": len(tracks)}
