@@ -54,3 +54,17 @@ def test_an_error_in_a_frame_is_raised_or_skipped_as_the_hook_says() -> None:
     errors: list = []
     result = Runner(on_error=lambda exc, t: errors.append(t) or True).run(Source(bad_at=20), [Detector(FULL)])
     assert errors == ["not a time"] and result.frames == 50 and len(result.detections[0]) == 1
+
+
+def test_the_event_log_names_each_kind_of_event() -> None:
+    from ioi_fsm.perception.detectors.joint import IntentDetection
+    from ioi_fsm.perception.io.events import EventLog
+
+    log = io.StringIO()
+    det, events = Detector(FULL), []
+    for k in range(3):  # ann speaks facing the robot: two transitions and a focus change
+        events += det.step(k / 10, [{"id": "ann", "position": [2.0, 0.0, 1.2], "yaw_deg": 0.0}],
+                           [{"azimuth_deg": 0.0}])
+    EventLog(log, spec="ioi").write([*events, IntentDetection("ann", 0.2, "vision", 0.98, "attending")])
+    kinds = [line.split('"event":"')[1].split('"')[0] for line in log.getvalue().splitlines()[1:]]
+    assert kinds == ["transition", "transition", "focus", "intent"]

@@ -218,8 +218,3 @@ class _FilteredTrack(Track):
         """P(cue) of each decided cue, by its bit."""
         return {bit: f.p for bit, f in self.filters}
 
-    @property
-    def cue_filters(self) -> dict[int, CueFilter]:
-        """The filter of each decided cue, by its bit, up to date (evidence included)."""
-        self.flush()
-        return dict(self.filters)

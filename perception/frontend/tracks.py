@@ -67,10 +67,6 @@ class TrackTable(dict[str, Track]):
     """Tracks by person id, in the order they began (deterministic: eq. (1) breaks ties in
     this order). A dict, so that the per-frame code reads it at C speed."""
 
-    def out_of_view(self, here: set[str] | dict[str, int]) -> list[tuple[str, Track]]:
-        """The tracks whose id is not in ``here`` (the ids in view), in table order."""
-        return [(pid, tr) for pid, tr in self.items() if pid not in here]
-
     def forget_absent(self, absent: list[tuple[str, Track]], t: float) -> None:
         """The absence policy, applied to tracks out of view at ``t``."""
         for pid, tr in absent:

@@ -12,7 +12,8 @@ __all__ = ["EventLog"]
 
 
 class EventLog(LineWriter):
-    """JSON Lines log of the decisions: a header, then one line per transition or focus change."""
+    """JSON Lines log of the decisions: a header, then one line per event: a transition, a focus
+    change, or an event type's own ``event_kind`` (the joint detector's ``intent``)."""
 
     def __init__(self, target: str | Path | IO[str], *, spec: str, source: str = "") -> None:
         super().__init__(target)
@@ -21,5 +22,6 @@ class EventLog(LineWriter):
     def write(self, events: Iterable[Any]) -> None:
         for e in events:
             rec = e.to_json()
-            self._line({"event": "focus" if "focus" in rec else "transition", **rec})
+            kind = getattr(e, "event_kind", None) or ("focus" if "focus" in rec else "transition")
+            self._line({"event": kind, **rec})
 
