@@ -239,4 +239,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    # ``python -m ioi_fsm.cli``: run the imported module's main, so that the commands' errors
+    # (raised as ioi_fsm.cli.UsageError) are the classes it catches, not copies in __main__
+    from ioi_fsm.cli import main as _main
+    sys.exit(_main())

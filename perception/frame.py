@@ -23,7 +23,8 @@ try:
 except ImportError as exc:  # pragma: no cover - depends on the environment
     raise ImportError("ioi_fsm.perception needs msgspec: pip install 'ioi-fsm[perception]'") from exc
 
-__all__ = ["Person", "Sound", "Truth", "Frame", "Detection", "check_frame", "elapsed", "TRUTH_KINDS"]
+__all__ = ["Person", "Sound", "Truth", "Frame", "AnyFrame", "Detection", "check_frame", "frame_given",
+           "elapsed", "TRUTH_KINDS"]
 
 TRUTH_KINDS = ("speak_and_look", "look")
 
@@ -64,6 +65,7 @@ class Line(msgspec.Struct, gc=False):
     persons: list[Person] | None = None
     sounds: list[Sound] | None = None
     truth: _TruthRecord | None = None
+    given: dict[Id, list[Id]] | None = None   # the application's inputs: name -> person ids
 
 
 
@@ -89,6 +91,12 @@ class Frame(NamedTuple):
     t: float
     persons: list[Person]
     sounds: list[Sound]
+
+
+# What a source yields for one frame: (t, persons, sounds), or (t, persons, sounds, given)
+# where the application gave inputs in that frame (``given``: input name -> person ids).
+AnyFrame = (tuple[float, list[Person], list[Sound]]
+            | tuple[float, list[Person], list[Sound], dict[str, list[str]]])
 
 
 @dataclass(frozen=True)
@@ -132,7 +140,9 @@ def check_rest(line: Line, previous_t: float) -> None:
 
 def check_frame(obj: Any, previous_t: float = -math.inf) -> tuple[float, list[Person], list[Sound]]:
     """Validate one frame given as Python objects (a dict as in the trace, or a mapping with
-    Person/Sound values); return (t, persons, sounds) or raise FrameError naming the problem."""
+    Person/Sound values); return (t, persons, sounds) or raise FrameError naming the problem.
+    A ``given`` entry (the application's inputs, such as ``{"e": ["p1"]}``) is validated
+    too; :func:`frame_given` returns it."""
     try:
         line = msgspec.convert(obj, Line)
     except msgspec.ValidationError as exc:
@@ -141,4 +151,17 @@ def check_frame(obj: Any, previous_t: float = -math.inf) -> tuple[float, list[Pe
         raise FrameError("missing 't' (a frame needs its time in seconds)")
     check_rest(line, previous_t)
     return line.t, line.persons or [], line.sounds or []
+
+
+def frame_given(obj: Any) -> dict[str, list[str]] | None:
+    """The validated ``given`` entry of a frame dict (None when it has none)."""
+    given = obj.get("given") if isinstance(obj, dict) else None
+    if given is None:
+        return None
+    try:
+        out: dict[str, list[str]] = msgspec.convert(given, dict[Id, list[Id]])
+    except msgspec.ValidationError as exc:
+        raise FrameError(f"given: {exc} (it maps input names to lists of person ids)",
+                         field="given") from None
+    return out
 

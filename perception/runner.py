@@ -39,12 +39,12 @@ def _link(proc: Callable[..., Any], found: list[Detection], nxt: Callable[..., N
     """One follower detector in lockstep: step it, keep its detections, step the next. Each
     link has its own code (``specialize.own_code``), so every call site in it stays
     specialized for its one detector."""
-    def step(t: float, persons: Any, sounds: Any) -> None:
-        ev = proc(t, persons, sounds)
+    def step(t: float, persons: Any, sounds: Any, given: Any) -> None:
+        ev = proc(t, persons, sounds) if given is None else proc(t, persons, sounds, given=given)
         if ev:
             found.extend([Detection(e.person, e.t, e.path) for e in ev if getattr(e, "detected", False)])
         if nxt is not None:
-            nxt(t, persons, sounds)
+            nxt(t, persons, sounds, given)
     return own_code(step)
 
 
@@ -84,29 +84,37 @@ class Runner:
         sinks, before, after, on_error = self.sinks, self.before_frame, self.after_frame, self.on_error
         hooked = before is not None or after is not None or on_error is not None
         n = pf = 0
-        for t, persons, sounds in source:
+        for frame in source:
+            if len(frame) == 3:
+                t, persons, sounds = frame
+                given = None
+            else:  # (t, persons, sounds, given): the application's inputs in this frame
+                t, persons, sounds, given = frame
             n += 1
             pf += len(persons)
             if hooked:
                 if before is not None:
                     before(t, persons, sounds)
                 try:
-                    events = first(t, persons, sounds)
+                    events = (first(t, persons, sounds) if given is None
+                              else first(t, persons, sounds, given=given))
                 except Exception as exc:
                     if on_error is not None and on_error(exc, t):
                         continue
                     raise
                 if after is not None:
                     after(t, events)
-            else:
+            elif given is None:
                 events = first(t, persons, sounds)
+            else:
+                events = first(t, persons, sounds, given=given)
             if events:
                 found[0] += [Detection(e.person, e.t, e.path) for e in events
                              if getattr(e, "detected", False)]
                 for sink in sinks:
                     sink.write(t, events)
             if rest is not None:
-                rest(t, persons, sounds)
+                rest(t, persons, sounds, given)
             if scorers:
                 for scores, into in scorers:
                     into.extend((t, pid, v) for pid, v in scores().items())

@@ -12,7 +12,7 @@ from ioi_fsm.cli import UsageError, real, resolve_spec, spec_params, whole
 
 __all__ = ["suite_options", "evaluation_options", "settings", "levels", "progress", "format_scores",
            "pct", "num", "spec_of", "source_paths", "load_plugins", "output_path", "real", "whole",
-           "settings_option", "settings_file"]
+           "settings_option", "settings_file", "simulated_suite"]
 
 NOISE_CHOICES = ("none", "paper", "high")
 
@@ -105,9 +105,23 @@ def settings_option(p: argparse.ArgumentParser) -> None:
                         "--set and --param override it")
 
 
-def suite_options(p: argparse.ArgumentParser, *, sessions: bool = True, seed: int | None = 1) -> None:
+def suite_options(p: argparse.ArgumentParser, *, sessions: bool = True, seed: int | None = 1,
+                  family: bool = False) -> None:
     """The options that choose a simulated suite (docs/simulation.md); ``seed`` None: the
-    command takes its own seed options."""
+    command takes its own seed options; ``family``: ``--family`` chooses the world
+    (the paper's living room or the home family), read with :func:`simulated_suite`."""
+    if family:
+        p.add_argument("--family", default="paper", choices=("paper", "home"),
+                       help="paper: the paper's living room (default); home: a family of rooms, "
+                            "people and behaviours, one world per session (docs/simulation.md)")
+        p.add_argument("--noise", default=None, choices=("none", "low", "mid", "paper", "high"),
+                       help="sensor noise level: none, paper or high in the paper's room (default "
+                            "paper); none, low, mid or high in the home family (default mid)")
+        p.add_argument("--sessions", type=whole(1), default=10, help="sessions (default 10)")
+        p.add_argument("--per-type", type=whole(1), default=None,
+                       help="the paper's room: scenes of each type per session (default 2)")
+        p.add_argument("--seed", type=int, default=seed, help=f"simulation seed (default {seed})")
+        return
     if sessions:
         p.add_argument("--sessions", type=whole(1), default=10, help="sessions (default 10)")
     p.add_argument("--per-type", type=whole(1), default=2,
@@ -116,6 +130,27 @@ def suite_options(p: argparse.ArgumentParser, *, sessions: bool = True, seed: in
         p.add_argument("--seed", type=int, default=seed, help=f"simulation seed (default {seed})")
     p.add_argument("--noise", default="paper", choices=NOISE_CHOICES,
                    help="sensor noise level (default paper)")
+
+
+def simulated_suite(args: argparse.Namespace) -> tuple[list[Any], str]:
+    """The sessions (or family episodes) that :func:`suite_options` with ``family`` chose, and
+    the noise level's name; a level or option the world does not have is a UsageError."""
+    if args.family == "home":
+        from ..simulation.family import NOISE, make_family
+        level = args.noise or "mid"
+        if level not in NOISE:
+            raise UsageError(f"--noise {level}: the home family's levels are {', '.join(NOISE)}")
+        if args.per_type is not None:
+            raise UsageError("--per-type is an option of the paper's room (--family paper); the home "
+                             "family draws each session's scenes")
+        return make_family(args.seed, episodes=args.sessions, level=level), level
+    from ..simulation.simulator import NOISE_LEVELS, make_suite
+    level = args.noise or "paper"
+    if level not in NOISE_LEVELS:
+        raise UsageError(f"--noise {level}: the paper's room has the levels {', '.join(NOISE_LEVELS)} "
+                         "(low and mid are the home family's: --family home)")
+    return make_suite(args.seed, sessions=args.sessions, per_type=args.per_type or 2,
+                      sensors=NOISE_LEVELS[level]), level
 
 
 def evaluation_options(p: argparse.ArgumentParser) -> None:

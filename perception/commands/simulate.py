@@ -9,17 +9,18 @@ from typing import Any
 
 from ioi_fsm.cli import UsageError
 
-from .common import output_path, progress, suite_options
+from .common import output_path, progress, simulated_suite, suite_options
 
 __all__ = ["register"]
 
 
 def register(sub: Any) -> None:
     m = sub.add_parser("simulate", help="write a simulated suite of ioi-trace files",
-                       description="Simulate the paper's experiment (docs/simulation.md) and "
-                       "write one ioi-trace file per session, with ground truth, plus suite.json.")
+                       description="Simulate the paper's experiment, or with --family home a family "
+                       "of rooms, people and behaviours (docs/simulation.md), and write one ioi-trace "
+                       "file per session, with ground truth, plus suite.json.")
     m.add_argument("-o", "--output", required=True, metavar="DIR", help="folder to write")
-    suite_options(m)
+    suite_options(m, family=True)
     m.add_argument("--audio", action="store_true",
                    help="also render what the robot's array hears (one WAV per session; needs "
                         "pyroomacoustics)")
@@ -28,16 +29,17 @@ def register(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..simulation.simulator import NOISE_LEVELS, SCENE_TYPES, make_suite, write_suite
+    from ..simulation.simulator import SCENE_TYPES, write_suite
 
     output_path("-o", args.output, folder=True)
     if args.audio:  # checked before anything is written
+        if args.family != "paper":
+            raise UsageError("--audio renders the paper's room only (--family paper)")
         import importlib.util
         if importlib.util.find_spec("pyroomacoustics") is None:
             raise UsageError("--audio needs pyroomacoustics: pip install 'ioi-fsm[audio]'")
-    sensors = NOISE_LEVELS[args.noise]
-    suite = make_suite(args.seed, sessions=args.sessions, per_type=args.per_type, sensors=sensors)
-    paths = write_suite(args.output, suite, noise=args.noise)
+    suite, level = simulated_suite(args)
+    paths = write_suite(args.output, suite, noise=level)
     kinds_audio: set[str] = set()
     if args.audio:  # what the robot's Kinect array hears, one WAV per session
         from ..audio.arrays import PRESETS
@@ -53,17 +55,27 @@ def run(args: argparse.Namespace) -> int:
     for s in suite:
         for _p, _a, _b, k in s.truths_true:
             kinds[k] = kinds.get(k, 0) + 1
-    summary = {"folder": str(args.output), "sessions": len(paths), "noise": args.noise,
+    scenes: dict[str, int] = {}
+    for s in suite:
+        for k, *_ in s.scenes:
+            scenes[k] = scenes.get(k, 0) + 1
+    summary = {"folder": str(args.output), "family": args.family, "sessions": len(paths), "noise": level,
                "seed": args.seed, "duration_s": round(sum(s.duration for s in suite), 1),
-               "scenes_per_type": args.per_type * len(suite), "truths": kinds,
-               "audio": sorted(kinds_audio) if args.audio else None}
+               "scenes": scenes, "truths": kinds, "audio": sorted(kinds_audio) if args.audio else None}
+    if args.family == "paper":
+        summary["scenes_per_type"] = (args.per_type or 2) * len(suite)
     if args.json:
         print(json.dumps(summary))
     else:
-        print(f"wrote {len(paths)} traces to {args.output} ({summary['duration_s'] / 60:.1f} min, "
-              f"noise {args.noise}, seed {args.seed}); each scene type "
-              f"({', '.join(SCENE_TYPES)}) {summary['scenes_per_type']} times; ground truth: "
-              + ", ".join(f"{v} {k}" for k, v in sorted(kinds.items())))
+        truths = ", ".join(f"{v} {k}" for k, v in sorted(kinds.items()))
+        if args.family == "paper":
+            print(f"wrote {len(paths)} traces to {args.output} ({summary['duration_s'] / 60:.1f} min, "
+                  f"noise {level}, seed {args.seed}); each scene type "
+                  f"({', '.join(SCENE_TYPES)}) {summary['scenes_per_type']} times; ground truth: " + truths)
+        else:
+            print(f"wrote {len(paths)} traces of the home family to {args.output} "
+                  f"({summary['duration_s'] / 60:.1f} min, noise {level}, seed {args.seed}); scenes: "
+                  + ", ".join(f"{v} {k}" for k, v in sorted(scenes.items())) + "; ground truth: " + truths)
         if args.audio:
             print(f"and one 7-channel WAV per session (Kinect array, 16 kHz, speech: "
                   f"{', '.join(sorted(kinds_audio))})")

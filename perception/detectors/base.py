@@ -50,8 +50,12 @@ class FrontEndDetector:
         events: list[Any] = self.process(t, ps, ss, **options)
         return events
 
-    def run(self, frames: Iterable[tuple[float, Sequence[Person], Sequence[Sound]]]
-            ) -> Iterator[tuple[float, list[Any]]]:
-        """Offline: (t, events) for every frame of a validated stream (e.g. a TraceReader)."""
-        for t, persons, sounds in frames:
-            yield t, self.process(t, persons, sounds)
+    def run(self, frames: Iterable[tuple[Any, ...]]) -> Iterator[tuple[float, list[Any]]]:
+        """Offline: (t, events) for every frame of a validated stream (e.g. a TraceReader);
+        a frame ``(t, persons, sounds, given)`` gives the application's inputs too."""
+        process = self.process
+        for frame in frames:
+            if len(frame) == 3:
+                yield frame[0], process(*frame)
+            else:
+                yield frame[0], process(frame[0], frame[1], frame[2], given=frame[3])

@@ -27,7 +27,9 @@ def merge_sounds(vision: str | Path, sounds: str | Path, out: str | Path) -> tup
     n = with_sounds = 0
     last_block: Any = None
     with TraceWriter(out, meta={**vis.meta, "sounds_from": str(sounds)}) as w:
-        for t, persons, _own in itertools.chain([first] if first is not None else [], frames):
+        for frame in itertools.chain([first] if first is not None else [], frames):
+            t, persons = frame[0], frame[1]
+            given = frame[3] if len(frame) > 3 else None   # the application's inputs are kept
             # advance to the block whose span (midway to its neighbours) contains t
             while cur is not None and nxt is not None and t >= (cur[0] + nxt[0]) / 2:
                 cur, nxt = nxt, next(audio, None)
@@ -36,7 +38,7 @@ def merge_sounds(vision: str | Path, sounds: str | Path, out: str | Path) -> tup
                 block = [msgspec.structs.replace(s, onset=False) if s.onset else s for s in block]
             else:
                 last_block = block
-            w.frame(t, persons, block)
+            w.frame(t, persons, block, given)
             n += 1
             with_sounds += bool(block)
         for tr in vis.truths:  # complete once the vision trace has been read

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from ..errors import FrameError, TraceError
-from ..frame import Person, Sound, Truth, check_frame
+from ..frame import AnyFrame, Truth, check_frame, frame_given
 from .trace import TraceReader
 
 __all__ = ["FrameSource", "SourceFormat", "SOURCES", "register_source", "open_source", "source_paths",
@@ -37,7 +37,10 @@ class FrameSource(Protocol):
     @property
     def duration(self) -> float: ...
 
-    def __iter__(self) -> Iterator[tuple[float, list[Person], list[Sound]]]: ...
+    def __iter__(self) -> Iterator[AnyFrame]:
+        """(t, persons, sounds) per frame, or (t, persons, sounds, given) where the
+        application gave inputs (``frame.AnyFrame``)."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -81,22 +84,29 @@ class CheckedSource:
     def name(self) -> str:
         return self.source.name
 
-    def __iter__(self) -> Iterator[tuple[float, list[Person], list[Sound]]]:
+    def __iter__(self) -> Iterator[AnyFrame]:
         prev = -math.inf
         k = 0
         where = self.source.name
         try:
             for k, item in enumerate(self.source, start=1):
-                if not (isinstance(item, tuple) and len(item) == 3):
-                    raise TraceError(f"frame {k}: a frame is (t, persons, sounds), got {item!r:.80}",
-                                     source=where)
-                t, persons, sounds = item
+                if not (isinstance(item, tuple) and len(item) in (3, 4)):
+                    raise TraceError(f"frame {k}: a frame is (t, persons, sounds) or (t, persons, sounds, "
+                                     f"given), got {item!r:.80}", source=where)
+                t, persons, sounds = item[0], item[1], item[2]
+                rec = {"t": t, "persons": persons, "sounds": sounds}
+                if len(item) == 4:
+                    rec["given"] = item[3]
                 try:
-                    t, ps, ss = check_frame({"t": t, "persons": persons, "sounds": sounds}, prev)
+                    t, ps, ss = check_frame(rec, prev)
+                    given = frame_given(rec)
                 except FrameError as exc:
                     raise TraceError(f"frame {k} (t={t!r}): {exc.problem}", source=where) from None
                 prev = t
-                yield t, ps, ss
+                if given is None:
+                    yield t, ps, ss
+                else:
+                    yield t, ps, ss, given
         except OSError as exc:
             raise TraceError(f"cannot read after frame {k}: {exc.strerror or exc}", source=where) from None
 

@@ -31,7 +31,7 @@ from typing import IO, Any
 import msgspec
 
 from ..errors import FrameError, TraceError
-from ..frame import TRUTH_KINDS, Line, Person, Sound, Truth, check_frame, check_rest
+from ..frame import TRUTH_KINDS, AnyFrame, Line, Person, Sound, Truth, check_frame, check_rest
 
 __all__ = ["TraceReader", "TraceWriter", "LineWriter", "FORMAT", "VERSION", "HEADER_TEXT"]
 
@@ -70,7 +70,7 @@ class TraceReader:
             raise TraceError(problem, source=str(self.path), line=line)
         self.skipped.append((line, problem))
 
-    def __iter__(self) -> Iterator[tuple[float, list[Person], list[Sound]]]:
+    def __iter__(self) -> Iterator[AnyFrame]:
         source = str(self.path)
         try:
             fh: IO[bytes] = open(self.path, "rb")  # noqa: SIM115 - closed below
@@ -113,7 +113,10 @@ class TraceReader:
                     self.first_t = t
                 prev = t
                 frames += 1
-                yield t, persons, sounds
+                if line.given is None:
+                    yield t, persons, sounds
+                else:
+                    yield t, persons, sounds, line.given
             self.frames_read = frames
             self.last_t = None if prev == -math.inf else prev
             if n == 0:
@@ -199,10 +202,14 @@ class TraceWriter(LineWriter):
         self._last = -math.inf
 
     def frame(self, t: float, persons: Sequence[Mapping[str, Any] | Person] = (),
-              sounds: Sequence[Mapping[str, Any] | Sound] = ()) -> None:
+              sounds: Sequence[Mapping[str, Any] | Sound] = (),
+              given: Mapping[str, Sequence[str]] | None = None) -> None:
+        """A frame line; ``given``: the application's inputs in this frame (``{"e": ["p1"]}``)."""
         rec: dict[str, Any] = {"t": t, "persons": [_plain(p) for p in persons]}
         if sounds:
             rec["sounds"] = [_plain(x) for x in sounds]
+        if given:
+            rec["given"] = {k: list(v) for k, v in given.items()}
         check_frame(rec, self._last)  # refuse to write what could not be read back
         self._last = t
         self._line(rec)

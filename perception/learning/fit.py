@@ -30,7 +30,7 @@ from ..decisions.bayes_filter import CueModel
 from ..detectors.intent_model import JointModel
 from ..detectors.params import DEFAULT_PARAMS, FilterParams
 from ..errors import SettingError
-from ..frame import Person, Sound, Truth
+from ..frame import Truth
 from ..frontend.config import PerceptionConfig
 from ..frontend.cues import cue_layout
 from ..frontend.front_end import FrontEnd
@@ -73,7 +73,7 @@ class _Recorder(Track):
         return t - self.last < RAW_GAP_S
 
 
-def raw_cues(frames: Iterable[tuple[float, Sequence[Person], Sequence[Sound]]], *,
+def raw_cues(frames: Iterable[tuple[Any, ...]], *,
              config: PerceptionConfig | None = None, spec: Any = None) -> dict[str, RawTrack]:
     """Every track's raw per-frame cues (the detectors' front end: eq. (1), the cue
     extractors, the track table), from its first frame on: a track out of view reads h = 0
@@ -91,8 +91,8 @@ def raw_cues(frames: Iterable[tuple[float, Sequence[Person], Sequence[Sound]]], 
 
     front = FrontEnd(layout, new)
     step = front.pipeline(lambda _t, _frame: None, timed=False, always=False)
-    for t, persons, sounds in frames:
-        step(t, persons, sounds)
+    for frame in frames:  # the application's inputs (a 4th item) are not cues: not fitted
+        step(frame[0], frame[1], frame[2])
     return out
 
 

@@ -38,7 +38,7 @@ from __future__ import annotations
 import json
 import math
 import random
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import Any
@@ -371,28 +371,41 @@ def _sound(rng: random.Random, sm: SensorModel, bearing: float) -> Sound:
 
 # --------------------------------------------------------------------------- files
 
-def write_suite(directory: str | Path, suite: list[Session], *, noise: str = "custom") -> list[Path]:
-    """Write every session as ``session_NN.jsonl`` plus ``suite.json`` describing the suite."""
+def write_suite(directory: str | Path, suite: Sequence[Any], *, noise: str = "custom") -> list[Path]:
+    """Write every session (of this world, or episodes of the home family) as
+    ``session_NN.jsonl`` plus ``suite.json`` describing the suite."""
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
     paths = []
     for i, s in enumerate(suite):
         path = out / f"session_{i:02d}.jsonl"
-        meta = {"simulator": "ioi_fsm.perception.simulation.simulator", "seed": s.seed, "noise": noise,
-                "sensors": asdict(s.sensors), "duration_s": round(s.duration, 3),
-                "scenes": [{"type": k, "start": round(a, 3), "end": round(b, 3), "person": w}
-                           for k, a, b, w in s.scenes]}
+        if isinstance(s, Session):
+            meta = {"simulator": "ioi_fsm.perception.simulation.simulator", "seed": s.seed, "noise": noise,
+                    "sensors": asdict(s.sensors), "duration_s": round(s.duration, 3),
+                    "scenes": [{"type": k, "start": round(a, 3), "end": round(b, 3), "person": w}
+                               for k, a, b, w in s.scenes]}
+        else:
+            meta = s.meta()
         with TraceWriter(path, meta=meta) as w:
-            for t, persons, sounds in s.frames():
-                w.frame(t, persons, sounds)
+            for frame in s.frames():
+                w.frame(*frame)
             assert s.truths is not None
             for tr in s.truths:
                 w.truth(tr)
         paths.append(path)
-    (out / "suite.json").write_text(json.dumps({
-        "sessions": len(suite), "noise": noise, "seeds": [s.seed for s in suite],
-        "sensors": asdict(suite[0].sensors) if suite else {},
-        "scene_types": list(SCENE_TYPES)}, indent=2) + "\n")
+    if suite and not isinstance(suite[0], Session):
+        from .family import BEHAVIOURS, NOISE, Ranges
+        level = suite[0].level
+        about: dict[str, Any] = {
+            "sessions": len(suite), "family": suite[0].family, "noise": level,
+            "seeds": [s.seed for s in suite], "ranges": asdict(Ranges()),
+            "sensors": {k: v for k, v in asdict(NOISE[level]).items()} if level in NOISE else {},
+            "behaviours": dict(BEHAVIOURS)}
+    else:
+        about = {"sessions": len(suite), "noise": noise, "seeds": [s.seed for s in suite],
+                 "sensors": asdict(suite[0].sensors) if suite else {},
+                 "scene_types": list(SCENE_TYPES)}
+    (out / "suite.json").write_text(json.dumps(about, indent=2) + "\n")
     return paths
 
 
