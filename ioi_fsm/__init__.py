@@ -8,7 +8,7 @@ engine, and model-checked against the invariants the spec declares.
 >>> spec = builtin_spec("ioi")
 >>> m = Machine(spec, person="alice")
 >>> [e.target for e in m.step(0.0, {"s": True, "f": True, "h": True})]
-['vocal_attention', 'ioi']
+['vocal_attention', 'visual_attention', 'ioi']
 >>> m.state
 'ioi'
 """

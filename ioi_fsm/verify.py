@@ -19,7 +19,7 @@ property proved here holds for every run at that frame period. Timers no guard
 or invariant can read before their next restart ("dead" in a state) are
 dropped from the state for the same reason. See docs/verification.md.
 
-The four invariant kinds (declared in the spec, never in code):
+The five invariant kinds (declared in the spec, never in code):
 
 * ``on_enter: S, requires: E`` - every transition into S fires in a step where E
   holds (inputs of the step, timers as the guard saw them); ``path`` restricts
@@ -29,7 +29,11 @@ The four invariant kinds (declared in the spec, never in code):
   its start ends in T;
 * ``holding: E, within: D, reaches: S`` - bounded response: whenever E holds at
   every frame of a window spanning D seconds (``ceil(D/dt) + 1`` frames), the
-  machine is in S after one of those frames.
+  machine is in S after one of those frames;
+* ``after_leaving: A, holding: E, for: D, avoids: B`` - fresh evidence: after a step that
+  leaves A with E true, as long as E stays true, no step in the next D seconds (frames
+  1 .. ceil(D/dt) - 1 after it) enters B. "A new IoI needs new evidence": the same speech
+  and the same gaze that led to an IoI that has ended do not start another.
 
 From the same exploration come the shortest input sequence that fires each
 transition (model-based tests, :func:`transition_paths`) and the coverage.
@@ -206,6 +210,8 @@ def verify(spec: Spec, *, dt: float = DEFAULT_DT, with_paths: bool = True) -> Re
     for i in inv:
         if i.kind == "response":
             results.append(_check_response(i, comp, x, succ, parent, depth))
+        elif i.kind == "fresh":
+            results.append(_check_fresh(i, comp, x, succ, parent, depth))
         elif i.name in violations:
             q, bits, problem = violations[i.name]
             results.append(InvariantResult(i.name, i.kind, i.doc, False, problem,
@@ -285,6 +291,46 @@ def _check_response(i: Invariant, comp: dict[str, Any], x: _Explorer,
     problem = (f"{i.text} held for {n + 1} frames ({i.within_label} = {i.within:g} s) "
                f"from frame {len(trace) - len(inputs)} without reaching {i.reaches}")
     return InvariantResult(i.name, i.kind, i.doc, False, problem, trace)
+
+
+def _check_fresh(i: Invariant, comp: dict[str, Any], x: _Explorer,
+                 succ: dict[Key, list[tuple[Key, tuple[Event, ...], list[float]]]],
+                 parent: dict[Key, tuple[Key, int] | None], depth: dict[Key, int]) -> InvariantResult:
+    """``after_leaving: A, holding: E, for: D, avoids: B``: from every step that leaves A with E
+    true, and along every continuation in which E stays true, no step before D seconds have
+    passed (the frames 1 .. ceil(D/dt) - 1 after it) enters B. Explored level by level over
+    the reachable graph, keeping one shortest input sequence per frontier state."""
+    prog = x.prog
+    assert i.within is not None and i.reaches is not None and i.state is not None
+    n = math.ceil(_ticks(i.within, x.dt))
+    left, avoid = prog.index[i.state], i.reaches
+    hold = comp[i.name + ".holding"]
+    # frontier: state after the leaving step -> (the state before it, inputs from there)
+    frontier: dict[Key, tuple[Key, list[int]]] = {}
+    for q in sorted(succ, key=lambda k: depth[k]):
+        if q == ROOT or q[0] != left:
+            continue
+        for b, (q2, _ev, before) in enumerate(succ[q]):
+            if q2[0] != left and hold(b, before) and q2 not in frontier:
+                frontier[q2] = (q, [b])
+    for _j in range(1, n):
+        nxt: dict[Key, tuple[Key, list[int]]] = {}
+        for q, (origin, inputs) in frontier.items():
+            for b, (q2, events, before) in enumerate(succ[q]):
+                if not hold(b, before):
+                    continue
+                if prog.states[q2[0]] == avoid or any(e.target == avoid for e in events):
+                    trace = _trace(x, parent, origin, inputs + [b])
+                    problem = (f"{i.text} held from the step that left {i.state} (frame "
+                               f"{len(trace) - len(inputs) - 1}), and {avoid} was entered "
+                               f"{len(inputs)} frame(s) later, before {i.within_label} = {i.within:g} s")
+                    return InvariantResult(i.name, i.kind, i.doc, False, problem, trace)
+                if q2 not in nxt:
+                    nxt[q2] = (origin, inputs + [b])
+        frontier = nxt
+        if not frontier:
+            break
+    return InvariantResult(i.name, i.kind, i.doc, True)
 
 
 def _trace(x: _Explorer, parent: dict[Key, tuple[Key, int] | None], q: Key,
@@ -376,7 +422,8 @@ class Monitor:
     with the same code the model checker uses. The bounded-response invariants
     are proved for frames at period ``dt``; pass that ``dt`` to check them too:
     a gap between frames longer than ``dt`` then restarts the window, and half
-    a frame of slack absorbs the rounding of float timestamps.
+    a frame of slack absorbs the rounding of float timestamps. Fresh-evidence invariants
+    are checked in seconds (the timers measure time at any frame rate).
     """
 
     def __init__(self, program: Program, *, dt: float | None = None) -> None:
@@ -390,7 +437,7 @@ class Monitor:
                     self._comp[i.name + "." + attr] = ex.compile_values(
                         _scale_expr(e, program.time_unit))
         self._since: dict[str, float | None] = {i.name: None for i in program.spec.invariants
-                                                if i.kind == "response"}
+                                                if i.kind in ("response", "fresh")}
         self._last_t: float | None = None
 
     def step(self, machine: Machine, t: float, obs: Any) -> tuple[tuple[Event, ...], list[str]]:
@@ -406,7 +453,21 @@ class Monitor:
         gap = self._last_t is not None and self.dt is not None and t - self._last_t > self.dt * (1 + 1e-9)
         self._last_t = t
         for i in p.spec.invariants:
-            if i.kind != "response":
+            if i.kind == "fresh":  # in seconds: the timers measure time, whatever the frame rate
+                assert i.within is not None
+                since = self._since[i.name]
+                held = self._comp[i.name + ".holding"](bits, before)
+                if not held:
+                    since = None
+                elif since is not None and t - since < i.within - 1e-9 and (
+                        end_state == i.reaches or any(e.target == i.reaches for e in events)):
+                    bad.append(f"{i.name}: {i.text} held since {i.state} was left at t={since:g}, and "
+                               f"{i.reaches} was entered at t={t:g}, before {i.within:g} s")
+                    since = None
+                if held and p.states[mode] == i.state and end_state != i.state:
+                    since = t
+                self._since[i.name] = since
+            elif i.kind != "response":
                 msg = _check_step(i, self._comp, p, mode, bits, events, before, after, end_state)
                 if msg:
                     bad.append(f"{i.name}: {msg}")

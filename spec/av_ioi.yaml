@@ -1,5 +1,6 @@
 # AV-IoI: the audio and vision path only (Table 1, first row): the model of
-# spec/ioi.yaml with the vision-only path (visual attention, eqs. 3-5) removed.
+# spec/ioi.yaml with the vision-only path (eqs. 3-5) removed; visual attention stays as
+# the audio path's check of the speaker's face.
 # Everything it keeps is written exactly as in spec/ioi.yaml.
 format: ioi-spec
 version: 1
@@ -62,6 +63,10 @@ states:
     doc: the robot monitors the person
   vocal_attention:
     doc: the person's speech has been heard and localized; the robot checks for the frontal face
+  visual_attention:
+    doc: >
+      the speaker's frontal face is seen at the localized position (on this path the state
+      is passed within the step that enters it)
   ioi:
     goal: true
     doc: initiation of interaction detected
@@ -81,19 +86,35 @@ transitions:
     path: audio
     paper: "eq. (2): z_a(s, f, h) = 1 for s = 1, f = 1 and h = 1"
     doc: a person who is already speaking turns to face the robot
-  - name: audio_ioi
+  - name: speaker_localized
     source: vocal_attention
-    target: ioi
+    target: visual_attention
     guard: s and f and h
     path: audio
+    paper: "IV-A: Otherwise, the localization component provides the user's position information, prompting the robot to transition to the visual attention state"
+    doc: >
+      the speech is this tracked person's (eq. 1) and their frontal face is seen at the
+      localized position: the robot attends to them visually
+  - name: audio_ioi
+    source: visual_attention
+    target: ioi
+    guard: s and f and h and (ts == 0 or t1 == 0)
+    path: audio
     paper: "eq. (2); IV-A: If the frontal face is detected at the localized position, the robot transitions to the IoI state"
-    doc: z_a = 1 (eq. 2)
+    doc: z_a = 1 (eq. 2) on fresh evidence (a speech onset, or a face just turned to the robot during speech)
+  - name: gaze_lost
+    source: visual_attention
+    target: monitoring
+    guard: not (f and h)
+    doc: the face turned away or the track was lost (on this path visual attention is passed within one step)
   - name: speech_lost
     source: vocal_attention
     target: monitoring
     guard: not (s and h)
-    paper: "IV-A (backward): If there is no tracked person ... the robot's state returns to the previous monitoring state"
-    doc: the speech or the track ended before the frontal face was seen
+    doc: >
+      the speech or the track ended before the frontal face was seen (extension: the
+      paper's robot-level "no tracked person" case is eq. (1)'s rejection - a sound that no
+      tracked person is near, such as a TV or radio, never sets anybody's s)
   - name: no_frontal_face
     source: vocal_attention
     target: monitoring
@@ -143,6 +164,15 @@ invariants:
     when: h and not e and ta >= delta_away
     goes_to: monitoring
     doc: facing away for delta_away ends the IoI (timeouts return to monitoring)
+  - name: no_new_ioi_from_the_same_speech
+    after_leaving: ioi
+    holding: s and f and h
+    for: 10
+    avoids: ioi
+    doc: >
+      after an IoI ends (the application's e), a person who goes on speaking and facing
+      the robot - no new speech onset, no new turn of the face - does not re-enter IoI
+      (checked over 10 s, past every timer's largest constant: so never)
   - name: speaking_while_facing_reaches_ioi
     from: monitoring
     when: s and f and h and not e and ts == 0

@@ -102,19 +102,24 @@ transitions:
     doc: >
       a person who is already speaking turns to face the robot (z_a is a level:
       it becomes 1 when f rises during speech)
-  - name: audio_ioi
+  - name: speaker_localized
     source: vocal_attention
-    target: ioi
+    target: visual_attention
     guard: s and f and h
     path: audio
-    paper: "eq. (2); IV-A: If the frontal face is detected at the localized position, the robot transitions to the IoI state"
-    doc: z_a = 1 (eq. 2)
+    paper: "IV-A: Otherwise, the localization component provides the user's position information, prompting the robot to transition to the visual attention state"
+    doc: >
+      the speech is this tracked person's (eq. 1) and their frontal face is seen at the
+      localized position: the robot attends to them visually (the dashed line of Fig. 3
+      goes through visual attention)
   - name: speech_lost
     source: vocal_attention
     target: monitoring
     guard: not (s and h)
-    paper: "IV-A (backward): If there is no tracked person ... the robot's state returns to the previous monitoring state"
-    doc: the speech or the track ended before the frontal face was seen
+    doc: >
+      the speech or the track ended before the frontal face was seen (extension: the
+      paper's robot-level "no tracked person" case is eq. (1)'s rejection - a sound that no
+      tracked person is near, such as a TV or radio, never sets anybody's s)
   - name: no_frontal_face
     source: vocal_attention
     target: monitoring
@@ -132,17 +137,24 @@ transitions:
   - name: gaze_ioi
     source: visual_attention
     target: ioi
-    guard: not s and f and h and t2 >= delta_t2
+    guard: f and h and t2 >= delta_t2 and not (s and (ts == 0 or t1 == 0))
     path: vision
     paper: "eqs. (4)-(5): z_v2(t2) = 1 for t2 >= delta_t2; z_v = z_v1 and z_v2"
-    doc: the face is still held delta_t2 after entering visual attention
-  - name: speaks_in_visual_attention
+    doc: >
+      the face is still held delta_t2 after entering visual attention (a speech onset at
+      that instant takes the audio path; a speech that began before the gaze does not
+      stop it: the gaze itself is the evidence)
+  - name: audio_ioi
     source: visual_attention
     target: ioi
-    guard: s and f and h
+    guard: s and f and h and (ts == 0 or t1 == 0)
     path: audio
-    paper: "eq. (6): z_IoI = z_a or z_v"
-    doc: the person speaks while facing the robot during visual attention (z_a = 1)
+    paper: "eq. (2) and eq. (6): z_IoI = z_a or z_v; IV-A: If the frontal face is detected at the localized position, the robot transitions to the IoI state"
+    doc: >
+      z_a = 1 (eqs. 2 and 6) on fresh evidence: a speech onset (ts == 0) or a face that
+      has just turned to the robot during speech (t1 == 0), as on the audio path or when a
+      person in visual attention starts speaking; a speech that began before the gaze
+      (as after an IoI that has ended) is not new evidence
   - name: gaze_lost
     source: visual_attention
     target: monitoring
@@ -204,6 +216,23 @@ invariants:
     when: s and f and h and not e and ts == 0
     goes_to: ioi
     doc: a tracked person who starts speaking while facing the robot reaches IoI in that step
+  - name: no_new_ioi_from_the_same_speech
+    after_leaving: ioi
+    holding: s and f and h
+    for: delta_t1 + delta_t2
+    avoids: ioi
+    doc: >
+      after an IoI ends (the application's e), a person who goes on speaking and facing
+      the robot - no new speech onset, no new turn of the face - does not re-enter IoI
+      within delta_t1 + delta_t2: a new IoI needs fresh evidence
+  - name: no_new_ioi_from_the_same_gaze
+    after_leaving: ioi
+    holding: f and h and not s
+    for: delta_t1 + delta_t2
+    avoids: ioi
+    doc: >
+      after an IoI ends, the gaze that goes on does not start a new one before it has been
+      held delta_t1 + delta_t2 again (t1 restarts on entering monitoring)
   - name: sustained_gaze_reaches_ioi
     holding: f and h and not e
     within: delta_t1 + delta_t2

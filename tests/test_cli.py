@@ -25,7 +25,7 @@ def test_verify_passes_on_shipped_specs(capsys) -> None:
                        capsys=capsys)
     assert code == 0
     assert out.count("verified: all invariants hold") == 2
-    assert "mutually exclusive" in out and "visual_attention (4/28 valuations):" in out
+    assert "mutually exclusive" in out and "visual_attention (28/110 valuations):" in out
     assert "s=0 f=1 h=1 and t2 < 2" in out
 
 
@@ -35,14 +35,14 @@ def test_verify_json(capsys) -> None:
     assert code == 0 and data["ok"] is True and data["spec"] == "ioi"
     assert {i["name"] for i in data["invariants"]} >= {"no_ioi_without_frontal_face",
                                                        "sustained_gaze_reaches_ioi"}
-    assert data["load_time"]["max_transitions_per_step"] == 3
+    assert data["load_time"]["max_transitions_per_step"] == 4
     assert "paths" not in data
 
 
 def test_verify_fails_with_counterexample_and_exit_1(tmp_path: Path, capsys) -> None:
     bad = tmp_path / "no_face.yaml"
-    text = edit(spec_text(), "    guard: s and f and h\n    path: audio\n    paper: \"eq. (2); IV-A",
-                "    guard: s and h\n    path: audio\n    paper: \"eq. (2); IV-A")
+    text = edit(spec_text(), "    target: visual_attention\n    guard: s and f and h\n    path: audio",
+                "    target: ioi\n    guard: s and h\n    path: audio")
     bad.write_text(drop_transition(text, "no_frontal_face"))
     code, out, _ = run("verify", str(bad), capsys=capsys)
     assert code == 1
@@ -77,7 +77,8 @@ def test_scripted_demo_prints_transitions_and_detections(capsys) -> None:
     code, out, _ = run("demo", "--scripted", capsys=capsys)
     assert code == 0
     assert "alice  visual_attention -> ioi [gaze_ioi]   IoI detected (vision path)" in out
-    assert "bob    vocal_attention -> ioi [audio_ioi]   IoI detected (audio path)" in out
+    assert "bob    vocal_attention -> visual_attention [speaker_localized]" in out
+    assert "bob    visual_attention -> ioi [audio_ioi]   IoI detected (audio path)" in out
     assert "bob    vocal_attention -> monitoring [no_frontal_face]" in out
     assert "2 IoI detection(s):" in out
 

@@ -54,8 +54,10 @@ def test_audio_path_completes_in_one_frame(ioi_program: Program) -> None:
     m = Machine(ioi_program, person="bob")
     assert m.step(0.0, obs("h")) == ()
     events = m.step(0.125, obs("sfh"))
+    # as the paper draws it: vocal attention, visual attention at the localized position, IoI
     assert [(e.source, e.target) for e in events] == [("monitoring", "vocal_attention"),
-                                                      ("vocal_attention", "ioi")]
+                                                      ("vocal_attention", "visual_attention"),
+                                                      ("visual_attention", "ioi")]
     ioi = events[-1]
     assert ioi.detected and ioi.path == "audio" and ioi.person == "bob" and ioi.t == 0.125
     assert ioi.inputs == {"s": True, "f": True, "h": True, "e": False}
@@ -70,7 +72,8 @@ def test_speech_without_frontal_face_is_rejected(ioi_program: Program) -> None:
 
 def test_turning_to_the_robot_while_speaking_is_eq2(ioi_program: Program) -> None:
     got = run(ioi_program, [(0, "sh"), (1.5, "sfh")], until=3)
-    assert got[-2:] == [(1.5, "faces_while_speaking", "vocal_attention"), (1.5, "audio_ioi", "ioi")]
+    assert got[-3:] == [(1.5, "faces_while_speaking", "vocal_attention"),
+                        (1.5, "speaker_localized", "visual_attention"), (1.5, "audio_ioi", "ioi")]
 
 
 def test_short_glances_do_not_trigger(ioi_program: Program) -> None:
@@ -91,7 +94,8 @@ def test_vocal_wait_extension(ioi_spec) -> None:
     from ioi_fsm import parse_spec
     prog = Program(parse_spec(spec_text(), params={"delta_v": 0.5}))
     got = run(prog, [(0, "h"), (1.0, "sh"), (1.25, "sfh")], until=2)
-    assert got == [(1.0, "speech_onset", "vocal_attention"), (1.25, "audio_ioi", "ioi")]
+    assert got == [(1.0, "speech_onset", "vocal_attention"),
+                   (1.25, "speaker_localized", "visual_attention"), (1.25, "audio_ioi", "ioi")]
     got = run(prog, [(0, "h"), (1.0, "sh")], until=2)
     assert got == [(1.0, "speech_onset", "vocal_attention"), (1.5, "no_frontal_face", "monitoring")]
     got = run(prog, [(0, "h"), (1.0, "sh"), (1.25, "h")], until=2)
@@ -117,9 +121,15 @@ def test_no_retrigger_without_fresh_evidence(ioi_program: Program) -> None:
     assert again == [(3.0, "gaze_held", "visual_attention"), (5.0, "gaze_ioi", "ioi")]
     talking = run(ioi_program, [(0, "sfh"), (1.0, "sfhe"), (1.125, "sfh")], until=8)
     again = [g for g in talking if g[0] > 1.0]
-    # continued speech is not a new onset: it needs delta_t1 of fresh gaze first
-    assert again == [(3.0, "gaze_held", "visual_attention"),
-                     (3.0, "speaks_in_visual_attention", "ioi")]
+    # continued speech is not a new onset: only a new delta_t1 + delta_t2 of gaze counts
+    # (before, this re-entered IoI after delta_t1 alone; the fresh-evidence invariants of
+    # the spec now prove that it cannot)
+    assert again == [(3.0, "gaze_held", "visual_attention"), (5.0, "gaze_ioi", "ioi")]
+    # a new utterance in visual attention is fresh evidence
+    late = run(ioi_program, [(0, "sfh"), (1.0, "sfhe"), (1.125, "sfh"), (3.5, "fh"), (3.75, "sfh")],
+               until=5)
+    assert [g for g in late if g[0] > 1.0] == [(3.0, "gaze_held", "visual_attention"),
+                                              (3.75, "audio_ioi", "ioi")]
     # a new utterance is fresh evidence
     pause = run(ioi_program, [(0, "sfh"), (1.0, "fhe"), (1.125, "fh"), (1.5, "sfh")], until=2)
     assert pause[-1] == (1.5, "audio_ioi", "ioi")

@@ -16,7 +16,7 @@ import pytest
 from ioi_fsm.cli import main
 
 GOLDEN = Path(__file__).resolve().parent / "golden"
-EVENTS_SHA256 = "daf79d6b536c1555eab7f1fd3584ef58d31c25ea21b5db25460e684e45c48ed9"
+EVENTS_SHA256 = "a00bdab22b4f3620c946258ba5c5cc19ec91a1c4b9a316eb1f08bb1960669524"
 
 
 def _run(capsys: pytest.CaptureFixture[str], *args: str) -> str:

@@ -62,9 +62,9 @@ def test_the_event_log_names_each_kind_of_event() -> None:
 
     log = io.StringIO()
     det, events = Detector(FULL), []
-    for k in range(3):  # ann speaks facing the robot: two transitions and a focus change
+    for k in range(3):  # ann speaks facing the robot: three transitions and a focus change
         events += det.step(k / 10, [{"id": "ann", "position": [2.0, 0.0, 1.2], "yaw_deg": 0.0}],
                            [{"azimuth_deg": 0.0}])
     EventLog(log, spec="ioi").write([*events, IntentDetection("ann", 0.2, "vision", 0.98, "attending")])
     kinds = [line.split('"event":"')[1].split('"')[0] for line in log.getvalue().splitlines()[1:]]
-    assert kinds == ["transition", "transition", "focus", "intent"]
+    assert kinds == ["transition", "transition", "transition", "focus", "intent"]

@@ -27,7 +27,7 @@ def line_of(text: str, needle: str) -> int:
 def test_shipped_specs_load(ioi_spec, av_spec) -> None:
     assert [s.name for s in ioi_spec.states] == ["monitoring", "vocal_attention",
                                                  "visual_attention", "ioi"]
-    assert [s.name for s in av_spec.states] == ["monitoring", "vocal_attention", "ioi"]
+    assert [s.name for s in av_spec.states] == ["monitoring", "vocal_attention", "visual_attention", "ioi"]
     assert ioi_spec.param("delta_t1") == ioi_spec.param("delta_t2") == 2.0
     assert ioi_spec.param("delta_l") == 15.0
     assert ioi_spec.initial.name == "monitoring" and ioi_spec.goal.name == "ioi"
@@ -38,11 +38,13 @@ def test_shipped_specs_load(ioi_spec, av_spec) -> None:
 
 def test_stay_put_report(ioi_spec) -> None:
     a = ioi_spec.analysis
-    # monitoring -> vocal_attention -> ioi within one frame, and -> monitoring when the
-    # application ends the interaction in that same frame
-    assert a.max_chain == 3
+    # monitoring -> vocal_attention -> visual_attention -> ioi within one frame, and ->
+    # monitoring when the application ends the interaction in that same frame
+    assert a.max_chain == 4
     assert a.stay_put["vocal_attention"] == []  # with delta_v = 0 it never waits
-    assert a.stay_put["visual_attention"] == ["s=0 f=1 h=1 and t2 < 2"]
+    # waiting for delta_t2, silent or on a speech that began before the gaze
+    assert a.stay_put["visual_attention"] == ["s=0 f=1 h=1 and t2 < 2",
+                                              "s=1 f=1 h=1 and t1 > 0 and t2 < 2 and ts > 0"]
     assert "f=1 h=1 e=0" in a.stay_put["ioi"]
     assert "h=0" in a.stay_put["monitoring"]
     stay, total = a.stay_counts["monitoring"]

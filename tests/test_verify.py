@@ -13,6 +13,9 @@ FULL = load_spec(SPECS / "ioi.yaml")
 AV = load_spec(SPECS / "av_ioi.yaml")
 
 
+# the audio path's step into visual attention (speaker_localized), as spec/ioi.yaml writes it
+SPEAKER = "    target: visual_attention\n    guard: s and f and h\n    path: audio"
+
 def test_shipped_specs_verify() -> None:
     for spec in (FULL, AV):
         rep = verify(spec)
@@ -25,8 +28,7 @@ def test_shipped_specs_verify() -> None:
 
 
 def test_ioi_without_frontal_face_fails_with_counterexample() -> None:
-    text = edit(spec_text(), "    guard: s and f and h\n    path: audio\n    paper: \"eq. (2); IV-A",
-                "    guard: s and h\n    path: audio\n    paper: \"eq. (2); IV-A")
+    text = edit(spec_text(), SPEAKER, "    target: ioi\n    guard: s and h\n    path: audio")
     text = drop_transition(text, "no_frontal_face")
     rep = verify(parse_spec(text, source="bad.yaml"))
     assert not rep.ok
@@ -35,23 +37,26 @@ def test_ioi_without_frontal_face_fails_with_counterexample() -> None:
     cx = bad["no_ioi_without_frontal_face"].counterexample
     assert len(cx) == 1  # shortest: speaking without facing, in the very first frame
     assert cx[0].inputs["f"] is False and cx[0].state == "ioi"
-    assert "audio_ioi" in cx[0].transitions
+    assert "speaker_localized" in cx[0].transitions
 
 
 def test_vision_shortcut_fails_sustained_gaze_invariant() -> None:
-    text = edit(spec_text(), "guard: not s and f and h and t2 >= delta_t2",
-                "guard: not s and f and h and t2 >= delta_t2 - 1")
+    text = edit(spec_text(), "guard: f and h and t2 >= delta_t2 and not (s and (ts == 0 or t1 == 0))",
+                "guard: f and h and t2 >= delta_t2 - 1 and not (s and (ts == 0 or t1 == 0))")
     rep = verify(parse_spec(text, source="bad.yaml"))
     bad = [r for r in rep.invariants if not r.ok]
-    assert [r.name for r in bad] == ["vision_ioi_needs_sustained_gaze"]
+    # the gaze is too short for the vision path, and (after an IoI ends) the same speech or
+    # gaze re-enters IoI before delta_t1 + delta_t2: the fresh-evidence invariants see it too
+    assert [r.name for r in bad] == ["vision_ioi_needs_sustained_gaze", "no_new_ioi_from_the_same_speech",
+                                     "no_new_ioi_from_the_same_gaze"]
     cx = bad[0].counterexample
     assert cx[-1].state == "ioi" and "gaze_ioi" in cx[-1].transitions
     assert len(cx) == 31  # 2 s + 1 s of frontal face at 10 Hz, plus the first frame
 
 
 def test_slow_response_fails_bounded_response() -> None:
-    text = edit(spec_text(), "guard: not s and f and h and t2 >= delta_t2",
-                "guard: not s and f and h and t2 >= delta_t2 + 0.5")
+    text = edit(spec_text(), "guard: f and h and t2 >= delta_t2 and not (s and (ts == 0 or t1 == 0))",
+                "guard: f and h and t2 >= delta_t2 + 0.5 and not (s and (ts == 0 or t1 == 0))")
     rep = verify(parse_spec(text, source="bad.yaml"))
     bad = [r for r in rep.invariants if not r.ok]
     assert [r.name for r in bad] == ["sustained_gaze_reaches_ioi"]
@@ -63,10 +68,9 @@ def test_slow_response_fails_bounded_response() -> None:
 
 def test_from_invariant_violation() -> None:
     text = edit(spec_text(), "    guard: not (f and h)\n", "    guard: not h\n")
-    text = edit(text, "guard: not s and f and h and t2 >= delta_t2",
-                "guard: not s and h and t2 >= delta_t2")
-    text = edit(text, "    guard: s and f and h\n    path: audio\n    paper: \"eq. (6)",
-                "    guard: s and h\n    path: audio\n    paper: \"eq. (6)")
+    text = edit(text, "guard: f and h and t2 >= delta_t2 and not (s and (ts == 0 or t1 == 0))",
+                "guard: h and t2 >= delta_t2 and not (s and (ts == 0 or t1 == 0))")
+    text = edit(text, "guard: s and f and h and (ts == 0 or t1 == 0)", "guard: s and h and (ts == 0 or t1 == 0)")
     rep = verify(parse_spec(text, source="bad.yaml"))
     names = {r.name for r in rep.invariants if not r.ok}
     assert "face_loss_ends_visual_attention" in names
@@ -79,9 +83,8 @@ def test_counterexamples_are_shortest_and_real() -> None:
     import itertools
 
     from ioi_fsm.verify import Monitor
-    text = edit(spec_text(), "    guard: s and f and h\n    path: audio\n    paper: \"eq. (2); IV-A",
-                "    guard: s and h and (f or (tv >= 0.1 and tv < delta_v))\n    path: audio\n"
-                "    paper: \"IV-A")
+    text = edit(spec_text(), SPEAKER, "    target: ioi\n    guard: s and h and (f or (tv >= 0.1 and tv < delta_v))"
+                "\n    path: audio")
     spec = parse_spec(text, source="bad.yaml", params={"delta_v": 0.2})
     rep = verify(spec)
     bad = {r.name: r for r in rep.invariants if not r.ok}
@@ -141,6 +144,69 @@ def test_verify_rejects_bad_dt() -> None:
 def test_report_text_and_json() -> None:
     rep = verify(AV)
     text = format_report(rep)
-    assert "verified: all invariants hold" in text and "transitions fired: 7/8" in text
+    assert "verified: all invariants hold" in text and "transitions fired: 8/10" in text
     data = rep.to_json()
-    assert data["ok"] is True and data["transitions"]["dead"] == ["speech_lost"]
+    assert data["ok"] is True and data["transitions"]["dead"] == ["gaze_lost", "speech_lost"]
+
+
+def test_t1_not_restarted_on_monitoring_fails_the_fresh_evidence_invariants() -> None:
+    """Issue 11: a spec whose t1 carries the gaze of an ended IoI over is refused."""
+    text = edit(spec_text(), "    runs_while: f and h\n    reset_on_enter: [monitoring]\n",
+                "    runs_while: f and h\n")
+    rep = verify(parse_spec(text, source="bad.yaml"))
+    bad = {r.name: r for r in rep.invariants if not r.ok}
+    assert set(bad) == {"no_new_ioi_from_the_same_speech", "no_new_ioi_from_the_same_gaze"}
+    cx = bad["no_new_ioi_from_the_same_gaze"].counterexample
+    left = next(k for k, s in enumerate(cx) if "interaction_ended" in s.transitions)
+    assert cx[-1].state == "ioi" and all(s.inputs["f"] and s.inputs["h"] for s in cx[left:])
+    assert (len(cx) - 1 - left) * 0.1 < 4.0 - 1e-9   # re-entered before delta_t1 + delta_t2
+
+
+def test_the_hole_found_in_review_fails_verification() -> None:
+    """The old guard (any speech in visual attention) re-entered IoI after delta_t1 of gaze
+    on the speech of an IoI the application had ended."""
+    text = edit(spec_text(), "guard: s and f and h and (ts == 0 or t1 == 0)", "guard: s and f and h")
+    text = edit(text, "guard: f and h and t2 >= delta_t2 and not (s and (ts == 0 or t1 == 0))",
+                "guard: not s and f and h and t2 >= delta_t2")
+    rep = verify(parse_spec(text, source="old.yaml"))
+    bad = {r.name: r for r in rep.invariants if not r.ok}
+    assert set(bad) == {"no_new_ioi_from_the_same_speech"}
+    cx = bad["no_new_ioi_from_the_same_speech"].counterexample
+    assert "interaction_ended" in " ".join(t for s in cx for t in s.transitions)
+    assert cx[-1].transitions[-1] == "audio_ioi" and cx[-1].inputs["s"]
+    assert "before delta_t1 + delta_t2 = 4 s" in bad["no_new_ioi_from_the_same_speech"].problem
+
+
+def test_the_monitor_checks_fresh_evidence_in_seconds() -> None:
+    from ioi_fsm.verify import Monitor
+    text = edit(spec_text(), "    runs_while: f and h\n    reset_on_enter: [monitoring]\n",
+                "    runs_while: f and h\n")
+    prog = Program(parse_spec(text, source="bad.yaml"))
+    m, mon = Machine(prog, t=0.0), Monitor(prog)
+    found = []
+    # 15 Hz: speaks facing (IoI), the application ends it, the gaze goes on
+    for k in range(90):   # IoI at 0.2 s, ended at 0.67 s, re-entered at 4.0 s: 3.33 s later
+        obs = {"s": k == 3, "f": True, "h": True, "e": k == 10}
+        found += mon.step(m, k / 15, obs)[1]
+    assert any(v.startswith("no_new_ioi_from_the_same_gaze:") for v in found)
+    good = Program(FULL)
+    m, mon = Machine(good, t=0.0), Monitor(good)
+    found = []
+    for k in range(100):
+        found += mon.step(m, k / 15, {"s": k == 3, "f": True, "h": True, "e": k == 10})[1]
+    assert found == [] and m.state == "ioi"   # back in IoI, but only after 4 s of new gaze
+
+
+def test_fresh_invariant_keys_are_checked() -> None:
+    from ioi_fsm.errors import SpecFormatError
+    base = spec_text()
+    item = ("  - name: fresh_x\n    after_leaving: ioi\n    holding: f and h\n    for: {d}\n"
+            "    avoids: ioi\n")
+    anchor = "  - name: sustained_gaze_reaches_ioi"
+    with pytest.raises(SpecFormatError, match="'for' must be >= 0"):
+        parse_spec(edit(base, anchor, item.format(d="-1") + anchor), source="x.yaml")
+    with pytest.raises(SpecFormatError, match="missing required key 'avoids'"):
+        parse_spec(edit(base, anchor, item.format(d="1").replace("    avoids: ioi\n", "") + anchor),
+                   source="x.yaml")
+    with pytest.raises(SpecFormatError, match="do not belong"):
+        parse_spec(edit(base, anchor, item.format(d="1") + "    within: 3\n" + anchor), source="x.yaml")

@@ -219,16 +219,20 @@ def parse_spec(text: str, *, source: str = "<string>",
         label = m["name"].as_text() if "name" in m else f"#{i + 1}"
         where = f"invariant {label!r}"
         r.keys(m, ("name", "doc", "on_enter", "path", "requires", "while_in", "from", "when",
-                   "goes_to", "holding", "within", "reaches"), where)
+                   "goes_to", "holding", "within", "reaches", "after_leaving", "for", "avoids"), where)
         iname = r.name(r.get(m, "name", str, where, y.line), y.line, where)
         idoc = r.get(m, "doc", str, where, y.line, "")
-        kinds = [k for k in ("on_enter", "while_in", "from", "holding") if k in m]
+        kinds = [k for k in ("on_enter", "while_in", "from", "after_leaving") if k in m]
+        if not kinds and "holding" in m:
+            kinds = ["holding"]
         if len(kinds) != 1:
             raise r.fail(SpecFormatError, "an invariant needs exactly one of 'on_enter', "
-                         "'while_in', 'from' or 'holding' (response)", y.line, where)
+                         "'while_in', 'from', 'holding' (response) or 'after_leaving' (fresh evidence)",
+                         y.line, where)
         kind = kinds[0]
         allowed = {"on_enter": ("on_enter", "path", "requires"), "while_in": ("while_in", "requires"),
-                   "from": ("from", "when", "goes_to"), "holding": ("holding", "within", "reaches")}
+                   "from": ("from", "when", "goes_to"), "holding": ("holding", "within", "reaches"),
+                   "after_leaving": ("after_leaving", "holding", "for", "avoids")}
         extra = set(m) - {"name", "doc", *allowed[kind]}
         if extra:
             raise r.fail(SpecFormatError, f"key(s) {', '.join(sorted(extra))} do not belong "
@@ -262,13 +266,17 @@ def parse_spec(text: str, *, source: str = "<string>",
             return Invariant(iname, "from", idoc, y.line, state=state("from"), when=when,
                              goes_to=state("goes_to"), text=txt)
         hold, txt = cond("holding")
-        wy = m["within"]
+        key = "within" if kind == "holding" else "for"
+        wy = m[key]
         within = ex.parse_constant(wy.as_text(), params=pvals, source=source, line=wy.line,
                                    where=where)
         if within < 0:
-            raise r.fail(SpecFormatError, f"'within' must be >= 0, got {within:g}", wy.line, where)
-        return Invariant(iname, "response", idoc, y.line, holding=hold, within=within,
-                         within_label=str(wy.as_text()), reaches=state("reaches"), text=txt)
+            raise r.fail(SpecFormatError, f"{key!r} must be >= 0, got {within:g}", wy.line, where)
+        if kind == "holding":
+            return Invariant(iname, "response", idoc, y.line, holding=hold, within=within,
+                             within_label=str(wy.as_text()), reaches=state("reaches"), text=txt)
+        return Invariant(iname, "fresh", idoc, y.line, state=state("after_leaving"), holding=hold,
+                         within=within, within_label=str(wy.as_text()), reaches=state("avoids"), text=txt)
 
     invariants: list[Invariant] = []
     for i, y in enumerate(top["invariants"].value if "invariants" in top else []):

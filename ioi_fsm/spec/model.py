@@ -16,7 +16,7 @@ __all__ = ["FORMAT", "VERSION", "INVARIANT_KINDS", "Input", "Parameter", "Timer"
 
 FORMAT = "ioi-spec"
 VERSION = 1
-INVARIANT_KINDS = ("on_enter", "while_in", "from", "response")
+INVARIANT_KINDS = ("on_enter", "while_in", "from", "response", "fresh")
 
 
 @dataclass(frozen=True)
@@ -79,20 +79,20 @@ class Transition:
 
 @dataclass(frozen=True)
 class Invariant:
-    """A property the model checker proves; see docs/spec-format.md for the four kinds."""
+    """A property the model checker proves; see docs/spec-format.md for the five kinds."""
     name: str
     kind: str
     doc: str
     line: int | None
-    state: str | None = None          # on_enter / while_in / from
+    state: str | None = None          # on_enter / while_in / from; fresh: the state left
     path: str | None = None           # on_enter: only transitions with this path
     requires: ex.Expr | None = None   # on_enter / while_in
     when: ex.Expr | None = None       # from
     goes_to: str | None = None        # from
-    holding: ex.Expr | None = None    # response
-    within: float | None = None       # response
-    within_label: str = ""            # response
-    reaches: str | None = None        # response
+    holding: ex.Expr | None = None    # response / fresh
+    within: float | None = None       # response; fresh: how long (its 'for')
+    within_label: str = ""            # response / fresh
+    reaches: str | None = None        # response; fresh: the state avoided (its 'avoids')
     text: str = ""                    # the condition as written
 
 

@@ -68,7 +68,7 @@ def live_timers(spec: Spec, *, include_invariants: bool = True) -> dict[str, set
         reads[t.source] |= {a.index for a in ex.atoms(t.guard)}
     if include_invariants:
         for inv in spec.invariants:
-            if inv.kind == "response":
+            if inv.kind in ("response", "fresh"):
                 assert inv.holding is not None
                 for s in reads:
                     reads[s] |= {a.index for a in ex.atoms(inv.holding)}
