@@ -38,8 +38,8 @@ def test_it_is_a_real_transitions_machine() -> None:
     m = TransitionsIoI(SPECS_LOADED[0], person="x")
     assert isinstance(m.machine, TMachine)
     assert set(m.machine.states) == {"monitoring", "vocal_attention", "visual_attention", "ioi"}
-    assert [e.target for e in m.step(0.0, {"s": 1, "f": 1, "h": 1})] == ["vocal_attention", "visual_attention",
-                                                                                 "ioi"]
+    targets = [e.target for e in m.step(0.0, {"s": 1, "f": 1, "h": 1})]
+    assert targets == ["vocal_attention", "visual_attention", "ioi"]
     assert m.state == "ioi"
     with pytest.raises(TimeWentBackwards):
         m.step(-1.0, {})

@@ -70,7 +70,8 @@ def test_from_invariant_violation() -> None:
     text = edit(spec_text(), "    guard: not (f and h)\n", "    guard: not h\n")
     text = edit(text, "guard: f and h and t2 >= delta_t2 and not (s and (ts == 0 or t1 == 0))",
                 "guard: h and t2 >= delta_t2 and not (s and (ts == 0 or t1 == 0))")
-    text = edit(text, "guard: s and f and h and (ts == 0 or t1 == 0)", "guard: s and h and (ts == 0 or t1 == 0)")
+    text = edit(text, "guard: s and f and h and (ts == 0 or t1 == 0)",
+                "guard: s and h and (ts == 0 or t1 == 0)")
     rep = verify(parse_spec(text, source="bad.yaml"))
     names = {r.name for r in rep.invariants if not r.ok}
     assert "face_loss_ends_visual_attention" in names
@@ -83,8 +84,9 @@ def test_counterexamples_are_shortest_and_real() -> None:
     import itertools
 
     from ioi_fsm.verify import Monitor
-    text = edit(spec_text(), SPEAKER, "    target: ioi\n    guard: s and h and (f or (tv >= 0.1 and tv < delta_v))"
-                "\n    path: audio")
+    text = edit(spec_text(), SPEAKER,
+                "    target: ioi\n    guard: s and h and (f or (tv >= 0.1 and tv < delta_v))\n"
+                "    path: audio")
     spec = parse_spec(text, source="bad.yaml", params={"delta_v": 0.2})
     rep = verify(spec)
     bad = {r.name: r for r in rep.invariants if not r.ok}

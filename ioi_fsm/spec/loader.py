@@ -222,7 +222,7 @@ def parse_spec(text: str, *, source: str = "<string>",
                    "goes_to", "holding", "within", "reaches", "after_leaving", "for", "avoids"), where)
         iname = r.name(r.get(m, "name", str, where, y.line), y.line, where)
         idoc = r.get(m, "doc", str, where, y.line, "")
-        kinds = [k for k in ("on_enter", "while_in", "from", "after_leaving") if k in m]
+        kinds: list[str] = [k for k in ("on_enter", "while_in", "from", "after_leaving") if k in m]
         if not kinds and "holding" in m:
             kinds = ["holding"]
         if len(kinds) != 1:

@@ -13,7 +13,7 @@ from typing import Any
 
 __all__ = ["register", "MODULES"]
 
-MODULES = ("demo", "simulate", "evaluate", "paper_table", "compare", "fit", "ssl", "merge")
+MODULES = ("demo", "simulate", "evaluate", "paper_table", "compare", "fit", "tune", "ssl", "merge")
 
 
 def register(sub: Any) -> None:

@@ -39,20 +39,31 @@ def load_plugins() -> list[str]:
 
 
 def settings_file(args: argparse.Namespace) -> Any:
-    """The ``--settings`` file's values (``frontend.settings_file.Settings``), or None."""
-    path = getattr(args, "settings", None)
-    if path is None:
+    """The ``--preset``'s values with the ``--settings`` file's over them
+    (``frontend.settings_file.Settings``), or None when neither is given."""
+    path, preset = getattr(args, "settings", None), getattr(args, "preset", None)
+    if path is None and preset is None:
         return None
-    from ..frontend.settings_file import Settings
-    return Settings.load(path)
+    from ..frontend.settings_file import PRESETS, Settings
+    base = PRESETS[preset] if preset is not None else None
+    return Settings.load(path, base=base) if path is not None else base
 
 
 def spec_of(args: argparse.Namespace) -> Any:
-    """The spec named by ``--spec`` with the parameters of the ``--settings`` file and the
-    ``--param`` overrides (extensions loaded first: a spec may name a cue that one registers)."""
+    """The spec named by ``--spec`` with the parameters of the ``--preset`` (those the spec
+    declares), of the ``--settings`` file and of ``--param``, each over the one before
+    (extensions loaded first: a spec may name a cue that one registers)."""
     load_plugins()
-    file = settings_file(args)
-    params = {**(file.spec_params if file is not None else {}), **spec_params(getattr(args, "param", []))}
+    from ..frontend.settings_file import PRESETS, Settings
+    params: dict[str, float] = {}
+    preset = getattr(args, "preset", None)
+    if preset is not None:
+        declared = {p.name for p in resolve_spec(args.spec).parameters}
+        params.update({k: v for k, v in PRESETS[preset].spec_params.items() if k in declared})
+    path = getattr(args, "settings", None)
+    if path is not None:
+        params.update(Settings.load(path).spec_params)
+    params.update(spec_params(getattr(args, "param", [])))
     return resolve_spec(args.spec, params)
 
 
@@ -99,10 +110,13 @@ def settings(items: Sequence[str], args: argparse.Namespace | None = None) -> An
 
 
 def settings_option(p: argparse.ArgumentParser) -> None:
-    """``--settings FILE``: perception settings and spec parameters from a file."""
+    """``--preset NAME`` and ``--settings FILE``: perception settings and spec parameters."""
+    p.add_argument("--preset", choices=("default", "paper"), default=None,
+                   help="start from named settings: default, or paper (eq. 1 as written and the "
+                        "thresholds of the Table 1 reproduction; docs/perception.md)")
     p.add_argument("--settings", metavar="FILE",
-                   help="perception settings and spec parameters from a YAML file (docs/perception.md); "
-                        "--set and --param override it")
+                   help="perception settings and spec parameters from a YAML file (docs/perception.md), "
+                        "over the preset; --set and --param override it")
 
 
 def suite_options(p: argparse.ArgumentParser, *, sessions: bool = True, seed: int | None = 1,

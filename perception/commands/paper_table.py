@@ -39,9 +39,12 @@ def register(sub: Any) -> None:
     t.add_argument("--tolerance", type=real(low=0.0), default=1.0, help="matching tolerance, s (default 1)")
     t.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="perception setting, e.g. metric=cosine")
+    t.add_argument("--preset", choices=("paper", "default"), default="paper",
+                   help="the perception settings to start from (default paper: the Table 1 "
+                        "reproduction; docs/perception.md)")
     t.add_argument("--settings", metavar="FILE",
-                   help="perception settings from a YAML file (its spec parameters are not used here: "
-                        "the table is of the two shipped specs); --set overrides it")
+                   help="perception settings from a YAML file, over the preset (its spec parameters are "
+                        "not used here: the table is of the two shipped specs); --set overrides it")
     t.add_argument("--json", action="store_true", help="print one JSON object")
     t.set_defaults(func=run)
 
@@ -57,8 +60,12 @@ def run(args: argparse.Namespace) -> int:
 
     cfg = settings(args.set, args)
     show = progress(sys.stderr.isatty() and not args.json)
+    specs = None  # the paper preset's parameters (paper_table's default)
+    if args.preset == "default":
+        from ioi_fsm import builtin_spec
+        specs = {"AV-IoI": builtin_spec("av_ioi"), "Full-IoI": builtin_spec("ioi")}
     res = paper_table(seeds=args.seeds, sessions=args.sessions, per_type=args.per_type,
-                      noise=args.noise, cfg=cfg, tolerance=args.tolerance,
+                      noise=args.noise, cfg=cfg, tolerance=args.tolerance, specs=specs,
                       on_seed=lambda s: show(f"seed {s} ({args.seeds.index(s) + 1}/{len(args.seeds)})"))
     show("")
     if args.json:

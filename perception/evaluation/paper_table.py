@@ -59,8 +59,14 @@ def paper_table(*, seeds: Sequence[int] = tuple(range(1, 21)), sessions: int = 1
     (``rows``)."""
     from ioi_fsm import builtin_spec
 
-    specs = specs or {"AV-IoI": builtin_spec("av_ioi"), "Full-IoI": builtin_spec("ioi")}
-    cfg = cfg or PerceptionConfig()
+    from ..frontend.settings_file import PRESETS
+    if specs is None:  # the shipped specs with the paper preset's extension parameters
+        specs = {}
+        for label, name in (("AV-IoI", "av_ioi"), ("Full-IoI", "ioi")):
+            declared = {p.name for p in builtin_spec(name).parameters}
+            specs[label] = builtin_spec(name, params={k: v for k, v in PRESETS["paper"].spec_params.items()
+                                                      if k in declared})
+    cfg = cfg or PerceptionConfig.paper()
     pooled = {name: Scores() for name in specs}
     per_seed: list[dict[str, Any]] = []
     kinds_total: dict[str, int] = {}

@@ -63,6 +63,14 @@ class PerceptionConfig:
             if f.name.endswith("_deg") and v > 180:
                 raise SettingError(f"an angle of at most 180 deg, got {v!r}", field=f.name)
 
+    @classmethod
+    def paper(cls) -> PerceptionConfig:
+        """The settings of the Table 1 reproduction (``--preset paper``): eq. (1) as written
+        (the raw dot product, the spec's delta_l), faces frontal within 20 deg of yaw and 25
+        of pitch, and the debounce times this project has always used with them."""
+        return cls(delta_l_deg=None, metric="dot", yaw_max_deg=20.0, pitch_max_deg=25.0, h_on=0.0,
+                   h_off=0.5, f_on=0.0, f_off=0.3, s_on=0.15, s_off=0.5)
+
     def with_values(self, values: Mapping[str, str | float]) -> PerceptionConfig:
         """A copy with fields set from ``name=value`` pairs (as given on a command line)."""
         known = {f.name: f for f in fields(self)}

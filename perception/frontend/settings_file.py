@@ -25,7 +25,7 @@ from typing import Any
 from ..errors import SettingError
 from .config import PerceptionConfig
 
-__all__ = ["Settings", "FORMAT", "VERSION"]
+__all__ = ["Settings", "FORMAT", "VERSION", "PRESETS"]
 
 FORMAT, VERSION = "ioi-settings", 1
 
@@ -38,8 +38,9 @@ class Settings:
     source: str | None = None
 
     @classmethod
-    def load(cls, path: str | Path) -> Settings:
-        """Read a settings file (see the module's text)."""
+    def load(cls, path: str | Path, *, base: Settings | None = None) -> Settings:
+        """Read a settings file (see the module's text); its values go over ``base`` (a preset)
+        when given, else over the defaults."""
         import yaml
 
         where = str(path)
@@ -85,18 +86,40 @@ class Settings:
                                        source=where, line=line, field=f"spec.{name}")
                 params[name] = number
         try:
-            config = PerceptionConfig().with_values(values)
+            config = (base.perception if base is not None else PerceptionConfig()).with_values(values)
         except SettingError as exc:
             at = _line_of(top["perception"][0], exc.field) if "perception" in top else None
             raise SettingError(exc.problem, source=where, line=at,
                                field=f"perception.{exc.field}") from None
-        return cls(config, params, where)
+        return cls(config, {**(base.spec_params if base is not None else {}), **params}, where)
+
+    def to_text(self, *, comment: str = "") -> str:
+        """The settings as a settings file: every perception setting that differs from the
+        defaults, and every spec parameter (``comment``: lines put first, after '# ')."""
+        default = PerceptionConfig()
+        lines = [f"# {c}" for c in comment.splitlines()] + [f"format: {FORMAT}", f"version: {VERSION}"]
+        changed = [(f.name, getattr(self.perception, f.name)) for f in fields(PerceptionConfig)
+                   if getattr(self.perception, f.name) != getattr(default, f.name)]
+        if changed:
+            lines.append("perception:")
+            lines += [f"  {name}: {_text(value)}" for name, value in changed]
+        if self.spec_params:
+            lines.append("spec:")
+            lines += [f"  {name}: {_text(value)}" for name, value in self.spec_params.items()]
+        return "\n".join(lines) + "\n"
 
     def with_values(self, perception: Mapping[str, str] | None = None,
                     spec_params: Mapping[str, float] | None = None) -> Settings:
         """A copy with some values overridden (as ``--set`` and ``--param`` do)."""
         return Settings(self.perception.with_values(perception or {}),
                         {**self.spec_params, **(spec_params or {})}, self.source)
+
+
+def _text(value: Any) -> str:
+    """A value as the file writes it: numbers in their shortest exact form, names as is."""
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
 
 
 def _mapping(node: Any, where: str, what: str) -> dict[str, tuple[Any, int]]:
@@ -135,3 +158,11 @@ def _line_of(node: Any, name: str | None) -> int | None:
         if key.value == name:
             return int(key.start_mark.line) + 1
     return None
+
+
+# ``--preset NAME``: named starting points under a settings file and --set/--param. Spec
+# parameters of a preset apply to a spec that declares them.
+PRESETS: dict[str, Settings] = {
+    "paper": Settings(PerceptionConfig.paper(), {"delta_v": 0.0, "delta_away": 3.0}, "preset paper"),
+    "default": Settings(PerceptionConfig(), {}, "preset default"),
+}

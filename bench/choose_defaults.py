@@ -1,0 +1,130 @@
+"""How the shipped perception defaults were chosen (issue 11), and what they measure.
+
+1. **Choose** on training seeds only: the home family (docs/simulation.md) at every noise
+   level (none, low, mid, high), seeds 101-120, ``--train-episodes`` episodes each. The
+   tuner's coordinate descent (``learning.tune.search``) maximizes the *worst* level's F1
+   (``reduce=min``), starting from the paper preset.
+2. **Report** on held-out seeds 1-20 (``--test-episodes`` episodes per seed and level):
+   mean +- sd over the 20 seeds of F1, precision, recall and the audio path's median
+   latency, for the paper preset, the chosen setting, and the settings best at the lowest
+   and at the highest level alone (the trade-off the docs' table shows).
+
+    python bench/choose_defaults.py [--json] [--train-episodes 2] [--test-episodes 3]
+
+Nothing here reads the held-out seeds before step 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from ioi_fsm.perception.evaluation.matching import match  # noqa: E402
+from ioi_fsm.perception.frontend.settings_file import PRESETS  # noqa: E402
+from ioi_fsm.perception.learning.tune import Evaluator, Objective, Trace, search, total  # noqa: E402
+from ioi_fsm.perception.simulation.family import NOISE, make_family  # noqa: E402
+from ioi_fsm.spec.loader import builtin_spec  # noqa: E402
+
+LEVELS = tuple(NOISE)
+TRAIN_SEEDS = tuple(range(101, 121))
+TEST_SEEDS = tuple(range(1, 21))
+
+
+def traces(seeds: tuple[int, ...], level: str, episodes: int) -> list[Trace]:
+    out = []
+    for seed in seeds:
+        for ep in make_family(seed, episodes=episodes, level=level):
+            frames = list(ep.frames())
+            out.append(Trace(f"{level}/{ep.seed}", frames, list(ep.truths), ep.duration))
+    return out
+
+
+def audio_latency(ev: Evaluator, cfg: dict[str, Any], idx: list[int]) -> float | None:
+    """Median latency of the audio path's true detections on the traces ``idx``."""
+    from ioi_fsm import Program
+    from ioi_fsm.perception.detectors.detector import Detector
+    from ioi_fsm.perception.runner import Runner
+    s = ev.settings(cfg)
+    program = Program(ev.make_spec(dict(s.spec_params)))
+    lat = []
+    for i in idx:
+        tr = ev.traces[i]
+        res = Runner().run(tr, [Detector(program, config=s.perception)])  # type: ignore[arg-type]
+        m = match(res.detections[0], tr.truths)
+        lat += [d.t - t.start for d, t in m.tp if d.path == "audio"]
+    return statistics.median(lat) if lat else None
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--train-episodes", type=int, default=2)
+    ap.add_argument("--test-episodes", type=int, default=3)
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+    f1 = Objective.parse("f1")
+    make_spec = lambda p: builtin_spec("ioi", params=p)  # noqa: E731
+    t0 = time.time()
+    train = [tr for level in LEVELS for tr in traces(TRAIN_SEEDS, level, args.train_episodes)]
+    per = len(train) // len(LEVELS)
+    groups = [list(range(k * per, (k + 1) * per)) for k in range(len(LEVELS))]
+    paper = PRESETS["paper"]
+    ev = Evaluator(train, make_spec, base=paper)
+
+    def say(msg: str) -> None:
+        print(f"[{time.time() - t0:6.0f} s] {msg}", file=sys.stderr, flush=True)
+
+    start = {}
+    robust, score = search(ev, groups, f1, reduce=min, progress=say)
+    low, _ = search(ev, groups[1:2], f1, progress=say)
+    high, _ = search(ev, groups[3:4], f1, progress=say)
+    train_scores = {name: [f1(total(ev.counts(c), g)) for g in groups]
+                    for name, c in (("paper", start), ("robust", robust), ("best_low", low),
+                                    ("best_high", high))}
+    say(f"chosen on training seeds: {robust} (worst-level F1 {score:.3f}); {ev.runs} runs, "
+        f"{ev.person_frames / max(ev.seconds, 1e-9):,.0f} person-frames per CPU second")
+    # ---- held out: seeds 1-20, per seed and level
+    rows: dict[str, dict[str, Any]] = {}
+    test = [tr for level in LEVELS for tr in traces(TEST_SEEDS, level, args.test_episodes)]
+    tev = Evaluator(test, make_spec, base=paper)
+    per_t = len(test) // len(LEVELS)
+    for name, cfg in (("paper", start), ("robust", robust), ("best_low", low), ("best_high", high)):
+        parts = tev.counts(cfg)
+        row: dict[str, Any] = {"config": cfg, "train_f1": train_scores[name]}
+        for k, level in enumerate(LEVELS):
+            idx = list(range(k * per_t, (k + 1) * per_t))
+            by_seed = [idx[j:j + args.test_episodes] for j in range(0, per_t, args.test_episodes)]
+            vals = {key: [total(parts, s).metrics()[key] for s in by_seed]
+                    for key in ("f1", "precision", "recall")}
+            row[level] = {key: {"mean": statistics.fmean([v for v in xs if v is not None]),
+                                "sd": statistics.stdev([v for v in xs if v is not None])}
+                          for key, xs in vals.items()}
+            row[level]["audio_latency_median_s"] = audio_latency(tev, cfg, idx)
+        rows[name] = row
+        say(f"held out: {name} " + ", ".join(f"{lv} {row[lv]['f1']['mean']:.3f}" for lv in LEVELS))
+    out = {"train_seeds": [TRAIN_SEEDS[0], TRAIN_SEEDS[-1]], "train_episodes": args.train_episodes,
+           "test_seeds": [TEST_SEEDS[0], TEST_SEEDS[-1]], "test_episodes": args.test_episodes,
+           "levels": list(LEVELS), "rows": rows, "runs": ev.runs + tev.runs,
+           "seconds": round(time.time() - t0, 1)}
+    if args.json:
+        print(json.dumps(out, indent=1))
+    else:
+        print("| setting | " + " | ".join(f"F1 {lv}" for lv in LEVELS) + " | audio latency (mid) |")
+        print("|---|" + "---|" * (len(LEVELS) + 1))
+        for name, row in rows.items():
+            cells = [f"{row[lv]['f1']['mean']:.3f} +- {row[lv]['f1']['sd']:.3f}" for lv in LEVELS]
+            lat = row["mid"]["audio_latency_median_s"]
+            print(f"| {name} | " + " | ".join(cells) + f" | {lat:.2f} s |" if lat is not None else " | - |")
+        for name, row in rows.items():
+            print(name, json.dumps(row["config"]))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,161 @@
+"""``ioi tune``: learn the perception settings and the spec's extension parameters from
+labelled traces, by k-fold cross-validation over whole traces; write a settings file."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from ioi_fsm.cli import UsageError
+
+from .common import evaluation_options, output_path, progress, settings, source_paths, spec_of
+
+__all__ = ["register"]
+
+
+def register(sub: Any) -> None:
+    t = sub.add_parser("tune", help="learn perception settings and spec parameters from labelled traces",
+                       description="Search the perception settings (eq. 1, the frontal face, debouncing) "
+                       "and the spec's extension parameters that score best on labelled traces, by "
+                       "k-fold cross-validation over whole traces; print the held-out folds' scores "
+                       "beside the starting settings' and write the settings found on all traces as a "
+                       "settings file (for --settings). docs/perception.md, 'Tuning'.")
+    t.add_argument("traces", nargs="+", metavar="TRACE", help="labelled traces (files or folders)")
+    t.add_argument("-o", "--output", required=True, metavar="FILE", help="the settings file to write")
+    evaluation_options(t)
+    t.add_argument("--objective", default="f1",
+                   help="f1 (default), f<beta> (e.g. f0.5 favours precision, f2 recall), or recall@N: "
+                        "the recall at no more than N false alarms per hour")
+    t.add_argument("--folds", type=int, default=5,
+                   help="cross-validation folds over whole traces (default 5, at most the number of "
+                        "traces; 0: none)")
+    t.add_argument("--seed", type=int, default=0, help="the seed of the traces' assignment to folds")
+    t.add_argument("--rounds", type=int, default=3, help="rounds of coordinate descent (default 3)")
+    t.add_argument("--grid", action="append", default=[], metavar="NAME=V1,V2,...",
+                   help="search NAME (a perception setting or a spec parameter) over these values "
+                        "instead of its default grid, or add it")
+    t.add_argument("--skip", action="append", default=[], metavar="NAME",
+                   help="do not tune NAME (keep its starting value)")
+    t.add_argument("--engine", choices=("auto", "batch", "online"), default="auto",
+                   help="batch: the compiled evaluation (needs numba; the same detections as online), "
+                        "online: the Runner; auto (default): batch where it can")
+    t.set_defaults(func=run)
+
+
+def _space(args: argparse.Namespace) -> tuple[Any, ...]:
+    from ..learning.tune import DEFAULT_SPACE, PERCEPTION, Dimension
+    dims = {d.name: d for d in DEFAULT_SPACE}
+    for item in args.grid:
+        name, sep, values = item.partition("=")
+        name = name.strip()
+        if not sep or not name or not values.strip():
+            raise UsageError(f"--grid {item!r}: expected NAME=V1,V2,... e.g. delta_t1=2,2.5,3")
+        parts = [v.strip() for v in values.split(",") if v.strip()]
+        if name == "metric":
+            bad = [v for v in parts if v not in ("dot", "cosine")]
+            if bad:
+                raise UsageError(f"--grid {item!r}: metric is dot or cosine, not {bad[0]!r}")
+            dims[name] = Dimension(name, tuple(parts))
+            continue
+        try:
+            nums = tuple(float(v) for v in parts)
+        except ValueError:
+            raise UsageError(f"--grid {item!r}: the values must be numbers") from None
+        if name not in PERCEPTION and not name.isidentifier():
+            raise UsageError(f"--grid {item!r}: {name!r} is not a setting or parameter name")
+        dims[name] = Dimension(name, nums)
+    for name in args.skip:
+        if name not in dims:
+            raise UsageError(f"--skip {name}: not a tuned name; tuned: {', '.join(dims)}")
+        del dims[name]
+    return tuple(dims.values())
+
+
+def run(args: argparse.Namespace) -> int:
+    from ioi_fsm.cli import resolve_spec
+
+    from ..io.atomic import same_file, write_text_atomic
+    from ..learning.tune import Evaluator, Objective, load_traces, total, tune
+
+    objective = Objective.parse(args.objective)
+    if args.folds < 0 or args.rounds < 1:
+        raise UsageError("--folds is 0 or more, --rounds 1 or more")
+    space = _space(args)
+    output_path("-o", args.output)
+    spec = spec_of(args)  # checks --spec, --preset, --settings and --param before any work
+    cfg = settings(args.set, args)
+    paths = source_paths(args.traces, args.format)
+    for p in paths:
+        if same_file(p, args.output):
+            raise UsageError(f"-o {args.output}: is one of the traces; an output never overwrites an input")
+    declared = {q.name for q in spec.parameters}
+    for item in args.grid:
+        name = item.partition("=")[0].strip()
+        if name not in declared and not hasattr(cfg, name):
+            raise UsageError(f"--grid {name}: neither a perception setting nor a parameter of spec "
+                             f"{spec.name} (its parameters: {', '.join(sorted(declared))})")
+    show = progress(sys.stderr.isatty() and not args.json)
+    show(f"reading {len(paths)} trace(s)")
+    traces = load_traces(paths, format=args.format, skip_bad_lines=args.skip_bad_lines)
+    if not any(tr.truths for tr in traces):
+        raise UsageError("no trace has ground truth: ioi tune learns from labelled traces "
+                         "(truth lines, docs/trace-format.md)")
+    from ..frontend.settings_file import Settings
+    fixed = {q.name: q.value for q in spec.parameters}   # with --preset, --settings and --param
+    base = Settings(cfg, {}, None)
+    source_spec = args.spec
+
+    def make_spec(params: dict[str, float]) -> Any:
+        return resolve_spec(source_spec, {**fixed, **params})
+
+    ev = Evaluator(traces, make_spec, base=base, tolerance=args.tolerance, engine=args.engine)
+    rep = tune(ev, objective, folds=args.folds, seed=args.seed, space=space, rounds=args.rounds,
+               progress=lambda m: show(f"[{ev.runs} runs] {m}"))
+    show("")
+    comment = (f"written by ioi tune ({objective.label}, {args.folds}-fold cross-validation) on "
+               f"{len(traces)} trace(s) with spec {spec.name}")
+    try:
+        write_text_atomic(args.output, rep.settings.to_text(comment=comment), inputs=paths)
+    except (OSError, ValueError) as exc:
+        raise UsageError(f"-o {args.output}: cannot write: {getattr(exc, 'strerror', None) or exc}") from None
+    everything = total(ev.counts(rep.chosen), range(len(traces))).metrics()
+    out = {"objective": objective.label, "folds": rep.folds, "held_out": rep.summary(),
+           "chosen": rep.chosen, "all_traces": everything, "output": str(args.output),
+           "runs": rep.evaluations, "person_frames": rep.person_frames,
+           "cpu_seconds": round(rep.seconds, 2), "traces": len(traces), "spec": spec.name,
+           "engine": "batch" if ev.uses_batch else "online"}
+    if args.json:
+        print(json.dumps(out, default=float))
+        return 0
+    print(f"ioi tune: {len(traces)} trace(s), spec {spec.name}, objective {objective.label}")
+    if rep.folds:
+        print(f"held-out folds ({args.folds}-fold cross-validation over whole traces):")
+        print(f"  {'fold':>4}  {'traces':>6}  {'tuned':>8}  {'start':>8}")
+        for f in rep.folds:
+            print(f"  {f['fold']:>4}  {len(f['traces']):>6}  {_v(f['tuned']['objective'])}  "
+                  f"{_v(f['defaults']['objective'])}")
+        s = rep.summary()
+        for key in ("objective", "f1", "precision", "recall"):
+            print(f"  {key:>9}: tuned {_ms(s['tuned'][key])}, start {_ms(s['defaults'][key])}")
+    else:
+        print("no cross-validation (--folds 0): the scores below are on the traces tuned on")
+    m = everything
+    print(f"on all traces with the settings found: F1 {_v(m['f1'])}, precision {_v(m['precision'])}, "
+          f"recall {_v(m['recall'])}")
+    print(f"wrote {Path(args.output)}: " + ", ".join(f"{k}={v}" for k, v in rep.chosen.items()))
+    print(f"({rep.evaluations} settings run, {rep.person_frames:,} person-frames in "
+          f"{rep.seconds:.1f} CPU s, {'batch' if ev.uses_batch else 'online'} engine)")
+    return 0
+
+
+def _v(x: Any) -> str:
+    return "     n/a" if x is None else f"{x:8.3f}"
+
+
+def _ms(s: dict[str, Any]) -> str:
+    if s["mean"] is None:
+        return "n/a"
+    return f"{s['mean']:.3f}" + (f" +- {s['sd']:.3f}" if s["sd"] is not None else "")

@@ -1,0 +1,40 @@
+"""Atomic output: a file appears whole or not at all, and never replaces one of the inputs."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from collections.abc import Iterable
+from pathlib import Path
+
+__all__ = ["write_text_atomic", "same_file"]
+
+
+def same_file(a: str | Path, b: str | Path) -> bool:
+    """Whether two paths name the same existing file (links and relative paths resolved)."""
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
+def write_text_atomic(path: str | Path, text: str, *, inputs: Iterable[str | Path] = ()) -> None:
+    """Write ``text`` to ``path`` through a temporary file in the same folder, renamed over it
+    once complete (an interrupted write leaves the old file, or none). Refuses, before
+    writing, a ``path`` that is one of ``inputs`` (ValueError naming it). OSError on failure."""
+    target = Path(path)
+    for src in inputs:
+        if same_file(target, src):
+            raise ValueError(f"{target} is also an input: an output never overwrites an input")
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent or ".")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise

@@ -1,0 +1,369 @@
+"""Tuning the perception settings and the spec's extension parameters on labelled traces
+(``ioi tune``), by k-fold cross-validation over whole traces.
+
+Event-level scores add up over traces (true positives, false alarms, misses and the time
+they span), so one run of a candidate setting over every trace gives its score on any set
+of traces: the search on each fold's training traces and the held-out fold's score come
+from the same cached runs. The search is coordinate descent over a grid
+(:data:`DEFAULT_SPACE`, documented in docs/perception.md): from the start setting, each
+dimension in turn takes the value that scores best with the others fixed (ties keep the
+current value), until a whole round changes nothing (at most ``rounds`` rounds). Nothing
+is random: the same traces give the same settings.
+
+``score`` may combine groups of traces: ``reduce=min`` over several groups (noise levels,
+say) picks the setting whose worst group is best, as the shipped defaults were chosen.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+import statistics
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, fields, replace
+from typing import Any
+
+from ..errors import SettingError
+from ..evaluation.matching import match
+from ..frontend.config import PerceptionConfig
+from ..frontend.settings_file import Settings
+
+__all__ = ["Dimension", "DEFAULT_SPACE", "Objective", "Counts", "total", "Trace", "load_traces", "Evaluator",
+           "search", "tune", "TuneReport", "fold_of"]
+
+
+@dataclass(frozen=True)
+class Dimension:
+    """One tuned value: a perception setting or a spec parameter, and the grid it takes."""
+    name: str
+    values: tuple[Any, ...]
+
+
+# The search space of ``ioi tune`` (docs/perception.md says why each range): the eq. (1)
+# and face decision, the debounce times, and the spec's extension parameters. The paper's
+# own delta_t1 and delta_t2 are not tuned (add them with --grid).
+DEFAULT_SPACE: tuple[Dimension, ...] = (
+    Dimension("metric", ("dot", "cosine")),
+    Dimension("delta_l_deg", (8.0, 10.0, 12.0, 15.0, 20.0, 25.0)),
+    Dimension("yaw_max_deg", (10.0, 15.0, 20.0, 25.0, 30.0, 35.0)),
+    Dimension("pitch_max_deg", (15.0, 20.0, 25.0, 30.0, 40.0)),
+    Dimension("f_on", (0.0, 0.1, 0.2, 0.3, 0.4, 0.6)),
+    Dimension("f_off", (0.0, 0.15, 0.3, 0.5, 0.8)),
+    Dimension("s_on", (0.0, 0.1, 0.15, 0.2, 0.3, 0.5)),
+    Dimension("s_off", (0.2, 0.35, 0.5, 0.8, 1.2)),
+    Dimension("h_off", (0.0, 0.25, 0.5, 1.0, 1.5)),
+    Dimension("delta_v", (0.0, 0.25, 0.5, 1.0)),
+    Dimension("delta_away", (0.5, 1.0, 1.5, 2.0, 3.0, 4.0)),
+)
+PERCEPTION = frozenset(f.name for f in fields(PerceptionConfig))
+
+
+@dataclass
+class Counts:
+    """What one setting did on some traces: event counts, detection latencies, time."""
+    tp: int = 0
+    fp: int = 0
+    fn: int = 0
+    duration_s: float = 0.0
+    latencies: list[float] = field(default_factory=list)
+
+    def __add__(self, other: Counts) -> Counts:
+        return Counts(self.tp + other.tp, self.fp + other.fp, self.fn + other.fn,
+                      self.duration_s + other.duration_s, self.latencies + other.latencies)
+
+    def metrics(self) -> dict[str, float | None]:
+        p = self.tp / (self.tp + self.fp) if self.tp + self.fp else None
+        r = self.tp / (self.tp + self.fn) if self.tp + self.fn else None
+        f1 = 2 * self.tp / (2 * self.tp + self.fp + self.fn) if self.tp + self.fp + self.fn else None
+        return {"precision": p, "recall": r, "f1": f1, "tp": self.tp, "fp": self.fp, "fn": self.fn,
+                "false_alarms_per_hour": self.fp / (self.duration_s / 3600) if self.duration_s else None,
+                "latency_median_s": statistics.median(self.latencies) if self.latencies else None}
+
+
+def total(parts: Sequence[Counts], idx: Sequence[int]) -> Counts:
+    out = Counts()
+    for i in idx:
+        out = out + parts[i]
+    return out
+
+
+@dataclass(frozen=True)
+class Objective:
+    """What the tuner maximizes: ``f1``; ``f<beta>`` (F-beta, e.g. ``f0.5`` favours precision);
+    ``recall@N``: the recall at no more than N false alarms per hour (a setting over the
+    budget scores below every setting within it)."""
+    kind: str
+    beta: float = 1.0
+    budget: float = 0.0
+
+    @classmethod
+    def parse(cls, text: str) -> Objective:
+        t = text.strip().lower()
+        try:
+            if t.startswith("recall@"):
+                budget = float(t[7:])
+                if math.isfinite(budget) and budget >= 0:
+                    return cls("recall", budget=budget)
+            elif t.startswith("f"):
+                beta = float(t[1:])
+                if math.isfinite(beta) and beta > 0:
+                    return cls("fbeta", beta=beta)
+        except ValueError:
+            pass
+        raise SettingError(f"{text!r}: an objective is f1, f<beta> (e.g. f0.5, f2) or recall@N "
+                           "(N false alarms per hour)", field="--objective")
+
+    @property
+    def label(self) -> str:
+        if self.kind == "recall":
+            return f"recall at <= {self.budget:g} false alarms per hour"
+        return "F1" if self.beta == 1 else f"F{self.beta:g}"
+
+    def __call__(self, c: Counts) -> float:
+        if self.kind == "recall":
+            hours = c.duration_s / 3600
+            fa = c.fp / hours if hours else 0.0
+            if fa > self.budget:
+                return -fa   # infeasible: fewer false alarms first
+            return c.tp / (c.tp + c.fn) if c.tp + c.fn else 0.0
+        b2 = self.beta * self.beta
+        den = (1 + b2) * c.tp + b2 * c.fn + c.fp
+        return (1 + b2) * c.tp / den if den else 0.0
+
+
+@dataclass
+class Trace:
+    """A labelled recording, held in memory: its frames, ground truth and length."""
+    name: str
+    frames: list[Any]
+    truths: list[Any]
+    duration: float
+    skipped: list[tuple[int, str]] = field(default_factory=list)
+
+    def __iter__(self) -> Any:
+        return iter(self.frames)
+
+
+def load_traces(paths: Sequence[Any], *, format: str | None = None, skip_bad_lines: bool = False
+                ) -> list[Trace]:
+    """Every source read whole (validated, as ``ioi eval`` reads it), in the order given."""
+    from ..io.sources import open_source
+    out = []
+    for path in paths:
+        src = open_source(path, format=format, skip_bad_lines=skip_bad_lines)
+        frames = list(src)
+        out.append(Trace(str(path), frames, list(src.truths), src.duration, list(src.skipped)))
+    return out
+
+
+class Evaluator:
+    """Runs of the deterministic detector, one per setting, cached: ``counts(config)`` is the
+    list of per-trace Counts of the setting ``config`` (name -> value) over the base settings.
+
+    ``engine``: "batch" (``evaluation.batch``: compiled, the same detections), "online" (the
+    ``Runner`` and ``Detector``), or "auto": batch when numba is installed and the spec's cues
+    are the shipped ones."""
+
+    def __init__(self, traces: Sequence[Trace], make_spec: Callable[[dict[str, float]], Any], *,
+                 base: Settings | None = None, tolerance: float = 1.0, engine: str = "auto") -> None:
+        if engine not in ("auto", "batch", "online"):
+            raise SettingError(f"{engine!r}: the engine is auto, batch or online", field="--engine")
+        self.engine = engine
+        self._packed: list[Any] | None = None
+        self._tables: dict[int, Any] = {}
+        self.traces = list(traces)
+        self.make_spec = make_spec
+        self.base = base or Settings()
+        self.tolerance = tolerance
+        self._programs: dict[tuple[tuple[str, float], ...], Any] = {}
+        self._cache: dict[tuple[tuple[str, Any], ...], list[Counts]] = {}
+        self.runs = 0
+        self.person_frames = 0
+        self.seconds = 0.0
+        self.spec_params = {q.name for q in make_spec(dict(self.base.spec_params)).parameters}
+
+    def settings(self, config: Mapping[str, Any]) -> Settings:
+        perception = {k: str(v) for k, v in config.items() if k in PERCEPTION}
+        params = {k: float(v) for k, v in config.items() if k not in PERCEPTION}
+        return self.base.with_values(perception, params)
+
+    def counts(self, config: Mapping[str, Any]) -> list[Counts]:
+        key = tuple(sorted(config.items()))
+        got = self._cache.get(key)
+        if got is not None:
+            return got
+        from ioi_fsm import Program
+
+        from ..detectors.detector import Detector
+        from ..runner import Runner
+        s = self.settings(config)
+        pkey = tuple(sorted(s.spec_params.items()))
+        program = self._programs.get(pkey)
+        if program is None:
+            program = self._programs[pkey] = Program(self.make_spec(dict(s.spec_params)))
+        started = time.process_time()
+        runner = Runner()
+        out = []
+        batch = self._batch(program, s.perception)
+        for k, tr in enumerate(self.traces):
+            if batch is not None:
+                packed, detect, layout, tabs = batch
+                found = detect(packed[k], program, layout, tabs)
+                self.person_frames += packed[k].person_frames
+            else:
+                result = runner.run(tr, [Detector(program, config=s.perception)])  # type: ignore[arg-type]
+                found = result.detections[0]
+                self.person_frames += result.person_frames
+            m = match(found, tr.truths, tolerance=self.tolerance)
+            out.append(Counts(len(m.tp), len(m.fp), len(m.fn), tr.duration,
+                              [d.t - t.start for d, t in m.tp]))
+        self.seconds += time.process_time() - started
+        self.runs += 1
+        self._cache[key] = out
+        return out
+
+
+    def _batch(self, program: Any, config: PerceptionConfig) -> Any:
+        """(packed traces, detect, layout, tables) for the batch path, or None for online."""
+        if self.engine == "online":
+            return None
+        from ..evaluation import batch
+        from ..frontend.cues import cue_layout
+        layout = cue_layout(program.spec, program.input_names, config)
+        if not (batch.available() and batch.supports(layout)):
+            if self.engine == "batch":
+                raise SettingError("the batch engine needs numba (pip install 'ioi-fsm[tune]') and the "
+                                   "shipped cues (h, f, s, e)", field="--engine")
+            return None
+        if self._packed is None:
+            self._packed = [batch.pack(tr.frames) for tr in self.traces]
+        tabs = self._tables.get(id(program))
+        if tabs is None:
+            tabs = self._tables[id(program)] = batch.tables(program)
+        return self._packed, batch.detect, layout, tabs
+
+    @property
+    def uses_batch(self) -> bool:
+        return self._packed is not None
+
+
+def _applicable(space: Sequence[Dimension], ev: Evaluator) -> list[Dimension]:
+    return [d for d in space if d.name in PERCEPTION or d.name in ev.spec_params]
+
+
+def search(ev: Evaluator, groups: Sequence[Sequence[int]], objective: Objective, *,
+           space: Sequence[Dimension] = DEFAULT_SPACE, start: Mapping[str, Any] | None = None,
+           rounds: int = 3, reduce: Callable[[list[float]], float] = min,
+           progress: Callable[[str], None] | None = None) -> tuple[dict[str, Any], float]:
+    """Coordinate descent (see the module's text) on the traces ``groups`` (lists of trace
+    indices; the score is ``reduce`` over the groups' objectives). Returns (setting, score)."""
+    dims = _applicable(space, ev)
+    current: dict[str, Any] = dict(start or {})
+    for d in dims:
+        if d.name not in current:
+            current[d.name] = _base_value(ev, d.name)
+
+    def score(cfg: Mapping[str, Any]) -> float:
+        parts = ev.counts(cfg)
+        return reduce([objective(total(parts, g)) for g in groups])
+
+    best = score(current)
+    for r in range(rounds):
+        changed = False
+        for d in dims:
+            for v in d.values:
+                if v == current[d.name]:
+                    continue
+                cand = {**current, d.name: v}
+                s = score(cand)
+                if s > best + 1e-12:
+                    best, current, changed = s, cand, True
+            if progress is not None:
+                progress(f"round {r + 1}: {d.name} = {current[d.name]} ({objective.label} {best:.3f})")
+        if not changed:
+            break
+    return current, best
+
+
+def _base_value(ev: Evaluator, name: str) -> Any:
+    if name in PERCEPTION:
+        v = getattr(ev.base.perception, name)
+        if v is None and name == "delta_l_deg":   # the spec's delta_l (else 15)
+            spec = ev.make_spec(dict(ev.base.spec_params))
+            return spec.param("delta_l") if "delta_l" in {q.name for q in spec.parameters} else 15.0
+        return v
+    if name in ev.base.spec_params:
+        return ev.base.spec_params[name]
+    return ev.make_spec(dict(ev.base.spec_params)).param(name)
+
+
+def fold_of(n: int, k: int, seed: int = 0) -> list[int]:
+    """The fold of each of ``n`` traces: a seeded shuffle dealt round-robin into ``k`` folds."""
+    order = list(range(n))
+    random.Random(seed).shuffle(order)
+    folds = [0] * n
+    for pos, i in enumerate(order):
+        folds[i] = pos % k
+    return folds
+
+
+@dataclass
+class TuneReport:
+    settings: Settings
+    chosen: dict[str, Any]
+    score: float
+    objective: Objective
+    folds: list[dict[str, Any]]
+    evaluations: int
+    person_frames: int
+    seconds: float
+
+    def summary(self) -> dict[str, Any]:
+        """Mean and sd over the held-out folds, tuned beside the defaults."""
+        out: dict[str, Any] = {}
+        for who in ("tuned", "defaults"):
+            vals: dict[str, Any] = {}
+            for key in ("objective", "f1", "precision", "recall"):
+                xs = [f[who][key] for f in self.folds if f[who][key] is not None]
+                vals[key] = {"mean": statistics.fmean(xs) if xs else None,
+                             "sd": statistics.stdev(xs) if len(xs) > 1 else None, "n": len(xs)}
+            out[who] = vals
+        return out
+
+
+def tune(ev: Evaluator, objective: Objective, *, folds: int = 5, seed: int = 0,
+         space: Sequence[Dimension] = DEFAULT_SPACE, rounds: int = 3,
+         progress: Callable[[str], None] | None = None) -> TuneReport:
+    """Cross-validated tuning: for each of ``folds`` folds, search on the other folds' traces
+    and score the held-out one (beside the base settings on the same fold); then the search
+    on every trace gives the settings returned. ``folds`` 0: no cross-validation."""
+    n = len(ev.traces)
+    if folds == 1 or folds > n:
+        raise SettingError(f"--folds {folds}: cross-validation needs 2 to {n} folds for {n} trace(s) "
+                           "(0: none)", field="--folds")
+    report: list[dict[str, Any]] = []
+    assign = fold_of(n, folds, seed) if folds else []
+    base_cfg = {d.name: _base_value(ev, d.name) for d in _applicable(space, ev)}
+    for k in range(folds):
+        train = [i for i in range(n) if assign[i] != k]
+        test = [i for i in range(n) if assign[i] == k]
+        cfg, _ = search(ev, [train], objective, space=space, rounds=rounds,
+                        progress=_prefixed(progress, f"fold {k + 1}/{folds}: "))
+        row: dict[str, Any] = {"fold": k + 1, "traces": [ev.traces[i].name for i in test], "chosen": cfg}
+        for who, c in (("tuned", cfg), ("defaults", base_cfg)):
+            held = total(ev.counts(c), test)
+            row[who] = {"objective": objective(held), **held.metrics()}
+        report.append(row)
+    cfg, best = search(ev, [list(range(n))], objective, space=space, rounds=rounds,
+                       progress=_prefixed(progress, "all traces: "))
+    settings = ev.settings(cfg)
+    kept = {k: v for k, v in settings.spec_params.items() if k in cfg or k in ev.base.spec_params}
+    settings = replace(settings, spec_params=kept, source=None)
+    return TuneReport(settings, cfg, best, objective, report, ev.runs, ev.person_frames, ev.seconds)
+
+
+def _prefixed(progress: Callable[[str], None] | None, prefix: str) -> Callable[[str], None] | None:
+    if progress is None:
+        return None
+    return lambda m: progress(prefix + m)

@@ -1,0 +1,144 @@
+"""``ioi tune``: objectives, cross-validation over whole traces, the same answer from the batch
+and the online engines, and a command that writes a settings file ``ioi eval`` reads back."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from ioi_fsm.cli import main
+from ioi_fsm.perception.errors import SettingError
+from ioi_fsm.perception.evaluation.evaluate import evaluate_files
+from ioi_fsm.perception.frontend.config import PerceptionConfig
+from ioi_fsm.perception.frontend.settings_file import PRESETS, Settings
+from ioi_fsm.perception.learning.tune import (
+    Counts,
+    Dimension,
+    Evaluator,
+    Objective,
+    fold_of,
+    load_traces,
+    search,
+    total,
+    tune,
+)
+from ioi_fsm.perception.simulation.family import make_family
+from ioi_fsm.perception.simulation.simulator import write_suite
+from ioi_fsm.spec.loader import builtin_spec
+
+SMALL = (Dimension("f_on", (0.0, 0.3)), Dimension("delta_away", (1.0, 3.0)),
+         Dimension("metric", ("dot", "cosine")))
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    d = tmp_path_factory.mktemp("tune") / "suite"
+    write_suite(d, make_family(21, episodes=4, level="mid"))
+    return d
+
+
+def make_spec(params: dict[str, float]):
+    return builtin_spec("ioi", params=params)
+
+
+def test_objectives() -> None:
+    c = Counts(tp=8, fp=2, fn=4, duration_s=3600.0)
+    assert Objective.parse("f1")(c) == pytest.approx(16 / 22)
+    assert Objective.parse("f2")(c) == pytest.approx(5 * 8 / (5 * 8 + 4 * 4 + 2))
+    assert Objective.parse("recall@3")(c) == pytest.approx(8 / 12)
+    assert Objective.parse("recall@1")(c) == -2.0          # over budget: below any feasible setting
+    assert Objective.parse("recall@1")(Counts(tp=1, fn=9, duration_s=3600.0)) > -2.0
+    for bad in ("f0", "f-1", "recall@", "recall@-2", "precision", "fnan"):
+        with pytest.raises(SettingError):
+            Objective.parse(bad)
+
+
+def test_counts_add_up_to_an_evaluation_of_all_traces(folder: Path) -> None:
+    from ioi_fsm import Program
+    from ioi_fsm.perception.detectors.detector import Detector
+    paths = sorted(folder.glob("*.jsonl"))
+    ev = Evaluator(load_traces(paths), make_spec, engine="online")
+    got = total(ev.counts({}), range(len(paths)))
+    program = Program(make_spec({}))
+    ref = evaluate_files(paths, lambda: Detector(program))
+    assert (got.tp, got.fp, got.fn) == (ref.tp, ref.fp, ref.fn) and got.tp > 0
+    assert sorted(got.latencies) == sorted(ref.latencies)
+
+
+def test_folds_are_whole_traces_dealt_evenly_and_seeded() -> None:
+    f = fold_of(11, 3, seed=4)
+    assert sorted(f.count(k) for k in range(3)) == [3, 4, 4]
+    assert f == fold_of(11, 3, seed=4) and f != fold_of(11, 3, seed=5)
+
+
+def test_search_never_scores_below_its_start_and_is_deterministic(folder: Path) -> None:
+    traces = load_traces(sorted(folder.glob("*.jsonl")))
+    ev = Evaluator(traces, make_spec)
+    f1 = Objective.parse("f1")
+    start = f1(total(ev.counts({}), range(len(traces))))
+    a = search(ev, [list(range(len(traces)))], f1, space=SMALL)
+    b = search(Evaluator(traces, make_spec), [list(range(len(traces)))], f1, space=SMALL)
+    assert a == b and a[1] >= start
+
+
+def test_batch_and_online_engines_tune_alike(folder: Path) -> None:
+    pytest.importorskip("numba")
+    traces = load_traces(sorted(folder.glob("*.jsonl")))
+    f1 = Objective.parse("f1")
+    reps = [tune(Evaluator(traces, make_spec, engine=e), f1, folds=2, space=SMALL)
+            for e in ("batch", "online")]
+    assert reps[0].chosen == reps[1].chosen and reps[0].folds == reps[1].folds
+    assert reps[0].score == reps[1].score
+
+
+def test_a_preset_and_a_file_over_it(tmp_path: Path) -> None:
+    f = tmp_path / "s.yaml"
+    f.write_text("format: ioi-settings\nversion: 1\nperception:\n  s_on: 0.3\nspec:\n  delta_t1: 2.5\n")
+    s = Settings.load(f, base=PRESETS["paper"])
+    assert s.perception == PerceptionConfig.paper().with_values({"s_on": 0.3})
+    assert s.spec_params == {"delta_v": 0.0, "delta_away": 3.0, "delta_t1": 2.5}
+    back = tmp_path / "back.yaml"
+    back.write_text(s.to_text(comment="round trip"))
+    again = Settings.load(back)
+    assert again.perception == s.perception and again.spec_params == s.spec_params
+
+
+def _cli(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
+    code = main(list(args))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_the_command_writes_settings_that_eval_reads_back(folder: Path, tmp_path: Path,
+                                                          capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "tuned.yaml"
+    code, text, err = _cli(capsys, "tune", str(folder), "-o", str(out), "--folds", "2", "--json",
+                           "--grid", "f_on=0,0.3", "--grid", "delta_away=1,3", "--skip", "delta_l_deg",
+                           "--rounds", "1")
+    assert code == 0, err
+    rep = json.loads(text)
+    assert len(rep["folds"]) == 2 and rep["held_out"]["tuned"]["f1"]["n"] == 2
+    assert out.read_text().startswith("# written by ioi tune")
+    code, text, err = _cli(capsys, "eval", str(folder), "--settings", str(out), "--json")
+    assert code == 0, err
+    assert json.loads(text)["f1"] == pytest.approx(rep["all_traces"]["f1"])
+
+
+def test_the_command_refuses_bad_requests(folder: Path, tmp_path: Path,
+                                          capsys: pytest.CaptureFixture[str]) -> None:
+    trace = sorted(folder.glob("*.jsonl"))[0]
+    before = trace.read_bytes()
+    code, _, err = _cli(capsys, "tune", str(folder), "-o", str(trace))
+    assert code == 2 and "overwrites an input" in err and trace.read_bytes() == before
+    for args, says in ((["--grid", "zz=1,2"], "neither a perception setting"),
+                       (["--grid", "f_on=a,b"], "must be numbers"), (["--skip", "zz"], "not a tuned name"),
+                       (["--objective", "auc"], "objective"), (["--folds", "99"], "--folds 99")):
+        code, _, err = _cli(capsys, "tune", str(folder), "-o", str(tmp_path / "x.yaml"), *args)
+        assert code == 2 and says in err, (args, err)
+        assert not (tmp_path / "x.yaml").exists()
+    unlabelled = tmp_path / "u.jsonl"
+    unlabelled.write_text('{"format": "ioi-trace", "version": 1}\n{"t": 0.0, "persons": []}\n')
+    code, _, err = _cli(capsys, "tune", str(unlabelled), "-o", str(tmp_path / "x.yaml"), "--folds", "0")
+    assert code == 2 and "no trace has ground truth" in err
