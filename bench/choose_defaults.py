@@ -3,7 +3,8 @@
 1. **Choose** on training seeds only: the home family (docs/simulation.md) at every noise
    level (none, low, mid, high), seeds 101-120, ``--train-episodes`` episodes each. The
    tuner's coordinate descent (``learning.tune.search``) maximizes the *worst* level's F1
-   (``reduce=min``), starting from the paper preset.
+   (``reduce=min``), from three starts (the paper preset, and the settings best at the lowest
+   and at the highest level alone); the best of the three is the default.
 2. **Report** on held-out seeds 1-20 (``--test-episodes`` episodes per seed and level):
    mean +- sd over the 20 seeds of F1, precision, recall and the audio path's median
    latency, for the paper preset, the chosen setting, and the settings best at the lowest
@@ -80,10 +81,13 @@ def main() -> int:
     def say(msg: str) -> None:
         print(f"[{time.time() - t0:6.0f} s] {msg}", file=sys.stderr, flush=True)
 
-    start = {}
-    robust, score = search(ev, groups, f1, reduce=min, progress=say)
+    start: dict[str, Any] = {}
     low, _ = search(ev, groups[1:2], f1, progress=say)
     high, _ = search(ev, groups[3:4], f1, progress=say)
+    found = [search(ev, groups, f1, reduce=min, start=s, progress=say) for s in (start, low, high)]
+    robust, score = max(found, key=lambda cs: cs[1])
+    say("worst-level F1 from each start (paper, best-low, best-high): "
+        + ", ".join(f"{s:.3f}" for _, s in found))
     train_scores = {name: [f1(total(ev.counts(c), g)) for g in groups]
                     for name, c in (("paper", start), ("robust", robust), ("best_low", low),
                                     ("best_high", high))}

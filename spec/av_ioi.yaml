@@ -24,9 +24,12 @@ inputs:
 
 parameters:
   delta_l:
-    value: 15.0
+    value: 8.0
     unit: deg
-    doc: largest angle between a sound's direction and the speaker (eq. 1; used by localization)
+    doc: >
+      largest angle between a sound's direction and the speaker (eq. 1; used by
+      localization). 8 deg was chosen on the home family's training seeds
+      (docs/perception.md); the paper's typical value, 15, is the paper preset's
   delta_v:
     value: 0.0
     unit: s
@@ -34,11 +37,14 @@ parameters:
       how long vocal attention waits for the speaker's frontal face (extension; 0 is
       the paper's immediate check)
   delta_away:
-    value: 3.0
+    value: 1.5
     unit: s
     doc: >
       how long a person in IoI may face away before the IoI ends (extension: the
-      paper does not say how IoI ends)
+      paper does not say how IoI ends). 1.5 s was chosen on the home family's training
+      seeds: it keeps an interaction through short look-aways and lets a person who
+      looked away initiate again a few seconds later (docs/model.md); the paper preset
+      uses 3 s
 
 timers:
   t1:

@@ -40,7 +40,10 @@ from ioi_fsm.perception.io.trace import TraceReader
 from ioi_fsm.perception.learning.fit import baum_welch, count_joint, fit_cue, raw_cues
 from ioi_fsm.perception.simulation.simulator import NOISE_LEVELS, make_session, make_suite, write_suite
 
-FULL = builtin_spec("ioi")
+# The filters' built-in parameters were counted on the paper's room under the paper preset's
+# settings (the Table 1 reproduction); these tests keep to them.
+FULL = builtin_spec("ioi", params={"delta_away": 3.0})
+PAPER = PerceptionConfig.paper()
 M = CueModel(dwell_on=2.0, dwell_off=5.0, hit=0.85, false_alarm=0.05)
 
 frames = st.lists(st.tuples(st.sampled_from([0.0, 0.05, 0.1, 0.3, 1.0, 4.0]),
@@ -185,7 +188,7 @@ def test_baum_welch_recovers_a_known_hmm() -> None:
 def test_joint_defaults_are_the_counts_of_the_training_suite() -> None:
     tracks, truths = {}, []
     for i, s in enumerate(make_suite(2, sessions=10)):
-        for pid, tr in raw_cues(list(s.frames())).items():
+        for pid, tr in raw_cues(list(s.frames()), config=PAPER).items():
             tracks[f"{i}:{pid}"] = tr
         truths += [Truth(f"{i}:{t.person}", t.start, t.end, t.kind) for t in s.truths or []]
     counted = count_joint(tracks, truths)
@@ -210,7 +213,7 @@ def test_params_file_round_trip_and_errors(tmp_path: Path) -> None:
 def test_filtered_detector_online_equals_offline_and_keeps_the_invariants(tmp_path: Path) -> None:
     session = make_session(9, sensors=NOISE_LEVELS["high"], per_type=1)
     path = write_suite(tmp_path, [session])[0]
-    det_a, det_b = filtered_detector(FULL), filtered_detector(FULL)
+    det_a, det_b = filtered_detector(FULL, config=PAPER), filtered_detector(FULL, config=PAPER)
     online = [(t, det_a.process(t, p, s)) for t, p, s in session.frames()]
     offline = list(det_b.run(TraceReader(path)))
     assert online == offline
@@ -230,7 +233,7 @@ def test_joint_detector_scores_every_tracked_person() -> None:
 def test_done_when_filtered_beats_deterministic_at_high_noise_and_not_worse_without() -> None:
     """On the documented suite: at the 'high' setting (2.5 x 'paper') the filtered detector's
     F-measure exceeds the deterministic one's; without noise it is no worse than 0.01 below."""
-    rows = sweep(FULL, levels=(0.0, 2.5), sessions=10)
+    rows = sweep(FULL, levels=(0.0, 2.5), sessions=10, cfg=PAPER)
     f = {(r["noise"], r["detector"]): r["f1"] for r in rows}
     assert f[(2.5, "filtered")] > f[(2.5, "deterministic")]
     assert f[(0.0, "filtered")] >= f[(0.0, "deterministic")] - 0.01
@@ -310,7 +313,7 @@ def test_filtered_detector_steady_tracks_equal_full_steps() -> None:
     """Skipping a track's three filters at their joint fixed point changes nothing: the
     events, decisions and beliefs equal a detector forced to step every filter."""
     session = make_session(4, sensors=NOISE_LEVELS["high"], per_type=1)
-    fast, full = filtered_detector(FULL), filtered_detector(FULL)
+    fast, full = filtered_detector(FULL, config=PAPER), filtered_detector(FULL, config=PAPER)
     skipped = 0
     for t, persons, sounds in session.frames():
         skipped += sum(tr.steady for tr in fast.decisions().values())
@@ -344,7 +347,7 @@ def test_compare_in_lockstep_equals_each_detector_alone(tmp_path: Path) -> None:
     figures are those of each detector evaluated on its own (noisy traces: track dropouts,
     so the detectors' candidates for eq. (1) differ at times)."""
     paths = write_suite(tmp_path, make_suite(3, sessions=3, sensors=NOISE_LEVELS["high"]))
-    cfg = PerceptionConfig()
+    cfg = PAPER
     together = compare_files(paths, FULL, cfg=cfg)
     program = Program(FULL)
     alone = [{"detector": name,
@@ -357,7 +360,7 @@ def test_shared_hearing_equals_eq1_for_every_detector() -> None:
     """Two detectors share a Hearing while one of them still tracks a person in a dropout:
     each gets associate()'s answer for its own candidates."""
     hearing = Hearing(15.0, "dot")
-    a, b = Detector(FULL, hearing=hearing), Detector(FULL, hearing=hearing)
+    a, b = Detector(FULL, hearing=hearing, config=PAPER), Detector(FULL, hearing=hearing, config=PAPER)
     bob = Person(id="bob", position=(2.0, 0.0, 1.0))
     for k in range(30):
         a.process(k * 0.1, [bob], [])

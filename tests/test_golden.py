@@ -34,16 +34,18 @@ def suites(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     return {"suite": root / "suite", "high": root / "high", "root": root}
 
 
+# Issue 11 changed the defaults; ``--preset paper`` is the settings these files were written
+# with, so the outputs under it must not have changed at all (paper-table uses it by default).
 CASES = {
-    "eval.json": ("eval", "{suite}", "--json"),
-    "eval_av.json": ("eval", "{suite}", "--spec", "av_ioi", "--json"),
-    "eval_cos.json": ("eval", "{suite}", "--json", "--set", "metric=cosine"),
-    "compare.json": ("compare", "{suite}", "--json"),
-    "compare_high.json": ("compare", "{high}", "--json"),
+    "eval.json": ("eval", "{suite}", "--json", "--preset", "paper"),
+    "eval_av.json": ("eval", "{suite}", "--spec", "av_ioi", "--json", "--preset", "paper"),
+    "eval_cos.json": ("eval", "{suite}", "--json", "--preset", "paper", "--set", "metric=cosine"),
+    "compare.json": ("compare", "{suite}", "--json", "--preset", "paper"),
+    "compare_high.json": ("compare", "{high}", "--json", "--preset", "paper"),
     "paper.json": ("paper-table", "--json"),
-    "sweep.json": ("compare", "--sweep", "--json"),
-    "scripted.json": ("demo", "--scripted", "--json"),
-    "demo.txt": ("demo",),
+    "sweep.json": ("compare", "--sweep", "--json", "--preset", "paper"),
+    "scripted.json": ("demo", "--scripted", "--json", "--preset", "paper"),
+    "demo.txt": ("demo", "--preset", "paper"),
 }
 
 
@@ -58,13 +60,13 @@ def test_fit_and_compare_with_fitted_params_are_unchanged(suites: dict[str, Path
                                                           capsys: pytest.CaptureFixture[str]) -> None:
     capsys.readouterr()
     params = suites["root"] / "fit.yaml"
-    out = _run(capsys, "fit", str(suites["suite"]), "-o", str(params), "--json")
+    out = _run(capsys, "fit", str(suites["suite"]), "-o", str(params), "--json", "--preset", "paper")
     assert out == (GOLDEN / "fit.json").read_text(encoding="utf-8")
-    out = _run(capsys, "compare", str(suites["suite"]), "--params", str(params), "--json")
+    out = _run(capsys, "compare", str(suites["suite"]), "--params", str(params), "--json", "--preset", "paper")
     assert out == (GOLDEN / "compare_fit.json").read_text(encoding="utf-8")
 
 
 def test_event_log_is_unchanged(suites: dict[str, Path], capsys: pytest.CaptureFixture[str]) -> None:
     log = suites["root"] / "events.jsonl"
-    _run(capsys, "eval", str(suites["suite"]), "--events", str(log), "--json")
+    _run(capsys, "eval", str(suites["suite"]), "--events", str(log), "--json", "--preset", "paper")
     assert hashlib.sha256(log.read_bytes()).hexdigest() == EVENTS_SHA256

@@ -48,7 +48,7 @@ def test_eq1_gate_at_15_degrees(offset: float, accepted: bool) -> None:
 def test_detector_takes_delta_l_from_the_spec() -> None:
     from conftest import spec_text
     from ioi_fsm import parse_spec
-    assert Detector(FULL).config.delta_l_deg == 15.0
+    assert Detector(FULL).config.delta_l_deg == 8.0
     wide = parse_spec(spec_text(), params={"delta_l": 40.0})
     assert Detector(wide).config.delta_l_deg == 40.0
     assert Detector(wide, config=PerceptionConfig(delta_l_deg=10.0)).config.delta_l_deg == 10.0
@@ -176,8 +176,8 @@ def test_track_dropouts_are_bridged_and_lost_people_released() -> None:
         seen = [] if 20 <= k < 24 else [p]  # a 0.4 s dropout in the middle of a 6 s gaze
         events += [e for e in det.process(t, seen, []) if isinstance(e, Event)]
     assert [e.transition for e in events] == ["gaze_held", "gaze_ioi"]
-    assert events[-1].t == pytest.approx(4.0)
-    for k in range(60, 70):
+    assert events[-1].t == pytest.approx(4.1)  # the face counts after f_on = 0.1 s
+    for k in range(60, 72):  # forgotten h_off = 1 s after the last frame in view
         det.process(k * 0.1, [], [])
     assert list(det.tracks) == [] and len(det.robot) == 0
 

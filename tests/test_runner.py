@@ -41,7 +41,9 @@ def test_hooks_sinks_and_lockstep_detectors() -> None:
                     after_frame=lambda t, ev: after.append(len(ev)))
     result = runner.run(Source(), [Detector(FULL), filtered_detector(FULL), JointDetector(FULL)])
     assert len(seen) == len(after) == result.frames == 50 and result.person_frames == 50
-    assert [d.t for d in result.detections[0]] == [4.0]            # the vision path: 2 s + 2 s
+    # the vision path: 2 s + 2 s after the face counts (f_on = 0.1 s); k / 10 - 2.1 falls a
+    # hair short of 2 s at 4.1, so the frame at 4.2 is the first with t2 >= delta_t2
+    assert [d.t for d in result.detections[0]] == [4.2]
     assert [d.path for d in result.detections[1]] == ["vision"]    # the filtered one too
     assert result.scored[2] and result.scored[0] is None           # the joint detector scores frames
     assert "IoI  person ann (vision path)" in console.getvalue()

@@ -45,7 +45,7 @@ def test_a_settings_file_equals_the_same_options(tmp_path: Path, suite: Path,
                        "--param", "delta_t1=2.5")
     assert from_file == by_hand != evaluate(capsys, str(suite))
     # --set and --param override the file
-    assert evaluate(capsys, str(suite), "--settings", str(path), "--set", "metric=dot", "--set", "s_on=0.15",
+    assert evaluate(capsys, str(suite), "--settings", str(path), "--set", "s_on=0.1",
                     "--param", "delta_t1=2") == evaluate(capsys, str(suite))
     capsys.readouterr()
     assert main(["compare", str(suite), "--settings", str(path), "--json"]) == 0

@@ -1,29 +1,30 @@
 """The perception settings (``--set NAME=VALUE``): eq. (1), the frontal-face decision and the
 debounce times, with their defaults and the reasons for them.
 
-Defaults, and why (all are fields of :class:`PerceptionConfig`):
+Defaults, and why (all are fields of :class:`PerceptionConfig`). They were chosen by
+``bench/choose_defaults.py``: on the home family's training seeds (101-120) at every noise
+level, the setting of ``ioi tune``'s grid whose *worst* level scores best (F1); held-out
+seeds 1-20 give the figures in docs/perception.md. ``PerceptionConfig.paper()`` (``--preset
+paper``) is the Table 1 reproduction instead.
 
-* ``delta_l_deg``: unset by default, so the detector takes the spec's ``delta_l`` (15 deg
-  in the shipped specs, the paper's typical value for eq. (1)); 15 when the spec has none.
-* ``metric = "dot"``: eq. (1) exactly as written, argmax of the unnormalised dot product
-  <X_i, S>. It favours people further away (the product grows with distance), so a far
-  person slightly off the sound's bearing can win over a near person right on it;
-  ``"cosine"`` takes the argmax of the cosine instead (the smallest angle).
-* ``yaw_max_deg = 20``, ``pitch_max_deg = 25``: a face counts as frontal when the head is
-  turned at most this far from the line of sight to the robot. People looking at a
-  target turn the head only part of the way (the eyes do the rest), head-pose estimators
-  such as MediaPipe face mesh with solvePnP are off by several degrees, and the robot is
-  an extended target, so an exact 0 would miss most real gazes; 20 deg keeps faces
-  turned toward a person beside the robot (typically 30 deg or more away) out. Pitch is
-  looser because its estimate carries a model-dependent bias and seated or standing
-  people look up or down at the robot. A detector's own ``frontal`` verdict, when given,
-  is used as is.
+* ``delta_l_deg``: unset by default, so the detector takes the spec's ``delta_l`` (8 deg in
+  the shipped specs; 15 when a spec has none; the paper preset uses 15, the paper's
+  typical value). Two people can stand 10 deg apart: 15 deg gives one's speech to the other.
+* ``metric = "cosine"``: the argmax of the cosine (the smallest angle) rather than of eq. (1)'s
+  raw dot product <X_i, S>, which grows with distance and so gives a near speaker's speech
+  to a farther person a few degrees off the sound (``"dot"``, the paper preset).
+* ``yaw_max_deg = 10``, ``pitch_max_deg = 40``: a face counts as frontal when the head is
+  turned at most this far from the line of sight to the robot. A tight yaw keeps out the
+  heads that sweep past the robot while their owner talks to someone else; pitch is loose
+  because its estimate carries a model-dependent bias and seated or standing people look
+  up or down at the robot. A detector's own ``frontal`` verdict, when given, is used as is.
 * debouncing (seconds; a cue switches on after its raw detection has held ``*_on`` and off
-  after it has been absent ``*_off``): ``h_off = 0.5`` bridges track dropouts of up to half a
-  second (trackers lose a person for a few frames in occlusions); ``f_off = 0.3`` bridges a
-  missed face or a blink without resetting the gaze timers; ``s_on = 0.15`` drops a
-  one-frame spurious sound detection at 10 Hz, and ``s_off = 0.5`` bridges the pauses
-  between words. ``h_on = f_on = 0``: seeing a person or a face is acted on at once.
+  after it has been absent ``*_off``): ``h_off = 1.0`` bridges track dropouts and
+  occlusions of up to a second; ``f_on = 0.1`` drops a face that only sweeps through
+  frontal, ``f_off = 0.5`` bridges missed faces and pose noise without resetting the gaze
+  timers; ``s_on = 0.1`` drops a one-frame spurious sound, ``s_off = 0.2`` ends a speech
+  soon after it stops (a later utterance is a new onset). ``h_on = 0``: a tracked person
+  counts at once.
 """
 
 from __future__ import annotations
@@ -41,15 +42,15 @@ __all__ = ["PerceptionConfig"]
 @dataclass(frozen=True)
 class PerceptionConfig:
     delta_l_deg: float | None = None  # None: the spec's delta_l (else 15)
-    metric: str = "dot"            # "dot" (eq. 1 as written) or "cosine"
-    yaw_max_deg: float = 20.0
-    pitch_max_deg: float = 25.0
+    metric: str = "cosine"         # "cosine", or "dot" (eq. 1 as written)
+    yaw_max_deg: float = 10.0
+    pitch_max_deg: float = 40.0
     h_on: float = 0.0
-    h_off: float = 0.5
-    f_on: float = 0.0
-    f_off: float = 0.3
-    s_on: float = 0.15
-    s_off: float = 0.5
+    h_off: float = 1.0
+    f_on: float = 0.1
+    f_off: float = 0.5
+    s_on: float = 0.1
+    s_off: float = 0.2
 
     def __post_init__(self) -> None:
         if self.metric not in ("dot", "cosine"):
@@ -66,9 +67,9 @@ class PerceptionConfig:
     @classmethod
     def paper(cls) -> PerceptionConfig:
         """The settings of the Table 1 reproduction (``--preset paper``): eq. (1) as written
-        (the raw dot product, the spec's delta_l), faces frontal within 20 deg of yaw and 25
-        of pitch, and the debounce times this project has always used with them."""
-        return cls(delta_l_deg=None, metric="dot", yaw_max_deg=20.0, pitch_max_deg=25.0, h_on=0.0,
+        (the raw dot product, delta_l 15 deg), faces frontal within 20 deg of yaw and 25 of
+        pitch, and the debounce times this reproduction has always used with them."""
+        return cls(delta_l_deg=15.0, metric="dot", yaw_max_deg=20.0, pitch_max_deg=25.0, h_on=0.0,
                    h_off=0.5, f_on=0.0, f_off=0.3, s_on=0.15, s_off=0.5)
 
     def with_values(self, values: Mapping[str, str | float]) -> PerceptionConfig:
