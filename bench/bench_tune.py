@@ -80,18 +80,21 @@ def main() -> int:
                       f"Python {platform.python_version()}",
            "hours": round(hours, 3), "traces": len(traces), "person_frames": pf,
            "pack_s": round(pack_s, 3), "first_call_s": round(compile_s, 2),
-           "batch_pf_per_s": round(statistics.median(rates_b)), "online_pf_per_s": round(statistics.median(rates_o)),
+           "batch_pf_per_s": round(statistics.median(rates_b)),
+           "online_pf_per_s": round(statistics.median(rates_o)),
            "speedup": round(statistics.median(rates_b) / statistics.median(rates_o), 1),
            "tune_batch_s": round(tune_b, 1), "tune_online_s": None if tune_o is None else round(tune_o, 1),
            "tune_runs": rep.evaluations}
     if args.json:
         print(json.dumps(out))
     else:
-        print(f"{out['hours']:.2f} h of 10 Hz traces with two people ({pf:,} person-frames, {len(traces)} traces)")
-        print(f"batch path: {out['batch_pf_per_s'] / 1e6:.2f} M person-frames per CPU s (median of {args.repeat}); "
-              f"online: {out['online_pf_per_s'] / 1e6:.2f} M; {out['speedup']}x")
+        print(f"{out['hours']:.2f} h of 10 Hz traces with two people ({pf:,} person-frames, "
+              f"{len(traces)} traces)")
+        print(f"batch path: {out['batch_pf_per_s'] / 1e6:.2f} M person-frames per CPU s (median of "
+              f"{args.repeat}); online: {out['online_pf_per_s'] / 1e6:.2f} M; {out['speedup']}x")
         print(f"first call (numba compile or cache load): {compile_s:.2f} s; packing: {pack_s:.2f} s")
-        print(f"ioi tune, 5 folds, default grid: {tune_b:.1f} s with the batch engine ({rep.evaluations} settings)"
+        print(f"ioi tune, 5 folds, default grid: {tune_b:.1f} s with the batch engine "
+              f"({rep.evaluations} settings)"
               + ("" if tune_o is None else f", {tune_o:.1f} s online (the same settings)"))
     return 0
 

@@ -62,7 +62,8 @@ def test_fit_and_compare_with_fitted_params_are_unchanged(suites: dict[str, Path
     params = suites["root"] / "fit.yaml"
     out = _run(capsys, "fit", str(suites["suite"]), "-o", str(params), "--json", "--preset", "paper")
     assert out == (GOLDEN / "fit.json").read_text(encoding="utf-8")
-    out = _run(capsys, "compare", str(suites["suite"]), "--params", str(params), "--json", "--preset", "paper")
+    out = _run(capsys, "compare", str(suites["suite"]), "--params", str(params), "--json",
+               "--preset", "paper")
     assert out == (GOLDEN / "compare_fit.json").read_text(encoding="utf-8")
 
 
