@@ -146,3 +146,25 @@ def test_simulate_family_from_the_command_line(tmp_path) -> None:
         assert r.returncode == 2 and says in r.stderr and "Traceback" not in r.stderr
     r = _ioi("simulate", "-o", "y", "--noise", "mid", cwd=tmp_path)
     assert r.returncode == 2 and "--family home" in r.stderr
+
+
+def test_compare_sweep_over_seeds_of_the_family(tmp_path, capsys) -> None:
+    from ioi_fsm.cli import main
+    code = main(["compare", "--sweep", "--family", "home", "--seeds", "1-2", "--sessions", "1",
+                 "--levels", "none,high", "--json"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    data = json.loads(out)
+    rows = {(r["noise"], r["detector"]): r for r in data["sweep"]}
+    assert set(rows) == {(lv, d) for lv in ("none", "high") for d in ("deterministic", "filtered", "joint")}
+    det = rows[("none", "deterministic")]
+    assert det["seeds"] == 2 and len(det["per_seed"]) == 2
+    assert det["f1"] == pytest.approx(sum(det["per_seed"]) / 2)
+    assert 0 <= rows[("high", "filtered")]["seeds_within_0.01"] <= 2
+    for args, says in ((["--levels", "paper"], "home family's levels"),
+                       (["--plots", str(tmp_path / "p")], "--plots"),
+                       (["--levels", "none,none"], "at most once")):
+        assert main(["compare", "--sweep", "--family", "home", "--seeds", "1", *args]) == 2
+        assert says in capsys.readouterr().err
+    assert main(["compare", str(tmp_path), "--seeds", "1-2"]) == 2
+    assert "go with --sweep" in capsys.readouterr().err

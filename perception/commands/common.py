@@ -12,7 +12,7 @@ from ioi_fsm.cli import UsageError, real, resolve_spec, spec_params, whole
 
 __all__ = ["suite_options", "evaluation_options", "settings", "levels", "progress", "format_scores",
            "pct", "num", "spec_of", "source_paths", "load_plugins", "output_path", "real", "whole",
-           "settings_option", "settings_file", "simulated_suite"]
+           "settings_option", "settings_file", "simulated_suite", "seed_list"]
 
 NOISE_CHOICES = ("none", "paper", "high")
 
@@ -79,6 +79,21 @@ def output_path(option: str, path: str, *, folder: bool = False) -> None:
         raise UsageError(f"{option} {path}: is a folder; give a file name")
     if not folder and not p.parent.is_dir():
         raise UsageError(f"{option} {path}: the folder {p.parent} does not exist")
+
+
+def seed_list(text: str) -> list[int]:
+    """An argparse type: seeds as ``A-B`` (inclusive) or ``A,B,C``; at least one, no repeats."""
+    try:
+        if "-" in text.strip("-"):
+            lo, hi = (int(x) for x in text.split("-", 1))
+            out = list(range(lo, hi + 1))
+        else:
+            out = [int(x) for x in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: seeds are A-B or A,B,C (whole numbers)") from None
+    if not out or len(set(out)) != len(out):
+        raise argparse.ArgumentTypeError(f"{text!r}: at least one seed, none repeated")
+    return out
 
 
 def levels(text: str) -> list[float]:

@@ -16,6 +16,7 @@ from .common import (
     output_path,
     pct,
     progress,
+    seed_list,
     settings,
     source_paths,
     spec_of,
@@ -34,10 +35,15 @@ def register(sub: Any) -> None:
     evaluation_options(c)
     c.add_argument("--params", metavar="FILE", help="filter parameters from 'ioi fit' (default: built in)")
     c.add_argument("--sweep", action="store_true", help="simulate and compare across noise levels")
-    c.add_argument("--levels", metavar="K,K,...", type=levels,
-                   help="noise levels for --sweep, times the 'paper' setting (default 0,0.5,...,3)")
+    c.add_argument("--levels", metavar="K,K,...",
+                   help="noise levels for --sweep: in the paper's room, times its 'paper' setting "
+                        "(default 0,0.5,...,3); in the home family, names (default none,low,mid,high)")
+    c.add_argument("--family", choices=("paper", "home"), default="paper",
+                   help="with --sweep: the paper's room (default) or the home family (docs/simulation.md)")
     c.add_argument("--sessions", type=whole(1), default=10, help="sessions per level with --sweep")
     c.add_argument("--seed", type=int, default=1, help="suite seed with --sweep (default 1)")
+    c.add_argument("--seeds", type=seed_list, default=None, metavar="A-B|A,B,...",
+                   help="with --sweep: one suite per seed and level, and the mean +- sd over the seeds")
     c.add_argument("--plots", metavar="DIR", help="with --sweep: write PNG plots to DIR")
     c.set_defaults(func=run)
 
@@ -67,11 +73,17 @@ def run(args: argparse.Namespace) -> int:
     cfg = settings(args.set, args)
     if args.plots:
         output_path("--plots", args.plots, folder=True)
-    if not args.sweep and (args.plots or args.levels or args.sessions != 10 or args.seed != 1):
-        raise UsageError("--plots, --levels, --sessions and --seed go with --sweep")
+    if not args.sweep and (args.plots or args.levels or args.sessions != 10 or args.seed != 1
+                           or args.seeds or args.family != "paper"):
+        raise UsageError("--plots, --levels, --family, --sessions, --seed and --seeds go with --sweep")
     params = _params(args.params)
+    if args.sweep and (args.seeds is not None or args.family == "home"):
+        return _sweep_seeds(args, spec, cfg, params)
     if args.sweep:
-        chosen = args.levels or list(SWEEP_LEVELS)  # parsed and checked by the command line
+        try:
+            chosen = levels(args.levels) if args.levels else list(SWEEP_LEVELS)
+        except argparse.ArgumentTypeError as exc:
+            raise UsageError(f"--levels: {exc}") from None
         show = progress(sys.stderr.isatty() and not args.json)
         rows = sweep(spec, levels=chosen, seed=args.seed, sessions=args.sessions, params=params,
                      cfg=cfg, tolerance=args.tolerance,
@@ -100,3 +112,50 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(_table(rows))
     return 0
+
+
+def _sweep_seeds(args: argparse.Namespace, spec: Any, cfg: Any, params: Any) -> int:
+    """--sweep with --seeds (or --family home): mean +- sd over seeds at every level."""
+    from ..evaluation.sweep_seeds import sweep_seeds
+    if args.plots:
+        raise UsageError("--plots draws the one-seed sweep of the paper's room; leave out --seeds "
+                         "and --family home")
+    if args.family == "home":
+        from ..simulation.family import NOISE
+        chosen: list[Any] = [v.strip() for v in args.levels.split(",")] if args.levels else list(NOISE)
+        bad = [v for v in chosen if v not in NOISE]
+        if bad or len(set(chosen)) != len(chosen):
+            raise UsageError(f"--levels {args.levels}: the home family's levels are {', '.join(NOISE)}, "
+                             "each at most once")
+    else:
+        from ..evaluation.evaluate import SWEEP_LEVELS
+        try:
+            chosen = levels(args.levels) if args.levels else list(SWEEP_LEVELS)
+        except argparse.ArgumentTypeError as exc:
+            raise UsageError(f"--levels: {exc}") from None
+    seeds = args.seeds or [args.seed]
+    show = progress(sys.stderr.isatty() and not args.json)
+    rows = sweep_seeds(spec, family=args.family, levels=chosen, seeds=seeds, sessions=args.sessions,
+                       params=params, cfg=cfg, tolerance=args.tolerance,
+                       on_step=lambda lv, s: show(f"level {lv}, seed {s}"))
+    show("")
+    if args.json:
+        print(json.dumps({"family": args.family, "seeds": seeds, "sweep": rows}))
+        return 0
+    print(f"{args.family} {'family' if args.family == 'home' else 'room'}: {len(seeds)} seed(s), "
+          f"{args.sessions} sessions each; mean +- sd over the seeds")
+    for lv in chosen:
+        print(f"noise level {lv}{'' if args.family == 'home' else ' x paper'}:")
+        for r in (r for r in rows if r["noise"] == lv):
+            extra = (f"; within 0.01 of deterministic or better on {r['seeds_within_0.01']}/"
+                     f"{r['seeds']} seeds" if r["detector"] == "filtered" else "")
+            print(f"  {r['detector']:13} F {_ms(r, 'f1')}  P {_ms(r, 'precision')}  "
+                  f"R {_ms(r, 'recall')}{extra}")
+    return 0
+
+
+def _ms(r: dict[str, Any], key: str) -> str:
+    m, sd = r[key], r[key + "_sd"]
+    if m is None:
+        return "  n/a        "
+    return f"{m:.3f} +- {sd:.3f}" if sd is not None else f"{m:.3f}"

@@ -8,24 +8,9 @@ import math
 import sys
 from typing import Any
 
-from .common import progress, real, settings, suite_options
+from .common import progress, real, seed_list, settings, suite_options
 
 __all__ = ["register"]
-
-
-def _seeds(text: str) -> list[int]:
-    """An argparse type: seeds as ``A-B`` (inclusive) or ``A,B,C``; at least one, no repeats."""
-    try:
-        if "-" in text.strip("-"):
-            lo, hi = (int(x) for x in text.split("-", 1))
-            out = list(range(lo, hi + 1))
-        else:
-            out = [int(x) for x in text.split(",")]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: seeds are A-B or A,B,C (whole numbers)") from None
-    if not out or len(set(out)) != len(out):
-        raise argparse.ArgumentTypeError(f"{text!r}: at least one seed, none repeated")
-    return out
 
 
 def register(sub: Any) -> None:
@@ -34,7 +19,7 @@ def register(sub: Any) -> None:
                        "the same simulated suites, one per seed, and print the mean +- sd over the "
                        "seeds in the paper's layout beside the paper's figures.")
     suite_options(t, seed=None)
-    t.add_argument("--seeds", type=_seeds, default=list(range(1, 21)), metavar="A-B|A,B,...",
+    t.add_argument("--seeds", type=seed_list, default=list(range(1, 21)), metavar="A-B|A,B,...",
                    help="the suites' seeds (default 1-20)")
     t.add_argument("--tolerance", type=real(low=0.0), default=1.0, help="matching tolerance, s (default 1)")
     t.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
