@@ -4,6 +4,7 @@ ends of interaction travel through the trace to the detector."""
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import json
 import math
@@ -163,8 +164,12 @@ def test_compare_sweep_over_seeds_of_the_family(tmp_path, capsys) -> None:
     assert 0 <= rows[("high", "filtered")]["seeds_within_0.01"] <= 2
     for args, says in ((["--levels", "paper"], "home family's levels"),
                        (["--plots", str(tmp_path / "p")], "--plots"),
-                       (["--levels", "none,none"], "at most once")):
-        assert main(["compare", "--sweep", "--family", "home", "--seeds", "1", *args]) == 2
+                       (["--levels", "none,none"], "repeated"),
+                       (["--levels", "1,2"], "home family's levels")):
+        with contextlib.suppress(SystemExit):   # argparse's own errors exit
+            assert main(["compare", "--sweep", "--family", "home", "--seeds", "1", *args]) == 2
         assert says in capsys.readouterr().err
+    assert main(["compare", "--sweep", "--levels", "low"]) == 2
+    assert "names are the home family's" in capsys.readouterr().err
     assert main(["compare", str(tmp_path), "--seeds", "1-2"]) == 2
     assert "go with --sweep" in capsys.readouterr().err

@@ -96,6 +96,17 @@ def seed_list(text: str) -> list[int]:
     return out
 
 
+def level_list(text: str) -> list[Any]:
+    """An argparse type: noise levels as numbers (see :func:`levels`) or as names (the home
+    family's: letters only), not mixed, no repeats."""
+    items = [item.strip() for item in text.split(",")]
+    if items and all(item.isalpha() for item in items):
+        if len(set(items)) != len(items):
+            raise argparse.ArgumentTypeError(f"{text!r}: a level is repeated")
+        return items
+    return levels(text)
+
+
 def levels(text: str) -> list[float]:
     """An argparse type: comma-separated noise levels, each a finite number from 0 to 100 (times
     the 'paper' setting), no repeats."""

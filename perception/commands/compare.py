@@ -12,7 +12,7 @@ from ioi_fsm.cli import UsageError
 
 from .common import (
     evaluation_options,
-    levels,
+    level_list,
     output_path,
     pct,
     progress,
@@ -35,7 +35,7 @@ def register(sub: Any) -> None:
     evaluation_options(c)
     c.add_argument("--params", metavar="FILE", help="filter parameters from 'ioi fit' (default: built in)")
     c.add_argument("--sweep", action="store_true", help="simulate and compare across noise levels")
-    c.add_argument("--levels", metavar="K,K,...",
+    c.add_argument("--levels", metavar="K,K,...", type=level_list,
                    help="noise levels for --sweep: in the paper's room, times its 'paper' setting "
                         "(default 0,0.5,...,3); in the home family, names (default none,low,mid,high)")
     c.add_argument("--family", choices=("paper", "home"), default="paper",
@@ -80,10 +80,7 @@ def run(args: argparse.Namespace) -> int:
     if args.sweep and (args.seeds is not None or args.family == "home"):
         return _sweep_seeds(args, spec, cfg, params)
     if args.sweep:
-        try:
-            chosen = levels(args.levels) if args.levels else list(SWEEP_LEVELS)
-        except argparse.ArgumentTypeError as exc:
-            raise UsageError(f"--levels: {exc}") from None
+        chosen = _numeric_levels(args.levels) or list(SWEEP_LEVELS)
         show = progress(sys.stderr.isatty() and not args.json)
         rows = sweep(spec, levels=chosen, seed=args.seed, sessions=args.sessions, params=params,
                      cfg=cfg, tolerance=args.tolerance,
@@ -122,17 +119,14 @@ def _sweep_seeds(args: argparse.Namespace, spec: Any, cfg: Any, params: Any) -> 
                          "and --family home")
     if args.family == "home":
         from ..simulation.family import NOISE
-        chosen: list[Any] = [v.strip() for v in args.levels.split(",")] if args.levels else list(NOISE)
+        chosen: list[Any] = list(args.levels) if args.levels else list(NOISE)
         bad = [v for v in chosen if v not in NOISE]
-        if bad or len(set(chosen)) != len(chosen):
-            raise UsageError(f"--levels {args.levels}: the home family's levels are {', '.join(NOISE)}, "
-                             "each at most once")
+        if bad:
+            raise UsageError(f"--levels {','.join(map(str, chosen))}: the home family's levels are "
+                             f"{', '.join(NOISE)}")
     else:
         from ..evaluation.evaluate import SWEEP_LEVELS
-        try:
-            chosen = levels(args.levels) if args.levels else list(SWEEP_LEVELS)
-        except argparse.ArgumentTypeError as exc:
-            raise UsageError(f"--levels: {exc}") from None
+        chosen = _numeric_levels(args.levels) or list(SWEEP_LEVELS)
     seeds = args.seeds or [args.seed]
     show = progress(sys.stderr.isatty() and not args.json)
     rows = sweep_seeds(spec, family=args.family, levels=chosen, seeds=seeds, sessions=args.sessions,
@@ -159,3 +153,11 @@ def _ms(r: dict[str, Any], key: str) -> str:
     if m is None:
         return "  n/a        "
     return f"{m:.3f} +- {sd:.3f}" if sd is not None else f"{m:.3f}"
+
+
+def _numeric_levels(chosen: list[Any] | None) -> list[float] | None:
+    """The paper room's levels (numbers); names are the home family's: a usage error here."""
+    if chosen and any(isinstance(v, str) for v in chosen):
+        raise UsageError(f"--levels {','.join(chosen)}: names are the home family's levels (--family "
+                         "home); the paper's room takes numbers, times its 'paper' setting")
+    return chosen
