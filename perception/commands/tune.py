@@ -136,10 +136,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"  {'fold':>4}  {'traces':>6}  {'tuned':>8}  {'start':>8}")
         for f in rep.folds:
             print(f"  {f['fold']:>4}  {len(f['traces']):>6}  {_v(f['tuned']['objective'])}  "
-                  f"{_v(f['defaults']['objective'])}")
+                  f"{_v(f['start']['objective'])}")
         s = rep.summary()
         for key in ("objective", "f1", "precision", "recall"):
-            print(f"  {key:>9}: tuned {_ms(s['tuned'][key])}, start {_ms(s['defaults'][key])}")
+            print(f"  {key:>9}: tuned {_ms(s['tuned'][key])}, start {_ms(s['start'][key])}")
     else:
         print("no cross-validation (--folds 0): the scores below are on the traces tuned on")
     m = everything

@@ -320,9 +320,9 @@ class TuneReport:
     seconds: float
 
     def summary(self) -> dict[str, Any]:
-        """Mean and sd over the held-out folds, tuned beside the defaults."""
+        """Mean and sd over the held-out folds, tuned beside the start settings."""
         out: dict[str, Any] = {}
-        for who in ("tuned", "defaults"):
+        for who in ("tuned", "start"):
             vals: dict[str, Any] = {}
             for key in ("objective", "f1", "precision", "recall"):
                 xs = [f[who][key] for f in self.folds if f[who][key] is not None]
@@ -351,7 +351,7 @@ def tune(ev: Evaluator, objective: Objective, *, folds: int = 5, seed: int = 0,
         cfg, _ = search(ev, [train], objective, space=space, rounds=rounds,
                         progress=_prefixed(progress, f"fold {k + 1}/{folds}: "))
         row: dict[str, Any] = {"fold": k + 1, "traces": [ev.traces[i].name for i in test], "chosen": cfg}
-        for who, c in (("tuned", cfg), ("defaults", base_cfg)):
+        for who, c in (("tuned", cfg), ("start", base_cfg)):
             held = total(ev.counts(c), test)
             row[who] = {"objective": objective(held), **held.metrics()}
         report.append(row)
