@@ -273,9 +273,14 @@ def _check_response(i: Invariant, comp: dict[str, Any], x: _Explorer,
     prev: dict[Key, bool] = {q: False for q in keys}
     for _j in range(n + 1):
         level = {q: all(q2[0] == target or prev[q2] for _b, q2 in allowed[q]) for q in keys}
+        if level == prev:  # a fixed point: every longer window gives the same answer
+            break
         good.append(level)
         prev = level
-    bad = [q for q in keys if not good[n][q] and allowed[q]]
+
+    def at(j: int) -> dict[Key, bool]:
+        return good[min(j, len(good) - 1)] if good else prev
+    bad = [q for q in keys if not at(n)[q] and allowed[q]]
     if not bad:
         return InvariantResult(i.name, i.kind, i.doc, True)
     q = min(bad, key=lambda k: depth[k])
@@ -283,7 +288,7 @@ def _check_response(i: Invariant, comp: dict[str, Any], x: _Explorer,
     cur = q
     for j in range(n, -1, -1):
         for b, q2 in allowed[cur]:
-            if q2[0] != target and (j == 0 or not good[j - 1][q2]):
+            if q2[0] != target and (j == 0 or not at(j - 1)[q2]):
                 inputs.append(b)
                 cur = q2
                 break
@@ -313,7 +318,14 @@ def _check_fresh(i: Invariant, comp: dict[str, Any], x: _Explorer,
         for b, (q2, _ev, before) in enumerate(succ[q]):
             if q2[0] != left and hold(b, before) and q2 not in frontier:
                 frontier[q2] = (q, [b])
+    seen_levels: set[frozenset[Key]] = set()
     for _j in range(1, n):
+        # the next level depends only on this one's set of states: a set seen before means
+        # every later level has been checked already (the frontier cycles)
+        level_set = frozenset(frontier)
+        if level_set in seen_levels:
+            break
+        seen_levels.add(level_set)
         nxt: dict[Key, tuple[Key, list[int]]] = {}
         for q, (origin, inputs) in frontier.items():
             for b, (q2, events, before) in enumerate(succ[q]):

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 from ioi_fsm.errors import IoIError
 
-__all__ = ["PerceptionError", "TraceError", "FrameError", "SettingError", "ParamsError", "AudioError"]
+__all__ = ["PerceptionError", "TraceError", "FrameError", "SettingError", "ParamsError", "AudioError",
+           "in_source"]
 
 
 class PerceptionError(IoIError, ValueError):
@@ -53,3 +54,11 @@ class ParamsError(PerceptionError):
 
 class AudioError(PerceptionError):
     """A WAV or microphone-array file cannot be used."""
+
+
+def in_source(exc: PerceptionError, source: str) -> PerceptionError:
+    """``exc`` again, naming ``source`` (the file a frame came from) when it named none."""
+    if exc.source is not None:
+        return exc
+    return type(exc)(exc.problem, source=source, line=exc.line, field=exc.field, t=exc.t, person=exc.person)
+

@@ -142,3 +142,52 @@ def test_the_command_refuses_bad_requests(folder: Path, tmp_path: Path,
     unlabelled.write_text('{"format": "ioi-trace", "version": 1}\n{"t": 0.0, "persons": []}\n')
     code, _, err = _cli(capsys, "tune", str(unlabelled), "-o", str(tmp_path / "x.yaml"), "--folds", "0")
     assert code == 2 and "no trace has ground truth" in err
+
+
+def test_the_atomic_writer_keeps_links_and_special_files(tmp_path: Path) -> None:
+    import os
+    import stat
+
+    from ioi_fsm.perception.io.atomic import write_text_atomic
+    real = tmp_path / "real.yaml"
+    real.write_text("old")
+    link = tmp_path / "link.yaml"
+    link.symlink_to(real)
+    write_text_atomic(link, "new")
+    assert link.is_symlink() and real.read_text() == "new"
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    reader = os.open(fifo, os.O_RDONLY | os.O_NONBLOCK)
+    try:
+        write_text_atomic(fifo, "through the pipe")
+        assert os.read(reader, 100) == b"through the pipe"
+    finally:
+        os.close(reader)
+    assert stat.S_ISFIFO(os.stat(fifo).st_mode)   # still a pipe, not replaced by a file
+    with pytest.raises(ValueError, match="also an input"):
+        write_text_atomic(link, "x", inputs=[real])
+    assert real.read_text() == "new" and not list(tmp_path.glob(".*.tmp"))
+
+
+def test_a_tuned_file_means_the_same_under_any_preset(folder: Path, tmp_path: Path,
+                                                      capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "t.yaml"
+    code, text, err = _cli(capsys, "tune", str(folder), "-o", str(out), "--folds", "0", "--preset", "paper",
+                           "--grid", "metric=dot,cosine", "--grid", "f_on=0,0.2", "--rounds", "1", "--json")
+    assert code == 0, err
+    f1 = json.loads(text)["all_traces"]["f1"]
+    for preset in ([], ["--preset", "paper"], ["--preset", "default"]):
+        code, text, err = _cli(capsys, "eval", str(folder), "--settings", str(out), "--json", *preset)
+        assert code == 0, err
+        assert json.loads(text)["f1"] == pytest.approx(f1), preset
+
+
+def test_an_unknown_given_input_names_the_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bad = tmp_path / "given.jsonl"
+    bad.write_text('{"format": "ioi-trace", "version": 1}\n'
+                   '{"t": 0.0, "persons": [{"id": "p1", "position": [2, 0, 1]}]}\n'
+                   '{"t": 0.1, "persons": [{"id": "p1", "position": [2, 0, 1]}], "given": {"zz": ["p1"]}}\n'
+                   '{"truth": {"person": "p1", "start": 0.0, "end": 0.1, "kind": "look"}}\n')
+    for argv in (["eval", str(bad)], ["tune", str(bad), "-o", str(tmp_path / "x.yaml"), "--folds", "0"]):
+        code, _, err = _cli(capsys, *argv)
+        assert code == 2 and str(bad) in err and "'zz'" in err and "Traceback" not in err, err

@@ -205,10 +205,26 @@ def test_fresh_invariant_keys_are_checked() -> None:
     item = ("  - name: fresh_x\n    after_leaving: ioi\n    holding: f and h\n    for: {d}\n"
             "    avoids: ioi\n")
     anchor = "  - name: sustained_gaze_reaches_ioi"
-    with pytest.raises(SpecFormatError, match="'for' must be >= 0"):
+    with pytest.raises(SpecFormatError, match="'for' must be a finite number >= 0"):
         parse_spec(edit(base, anchor, item.format(d="-1") + anchor), source="x.yaml")
     with pytest.raises(SpecFormatError, match="missing required key 'avoids'"):
         parse_spec(edit(base, anchor, item.format(d="1").replace("    avoids: ioi\n", "") + anchor),
                    source="x.yaml")
     with pytest.raises(SpecFormatError, match="do not belong"):
         parse_spec(edit(base, anchor, item.format(d="1") + "    within: 3\n" + anchor), source="x.yaml")
+
+
+def test_a_huge_bound_ends_at_a_fixed_point_and_infinity_is_refused() -> None:
+    """``for: 1e9`` that holds: the frontier cycles, so the check ends (it used to run for
+    ever); ``within`` likewise; .inf and .nan are refused at load."""
+    from ioi_fsm.errors import SpecFormatError
+    text = edit(spec_text(), "    holding: s and f and h\n    for: delta_t1 + delta_t2\n",
+                "    holding: h and not f\n    for: 1e9\n")
+    rep = verify(parse_spec(text, source="x.yaml"))
+    assert rep.ok
+    text = edit(spec_text(), "    within: delta_t1 + delta_t2\n", "    within: 1e9\n")
+    assert verify(parse_spec(text, source="x.yaml")).ok
+    for bad in (".inf", ".nan"):
+        with pytest.raises(SpecFormatError, match="finite"):
+            parse_spec(edit(spec_text(), "    within: delta_t1 + delta_t2\n", f"    within: {bad}\n"),
+                       source="x.yaml")

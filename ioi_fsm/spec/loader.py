@@ -136,7 +136,10 @@ def parse_spec(text: str, *, source: str = "<string>",
                          f"state {marked[1].name!r}")
 
     def known_state(n: object, line: int | None, where: str, what: str) -> str:
-        if not isinstance(n, str) or n not in state_names:
+        if not isinstance(n, str):
+            raise r.fail(SpecFormatError, f"the {what} must be one state's name, got a "
+                         f"{'list' if isinstance(n, list) else type(n).__name__}", line, where)
+        if n not in state_names:
             hint = difflib.get_close_matches(str(n), state_names, n=1)
             more = f"; did you mean {hint[0]!r}?" if hint else f"; states: {', '.join(state_names)}"
             raise r.fail(StructureError, f"unknown {what} {n!r}{more}", line, where)
@@ -270,8 +273,9 @@ def parse_spec(text: str, *, source: str = "<string>",
         wy = m[key]
         within = ex.parse_constant(wy.as_text(), params=pvals, source=source, line=wy.line,
                                    where=where)
-        if within < 0:
-            raise r.fail(SpecFormatError, f"{key!r} must be >= 0, got {within:g}", wy.line, where)
+        if not (within >= 0 and math.isfinite(within)):
+            raise r.fail(SpecFormatError, f"{key!r} must be a finite number >= 0, got {within:g}"
+                         f" ({wy.as_text()} with the parameters given)", wy.line, where)
         if kind == "holding":
             return Invariant(iname, "response", idoc, y.line, holding=hold, within=within,
                              within_label=str(wy.as_text()), reaches=state("reaches"), text=txt)

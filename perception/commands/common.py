@@ -135,14 +135,15 @@ def settings(items: Sequence[str], args: argparse.Namespace | None = None) -> An
     return base.with_values(values)
 
 
-def settings_option(p: argparse.ArgumentParser) -> None:
-    """``--preset NAME`` and ``--settings FILE``: perception settings and spec parameters."""
+def settings_option(p: argparse.ArgumentParser, *, overrides: bool = True) -> None:
+    """``--preset NAME`` and ``--settings FILE``: perception settings and spec parameters
+    (``overrides``: the command also takes --set and --param, which go over them)."""
     p.add_argument("--preset", choices=("default", "paper"), default=None,
                    help="start from named settings: default, or paper (eq. 1 as written and the "
                         "thresholds of the Table 1 reproduction; docs/perception.md)")
     p.add_argument("--settings", metavar="FILE",
                    help="perception settings and spec parameters from a YAML file (docs/perception.md), "
-                        "over the preset; --set and --param override it")
+                        "over the preset" + ("; --set and --param override it" if overrides else ""))
 
 
 def suite_options(p: argparse.ArgumentParser, *, sessions: bool = True, seed: int | None = 1,

@@ -24,7 +24,7 @@ def register(sub: Any) -> None:
     d.add_argument("--spec", default="ioi", help="spec file or built-in name (default: ioi)")
     suite_options(d, sessions=False, seed=7)
     d.add_argument("--tolerance", type=real(low=0.0), default=1.0, help="matching tolerance, s (default 1)")
-    settings_option(d)
+    settings_option(d, overrides=False)
     d.add_argument("--scripted", action="store_true",
                    help="the scripted two-person scene through the machine, without perception")
     d.add_argument("--json", action="store_true", help="with --scripted: JSON lines")

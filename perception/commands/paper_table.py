@@ -79,6 +79,10 @@ def run(args: argparse.Namespace) -> int:
                           if k.startswith("recall_"))
         print(f"{name} recall by kind: {kinds}; false alarms per seed {_ms(row['fp'], 1.0, '', 1)}")
     if {"AV-IoI", "Full-IoI"} <= set(summary):
-        better = sum(r["rows"]["Full-IoI"]["f1"] > r["rows"]["AV-IoI"]["f1"] for r in res["per_seed"])
-        print(f"Full-IoI's F-measure is above AV-IoI's on {better} of {n} seed(s)")
+        pairs = [(r["rows"]["Full-IoI"]["f1"], r["rows"]["AV-IoI"]["f1"]) for r in res["per_seed"]]
+        defined = [(a, b) for a, b in pairs if a is not None and b is not None]
+        better = sum(a > b for a, b in defined)
+        undefined = f" (F-measure undefined on {len(pairs) - len(defined)}: no detection)" \
+            if len(defined) < len(pairs) else ""
+        print(f"Full-IoI's F-measure is above AV-IoI's on {better} of {n} seed(s){undefined}")
     return 0

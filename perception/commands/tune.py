@@ -29,9 +29,9 @@ def register(sub: Any) -> None:
     t.add_argument("--objective", default="f1",
                    help="f1 (default), f<beta> (e.g. f0.5 favours precision, f2 recall), or recall@N: "
                         "the recall at no more than N false alarms per hour")
-    t.add_argument("--folds", type=int, default=5,
-                   help="cross-validation folds over whole traces (default 5, at most the number of "
-                        "traces; 0: none)")
+    t.add_argument("--folds", type=int, default=None,
+                   help="cross-validation folds over whole traces (default 5, or as many as there are "
+                        "traces when fewer; 0: none)")
     t.add_argument("--seed", type=int, default=0, help="the seed of the traces' assignment to folds")
     t.add_argument("--rounds", type=int, default=3, help="rounds of coordinate descent (default 3)")
     t.add_argument("--grid", action="append", default=[], metavar="NAME=V1,V2,...",
@@ -66,8 +66,11 @@ def _space(args: argparse.Namespace) -> tuple[Any, ...]:
             raise UsageError(f"--grid {item!r}: the values must be numbers") from None
         if name not in PERCEPTION and not name.isidentifier():
             raise UsageError(f"--grid {item!r}: {name!r} is not a setting or parameter name")
+        if name == "delta_l":
+            raise UsageError("--grid delta_l: eq. (1)'s angle is tuned as the perception setting "
+                             "delta_l_deg (which takes precedence over the spec's delta_l)")
         dims[name] = Dimension(name, nums)
-    for name in args.skip:
+    for name in dict.fromkeys(args.skip):
         if name not in dims:
             raise UsageError(f"--skip {name}: not a tuned name; tuned: {', '.join(dims)}")
         del dims[name]
@@ -81,8 +84,10 @@ def run(args: argparse.Namespace) -> int:
     from ..learning.tune import Evaluator, Objective, load_traces, total, tune
 
     objective = Objective.parse(args.objective)
-    if args.folds < 0 or args.rounds < 1:
-        raise UsageError("--folds is 0 or more, --rounds 1 or more")
+    if args.folds is not None and args.folds < 0:
+        raise UsageError(f"--folds {args.folds}: 0 (no cross-validation) or 2 or more")
+    if args.rounds < 1:
+        raise UsageError(f"--rounds {args.rounds}: at least 1")
     space = _space(args)
     output_path("-o", args.output)
     spec = spec_of(args)  # checks --spec, --preset, --settings and --param before any work
@@ -100,6 +105,8 @@ def run(args: argparse.Namespace) -> int:
     show = progress(sys.stderr.isatty() and not args.json)
     show(f"reading {len(paths)} trace(s)")
     traces = load_traces(paths, format=args.format, skip_bad_lines=args.skip_bad_lines)
+    if args.folds is None:   # the default: 5, or fewer for fewer traces (none for one)
+        args.folds = min(5, len(traces)) if len(traces) >= 2 else 0
     if not any(tr.truths for tr in traces):
         raise UsageError("no trace has ground truth: ioi tune learns from labelled traces "
                          "(truth lines, docs/trace-format.md)")
@@ -118,7 +125,7 @@ def run(args: argparse.Namespace) -> int:
     comment = (f"written by ioi tune ({objective.label}, {args.folds}-fold cross-validation) on "
                f"{len(traces)} trace(s) with spec {spec.name}")
     try:
-        write_text_atomic(args.output, rep.settings.to_text(comment=comment), inputs=paths)
+        write_text_atomic(args.output, rep.settings.to_text(comment=comment, full=True), inputs=paths)
     except (OSError, ValueError) as exc:
         raise UsageError(f"-o {args.output}: cannot write: {getattr(exc, 'strerror', None) or exc}") from None
     everything = total(ev.counts(rep.chosen), range(len(traces))).metrics()

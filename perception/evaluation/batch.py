@@ -253,7 +253,8 @@ def detect(packed: Packed, program: Any, layout: Any, tabs: Tables | None = None
     unknown = packed.given_names - {n for n, _ in layout.given}
     if unknown:
         from ..errors import FrameError
-        raise FrameError(f"the spec has no application-given input {sorted(unknown)[0]!r}", field="given")
+        raise FrameError(f"the spec has no application-given input {sorted(unknown)[0]!r} (it has "
+                         f"{sorted(n for n, _ in layout.given)})", field="given")
     k = _kernel()
     tid, tt, path = k(packed.T, packed.P_off, packed.P_tid, packed.P_pos, packed.P_face, packed.P_yaw,
                       packed.P_pitch, packed.S_off, packed.S_vec, packed.S_planar, packed.G_off, packed.G_tid,

@@ -8,7 +8,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from ..errors import SettingError
+from ..errors import FrameError, SettingError, in_source
 from ..io.sinks import EventSink
 from ..io.sources import open_source
 from ..runner import Runner, RunResult
@@ -50,7 +50,10 @@ def run_files(paths: Sequence[str | Path], makers: Sequence[Callable[..., Any]],
         first = makers[0]()
         shared = getattr(first, "hearing", None)
         dets = [first] + [make(hearing=shared) if shared is not None else make() for make in makers[1:]]
-        result = runner.run(source, dets)
+        try:
+            result = runner.run(source, dets)
+        except FrameError as exc:  # a frame the detector refuses (e.g. a given input it lacks): say where
+            raise in_source(exc, str(path)) from None
         ms = [_add(sc, result, k, source, tolerance) for k, sc in enumerate(totals)]
         if on_source is not None:
             on_source(source, ms)

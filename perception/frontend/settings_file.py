@@ -93,13 +93,15 @@ class Settings:
                                field=f"perception.{exc.field}") from None
         return cls(config, {**(base.spec_params if base is not None else {}), **params}, where)
 
-    def to_text(self, *, comment: str = "") -> str:
+    def to_text(self, *, comment: str = "", full: bool = False) -> str:
         """The settings as a settings file: every perception setting that differs from the
-        defaults, and every spec parameter (``comment``: lines put first, after '# ')."""
+        defaults (``full``: every one that is set, so that the file means the same under any
+        preset), and every spec parameter (``comment``: lines put first, after '# ')."""
         default = PerceptionConfig()
         lines = [f"# {c}" for c in comment.splitlines()] + [f"format: {FORMAT}", f"version: {VERSION}"]
         changed = [(f.name, getattr(self.perception, f.name)) for f in fields(PerceptionConfig)
-                   if getattr(self.perception, f.name) != getattr(default, f.name)]
+                   if getattr(self.perception, f.name) is not None
+                   and (full or getattr(self.perception, f.name) != getattr(default, f.name))]
         if changed:
             lines.append("perception:")
             lines += [f"  {name}: {_text(value)}" for name, value in changed]

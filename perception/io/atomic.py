@@ -21,12 +21,19 @@ def same_file(a: str | Path, b: str | Path) -> bool:
 
 def write_text_atomic(path: str | Path, text: str, *, inputs: Iterable[str | Path] = ()) -> None:
     """Write ``text`` to ``path`` through a temporary file in the same folder, renamed over it
-    once complete (an interrupted write leaves the old file, or none). Refuses, before
-    writing, a ``path`` that is one of ``inputs`` (ValueError naming it). OSError on failure."""
-    target = Path(path)
+    once complete (an interrupted write leaves the old file, or none). A symbolic link is
+    followed (the file it names is replaced, the link kept); a path that exists and is not a
+    regular file (a device such as /dev/null, a named pipe) is written to as it is, never
+    replaced. Refuses, before writing, a ``path`` that is one of ``inputs`` (ValueError
+    naming it). OSError on failure (a full disk, a missing folder)."""
+    target = Path(os.path.realpath(path))
     for src in inputs:
         if same_file(target, src):
-            raise ValueError(f"{target} is also an input: an output never overwrites an input")
+            raise ValueError(f"{path} is also an input: an output never overwrites an input")
+    if target.exists() and not target.is_file():
+        with open(target, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        return
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent or ".")
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:

@@ -24,7 +24,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
-from ..errors import SettingError
+from ..errors import FrameError, SettingError, in_source
 from ..evaluation.matching import match
 from ..frontend.config import PerceptionConfig
 from ..frontend.settings_file import Settings
@@ -207,14 +207,17 @@ class Evaluator:
         out = []
         batch = self._batch(program, s.perception)
         for k, tr in enumerate(self.traces):
-            if batch is not None:
-                packed, detect, layout, tabs = batch
-                found = detect(packed[k], program, layout, tabs)
-                self.person_frames += packed[k].person_frames
-            else:
-                result = runner.run(tr, [Detector(program, config=s.perception)])  # type: ignore[arg-type]
-                found = result.detections[0]
-                self.person_frames += result.person_frames
+            try:
+                if batch is not None:
+                    packed, detect, layout, tabs = batch
+                    found = detect(packed[k], program, layout, tabs)
+                    self.person_frames += packed[k].person_frames
+                else:
+                    result = runner.run(tr, [Detector(program, config=s.perception)])  # type: ignore[arg-type]
+                    found = result.detections[0]
+                    self.person_frames += result.person_frames
+            except FrameError as exc:
+                raise in_source(exc, tr.name) from None
             m = match(found, tr.truths, tolerance=self.tolerance)
             out.append(Counts(len(m.tp), len(m.fp), len(m.fn), tr.duration,
                               [d.t - t.start for d, t in m.tp]))
@@ -340,8 +343,9 @@ def tune(ev: Evaluator, objective: Objective, *, folds: int = 5, seed: int = 0,
     on every trace gives the settings returned. ``folds`` 0: no cross-validation."""
     n = len(ev.traces)
     if folds == 1 or folds > n:
-        raise SettingError(f"--folds {folds}: cross-validation needs 2 to {n} folds for {n} trace(s) "
-                           "(0: none)", field="--folds")
+        allowed = f"2 to {n} folds" if n >= 2 else "at least 2 traces"
+        raise SettingError(f"--folds {folds}: cross-validation over {n} trace(s) needs {allowed} "
+                           "(--folds 0: none)", field="--folds")
     report: list[dict[str, Any]] = []
     assign = fold_of(n, folds, seed) if folds else []
     base_cfg = {d.name: _base_value(ev, d.name) for d in _applicable(space, ev)}
@@ -353,7 +357,9 @@ def tune(ev: Evaluator, objective: Objective, *, folds: int = 5, seed: int = 0,
         row: dict[str, Any] = {"fold": k + 1, "traces": [ev.traces[i].name for i in test], "chosen": cfg}
         for who, c in (("tuned", cfg), ("start", base_cfg)):
             held = total(ev.counts(c), test)
-            row[who] = {"objective": objective(held), **held.metrics()}
+            # a fold with no truth and no detection has nothing to score (left out of the means)
+            scored = held.tp + held.fp + held.fn > 0
+            row[who] = {"objective": objective(held) if scored else None, **held.metrics()}
         report.append(row)
     cfg, best = search(ev, [list(range(n))], objective, space=space, rounds=rounds,
                        progress=_prefixed(progress, "all traces: "))
