@@ -366,3 +366,12 @@ def test_the_front_ends_inline_face_cue_equals_the_extractor(faces, yaw_max, pit
     face = FrontalFace(cfg)
     assert {pid: bool(bits & layout.bits["f"]) for pid, bits in got.items()} == \
         {p.id: face(p) for p in persons}
+
+
+def test_f_measure_of_a_detector_that_found_nothing_is_zero() -> None:
+    from ioi_fsm.perception.evaluation.matching import Scores
+    assert Scores(tp=0, fp=0, fn=3).f1 == 0.0          # no detection at all: precision n/a, F 0
+    assert Scores(tp=0, fp=2, fn=3).f1 == 0.0
+    assert Scores(tp=0, fp=0, fn=0).f1 is None         # nothing to count
+    assert Scores(tp=0, fp=2, fn=0).f1 is None         # no truth: recall n/a
+    assert Scores(tp=3, fp=1, fn=1).f1 == pytest.approx(0.75)

@@ -147,9 +147,11 @@ class Scores:
 
     @property
     def f1(self) -> float | None:
+        """2 TP / (2 TP + FP + FN): 0 for a detector that found none of the truths (even with
+        no detection at all, when precision is undefined); None only with nothing to count."""
         p, r = self.precision, self.recall
-        if p is None or r is None:
-            return None
+        if p is None or r is None:   # no detection (p) or no truth (r)
+            return 0.0 if self.fn and not self.tp else None
         return 2 * p * r / (p + r) if p + r else 0.0
 
     def to_json(self) -> dict[str, Any]:
