@@ -233,7 +233,7 @@ def supports(layout: Any) -> bool:
     for name, x in layout.extractors.items():
         if kinds.get(type(x)) != name:
             return False
-    return layout.presence == "h" and set(layout.extractors) >= {"h"}
+    return bool(layout.presence == "h")
 
 
 def detect(packed: Packed, program: Any, layout: Any, tabs: Tables | None = None) -> list[Detection]:

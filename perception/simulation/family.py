@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 import random
 from collections.abc import Iterator
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, replace
 from typing import Any
 
 from ..errors import SettingError
@@ -82,16 +82,9 @@ class Noise:
 
     def scaled(self, k: float) -> Noise:
         """Every noise figure times ``k`` (probabilities capped at 0.95, jitter at 0.45)."""
-        if not (math.isfinite(k) and k >= 0):
-            raise SettingError(f"a noise scale must be a finite number >= 0, got {k}")
-        out: dict[str, Any] = {}
-        for f in fields(self):
-            if f.name == "spread":
-                continue
-            v = getattr(self, f.name) * k
-            cap = 0.95 if f.name.endswith("_prob") else 0.45 if f.name == "jitter" else math.inf
-            out[f.name] = min(v, cap)
-        return replace(self, **out)
+        from .simulator import scale_noise
+        out: Noise = scale_noise(self, k, keep=("spread",), caps={"jitter": 0.45})
+        return out
 
 
 NOISE = {"none": Noise().scaled(0.0), "low": Noise().scaled(0.5), "mid": Noise(),
@@ -156,7 +149,6 @@ class Episode:
     ends_true: list[tuple[str, float]]           # (person, t): the application gives e
     scenes: list[tuple[str, float, float, str]]
     truths: list[Truth] | None = None
-    extra: dict[str, Any] = field(default_factory=dict)
 
     @property
     def duration(self) -> float:

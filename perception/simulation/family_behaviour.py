@@ -201,12 +201,9 @@ class Script:
                 self.add(speaker, t + utt, t + utt + gap, "person", listener)
                 speaker, listener = listener, speaker
             else:
-                self.add(speaker, t + utt, t + utt + gap, *self._look_away())
+                self.add(speaker, t + utt, t + utt + gap, "away", self._away())
             t += utt + gap
         return t
-
-    def _look_away(self) -> tuple[str, tuple[float, float]]:
-        return "away", self._away()
 
     def passer_by(self, who: str, t0: float) -> float:
         """``who`` gets up, leaves the camera's view, crosses it in front of the robot (facing

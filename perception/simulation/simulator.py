@@ -48,7 +48,7 @@ from ..frame import Person, Sound, Truth
 from ..io.trace import TraceWriter
 
 __all__ = ["SensorModel", "NOISE_LEVELS", "SCENE_TYPES", "Session", "SessionSource", "make_session",
-           "make_suite", "write_suite", "PLACES", "RADIO"]
+           "make_suite", "write_suite", "PLACES", "RADIO", "scale_noise"]
 
 SCENE_TYPES = ("speak", "look", "glance", "radio", "conversation", "walk")
 FOV_DEG = 37.5
@@ -85,15 +85,23 @@ class SensorModel:
 
     def scaled(self, k: float) -> SensorModel:
         """Every noise parameter (all but the frame rate) times ``k``; probabilities capped at 0.95."""
-        if not (math.isfinite(k) and k >= 0):
-            raise SettingError(f"a noise level must be a finite number >= 0, got {k}")
-        changes: dict[str, float] = {}
-        for f in fields(self):
-            if f.name == "rate_hz":
-                continue
-            v = getattr(self, f.name) * k
-            changes[f.name] = min(v, 0.95) if f.name.endswith("_prob") else v
-        return replace(self, **changes)
+        out: SensorModel = scale_noise(self, k, keep=("rate_hz",))
+        return out
+
+
+def scale_noise(model: Any, k: float, *, keep: tuple[str, ...], caps: dict[str, float] | None = None) -> Any:
+    """A copy of the dataclass ``model`` with every field but ``keep`` times ``k``: fields named
+    ``*_prob`` capped at 0.95, and those in ``caps`` at their cap (the noise models' scaling)."""
+    if not (math.isfinite(k) and k >= 0):
+        raise SettingError(f"a noise level must be a finite number >= 0, got {k}")
+    changes: dict[str, Any] = {}
+    for f in fields(model):
+        if f.name in keep:
+            continue
+        v = getattr(model, f.name) * k
+        cap = 0.95 if f.name.endswith("_prob") else (caps or {}).get(f.name, math.inf)
+        changes[f.name] = min(v, cap)
+    return replace(model, **changes)
 
 
 NOISE_LEVELS = {"none": SensorModel().scaled(0.0), "paper": SensorModel(),
