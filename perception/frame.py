@@ -23,7 +23,7 @@ try:
 except ImportError as exc:  # pragma: no cover - depends on the environment
     raise ImportError("ioi_fsm.perception needs msgspec: pip install 'ioi-fsm[perception]'") from exc
 
-__all__ = ["Person", "Sound", "Truth", "Frame", "AnyFrame", "Detection", "check_frame", "frame_given",
+__all__ = ["Person", "Sound", "Truth", "CueTruth", "Frame", "AnyFrame", "Detection", "check_frame", "frame_given",
            "elapsed", "TRUTH_KINDS"]
 
 TRUTH_KINDS = ("speak_and_look", "look")
@@ -60,11 +60,19 @@ class _TruthRecord(msgspec.Struct, gc=False):
     kind: Literal["speak_and_look", "look"]
 
 
+class _CueRecord(msgspec.Struct, gc=False):
+    person: Id
+    input: Id
+    start: Fin
+    end: Fin
+
+
 class Line(msgspec.Struct, gc=False):
     t: Fin | None = None
     persons: list[Person] | None = None
     sounds: list[Sound] | None = None
     truth: _TruthRecord | None = None
+    cue: _CueRecord | None = None
     given: dict[Id, list[Id]] | None = None   # the application's inputs: name -> person ids
 
 
@@ -111,6 +119,22 @@ class Truth:
     def to_json(self) -> dict[str, Any]:
         return {"truth": {"person": self.person, "start": self.start, "end": self.end,
                           "kind": self.kind}}
+
+
+@dataclass(frozen=True)
+class CueTruth:
+    """A cue's true state: the spec input ``input`` (``s``, ``f``, ``h``) truly holds for
+    ``person`` from ``start`` to ``end`` (inclusive), whatever its detector reported. A trace
+    with cue truths for an input labels it for every person: outside the intervals it is
+    false. ``ioi fit`` counts the detectors' errors against them."""
+    person: str
+    input: str
+    start: float
+    end: float
+    line: int | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        return {"cue": {"person": self.person, "input": self.input, "start": self.start, "end": self.end}}
 
 
 def check_rest(line: Line, previous_t: float) -> None:

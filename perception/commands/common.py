@@ -81,6 +81,14 @@ def output_path(option: str, path: str, *, folder: bool = False) -> None:
         raise UsageError(f"{option} {path}: the folder {p.parent} does not exist")
 
 
+def refuse_inputs(option: str, output: str, inputs: Sequence[Any]) -> None:
+    """Refuse, before any work, an output that is one of the inputs."""
+    from ..io.atomic import same_file
+    for p in inputs:
+        if same_file(p, output):
+            raise UsageError(f"{option} {output}: is one of the inputs; an output never overwrites an input")
+
+
 def seed_list(text: str) -> list[int]:
     """An argparse type: seeds as ``A-B`` (inclusive) or ``A,B,C``; at least one, no repeats."""
     try:

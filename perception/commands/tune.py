@@ -11,7 +11,7 @@ from typing import Any
 
 from ioi_fsm.cli import UsageError
 
-from .common import evaluation_options, output_path, progress, settings, source_paths, spec_of
+from .common import evaluation_options, output_path, progress, refuse_inputs, settings, source_paths, spec_of
 
 __all__ = ["register"]
 
@@ -80,7 +80,7 @@ def _space(args: argparse.Namespace) -> tuple[Any, ...]:
 def run(args: argparse.Namespace) -> int:
     from ioi_fsm.cli import resolve_spec
 
-    from ..io.atomic import same_file, write_text_atomic
+    from ..io.atomic import write_text_atomic
     from ..learning.tune import Evaluator, Objective, load_traces, total, tune
 
     objective = Objective.parse(args.objective)
@@ -93,9 +93,7 @@ def run(args: argparse.Namespace) -> int:
     spec = spec_of(args)  # checks --spec, --preset, --settings and --param before any work
     cfg = settings(args.set, args)
     paths = source_paths(args.traces, args.format)
-    for p in paths:
-        if same_file(p, args.output):
-            raise UsageError(f"-o {args.output}: is one of the traces; an output never overwrites an input")
+    refuse_inputs("-o", args.output, paths)
     declared = {q.name for q in spec.parameters}
     for item in args.grid:
         name = item.partition("=")[0].strip()

@@ -15,8 +15,12 @@ where p = P(x = 1 | z_1..t), and dt is the elapsed time rounded to whole nanosec
 (``elapsed``: frames at a steady rate share one exp() and reach one fixed point; see
 ``CueFilter.advance``). A frame without an observation of the cue is a predict-only step.
 A decision layer turns beliefs back into the inputs of the unchanged machine with
-hysteresis: on when p >= ``on``, off when p <= ``off``; so the formal guarantees of the
-core hold downstream of the filter.
+hysteresis: on when p >= ``on``, off when p <= ``off``, and then, per cue, a hold: the
+decision switches on once the belief's verdict has been on for ``hold[cue][0]`` seconds and
+off once it has been off for ``hold[cue][1]`` (zero: at once). The filter makes such times
+robust: a missed detection lowers the belief without resetting what it has accumulated, as
+it resets a debouncer on the raw detections. The machine downstream is unchanged, so the
+formal guarantees of the core hold.
 """
 
 from __future__ import annotations
@@ -161,25 +165,38 @@ class BayesFiltered:
                               f"(the spec's cues are {list(layout.decided)}): fit them with 'ioi fit "
                               f"--spec SPEC' or add them to the parameters file", field="cues")
         models = tuple((layout.bits[n], params.cues[n]) for n in layout.decided)
+        hold = getattr(params, "hold", {}) or {}
+        unknown = sorted(n for n in hold if n not in layout.decided)
+        if unknown:
+            raise ParamsError(f"the filter parameters ({params.source}) hold a cue the spec does not decide: "
+                              f"no cue named {unknown[0]!r} (the spec's cues are {list(layout.decided)})",
+                              field="hold")
+        holds = tuple((layout.bits[n], *hold[n]) for n in layout.decided if n in hold and any(hold[n]))
         on, off, unobserved, presence = params.on, params.off, layout.unobserved_absent, layout.presence_bit
-        return lambda _pid: _FilteredTrack(models, on, off, unobserved, presence)
+        return lambda _pid: _FilteredTrack(models, on, off, unobserved, presence, holds)
 
 
 class _FilteredTrack(Track):
     """The filters of one track (presence first), and what its last step gave: the observation
-    (``key``), the elapsed time, the decided bits, and whether every filter sits at a fixed
-    point (``steady``: the same observation after the same dt changes nothing)."""
+    (``key``), the elapsed time, the beliefs' verdicts (``verdict``), the decided bits, and
+    whether every filter sits at a fixed point (``steady``: the same observation after the
+    same dt changes nothing); with holds, the held bits (``held``) and, for each cue whose
+    verdict differs from them, since when (``since``)."""
 
-    __slots__ = TRACK_SLOTS + ("filters", "unobserved", "presence", "steady", "key", "dt", "bits", "settled")
+    __slots__ = TRACK_SLOTS + ("filters", "unobserved", "presence", "steady", "key", "dt", "bits", "settled",
+                               "holds", "verdict", "held", "pending", "since")
 
     def __init__(self, models: tuple[tuple[int, CueModel], ...], on: float, off: float, unobserved: int,
-                 presence: int) -> None:
+                 presence: int, holds: tuple[tuple[int, float, float], ...] = ()) -> None:
         super().__init__()
         self.filters = tuple((bit, CueFilter(m, on=on, off=off)) for bit, m in models)
         self.unobserved, self.presence = unobserved, presence
-        self.steady, self.key, self.bits = False, -1, 0
+        self.steady, self.key, self.bits, self.verdict = False, -1, 0, 0
         self.dt: float | None = None
-        self.settled = False  # = steady: at rest, the front end may skip the same step (exact)
+        self.settled = False  # steady, nothing held pending: the front end may skip the same step (exact)
+        self.holds = holds
+        self.held = self.pending = 0
+        self.since: list[float | None] = [None] * len(holds)
 
     def decide(self, dt: float | None, obs: int, t: float, seen: bool) -> int:
         if self.repeats:
@@ -187,18 +204,46 @@ class _FilteredTrack(Track):
         if self.steady and obs == self.key and dt == self.dt:  # a fixed point: the evidence only
             for _bit, f in self.filters:
                 f.log_evidence += f._flog
-            return self.bits
-        skip = 0 if seen else self.unobserved
-        out = 0
-        steady = True
-        for bit, f in self.filters:
-            if f.advance(dt, None if bit & skip else bool(obs & bit)):
-                out |= bit
-            steady = steady and f._fixed
-        self.steady = self.settled = steady
-        self.key, self.dt = obs, dt
+            if not self.pending:
+                return self.bits
+            out = self.verdict
+        else:
+            skip = 0 if seen else self.unobserved
+            out = 0
+            steady = True
+            for bit, f in self.filters:
+                if f.advance(dt, None if bit & skip else bool(obs & bit)):
+                    out |= bit
+                steady = steady and f._fixed
+            self.steady = steady
+            self.key, self.dt, self.verdict = obs, dt, out
+        if self.holds:
+            out = self._hold(out, t)
+        self.settled = self.steady and not self.pending
         self.bits = out if out & self.presence else 0
         return self.bits
+
+    def _hold(self, verdict: int, t: float) -> int:
+        """The held bits: a cue with a hold follows its verdict once the verdict has differed
+        from the held value for the hold's on (or off) seconds (``debounce.debounce`` on bits)."""
+        held, pending, since = self.held, self.pending, self.since
+        for i, (bit, on, off) in enumerate(self.holds):
+            r = verdict & bit
+            if (held & bit) == r:
+                since[i] = None
+                pending &= ~bit
+                continue
+            s0 = since[i]
+            if s0 is None:
+                s0 = since[i] = t
+                pending |= bit
+            if t - s0 >= (on if r else off):
+                held ^= bit
+                since[i] = None
+                pending &= ~bit
+        self.held, self.pending = held, pending
+        mask = sum(b for b, _on, _off in self.holds)
+        return (verdict & ~mask) | held
 
     def flush(self) -> None:
         """The evidence of the steps skipped at the fixed point, added one step at a time (the
@@ -211,7 +256,7 @@ class _FilteredTrack(Track):
 
     def present(self, t: float) -> bool:
         h = self.filters[0][1]
-        return h.out or h.p >= FORGET_BELOW
+        return h.out or h.p >= FORGET_BELOW or bool(self.held & self.presence)
 
     @property
     def beliefs(self) -> dict[int, float]:

@@ -27,21 +27,34 @@ class FilterParams:
     joint_off: float = 0.3   # ... re-armed once it falls to joint_off
     source: str = "defaults"
     notes: dict[str, Any] = field(default_factory=dict)
+    hold: dict[str, tuple[float, float]] = field(default_factory=dict)  # cue -> (on, off) s after the belief
+
+    def __post_init__(self) -> None:
+        for cue, pair in self.hold.items():
+            if not (isinstance(pair, tuple) and len(pair) == 2 and all(
+                    isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and v >= 0
+                    for v in pair)):
+                raise ParamsError(f"hold.{cue}: (on, off) seconds, finite and >= 0, expected, got {pair!r}",
+                                  field="hold")
 
     def to_dict(self) -> dict[str, Any]:
         return {"format": "ioi-filter-params", "version": 1, "source": self.source,
                 "thresholds": {"on": self.on, "off": self.off, "joint_on": self.joint_on,
                                "joint_off": self.joint_off},
                 "cues": {k: asdict(v) for k, v in self.cues.items()},
+                "hold": {k: {"on": v[0], "off": v[1]} for k, v in self.hold.items()},
                 "joint": {"states": list(STATES),
                           "rates_per_s": [list(r) for r in self.joint.rates],
                           "emit": {k: list(v) for k, v in self.joint.emit.items()}},
                 "notes": self.notes}
 
     def save(self, path: str | Path) -> None:
+        """Write the file atomically (whole or not at all)."""
         import yaml
+
+        from ..io.atomic import write_text_atomic
         try:
-            Path(path).write_text(yaml.safe_dump(self.to_dict(), sort_keys=False), encoding="utf-8")
+            write_text_atomic(path, yaml.safe_dump(self.to_dict(), sort_keys=False))
         except OSError as exc:
             raise ParamsError(f"cannot write: {exc.strerror or exc}", source=str(path)) from None
 
@@ -100,8 +113,18 @@ class FilterParams:
         for lo, hi, what in ((off, on, "off < on"), (joint_off, joint_on, "joint_off < joint_on")):
             if not 0 < lo < hi < 1:
                 raise ParamsError(f"must be 0 < {what} < 1, got {lo} and {hi}", field="thresholds")
+        hold = {}
+        for cue, v in dict(data.get("hold") or {}).items():
+            if not isinstance(v, Mapping):
+                raise ParamsError(f"hold.{cue}: a mapping with 'on' and 'off' seconds expected, got {v!r}",
+                                  field="hold")
+            v = dict(v)
+            for word, value in ((True, "on"), (False, "off")):   # YAML 1.1's on/off keys
+                if word in v:
+                    v.setdefault(value, v.pop(word))
+            hold[str(cue)] = (float(v.get("on", 0.0)), float(v.get("off", 0.0)))
         return cls(cues, JointModel(rates, emit), on, off, joint_on, joint_off,  # type: ignore[arg-type]
-                   str(data.get("source", "")), dict(data.get("notes", {})))
+                   str(data.get("source", "")), dict(data.get("notes", {})), hold)
 
 
 # The per-cue models were set from the simulator's sensor model at its 'paper' noise level

@@ -43,6 +43,8 @@ def merge_sounds(vision: str | Path, sounds: str | Path, out: str | Path) -> tup
             with_sounds += bool(block)
         for tr in vis.truths:  # complete once the vision trace has been read
             w.truth(tr)
+        for cue in vis.cue_truths:
+            w.cue_truth(cue)
     return n, with_sounds
 
 

@@ -9,7 +9,8 @@ Format (a public interface; docs/trace-format.md has the full text):
   ``{"azimuth_deg": deg}`` with optional ``"elevation_deg"``, ``"power"``, or
   ``{"direction": [x, y, z]}``; missing ``persons``/``sounds`` mean nobody / silence;
 * ground-truth lines anywhere: ``{"truth": {"person": id, "start": s, "end": s,
-  "kind": "speak_and_look" | "look"}}``;
+  "kind": "speak_and_look" | "look"}}``, and cue-truth lines: ``{"cue": {"person": id,
+  "input": name, "start": s, "end": s}}`` (the spec input truly holds then);
 * unknown keys are ignored; blank lines are skipped.
 
 Coordinates: metres, robot frame, robot at the origin, x forward, y left, z up (REP-103).
@@ -31,7 +32,7 @@ from typing import IO, Any
 import msgspec
 
 from ..errors import FrameError, TraceError
-from ..frame import TRUTH_KINDS, AnyFrame, Line, Person, Sound, Truth, check_frame, check_rest
+from ..frame import TRUTH_KINDS, AnyFrame, CueTruth, Line, Person, Sound, Truth, check_frame, check_rest
 
 __all__ = ["TraceReader", "TraceWriter", "LineWriter", "FORMAT", "VERSION", "HEADER_TEXT"]
 
@@ -60,6 +61,7 @@ class TraceReader:
     skip_bad_lines: bool = False
     meta: dict[str, Any] = field(default_factory=dict)
     truths: list[Truth] = field(default_factory=list)
+    cue_truths: list[CueTruth] = field(default_factory=list)
     skipped: list[tuple[int, str]] = field(default_factory=list)   # (line, problem)
     frames_read: int = 0
     first_t: float | None = None
@@ -124,13 +126,18 @@ class TraceReader:
                                  source=source, line=1)
 
     def _truth(self, line: Line, n: int) -> None:
-        tr = line.truth
-        if tr is None:
+        tr, cue = line.truth, line.cue
+        if tr is None and cue is None:
             self._bad(n, "missing 't' (a frame needs its time in seconds)")
-        elif tr.end < tr.start:
+        elif tr is not None and tr.end < tr.start:
             self._bad(n, f"truth: 'end' ({tr.end}) is before 'start' ({tr.start})")
+        elif cue is not None and cue.end < cue.start:
+            self._bad(n, f"cue: 'end' ({cue.end}) is before 'start' ({cue.start})")
         else:
-            self.truths.append(Truth(tr.person, tr.start, tr.end, tr.kind, n))
+            if tr is not None:
+                self.truths.append(Truth(tr.person, tr.start, tr.end, tr.kind, n))
+            if cue is not None:
+                self.cue_truths.append(CueTruth(cue.person, cue.input, cue.start, cue.end, n))
 
     def _header(self, raw: bytes, n: int) -> None:
         source = str(self.path)
@@ -224,6 +231,17 @@ class TraceWriter(LineWriter):
             raise FrameError(f"truth of {truth.person!r}: kind must be one of {list(TRUTH_KINDS)} and "
                              f"person a non-empty id, got kind {truth.kind!r}", field="truth")
         self._line(truth.to_json())
+
+    def cue_truth(self, cue: CueTruth) -> None:
+        """A cue-truth line (refused, with nothing written, if it could not be read back)."""
+        if not (isinstance(cue.start, int | float) and isinstance(cue.end, int | float)
+                and math.isfinite(cue.start) and math.isfinite(cue.end) and cue.start <= cue.end):
+            raise FrameError(f"cue truth of {cue.person!r}: start and end must be finite with start <= end, "
+                             f"got {cue.start!r} and {cue.end!r}", field="cue")
+        if not (isinstance(cue.person, str) and cue.person and isinstance(cue.input, str) and cue.input):
+            raise FrameError(f"cue truth: person and input must be non-empty names, got {cue.person!r} and "
+                             f"{cue.input!r}", field="cue")
+        self._line(cue.to_json())
 
 
 

@@ -1,6 +1,9 @@
 """Learning the probabilistic detectors' parameters from traces (``ioi fit``).
 
-* Per-cue models (s, f, h) from the raw detections, unlabelled: Baum-Welch (EM) on each
+* Per-cue models (s, f, h) from traces with cue truths (``frame.CueTruth``: when each cue
+  truly held), by counting: the detector's hit and false-alarm rates against the true
+  state, and the true state's dwell times (:func:`count_cue`).
+* Per-cue models from the raw detections alone, for a cue without cue truths: Baum-Welch (EM) on each
   track's raw cue sequence, a two-state HMM with Bernoulli emissions at the traces'
   frame period, from several starts (EM finds local optima; the best log-likelihood
   wins), then converted to dwell times (dwell = frame period / P(leave)). The state
@@ -10,16 +13,18 @@
   outside one) or idle; rates are transitions per second spent in a state, emissions
   the share of frames with each cue on in each state (with add-one smoothing).
 
-Both use the detector's own association (eq. 1) and face decision, so what is learned is
-what the detector will see.
+* With ground truth, the filtered detector's decision (thresholds, holds) and the joint
+  detector's threshold are chosen on the same traces (``learning.calibrate``).
+
+All use the detector's own association (eq. 1) and face decision, for the user's spec, so
+what is learned is what the detector will see.
 """
 
 from __future__ import annotations
 
-import functools
 import math
 import random
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -30,21 +35,22 @@ from ..decisions.bayes_filter import CueModel
 from ..detectors.intent_model import JointModel
 from ..detectors.params import DEFAULT_PARAMS, FilterParams
 from ..errors import SettingError
-from ..frame import Truth
+from ..frame import CueTruth, Truth
 from ..frontend.config import PerceptionConfig
 from ..frontend.cues import cue_layout
 from ..frontend.front_end import FrontEnd
 from ..frontend.tracks import TRACK_SLOTS, Track
-from ..io.sources import open_source
 
-__all__ = ["raw_cues", "baum_welch", "fit_cue", "count_joint", "fit_params", "RawTrack"]
+__all__ = ["raw_cues", "baum_welch", "fit_cue", "count_cue", "count_joint", "fit_params", "fit_traces", "RawTrack"]
 
 
 @dataclass
 class RawTrack:
-    """One track's raw cues per frame (0/1 per cue name, the spec's inputs) and frame times."""
+    """One track's raw cues per frame (0/1 per cue name, the spec's inputs), frame times, and
+    whether the track was in view in each frame."""
     times: list[float]
     cues: dict[str, list[int]]
+    seen: list[bool]
 
 
 # A raw track is kept while frames keep coming: recorded (h = 0 while out of view) until a
@@ -54,16 +60,18 @@ RAW_GAP_S = 5.0
 
 class _Recorder(Track):
     """The decision layer of ``raw_cues``: it decides nothing, it records the raw cues."""
-    __slots__ = TRACK_SLOTS + ("times", "seqs", "last")
+    __slots__ = TRACK_SLOTS + ("times", "seqs", "last", "seen")
 
     def __init__(self, bits: Sequence[tuple[list[int], int]]) -> None:
         super().__init__()
         self.times: list[float] = []
+        self.seen: list[bool] = []
         self.seqs = bits
         self.last = -math.inf
 
     def decide(self, dt: float | None, obs: int, t: float, seen: bool) -> int:
         self.times.append(t)
+        self.seen.append(seen)
         self.last = t
         for seq, bit in self.seqs:
             seq.append(1 if obs & bit else 0)
@@ -86,7 +94,7 @@ def raw_cues(frames: Iterable[tuple[Any, ...]], *,
     def new(pid: str) -> _Recorder:
         cues: dict[str, list[int]] = {n: [] for n in names}
         tr = _Recorder([(cues[n], layout.bits[n]) for n in names])
-        out[pid] = RawTrack(tr.times, cues)
+        out[pid] = RawTrack(tr.times, cues, tr.seen)
         return tr
 
     front = FrontEnd(layout, new)
@@ -192,6 +200,50 @@ def fit_cue(seqs: Sequence[Sequence[int]], frame_dt: float, **kw: int) -> tuple[
                     hit=e[on], false_alarm=e[off]), ll
 
 
+def count_cue(tracks: dict[str, RawTrack], truths: Sequence[CueTruth], name: str, *,
+              unobserved: bool = False) -> tuple[CueModel, dict[str, float]]:
+    """A CueModel by counting the detections against the cue's true state (``truths``, the
+    intervals where input ``name`` holds; false elsewhere), over every track's frames (for an
+    ``unobserved`` cue, those in view):
+
+        hit         = (#(z=1, x=1) + 1) / (#(x=1) + 2)        P(z = 1 | x = 1), add-one smoothed
+        false_alarm = (#(z=1, x=0) + 1) / (#(x=0) + 2)        P(z = 1 | x = 0)
+        dwell_on    = (time with x = 1) / (#(1 -> 0) + 1)     seconds, and dwell_off likewise
+
+    Times in a state are the steps between consecutive frames of a track that begin in it.
+    Returns the model and the counts (for the notes)."""
+    iv: dict[str, list[tuple[float, float]]] = {}
+    for c in truths:
+        if c.input == name:
+            iv.setdefault(c.person, []).append((c.start, c.end))
+    n = [[0, 0], [0, 0]]           # n[x][z]
+    time_in = [0.0, 0.0]
+    leave = [0, 0]
+    for pid, tr in tracks.items():
+        spans = sorted(iv.get(pid, []))
+        z = tr.cues[name]
+        k = 0
+        prev_x, prev_t = -1, 0.0
+        for i, t in enumerate(tr.times):
+            while k < len(spans) and spans[k][1] < t:
+                k += 1
+            x = 1 if k < len(spans) and spans[k][0] <= t else 0
+            if prev_x >= 0:
+                time_in[prev_x] += t - prev_t
+                if x != prev_x:
+                    leave[prev_x] += 1
+            prev_x, prev_t = x, t
+            if not unobserved or tr.seen[i]:
+                n[x][z[i]] += 1
+    hit = (n[1][1] + 1) / (n[1][0] + n[1][1] + 2)
+    false_alarm = (n[0][1] + 1) / (n[0][0] + n[0][1] + 2)
+    dwell_on = max(time_in[1], 1e-3) / (leave[1] + 1)
+    dwell_off = max(time_in[0], 1e-3) / (leave[0] + 1)
+    counts = {"frames_true": n[1][0] + n[1][1], "frames_false": n[0][0] + n[0][1],
+              "changes": leave[0] + leave[1]}
+    return CueModel(dwell_on=dwell_on, dwell_off=dwell_off, hit=hit, false_alarm=false_alarm), counts
+
+
 def count_joint(tracks: dict[str, RawTrack], truths: Sequence[Truth], *, attending: str = "f") -> JointModel:
     """The intent model by counting labelled frames (add-one smoothed): initiating inside a
     ground-truth interval, attending where the cue ``attending`` (the frontal face) is on
@@ -224,37 +276,56 @@ def count_joint(tracks: dict[str, RawTrack], truths: Sequence[Truth], *, attendi
     return JointModel(rates, emit)  # type: ignore[arg-type]
 
 
-def _kind(spec: Any, config: PerceptionConfig | None, name: str) -> str:
-    """The kind of the extractor of cue ``name`` (frontend.cues)."""
-    program = Program(spec if spec is not None else builtin_spec("ioi"))
-    return str(cue_layout(program.spec, program.input_names, config).extractors[name].kind)
-
-
 def fit_params(paths: Sequence[str | Path], *, config: PerceptionConfig | None = None,
                max_frames: int = 60_000, starts: int = 4, seed: int = 0, spec: Any = None,
-               format: str | None = None) -> FilterParams:
-    """Per-cue models by EM (unlabelled) and the joint model by counting (needs ground truth)."""
+               format: str | None = None, calibrate: bool = True, objective: str = "f1",
+               progress: Callable[[str], None] | None = None) -> FilterParams:
+    """The probabilistic detectors' parameters from the frame sources ``paths`` (read whole):
+    :func:`fit_traces`."""
+    from .tune import load_traces
     if starts < 1 or max_frames < 1:
         raise SettingError(f"fit: starts and max_frames must be >= 1, got {starts} and {max_frames}")
+    program = Program(spec if spec is not None else builtin_spec("ioi"))
+    return fit_traces(load_traces(paths, format=format), program=program, config=config,
+                      max_frames=max_frames, starts=starts, seed=seed, calibrate=calibrate,
+                      objective=objective, progress=progress)
+
+
+def fit_traces(loaded: Sequence[Any], *, program: Any, config: PerceptionConfig | None = None,
+               max_frames: int = 60_000, starts: int = 4, seed: int = 0, calibrate: bool = True,
+               objective: str = "f1", progress: Callable[[str], None] | None = None) -> FilterParams:
+    """The parameters from labelled traces in memory (``tune.Trace``), for ``program``'s spec:
+    each cue's model by counting against the traces' cue truths where they have them, by EM
+    where not; the joint model by counting against the ground truth; with ground truth and
+    ``calibrate``, the filtered decision (thresholds, holds) and the joint threshold chosen
+    on the traces."""
+    layout = cue_layout(program.spec, program.input_names, config)
     tracks: dict[str, RawTrack] = {}
     truths: list[Truth] = []
+    cue_truths: list[CueTruth] = []
     gaps: list[float] = []
-    for i, path in enumerate(paths):
-        reader = open_source(path, format=format)
-        for pid, tr in raw_cues(reader, config=config, spec=spec).items():
+    for i, trace in enumerate(loaded):
+        for pid, tr in raw_cues(trace, config=config, spec=program.spec).items():
             tracks[f"{i}:{pid}"] = tr
             gaps += [b - a for a, b in zip(tr.times[:50], tr.times[1:51])]
-        truths += [Truth(f"{i}:{t.person}", t.start, t.end, t.kind) for t in reader.truths]
+        truths += [Truth(f"{i}:{t.person}", t.start, t.end, t.kind) for t in trace.truths]
+        cue_truths += [replace(c, person=f"{i}:{c.person}") for c in trace.cue_truths]
     if not tracks:
         raise SettingError("no tracks in the traces given")
     frame_dt = sorted(gaps)[len(gaps) // 2] if gaps else 0.1
     if not frame_dt > 0:
         raise SettingError("the traces' frames come with no time between them (the median step is "
                            f"{frame_dt} s): the cue models' dwell times cannot be fitted", field="traces")
-    cue_names = list(next(iter(tracks.values())).cues)
+    labelled = {c.input for c in cue_truths}
     cues = {}
-    notes: dict[str, object] = {"frame_dt_s": frame_dt, "traces": len(paths), "tracks": len(tracks)}
-    for cue in cue_names:
+    notes: dict[str, object] = {"frame_dt_s": frame_dt, "traces": len(loaded), "tracks": len(tracks)}
+    for cue in layout.decided:
+        if cue in labelled:
+            cues[cue], counted = count_cue(tracks, cue_truths, cue,
+                                           unobserved=bool(layout.bits[cue] & layout.unobserved_absent))
+            notes[f"{cue}_fitted"] = "counted against the cue truths"
+            notes.update({f"{cue}_{k}": v for k, v in counted.items()})
+            continue
         seqs, n = [], 0
         for tr in tracks.values():
             if n >= max_frames:
@@ -262,36 +333,21 @@ def fit_params(paths: Sequence[str | Path], *, config: PerceptionConfig | None =
             seq = tr.cues[cue][: max_frames - n]
             seqs.append(seq)
             n += len(seq)
-        model, ll = fit_cue(seqs, frame_dt, starts=starts, seed=seed)
-        cues[cue] = model
+        cues[cue], ll = fit_cue(seqs, frame_dt, starts=starts, seed=seed)
+        notes[f"{cue}_fitted"] = "EM (no cue truths in the traces)"
         notes[f"{cue}_log_likelihood"] = round(ll, 3)
         notes[f"{cue}_frames"] = n
-    attending = next((n for n in cue_names if _kind(spec, config, n) == "person"), cue_names[0])
+    attending = next((n for n in layout.decided if layout.extractors[n].kind == "person"), layout.decided[0])
     joint = count_joint(tracks, truths, attending=attending) if truths else DEFAULT_PARAMS.joint
     notes["joint"] = "counted from ground truth" if truths else "defaults (no ground truth in the traces)"
+    hold = {k: v for k, v in DEFAULT_PARAMS.hold.items() if k in cues}
     params = FilterParams(cues, joint, DEFAULT_PARAMS.on, DEFAULT_PARAMS.off,
-                          source=f"ioi fit on {len(paths)} trace(s)", notes=notes)
-    if truths:
-        on, f1 = calibrate_joint(params, paths, config=config, spec=spec)
-        params = replace(params, joint_on=on, joint_off=min(0.3, round(on - 0.2, 4)))
-        notes["joint_threshold_f1_on_these_traces"] = round(f1, 4)
+                          source=f"ioi fit on {len(loaded)} trace(s)", notes=notes, hold=hold)
+    if truths and calibrate:
+        from .calibrate import calibrate_filter, calibrate_joint
+        params = calibrate_filter(params, loaded, program, config=config, objective=objective,
+                                  progress=progress)
+        params = calibrate_joint(params, loaded, program, config=config)
+    elif not truths:
+        notes["decision"] = "built-in thresholds and holds (no ground truth in the traces to calibrate them)"
     return params
-
-
-JOINT_GRID = (0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.97, 0.98)
-
-
-def calibrate_joint(params: FilterParams, paths: Sequence[str | Path], *,
-                    config: PerceptionConfig | None = None, spec: Any = None) -> tuple[float, float]:
-    """The joint detector's threshold (from JOINT_GRID) with the best F-measure on labelled traces."""
-    from ..detectors.joint import JointDetector
-    from ..evaluation.evaluate import evaluate_files
-
-    spec = spec if spec is not None else builtin_spec("ioi")
-    best = (JOINT_GRID[0], -1.0)
-    for on in JOINT_GRID:
-        p = replace(params, joint_on=on, joint_off=min(0.3, round(on - 0.2, 4)))
-        f1 = evaluate_files(paths, functools.partial(JointDetector, spec, params=p, config=config)).f1 or 0.0
-        if f1 > best[1]:
-            best = (on, f1)
-    return best

@@ -140,6 +140,7 @@ class Trace:
     truths: list[Any]
     duration: float
     skipped: list[tuple[int, str]] = field(default_factory=list)
+    cue_truths: list[Any] = field(default_factory=list)
 
     def __iter__(self) -> Any:
         return iter(self.frames)
@@ -153,7 +154,8 @@ def load_traces(paths: Sequence[Any], *, format: str | None = None, skip_bad_lin
     for path in paths:
         src = open_source(path, format=format, skip_bad_lines=skip_bad_lines)
         frames = list(src)
-        out.append(Trace(str(path), frames, list(src.truths), src.duration, list(src.skipped)))
+        out.append(Trace(str(path), frames, list(src.truths), src.duration, list(src.skipped),
+                         list(getattr(src, "cue_truths", []))))
     return out
 
 
@@ -250,22 +252,34 @@ class Evaluator:
     def uses_batch(self) -> bool:
         return self._packed is not None
 
+    def knows(self, name: str) -> bool:
+        """Whether ``name`` is a value this evaluator can vary (a setting or a spec parameter)."""
+        return name in PERCEPTION or name in self.spec_params
 
-def _applicable(space: Sequence[Dimension], ev: Evaluator) -> list[Dimension]:
-    return [d for d in space if d.name in PERCEPTION or d.name in ev.spec_params]
+    def base_value(self, name: str) -> Any:
+        return _base_value(self, name)
+
+    def valid(self, config: Mapping[str, Any]) -> bool:
+        return True
 
 
-def search(ev: Evaluator, groups: Sequence[Sequence[int]], objective: Objective, *,
+def _applicable(space: Sequence[Dimension], ev: Any) -> list[Dimension]:
+    return [d for d in space if ev.knows(d.name)]
+
+
+def search(ev: Any, groups: Sequence[Sequence[int]], objective: Objective, *,
            space: Sequence[Dimension] = DEFAULT_SPACE, start: Mapping[str, Any] | None = None,
            rounds: int = 3, reduce: Callable[[list[float]], float] = min,
            progress: Callable[[str], None] | None = None) -> tuple[dict[str, Any], float]:
     """Coordinate descent (see the module's text) on the traces ``groups`` (lists of trace
-    indices; the score is ``reduce`` over the groups' objectives). Returns (setting, score)."""
+    indices; the score is ``reduce`` over the groups' objectives). Returns (setting, score).
+    ``ev``: an :class:`Evaluator`, or anything with its ``counts``, ``knows``, ``base_value``
+    and ``valid`` (a candidate it calls invalid is not tried)."""
     dims = _applicable(space, ev)
     current: dict[str, Any] = dict(start or {})
     for d in dims:
         if d.name not in current:
-            current[d.name] = _base_value(ev, d.name)
+            current[d.name] = ev.base_value(d.name)
 
     def score(cfg: Mapping[str, Any]) -> float:
         parts = ev.counts(cfg)
@@ -279,6 +293,8 @@ def search(ev: Evaluator, groups: Sequence[Sequence[int]], objective: Objective,
                 if v == current[d.name]:
                     continue
                 cand = {**current, d.name: v}
+                if not ev.valid(cand):
+                    continue
                 s = score(cand)
                 if s > best + 1e-12:
                     best, current, changed = s, cand, True
@@ -348,7 +364,7 @@ def tune(ev: Evaluator, objective: Objective, *, folds: int = 5, seed: int = 0,
                            "(--folds 0: none)", field="--folds")
     report: list[dict[str, Any]] = []
     assign = fold_of(n, folds, seed) if folds else []
-    base_cfg = {d.name: _base_value(ev, d.name) for d in _applicable(space, ev)}
+    base_cfg = {d.name: ev.base_value(d.name) for d in _applicable(space, ev)}
     for k in range(folds):
         train = [i for i in range(n) if assign[i] != k]
         test = [i for i in range(n) if assign[i] == k]

@@ -24,7 +24,7 @@ from dataclasses import asdict, dataclass, replace
 from typing import Any
 
 from ..errors import SettingError
-from ..frame import Person, Sound, Truth
+from ..frame import CueTruth, Person, Sound, Truth
 
 __all__ = ["Ranges", "Noise", "NOISE", "World", "Episode", "make_episode", "make_family",
            "BEHAVIOURS", "FAMILIES"]
@@ -149,6 +149,7 @@ class Episode:
     ends_true: list[tuple[str, float]]           # (person, t): the application gives e
     scenes: list[tuple[str, float, float, str]]
     truths: list[Truth] | None = None
+    cue_truths: list[CueTruth] | None = None     # each cue's true state, after frames() ran
 
     @property
     def duration(self) -> float:
@@ -157,7 +158,8 @@ class Episode:
     def frames(self) -> Iterator[tuple[float, list[Person], list[Sound]] |
                                  tuple[float, list[Person], list[Sound], dict[str, list[str]]]]:
         """The sensor view, frame by frame (with ``{"e": ids}`` where the application ends an
-        interaction); fills ``self.truths`` with track ids as it goes."""
+        interaction); fills ``self.truths`` with track ids as it goes, and ``self.cue_truths``
+        at the end."""
         from .family_render import render
         return render(self)
 

@@ -8,7 +8,8 @@ pitch relative to the line of sight to the robot (with noise and a pitch bias) o
 face detector's frontal flag (its own yaw limit, with flips). Speech is localized (with an
 elevation in worlds that have one) and missed more often far away; radios and TVs are
 localized while on, and spurious sounds come at random bearings. Where the application
-ends an interaction the frame carries ``{"e": [id]}``.
+ends an interaction the frame carries ``{"e": [id]}``. Each cue's true state (speaking,
+looking at the robot, within the camera's view) is recorded as cue truths (``cue_log``).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from collections.abc import Iterator
 from typing import Any
 
 from ..frame import Person, Sound, Truth
+from .cue_log import CueLog
 from .family import ROBOT, Episode, Point, Seg, bearing
 
 __all__ = ["render", "true_yaw"]
@@ -95,6 +97,7 @@ def render(ep: Episode) -> Iterator[Any]:
     ends = sorted(ep.ends_true, key=lambda x: x[1])
     truths: list[Truth] = []
     ep.truths = truths
+    cues = CueLog()   # each cue's true state: speaking, looking at the robot, in view
     given: list[str] = []   # the application's ends not yet delivered (a dropped frame carries over)
     period = 1.0 / w.rate_hz
     t_nominal, t_last = 0.0, -1.0
@@ -125,6 +128,8 @@ def render(ep: Episode) -> Iterator[Any]:
         while pending and pending[0][1] <= t:
             who, start, end, kind = pending.pop(0)
             truths.append(Truth(ids[who], start, end, kind))
+        cues.frame(t, {ids[name]: {"s": ss[ptr[name]].speaking, "f": ss[ptr[name]].look == "robot",
+                                   "h": visible[name]} for name, ss in segs.items()})
         while ends and ends[0][1] <= t:
             given.append(ids[ends.pop(0)[0]])
         for name, ss in segs.items():
@@ -176,3 +181,4 @@ def render(ep: Episode) -> Iterator[Any]:
             yield t, persons, sounds
     for who, start, end, kind in pending:
         truths.append(Truth(ids[who], start, end, kind))
+    ep.cue_truths = cues.close()

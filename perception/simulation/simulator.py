@@ -44,8 +44,9 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import SettingError
-from ..frame import Person, Sound, Truth
+from ..frame import CueTruth, Person, Sound, Truth
 from ..io.trace import TraceWriter
+from .cue_log import CueLog
 
 __all__ = ["SensorModel", "NOISE_LEVELS", "SCENE_TYPES", "Session", "SessionSource", "make_session",
            "make_suite", "write_suite", "PLACES", "RADIO", "scale_noise"]
@@ -129,9 +130,11 @@ class Session:
     scenes: list[tuple[str, float, float, str]]        # (type, start, end, main person)
     duration: float
     truths: list[Truth] | None = None                  # with track ids, after frames() ran
+    cue_truths: list[CueTruth] | None = None           # each cue's true state, after frames() ran
 
     def frames(self) -> Iterator[tuple[float, list[Person], list[Sound]]]:
-        """The sensor view, frame by frame; fills ``self.truths`` with track ids as it goes."""
+        """The sensor view, frame by frame; fills ``self.truths`` with track ids as it goes, and
+        ``self.cue_truths`` (speaking, looking at the robot, in view: always) at the end."""
         return _render(self)
 
 
@@ -294,6 +297,7 @@ def _render(s: Session) -> Iterator[tuple[float, list[Person], list[Sound]]]:
     pending = sorted(s.truths_true, key=lambda x: x[1])
     truths: list[Truth] = []
     s.truths = truths
+    cues = CueLog()
     radio = sorted(s.radio)
     k = 0
     while (t := round(k * dt, 6)) < s.duration:
@@ -301,6 +305,7 @@ def _render(s: Session) -> Iterator[tuple[float, list[Person], list[Sound]]]:
         persons: list[Person] = []
         sounds: list[Sound] = []
         true_pos: dict[str, tuple[float, float, float]] = {}
+        states: dict[str, dict[str, bool]] = {}
         for who, segs in s.segments.items():
             while ptr[who] < len(segs) - 1 and segs[ptr[who]].t1 <= t:
                 ptr[who] += 1
@@ -316,6 +321,7 @@ def _render(s: Session) -> Iterator[tuple[float, list[Person], list[Sound]]]:
             while pending and pending[0][1] <= t:
                 person, start, end, kind = pending.pop(0)
                 truths.append(Truth(ids[person], start, end, kind))
+            states[ids[who]] = {"s": seg.speaking, "f": seg.look == "robot", "h": True}
             if t < dropout_until[who]:
                 continue
             if rng.random() < sm.dropout_rate_hz * dt:
@@ -352,9 +358,11 @@ def _render(s: Session) -> Iterator[tuple[float, list[Person], list[Sound]]]:
             sounds.append(_sound(rng, sm, _bearing(RADIO)))
         if rng.random() < sm.false_sound_rate_hz * dt:
             sounds.append(Sound(azimuth_deg=round(rng.uniform(-90, 90), 1), power=0.2))
+        cues.frame(t, states)
         yield t, persons, sounds
     for person, start, end, kind in pending:
         truths.append(Truth(ids[person], start, end, kind))
+    s.cue_truths = cues.close()
 
 
 def _other_place(s: Session, who: str, t: float) -> tuple[float, float, float]:
@@ -397,9 +405,11 @@ def write_suite(directory: str | Path, suite: Sequence[Any], *, noise: str = "cu
         with TraceWriter(path, meta=meta) as w:
             for frame in s.frames():
                 w.frame(*frame)
-            assert s.truths is not None
+            assert s.truths is not None and s.cue_truths is not None
             for tr in s.truths:
                 w.truth(tr)
+            for cue in s.cue_truths:
+                w.cue_truth(cue)
         paths.append(path)
     if suite and not isinstance(suite[0], Session):
         from .family import BEHAVIOURS, NOISE, Ranges
@@ -425,6 +435,7 @@ class SessionSource:
         self.session = session
         self.meta: dict[str, Any] = {"simulator": __name__, "seed": session.seed}
         self.truths: list[Truth] = []
+        self.cue_truths: list[CueTruth] = []
         self.skipped: list[tuple[int, str]] = []
 
     @property
@@ -438,3 +449,4 @@ class SessionSource:
     def __iter__(self) -> Iterator[tuple[float, list[Person], list[Sound]]]:
         yield from self.session.frames()
         self.truths = list(self.session.truths or [])
+        self.cue_truths = list(self.session.cue_truths or [])
