@@ -4,15 +4,16 @@ the filters measure against the deterministic detector on held-out seeds.
 1. **Count** the per-cue models (``learning.fit.count_cue``) against the cue truths of the
    home family's training traces (seeds 101-120, ``--train-episodes`` each, the four noise
    levels pooled): one set of models for every level, as a built-in set must be.
-2. **Choose** the decision (belief thresholds, hold times: ``learning.calibrate``) by the
-   tuner's coordinate descent on the same training traces, maximizing the *worst* level's
-   margin over the deterministic detector with its defaults (F1 of the filtered minus F1
-   of the deterministic, ``reduce=min`` over the levels), from several starts: the previous
-   built-in decision, and the decision ``ioi fit`` calibrates on each level's training
-   traces alone. The best start wins.
-3. **Fit to the source**: ``ioi fit`` (``learning.fit.fit_params``: counting, then
+2. **Fit to the source**: ``ioi fit`` (``learning.fit.fit_traces``: counting, then
    calibration) on the training traces of each source: every family level, and the paper's
    room at its ``paper`` and ``high`` noise (``--preset paper`` settings there).
+3. **Choose** the built-in decision (belief thresholds, hold times: ``learning.calibrate``)
+   with the pooled models, by the tuner's coordinate descent on the pooled training
+   traces, maximizing the *worst* level's margin over the deterministic detector with its
+   defaults (F1 of the filtered minus F1 of the deterministic, ``reduce=min`` over the
+   levels), from four starts: the previous built-in decision, the same with the face held
+   0.8 s (the best face hold of a grid on the training traces), and the decisions fitted
+   to the family's ``none`` and ``high`` levels in step 2. The best start wins.
 4. **Report** on held-out seeds 1-20 (``--test-episodes`` per seed and source): mean +- sd
    over the seeds of F1 for the deterministic detector, the filtered detector with the
    previous built-in parameters, with the chosen ones, and with those fitted to the
@@ -27,6 +28,7 @@ Nothing here reads the held-out seeds before step 4.
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import statistics
 import sys
@@ -47,14 +49,9 @@ from ioi_fsm.perception.learning.calibrate import FilterEvaluator, filter_space 
 from ioi_fsm.perception.learning.tune import Evaluator, Objective, Trace, search, total  # noqa: E402
 from ioi_fsm.spec.loader import builtin_spec  # noqa: E402
 
-# Everything the runs import lazily, imported now: a long run uses the code it started with.
-import ioi_fsm.perception.detectors.detector  # noqa: E402,F401
-import ioi_fsm.perception.detectors.joint  # noqa: E402,F401
-import ioi_fsm.perception.learning.fit  # noqa: E402,F401
-import ioi_fsm.perception.runner  # noqa: E402,F401
-import ioi_fsm.perception.simulation.family  # noqa: E402,F401
-import ioi_fsm.perception.simulation.family_render  # noqa: E402,F401
-import ioi_fsm.perception.simulation.simulator  # noqa: E402,F401
+# Everything the runs import lazily, imported at the start: a long run uses the code it started with.
+PRELOAD = ("detectors.detector", "detectors.joint", "learning.fit", "runner", "simulation.family",
+           "simulation.family_render", "simulation.simulator")
 
 FAMILY = ("none", "low", "mid", "high")
 PAPER_ROOM = ("paper", "high")
@@ -122,9 +119,8 @@ def f1_per_seed(params: FilterParams | None, groups: list[list[Trace]], source: 
     return out
 
 
-def _calibrated_decision(level: str, episodes: int, seeds: tuple[int, ...]) -> dict[str, Any]:
-    params = fitted(f"home/{level}", [t for g in source_traces(f"home/{level}", seeds, episodes) for t in g])
-    return decision_of(params)
+def _fit_source(source: str, episodes: int, seeds: tuple[int, ...]) -> FilterParams:
+    return fitted(source, [t for g in source_traces(source, seeds, episodes) for t in g])
 
 
 def decision_of(params: FilterParams) -> dict[str, Any]:
@@ -161,8 +157,10 @@ def main() -> int:
     ap.add_argument("--test-episodes", type=int, default=3)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--json", action="store_true")
-    ap.add_argument("--smoke", action="store_true", help="two seeds each way, one round: a check that it runs")
+    ap.add_argument("--smoke", action="store_true", help="two seeds each way: a check that it runs")
     args = ap.parse_args()
+    for name in PRELOAD:
+        importlib.import_module(f"ioi_fsm.perception.{name}")
     if args.smoke:
         global TRAIN_SEEDS, TEST_SEEDS
         TRAIN_SEEDS, TEST_SEEDS = (101, 102), (1, 2)
@@ -171,42 +169,45 @@ def main() -> int:
     def say(msg: str) -> None:
         print(f"[{time.time() - t0:6.0f} s] {msg}", file=sys.stderr, flush=True)
 
-    # 1-2: pooled models, the decision searched from several starts (in parallel)
-    pooled = [t for lv in FAMILY for g in source_traces(f"home/{lv}", TRAIN_SEEDS, args.train_episodes) for t in g]
+    # 1: pooled models; 2 (in parallel): ioi fit on each source's training traces
+    pooled = [t for lv in FAMILY for g in source_traces(f"home/{lv}", TRAIN_SEEDS, args.train_episodes)
+              for t in g]
     models = fitted("home/all", pooled, calibrate=False)
     say("pooled models: " + json.dumps({k: asdict(v) for k, v in models.cues.items()}))
+    sources = [f"home/{lv}" for lv in FAMILY] + [f"paper/{lv}" for lv in PAPER_ROOM]
     with ProcessPoolExecutor(args.jobs) as pool:
-        per_level = dict(zip(FAMILY, pool.map(_calibrated_decision, FAMILY, [args.train_episodes] * 4,
-                                              [TRAIN_SEEDS] * 4)))
-        say("decisions calibrated per level: " + json.dumps(per_level))
-        starts = [decision_of(PREVIOUS)] + list(per_level.values())
+        own = dict(zip(sources, pool.map(_fit_source, sources, [args.train_episodes] * len(sources),
+                                         [TRAIN_SEEDS] * len(sources))))
+        say("fitted to each source: " + json.dumps({k: decision_of(v) for k, v in own.items()}))
+        # 3: the built-in decision, searched from several starts
+        starts = [decision_of(PREVIOUS), {**decision_of(PREVIOUS), "f_hold_on": 0.8},
+                  decision_of(own["home/none"]), decision_of(own["home/high"])]
         found = list(pool.map(_search_from, [(s, args.train_episodes, TRAIN_SEEDS) for s in starts]))
-    say("worst-level margin from each start (previous, " + ", ".join(FAMILY) + "): "
-        + ", ".join(f"{s:+.3f}" for _, s in found))
+    say("worst-level margin from each start (previous, previous with f held 0.8 s, fitted to none, "
+        "fitted to high): " + ", ".join(f"{s:+.3f}" for _, s in found))
     decision, margin = max(found, key=lambda x: x[1])
     chosen = FilterEvaluator([], setup("home/mid")[0], models).params_for(decision)
     chosen = replace(chosen, joint=DEFAULT_PARAMS.joint, joint_on=DEFAULT_PARAMS.joint_on,
                      joint_off=DEFAULT_PARAMS.joint_off, notes={})
     say(f"chosen: {decision} (worst-level training margin {margin:+.3f})")
-    # 3-4: fitted to each source, and everything on held-out seeds
-    sources = [f"home/{lv}" for lv in FAMILY] + [f"paper/{lv}" for lv in PAPER_ROOM]
+    # 4: everything on held-out seeds
     rows: dict[str, Any] = {}
     for source in sources:
-        train = [t for g in source_traces(source, TRAIN_SEEDS, args.train_episodes) for t in g]
-        own = fitted(source, train)
         test = source_traces(source, TEST_SEEDS, args.test_episodes)
         det = f1_per_seed(None, test, source)
         row: dict[str, Any] = {"deterministic": _ms(det)}
-        for name, params in (("previous", PREVIOUS), ("built_in", chosen), ("fitted", own)):
-            f = f1_per_seed(params, test, source)
+        scores = {}
+        for name, params in (("previous", PREVIOUS), ("built_in", chosen), ("fitted", own[source])):
+            f = scores[name] = f1_per_seed(params, test, source)
             d = [a - b for a, b in zip(f, det)]
-            row[name] = {**_ms(f), "margin": _ms(d), "seeds_within_0.01": sum(x >= -0.01 for x in d), "seeds": len(d)}
-        row["fitted_minus_built_in"] = _ms([a - b for a, b in zip(f1_per_seed(own, test, source),
-                                                                  f1_per_seed(chosen, test, source))])
-        row["fitted_params"] = own.to_dict()
+            row[name] = {**_ms(f), "margin": _ms(d), "seeds_within_0.01": sum(x >= -0.01 for x in d),
+                         "seeds": len(d)}
+        row["fitted_minus_built_in"] = _ms([a - b for a, b in zip(scores["fitted"], scores["built_in"])])
+        row["fitted_params"] = own[source].to_dict()
         rows[source] = row
         say(f"held out {source}: det {row['deterministic']['mean']:.3f}, previous "
-            f"{row['previous']['mean']:.3f}, built-in {row['built_in']['mean']:.3f}, fitted {row['fitted']['mean']:.3f}")
+            f"{row['previous']['mean']:.3f}, built-in {row['built_in']['mean']:.3f}, "
+            f"fitted {row['fitted']['mean']:.3f}")
     out = {"chosen": chosen.to_dict(), "decision": decision, "train_margin": margin, "rows": rows,
            "train_seeds": [TRAIN_SEEDS[0], TRAIN_SEEDS[-1]], "test_seeds": [TEST_SEEDS[0], TEST_SEEDS[-1]],
            "train_episodes": args.train_episodes, "test_episodes": args.test_episodes,
@@ -214,7 +215,8 @@ def main() -> int:
     if args.json:
         print(json.dumps(out, indent=1))
     else:
-        print("| source | deterministic | filtered, previous | filtered, built in | filtered, fitted to the source |")
+        print("| source | deterministic | filtered, previous | filtered, built in | "
+              "filtered, fitted to the source |")
         print("|---|---|---|---|---|")
         for source, row in rows.items():
             cells = [f"{row['deterministic']['mean']:.3f} +- {row['deterministic']['sd']:.3f}"]

@@ -23,8 +23,8 @@ try:
 except ImportError as exc:  # pragma: no cover - depends on the environment
     raise ImportError("ioi_fsm.perception needs msgspec: pip install 'ioi-fsm[perception]'") from exc
 
-__all__ = ["Person", "Sound", "Truth", "CueTruth", "Frame", "AnyFrame", "Detection", "check_frame", "frame_given",
-           "elapsed", "TRUTH_KINDS"]
+__all__ = ["Person", "Sound", "Truth", "CueTruth", "Frame", "AnyFrame", "Detection", "check_frame",
+           "frame_given", "elapsed", "TRUTH_KINDS"]
 
 TRUTH_KINDS = ("speak_and_look", "look")
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import random
+import re
 from pathlib import Path
 
 import pytest
@@ -186,7 +187,8 @@ def test_hold_file_round_trip_and_errors(tmp_path: Path) -> None:
     assert FilterParams.load(path).hold == {"f": (0.4, 1.0)}
     text = path.read_text().replace("'on': 0.4", "'on': -1")
     path.write_text(text)
-    with pytest.raises(ParamsError, match=r"hold: hold.f: \(on, off\) seconds"):
+    with pytest.raises(ParamsError, match=r"hold.f.on: a number of seconds, finite and >= 0, expected, got -1"
+                       ):
         FilterParams.load(path)
     with pytest.raises(ParamsError, match="no cue named 'x'"):
         Detector(SPEC, decision=BayesFiltered(FilterParams(DEFAULT_PARAMS.cues, DEFAULT_PARAMS.joint,
@@ -231,3 +233,81 @@ def test_calibration_never_scores_below_its_start_on_its_traces(tmp_path: Path, 
     assert f1(ev.counts({})) >= f1(ev.counts(built_in))
     assert main(["fit", str(tmp_path / "fam"), "-o", str(paths[0])]) == 2   # an input is never an output
     assert "never overwrites an input" in capsys.readouterr().err
+
+
+def _suite(tmp_path: Path, name: str = "p") -> Path:
+    from ioi_fsm.perception.simulation.simulator import make_suite
+    write_suite(tmp_path / name, make_suite(3, sessions=1))
+    return tmp_path / name / "session_00.jsonl"
+
+
+def test_only_traces_that_label_a_cue_are_counted_for_it(tmp_path: Path) -> None:
+    """A trace without cue lines for an input is not read as 'false throughout' because another
+    trace has them (the helper's review found h's false-alarm rate going to 0.55 so)."""
+    a = _suite(tmp_path)
+    b = tmp_path / "b.jsonl"
+    b.write_text("".join(x for x in a.read_text().splitlines(True) if '"cue"' not in x))
+    alone = fit_params([a], spec=SPEC, calibrate=False)
+    mixed = fit_params([a, b], spec=SPEC, calibrate=False)
+    assert mixed.cues == alone.cues
+    assert mixed.notes["h_fitted"] == "counted against the cue truths of 1 of 2 traces"
+
+
+def test_cue_truths_that_match_no_track_are_an_error_and_unknown_inputs_a_warning(tmp_path: Path,
+                                                                                   capsys) -> None:
+    a = _suite(tmp_path)
+    renamed = tmp_path / "renamed.jsonl"
+    renamed.write_text("".join(x.replace('"person":"p', '"person":"alice') if '"cue"' in x else x
+                               for x in a.read_text().splitlines(True)))
+    assert main(["fit", str(renamed), "-o", str(tmp_path / "x.yaml"), "--no-calibrate"]) == 2
+    err = capsys.readouterr().err
+    assert "the cue truths of 'h' cover no frame of any track" in err and "alice1" in err
+    assert not (tmp_path / "x.yaml").exists()
+    extra = tmp_path / "extra.jsonl"
+    extra.write_text(a.read_text() + '{"cue": {"person": "p1", "input": "F", "start": 0, "end": 1}}\n')
+    assert main(["fit", str(extra), "-o", str(tmp_path / "y.yaml"), "--no-calibrate"]) == 0
+    err = capsys.readouterr().err
+    assert "warning: 1 cue line(s) name inputs the spec does not decide (F; the first at" in err
+
+
+def test_fit_refuses_to_overwrite_its_spec_and_keeps_the_umask(tmp_path: Path, capsys) -> None:
+    import os
+    import shutil
+    a = _suite(tmp_path)
+    spec = tmp_path / "myspec.yaml"
+    shutil.copy(Path(__file__).resolve().parents[1] / "spec" / "ioi.yaml", spec)
+    before = spec.read_text()
+    assert main(["fit", str(a), "--spec", str(spec), "-o", str(spec), "--no-calibrate"]) == 2
+    assert "never overwrites an input" in capsys.readouterr().err and spec.read_text() == before
+    old = os.umask(0o022)
+    try:
+        out = tmp_path / "p.yaml"
+        assert main(["fit", str(a), "-o", str(out), "--no-calibrate"]) == 0
+        assert out.stat().st_mode & 0o777 == 0o644
+    finally:
+        os.umask(old)
+
+
+@pytest.mark.parametrize("hold, problem", [
+    ("hold: abc", "hold: a mapping of cue names"),
+    ("hold: {s: 3}", "hold.s: a mapping with 'on' and/or 'off'"),
+    ("hold: {s: {'on': abc}}", "hold.s.on: a number of seconds"),
+    ("hold: {s: {'on': true}}", "hold.s.on: a number of seconds"),
+    ("hold: {s: {onn: 0.5}}", "hold.s: unknown key 'onn'"),
+])
+def test_a_bad_hold_names_its_field(tmp_path: Path, hold: str, problem: str) -> None:
+    import yaml
+    data = DEFAULT_PARAMS.to_dict()
+    data["hold"] = yaml.safe_load(hold)["hold"]
+    path = tmp_path / "p.yaml"
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(ParamsError, match=re.escape(problem)):
+        FilterParams.load(path)
+
+
+def test_a_frame_line_with_a_cue_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / "t.jsonl"
+    path.write_text('{"format": "ioi-trace", "version": 1}\n'
+                    '{"t": 0, "cue": {"person": "a", "input": "f", "start": 0, "end": 1}}\n')
+    with pytest.raises(TraceError, match="t.jsonl:2: a frame line cannot carry a 'truth' or a 'cue'"):
+        list(TraceReader(path))

@@ -81,6 +81,16 @@ def output_path(option: str, path: str, *, folder: bool = False) -> None:
         raise UsageError(f"{option} {path}: the folder {p.parent} does not exist")
 
 
+def option_files(args: argparse.Namespace) -> list[str]:
+    """The files a command reads through its options (--spec when a file, --settings, --params)."""
+    from pathlib import Path
+    out = [getattr(args, k, None) for k in ("settings", "params")]
+    spec = getattr(args, "spec", None)
+    if isinstance(spec, str) and Path(spec).is_file():
+        out.append(spec)
+    return [p for p in out if p]
+
+
 def refuse_inputs(option: str, output: str, inputs: Sequence[Any]) -> None:
     """Refuse, before any work, an output that is one of the inputs."""
     from ..io.atomic import same_file

@@ -63,7 +63,13 @@ def _table(rows: Sequence[dict[str, Any]]) -> str:
         fa = f"{r['false_alarms_per_hour']:.1f}" if r["false_alarms_per_hour"] is not None else "n/a"
         out.append(f"{r['detector']:15}{pct(r['precision']):>11}{pct(r['recall']):>10}"
                    f"{pct(r['f1']):>9}{r['tp']:>5}{r['fp']:>5}{r['fn']:>5}{lat:>22}{fa:>8}{au:>8}")
+    if any(r["detector"] == "joint" for r in rows):
+        out.append(JOINT_NOTE)
     return "\n".join(out)
+
+
+JOINT_NOTE = ("(joint: a frame-level score of intent, judged by its AUROC; its events are that score "
+              "crossing a fixed threshold, a baseline rather than a detector: docs/bayes.md)")
 
 
 def run(args: argparse.Namespace) -> int:

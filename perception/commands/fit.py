@@ -7,8 +7,17 @@ import json
 import sys
 from typing import Any
 
-from .common import (output_path, progress, refuse_inputs, settings, settings_option, source_paths,
-                     spec_of, whole)
+from .common import (
+    option_files,
+    output_path,
+    progress,
+    refuse_inputs,
+    settings,
+    settings_option,
+    source_paths,
+    spec_of,
+    whole,
+)
 
 __all__ = ["register"]
 
@@ -32,6 +41,8 @@ def register(sub: Any) -> None:
                    help="what the decision's calibration maximizes: f1 (default), f<beta>, recall@N")
     f.add_argument("--no-calibrate", action="store_true",
                    help="keep the built-in decision (thresholds, holds) and joint threshold")
+    f.add_argument("--skip-bad-lines", action="store_true",
+                   help="skip malformed lines (the count is reported) instead of stopping")
     f.add_argument("--json", action="store_true", help="print the parameters as JSON")
     settings_option(f)
     f.add_argument("--spec", default="ioi",
@@ -49,13 +60,17 @@ def run(args: argparse.Namespace) -> int:
     output_path("-o", args.output)
     Objective.parse(args.objective)  # a bad objective is refused before any work
     paths = source_paths(args.traces, args.format)
-    refuse_inputs("-o", args.output, paths)
+    refuse_inputs("-o", args.output, [*paths, *option_files(args)])
     show = progress(sys.stderr.isatty() and not args.json)
     params = fit_params(paths, config=settings(args.set, args), starts=args.starts,
                         max_frames=args.max_frames, spec=spec_of(args), format=args.format,
                         calibrate=not args.no_calibrate, objective=args.objective,
-                        progress=lambda m: show(f"decision: {m}"))
+                        skip_bad_lines=args.skip_bad_lines, progress=lambda m: show(f"decision: {m}"))
     show("")
+    for w in params.notes.get("warnings", []):
+        print(f"ioi fit: warning: {w}", file=sys.stderr)
+    if params.notes.get("skipped_lines"):
+        print(f"ioi fit: skipped {params.notes['skipped_lines']} bad line(s)", file=sys.stderr)
     params.save(args.output)
     if args.json:
         print(json.dumps(params.to_dict()))

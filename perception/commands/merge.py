@@ -6,6 +6,8 @@ import argparse
 import sys
 from typing import Any
 
+from .common import refuse_inputs
+
 __all__ = ["register"]
 
 
@@ -22,6 +24,7 @@ def register(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..io.merge import merge_sounds
+    refuse_inputs("-o", args.output, [args.vision, args.sounds])
     n, with_sounds = merge_sounds(args.vision, args.sounds, args.output)
     print(f"wrote {args.output}: {n} frames, {with_sounds} with sounds from {args.sounds}",
           file=sys.stderr)

@@ -69,14 +69,18 @@ def run(args: argparse.Namespace) -> int:
     else:
         truths = ", ".join(f"{v} {k}" for k, v in sorted(kinds.items()))
         if args.family == "paper":
-            print(f"wrote {len(paths)} traces to {args.output} ({summary['duration_s'] / 60:.1f} min, "
+            print(f"wrote {_traces(len(paths))} to {args.output} ({summary['duration_s'] / 60:.1f} min, "
                   f"noise {level}, seed {args.seed}); each scene type "
                   f"({', '.join(SCENE_TYPES)}) {summary['scenes_per_type']} times; ground truth: " + truths)
         else:
-            print(f"wrote {len(paths)} traces of the home family to {args.output} "
+            print(f"wrote {_traces(len(paths))} of the home family to {args.output} "
                   f"({summary['duration_s'] / 60:.1f} min, noise {level}, seed {args.seed}); scenes: "
                   + ", ".join(f"{v} {k}" for k, v in sorted(scenes.items())) + "; ground truth: " + truths)
         if args.audio:
             print(f"and one 7-channel WAV per session (Kinect array, 16 kHz, speech: "
                   f"{', '.join(sorted(kinds_audio))})")
     return 0
+
+
+def _traces(n: int) -> str:
+    return f"{n} trace{'' if n == 1 else 's'}"

@@ -11,7 +11,16 @@ from typing import Any
 
 from ioi_fsm.cli import UsageError
 
-from .common import evaluation_options, output_path, progress, refuse_inputs, settings, source_paths, spec_of
+from .common import (
+    evaluation_options,
+    option_files,
+    output_path,
+    progress,
+    refuse_inputs,
+    settings,
+    source_paths,
+    spec_of,
+)
 
 __all__ = ["register"]
 
@@ -93,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
     spec = spec_of(args)  # checks --spec, --preset, --settings and --param before any work
     cfg = settings(args.set, args)
     paths = source_paths(args.traces, args.format)
-    refuse_inputs("-o", args.output, paths)
+    refuse_inputs("-o", args.output, [*paths, *option_files(args)])
     declared = {q.name for q in spec.parameters}
     for item in args.grid:
         name = item.partition("=")[0].strip()

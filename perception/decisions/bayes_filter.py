@@ -168,9 +168,9 @@ class BayesFiltered:
         hold = getattr(params, "hold", {}) or {}
         unknown = sorted(n for n in hold if n not in layout.decided)
         if unknown:
-            raise ParamsError(f"the filter parameters ({params.source}) hold a cue the spec does not decide: "
-                              f"no cue named {unknown[0]!r} (the spec's cues are {list(layout.decided)})",
-                              field="hold")
+            raise ParamsError(f"holds a cue the spec does not decide: no cue named {unknown[0]!r} (the "
+                              f"spec's cues are {list(layout.decided)})", field="hold",
+                              source=getattr(params, "path", None) or params.source)
         holds = tuple((layout.bits[n], *hold[n]) for n in layout.decided if n in hold and any(hold[n]))
         on, off, unobserved, presence = params.on, params.off, layout.unobserved_absent, layout.presence_bit
         return lambda _pid: _FilteredTrack(models, on, off, unobserved, presence, holds)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +28,7 @@ class FilterParams:
     source: str = "defaults"
     notes: dict[str, Any] = field(default_factory=dict)
     hold: dict[str, tuple[float, float]] = field(default_factory=dict)  # cue -> (on, off) s after the belief
+    path: str | None = field(default=None, compare=False)   # the file it was loaded from
 
     def __post_init__(self) -> None:
         for cue, pair in self.hold.items():
@@ -63,7 +64,7 @@ class FilterParams:
         import yaml
         try:
             data = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
-            return cls.from_dict(data)
+            return replace(cls.from_dict(data), path=str(path))
         except (OSError, yaml.YAMLError, KeyError, TypeError, AttributeError, ValueError) as exc:
             if isinstance(exc, ParamsError):
                 problem = exc.problem if exc.field is None else f"{exc.field}: {exc.problem}"
@@ -113,18 +114,34 @@ class FilterParams:
         for lo, hi, what in ((off, on, "off < on"), (joint_off, joint_on, "joint_off < joint_on")):
             if not 0 < lo < hi < 1:
                 raise ParamsError(f"must be 0 < {what} < 1, got {lo} and {hi}", field="thresholds")
-        hold = {}
-        for cue, v in dict(data.get("hold") or {}).items():
-            if not isinstance(v, Mapping):
-                raise ParamsError(f"hold.{cue}: a mapping with 'on' and 'off' seconds expected, got {v!r}",
-                                  field="hold")
-            v = dict(v)
-            for word, value in ((True, "on"), (False, "off")):   # YAML 1.1's on/off keys
-                if word in v:
-                    v.setdefault(value, v.pop(word))
-            hold[str(cue)] = (float(v.get("on", 0.0)), float(v.get("off", 0.0)))
+        hold = _holds(data.get("hold"))
         return cls(cues, JointModel(rates, emit), on, off, joint_on, joint_off,  # type: ignore[arg-type]
                    str(data.get("source", "")), dict(data.get("notes", {})), hold)
+
+
+def _holds(raw: Any) -> dict[str, tuple[float, float]]:
+    """The ``hold:`` mapping: cue -> {on: seconds, off: seconds} (a key left out is 0 s)."""
+    if raw is None:
+        return {}
+    if not isinstance(raw, Mapping):
+        raise ParamsError(f"a mapping of cue names to {{on: s, off: s}} expected, got {raw!r:.60}",
+                          field="hold")
+    out = {}
+    for cue, v in raw.items():
+        if not isinstance(v, Mapping):
+            raise ParamsError(f"a mapping with 'on' and/or 'off' seconds expected, got {v!r:.60}",
+                              field=f"hold.{cue}")
+        times = {"on": 0.0, "off": 0.0}
+        for key, x in v.items():
+            name = {True: "on", False: "off"}.get(key, key) if isinstance(key, bool) else key
+            if name not in times:
+                raise ParamsError(f"unknown key {key!r}: the keys are 'on' and 'off'", field=f"hold.{cue}")
+            if isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(x) or x < 0:
+                raise ParamsError(f"a number of seconds, finite and >= 0, expected, got {x!r:.60}",
+                                  field=f"hold.{cue}.{name}")
+            times[name] = float(x)
+        out[str(cue)] = (times["on"], times["off"])
+    return out
 
 
 # The per-cue models were set from the simulator's sensor model at its 'paper' noise level

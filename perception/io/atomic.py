@@ -36,6 +36,14 @@ def write_text_atomic(path: str | Path, text: str, *, inputs: Iterable[str | Pat
         return
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent or ".")
     try:
+        # the mode a plain write would give: the old file's, or 0666 less the umask (mkstemp's is 0600)
+        if target.exists():
+            mode = target.stat().st_mode & 0o7777
+        else:
+            mask = os.umask(0)
+            os.umask(mask)
+            mode = 0o666 & ~mask
+        os.chmod(tmp, mode)
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
             fh.flush()

@@ -101,6 +101,9 @@ class TraceReader:
                 if t is None:
                     self._truth(line, n)
                     continue
+                if line.truth is not None or line.cue is not None:
+                    self._bad(n, "a frame line cannot carry a 'truth' or a 'cue': give it a line of its own")
+                    continue
                 persons, sounds = line.persons or empty, line.sounds or empty
                 # check_rest() only when it could find something (it is called rarely)
                 if (t < prev or (len(persons) > 1 and (len(persons) > 2 or persons[0].id == persons[1].id))
@@ -223,8 +226,8 @@ class TraceWriter(LineWriter):
 
     def truth(self, truth: Truth) -> None:
         """A ground-truth line (refused, with nothing written, if it could not be read back)."""
-        if not (isinstance(truth.start, int | float) and isinstance(truth.end, int | float)
-                and math.isfinite(truth.start) and math.isfinite(truth.end) and truth.start <= truth.end):
+        if not (_number(truth.start) and _number(truth.end) and math.isfinite(truth.start)
+                and math.isfinite(truth.end) and truth.start <= truth.end):
             raise FrameError(f"truth of {truth.person!r}: start and end must be finite with start <= end, "
                              f"got {truth.start!r} and {truth.end!r}", field="truth")
         if truth.kind not in TRUTH_KINDS or not isinstance(truth.person, str) or not truth.person:
@@ -234,8 +237,8 @@ class TraceWriter(LineWriter):
 
     def cue_truth(self, cue: CueTruth) -> None:
         """A cue-truth line (refused, with nothing written, if it could not be read back)."""
-        if not (isinstance(cue.start, int | float) and isinstance(cue.end, int | float)
-                and math.isfinite(cue.start) and math.isfinite(cue.end) and cue.start <= cue.end):
+        if not (_number(cue.start) and _number(cue.end) and math.isfinite(cue.start)
+                and math.isfinite(cue.end) and cue.start <= cue.end):
             raise FrameError(f"cue truth of {cue.person!r}: start and end must be finite with start <= end, "
                              f"got {cue.start!r} and {cue.end!r}", field="cue")
         if not (isinstance(cue.person, str) and cue.person and isinstance(cue.input, str) and cue.input):
@@ -243,6 +246,10 @@ class TraceWriter(LineWriter):
                              f"{cue.input!r}", field="cue")
         self._line(cue.to_json())
 
+
+
+def _number(x: Any) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool)
 
 
 def _plain(obj: Any) -> dict[str, Any]:

@@ -41,7 +41,8 @@ from ..frontend.cues import cue_layout
 from ..frontend.front_end import FrontEnd
 from ..frontend.tracks import TRACK_SLOTS, Track
 
-__all__ = ["raw_cues", "baum_welch", "fit_cue", "count_cue", "count_joint", "fit_params", "fit_traces", "RawTrack"]
+__all__ = ["raw_cues", "baum_welch", "fit_cue", "count_cue", "count_joint", "fit_params", "fit_traces",
+           "RawTrack"]
 
 
 @dataclass
@@ -201,7 +202,7 @@ def fit_cue(seqs: Sequence[Sequence[int]], frame_dt: float, **kw: int) -> tuple[
 
 
 def count_cue(tracks: dict[str, RawTrack], truths: Sequence[CueTruth], name: str, *,
-              unobserved: bool = False) -> tuple[CueModel, dict[str, float]]:
+              unobserved: bool = False) -> tuple[CueModel, dict[str, int]]:
     """A CueModel by counting the detections against the cue's true state (``truths``, the
     intervals where input ``name`` holds; false elsewhere), over every track's frames (for an
     ``unobserved`` cue, those in view):
@@ -279,16 +280,20 @@ def count_joint(tracks: dict[str, RawTrack], truths: Sequence[Truth], *, attendi
 def fit_params(paths: Sequence[str | Path], *, config: PerceptionConfig | None = None,
                max_frames: int = 60_000, starts: int = 4, seed: int = 0, spec: Any = None,
                format: str | None = None, calibrate: bool = True, objective: str = "f1",
-               progress: Callable[[str], None] | None = None) -> FilterParams:
+               skip_bad_lines: bool = False, progress: Callable[[str], None] | None = None) -> FilterParams:
     """The probabilistic detectors' parameters from the frame sources ``paths`` (read whole):
     :func:`fit_traces`."""
     from .tune import load_traces
     if starts < 1 or max_frames < 1:
         raise SettingError(f"fit: starts and max_frames must be >= 1, got {starts} and {max_frames}")
     program = Program(spec if spec is not None else builtin_spec("ioi"))
-    return fit_traces(load_traces(paths, format=format), program=program, config=config,
-                      max_frames=max_frames, starts=starts, seed=seed, calibrate=calibrate,
-                      objective=objective, progress=progress)
+    loaded = load_traces(paths, format=format, skip_bad_lines=skip_bad_lines)
+    params = fit_traces(loaded, program=program, config=config, max_frames=max_frames, starts=starts,
+                        seed=seed, calibrate=calibrate, objective=objective, progress=progress)
+    skipped = sum(len(t.skipped) for t in loaded)
+    if skipped:
+        params.notes["skipped_lines"] = skipped
+    return params
 
 
 def fit_traces(loaded: Sequence[Any], *, program: Any, config: PerceptionConfig | None = None,
@@ -304,27 +309,37 @@ def fit_traces(loaded: Sequence[Any], *, program: Any, config: PerceptionConfig 
     truths: list[Truth] = []
     cue_truths: list[CueTruth] = []
     gaps: list[float] = []
+    labels: list[set[str]] = []   # per trace: the inputs its cue truths label
     for i, trace in enumerate(loaded):
         for pid, tr in raw_cues(trace, config=config, spec=program.spec).items():
             tracks[f"{i}:{pid}"] = tr
             gaps += [b - a for a, b in zip(tr.times[:50], tr.times[1:51])]
         truths += [Truth(f"{i}:{t.person}", t.start, t.end, t.kind) for t in trace.truths]
         cue_truths += [replace(c, person=f"{i}:{c.person}") for c in trace.cue_truths]
+        labels.append({c.input for c in trace.cue_truths})
     if not tracks:
-        raise SettingError("no tracks in the traces given")
+        names = ", ".join(str(getattr(t, "name", "?")) for t in loaded[:3])
+        names += ", ..." if len(loaded) > 3 else ""
+        raise SettingError(f"no person is ever in view in the traces given ({names}): nothing to fit",
+                           field="traces")
     frame_dt = sorted(gaps)[len(gaps) // 2] if gaps else 0.1
     if not frame_dt > 0:
         raise SettingError("the traces' frames come with no time between them (the median step is "
                            f"{frame_dt} s): the cue models' dwell times cannot be fitted", field="traces")
-    labelled = {c.input for c in cue_truths}
     cues = {}
+    warnings: list[str] = []
     notes: dict[str, object] = {"frame_dt_s": frame_dt, "traces": len(loaded), "tracks": len(tracks)}
+    ignored = [(trace, c) for trace in loaded for c in trace.cue_truths if c.input not in layout.decided]
+    if ignored:
+        trace, c = ignored[0]
+        warnings.append(f"{len(ignored)} cue line(s) name inputs the spec does not decide "
+                        f"({', '.join(sorted({c.input for _t, c in ignored}))}; the first at "
+                        f"{getattr(trace, 'name', '?')}:{c.line}): not used (the spec decides "
+                        f"{', '.join(layout.decided)})")
     for cue in layout.decided:
-        if cue in labelled:
-            cues[cue], counted = count_cue(tracks, cue_truths, cue,
-                                           unobserved=bool(layout.bits[cue] & layout.unobserved_absent))
-            notes[f"{cue}_fitted"] = "counted against the cue truths"
-            notes.update({f"{cue}_{k}": v for k, v in counted.items()})
+        which = {i for i, lab in enumerate(labels) if cue in lab}
+        if which:
+            cues[cue] = _counted(cue, which, tracks, cue_truths, layout, loaded, notes, warnings)
             continue
         seqs, n = [], 0
         for tr in tracks.values():
@@ -337,6 +352,8 @@ def fit_traces(loaded: Sequence[Any], *, program: Any, config: PerceptionConfig 
         notes[f"{cue}_fitted"] = "EM (no cue truths in the traces)"
         notes[f"{cue}_log_likelihood"] = round(ll, 3)
         notes[f"{cue}_frames"] = n
+    if warnings:
+        notes["warnings"] = warnings
     attending = next((n for n in layout.decided if layout.extractors[n].kind == "person"), layout.decided[0])
     joint = count_joint(tracks, truths, attending=attending) if truths else DEFAULT_PARAMS.joint
     notes["joint"] = "counted from ground truth" if truths else "defaults (no ground truth in the traces)"
@@ -350,4 +367,43 @@ def fit_traces(loaded: Sequence[Any], *, program: Any, config: PerceptionConfig 
         params = calibrate_joint(params, loaded, program, config=config)
     elif not truths:
         notes["decision"] = "built-in thresholds and holds (no ground truth in the traces to calibrate them)"
+    else:
+        notes["decision"] = "built-in thresholds and holds (not calibrated: --no-calibrate)"
     return params
+
+
+def _counted(cue: str, which: set[int], tracks: dict[str, RawTrack], cue_truths: Sequence[CueTruth],
+             layout: Any, loaded: Sequence[Any], notes: dict[str, object], warnings: list[str]) -> CueModel:
+    """The model of ``cue`` counted on the traces ``which`` (those whose cue truths label it)."""
+    sub = {k: tr for k, tr in tracks.items() if int(k.partition(":")[0]) in which}
+    unobserved = bool(layout.bits[cue] & layout.unobserved_absent)
+    model, counted = count_cue(sub, cue_truths, cue, unobserved=unobserved)
+    named = {c.person for c in cue_truths if c.input == cue}
+    unmatched = sorted(named - set(sub))
+    if counted["frames_true"] == 0:
+        ids = sorted({k.partition(":")[2] for k in sub})[:5]
+        raise SettingError(f"the cue truths of {cue!r} cover no frame of any track: their persons "
+                           f"({', '.join(sorted({p.partition(':')[2] for p in named})[:5])}) are not the ids "
+                           f"in the traces' frames ({', '.join(ids)}), or their times are outside the "
+                           "frames'",
+                           field="cue")
+    if unmatched:
+        warnings.append(f"cue truths of {cue!r} for {len(unmatched)} person id(s) that no frame has "
+                        f"({', '.join(p.partition(':')[2] for p in unmatched[:5])}): not counted")
+    if counted["frames_false"] == 0 or counted["changes"] == 0:
+        base = DEFAULT_PARAMS.cues.get(cue)
+        if base is None:
+            raise SettingError(f"the cue truths of {cue!r} never say it is false: its false alarms and "
+                               "dwell times cannot be counted", field="cue")
+        model = CueModel(dwell_on=model.dwell_on if counted["changes"] else base.dwell_on,
+                         dwell_off=model.dwell_off if counted["changes"] else base.dwell_off,
+                         hit=model.hit, false_alarm=base.false_alarm if not counted["frames_false"]
+                         else model.false_alarm)
+        never = "say it is false" if not counted["frames_false"] else "change"
+        warnings.append(f"the cue truths of {cue!r} never {never}"
+                        ": the built-in model's false-alarm rate and dwell times stand in for what "
+                        "cannot be counted")
+    part = "" if len(which) == len(loaded) else f" of {len(which)} of {len(loaded)} traces"
+    notes[f"{cue}_fitted"] = f"counted against the cue truths{part}"
+    notes.update({f"{cue}_{k}": v for k, v in counted.items()})
+    return model
