@@ -40,8 +40,7 @@ from ioi_fsm.perception.io.trace import TraceReader
 from ioi_fsm.perception.learning.fit import baum_welch, count_joint, fit_cue, raw_cues
 from ioi_fsm.perception.simulation.simulator import NOISE_LEVELS, make_session, make_suite, write_suite
 
-# The filters' built-in parameters were counted on the paper's room under the paper preset's
-# settings (the Table 1 reproduction); these tests keep to them.
+# The paper's room under the paper preset's settings (the Table 1 reproduction).
 FULL = builtin_spec("ioi", params={"delta_away": 3.0})
 PAPER = PerceptionConfig.paper()
 M = CueModel(dwell_on=2.0, dwell_off=5.0, hit=0.85, false_alarm=0.05)
@@ -230,13 +229,16 @@ def test_joint_detector_scores_every_tracked_person() -> None:
     assert set(scores) == {"a", "b"} and scores["a"] > scores["b"]
 
 
-def test_done_when_filtered_beats_deterministic_at_high_noise_and_not_worse_without() -> None:
-    """On the documented suite: at the 'high' setting (2.5 x 'paper') the filtered detector's
-    F-measure exceeds the deterministic one's; without noise it is no worse than 0.01 below."""
-    rows = sweep(FULL, levels=(0.0, 2.5), sessions=10, cfg=PAPER)
+def test_filtered_beats_deterministic_at_high_noise_and_not_worse_without_across_seeds() -> None:
+    """In the paper's room under the paper preset, over the seeds 1-5 (10 sessions each): at the
+    'high' setting (2.5 x 'paper') the filtered detector's mean F-measure exceeds the
+    deterministic one's by more than 0.1; without noise it is at most 0.02 below. (Over the
+    seeds 1-20, docs/bayes.md: 0.697 against 0.414 on all 20, and 0.836 against 0.842.)"""
+    from ioi_fsm.perception.evaluation.sweep_seeds import sweep_seeds
+    rows = sweep_seeds(FULL, family="paper", levels=[0.0, 2.5], seeds=range(1, 6), cfg=PAPER)
     f = {(r["noise"], r["detector"]): r["f1"] for r in rows}
-    assert f[(2.5, "filtered")] > f[(2.5, "deterministic")]
-    assert f[(0.0, "filtered")] >= f[(0.0, "deterministic")] - 0.01
+    assert f[(2.5, "filtered")] > f[(2.5, "deterministic")] + 0.1
+    assert f[(0.0, "filtered")] >= f[(0.0, "deterministic")] - 0.02
 
 
 def test_compare_json_and_plots(tmp_path: Path, capsys) -> None:

@@ -311,3 +311,27 @@ def test_a_frame_line_with_a_cue_is_refused(tmp_path: Path) -> None:
                     '{"t": 0, "cue": {"person": "a", "input": "f", "start": 0, "end": 1}}\n')
     with pytest.raises(TraceError, match="t.jsonl:2: a frame line cannot carry a 'truth' or a 'cue'"):
         list(TraceReader(path))
+
+
+def test_the_built_in_filter_does_not_lose_to_the_deterministic_detector_on_the_family() -> None:
+    """Issue 11's target for the filters, on a sample of held-out seeds (1-6, two episodes each;
+    the built-in parameters were chosen on seeds 101-120): at the family's 'none' and 'high'
+    levels, the filtered detector's mean F1 over the seeds is at least the deterministic one's
+    less 0.01 (docs/bayes.md has the full measurement: 20 seeds, every level)."""
+    from ioi_fsm.perception.evaluation.matching import match
+    from ioi_fsm.perception.runner import Runner
+    program = Program(SPEC)
+    for level in ("none", "high"):
+        margins = []
+        for seed in range(1, 7):
+            f1 = []
+            for make in (lambda: Detector(program), lambda: filtered_detector(program)):
+                tp = fp = fn = 0
+                for ep in make_family(seed, episodes=2, level=level):
+                    res = Runner().run(ep.frames(), [make()])  # type: ignore[arg-type]
+                    m = match(res.detections[0], ep.truths)
+                    tp, fp, fn = tp + len(m.tp), fp + len(m.fp), fn + len(m.fn)
+                f1.append(2 * tp / (2 * tp + fp + fn) if tp + fp + fn else 0.0)
+            margins.append(f1[1] - f1[0])
+        assert sum(margins) / len(margins) >= -0.01, (level, margins)
+

@@ -184,7 +184,7 @@ class _FilteredTrack(Track):
     verdict differs from them, since when (``since``)."""
 
     __slots__ = TRACK_SLOTS + ("filters", "unobserved", "presence", "steady", "key", "dt", "bits", "settled",
-                               "holds", "verdict", "held", "pending", "since")
+                               "holds", "verdict", "held", "pending", "since", "mask")
 
     def __init__(self, models: tuple[tuple[int, CueModel], ...], on: float, off: float, unobserved: int,
                  presence: int, holds: tuple[tuple[int, float, float], ...] = ()) -> None:
@@ -195,6 +195,7 @@ class _FilteredTrack(Track):
         self.dt: float | None = None
         self.settled = False  # steady, nothing held pending: the front end may skip the same step (exact)
         self.holds = holds
+        self.mask = sum(bit for bit, _on, _off in holds)   # the cues with a hold
         self.held = self.pending = 0
         self.since: list[float | None] = [None] * len(holds)
 
@@ -226,7 +227,10 @@ class _FilteredTrack(Track):
     def _hold(self, verdict: int, t: float) -> int:
         """The held bits: a cue with a hold follows its verdict once the verdict has differed
         from the held value for the hold's on (or off) seconds (``debounce.debounce`` on bits)."""
-        held, pending, since = self.held, self.pending, self.since
+        held, pending, mask = self.held, self.pending, self.mask
+        if not pending and (verdict & mask) == held:   # nothing differs: nothing to time
+            return verdict
+        since = self.since
         for i, (bit, on, off) in enumerate(self.holds):
             r = verdict & bit
             if (held & bit) == r:
@@ -242,7 +246,6 @@ class _FilteredTrack(Track):
                 since[i] = None
                 pending &= ~bit
         self.held, self.pending = held, pending
-        mask = sum(b for b, _on, _off in self.holds)
         return (verdict & ~mask) | held
 
     def flush(self) -> None:

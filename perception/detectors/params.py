@@ -144,20 +144,28 @@ def _holds(raw: Any) -> dict[str, tuple[float, float]]:
     return out
 
 
-# The per-cue models were set from the simulator's sensor model at its 'paper' noise level
-# (docs/bayes.md), before any evaluation; the joint model was counted (``count_joint``, as
-# ``ioi fit`` does) on a training suite that the evaluations never use: ``ioi simulate
-# --seed 2`` (10 sessions, 'paper' noise), rounded to 4 decimals (a test recounts it), and
-# its thresholds calibrated there too (the best F-measure of ``ioi fit``'s grid).
+# The per-cue models were counted (``learning.fit.count_cue``) against the cue truths of the
+# home family's training traces (seeds 101-120, two episodes each, the four noise levels
+# pooled), and the decision (thresholds, holds) chosen on the same traces to maximize the worst
+# level's margin over the deterministic detector: ``bench/choose_filter_params.py`` (its output,
+# to the last digit). The joint model was counted (``count_joint``, as ``ioi fit`` does) on a
+# training suite that the evaluations never use: ``ioi simulate --seed 2`` (10 sessions, 'paper'
+# noise), rounded to 4 decimals (a test recounts it), and its thresholds calibrated there too.
 DEFAULT_PARAMS = FilterParams(
     cues={
-        "h": CueModel(dwell_on=120.0, dwell_off=10.0, hit=0.97, false_alarm=0.01),
-        "f": CueModel(dwell_on=3.0, dwell_off=8.0, hit=0.90, false_alarm=0.02),
-        "s": CueModel(dwell_on=2.0, dwell_off=8.0, hit=0.85, false_alarm=0.01),
+        "h": CueModel(dwell_on=157.50683776441036, dwell_off=16067.897503000751,
+                      hit=0.9615989188147612, false_alarm=3.3149684083510682e-06),
+        "f": CueModel(dwell_on=3.8516993289559602, dwell_off=36.5375402641062,
+                      hit=0.8269575357660912, false_alarm=0.035139468189762116),
+        "s": CueModel(dwell_on=2.062544929058645, dwell_off=25.127568947907633,
+                      hit=0.6682195616491262, false_alarm=0.032212212478737685),
     },
     joint=JointModel(
         rates=((0.0, 0.1307, 0.0139), (2.6307, 0.0, 0.0033), (0.116, 0.116, 0.0)),
         emit={"s": (0.046, 0.1978, 0.1148), "f": (0.0001, 0.9993, 0.8455),
               "h": (0.9385, 0.9993, 0.9733)}),
-    source="built in: cue models from the sensor model; joint model counted on seed 2",
+    on=0.5, off=0.1,
+    source="built in: cue models and decision from the home family's training seeds; joint model "
+           "counted on seed 2",
+    hold={"h": (0.0, 2.0), "s": (0.0, 2.0), "f": (0.8, 1.0)},
 )
