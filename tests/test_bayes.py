@@ -31,7 +31,6 @@ from ioi_fsm.perception.evaluation.evaluate import (
     compare_files,
     detector_maker,
     evaluate_files,
-    sweep,
 )
 from ioi_fsm.perception.frame import Person, Sound, Truth
 from ioi_fsm.perception.frontend.association import Hearing, associate
