@@ -261,13 +261,27 @@ def test_cue_truths_that_match_no_track_are_an_error_and_unknown_inputs_a_warnin
                                for x in a.read_text().splitlines(True)))
     assert main(["fit", str(renamed), "-o", str(tmp_path / "x.yaml"), "--no-calibrate"]) == 2
     err = capsys.readouterr().err
-    assert "the cue truths of 'h' cover no frame of any track" in err and "alice1" in err
+    assert "the cue truths of 'h' name no track: their persons (alice1" in err
     assert not (tmp_path / "x.yaml").exists()
     extra = tmp_path / "extra.jsonl"
     extra.write_text(a.read_text() + '{"cue": {"person": "p1", "input": "F", "start": 0, "end": 1}}\n')
     assert main(["fit", str(extra), "-o", str(tmp_path / "y.yaml"), "--no-calibrate"]) == 0
     err = capsys.readouterr().err
     assert "warning: 1 cue line(s) name inputs the spec does not decide (F; the first at" in err
+
+
+def test_a_cue_never_true_takes_the_built_in_hit_rate(tmp_path: Path, capsys) -> None:
+    """Cue truths that say nobody ever looked (one interval between two frames) are counted for
+    the false alarms, and the built-in model stands in for the hit rate and dwell times."""
+    a = _suite(tmp_path)
+    lines = [x for x in a.read_text().splitlines(True) if not ('"cue"' in x and '"input":"f"' in x)]
+    lines.append('{"cue": {"person": "p1", "input": "f", "start": 0.05, "end": 0.05}}\n')
+    never = tmp_path / "never.jsonl"
+    never.write_text("".join(lines))
+    got = fit_params([never], spec=SPEC, calibrate=False)
+    assert got.cues["f"].hit == DEFAULT_PARAMS.cues["f"].hit
+    assert got.cues["f"].dwell_on == DEFAULT_PARAMS.cues["f"].dwell_on
+    assert any("never say it holds or change" in w for w in got.notes["warnings"])
 
 
 def test_fit_refuses_to_overwrite_its_spec_and_keeps_the_umask(tmp_path: Path, capsys) -> None:

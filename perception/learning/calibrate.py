@@ -123,9 +123,17 @@ def calibrate_filter(params: Any, traces: Sequence[Any], program: Any, *,
     best, score = search(ev, [list(range(len(traces)))], goal, space=filter_space(ev.cues), start=start,
                          rounds=2, progress=progress)
     out = ev.params_for(best)
-    out.notes["decision"] = (f"calibrated on these traces ({goal.label} {score:.4f}; "
-                             f"{start_score:.4f} with the built-in decision)")
+    out.notes["decision"] = (f"calibrated on these traces ({goal.label}: {_said(goal, score)}; "
+                             f"{_said(goal, start_score)} with the built-in decision)")
     return out
+
+
+def _said(goal: Any, score: float) -> str:
+    """An objective's value as a reader takes it (recall@N scores a setting over its budget by
+    minus its false alarms per hour)."""
+    if goal.kind == "recall" and score < 0:
+        return f"over the budget, {-score:.1f} false alarms per hour"
+    return f"{score:.4f}"
 
 
 JOINT_GRID = (0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.97, 0.98)

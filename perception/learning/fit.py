@@ -374,36 +374,47 @@ def fit_traces(loaded: Sequence[Any], *, program: Any, config: PerceptionConfig 
 
 def _counted(cue: str, which: set[int], tracks: dict[str, RawTrack], cue_truths: Sequence[CueTruth],
              layout: Any, loaded: Sequence[Any], notes: dict[str, object], warnings: list[str]) -> CueModel:
-    """The model of ``cue`` counted on the traces ``which`` (those whose cue truths label it)."""
+    """The model of ``cue`` counted on the traces ``which`` (those whose cue truths label it).
+    What the truths cannot count (the hit rate of a cue that is never true, the false alarms of
+    one never false, the dwell times of one that never changes) comes from the built-in model
+    of the cue, with a warning; cue truths that name no track at all are an error."""
     sub = {k: tr for k, tr in tracks.items() if int(k.partition(":")[0]) in which}
     unobserved = bool(layout.bits[cue] & layout.unobserved_absent)
     model, counted = count_cue(sub, cue_truths, cue, unobserved=unobserved)
     named = {c.person for c in cue_truths if c.input == cue}
     unmatched = sorted(named - set(sub))
-    if counted["frames_true"] == 0:
-        ids = sorted({k.partition(":")[2] for k in sub})[:5]
-        raise SettingError(f"the cue truths of {cue!r} cover no frame of any track: their persons "
-                           f"({', '.join(sorted({p.partition(':')[2] for p in named})[:5])}) are not the ids "
-                           f"in the traces' frames ({', '.join(ids)}), or their times are outside the "
-                           "frames'",
-                           field="cue")
+    if named and len(unmatched) == len(named):
+        raise SettingError(f"the cue truths of {cue!r} name no track: their persons ({_short(named)}) "
+                           f"are not the ids in the traces' frames ({_short(sub)})", field="cue")
     if unmatched:
+        bare = sorted(set(sub) - named)
         warnings.append(f"cue truths of {cue!r} for {len(unmatched)} person id(s) that no frame has "
-                        f"({', '.join(p.partition(':')[2] for p in unmatched[:5])}): not counted")
-    if counted["frames_false"] == 0 or counted["changes"] == 0:
+                        f"({_short(unmatched)}): not counted"
+                        + (f"; the tracks they may have meant ({_short(bare)}) count as never holding it"
+                           if bare else ""))
+    missing = [what for what, gone in (("true", not counted["frames_true"]),
+                                       ("false", not counted["frames_false"]),
+                                       ("changes", not counted["changes"])) if gone]
+    if missing:
         base = DEFAULT_PARAMS.cues.get(cue)
+        says = {"true": "say it holds", "false": "say it is false", "changes": "change"}
+        never = " or ".join(says[m] for m in missing)
         if base is None:
-            raise SettingError(f"the cue truths of {cue!r} never say it is false: its false alarms and "
-                               "dwell times cannot be counted", field="cue")
-        model = CueModel(dwell_on=model.dwell_on if counted["changes"] else base.dwell_on,
-                         dwell_off=model.dwell_off if counted["changes"] else base.dwell_off,
-                         hit=model.hit, false_alarm=base.false_alarm if not counted["frames_false"]
-                         else model.false_alarm)
-        never = "say it is false" if not counted["frames_false"] else "change"
-        warnings.append(f"the cue truths of {cue!r} never {never}"
-                        ": the built-in model's false-alarm rate and dwell times stand in for what "
-                        "cannot be counted")
+            raise SettingError(f"the cue truths of {cue!r} never {never}: its model cannot be counted",
+                               field="cue")
+        keep_dwell = counted["changes"] > 0
+        model = CueModel(dwell_on=model.dwell_on if keep_dwell else base.dwell_on,
+                         dwell_off=model.dwell_off if keep_dwell else base.dwell_off,
+                         hit=model.hit if counted["frames_true"] else base.hit,
+                         false_alarm=model.false_alarm if counted["frames_false"] else base.false_alarm)
+        warnings.append(f"the cue truths of {cue!r} never {never} in these traces: the built-in model's "
+                        "values stand in for what cannot be counted")
     part = "" if len(which) == len(loaded) else f" of {len(which)} of {len(loaded)} traces"
     notes[f"{cue}_fitted"] = f"counted against the cue truths{part}"
     notes.update({f"{cue}_{k}": v for k, v in counted.items()})
     return model
+
+
+def _short(ids: Iterable[str]) -> str:
+    """Up to five ids, without their trace prefixes."""
+    return ", ".join(sorted(p.partition(":")[2] for p in ids)[:5])
