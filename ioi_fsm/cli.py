@@ -8,9 +8,11 @@ violated); 2 bad usage or a spec that does not load (the message says where);
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
 import json
 import math
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -27,6 +29,8 @@ __all__ = ["main", "build_parser", "resolve_spec", "spec_params", "whole", "real
 COMMAND_MODULES = ("ioi_fsm.perception.commands",)
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_MISSING_TOOL = 0, 1, 2, 3
+EXIT_IO = 4              # reading or writing failed (a full disk, a vanished file)
+EXIT_INTERRUPTED = 130   # Ctrl-C (128 + SIGINT, as shells report it)
 
 
 def resolve_spec(arg: str, params: dict[str, float] | None = None) -> Spec:
@@ -223,19 +227,45 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     ap = build_parser()
     args = ap.parse_args(argv)
+    name = f"ioi {args.command}"
     try:
-        return int(args.func(args))
+        code = int(args.func(args))
+        sys.stdout.flush()   # a full disk behind stdout shows here, not at exit
+        return code
     except ToolMissingError as exc:
-        print(f"ioi {args.command}: error: {exc}", file=sys.stderr)
+        print(f"{name}: error: {exc}", file=sys.stderr)
         return EXIT_MISSING_TOOL
     except (IoIError, UsageError) as exc:
-        print(f"ioi {args.command}: error: {exc}", file=sys.stderr)
+        print(f"{name}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except ImportError as exc:  # a command whose install extra is missing
-        print(f"ioi {args.command}: error: {exc}", file=sys.stderr)
+        print(f"{name}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except BrokenPipeError:  # e.g. piped into head
+        _quiet_stdout()
         return EXIT_OK
+    except KeyboardInterrupt:
+        print(f"\n{name}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except OSError as exc:   # a read or write the command did not expect to fail
+        where = exc.filename or ("standard output" if exc.errno == errno.ENOSPC else None)
+        print(f"{name}: error: {where + ': ' if where else ''}{exc.strerror or exc}", file=sys.stderr)
+        _quiet_stdout()
+        return EXIT_IO
+    except RecursionError:
+        print(f"{name}: error: an input is nested too deeply to process (a guard, a YAML document or a "
+              "JSON value)", file=sys.stderr)
+        return EXIT_USAGE
+
+
+def _quiet_stdout() -> None:
+    """Stdout is gone (a closed pipe, a full disk): send what is left to /dev/null, so that the
+    interpreter's final flush does not fail again."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
 
 
 if __name__ == "__main__":  # pragma: no cover

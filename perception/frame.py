@@ -67,12 +67,19 @@ class _CueRecord(msgspec.Struct, gc=False):
     end: Fin
 
 
+class _EndRecord(msgspec.Struct, gc=False):
+    frames: Annotated[int, msgspec.Meta(ge=0)]
+    truths: Annotated[int, msgspec.Meta(ge=0)] = 0
+    cues: Annotated[int, msgspec.Meta(ge=0)] = 0
+
+
 class Line(msgspec.Struct, gc=False):
     t: Fin | None = None
     persons: list[Person] | None = None
     sounds: list[Sound] | None = None
     truth: _TruthRecord | None = None
     cue: _CueRecord | None = None
+    end: _EndRecord | None = None             # the last line of a trace written with a trailer
     given: dict[Id, list[Id]] | None = None   # the application's inputs: name -> person ids
 
 

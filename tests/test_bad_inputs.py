@@ -106,7 +106,7 @@ def test_a_truth_that_could_not_be_read_back_is_not_written(tmp_path: Path) -> N
             with pytest.raises(FrameError, match="truth of 'a'"):
                 w.truth(bad)
         w.truth(Truth("a", 0.0, 1.0, "look"))
-    assert out.read_text().count("truth") == 1
+    assert out.read_text().count('"truth"') == 1
 
 
 def test_ssl_and_fit_say_which_option_or_input(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -51,7 +51,7 @@ def test_cue_truths_round_trip_and_a_bad_one_names_its_line(tmp_path: Path) -> N
     assert len(list(r)) == 1 and r.cue_truths == [CueTruth("ann", "f", 0.0, 0.0, 3)]
     bad = tmp_path / "bad.jsonl"
     bad.write_text(path.read_text() + '{"cue": {"person": "ann", "input": "f", "start": 2, "end": 1}}\n')
-    with pytest.raises(TraceError, match=r"bad.jsonl:4: cue: 'end' \(1.0\) is before 'start' \(2.0\)"):
+    with pytest.raises(TraceError, match=r"bad.jsonl:5: cue: 'end' \(1.0\) is before 'start' \(2.0\)"):
         list(TraceReader(bad))
 
 
@@ -323,7 +323,7 @@ def test_a_frame_line_with_a_cue_is_refused(tmp_path: Path) -> None:
     path = tmp_path / "t.jsonl"
     path.write_text('{"format": "ioi-trace", "version": 1}\n'
                     '{"t": 0, "cue": {"person": "a", "input": "f", "start": 0, "end": 1}}\n')
-    with pytest.raises(TraceError, match="t.jsonl:2: a frame line cannot carry a 'truth' or a 'cue'"):
+    with pytest.raises(TraceError, match="t.jsonl:2: a frame line cannot carry a 'truth', a 'cue'"):
         list(TraceReader(path))
 
 

@@ -135,7 +135,7 @@ def test_writer_round_trip(tmp_path: Path) -> None:
     assert frames[0][1][0] == Person("a", (1.0, 2.0, 3.0), yaw_deg=2.0)
     assert frames[1][2][0] == Sound(direction=(1.0, 0.0, 0.0))
     assert r.meta == {"k": 1} and r.truths[0].kind == "look"
-    assert len(path.read_text().splitlines()) == 4  # nothing unreadable was written
+    assert len(path.read_text().splitlines()) == 5  # nothing unreadable was written (and the end record)
 
 
 def test_reading_streams_in_bounded_memory(tmp_path: Path) -> None:

@@ -8,7 +8,16 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from .common import evaluation_options, format_scores, progress, settings, source_paths, spec_of
+from .common import (
+    evaluation_options,
+    format_scores,
+    option_files,
+    progress,
+    refuse_inputs,
+    settings,
+    source_paths,
+    spec_of,
+)
 
 __all__ = ["register"]
 
@@ -37,6 +46,8 @@ def run(args: argparse.Namespace) -> int:
     program = Program(spec)
     paths = source_paths(args.traces, args.format)
     show = progress(sys.stderr.isatty() and not args.json and len(paths) > 1)
+    if args.events:
+        refuse_inputs("--events", args.events, [*paths, *option_files(args)])
     sinks = [EventLogSink(args.events, spec=spec.name)] if args.events else []
     done = [0]
 
@@ -48,10 +59,14 @@ def run(args: argparse.Namespace) -> int:
         scores = evaluate_files(paths, lambda: Detector(program, config=cfg), tolerance=args.tolerance,
                                 skip_bad_lines=args.skip_bad_lines, format=args.format, sinks=sinks,
                                 on_trace=on_trace)
+    except BaseException:
+        for sink in sinks:   # an incomplete log is not left behind
+            sink.abort()
+        raise
     finally:
-        for sink in sinks:
-            sink.close()
         show("")
+    for sink in sinks:
+        sink.close()
     if args.json:
         out = scores.to_json()
         out["spec"] = spec.name

@@ -6,7 +6,7 @@ import argparse
 import sys
 from typing import Any
 
-from .common import progress, real, whole
+from .common import progress, real, refuse_inputs, whole
 
 __all__ = ["register"]
 
@@ -82,6 +82,8 @@ def run(args: argparse.Namespace) -> int:
     located = locate_wav(args.wav, localizer, tracker, block_frames=args.block_frames,
                          yaw_deg=args.yaw_deg)  # checks the file before anything is written
     out = sys.stdout if args.output in (None, "-") else args.output
+    if out is not sys.stdout:
+        refuse_inputs("-o", args.output, [args.wav, args.array])
     with TraceWriter(out, meta=meta) as w:
         for t, sounds in located:
             w.frame(t, [], sounds)

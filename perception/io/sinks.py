@@ -28,6 +28,10 @@ class EventSink(Protocol):
     def close(self) -> None:
         ...
 
+    def abort(self) -> None:
+        """The run failed before its end (what the sink wrote need not be kept)."""
+        ...
+
 
 class EventLogSink:
     """Every event, as ``ioi-events`` JSON Lines (one log for all the sources of a run)."""
@@ -46,6 +50,10 @@ class EventLogSink:
 
     def close(self) -> None:
         self.log.close()
+
+    def abort(self) -> None:
+        """The run failed: drop the log (its file never appears)."""
+        self.log.abort()
 
 
 class ConsoleSink:
@@ -73,4 +81,7 @@ class ConsoleSink:
         pass
 
     def close(self) -> None:
+        pass
+
+    def abort(self) -> None:
         pass

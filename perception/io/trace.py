@@ -44,6 +44,7 @@ class _Header(msgspec.Struct):
     format: str
     version: int
     meta: dict[str, Any] = {}
+    trailer: bool = False   # the writer ends the trace with an end record
 
 
 _decode_line = msgspec.json.Decoder(Line).decode
@@ -64,6 +65,7 @@ class TraceReader:
     cue_truths: list[CueTruth] = field(default_factory=list)
     skipped: list[tuple[int, str]] = field(default_factory=list)   # (line, problem)
     frames_read: int = 0
+    _trailer: bool = field(default=False, repr=False)   # the header promises an end record
     first_t: float | None = None
     last_t: float | None = None
 
@@ -82,6 +84,7 @@ class TraceReader:
         with fh:
             prev = -math.inf
             n = frames = 0
+            ended: int | None = None
             for raw in fh:
                 n += 1
                 if n == 1:
@@ -98,11 +101,22 @@ class TraceReader:
                     self._bad(n, f"bad JSON: {exc}")
                     continue
                 t = line.t
+                if ended is not None and (t is not None or line.end is not None):
+                    self._bad(n, f"a frame after the end record (line {ended}): the trace was complete "
+                                 "there (truth and cue lines may follow it)")
+                    continue
                 if t is None:
+                    if line.end is not None:
+                        ended = n
+                        if line.end.frames != frames:
+                            self._bad(n, f"the end record counts {line.end.frames} frames, the trace has "
+                                         f"{frames}: frames are missing")
+                        continue
                     self._truth(line, n)
                     continue
-                if line.truth is not None or line.cue is not None:
-                    self._bad(n, "a frame line cannot carry a 'truth' or a 'cue': give it a line of its own")
+                if line.truth is not None or line.cue is not None or line.end is not None:
+                    self._bad(n, "a frame line cannot carry a 'truth', a 'cue' or an 'end': give it a line "
+                                 "of its own")
                     continue
                 persons, sounds = line.persons or empty, line.sounds or empty
                 # check_rest() only when it could find something (it is called rarely)
@@ -127,6 +141,9 @@ class TraceReader:
             if n == 0:
                 raise TraceError(f"empty trace: the first line must be the header {HEADER_TEXT}",
                                  source=source, line=1)
+            if self._trailer and ended is None:
+                self._bad(n, "the trace ends without its end record: it was cut short (an interrupted "
+                             "or failed write); its truths may be missing")
 
     def _truth(self, line: Line, n: int) -> None:
         tr, cue = line.truth, line.cue
@@ -156,6 +173,7 @@ class TraceReader:
             raise TraceError(f"unsupported ioi-trace version {head.version!r}; this reader "
                              f"knows {VERSION}", source=source, line=n)
         self.meta = head.meta
+        self._trailer = head.trailer
 
     @property
     def name(self) -> str:
@@ -166,38 +184,63 @@ class TraceReader:
         return 0.0 if self.first_t is None or self.last_t is None else self.last_t - self.first_t
 
 
-def _open_for_writing(target: str | Path | IO[str]) -> tuple[IO[str], bool]:
-    """(file, whether we opened it and so must close it)."""
-    if isinstance(target, str | Path):
-        try:
-            return open(target, "w", encoding="utf-8"), True  # noqa: SIM115 - closed by close()
-        except OSError as exc:
-            raise TraceError(f"cannot write: {exc.strerror}", source=str(target)) from None
-    return target, False
-
-
 def _dumps(obj: Any) -> str:
     return json.dumps(obj, separators=(",", ":"), allow_nan=False)
 
 
 class LineWriter:
-    """A JSON Lines output: a file it opened (and closes) or a stream it was given."""
+    """A JSON Lines output: a file (written whole or not at all: ``io.atomic.AtomicOutput``; it
+    appears at :meth:`close`, and leaving a ``with`` block by an exception, or :meth:`abort`,
+    drops it) or a stream it was given. A failed write is a TraceError naming the output."""
 
     def __init__(self, target: str | Path | IO[str]) -> None:
-        self._fh, self._own = _open_for_writing(target)
+        from .atomic import AtomicOutput
+        self._out: AtomicOutput | None = None
+        if isinstance(target, str | Path):
+            self._name = str(target)
+            try:
+                self._out = AtomicOutput(target)
+            except OSError as exc:
+                raise TraceError(f"cannot write: {exc.strerror or exc}", source=str(target)) from None
+            self._fh: IO[str] = self._out.fh
+        else:
+            self._fh = target
+            self._name = str(getattr(target, "name", "the output stream"))
 
     def _line(self, obj: Any) -> None:
-        self._fh.write(_dumps(obj) + "\n")
+        try:
+            self._fh.write(_dumps(obj) + "\n")
+        except OSError as exc:
+            self.abort()
+            raise TraceError(f"cannot write: {exc.strerror or exc}", source=self._name) from None
+
+    def _finish(self) -> None:
+        """What a complete output ends with (nothing here; a trace's end record)."""
 
     def close(self) -> None:
-        if self._own:
-            self._fh.close()
+        """The output is complete: finish it and put the file in place."""
+        self._finish()
+        try:
+            if self._out is not None:
+                self._out.commit()
+            else:
+                self._fh.flush()
+        except OSError as exc:
+            raise TraceError(f"cannot write: {exc.strerror or exc}", source=self._name) from None
+
+    def abort(self) -> None:
+        """The output is not complete: drop the file (a stream keeps what was written)."""
+        if self._out is not None:
+            self._out.abort()
 
     def __enter__(self) -> Any:
         return self
 
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+    def __exit__(self, exc_type: object, *exc: object) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
 
 
 class TraceWriter(LineWriter):
@@ -205,11 +248,16 @@ class TraceWriter(LineWriter):
 
     def __init__(self, target: str | Path | IO[str], *, meta: Mapping[str, Any] | None = None) -> None:
         super().__init__(target)
-        header: dict[str, Any] = {"format": FORMAT, "version": VERSION}
+        header: dict[str, Any] = {"format": FORMAT, "version": VERSION, "trailer": True}
         if meta:
             header["meta"] = dict(meta)
         self._line(header)
         self._last = -math.inf
+        self._counts = {"frames": 0, "truths": 0, "cues": 0}
+
+    def _finish(self) -> None:
+        """The end record: a reader tells a complete trace from a cut one by it."""
+        self._line({"end": dict(self._counts)})
 
     def frame(self, t: float, persons: Sequence[Mapping[str, Any] | Person] = (),
               sounds: Sequence[Mapping[str, Any] | Sound] = (),
@@ -223,6 +271,7 @@ class TraceWriter(LineWriter):
         check_frame(rec, self._last)  # refuse to write what could not be read back
         self._last = t
         self._line(rec)
+        self._counts["frames"] += 1
 
     def truth(self, truth: Truth) -> None:
         """A ground-truth line (refused, with nothing written, if it could not be read back)."""
@@ -234,6 +283,7 @@ class TraceWriter(LineWriter):
             raise FrameError(f"truth of {truth.person!r}: kind must be one of {list(TRUTH_KINDS)} and "
                              f"person a non-empty id, got kind {truth.kind!r}", field="truth")
         self._line(truth.to_json())
+        self._counts["truths"] += 1
 
     def cue_truth(self, cue: CueTruth) -> None:
         """A cue-truth line (refused, with nothing written, if it could not be read back)."""
@@ -245,6 +295,7 @@ class TraceWriter(LineWriter):
             raise FrameError(f"cue truth: person and input must be non-empty names, got {cue.person!r} and "
                              f"{cue.input!r}", field="cue")
         self._line(cue.to_json())
+        self._counts["cues"] += 1
 
 
 

@@ -389,7 +389,10 @@ def _sound(rng: random.Random, sm: SensorModel, bearing: float) -> Sound:
 
 def write_suite(directory: str | Path, suite: Sequence[Any], *, noise: str = "custom") -> list[Path]:
     """Write every session (of this world, or episodes of the home family) as
-    ``session_NN.jsonl`` plus ``suite.json`` describing the suite."""
+    ``session_NN.jsonl`` plus ``suite.json`` describing the suite. Each file appears only
+    when complete (``io.atomic``), the index last; the sessions of an earlier, larger suite
+    in the folder beyond this one's are removed after it (they would be read with it)."""
+    from ..io.atomic import write_text_atomic
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
     paths = []
@@ -423,7 +426,12 @@ def write_suite(directory: str | Path, suite: Sequence[Any], *, noise: str = "cu
         about = {"sessions": len(suite), "noise": noise, "seeds": [s.seed for s in suite],
                  "sensors": asdict(suite[0].sensors) if suite else {},
                  "scene_types": list(SCENE_TYPES)}
-    (out / "suite.json").write_text(json.dumps(about, indent=2) + "\n")
+    write_text_atomic(out / "suite.json", json.dumps(about, indent=2) + "\n")
+    mine = {p.name for p in paths}
+    for old in out.glob("session_*.jsonl"):
+        if old.name not in mine and old.name[8:-6].isdigit():
+            old.unlink()
+            old.with_suffix(".wav").unlink(missing_ok=True)
     return paths
 
 

@@ -1,0 +1,118 @@
+"""Nothing lost, no tracebacks (issue 12, first part): atomic outputs, cut traces told from
+complete ones, an output that is an input refused, and one error path for interrupts and I/O."""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+import pytest
+
+from ioi_fsm import cli
+from ioi_fsm.cli import main
+from ioi_fsm.perception.errors import TraceError
+from ioi_fsm.perception.io.trace import TraceReader, TraceWriter
+from ioi_fsm.perception.simulation.simulator import make_suite, write_suite
+
+
+def _frames(w: TraceWriter, n: int) -> None:
+    for k in range(n):
+        w.frame(k / 10, [{"id": "a", "position": [2.0, 0.0, 1.2], "frontal": True}])
+
+
+def test_a_trace_appears_only_when_complete(tmp_path: Path) -> None:
+    path = tmp_path / "t.jsonl"
+    path.write_text("the old file\n")
+    with pytest.raises(RuntimeError), TraceWriter(path) as w:
+        _frames(w, 3)
+        raise RuntimeError("the writer's caller fails half-way")
+    assert path.read_text() == "the old file\n"                 # the old file is kept whole
+    assert [p.name for p in tmp_path.iterdir()] == ["t.jsonl"]   # and no temporary file is left
+    with TraceWriter(path) as w:
+        _frames(w, 3)
+    r = TraceReader(path)
+    assert len(list(r)) == 3 and r.frames_read == 3
+
+
+def test_a_cut_trace_is_an_error_naming_the_file_or_a_counted_skip(tmp_path: Path) -> None:
+    path = tmp_path / "t.jsonl"
+    with TraceWriter(path) as w:
+        _frames(w, 5)
+    lines = path.read_text().splitlines(True)
+    cut = tmp_path / "cut.jsonl"
+    cut.write_text("".join(lines[:4]))                           # the end record and a frame lost
+    with pytest.raises(TraceError, match=r"cut.jsonl:4: the trace ends without its end record: it was cut"):
+        list(TraceReader(cut))
+    r = TraceReader(cut, skip_bad_lines=True)
+    assert len(list(r)) == 3 and len(r.skipped) == 1
+    holed = tmp_path / "holed.jsonl"
+    holed.write_text("".join(lines[:2] + lines[3:]))             # a frame lost in the middle
+    with pytest.raises(TraceError, match="the end record counts 5 frames, the trace has 4"):
+        list(TraceReader(holed))
+    twice = tmp_path / "twice.jsonl"
+    twice.write_text("".join(lines + lines[1:2]))
+    with pytest.raises(TraceError, match="a frame after the end record"):
+        list(TraceReader(twice))
+    third = tmp_path / "theirs.jsonl"                            # a trace from another writer: no trailer
+    third.write_text('{"format": "ioi-trace", "version": 1}\n{"t": 0}\n')
+    assert len(list(TraceReader(third))) == 1
+
+
+def test_eval_of_a_cut_trace_fails_and_leaves_no_event_log(tmp_path: Path, capsys) -> None:
+    write_suite(tmp_path / "s", make_suite(1, sessions=1))
+    trace = tmp_path / "s" / "session_00.jsonl"
+    trace.write_text("".join(trace.read_text().splitlines(True)[:-30]))
+    log = tmp_path / "events.jsonl"
+    assert main(["eval", str(trace), "--events", str(log)]) == 2
+    err = capsys.readouterr().err
+    assert "session_00.jsonl" in err and "cut short" in err and "Traceback" not in err
+    assert not log.exists()
+    assert main(["eval", str(trace), "--skip-bad-lines", "--json"]) == 0
+
+
+def test_an_output_that_is_an_input_is_refused(tmp_path: Path, capsys) -> None:
+    write_suite(tmp_path / "s", make_suite(1, sessions=2))
+    a, b = tmp_path / "s" / "session_00.jsonl", tmp_path / "s" / "session_01.jsonl"
+    before = a.read_bytes()
+    for argv in (["merge", str(a), str(b), "-o", str(a)], ["eval", str(a), "--events", str(a)]):
+        assert main(argv) == 2
+        assert "never overwrites an input" in capsys.readouterr().err
+        assert a.read_bytes() == before
+
+
+def test_simulate_replaces_an_earlier_suite_whole(tmp_path: Path) -> None:
+    out = tmp_path / "s"
+    assert main(["simulate", "-o", str(out), "--sessions", "3"]) == 0
+    assert main(["simulate", "-o", str(out), "--sessions", "1", "--seed", "2"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["session_00.jsonl", "suite.json"]
+
+
+def test_interrupts_and_io_errors_are_one_line_with_their_exit_codes(monkeypatch, capsys) -> None:
+    def interrupted(args: argparse.Namespace) -> int:
+        raise KeyboardInterrupt
+
+    def disk_full(args: argparse.Namespace) -> int:
+        raise OSError(28, "No space left on device", "/tmp/out.jsonl")
+
+    class Parser:
+        def __init__(self, func) -> None:  # type: ignore[no-untyped-def]
+            self.func = func
+
+        def parse_args(self, argv):  # type: ignore[no-untyped-def]
+            return argparse.Namespace(command="verify", func=self.func)
+
+    for func, code, said in ((interrupted, 130, "ioi verify: interrupted"),
+                             (disk_full, 4, "ioi verify: error: /tmp/out.jsonl: No space left on device")):
+        monkeypatch.setattr(cli, "build_parser", lambda f=func: Parser(f))
+        assert main(["verify", "ioi"]) == code
+        err = capsys.readouterr().err
+        assert said in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs /dev/full")
+def test_a_full_disk_is_a_message(tmp_path: Path, capsys) -> None:
+    write_suite(tmp_path / "s", make_suite(1, sessions=1))
+    a = tmp_path / "s" / "session_00.jsonl"
+    assert main(["merge", str(a), str(a), "-o", "/dev/full"]) == 2
+    assert "/dev/full" in capsys.readouterr().err
