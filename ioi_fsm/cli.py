@@ -121,7 +121,7 @@ def _cmd_verify(args: argparse.Namespace) -> int:
                 print(f"  {name} ({len(steps)} frames)")
                 print("\n".join("    " + ln for ln in format_steps(rep, steps)))
     if args.json:
-        print(json.dumps(reports[0] if len(reports) == 1 else reports, indent=2))
+        print_json(reports[0] if len(reports) == 1 else reports, indent=2)
     return code
 
 
@@ -222,6 +222,23 @@ def build_parser() -> argparse.ArgumentParser:
     for module in COMMAND_MODULES:  # by name: the core never depends on what they need
         importlib.import_module(module).register(sub)
     return ap
+
+
+def strict_json(obj: Any) -> Any:
+    """``obj`` with every float that is not finite (an undefined rate, an infinite one) as None:
+    the commands' JSON output is strict JSON, which has no NaN or Infinity."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: strict_json(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [strict_json(v) for v in obj]
+    return obj
+
+
+def print_json(obj: Any, **options: Any) -> None:
+    """Print ``obj`` as strict JSON (:func:`strict_json`)."""
+    print(json.dumps(strict_json(obj), allow_nan=False, **options))
 
 
 def main(argv: Sequence[str] | None = None) -> int:

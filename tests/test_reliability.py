@@ -116,3 +116,25 @@ def test_a_full_disk_is_a_message(tmp_path: Path, capsys) -> None:
     a = tmp_path / "s" / "session_00.jsonl"
     assert main(["merge", str(a), str(a), "-o", "/dev/full"]) == 2
     assert "/dev/full" in capsys.readouterr().err
+
+
+def _strict(text: str):  # type: ignore[no-untyped-def]
+    import json
+
+    def refuse(name: str) -> None:
+        raise ValueError(f"not strict JSON: {name}")
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_json_output_is_strict(tmp_path: Path, capsys) -> None:
+    """A value that is not a finite number is written as null (JSON has no NaN or Infinity)."""
+    from ioi_fsm.cli import strict_json
+    got = strict_json({"a": [1.0, float("inf"), (float("nan"), 2)], "b": "x"})
+    assert got == {"a": [1.0, None, [None, 2]], "b": "x"}
+    path = tmp_path / "one.jsonl"
+    with TraceWriter(path) as w:                 # one frame: no time, so no rate per hour
+        _frames(w, 1)
+    assert main(["eval", str(path), "--json"]) == 0
+    _strict(capsys.readouterr().out)
+    assert main(["compare", str(path), "--json"]) == 0
+    _strict(capsys.readouterr().out)

@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from collections.abc import Sequence
 from typing import Any
 
-from ioi_fsm.cli import UsageError
+from ioi_fsm.cli import UsageError, print_json
 
 from .common import (
     evaluation_options,
@@ -98,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
             written = plot_sweep(rows, args.plots)
             written.append(plot_timeline(spec, params, cfg, args.plots, noise=2.5, seed=args.seed))
         if args.json:
-            print(json.dumps({"sweep": rows, "plots": written}))
+            print_json({"sweep": rows, "plots": written})
             return 0
         for k in chosen:
             print(f"noise level {k:g} x 'paper':")
@@ -111,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
     rows = compare_files(source_paths(args.traces, args.format), spec, params=params, cfg=cfg,
                          tolerance=args.tolerance, skip_bad_lines=args.skip_bad_lines, format=args.format)
     if args.json:
-        print(json.dumps({"detectors": rows}))
+        print_json({"detectors": rows})
     else:
         print(_table(rows))
     return 0
@@ -140,7 +139,7 @@ def _sweep_seeds(args: argparse.Namespace, spec: Any, cfg: Any, params: Any) -> 
                        on_step=lambda lv, s: show(f"level {lv}, seed {s}"))
     show("")
     if args.json:
-        print(json.dumps({"family": args.family, "seeds": seeds, "sweep": rows}))
+        print_json({"family": args.family, "seeds": seeds, "sweep": rows})
         return 0
     print(f"{args.family} {'family' if args.family == 'home' else 'room'}: {len(seeds)} seed(s), "
           f"{args.sessions} sessions each; mean +- sd over the seeds")

@@ -4,11 +4,11 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from typing import Any
 
 from ioi_fsm import Event, FocusEvent
+from ioi_fsm.cli import print_json
 
 from .common import format_scores, progress, real, settings, settings_option, spec_of, suite_options
 
@@ -102,7 +102,7 @@ def scripted(args: argparse.Namespace) -> int:
             else:
                 assert ev is not None
                 rec = {"event": "focus", **ev.to_json()}
-            print(json.dumps(rec))
+            print_json(rec)
             return
         if scene is not None:
             print(f"\n{t:6.1f} s  -- {scene.note}")
@@ -118,7 +118,7 @@ def scripted(args: argparse.Namespace) -> int:
               "10 frames per second")
     detections = run_demo(spec, emit)
     if args.json:
-        print(json.dumps({"summary": {"detections": [e.to_json() for e in detections]}}))
+        print_json({"summary": {"detections": [e.to_json() for e in detections]}})
     else:
         print(f"\n{len(detections)} IoI detection(s):")
         for e in detections:

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 from typing import Any
+
+from ioi_fsm.cli import print_json
 
 from .common import (
     evaluation_options,
@@ -70,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         out = scores.to_json()
         out["spec"] = spec.name
-        print(json.dumps(out))
+        print_json(out)
     else:
         print(format_scores(scores, title=f"evaluation of spec {spec.name} ({spec.source}), "
                                           f"tolerance {args.tolerance:g} s:"))

@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from typing import Any
+
+from ioi_fsm.cli import print_json
 
 from .common import (
     option_files,
@@ -73,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"ioi fit: skipped {params.notes['skipped_lines']} bad line(s)", file=sys.stderr)
     params.save(args.output)
     if args.json:
-        print(json.dumps(params.to_dict()))
+        print_json(params.to_dict())
     else:
         for cue, m in params.cues.items():
             print(f"{cue}: dwell on {m.dwell_on:.2f} s, off {m.dwell_off:.2f} s, hit {m.hit:.3f}, "

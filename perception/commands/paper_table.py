@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from typing import Any
+
+from ioi_fsm.cli import print_json
 
 from .common import progress, real, seed_list, settings, suite_options
 
@@ -54,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
                       on_seed=lambda s: show(f"seed {s} ({args.seeds.index(s) + 1}/{len(args.seeds)})"))
     show("")
     if args.json:
-        print(json.dumps(res))
+        print_json(res)
         return 0
     su, summary = res["suite"], res["summary"]
     n = len(su["seeds"])

@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from typing import Any
 
-from ioi_fsm.cli import UsageError
+from ioi_fsm.cli import UsageError, print_json
 
 from .common import output_path, progress, simulated_suite, suite_options
 
@@ -65,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
     if args.family == "paper":
         summary["scenes_per_type"] = (args.per_type or 2) * len(suite)
     if args.json:
-        print(json.dumps(summary))
+        print_json(summary)
     else:
         truths = ", ".join(f"{v} {k}" for k, v in sorted(kinds.items()))
         if args.family == "paper":

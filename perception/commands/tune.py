@@ -4,12 +4,11 @@ labelled traces, by k-fold cross-validation over whole traces; write a settings 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 from typing import Any
 
-from ioi_fsm.cli import UsageError
+from ioi_fsm.cli import UsageError, print_json
 
 from .common import (
     evaluation_options,
@@ -142,7 +141,7 @@ def run(args: argparse.Namespace) -> int:
            "cpu_seconds": round(rep.seconds, 2), "traces": len(traces), "spec": spec.name,
            "engine": "batch" if ev.uses_batch else "online"}
     if args.json:
-        print(json.dumps(out, default=float))
+        print_json(out, default=float)
         return 0
     print(f"ioi tune: {len(traces)} trace(s), spec {spec.name}, objective {objective.label}")
     if rep.folds:
