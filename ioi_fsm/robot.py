@@ -31,7 +31,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from .engine import Event, Machine, Observation, Program, check_time
-from .errors import SnapshotError
+from .errors import ObservationError, SnapshotError
 from .spec import Spec
 
 __all__ = ["Robot", "FocusEvent"]
@@ -108,8 +108,20 @@ class Robot:
 
     # ----------------------------------------------------------------- stepping
 
+    def _checked(self, frame: Mapping[str, Observation]) -> dict[str, int]:
+        """Every observation of a frame encoded (an ObservationError naming the person, before
+        anything changes)."""
+        out = {}
+        for pid, o in frame.items():
+            try:
+                out[pid] = self.program.encode(o)
+            except ObservationError as exc:
+                raise ObservationError(f"person {pid!r}: {exc}") from None
+        return out
+
     def step(self, t: float, frame: Mapping[str, Observation]) -> list[Event | FocusEvent]:
-        """Step every known and every newly seen person at time ``t``."""
+        """Step every known and every newly seen person at time ``t``. The whole frame is
+        validated first: a bad observation of one person raises before any machine moves."""
         try:  # check_time(t, self.t), inlined on the hot path
             ok = t >= self.t and t - t == 0
         except TypeError:
@@ -121,6 +133,11 @@ class Robot:
             self._lag = True
             return []
         p = self.program
+        n_bits = p.n_bits
+        for o in frame.values():  # the whole frame is checked before any machine moves
+            if type(o) is not int or not 0 <= o < n_bits:
+                frame = self._checked(frame)
+                break
         machines = self._machines
         absent = p.absent_bits
         out: list[Event | FocusEvent] = []
@@ -132,9 +149,11 @@ class Robot:
                     out.extend(events)
                     self._note(pid, m, events, t)
         else:
-            for pid in frame.keys() - machines.keys():
-                if not isinstance(pid, str):
-                    raise TypeError(f"person ids must be strings, got {pid!r}")
+            new = frame.keys() - machines.keys()
+            bad = next((pid for pid in new if not isinstance(pid, str)), None)
+            if bad is not None:
+                raise TypeError(f"person ids must be strings, got {bad!r}")
+            for pid in new:
                 machines[pid] = Machine(p, person=pid, t=t)
                 self._first_seen[pid] = t
             self._sort()

@@ -39,8 +39,8 @@ class Person(msgspec.Struct, gc=False):
     id: Id
     position: tuple[Fin, Fin, Fin]
     frontal: bool | None = None
-    yaw_deg: Fin | None = None
-    pitch_deg: Fin | None = None
+    yaw_deg: Annotated[float, msgspec.Meta(ge=-180.0, le=180.0)] | None = None     # 0: facing the robot
+    pitch_deg: Annotated[float, msgspec.Meta(ge=-90.0, le=90.0)] | None = None
 
 
 class Sound(msgspec.Struct, gc=False):
@@ -96,7 +96,10 @@ class Detection:
 def elapsed(dt: float) -> float:
     """The time between two frames as the detectors use it: rounded to whole nanoseconds, so
     that frames at a steady rate (``t = k / 30``, whose float differences vary in the last
-    bits) share one elapsed time (the filters' exp() and exact fixed points)."""
+    bits) share one elapsed time (the filters' exp() and exact fixed points). A gap beyond
+    1e9 s (32 years) is returned as it is: nanoseconds mean nothing there."""
+    if dt >= 1e9:
+        return dt
     return int(dt * 1e9 + 0.5) * 1e-9
 
 
@@ -165,8 +168,11 @@ def check_rest(line: Line, previous_t: float) -> None:
                 d = snd.direction
                 if d is None:
                     raise FrameError(f"sounds[{k}] needs 'azimuth_deg' or 'direction'")
-                if d[0] == 0 and d[1] == 0 and d[2] == 0:
-                    raise FrameError(f"sounds[{k}]: 'direction' must not be all 0")
+                if not math.hypot(*d) >= 1e-9:
+                    raise FrameError(f"sounds[{k}]: 'direction' must not be (nearly) all 0: its length is "
+                                     f"{math.hypot(*d):.3g}")
+            elif snd.direction is not None:
+                raise FrameError(f"sounds[{k}]: give 'azimuth_deg' or 'direction', not both")
 
 
 def check_frame(obj: Any, previous_t: float = -math.inf) -> tuple[float, list[Person], list[Sound]]:

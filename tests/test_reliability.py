@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 from pathlib import Path
 
 import pytest
@@ -137,4 +138,47 @@ def test_json_output_is_strict(tmp_path: Path, capsys) -> None:
     assert main(["eval", str(path), "--json"]) == 0
     _strict(capsys.readouterr().out)
     assert main(["compare", str(path), "--json"]) == 0
+    _strict(capsys.readouterr().out)
+
+
+def test_a_robot_step_with_one_bad_observation_changes_nothing() -> None:
+    from ioi_fsm import Robot, builtin_spec
+    from ioi_fsm.errors import ObservationError
+    good = {"s": True, "f": True, "h": True}
+    r, twin = Robot(builtin_spec("ioi")), Robot(builtin_spec("ioi"))
+    for robot in (r, twin):
+        robot.step(0.0, {"a": {"h": True}})
+    with pytest.raises(ObservationError, match="person 'b': unknown input"):
+        r.step(0.5, {"a": good, "b": {"zz": True}})
+    with pytest.raises(TypeError, match="person ids must be strings"):
+        r.step(0.5, {"a": good, 7: good})  # type: ignore[dict-item]
+    assert r.t == 0.0 and set(r._machines) == {"a"}
+    assert r.step(0.5, {"a": good}) == twin.step(0.5, {"a": good})   # the retry is the step it was
+    assert r.focus == twin.focus == "a"
+
+
+@pytest.mark.parametrize("sound, problem", [
+    ({"direction": [1e-200, 0, 0]}, "'direction' must not be (nearly) all 0"),
+    ({"azimuth_deg": 10, "direction": [0, 1, 0]}, "give 'azimuth_deg' or 'direction', not both"),
+])
+def test_a_sound_that_cannot_be_localized_is_refused(tmp_path: Path, sound: dict, problem: str) -> None:
+    import json
+    path = tmp_path / "t.jsonl"
+    frame = json.dumps({"t": 0, "sounds": [sound]})
+    path.write_text('{"format": "ioi-trace", "version": 1}\n' + frame + "\n")
+    with pytest.raises(TraceError, match=re.escape(problem)):
+        list(TraceReader(path))
+
+
+def test_a_head_pose_out_of_range_is_refused_and_a_huge_gap_is_fine(tmp_path: Path, capsys) -> None:
+    path = tmp_path / "yaw.jsonl"
+    path.write_text('{"format": "ioi-trace", "version": 1}\n'
+                    '{"t": 0, "persons": [{"id": "a", "position": [2, 0, 1.2], "yaw_deg": 360}]}\n')
+    with pytest.raises(TraceError, match=r"<= 180.0 - at `\$.persons\[0\].yaw_deg`"):
+        list(TraceReader(path))
+    gap = tmp_path / "gap.jsonl"
+    person = '"persons": [{"id": "a", "position": [2, 0, 1.2], "frontal": true}]'
+    gap.write_text('{"format": "ioi-trace", "version": 1}\n'
+                   f'{{"t": 0, {person}, "sounds": [{{"azimuth_deg": 0}}]}}\n{{"t": 1e300, {person}}}\n')
+    assert main(["compare", str(gap), "--json"]) == 0
     _strict(capsys.readouterr().out)

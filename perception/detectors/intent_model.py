@@ -28,6 +28,12 @@ DEFAULT_BITS = {"s": 1, "f": 2, "h": 4}  # the shipped specs' encoding of the cu
 STATES = ("idle", "attending", "initiating")
 
 
+# A gap between frames longer than this is taken as this long: the chain has forgotten its
+# state long before (its slowest rates are of the order of 1e-3 per second), and exp(Q dt)
+# of a larger dt loses its precision in the squarings.
+MAX_GAP_S = 1e6
+
+
 def expm(q: Sequence[Sequence[float]], dt: float) -> list[list[float]]:
     """exp(Q dt) for a small generator matrix: scaling and squaring of a Taylor series."""
     n = len(q)
@@ -134,7 +140,7 @@ class JointFilter:
                 if p is None:
                     if len(self._cache) >= 64:  # irregular frame times: keep the cache small
                         self._cache.clear()
-                    m = expm(self._q, dt)
+                    m = expm(self._q, min(dt, MAX_GAP_S))
                     p = self._cache[dt] = tuple(m[i][j] for i in range(3) for j in range(3))
                 self._dt, self._p = dt, p
             p = self._p

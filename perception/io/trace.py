@@ -121,8 +121,9 @@ class TraceReader:
                 persons, sounds = line.persons or empty, line.sounds or empty
                 # check_rest() only when it could find something (it is called rarely)
                 if (t < prev or (len(persons) > 1 and (len(persons) > 2 or persons[0].id == persons[1].id))
-                        or (sounds and (sounds[0].azimuth_deg is None or len(sounds) > 1
-                                        and any(x.azimuth_deg is None for x in sounds)))):
+                        or (sounds and (sounds[0].azimuth_deg is None or sounds[0].direction is not None
+                                        or len(sounds) > 1 and any(x.azimuth_deg is None or x.direction
+                                                                   is not None for x in sounds)))):
                     try:
                         check_rest(line, prev)
                     except ValueError as exc:
