@@ -182,3 +182,50 @@ def test_a_head_pose_out_of_range_is_refused_and_a_huge_gap_is_fine(tmp_path: Pa
                    f'{{"t": 0, {person}, "sounds": [{{"azimuth_deg": 0}}]}}\n{{"t": 1e300, {person}}}\n')
     assert main(["compare", str(gap), "--json"]) == 0
     _strict(capsys.readouterr().out)
+
+
+BOMB = "a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
+    f"{chr(98 + k)}: &{chr(98 + k)} [*{chr(97 + k)}, *{chr(97 + k)}, *{chr(97 + k)}, *{chr(97 + k)}]\n"
+    for k in range(8))
+
+
+@pytest.mark.parametrize("argv, name", [
+    (["verify", "{f}"], "spec.yaml"),
+    (["eval", "{trace}", "--settings", "{f}"], "settings.yaml"),
+    (["compare", "{trace}", "--params", "{f}"], "params.yaml"),
+])
+def test_yaml_aliases_are_refused_at_parse_time(tmp_path: Path, capsys, argv: list, name: str) -> None:
+    """A nine-level alias bomb (4^8 x 9 leaves) is refused as it is composed, in milliseconds."""
+    import time
+    f = tmp_path / name
+    f.write_text(BOMB)
+    trace = tmp_path / "t.jsonl"
+    with TraceWriter(trace) as w:
+        _frames(w, 2)
+    t0 = time.perf_counter()
+    code = main([a.format(f=f, trace=trace) for a in argv])
+    err = capsys.readouterr().err
+    assert code == 2 and "aliases (*name) are not supported" in err and name in err, err
+    assert time.perf_counter() - t0 < 5
+
+
+def test_an_array_file_with_aliases_and_an_endless_line_are_refused(tmp_path: Path) -> None:
+    from ioi_fsm.perception.audio.arrays import MicArray
+    from ioi_fsm.perception.errors import AudioError
+    f = tmp_path / "arr.yaml"
+    f.write_text("name: x\nmics: &m [[0, 0, 0], [0.1, 0, 0]]\nmore: *m\n")
+    with pytest.raises(AudioError, match="aliases"):
+        MicArray.load(f)
+    long = tmp_path / "long.jsonl"
+    long.write_bytes(b'{"format": "ioi-trace", "version": 1}\n' + b" " * (5 << 20))
+    with pytest.raises(TraceError, match="long.jsonl:2: a line longer than 4,194,304 bytes"):
+        list(TraceReader(long, skip_bad_lines=True))
+
+
+def test_ssl_refuses_a_grid_it_could_not_hold_before_allocating() -> None:
+    from ioi_fsm.perception.audio.arrays import PRESETS
+    from ioi_fsm.perception.audio.localizer import Localizer
+    from ioi_fsm.perception.errors import SettingError
+    for kw in ({"nfft": 1_000_000}, {"azimuth_step_deg": 0.001}):
+        with pytest.raises(SettingError, match="the steering vectors would take"):
+            Localizer(PRESETS["kinect7"], fs=16000, **kw)

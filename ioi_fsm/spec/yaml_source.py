@@ -81,10 +81,30 @@ def _to_y(node: yaml.Node, source: str) -> _Y:
     raise SpecFormatError("aliases and tags are not supported", source=source, line=line)
 
 
+class DataLoader(yaml.SafeLoader):
+    """The safe loader, refusing anchors and aliases as it composes (an alias to a large node
+    is a copy of it, and nested aliases grow exponentially: a "billion laughs" document).
+    Used for every YAML file the project reads: specs, settings, filter parameters, arrays."""
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        event = self.peek_event()
+        if isinstance(event, yaml.AliasEvent) or getattr(event, "anchor", None) is not None:
+            raise yaml.composer.ComposerError(
+                None, None, "anchors (&name) and aliases (*name) are not supported", event.start_mark)
+        return super().compose_node(parent, index)
+
+
+# A spec longer than this is refused before it is parsed (the shipped ones are about 6 kB).
+MAX_SPEC_BYTES = 1_000_000
+
+
 def _read_yaml(text: str, source: str) -> _Y:
     """The whole document as a :class:`_Y`; invalid or empty YAML is a SpecFormatError."""
+    if len(text) > MAX_SPEC_BYTES:
+        raise SpecFormatError(f"the spec is {len(text):,} characters long; at most {MAX_SPEC_BYTES:,} are "
+                              "read (ioi_fsm.spec.yaml_source.MAX_SPEC_BYTES)", source=source)
     try:
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
+        node = yaml.compose(text, Loader=DataLoader)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
         line = mark.line + 1 if mark is not None else None

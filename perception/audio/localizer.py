@@ -22,6 +22,7 @@ Steering vectors are precomputed for the grid; a block is a few batched numpy ca
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -33,6 +34,10 @@ from .arrays import SPEED_OF_SOUND, MicArray
 __all__ = ["Localizer", "METHODS", "peaks", "stft_block"]
 
 METHODS = ("music", "normmusic", "srp")
+
+
+# The steering vectors' memory limit (the default grid and band take about 10 MB).
+MAX_STEERING_BYTES = 1 << 30
 
 
 def stft_block(x: np.ndarray, nfft: int) -> np.ndarray:
@@ -74,6 +79,15 @@ class Localizer:
         if self.bins.size == 0:
             raise SettingError(f"no STFT bin in the band {self.band} Hz at fs={self.fs}, nfft={self.nfft}")
         f = freqs[self.bins]
+        if not (math.isfinite(self.azimuth_step_deg) and self.azimuth_step_deg > 0):
+            raise SettingError(f"azimuth_step_deg must be a finite number > 0, got {self.azimuth_step_deg}")
+        n_grid = math.ceil(360.0 / self.azimuth_step_deg) * len(self.elevations_deg)
+        need = 2 * 16 * f.size * n_grid * m   # the steering vectors and their conjugates, complex128
+        if need > MAX_STEERING_BYTES:
+            raise SettingError(f"the steering vectors would take {need / 2**30:.1f} GiB ({f.size} bins of "
+                               f"the band x {n_grid} directions x {m} microphones); at most "
+                               f"{MAX_STEERING_BYTES / 2**30:.0f} GiB: take a smaller nfft, a narrower band "
+                               "or a coarser azimuth step")
         self.azimuths = np.arange(0.0, 360.0, self.azimuth_step_deg)
         az = np.radians(self.azimuths)
         el = np.radians(np.asarray(self.elevations_deg, dtype=float))

@@ -70,7 +70,8 @@ def run(args: argparse.Namespace) -> int:
         localizer = Localizer(array, fs=args.rate, nfft=args.nfft, band=(lo, hi),
                               azimuth_step_deg=args.step, method=args.method, sources=args.sources)
     except SettingError as exc:  # say which options (the localizer's own words name its fields)
-        options = {"sources": "--sources", "band": "--band/--nfft", "method": "--method"}
+        options = {"sources": "--sources", "steering": "--nfft/--band/--step", "azimuth_step": "--step",
+                   "band": "--band/--nfft", "method": "--method"}
         option = next((o for k, o in options.items() if k in exc.problem), None)
         raise SettingError(exc.problem, field=option) from None
     threshold = args.threshold_db if args.threshold_db is not None else DEFAULT_THRESHOLD_DB[args.method]

@@ -62,8 +62,10 @@ class FilterParams:
     @classmethod
     def load(cls, path: str | Path) -> FilterParams:
         import yaml
+
+        from ioi_fsm.spec.yaml_source import DataLoader
         try:
-            data = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
+            data = yaml.load(Path(path).read_text(encoding="utf-8"), Loader=DataLoader)  # noqa: S506
             return replace(cls.from_dict(data), path=str(path))
         except (OSError, yaml.YAMLError, KeyError, TypeError, AttributeError, ValueError) as exc:
             if isinstance(exc, ParamsError):

@@ -43,10 +43,11 @@ class Settings:
         when given, else over the defaults."""
         import yaml
 
+        from ioi_fsm.spec.yaml_source import DataLoader
         where = str(path)
         try:
             text = Path(path).read_text(encoding="utf-8")
-            root = yaml.compose(text)
+            root = yaml.compose(text, Loader=DataLoader)
         except OSError as exc:
             raise SettingError(f"cannot read: {exc.strerror or exc}", source=where) from None
         except UnicodeDecodeError:

@@ -22,6 +22,7 @@ Nothing is read whole: frames are yielded one line at a time.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from collections.abc import Iterator, Mapping, Sequence
@@ -37,6 +38,7 @@ from ..frame import TRUTH_KINDS, AnyFrame, CueTruth, Line, Person, Sound, Truth,
 __all__ = ["TraceReader", "TraceWriter", "LineWriter", "FORMAT", "VERSION", "HEADER_TEXT"]
 
 FORMAT, VERSION = "ioi-trace", 1
+MAX_LINE_BYTES = 1 << 22   # 4 MiB: a frame of a hundred people is a few kB
 HEADER_TEXT = '{"format": "ioi-trace", "version": 1}'
 
 
@@ -85,8 +87,11 @@ class TraceReader:
             prev = -math.inf
             n = frames = 0
             ended: int | None = None
-            for raw in fh:
+            for raw in iter(functools.partial(fh.readline, MAX_LINE_BYTES + 1), b""):
                 n += 1
+                if len(raw) > MAX_LINE_BYTES:   # no line of a trace is this long: not a trace
+                    raise TraceError(f"a line longer than {MAX_LINE_BYTES:,} bytes: not an ioi-trace (or a "
+                                     "corrupt one); stopped reading", source=source, line=n)
                 if n == 1:
                     self._header(raw, n)
                     continue
