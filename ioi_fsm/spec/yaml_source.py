@@ -87,7 +87,7 @@ class DataLoader(yaml.SafeLoader):
     Used for every YAML file the project reads: specs, settings, filter parameters, arrays."""
 
     def compose_node(self, parent: Any, index: Any) -> Any:
-        event = self.peek_event()
+        event = self.peek_event()  # type: ignore[no-untyped-call]
         if isinstance(event, yaml.AliasEvent) or getattr(event, "anchor", None) is not None:
             raise yaml.composer.ComposerError(
                 None, None, "anchors (&name) and aliases (*name) are not supported", event.start_mark)
