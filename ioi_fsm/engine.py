@@ -76,7 +76,10 @@ def _scaled(value: float, unit: float) -> float:
     if unit == 1.0:
         return value
     q = Fraction(repr(value)) / Fraction(repr(unit))
-    return float(q.numerator) if q.denominator == 1 else float(q)
+    try:
+        return float(q.numerator) if q.denominator == 1 else float(q)
+    except OverflowError:   # beyond the largest float in ticks: no timer reaches it
+        return math.inf
 
 
 class Program:

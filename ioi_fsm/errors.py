@@ -85,3 +85,7 @@ class ObservationError(EngineError):
 
 class SnapshotError(EngineError):
     """A snapshot does not fit the spec it is restored into."""
+
+
+class VerifyLimitError(IoIError):
+    """An exploration would pass the limit on the number of states it may visit."""

@@ -50,12 +50,15 @@ from typing import Any
 
 from . import expr as ex
 from .engine import Event, Machine, MachineState, Program, _scale_expr
+from .errors import VerifyLimitError
 from .spec import Invariant, Spec, live_timers, timer_constants
 
 __all__ = ["verify", "Report", "InvariantResult", "Step", "Monitor", "transition_paths", "replay",
-           "format_report", "DEFAULT_DT"]
+           "format_report", "DEFAULT_DT", "MAX_STATES"]
 
 DEFAULT_DT = 0.1
+# The shipped specs have 57 and 2,059 states at dt = 0.1 s; 200,000 take about a minute.
+MAX_STATES = 200_000
 Key = tuple[Any, ...]
 ROOT: Key = ("root",)
 
@@ -162,11 +165,21 @@ class _Explorer:
         return (m.mode, starts), events, before, after
 
 
-def verify(spec: Spec, *, dt: float = DEFAULT_DT, with_paths: bool = True) -> Report:
-    """Explore every reachable state at frame period ``dt`` and check the spec's invariants."""
+def verify(spec: Spec, *, dt: float = DEFAULT_DT, with_paths: bool = True,
+           max_states: int = MAX_STATES) -> Report:
+    """Explore every reachable state at frame period ``dt`` and check the spec's invariants.
+    More than ``max_states`` states is a VerifyLimitError: before the exploration starts when
+    one timer alone counts more frames than that, else as soon as the count passes it."""
     if not dt > 0 or not math.isfinite(dt):
         raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
     x = _Explorer(spec, dt)
+    biggest = max(x.cap, default=0)
+    if biggest > max_states:
+        t = spec.timers[x.cap.index(biggest)].name
+        frames = f"{biggest - 1:,}" if biggest < 10**12 else f"about 10^{len(str(biggest)) - 1}"
+        raise VerifyLimitError(f"timer {t} is compared with a time of {frames} frames at dt={dt:g} s: "
+                               f"the exploration would pass {max_states:,} states (--max-states raises "
+                               "the limit; a larger --dt or a smaller parameter lowers the count)")
     prog = x.prog
     inv = list(spec.invariants)
     comp: dict[str, Any] = {}
@@ -195,6 +208,9 @@ def verify(spec: Spec, *, dt: float = DEFAULT_DT, with_paths: bool = True) -> Re
                 parent[q2] = (q, bits)
                 depth[q2] = depth[q] + 1
                 queue.append(q2)
+                if len(parent) > max_states:
+                    raise VerifyLimitError(f"the exploration passed {max_states:,} states at dt={dt:g} s "
+                                           "(--max-states raises the limit; a larger --dt lowers the count)")
             for e in events:
                 first_fire.setdefault(e.transition, (q, bits))
             end_state = prog.states[q2[0]]

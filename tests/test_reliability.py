@@ -229,3 +229,32 @@ def test_ssl_refuses_a_grid_it_could_not_hold_before_allocating() -> None:
     for kw in ({"nfft": 1_000_000}, {"azimuth_step_deg": 0.001}):
         with pytest.raises(SettingError, match="the steering vectors would take"):
             Localizer(PRESETS["kinect7"], fs=16000, **kw)
+
+
+def test_verify_refuses_an_exploration_past_its_limit(capsys) -> None:
+    assert main(["verify", "ioi", "--param", "delta_t1=1e308"]) == 2
+    assert "about 10^309 frames" in capsys.readouterr().err
+    assert main(["verify", "ioi", "--dt", "0.01", "--max-states", "3000"]) == 2
+    assert "the exploration passed 3,000 states at dt=0.01 s (--max-states raises" in capsys.readouterr().err
+    assert main(["verify", "av_ioi"]) == 0
+
+
+def test_a_wav_cut_inside_a_sample_is_an_error_naming_it(tmp_path: Path, capsys) -> None:
+    import wave
+
+    import numpy as np
+    x = (np.random.default_rng(0).standard_normal((7, 8000)) * 3000).astype("<i2")
+    path = tmp_path / "room.wav"
+    with wave.open(str(path), "wb") as w:
+        w.setnchannels(7)
+        w.setsampwidth(2)
+        w.setframerate(16000)
+        w.writeframes(x.T.tobytes())
+    cut = tmp_path / "cut.wav"
+    cut.write_bytes(path.read_bytes()[:-3])
+    out = tmp_path / "o.jsonl"
+    assert main(["ssl", str(cut), "--array", "kinect7", "-o", str(out)]) == 2
+    assert "cut.wav: the WAV data ends inside a sample" in capsys.readouterr().err
+    assert not out.exists()
+    assert main(["ssl", str(path), "--array", "kinect7", "-o", str(path)]) == 2
+    assert "never overwrites an input" in capsys.readouterr().err

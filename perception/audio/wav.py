@@ -56,6 +56,10 @@ def read_wav_blocks(path: str | Path, *, block_samples: int, hop_samples: int
         while True:
             need = block_samples - buf.shape[1]
             raw = wf.readframes(max(need, 0))
+            if len(raw) % (ch * width):   # the file ends inside a sample: cut short
+                whole = start + buf.shape[1] + len(raw) // (ch * width)
+                raise AudioError(f"{path}: the WAV data ends inside a sample (after {whole} whole samples): "
+                                 "the file is cut short")
             if raw:
                 data = np.frombuffer(raw, dtype=dtype).reshape(-1, ch).T / scale
                 buf = np.concatenate([buf, data], axis=1)
