@@ -281,10 +281,7 @@ class TraceWriter(LineWriter):
 
     def truth(self, truth: Truth) -> None:
         """A ground-truth line (refused, with nothing written, if it could not be read back)."""
-        if not (_number(truth.start) and _number(truth.end) and math.isfinite(truth.start)
-                and math.isfinite(truth.end) and truth.start <= truth.end):
-            raise FrameError(f"truth of {truth.person!r}: start and end must be finite with start <= end, "
-                             f"got {truth.start!r} and {truth.end!r}", field="truth")
+        _check_interval(f"truth of {truth.person!r}", truth.start, truth.end, "truth")
         if truth.kind not in TRUTH_KINDS or not isinstance(truth.person, str) or not truth.person:
             raise FrameError(f"truth of {truth.person!r}: kind must be one of {list(TRUTH_KINDS)} and "
                              f"person a non-empty id, got kind {truth.kind!r}", field="truth")
@@ -293,10 +290,7 @@ class TraceWriter(LineWriter):
 
     def cue_truth(self, cue: CueTruth) -> None:
         """A cue-truth line (refused, with nothing written, if it could not be read back)."""
-        if not (_number(cue.start) and _number(cue.end) and math.isfinite(cue.start)
-                and math.isfinite(cue.end) and cue.start <= cue.end):
-            raise FrameError(f"cue truth of {cue.person!r}: start and end must be finite with start <= end, "
-                             f"got {cue.start!r} and {cue.end!r}", field="cue")
+        _check_interval(f"cue truth of {cue.person!r}", cue.start, cue.end, "cue")
         if not (isinstance(cue.person, str) and cue.person and isinstance(cue.input, str) and cue.input):
             raise FrameError(f"cue truth: person and input must be non-empty names, got {cue.person!r} and "
                              f"{cue.input!r}", field="cue")
@@ -305,8 +299,13 @@ class TraceWriter(LineWriter):
 
 
 
-def _number(x: Any) -> bool:
-    return isinstance(x, int | float) and not isinstance(x, bool)
+def _check_interval(what: str, start: Any, end: Any, field: str) -> None:
+    """An interval that can be read back: finite numbers (not booleans), start <= end."""
+    def number(x: Any) -> bool:
+        return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
+    if not (number(start) and number(end) and start <= end):
+        raise FrameError(f"{what}: start and end must be finite with start <= end, got {start!r} and {end!r}",
+                         field=field)
 
 
 def _plain(obj: Any) -> dict[str, Any]:
