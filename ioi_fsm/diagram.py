@@ -168,7 +168,8 @@ def _fmt(v: float) -> str:
 # =========================================================================== DOT
 
 def _dot_id(name: str) -> str:
-    return f'"{name}"'
+    """A DOT quoted id (a quote or backslash in a name is escaped)."""
+    return '"' + name.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
 def to_dot(d: Diagram) -> str:

@@ -107,7 +107,11 @@ def to_scxml(spec: Spec) -> str:
     body = ET.tostring(root, encoding="unicode")
     pretty = minidom.parseString(body).toprettyxml(indent="  ")
     lines = [ln for ln in pretty.splitlines() if ln.strip()]
-    header = (f"<!-- SCXML export of spec {spec.name} ({spec.source}), digest {spec.digest[:16]}; "
+    # an XML comment may not hold "--" (nor end in "-"): the name and source are made safe for it
+    def safe(text: str) -> str:
+        return text.replace("--", "- -").replace("--", "- -")
+    header = (f"<!-- SCXML export of spec {safe(spec.name)} ({safe(str(spec.source))}), "
+              f"digest {spec.digest[:16]}; "
               f"send one 'observe' event per frame with data {{t, "
               f"{', '.join(i.name for i in spec.inputs)}}} -->")
     return "\n".join([lines[0].replace('<?xml version="1.0" ?>',

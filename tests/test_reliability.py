@@ -258,3 +258,33 @@ def test_a_wav_cut_inside_a_sample_is_an_error_naming_it(tmp_path: Path, capsys)
     assert not out.exists()
     assert main(["ssl", str(path), "--array", "kinect7", "-o", str(path)]) == 2
     assert "never overwrites an input" in capsys.readouterr().err
+
+
+def test_a_spec_name_with_quotes_and_dashes_gives_valid_dot_and_scxml(tmp_path: Path) -> None:
+    import shutil
+    import subprocess
+    import xml.dom.minidom
+
+    from ioi_fsm.diagram import diagram, to_dot
+    from ioi_fsm.scxml import to_scxml
+    from ioi_fsm.spec import load_spec
+    text = (Path(__file__).resolve().parents[1] / "spec" / "ioi.yaml").read_text()
+    path = tmp_path / "q.yaml"
+    lines = ['name: "a\\"b--c-"' if x.startswith("name:") else x for x in text.splitlines()]
+    path.write_text("\n".join(lines) + "\n")
+    spec = load_spec(path)
+    assert spec.name == 'a"b--c-'
+    xml.dom.minidom.parseString(to_scxml(spec))          # a "--" in a comment is not XML
+    dot = to_dot(diagram(spec))
+    assert 'digraph "a\\"b--c-"' in dot
+    if shutil.which("dot"):
+        subprocess.run(["dot", "-Tsvg"], input=dot, text=True, check=True, capture_output=True)
+
+
+def test_compare_reports_the_lines_it_skipped(tmp_path: Path, capsys) -> None:
+    path = tmp_path / "t.jsonl"
+    with TraceWriter(path) as w:
+        _frames(w, 3)
+    path.write_text(path.read_text() + "not json\n")
+    assert main(["compare", str(path), "--skip-bad-lines"]) == 0
+    assert "skipped 1 bad line(s)" in capsys.readouterr().out

@@ -113,6 +113,8 @@ def run(args: argparse.Namespace) -> int:
         print_json({"detectors": rows})
     else:
         print(_table(rows))
+        if rows and rows[0].get("skipped_lines"):
+            print(f"skipped {rows[0]['skipped_lines']} bad line(s)")
     return 0
 
 
