@@ -62,6 +62,11 @@ class Event:
                 "inputs": dict(self.inputs), "timers": dict(self.timers)}
 
 
+def _finite_time(x: object) -> bool:
+    """A time a snapshot may hold: a finite real number (a boolean is not one)."""
+    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
+
+
 @dataclass(frozen=True, slots=True)
 class MachineState:
     """An immutable value of a machine's whole state (what a snapshot holds)."""
@@ -327,15 +332,17 @@ class Machine:
         if len(value.starts) != len(program.timer_names):
             raise SnapshotError(f"{len(value.starts)} timers given, spec {program.spec.name!r} "
                                 f"has {len(program.timer_names)}")
-        if not 0 <= value.inputs < program.n_bits:
-            raise SnapshotError(f"inputs {value.inputs} out of range")
+        if type(value.inputs) is not int or not 0 <= value.inputs < program.n_bits:
+            raise SnapshotError(f"inputs {value.inputs!r} out of range")
+        if value.t is not None and not _finite_time(value.t):
+            raise SnapshotError(f"t {value.t!r} is not a finite time in seconds")
         m.mode = program.index[value.state]
         m.t = -math.inf if value.t is None else value.t
         m.bits = value.inputs
         m.starts = list(value.starts)
         m.running = sum(1 << i for i, s in enumerate(m.starts) if s is not None)
         for n, s in zip(program.timer_names, m.starts):
-            if s is not None and (not isinstance(s, int | float) or s > m.t):
+            if s is not None and (not _finite_time(s) or s > m.t):
                 raise SnapshotError(f"timer {n!r} start {s!r} is not a time at or before t={value.t!r}")
         return m
 
@@ -362,7 +369,11 @@ class Machine:
             timers = data["timers"]
             if set(timers) != set(program.timer_names):
                 raise SnapshotError(f"timers {sorted(timers)} do not match {list(program.timer_names)}")
-            value = MachineState(data["state"], data["t"], program.spec.encode(data["inputs"]),
+            try:
+                inputs = program.encode(data["inputs"])   # booleans only, known names only
+            except ObservationError as exc:
+                raise SnapshotError(f"inputs: {exc}") from None
+            value = MachineState(data["state"], data["t"], inputs,
                                  tuple(timers[n] for n in program.timer_names))
         except (KeyError, TypeError, AttributeError) as exc:
             raise SnapshotError(f"malformed snapshot: {exc!r}") from None

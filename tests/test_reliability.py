@@ -288,3 +288,23 @@ def test_compare_reports_the_lines_it_skipped(tmp_path: Path, capsys) -> None:
     path.write_text(path.read_text() + "not json\n")
     assert main(["compare", str(path), "--skip-bad-lines"]) == 0
     assert "skipped 1 bad line(s)" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("key, value, problem", [
+    ("t", float("nan"), "is not a finite time"), ("t", True, "is not a finite time"),
+    ("t", float("inf"), "is not a finite time"), ("inputs", {"h": "no"}, "input 'h' must be a boolean"),
+    ("inputs", {"zz": True}, "unknown input(s) ['zz']"),
+])
+def test_a_snapshot_is_validated_as_strictly_as_a_trace(key: str, value: object, problem: str) -> None:
+    from ioi_fsm import Machine, Program, builtin_spec
+    from ioi_fsm.errors import SnapshotError
+    p = Program(builtin_spec("ioi"))
+    m = Machine(p)
+    m.step(0.0, {"h": True})
+    snap = m.snapshot()
+    assert Machine.restore(p, snap).snapshot() == snap
+    with pytest.raises(SnapshotError, match=re.escape(problem)):
+        Machine.restore(p, {**snap, key: value})
+    first = next(iter(snap["timers"]))
+    with pytest.raises(SnapshotError, match="is not a time at or before"):
+        Machine.restore(p, {**snap, "timers": {**snap["timers"], first: float("nan")}})
