@@ -234,10 +234,12 @@ def parse_expr(text: object, *, inputs: Sequence[str], timers: Sequence[str] = (
         raise p.fail(None, "guard longer than 2000 characters")
     try:
         tree = ast.parse(text.strip(), mode="eval")
+        p.text = text.strip()
+        return _simplify(p.boolean(tree.body))
     except SyntaxError as exc:
         raise p.fail(None, f"syntax error: {exc.msg}") from None
-    p.text = text.strip()
-    return _simplify(p.boolean(tree.body))
+    except RecursionError:   # e.g. hundreds of unary minus signs in a row
+        raise p.fail(None, "nested too deeply (operators or parentheses in a row)") from None
 
 
 def parse_constant(text: object, *, params: Mapping[str, float] | None = None,
@@ -250,10 +252,12 @@ def parse_constant(text: object, *, params: Mapping[str, float] | None = None,
         return float(text)
     try:
         tree = ast.parse(text.strip(), mode="eval")
+        p.text = text.strip()
+        return p.number(tree.body)
     except SyntaxError as exc:
         raise p.fail(None, f"syntax error: {exc.msg}") from None
-    p.text = text.strip()
-    return p.number(tree.body)
+    except RecursionError:
+        raise p.fail(None, "nested too deeply (operators or parentheses in a row)") from None
 
 
 # --------------------------------------------------------------------------- transforms

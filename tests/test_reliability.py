@@ -308,3 +308,22 @@ def test_a_snapshot_is_validated_as_strictly_as_a_trace(key: str, value: object,
     first = next(iter(snap["timers"]))
     with pytest.raises(SnapshotError, match="is not a time at or before"):
         Machine.restore(p, {**snap, "timers": {**snap["timers"], first: float("nan")}})
+
+
+def test_the_batch_path_refuses_frames_out_of_time_order() -> None:
+    pytest.importorskip("numba")
+    from ioi_fsm.perception.errors import FrameError
+    from ioi_fsm.perception.evaluation import batch
+    from ioi_fsm.perception.frame import Person
+    frames = [(1.0, [Person("a", (2.0, 0.0, 1.2), frontal=True)], []), (0.5, [], [])]
+    with pytest.raises(FrameError, match="frame 2: time went backwards: t=0.5 after t=1.0"):
+        batch.pack(frames)
+
+
+def test_a_guard_nested_too_deeply_is_a_guard_error_in_the_python_api_too() -> None:
+    from ioi_fsm import expr as ex
+    from ioi_fsm.errors import GuardError
+    with pytest.raises(GuardError, match="nested too deeply"):
+        ex.parse_expr("t1 > " + "-" * 1990 + "1", inputs=("s",), timers=("t1",))
+    with pytest.raises(GuardError, match="nested too deeply"):
+        ex.parse_constant("-" * 1990 + "1")

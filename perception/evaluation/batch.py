@@ -25,6 +25,7 @@ import numpy as np
 
 from ioi_fsm import expr as ex
 
+from ..errors import FrameError
 from ..frame import Detection
 
 __all__ = ["Packed", "pack", "Tables", "tables", "detect", "supports", "available"]
@@ -83,8 +84,12 @@ def pack(frames: Any) -> Packed:
     gtid: list[int] = []
     names: set[str] = set()
     nan = math.nan
-    for frame in frames:
+    last = -math.inf
+    for k_frame, frame in enumerate(frames):
         t, persons, sounds = frame[0], frame[1], frame[2]
+        if not t >= last:   # the online detector refuses it too: the same error, not other detections
+            raise FrameError(f"frame {k_frame + 1}: time went backwards: t={t!r} after t={last!r}")
+        last = t
         T.append(t)
         for p in persons:
             k = index.get(p.id)
@@ -252,7 +257,6 @@ def detect(packed: Packed, program: Any, layout: Any, tabs: Tables | None = None
         cue_off.append(float(getattr(cfg, f"{name}_off", off_d)))
     unknown = packed.given_names - {n for n, _ in layout.given}
     if unknown:
-        from ..errors import FrameError
         raise FrameError(f"the spec has no application-given input {sorted(unknown)[0]!r} (it has "
                          f"{sorted(n for n, _ in layout.given)})", field="given")
     k = _kernel()
