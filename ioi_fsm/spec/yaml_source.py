@@ -94,6 +94,14 @@ class DataLoader(yaml.SafeLoader):
         return super().compose_node(parent, index)
 
 
+def load_data(text: str) -> Any:
+    """A small YAML document (settings, filter parameters, an array file) as plain Python
+    values: composed first by :class:`DataLoader` (anchors and aliases refused, so nothing can
+    expand), then read by ``yaml.safe_load``. yaml.YAMLError on bad YAML."""
+    yaml.compose(text, Loader=DataLoader)
+    return yaml.safe_load(text)
+
+
 # A spec longer than this is refused before it is parsed (the shipped ones are about 6 kB).
 MAX_SPEC_BYTES = 1_000_000
 

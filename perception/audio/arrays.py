@@ -38,7 +38,7 @@ class MicArray:
         """An array from a JSON or YAML file: {"name": ..., "mics": [[x, y, z], ...]} (metres)."""
         import yaml
 
-        from ioi_fsm.spec.yaml_source import DataLoader
+        from ioi_fsm.spec.yaml_source import load_data
         try:
             text = Path(path).read_text(encoding="utf-8")
         except (OSError, UnicodeDecodeError) as exc:
@@ -47,7 +47,7 @@ class MicArray:
                              f"respeaker4, respeaker6 or an array file") from None
         try:
             if str(path).endswith((".yaml", ".yml")):
-                data = yaml.load(text, Loader=DataLoader)  # noqa: S506 - the safe loader, no aliases
+                data = load_data(text)
             else:
                 data = json.loads(text)
             mics = data["mics"]

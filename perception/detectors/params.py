@@ -63,9 +63,9 @@ class FilterParams:
     def load(cls, path: str | Path) -> FilterParams:
         import yaml
 
-        from ioi_fsm.spec.yaml_source import DataLoader
+        from ioi_fsm.spec.yaml_source import load_data
         try:
-            data = yaml.load(Path(path).read_text(encoding="utf-8"), Loader=DataLoader)  # noqa: S506
+            data = load_data(Path(path).read_text(encoding="utf-8"))
             return replace(cls.from_dict(data), path=str(path))
         except (OSError, yaml.YAMLError, KeyError, TypeError, AttributeError, ValueError) as exc:
             if isinstance(exc, ParamsError):
