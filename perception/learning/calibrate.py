@@ -103,7 +103,7 @@ class FilterEvaluator:
                 raise in_source(exc, tr.name) from None
             self.person_frames += result.person_frames
             m = match(result.detections[0], tr.truths, tolerance=self.tolerance)
-            out.append(Counts(len(m.tp), len(m.fp), len(m.fn), tr.duration, [d.t - t.start for d, t in m.tp]))
+            out.append(Counts.of(m, tr.duration))
         self.seconds += time.process_time() - started
         self.runs += 1
         self._cache[key] = out
@@ -153,8 +153,7 @@ def calibrate_joint(params: Any, traces: Sequence[Any], program: Any, *,
         c = Counts()
         for tr in traces:
             res = Runner().run(tr, [JointDetector(program, params=p, config=config)])
-            m = match(res.detections[0], tr.truths)
-            c = c + Counts(len(m.tp), len(m.fp), len(m.fn), tr.duration)
+            c = c + Counts.of(match(res.detections[0], tr.truths), tr.duration)
         score = f1(c)
         if score > best[1]:
             best = (on, score)

@@ -68,6 +68,12 @@ class Counts:
     duration_s: float = 0.0
     latencies: list[float] = field(default_factory=list)
 
+    @classmethod
+    def of(cls, matching: Any, duration_s: float) -> Counts:
+        """The counts of one trace's matching (``evaluation.matching.match``)."""
+        return cls(len(matching.tp), len(matching.fp), len(matching.fn), duration_s,
+                   [d.t - t.start for d, t in matching.tp])
+
     def __add__(self, other: Counts) -> Counts:
         return Counts(self.tp + other.tp, self.fp + other.fp, self.fn + other.fn,
                       self.duration_s + other.duration_s, self.latencies + other.latencies)
@@ -220,9 +226,7 @@ class Evaluator:
                     self.person_frames += result.person_frames
             except FrameError as exc:
                 raise in_source(exc, tr.name) from None
-            m = match(found, tr.truths, tolerance=self.tolerance)
-            out.append(Counts(len(m.tp), len(m.fp), len(m.fn), tr.duration,
-                              [d.t - t.start for d, t in m.tp]))
+            out.append(Counts.of(match(found, tr.truths, tolerance=self.tolerance), tr.duration))
         self.seconds += time.process_time() - started
         self.runs += 1
         self._cache[key] = out
