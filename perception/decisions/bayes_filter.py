@@ -35,6 +35,7 @@ from ..frame import elapsed
 from ..frontend.config import PerceptionConfig
 from ..frontend.cues import CueLayout
 from ..frontend.tracks import TRACK_SLOTS, Track
+from .debounce import debounce
 
 __all__ = ["CueModel", "CueFilter", "BayesFiltered", "elapsed", "predict_belief", "update_belief",
            "FORGET_BELOW"]
@@ -225,26 +226,18 @@ class _FilteredTrack(Track):
         return self.bits
 
     def _hold(self, verdict: int, t: float) -> int:
-        """The held bits: a cue with a hold follows its verdict once the verdict has differed
-        from the held value for the hold's on (or off) seconds (``debounce.debounce`` on bits)."""
-        held, pending, mask = self.held, self.pending, self.mask
-        if not pending and (verdict & mask) == held:   # nothing differs: nothing to time
+        """The held bits: each cue with a hold is the verdict through ``debounce.debounce``
+        (it follows the verdict once that has differed from it for the hold's on or off time)."""
+        held, mask = self.held, self.mask
+        if not self.pending and (verdict & mask) == held:   # nothing differs: nothing to time
             return verdict
         since = self.since
+        pending = 0
         for i, (bit, on, off) in enumerate(self.holds):
-            r = verdict & bit
-            if (held & bit) == r:
-                since[i] = None
-                pending &= ~bit
-                continue
-            s0 = since[i]
-            if s0 is None:
-                s0 = since[i] = t
+            out, since[i] = debounce(bool(held & bit), since[i], bool(verdict & bit), t, on, off)
+            held = held | bit if out else held & ~bit
+            if since[i] is not None:
                 pending |= bit
-            if t - s0 >= (on if r else off):
-                held ^= bit
-                since[i] = None
-                pending &= ~bit
         self.held, self.pending = held, pending
         return (verdict & ~mask) | held
 
