@@ -100,7 +100,8 @@ def _cmd_verify(args: argparse.Namespace) -> int:
         if n and not args.json:
             print()
         spec = resolve_spec(path, spec_params(args.param))
-        rep = verify(spec, dt=args.dt, with_paths=args.paths or args.json, max_states=args.max_states)
+        rep = verify(spec, dt=args.dt, with_paths=args.paths or args.json, max_states=args.max_states,
+                     max_edges=args.max_edges)
         if not rep.ok:
             code = EXIT_FAILED
         if args.json:
@@ -200,7 +201,10 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("spec", nargs="+", help="spec file (or built-in name: ioi, av_ioi)")
     v.add_argument("--dt", type=real(above=0.0), default=0.1, help="frame period in seconds (default 0.1)")
     v.add_argument("--max-states", type=whole(1), default=200_000, metavar="N",
-                   help="stop with an error past N states (default 200,000: about a minute)")
+                   help="stop with an error past N states (default 200,000)")
+    v.add_argument("--max-edges", type=whole(1), default=1_600_000, metavar="N",
+                   help="stop with an error past N steps, a state with one input valuation "
+                   "(default 1,600,000: about a minute and 1.6 GB)")
     v.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="override a spec parameter (repeatable)")
     v.add_argument("--paths", action="store_true",

@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import hashlib
 import html
+import json
+import re
 import shutil
 import subprocess
 from collections import deque
@@ -254,7 +256,12 @@ def render_graphviz(dot: str, fmt: str) -> bytes:
 
 def to_mermaid(d: Diagram) -> str:
     """Mermaid ``stateDiagram-v2``; renders on GitHub and most Markdown viewers."""
-    out = ["---", f"title: {d.name}", "---", "stateDiagram-v2", "    direction LR"]
+    # the title is YAML front matter: on one line, and a double-quoted (JSON) string unless
+    # it is plain words that YAML reads as written
+    title = _one_line(d.name)
+    if not re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9_ .()-]*", title):
+        title = json.dumps(title)
+    out = ["---", f"title: {title}", "---", "stateDiagram-v2", "    direction LR"]
     for s in d.states:
         lines = [s.name, *(["goal (IoI detected)"] if s.goal else []),
                  *(["initial"] if s.initial else []),
@@ -274,6 +281,11 @@ def to_mermaid(d: Diagram) -> str:
     return "\n".join(out) + "\n"
 
 
+def _one_line(s: str) -> str:
+    """A title on one line: newlines and other runs of white space become one space."""
+    return " ".join(s.split())
+
+
 def _mermaid_text(s: str) -> str:
     # ':' would end the label, ';' ends a statement, '#' starts an entity
     return s.replace("#", "#35;").replace(";", "#59;").replace(":", "#58;")
@@ -282,7 +294,7 @@ def _mermaid_text(s: str) -> str:
 # =========================================================================== PlantUML
 
 def to_plantuml(d: Diagram) -> str:
-    out = ["@startuml", f"title {d.name} ({d.source})", "left to right direction",
+    out = ["@startuml", f"title {_one_line(d.name)} ({_one_line(d.source)})", "left to right direction",
            "hide empty description", "skinparam state {", "  BackgroundColor #f4f4f4",
            "  BorderColor #444444", "}"]
     for s in d.states:
@@ -320,7 +332,7 @@ def to_table(d: Diagram) -> str:
         return s.replace("|", "\\|").replace("\n", " ")
 
     src = d.source
-    out = [f"### {d.name} (`{src}`)", "",
+    out = [f"### {_one_line(d.name)} (`{_one_line(src)}`)", "",
            "| transition | from | to | guard | path | spec | paper |",
            "|---|---|---|---|---|---|---|"]
     for t in d.transitions:

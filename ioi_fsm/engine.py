@@ -114,33 +114,66 @@ class Program:
         self.tr_name = tuple(t.name for t in tr)
         self.tr_target = tuple(self.index[t.target] for t in tr)
         self.tr_path = tuple(t.path for t in tr)
-        self._decoded = tuple(MappingProxyType(spec.decode(b)) for b in range(self.n_bits))
+        self._decoded: dict[int, Mapping[str, bool]] = {}
         # table[state][bits]: None = stay; int = take that transition; tuple = candidates
         # clocks[state][bits]: the (timer, constant) pairs of the candidates' comparisons; with
-        # the inputs unchanged, no candidate can change its value before some start + constant
+        # the inputs unchanged, no candidate can change its value before some start + constant.
         table: list[list[Any]] = []
         clocks: list[list[tuple[tuple[int, float], ...]]] = []
         for s in spec.states:
-            row: list[Any] = []
-            crow: list[tuple[tuple[int, float], ...]] = []
-            for bits in range(self.n_bits):
-                cands = []
-                for t in spec.transitions_from(s.name):
-                    res = _scale_expr(ex.specialize(t.guard, bits), time_unit)
-                    if res == ex.FALSE:
-                        continue
-                    cands.append((res, t.index))
-                if not cands:
-                    row.append(None)
-                elif len(cands) == 1 and cands[0][0] == ex.TRUE:
-                    row.append(cands[0][1])
-                else:
-                    row.append(tuple((ex.compile_timed(r), i) for r, i in cands))
-                crow.append(tuple(sorted({(a.index, a.value) for r, _ in cands for a in ex.atoms(r)})))
-            table.append(row)
-            clocks.append(crow)
+            trs = spec.transitions_from(s.name)
+            row = self._row(tuple(t.guard for t in trs), tuple(t.index for t in trs),
+                            len(spec.inputs), time_unit)
+            table.append([e for e, _ in row])
+            clocks.append([c for _, c in row])
         self.table = tuple(tuple(r) for r in table)
         self.clocks = tuple(tuple(r) for r in clocks)
+
+    @classmethod
+    def _row(cls, guards: tuple[ex.Expr, ...], indices: tuple[int, ...], n: int, time_unit: float
+             ) -> list[tuple[Any, tuple[tuple[int, float], ...]]]:
+        """One state's (entry, clock) for every input valuation, by substituting one input
+        at a time (the highest first) and sharing equal residuals: the work follows the
+        number of distinct residuals, not the 2**n valuations (16 inputs give 65,536)."""
+        memo: dict[tuple[tuple[ex.Expr, ...], int], list[Any]] = {}
+
+        def rec(gs: tuple[ex.Expr, ...], i: int) -> list[Any]:
+            # gs has the inputs >= i substituted; the list is indexed by the inputs < i
+            key = (gs, i)
+            got = memo.get(key)
+            if got is None:
+                if i == 0 or not any(ex.inputs_of(g) for g in gs):
+                    got = [cls._entry(gs, indices, time_unit)] * (1 << i)
+                else:
+                    m = 1 << (i - 1)
+                    got = rec(tuple(ex.specialize(g, 0, m) for g in gs), i - 1) \
+                        + rec(tuple(ex.specialize(g, m, m) for g in gs), i - 1)
+                memo[key] = got
+            return got
+
+        return rec(guards, n)
+
+    @staticmethod
+    def _entry(guards: tuple[ex.Expr, ...], indices: tuple[int, ...], time_unit: float
+               ) -> tuple[Any, tuple[tuple[int, float], ...]]:
+        cands = []
+        for g, i in zip(guards, indices):
+            res = _scale_expr(ex.specialize(g, 0), time_unit)
+            if res != ex.FALSE:
+                cands.append((res, i))
+        clock = tuple(sorted({(a.index, a.value) for r, _ in cands for a in ex.atoms(r)}))
+        if not cands:
+            return None, clock
+        if len(cands) == 1 and cands[0][0] == ex.TRUE:
+            return cands[0][1], clock
+        return tuple((ex.compile_timed(r), i) for r, i in cands), clock
+
+    def decoded(self, bits: int) -> Mapping[str, bool]:
+        """The inputs of a bit mask by name (read-only, cached)."""
+        d = self._decoded.get(bits)
+        if d is None:
+            d = self._decoded[bits] = MappingProxyType(self.spec.decode(bits))
+        return d
 
     def flip(self, changed: int) -> tuple[int, ...]:
         f = self._flip.get(changed)
@@ -279,7 +312,7 @@ class Machine:
                     break
             target = p.tr_target[tr]
             events.append(Event(self.person, t, p.states[mode], p.states[target], p.tr_name[tr],
-                                p.tr_path[tr], target == p.goal, p._decoded[bits],
+                                p.tr_path[tr], target == p.goal, p.decoded(bits),
                                 p.timer_values(t, starts)))
             mode = target
             for i in p.resets[target]:

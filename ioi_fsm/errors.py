@@ -19,7 +19,26 @@ __all__ = [
     "TimeWentBackwards",
     "ObservationError",
     "SnapshotError",
+    "excerpt",
 ]
+
+EXCERPT_CHARS = 120
+
+
+def excerpt(text: object, at: int | None = None) -> str:
+    """``text`` quoted (``repr`` for a value that is not a string) for a message, cut to
+    about 120 characters (around index ``at`` when given) with the length said, so that an
+    80 KB guard does not become an 80 KB message."""
+    if not isinstance(text, str):
+        r = repr(text)
+        return r if len(r) <= EXCERPT_CHARS else f"{r[:EXCERPT_CHARS]}... ({len(r):,} characters)"
+    if len(text) <= EXCERPT_CHARS:
+        return repr(text)
+    half = EXCERPT_CHARS // 2
+    lo = 0 if at is None else max(0, min(at - half, len(text) - EXCERPT_CHARS))
+    hi = lo + EXCERPT_CHARS
+    return (("..." if lo else "") + repr(text[lo:hi]) + ("..." if hi < len(text) else "")
+            + f" ({len(text):,} characters)")
 
 
 class IoIError(Exception):

@@ -24,7 +24,7 @@ import ast
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
-from .errors import GuardError
+from .errors import GuardError, excerpt
 
 __all__ = [
     "Expr",
@@ -34,6 +34,7 @@ __all__ = [
     "And",
     "Or",
     "Not",
+    "compare",
     "parse_expr",
     "parse_constant",
     "specialize",
@@ -121,7 +122,7 @@ class _Parser:
     def fail(self, node: ast.AST | None, problem: str) -> GuardError:
         col = getattr(node, "col_offset", None)
         at = f" (at column {col + 1})" if col is not None else ""
-        return GuardError(f"guard {self.text!r}: {problem}{at}", source=self.source,
+        return GuardError(f"guard {excerpt(self.text, col)}: {problem}{at}", source=self.source,
                           line=self.line, where=self.where)
 
     def forbidden(self, node: ast.AST) -> GuardError:
@@ -290,10 +291,15 @@ def _simplify(e: Expr) -> Expr:
     return e
 
 
-def specialize(e: Expr, bits: int) -> Expr:
-    """Substitute the inputs' values (bit i = input i) and simplify: a residual over timers."""
+def specialize(e: Expr, bits: int, mask: int = -1) -> Expr:
+    """Substitute the inputs' values (bit i = input i) and simplify: a residual over timers.
+
+    With ``mask``, only the inputs whose bit is set in it are substituted.
+    """
     def sub(x: Expr) -> Expr:
         if isinstance(x, Var):
+            if not (mask >> x.index) & 1:
+                return x
             return Const(bool((bits >> x.index) & 1))
         if isinstance(x, And):
             return And(tuple(sub(i) for i in x.items))
@@ -330,7 +336,8 @@ def timers_of(e: Expr) -> set[str]:
     return {a.timer for a in atoms(e)}
 
 
-def _cmp(op: str, a: float, b: float) -> bool:
+def compare(op: str, a: float, b: float) -> bool:
+    """``a op b`` for a comparison operator of the guard language."""
     if op == "<":
         return a < b
     if op == "<=":
@@ -351,7 +358,7 @@ def evaluate(e: Expr, bits: int, values: Sequence[float]) -> bool:
     if isinstance(e, Var):
         return bool((bits >> e.index) & 1)
     if isinstance(e, Cmp):
-        return _cmp(e.op, values[e.index], e.value)
+        return compare(e.op, values[e.index], e.value)
     if isinstance(e, And):
         return all(evaluate(i, bits, values) for i in e.items)
     if isinstance(e, Or):

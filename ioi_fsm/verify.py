@@ -54,11 +54,15 @@ from .errors import VerifyLimitError
 from .spec import Invariant, Spec, live_timers, timer_constants
 
 __all__ = ["verify", "Report", "InvariantResult", "Step", "Monitor", "transition_paths", "replay",
-           "format_report", "DEFAULT_DT", "MAX_STATES"]
+           "format_report", "DEFAULT_DT", "MAX_STATES", "MAX_EDGES"]
 
 DEFAULT_DT = 0.1
-# The shipped specs have 57 and 2,059 states at dt = 0.1 s; 200,000 take about a minute.
+# The shipped specs have 57 and 2,059 states at dt = 0.1 s. Each state is stepped with
+# every input valuation (2**n of them: 16 for the shipped specs, 65,536 for 16 inputs), and
+# each step is kept for the path and response checks: about 25,000 steps a second and 1 KB
+# each here (docs/performance.md), so 1,600,000 steps take about a minute and 1.6 GB.
 MAX_STATES = 200_000
+MAX_EDGES = 1_600_000
 Key = tuple[Any, ...]
 ROOT: Key = ("root",)
 
@@ -166,10 +170,14 @@ class _Explorer:
 
 
 def verify(spec: Spec, *, dt: float = DEFAULT_DT, with_paths: bool = True,
-           max_states: int = MAX_STATES) -> Report:
+           max_states: int = MAX_STATES, max_edges: int = MAX_EDGES) -> Report:
     """Explore every reachable state at frame period ``dt`` and check the spec's invariants.
-    More than ``max_states`` states is a VerifyLimitError: before the exploration starts when
-    one timer alone counts more frames than that, else as soon as the count passes it."""
+
+    More than ``max_states`` states, or more than ``max_edges`` steps (a state with one
+    input valuation), is a VerifyLimitError: before the exploration starts when a lower
+    bound (one timer alone counts more frames; every state of the spec times every input
+    valuation) already passes it, else as soon as the count passes it.
+    """
     if not dt > 0 or not math.isfinite(dt):
         raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
     x = _Explorer(spec, dt)
@@ -180,6 +188,12 @@ def verify(spec: Spec, *, dt: float = DEFAULT_DT, with_paths: bool = True,
         raise VerifyLimitError(f"timer {t} is compared with a time of {frames} frames at dt={dt:g} s: "
                                f"the exploration would pass {max_states:,} states (--max-states raises "
                                "the limit; a larger --dt or a smaller parameter lowers the count)")
+    least = max(biggest, len(spec.states)) * x.n_bits
+    if least > max_edges:
+        raise VerifyLimitError(f"spec {spec.name!r} has {len(spec.inputs)} inputs ({x.n_bits:,} input "
+                               f"valuations per state): the exploration would take at least "
+                               f"{least:,} steps, past the limit of {max_edges:,} (--max-edges raises "
+                               "it; fewer inputs or a larger --dt lower the count)")
     prog = x.prog
     inv = list(spec.invariants)
     comp: dict[str, Any] = {}
@@ -200,6 +214,10 @@ def verify(spec: Spec, *, dt: float = DEFAULT_DT, with_paths: bool = True,
         q = queue.popleft()
         row = []
         mode_q = prog.initial if q == ROOT else q[0]
+        if edges + x.n_bits > max_edges:
+            raise VerifyLimitError(f"the exploration would pass {max_edges:,} steps ({len(parent):,} states "
+                                   f"found, {x.n_bits:,} input valuations each) at dt={dt:g} s (--max-edges "
+                                   "raises the limit; a larger --dt lowers the count)")
         for bits in range(x.n_bits):
             q2, events, before, after = x.step(q, bits)
             edges += 1

@@ -327,3 +327,44 @@ def test_a_guard_nested_too_deeply_is_a_guard_error_in_the_python_api_too() -> N
         ex.parse_expr("t1 > " + "-" * 1990 + "1", inputs=("s",), timers=("t1",))
     with pytest.raises(GuardError, match="nested too deeply"):
         ex.parse_constant("-" * 1990 + "1")
+
+
+def test_mermaid_and_plantuml_titles_of_a_name_with_a_colon_and_a_newline(tmp_path: Path) -> None:
+    import shutil
+    import subprocess
+
+    import yaml
+
+    from ioi_fsm.diagram import diagram, to_mermaid, to_plantuml
+    from ioi_fsm.spec import load_spec
+    text = (Path(__file__).resolve().parents[1] / "spec" / "ioi.yaml").read_text()
+    path = tmp_path / "c.yaml"
+    lines = ['name: "home: robot\\nv2 \\"x\\""' if x.startswith("name:") else x for x in text.splitlines()]
+    path.write_text("\n".join(lines) + "\n")
+    d = diagram(load_spec(path))
+    mermaid = to_mermaid(d)
+    front = mermaid.split("---\n")[1]
+    assert yaml.safe_load(front) == {"title": 'home: robot v2 "x"'}   # one line, parses as YAML
+    assert mermaid.splitlines()[3] == "stateDiagram-v2"
+    uml = to_plantuml(d)
+    assert uml.splitlines()[1].startswith('title home: robot v2 "x" (')
+    if shutil.which("plantuml"):
+        (tmp_path / "c.puml").write_text(uml)
+        subprocess.run(["plantuml", "-tsvg", "-failfast2", str(tmp_path / "c.puml")], check=True,
+                       capture_output=True, timeout=120)
+
+
+def test_a_long_guard_is_quoted_in_part_with_its_length(tmp_path: Path, capsys) -> None:
+    text = (Path(__file__).resolve().parents[1] / "spec" / "ioi.yaml").read_text()
+    long_guard = " and ".join(["s"] * 300) + " and zz"      # under the 2000-character cap
+    bad = tmp_path / "g.yaml"
+    bad.write_text(text.replace("guard: s and h and ts == 0\n", f"guard: {long_guard}\n"))
+    never = tmp_path / "n.yaml"
+    never.write_text(text.replace("guard: h and e\n", "guard: h and e and " + " and ".join(["f"] * 300)
+                                  + " and not f\n"))
+    for path, problem, near in ((bad, "unknown name 'zz'", "and zz'"), (never, "can never be true", None)):
+        assert main(["verify", str(path)]) == 2
+        err = capsys.readouterr().err
+        assert len(err) < 400 and problem in err and "characters)" in err, err
+        if near:
+            assert near in err      # the excerpt is taken around the error's column

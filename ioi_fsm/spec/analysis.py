@@ -15,12 +15,14 @@ descriptions of :mod:`ioi_fsm.spec.stays`.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping, Sequence
+import itertools
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 
 from .. import expr as ex
-from ..errors import GuardError, LivelockError, OverlapError, StructureError
+from ..errors import GuardError, LivelockError, OverlapError, StructureError, excerpt
+from .bitsets import GuardSets, lowest
 from .model import Analysis, Spec, Transition
-from .regions import live_timers, region_values, runs_mask, timer_constants, timer_valuations
+from .regions import live_timers, region_values, runs_mask, timer_constants
 from .stays import _describe_stays
 from .yaml_source import _Reader
 
@@ -78,46 +80,63 @@ def _vals_text(spec: Spec, vals: Sequence[float], timers: Iterable[int]) -> str:
 
 
 def _analyse(spec: Spec, r: _Reader) -> Analysis:
+    """Every proof by enumeration, over sets of input valuations (:mod:`.bitsets`).
+
+    Each timer valuation (one region value per timer, :mod:`.regions`) decides every
+    comparison, so the guards become sets of input valuations; a timer that does not run
+    for a valuation can only be 0 there. A failure is reported at the first input
+    valuation (then timer valuation) where it occurs, recomputed with the guards' closures.
+    """
     consts = timer_constants(spec)
     regions = {t.name: region_values(consts[t.name]) for t in spec.timers}
     run = runs_mask(spec)
+    n = len(spec.inputs)
+    sets = GuardSets([t.guard for t in spec.transitions] + [t.runs_while for t in spec.timers], n)
+    n_tr = len(spec.transitions)
+    runs = [sets.of(n_tr + i, ()) for i in range(len(spec.timers))]
     guards = [ex.compile_values(t.guard) for t in spec.transitions]
     out: dict[str, list[Transition]] = {s.name: [] for s in spec.states}
     for t in spec.transitions:
         out[t.source].append(t)
-    n_bits = 1 << len(spec.inputs)
-    ever_true = [False] * len(spec.transitions)
+    ever_true = [False] * n_tr
     stay_put: dict[str, list[str]] = {}
     stay_counts: dict[str, tuple[int, int]] = {}
 
     for s in spec.states:
         trs = out[s.name]
         used = sorted({a.index for t in trs for a in ex.atoms(t.guard)})
-        stays: dict[int, list[tuple[float, ...]]] = {}
+        records: list[tuple[tuple[float, ...], int, int]] = []  # (used timers' values, valid, stay)
         total = staying = 0
-        for bits in range(n_bits):
-            for vals in timer_valuations(spec, used, regions, run[bits]):
-                total += 1
-                on = [t for t in trs if guards[t.index](bits, vals)]
-                for t in on:
+        first: tuple[int, list[float]] | None = None
+        for vals, valid in _timer_points(spec, used, regions, runs, sets.all):
+            enabled = overlap = 0
+            for t in trs:
+                g = sets.of(t.index, vals) & valid
+                if g:
                     ever_true[t.index] = True
-                if len(on) > 1:
-                    a, b = on[0], on[1]
-                    raise OverlapError(
-                        f"transitions {a.name!r} (line {a.line}) and {b.name!r} (line {b.line}) "
-                        f"are both enabled when {_bits_text(spec, bits)}"
-                        + (f", {_vals_text(spec, vals, used)}" if used else "")
-                        + ": guards from one state must be mutually exclusive",
-                        source=spec.source, line=b.line, where=f"state {s.name!r}")
-                if not on:
-                    staying += 1
-                    stays.setdefault(bits, []).append(tuple(vals[i] for i in used))
+                overlap |= enabled & g
+                enabled |= g
+            if overlap and (first is None or lowest(overlap) < first[0]):
+                first = (lowest(overlap), vals)
+            stay = valid & ~enabled
+            total += valid.bit_count()
+            staying += stay.bit_count()
+            records.append((tuple(vals[i] for i in used), valid, stay))
+        if first is not None:
+            bits, vals = first
+            a, b = [t for t in trs if guards[t.index](bits, vals)][:2]
+            raise OverlapError(
+                f"transitions {a.name!r} (line {a.line}) and {b.name!r} (line {b.line}) "
+                f"are both enabled when {_bits_text(spec, bits)}"
+                + (f", {_vals_text(spec, vals, used)}" if used else "")
+                + ": guards from one state must be mutually exclusive",
+                source=spec.source, line=b.line, where=f"state {s.name!r}")
         stay_counts[s.name] = (staying, total)
-        stay_put[s.name] = _describe_stays(spec, stays, used, regions, run)
+        stay_put[s.name] = _describe_stays(spec, records, used, regions, run)
 
     for t in spec.transitions:
         if not ever_true[t.index]:
-            raise GuardError(f"guard {t.guard_text!r} can never be true", source=spec.source,
+            raise GuardError(f"guard {excerpt(t.guard_text)} can never be true", source=spec.source,
                              line=t.line, where=f"transition {t.name!r}")
 
     # A step follows enabled transitions until none is enabled or it enters the initial
@@ -130,28 +149,81 @@ def _analyse(spec: Spec, r: _Reader) -> Analysis:
     pres = spec.presence
     absent = spec.absent_bits
     for s in spec.states:
-        for bits in range(n_bits):
-            for vals in timer_valuations(spec, all_timers, regions, run[bits]):
-                chain = _chain(spec, s.name, bits, vals, out, guards, resets)
-                if chain is None:
-                    raise LivelockError(
-                        f"a step can loop forever starting here when {_bits_text(spec, bits)}, "
-                        f"{_vals_text(spec, vals, all_timers)}: transitions within one step "
-                        f"must not revisit a state (entering {init!r} ends a step)",
-                        source=spec.source, line=s.line, where=f"state {s.name!r}")
-                max_chain = max(max_chain, len(chain))
-                if pres is not None and bits == absent and s.name != init:
-                    end = chain[-1].target if chain else s.name
-                    if end != init:
-                        raise StructureError(
-                            f"when the person is lost ({_bits_text(spec, bits)}"
-                            + (f", {_vals_text(spec, vals, all_timers)}" if all_timers else "")
-                            + f") this state does not return to {init!r} in one step, so a lost "
-                            f"person could never be released", source=spec.source, line=s.line,
-                            where=f"state {s.name!r}")
+        first = None
+        for vals, valid in _timer_points(spec, all_timers, regions, runs, sets.all):
+            loops, ends = _chains(s.name, init, valid, vals, out, sets, resets)
+            bad = loops
+            for depth, end, where in ends:
+                max_chain = max(max_chain, depth)
+                if pres is not None and s.name != init and end != init:
+                    bad |= where & (1 << absent)
+            if bad and (first is None or lowest(bad) < first[0]):
+                first = (lowest(bad), vals)
+        if first is None:
+            continue
+        bits, vals = first
+        chain = _chain(spec, s.name, bits, vals, out, guards, resets)
+        if chain is None:
+            raise LivelockError(
+                f"a step can loop forever starting here when {_bits_text(spec, bits)}, "
+                f"{_vals_text(spec, vals, all_timers)}: transitions within one step "
+                f"must not revisit a state (entering {init!r} ends a step)",
+                source=spec.source, line=s.line, where=f"state {s.name!r}")
+        raise StructureError(
+            f"when the person is lost ({_bits_text(spec, bits)}"
+            + (f", {_vals_text(spec, vals, all_timers)}" if all_timers else "")
+            + f") this state does not return to {init!r} in one step, so a lost "
+            f"person could never be released", source=spec.source, line=s.line,
+            where=f"state {s.name!r}")
     if pres is not None:
         _check_release(spec, r, run, absent)
     return Analysis(max_chain, stay_put, stay_counts, regions)
+
+
+def _timer_points(spec: Spec, timers: Sequence[int], regions: Mapping[str, tuple[float, ...]],
+                  runs: Sequence[int], every: int) -> Iterator[tuple[list[float], int]]:
+    """Each valuation of ``timers`` (one region value each, the others 0), in product
+    order, with the input valuations it is possible in (a timer above 0 must run)."""
+    base = [0.0] * len(spec.timers)
+    for combo in itertools.product(*(regions[spec.timers[i].name] for i in timers)):
+        valid = every
+        vals = list(base)
+        for i, v in zip(timers, combo):
+            if v != 0.0:
+                valid &= runs[i]
+                vals[i] = v
+        if valid:
+            yield vals, valid
+
+
+def _chains(start: str, init: str, valid: int, vals: list[float], out: Mapping[str, list[Transition]],
+            sets: GuardSets, resets: Mapping[str, list[int]]
+            ) -> tuple[int, list[tuple[int, str, int]]]:
+    """The steps from ``start`` for every input valuation in ``valid`` at once: the
+    valuations whose step would revisit a state, and (length, end state, valuations) of
+    the others."""
+    loops = 0
+    ends: list[tuple[int, str, int]] = []
+    todo = [(start, vals, valid, frozenset({start}), 0)]
+    while todo:
+        state, v, here, seen, depth = todo.pop()
+        for t in out[state]:
+            took = here & sets.of(t.index, v)
+            if not took:
+                continue
+            here &= ~took
+            if t.target == init:
+                ends.append((depth + 1, init, took))
+            elif t.target in seen:
+                loops |= took
+            else:
+                v2 = list(v)
+                for i in resets[t.target]:
+                    v2[i] = 0.0
+                todo.append((t.target, v2, took, seen | {t.target}, depth + 1))
+        if here:
+            ends.append((depth, state, here))
+    return loops, ends
 
 
 def _chain(spec: Spec, start: str, bits: int, vals: list[float], out: Mapping[str, list[Transition]],

@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from .. import expr as ex
-from ..errors import GuardError, SpecFormatError, StructureError
+from ..errors import GuardError, SpecFormatError, StructureError, excerpt
 from .analysis import _analyse, _check_structure
 from .model import FORMAT, VERSION, Input, Invariant, Parameter, Spec, State, Timer, Transition
 from .yaml_source import _Y, _read_yaml, _Reader
@@ -38,7 +38,7 @@ def parse_spec(text: str, *, source: str = "<string>",
                  "states", "transitions", "invariants"), "")
     fmt = r.get(top, "format", str, "", 1)
     if fmt != FORMAT:
-        raise r.fail(SpecFormatError, f"format must be {FORMAT!r}, got {fmt!r}", top["format"].line)
+        raise r.fail(SpecFormatError, f"format must be {FORMAT!r}, got {excerpt(fmt)}", top["format"].line)
     version = r.get(top, "version", int, "", 1)
     if version != VERSION:
         raise r.fail(SpecFormatError, f"unsupported version {version}; this reader knows {VERSION}",
@@ -105,10 +105,10 @@ def parse_spec(text: str, *, source: str = "<string>",
             try:
                 value = float(given)
             except (TypeError, ValueError):
-                raise r.fail(SpecFormatError, f"override {n}={given!r} is not a number",
+                raise r.fail(SpecFormatError, f"override {n}={excerpt(given)} is not a number",
                              line, where) from None
         if not math.isfinite(value):
-            raise r.fail(SpecFormatError, f"value {value!r} is not finite", line, where)
+            raise r.fail(SpecFormatError, f"value {excerpt(value)} is not finite", line, where)
         parameters.append(Parameter(n, value, r.get(m, "unit", str, where, line, ""),
                                     r.get(m, "doc", str, where, line, ""), line))
     if overrides:

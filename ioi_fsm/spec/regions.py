@@ -43,7 +43,19 @@ def region_values(constants: Iterable[float]) -> tuple[float, ...]:
 def runs_mask(spec: Spec) -> list[int]:
     """For each input valuation, the bit mask of timers that run."""
     fs = [ex.compile_values(t.runs_while) for t in spec.timers]
-    return [sum(1 << i for i, f in enumerate(fs) if f(b, ())) for b in range(1 << len(spec.inputs))]
+    # the mask depends only on the inputs the timers' conditions read: compute it once per
+    # valuation of those (a 16-input spec has 65,536 valuations, its conditions read few)
+    read = sum(1 << i.index for i in spec.inputs
+               if any(i.name in ex.inputs_of(t.runs_while) for t in spec.timers))
+    cache: dict[int, int] = {}
+    out = []
+    for b in range(1 << len(spec.inputs)):
+        key = b & read
+        m = cache.get(key)
+        if m is None:
+            m = cache[key] = sum(1 << i for i, f in enumerate(fs) if f(b, ()))
+        out.append(m)
+    return out
 
 
 def timer_valuations(spec: Spec, timers: Sequence[int], regions: Mapping[str, tuple[float, ...]],

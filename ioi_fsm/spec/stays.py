@@ -1,37 +1,50 @@
 """Readable descriptions of when a state stays put (``Analysis.stay_put``).
 
 Load-time analysis collects, per state, the input valuations and timer regions in
-which no transition is enabled; these functions merge them into input cubes (a small
-Quine-McCluskey pass) and timer ranges such as ``s=0 f=1 h=1 and t2 < 2``.
+which no transition is enabled; these functions merge them into input cubes (their
+prime implicants, :func:`.bitsets.primes`) and timer ranges such as ``s=0 f=1 h=1 and t2 < 2``.
 """
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections.abc import Mapping, Sequence
 
+from .bitsets import lowest, primes
 from .model import Spec
 
 
-def _describe_stays(spec: Spec, stays: Mapping[int, list[tuple[float, ...]]], used: Sequence[int],
-                    regions: Mapping[str, tuple[float, ...]], run: Sequence[int]) -> list[str]:
-    """Readable lines: input cubes, with the timer regions in which the state stays."""
+def _describe_stays(spec: Spec, records: Sequence[tuple[tuple[float, ...], int, int]],
+                    used: Sequence[int], regions: Mapping[str, tuple[float, ...]],
+                    run: Sequence[int]) -> list[str]:
+    """Readable lines: input cubes, with the timer regions in which the state stays.
+
+    ``records`` holds, per valuation of the ``used`` timers, the sets of input valuations
+    in which it is possible and in which the state stays (:mod:`.bitsets`). Input
+    valuations that stay in the same timer regions are grouped (by refining a partition
+    with each record), and each group is written as its prime implicants.
+    """
     n = len(spec.inputs)
-    patterns: dict[object, set[int]] = {}
-    for bits in range(1 << n):
-        got = stays.get(bits, [])
-        if not got:
-            continue
+    blocks = [0]
+    for _, _, stay in records:
+        blocks[0] |= stay
+    if not blocks[0]:
+        return []
+    for _, valid, stay in records:
+        blocks = [part for b in blocks for part in (b & stay, b & valid & ~stay, b & ~valid) if part]
+    patterns: dict[object, int] = {}
+    for block in sorted(blocks, key=lowest):
+        bits = lowest(block)
+        got = [combo for combo, _, stay in records if (stay >> bits) & 1]
         possible = [regions[spec.timers[i].name] if (run[bits] >> i) & 1 else (0.0,) for i in used]
         if len(got) == math.prod(len(p) for p in possible):
             key: object = "always"
         else:
             key = (tuple(sorted(got)), tuple(possible))
-        patterns.setdefault(key, set()).add(bits)
+        patterns[key] = patterns.get(key, 0) | block
     lines = []
     for key, bitset in patterns.items():
-        for cube in _cubes(bitset):
+        for cube in primes(bitset, n):
             conds = " ".join(f"{i.name}={(cube[1] >> i.index) & 1}" for i in spec.inputs
                              if not (cube[0] >> i.index) & 1) or "any inputs"
             if key == "always":
@@ -40,27 +53,6 @@ def _describe_stays(spec: Spec, stays: Mapping[int, list[tuple[float, ...]]], us
                 assert isinstance(key, tuple)
                 lines.append(f"{conds} and {_timer_text(spec, key[0], key[1], used)}")
     return lines
-
-
-def _cubes(bitset: set[int]) -> list[tuple[int, int]]:
-    """Merge valuations into cubes (don't-care mask, value); a small Quine-McCluskey pass."""
-    cubes = {(0, b) for b in bitset}
-    while True:
-        merged, used = set(), set()
-        lst = sorted(cubes)
-        for a, b in itertools.combinations(lst, 2):
-            if a[0] == b[0]:
-                diff = a[1] ^ b[1]
-                if diff and diff & (diff - 1) == 0:
-                    merged.add((a[0] | diff, a[1] & ~diff))
-                    used |= {a, b}
-        if not merged:
-            break
-        cubes = (cubes - used) | merged
-    # drop cubes covered by others
-    final = [c for c in cubes if not any(o != c and (c[0] | o[0]) == o[0]
-                                         and (c[1] & ~o[0]) == o[1] for o in cubes)]
-    return sorted(final, key=lambda c: (-bin(c[0]).count("1"), c[1]))
 
 
 def _timer_text(spec: Spec, tuples: tuple[tuple[float, ...], ...],
