@@ -227,7 +227,24 @@ def build_parser() -> argparse.ArgumentParser:
 
     for module in COMMAND_MODULES:  # by name: the core never depends on what they need
         importlib.import_module(module).register(sub)
+    for parser in sub.choices.values():   # one check for every file argument of every command
+        for action in parser._actions:
+            if action.dest in PATH_ARGS and action.type is None:
+                action.type = path_arg
     return ap
+
+
+# the arguments that name files or folders (or a built-in spec or array)
+PATH_ARGS = frozenset({"spec", "settings", "params", "events", "output", "traces", "wav", "array",
+                       "vision", "sounds", "plots"})
+
+
+def path_arg(text: str) -> str:
+    """An argparse type for a file argument: anything but an empty name (which the operating
+    system would read as the current folder)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("an empty path")
+    return text
 
 
 def strict_json(obj: Any) -> Any:

@@ -360,7 +360,7 @@ class Machine:
     @classmethod
     def from_value(cls, program: Program, value: MachineState, *, person: str | None = None) -> Machine:
         m = cls(program, person=person)
-        if value.state not in program.index:
+        if not isinstance(value.state, str) or value.state not in program.index:
             raise SnapshotError(f"unknown state {value.state!r} for spec {program.spec.name!r}")
         if len(value.starts) != len(program.timer_names):
             raise SnapshotError(f"{len(value.starts)} timers given, spec {program.spec.name!r} "

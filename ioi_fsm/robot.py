@@ -30,7 +30,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from .engine import Event, Machine, Observation, Program, check_time
+from .engine import Event, Machine, Observation, Program, _finite_time, check_time
 from .errors import ObservationError, SnapshotError
 from .spec import Spec
 
@@ -221,19 +221,41 @@ class Robot:
         try:
             if data.get("format") != "ioi-robot" or data.get("version") != 1:
                 raise SnapshotError("not an ioi-robot v1 snapshot")
-            r = cls(program, path_priority=data["path_priority"])
-            r.t = float("-inf") if data["t"] is None else data["t"]
+            prio = data["path_priority"]
+            if not isinstance(prio, list) or not all(isinstance(x, str) for x in prio):
+                raise SnapshotError(f"path_priority {prio!r} is not a list of path names")
+            r = cls(program, path_priority=prio)
+            t = data["t"]
+            if t is not None and not _finite_time(t):
+                raise SnapshotError(f"t {t!r} is not a finite time in seconds")
+            r.t = float("-inf") if t is None else t
             for item in data["persons"]:
                 m = Machine.restore(program, item["machine"])
-                if m.person is None:
+                if not isinstance(m.person, str):
                     raise SnapshotError("a robot snapshot holds a machine without a person id")
+                if m.person in r._machines:
+                    raise SnapshotError(f"person {m.person!r} appears twice")
+                if m.t > r.t:
+                    raise SnapshotError(f"person {m.person!r} was stepped at t={m.t!r}, after the "
+                                        f"robot's t={t!r}")
+                seen, entered = item["first_seen"], item["entered"]
+                if not _finite_time(seen) or seen > r.t:
+                    raise SnapshotError(f"person {m.person!r}: first_seen {seen!r} is not a time at "
+                                        f"or before t={t!r}")
                 r._machines[m.person] = m
-                r._first_seen[m.person] = item["first_seen"]
-                if item["entered"] is not None:
-                    r._entered[m.person] = (item["entered"][0], item["entered"][1])
+                r._first_seen[m.person] = seen
+                if entered is not None:
+                    if (not isinstance(entered, list) or len(entered) != 2 or not _finite_time(entered[0])
+                            or entered[0] > r.t or not (entered[1] is None or isinstance(entered[1], str))):
+                        raise SnapshotError(f"person {m.person!r}: entered {entered!r} is not "
+                                            f"[time at or before t, path]")
+                    if program.states[m.mode] != program.spec.goal.name:
+                        raise SnapshotError(f"person {m.person!r} has an entry time but is not in the "
+                                            f"goal state")
+                    r._entered[m.person] = (entered[0], entered[1])
             r._sort()
             r.focus = data["focus"]
-            if r.focus is not None and r.focus not in r._entered:
+            if r.focus is not None and (not isinstance(r.focus, str) or r.focus not in r._entered):
                 raise SnapshotError(f"focus {r.focus!r} is not a person in the goal state")
         except (KeyError, TypeError, IndexError) as exc:
             raise SnapshotError(f"malformed robot snapshot: {exc!r}") from None

@@ -368,3 +368,97 @@ def test_a_long_guard_is_quoted_in_part_with_its_length(tmp_path: Path, capsys) 
         assert len(err) < 400 and problem in err and "characters)" in err, err
         if near:
             assert near in err      # the excerpt is taken around the error's column
+
+
+FULL_DISK = [
+    ["verify", "ioi"], ["diagram", "ioi"], ["demo"], ["paper-table", "--seeds", "1", "--sessions", "1"],
+    ["eval", "{trace}"], ["compare", "{trace}"], ["simulate", "-o", "{tmp}/s", "--sessions", "1"],
+    ["ssl", "{wav}", "--array", "kinect7"], ["fit", "{trace}", "--no-calibrate", "-o", "/dev/full"],
+    ["ssl", "{wav}", "--array", "kinect7", "-o", "/dev/full"], ["eval", "{trace}", "--events", "/dev/full"],
+    ["diagram", "ioi", "-o", "/dev/full"],
+]
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full (Linux)")
+@pytest.mark.parametrize("argv", FULL_DISK, ids=[" ".join(a[:2]) + (" -o" if "/dev/full" in a else "")
+                                                 for a in FULL_DISK])
+def test_a_full_disk_behind_stdout_or_an_output_is_one_message(tmp_path: Path, argv: list) -> None:
+    """Every command, with standard output or its output file on a full disk (/dev/full):
+    exit 4 (or 2 when the output is refused as a file), one message, no traceback."""
+    import struct
+
+    import numpy as np
+    trace = tmp_path / "t.jsonl"
+    with TraceWriter(trace) as w:
+        _frames(w, 20)
+    wav = tmp_path / "a.wav"
+    pcm = np.random.default_rng(1).normal(0, 2000, (9600, 7)).astype("<i2").tobytes()
+    wav.write_bytes(b"RIFF" + struct.pack("<I", 36 + len(pcm)) + b"WAVEfmt "
+                    + struct.pack("<IHHIIHH", 16, 1, 7, 16000, 16000 * 14, 14, 16)
+                    + b"data" + struct.pack("<I", len(pcm)) + pcm)
+    import subprocess
+    import sys
+    args = [a.format(trace=trace, wav=wav, tmp=tmp_path) for a in argv]
+    with open("/dev/full", "w") as full:
+        got = subprocess.run([sys.executable, "-m", "ioi_fsm.cli", *args], stdout=full,
+                             stderr=subprocess.PIPE, text=True, timeout=300)
+    err = got.stderr
+    assert "Traceback" not in err, err
+    assert got.returncode in (2, 4), (got.returncode, err)
+    assert err.strip().count("\n") <= 1 and "error:" in err, err     # one message (a progress line aside)
+
+
+def test_an_interrupted_simulation_leaves_only_whole_sessions(tmp_path: Path) -> None:
+    """A real Ctrl-C (SIGINT) half-way through ``ioi simulate``: exit 130 with one line, and
+    the folder holds only complete sessions (each with its end record), no temporary file and
+    no index."""
+    import signal
+    import subprocess
+    import sys
+    import time
+    out = tmp_path / "suite"
+    proc = subprocess.Popen([sys.executable, "-m", "ioi_fsm.cli", "simulate", "-o", str(out),
+                             "--sessions", "200"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and len(list(out.glob("session_*.jsonl"))) < 2:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert err.strip() == "ioi simulate: interrupted"
+    names = sorted(p.name for p in out.iterdir())
+    assert names and all(re.fullmatch(r"session_\d+\.jsonl", n) for n in names), names
+    for p in out.iterdir():
+        r = TraceReader(p)
+        list(r)                      # complete: a cut one would raise
+        assert r.frames_read > 0
+
+
+@pytest.mark.parametrize("change, problem", [
+    (lambda s: s.update(t=float("nan")), "is not a finite time"),
+    (lambda s: s.update(t=True), "is not a finite time"),
+    (lambda s: s.update(t=0.5), "after the robot's t=0.5"),
+    (lambda s: s.update(path_priority="vision"), "is not a list of path names"),
+    (lambda s: s.update(focus=["a"]), "is not a person in the goal state"),
+    (lambda s: s["persons"][0].update(first_seen="0"), "first_seen '0' is not a time"),
+    (lambda s: s["persons"][0].update(entered=[float("inf"), "vision"]),
+     "is not [time at or before t, path]"),
+    (lambda s: s["persons"].append(s["persons"][0]), "appears twice"),
+    (lambda s: s["persons"][1].update(entered=[1.0, "vision"]), "is not in the goal state"),
+])
+def test_a_robot_snapshot_is_validated_as_strictly_as_a_machine_one(change, problem: str) -> None:
+    import copy
+
+    from ioi_fsm import Program, Robot, builtin_spec
+    from ioi_fsm.errors import SnapshotError
+    p = Program(builtin_spec("ioi"))
+    r = Robot(p)
+    for k in range(60):
+        r.step(k / 10, {"a": {"h": True, "f": True}, "b": {"h": True}})
+    snap = r.snapshot()
+    assert snap["persons"][0]["entered"] is not None and snap["focus"] == "a"
+    assert Robot.restore(p, copy.deepcopy(snap)).snapshot() == snap
+    bad = copy.deepcopy(snap)
+    change(bad)
+    with pytest.raises(SnapshotError, match=re.escape(problem)):
+        Robot.restore(p, bad)

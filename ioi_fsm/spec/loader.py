@@ -86,7 +86,8 @@ def parse_spec(text: str, *, source: str = "<string>",
                             r.get(m, "default", bool, where, line, False),
                             r.get(m, "presence", bool, where, line, False), line))
     if not inputs:
-        raise r.fail(StructureError, "a spec needs at least one input", top["inputs"].line)
+        raise r.fail(StructureError, "a spec needs at least one input",
+                     top["inputs"].line if "inputs" in top else 1)
     if len(inputs) > 16:
         raise r.fail(StructureError, "at most 16 inputs are supported", top["inputs"].line)
     pres = [i for i in inputs if i.presence]

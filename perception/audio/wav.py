@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import struct
 import wave
 from collections.abc import Iterator
 from pathlib import Path
@@ -20,8 +21,11 @@ def _open_wav(path: str | Path) -> Any:
     """The open ``wave`` reader of a 16- or 32-bit PCM WAV file; an AudioError names the file."""
     try:
         wf = wave.open(str(path), "rb")  # noqa: SIM115 - the caller closes it
-    except (OSError, EOFError, wave.Error) as exc:
+    except (OSError, EOFError, wave.Error, struct.error) as exc:
         why = str(exc) or "it ends before its header does"
+        raise AudioError(f"{path}: not a readable WAV file ({why})") from None
+    except RuntimeError:   # the wave module's chunk reader, on a chunk size past the file
+        why = "a chunk's size runs past its end"
         raise AudioError(f"{path}: not a readable WAV file ({why})") from None
     width = wf.getsampwidth()
     if width not in (2, 4):

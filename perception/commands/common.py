@@ -99,11 +99,16 @@ def refuse_inputs(option: str, output: str, inputs: Sequence[Any]) -> None:
             raise UsageError(f"{option} {output}: is one of the inputs; an output never overwrites an input")
 
 
+MAX_SEEDS = 10_000   # a longer list of seeds is a typing mistake, not a study
+
+
 def seed_list(text: str) -> list[int]:
     """An argparse type: seeds as ``A-B`` (inclusive) or ``A,B,C``; at least one, no repeats."""
     try:
         if "-" in text.strip("-"):
             lo, hi = (int(x) for x in text.split("-", 1))
+            if hi - lo >= MAX_SEEDS:
+                raise argparse.ArgumentTypeError(f"{text!r}: at most {MAX_SEEDS:,} seeds")
             out = list(range(lo, hi + 1))
         else:
             out = [int(x) for x in text.split(",")]
