@@ -462,3 +462,42 @@ def test_a_robot_snapshot_is_validated_as_strictly_as_a_machine_one(change, prob
     change(bad)
     with pytest.raises(SnapshotError, match=re.escape(problem)):
         Robot.restore(p, bad)
+
+
+@pytest.mark.parametrize("decision", ["debounced", "filtered", "joint"])
+def test_a_detector_step_with_one_bad_person_changes_nothing(decision: str) -> None:
+    """The detectors check the whole frame before any track or machine moves: after a refused
+    frame, the next good frame gives what it gives to a twin that never saw the bad one."""
+    from ioi_fsm import Program, builtin_spec
+    from ioi_fsm.perception.decisions.bayes_filter import BayesFiltered
+    from ioi_fsm.perception.detectors.detector import Detector
+    from ioi_fsm.perception.detectors.joint import JointDetector
+    from ioi_fsm.perception.detectors.params import DEFAULT_PARAMS
+    from ioi_fsm.perception.errors import FrameError
+    p = Program(builtin_spec("ioi"))
+
+    def make():  # type: ignore[no-untyped-def]
+        if decision == "joint":
+            return JointDetector(p)
+        return Detector(p, decision=BayesFiltered(DEFAULT_PARAMS) if decision == "filtered" else None)
+    a, b = make(), make()
+
+    def good(k: int) -> list:
+        return [{"id": "a", "position": [2.0, 0.0, 1.2], "frontal": k >= 25},
+                {"id": "b", "position": [1.5, -1.0, 1.1], "frontal": False}]
+    sound = [{"azimuth_deg": -33.7}]        # b speaks, not facing the robot
+    for k in range(30):
+        assert a.step(k / 10, good(k), sound) == b.step(k / 10, good(k), sound)
+    bad = [good(30)[0], {"id": "b", "position": [1.5, -1.0, float("nan")], "frontal": True}]
+    with pytest.raises((FrameError, ValueError)):
+        a.step(3.0, bad, sound)
+    assert a.t == b.t == 2.9
+    seen = []
+    for k in range(30, 100):
+        got = a.step(k / 10, good(k), [])
+        assert got == b.step(k / 10, good(k), []), k
+        if decision == "joint":          # its frame-level scores, which its events come from
+            assert dict(a.frame_scores()) == dict(b.frame_scores()), k
+            got = got or [s for s in a.frame_scores().values() if s > 0.5]
+        seen += got
+    assert seen                             # a's gaze since 2.5 s reaches an IoI after the bad frame
