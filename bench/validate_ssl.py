@@ -16,6 +16,22 @@ Targets: A mean error <= 3 deg and B >= 90 % with the default method of ``ioi ss
 (NormMUSIC); a real-time factor <= 0.02 and >= 3x faster than pyroomacoustics' MUSIC.
 Speech is espeak-ng's when installed (``make`` installs it as root), otherwise a
 speech-like signal (printed). Usage: python bench/validate_ssl.py [--trials N] [--json]
+
+With ``--family N`` it validates on N rooms of the family instead
+(``perception.simulation.room_family``; seeds from ``--first-seed``, default 1: seeds 101-120
+are kept for tuning): RT60 0.2-0.9 s, SNR 0-30 dB, 1-3 speakers and 0-2 silent persons 1-4 m
+away at seated and standing heights, a radio, a talking TV, a fan or nothing. Per method, over
+the speech blocks of each room (means +- sd over rooms): the share of (block, active speaker)
+pairs with a reported source within 10 deg (recall; also in the rooms with a radio or a TV),
+the share of reported sources within 10 deg of an active speaker (precision), the mean error
+of the hits, and the share of blocks, speech or not, with a source within 10 deg of a person
+who is silent in that block (a silent person, or a speaker between turns, below 5 % of their
+talking level) and of no active source (a speaker talking, or the interferer): what would
+give a silent person the speech cue s. The methods: ``ioi ssl`` as it reports with its
+defaults (localization, then the adaptive detector of ``perception.audio.detection``); the same
+with the earlier prominence threshold and tracker (``--detector threshold``); its localizer's
+peaks alone, asked for the true number of active sources (speakers and interferer) in each
+block; and pyroomacoustics' NormMUSIC on the same STFT blocks, asked for the same number.
 """
 
 from __future__ import annotations
@@ -60,12 +76,135 @@ def blocks(x: np.ndarray, dry: np.ndarray) -> list[tuple[np.ndarray, bool]]:
     return out
 
 
+def family(n: int, first: int, json_out: bool) -> int:
+    """The validation over rooms of the family (see the module's text)."""
+    import pyroomacoustics as pra
+
+    from ioi_fsm.perception.audio.detection import SourceDetector
+    from ioi_fsm.perception.audio.tracker import DEFAULT_THRESHOLD_DB, SourceTracker
+    from ioi_fsm.perception.audio.wav import locate_signal
+    from ioi_fsm.perception.simulation.room_family import active_blocks, draw_room, render_room
+
+    say = (lambda *a: None) if json_out else print
+    arr = PRESETS["kinect7"]
+    grid = np.radians(np.arange(360.0))
+    hop = NFFT // 2
+    size = NFFT + (BLOCK - 1) * hop
+    per_room: dict[str, list[dict[str, float]]] = {"ioi ssl (adaptive)": [], "ioi ssl (threshold)": [],
+                                                   "ioi ssl peaks (oracle k)": [],
+                                                   "pra normmusic (oracle k)": []}
+    kinds, rooms = set(), []
+    chain_cpu = audio_s = 0.0
+    for seed in range(first, first + n):
+        scene = draw_room(seed)
+        x, dry, kind = render_room(scene, arr.xyz, fs=FS)
+        kinds.add(kind)
+        rooms.append(scene)
+        starts = list(range(0, x.shape[1] - size + 1, BLOCK * hop))
+        active = active_blocks(dry, starts, size)
+        audible = active_blocks(dry, starts, size, above=0.05)
+        loc = Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=DEFAULT, sources=2)
+        tracker = SourceTracker(threshold_db=DEFAULT_THRESHOLD_DB[DEFAULT])
+        ours = [[s["azimuth_deg"] for s in sounds] for _t, sounds in locate_signal(x, FS, loc, tracker)]
+        t0 = time.process_time()
+        adaptive = [[s["azimuth_deg"] for s in sounds]
+                    for _t, sounds in locate_signal(x, FS, loc, SourceDetector())]
+        chain_cpu += time.process_time() - t0
+        audio_s += x.shape[1] / FS
+        interferer = [s for s in scene.sources if s.kind in ("radio", "tv", "fan")]
+        theirs, peaks_k = [], []
+        for start, act in zip(starts, active):
+            k = sum(act) + len(interferer)
+            if k == 0:
+                theirs.append([])
+                peaks_k.append([])
+                continue
+            loc_k = Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=DEFAULT, sources=min(k, 6))
+            peaks_k.append([p[0] for p in peaks(loc_k.spectrum(x[:, start:start + size]), loc_k.azimuths, k)])
+            doa = pra.doa.algorithms["NormMUSIC"](arr.xyz.T, FS, NFFT, c=343.0, num_src=k, azimuth=grid)
+            spec = stft_block(x[:, start:start + size], NFFT)
+            doa.locate_sources(spec.transpose(1, 2, 0), num_src=k, freq_range=list(BAND))
+            theirs.append([math.degrees(a) for a in np.atleast_1d(doa.azimuth_recon)])
+        for name, found in (("ioi ssl (adaptive)", adaptive), ("ioi ssl (threshold)", ours),
+                            ("ioi ssl peaks (oracle k)", peaks_k),
+                            ("pra normmusic (oracle k)", theirs)):
+            per_room[name].append(_score(scene, active, audible, found))
+    say(f"room family, seeds {first}-{first + n - 1} ({n} rooms), speech: {', '.join(sorted(kinds))}")
+    say(f"   {'':26}{'recall':>14}{'radio/TV':>14}{'precision':>14}{'error':>12}{'silent':>12}")
+    summary: dict[str, dict[str, tuple[float, float, int]]] = {}
+    for name, rows in per_room.items():
+        summary[name] = {}
+        for key in ("recall", "recall_interfered", "precision", "error_deg", "silent_false"):
+            vals = [r[key] for r in rows if not math.isnan(r[key])]
+            summary[name][key] = (statistics.fmean(vals) if vals else math.nan,
+                                  statistics.stdev(vals) if len(vals) > 1 else math.nan, len(vals))
+        m = summary[name]
+        say(f"   {name:26}" + "".join(f"{100 * m[k][0]:>7.1f}+-{100 * m[k][1]:<4.1f}%"
+                                        for k in ("recall", "recall_interfered", "precision"))
+            + f"{m['error_deg'][0]:>7.2f}+-{m['error_deg'][1]:<4.1f}"
+            + f"{100 * m['silent_false'][0]:>6.1f}+-{100 * m['silent_false'][1]:<4.1f}%")
+    n_tv = summary["ioi ssl (adaptive)"]["recall_interfered"][2]
+    say(f"   (radio/TV: the {n_tv} rooms with a radio or a TV; "
+        "error: degrees, over hits; silent: blocks with a source near a silent person only)")
+    rtf = chain_cpu / audio_s
+    say(f"real-time factor of ioi ssl's chain (STFT, NormMUSIC, adaptive detection), one core: {rtf:.4f}")
+    ours_m, pra_m = summary["ioi ssl (adaptive)"], summary["pra normmusic (oracle k)"]
+    ok = {"recall_ge_90": ours_m["recall"][0] >= 0.9,
+          "interfered_ge_85": ours_m["recall_interfered"][0] >= 0.85,
+          "at_least_normmusic": ours_m["recall"][0] >= pra_m["recall"][0],
+          "silent_le_5": ours_m["silent_false"][0] <= 0.05, "rtf_le_0.02": rtf <= 0.02}
+    say("targets: " + ", ".join(f"{k} {'met' if v else 'MISSED'}" for k, v in ok.items()))
+    if json_out:
+        print(json.dumps({"signal": sorted(kinds), "seeds": [first, first + n - 1], "rooms": per_room,
+                          "summary": summary, "rtf": rtf, "targets": ok}))
+    return 0 if all(ok.values()) else 1
+
+
+def _score(scene, active: list[list[bool]], audible: list[list[bool]],  # type: ignore[no-untyped-def]
+           found: list[list[float]]) -> dict[str, float]:
+    """One room's figures for one method (see the module's text): ``active`` says which
+    speakers talk in each block, ``audible`` which are heard at all (the others are silent)."""
+    speakers = scene.speakers
+    silent = [s.azimuth_deg for s in scene.sources if s.kind == "silent"]
+    noise = [s.azimuth_deg for s in scene.sources if s.kind in ("radio", "tv", "fan")]  # always on
+    hits = pairs = reported = good = quiet_false = quiet_blocks = 0
+    errors: list[float] = []
+    for act, heard, got in zip(active, audible, found):
+        on = [s.azimuth_deg for s, a in zip(speakers, act) if a]
+        quiet = silent + [s.azimuth_deg for s, a in zip(speakers, heard) if not a]
+        if quiet:   # a source near a person who is not talking, and near no active source
+            quiet_blocks += 1
+            quiet_false += any(any(err(g, q) <= 10 for q in quiet)
+                               and not any(err(g, o) <= 10 for o in on + noise) for g in got)
+        if not on:
+            continue
+        for az in on:
+            pairs += 1
+            near = [err(g, az) for g in got if err(g, az) <= 10]
+            if near:
+                hits += 1
+                errors.append(min(near))
+        reported += len(got)
+        good += sum(any(err(g, az) <= 10 for az in on) for g in got)
+    interfered = scene.interferer in ("radio", "tv")
+    recall = hits / pairs if pairs else math.nan
+    return {"recall": recall, "recall_interfered": recall if interfered else math.nan,
+            "precision": good / reported if reported else math.nan,
+            "error_deg": statistics.fmean(errors) if errors else math.nan,
+            "silent_false": quiet_false / quiet_blocks if quiet_blocks else math.nan,
+            "blocks": len(active)}
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--trials", type=int, default=12, help="simulated clips per scenario")
     ap.add_argument("--block", type=int, default=16, help="STFT frames per block (default 16)")
+    ap.add_argument("--family", type=int, metavar="N", help="validate on N rooms of the family instead")
+    ap.add_argument("--first-seed", type=int, default=1, help="the family's first room seed (default 1)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
+    if args.family:
+        return family(args.family, args.first_seed, args.json)
     global BLOCK  # noqa: PLW0603 - the block length of this run, read by blocks()
     BLOCK = args.block
     import pyroomacoustics as pra

@@ -7,6 +7,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
+from .localizer import peaks
+
 __all__ = ["SourceTracker", "DEFAULT_THRESHOLD_DB"]
 
 DEFAULT_THRESHOLD_DB = {"music": 3.0, "normmusic": 3.0, "srp": 1.0}  # prominence over the median, per method
@@ -37,6 +41,12 @@ class SourceTracker:
         self._active: list[_Source] = []
         self._next = 1
         self.ended: list[int] = []  # ids whose offset the last update found
+
+    def observe(self, t: float, spectrum: Any, localizer: Any) -> list[dict[str, Any]]:
+        """:meth:`update` with the peaks and the median of one block's pseudo-spectrum."""
+        found = peaks(spectrum, localizer.azimuths, localizer.sources,
+                      elevations=list(localizer.elevations_deg), min_separation_deg=self.min_interval)
+        return self.update(t, found, float(np.median(spectrum)))
 
     def update(self, t: float, found: Sequence[tuple[float, float, float]], median: float
                ) -> list[dict[str, Any]]:

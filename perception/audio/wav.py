@@ -11,10 +11,13 @@ from typing import Any
 import numpy as np
 
 from ..errors import AudioError
-from .localizer import Localizer, peaks
+from .detection import SourceDetector
+from .localizer import Localizer
 from .tracker import SourceTracker
 
-__all__ = ["read_wav_blocks", "locate_wav"]
+__all__ = ["read_wav_blocks", "locate_wav", "locate_signal"]
+
+Tracker = SourceTracker | SourceDetector   # what tells the sources of a block
 
 
 def _open_wav(path: str | Path) -> Any:
@@ -74,7 +77,7 @@ def read_wav_blocks(path: str | Path, *, block_samples: int, hop_samples: int
             start += hop_samples
 
 
-def locate_wav(path: str | Path, localizer: Localizer, tracker: SourceTracker, *,
+def locate_wav(path: str | Path, localizer: Localizer, tracker: Tracker, *,
                block_frames: int = 16, yaw_deg: float = 0.0) -> Iterator[tuple[float, list[dict[str, Any]]]]:
     """(t, sounds) per block: t is the block's centre time in the file, sounds in the robot frame
     (the array's azimuths turned by its mounting ``yaw_deg``), as ``ioi-trace`` sound dicts.
@@ -86,17 +89,39 @@ def locate_wav(path: str | Path, localizer: Localizer, tracker: SourceTracker, *
     return _locate_blocks(path, localizer, tracker, block_frames, yaw_deg)
 
 
-def _locate_blocks(path: str | Path, localizer: Localizer, tracker: SourceTracker, block_frames: int,
+def locate_signal(x: np.ndarray, rate: int, localizer: Localizer, tracker: Tracker, *, block_frames: int = 16,
+                  yaw_deg: float = 0.0) -> Iterator[tuple[float, list[dict[str, Any]]]]:
+    """As :func:`locate_wav`, on samples already in memory (channels x samples, at ``rate``):
+    the same blocks, localization and tracking, so that a benchmark measures what
+    ``ioi ssl`` reports."""
+    if rate != localizer.fs or x.ndim != 2 or x.shape[0] != len(localizer.array.positions):
+        raise AudioError(f"expected {len(localizer.array.positions)} channels at {localizer.fs} Hz, got "
+                         f"{x.shape[0] if x.ndim == 2 else x.shape} at {rate} Hz")
+    hop = localizer.nfft // 2
+    block = localizer.nfft + (block_frames - 1) * hop
+
+    def blocks() -> Iterator[tuple[int, np.ndarray, int, int]]:
+        for start in range(0, x.shape[1] - block + 1, block_frames * hop):
+            yield start, x[:, start:start + block], rate, x.shape[0]
+    return _locate(blocks(), localizer, tracker, block, yaw_deg)
+
+
+def _locate_blocks(path: str | Path, localizer: Localizer, tracker: Tracker, block_frames: int,
                    yaw_deg: float) -> Iterator[tuple[float, list[dict[str, Any]]]]:
     hop = localizer.nfft // 2
     block = localizer.nfft + (block_frames - 1) * hop
-    for start, x, rate, _ch in read_wav_blocks(path, block_samples=block, hop_samples=block_frames * hop):
+    return _locate(read_wav_blocks(path, block_samples=block, hop_samples=block_frames * hop),
+                   localizer, tracker, block, yaw_deg)
+
+
+def _locate(blocks: Iterator[tuple[int, np.ndarray, int, int]], localizer: Localizer, tracker: Tracker,
+            block: int, yaw_deg: float) -> Iterator[tuple[float, list[dict[str, Any]]]]:
+    """(t, sounds) per block of samples: localization, then tracking."""
+    for start, x, rate, _ch in blocks:
         spec = localizer.spectrum(x)
-        found = peaks(spec, localizer.azimuths, localizer.sources,
-                      elevations=list(localizer.elevations_deg), min_separation_deg=tracker.min_interval)
         t = (start + block / 2) / rate
         sounds = []
-        for src in tracker.update(t, found, float(np.median(spec))):
+        for src in tracker.observe(t, spec, localizer):
             az = (src["azimuth_deg"] + yaw_deg + 180.0) % 360.0 - 180.0
             sound = {"azimuth_deg": round(az, 2), "power": src["power"], "source_id": src["source_id"],
                      "onset": src["onset"]}

@@ -42,6 +42,11 @@ def register(sub: Any) -> None:
                    help="frequency band, Hz: 0 <= LO < HI <= half the sample rate (default 300,3500)")
     a.add_argument("--step", type=real(above=0.0), default=1.0,
                    help="azimuth grid step, degrees (default 1)")
+    a.add_argument("--detector", choices=("adaptive", "threshold"), default="adaptive",
+                   help="how sources are told from the background: adaptive (a per-direction noise "
+                   "floor and sources with existence probabilities; the default, chosen on the "
+                   "training rooms of the room family, docs/ssl.md) or threshold (a fixed prominence "
+                   "over the block's median, --threshold-db)")
     a.add_argument("--threshold-db", type=real(), default=None,
                    help="peak prominence over the spectrum's median to count as a source "
                         "(default 3 for MUSIC, 1 for SRP)")
@@ -55,6 +60,7 @@ def register(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..audio.arrays import PRESETS, MicArray
+    from ..audio.detection import DetectorParams, SourceDetector
     from ..audio.localizer import Localizer
     from ..audio.tracker import DEFAULT_THRESHOLD_DB, SourceTracker
     from ..audio.wav import locate_wav
@@ -74,12 +80,21 @@ def run(args: argparse.Namespace) -> int:
                    "band": "--band/--nfft", "method": "--method"}
         option = next((o for k, o in options.items() if k in exc.problem), None)
         raise SettingError(exc.problem, field=option) from None
+    if args.detector == "adaptive" and args.threshold_db is not None:
+        raise SettingError("--threshold-db is the threshold detector's: add --detector threshold",
+                           field="--threshold-db")
     threshold = args.threshold_db if args.threshold_db is not None else DEFAULT_THRESHOLD_DB[args.method]
-    tracker = SourceTracker(threshold_db=threshold, min_interval_deg=args.min_interval)
+    tracker: SourceTracker | SourceDetector
+    if args.detector == "adaptive":
+        tracker = SourceDetector(DetectorParams(min_interval_deg=args.min_interval))
+    else:
+        tracker = SourceTracker(threshold_db=threshold, min_interval_deg=args.min_interval)
     show = progress(sys.stderr.isatty())
     blocks = detected = 0
     meta = {"source": str(args.wav), "array": array.name, "method": args.method, "nfft": args.nfft,
-            "band_hz": [lo, hi], "threshold_db": threshold, "yaw_deg": args.yaw_deg}
+            "band_hz": [lo, hi], "detector": args.detector, "yaw_deg": args.yaw_deg}
+    if args.detector == "threshold":
+        meta["threshold_db"] = threshold
     located = locate_wav(args.wav, localizer, tracker, block_frames=args.block_frames,
                          yaw_deg=args.yaw_deg)  # checks the file before anything is written
     out = sys.stdout if args.output in (None, "-") else args.output

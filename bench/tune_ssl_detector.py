@@ -1,0 +1,97 @@
+"""Choose the adaptive source detector's defaults on the training rooms of the room family.
+
+Renders rooms ``--seeds`` (default 101-120, never the reported 1-20), computes each block's
+NormMUSIC pseudo-spectrum once (the localizer of ``ioi ssl`` with its defaults), then scores
+every parameter set of a small grid with ``bench/validate_ssl.py``'s per-room figures. The
+choice: the largest mean recall (speaker within 10 deg in its speech blocks) among the sets
+whose mean share of blocks with a source near a silent person only is at most 5 % (the
+issue's target), ties broken by precision. Prints the ten best and the choice.
+
+    python bench/tune_ssl_detector.py [--seeds 101-120] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import math
+import statistics
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from validate_ssl import BAND, BLOCK, DEFAULT, FS, NFFT, _score  # noqa: E402
+
+from ioi_fsm.perception.audio.arrays import PRESETS  # noqa: E402
+from ioi_fsm.perception.audio.detection import DetectorParams, SourceDetector  # noqa: E402
+from ioi_fsm.perception.audio.localizer import Localizer  # noqa: E402
+from ioi_fsm.perception.simulation.room_family import active_blocks, draw_room, render_room  # noqa: E402
+
+GRID = {"e0_db": (-4.0, -3.0, -2.0, -1.0, 0.0, 1.0, 2.0), "slope": (1.0, 2.0, 4.0), "miss": (0.3, 0.6),
+        "candidates": (2, 3, 4), "tau_up_s": (2.0, 8.0)}
+
+
+def rooms(seeds: list[int]):  # type: ignore[no-untyped-def]
+    """Per room: (scene, talking and audible speakers per block, block times, pseudo-spectra)."""
+    arr = PRESETS["kinect7"]
+    loc = Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=DEFAULT, sources=2)
+    hop = NFFT // 2
+    size = NFFT + (BLOCK - 1) * hop
+    out = []
+    for seed in seeds:
+        scene = draw_room(seed)
+        x, dry, _ = render_room(scene, arr.xyz, fs=FS)
+        starts = list(range(0, x.shape[1] - size + 1, BLOCK * hop))
+        spectra = [loc.spectrum(x[:, s:s + size]) for s in starts]
+        out.append((scene, active_blocks(dry, starts, size), active_blocks(dry, starts, size, above=0.05),
+                    [(s + size / 2) / FS for s in starts], spectra))
+    return loc, out
+
+
+def evaluate(params: DetectorParams, loc: Localizer, data) -> dict[str, float]:  # type: ignore[no-untyped-def]
+    rows = []
+    for scene, active, audible, times, spectra in data:
+        det = SourceDetector(params)
+        found = [[s["azimuth_deg"] for s in det.observe(t, sp, loc)] for t, sp in zip(times, spectra)]
+        rows.append(_score(scene, active, audible, found))
+    out = {}
+    for key in ("recall", "recall_interfered", "precision", "silent_false"):
+        vals = [r[key] for r in rows if not math.isnan(r[key])]
+        out[key] = statistics.fmean(vals) if vals else math.nan
+    return out
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seeds", default="101-120")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+    lo, hi = (int(v) for v in args.seeds.split("-"))
+    loc, data = rooms(list(range(lo, hi + 1)))
+    results = []
+    keys = list(GRID)
+    for combo in itertools.product(*GRID.values()):
+        params = replace(DetectorParams(), **dict(zip(keys, combo)))
+        results.append((params, evaluate(params, loc, data)))
+    ok = [r for r in results if r[1]["silent_false"] <= 0.05]
+    ok.sort(key=lambda r: (-r[1]["recall"], -r[1]["precision"]))
+    best = ok[0] if ok else None
+    if args.json:
+        chosen = None if best is None else {k: getattr(best[0], k) for k in keys} | best[1]
+        print(json.dumps({"seeds": args.seeds, "tried": len(results), "best": chosen}))
+    else:
+        print(f"training rooms {args.seeds}: {len(results)} parameter sets, {len(ok)} with silent <= 5 %")
+        for params, m in ok[:10]:
+            print("  " + " ".join(f"{k}={getattr(params, k):g}" for k in keys)
+                  + f": recall {100 * m['recall']:.1f} %, radio/TV {100 * m['recall_interfered']:.1f} %, "
+                  f"precision {100 * m['precision']:.1f} %, silent {100 * m['silent_false']:.1f} %")
+        if best is not None:
+            print("choice: " + ", ".join(f"{k}={getattr(best[0], k):g}" for k in keys))
+    return 0 if best is not None else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,146 @@
+"""Adaptive source detection: a per-direction noise floor and sources with existence
+probabilities, kept across blocks (issue 13; in the spirit of HARK's and ODAS's trackers).
+
+Per block, the localizer's pseudo-spectrum ``P(g)`` over the azimuth grid (best elevation)
+is compared with a noise floor ``N(g)`` tracked per direction over time:
+
+    N(g) <- a_down N(g) + (1 - a_down) P(g)   when P(g) < N(g)   (follows a falling level fast)
+    N(g) <- a_up   N(g) + (1 - a_up)   P(g)   otherwise           (rises with time constant tau_up)
+
+and a direction's evidence is its level above both the block's median (it stands out in
+space) and what that direction usually shows (it stands out in time):
+
+    e(g) = min(10 log10(P(g) / median P), 10 log10(P(g) / N(g)))  dB
+
+(a reverberant room flattens ``P``; a fan or a radio that plays on raises its own direction's
+floor; plain noise after a loud source is flat in space, though the floor of every other
+direction learnt the source's shadow). The up to ``candidates`` strongest peaks of ``P`` are
+candidates. Each source is a two-state hidden Markov model (exists or not) per block:
+
+    predicted   p' = p_stay p + p_birth (1 - p)
+    odds        O  = p' / (1 - p') * L,   L = exp(slope (e - e0))  for its candidate
+                                          L = miss                 with no candidate near it
+    p <- O / (1 + O)
+
+A candidate within ``min_interval_deg`` of a source updates it (its bearing follows); an
+unmatched one starts a source from ``p_birth``. A source is reported while ``p >= report``,
+and forgotten once ``p < forget``. The defaults were chosen on the training rooms of the room
+family (seeds 101-120, ``bench/tune_ssl_detector.py``), never on the rooms reported; the
+reasons are in docs/ssl.md. Same output as :class:`~.tracker.SourceTracker`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .localizer import Localizer, peaks
+
+__all__ = ["SourceDetector", "DetectorParams"]
+
+
+@dataclass(frozen=True)
+class DetectorParams:
+    """The detector's constants (see the module's text for the equations)."""
+    e0_db: float = -1.0           # evidence at which a candidate's likelihood ratio is 1
+    slope: float = 1.0            # per dB
+    miss: float = 0.3             # likelihood ratio of a source with no candidate near it
+    p_stay: float = 0.85          # a source goes on to the next block (turns of ~1.7 s at 0.256 s)
+    p_birth: float = 0.1          # a new source appears at a direction
+    report: float = 0.5
+    forget: float = 0.02
+    tau_up_s: float = 8.0         # the floor's rise time constant
+    a_down: float = 0.5
+    candidates: int = 2
+    min_interval_deg: float = 20.0
+
+
+@dataclass
+class _Track:
+    id: int
+    azimuth: float
+    elevation: float
+    p: float
+    reported: bool = False
+
+
+@dataclass
+class SourceDetector:
+    """Sources over blocks from pseudo-spectra (one instance per stream; ids count from 1)."""
+    params: DetectorParams = field(default_factory=DetectorParams)
+    floor: np.ndarray | None = None
+    t: float | None = None
+    _tracks: list[_Track] = field(default_factory=list)
+    _next: int = 1
+    ended: list[int] = field(default_factory=list)
+
+    @property
+    def min_interval(self) -> float:
+        return self.params.min_interval_deg
+
+    def observe(self, t: float, spectrum: np.ndarray, localizer: Localizer) -> list[dict[str, Any]]:
+        """Sources in the block at ``t`` whose pseudo-spectrum is ``spectrum`` (elevations x
+        azimuths): dicts with source_id, azimuth_deg, elevation_deg, power (the evidence in dB)
+        and onset (True on the first block a source is reported)."""
+        q = self.params
+        best = spectrum.argmax(axis=0)
+        prof = np.maximum(spectrum[best, np.arange(spectrum.shape[1])], 1e-300)
+        dt = 0.0 if self.t is None else max(t - self.t, 0.0)
+        self.t = t
+        if self.floor is None:
+            self.floor = np.full_like(prof, float(np.median(prof)))
+        # the evidence must stand out in space (over the block's median) and in time (over the
+        # direction's floor): a block of plain noise after a loud source is flat in space even
+        # where the floor learnt the source's shadow, and a radio that plays on is flat in time
+        evidence = np.minimum(10.0 * np.log10(prof / float(np.median(prof))),
+                              10.0 * np.log10(prof / self.floor))
+        found = peaks(spectrum, localizer.azimuths, q.candidates,
+                      elevations=list(localizer.elevations_deg), min_separation_deg=q.min_interval_deg)
+        a_up = math.exp(-dt / q.tau_up_s) if dt > 0 else 1.0
+        down = prof < self.floor
+        self.floor = np.where(down, q.a_down * self.floor + (1 - q.a_down) * prof,
+                              a_up * self.floor + (1 - a_up) * prof)
+        index = {float(a): i for i, a in enumerate(localizer.azimuths)}
+        for tr in self._tracks:                                  # predict
+            tr.p = q.p_stay * tr.p + q.p_birth * (1 - tr.p)
+        matched: set[int] = set()
+        out: list[dict[str, Any]] = []
+        for az, el, _value in found:
+            e = float(evidence[index[az]])
+            lr = math.exp(min(q.slope * (e - q.e0_db), 700.0))
+            near = [tr for tr in self._tracks
+                    if tr.id not in matched and _angle(az, tr.azimuth) < q.min_interval_deg]
+            if near:
+                tr = min(near, key=lambda s: _angle(az, s.azimuth))
+            else:
+                tr = _Track(self._next, az, el, q.p_birth)
+                self._next += 1
+                self._tracks.append(tr)
+            tr.p = _posterior(tr.p, lr)
+            tr.azimuth, tr.elevation = az, el
+            matched.add(tr.id)
+            if tr.p >= q.report:
+                out.append({"source_id": tr.id, "azimuth_deg": az, "elevation_deg": el,
+                            "power": round(e, 2), "onset": not tr.reported})
+                tr.reported = True
+        for tr in self._tracks:
+            if tr.id not in matched:
+                tr.p = _posterior(tr.p, q.miss)
+        self.ended = [tr.id for tr in self._tracks if tr.p < q.forget and tr.reported]
+        self._tracks = [tr for tr in self._tracks if tr.p >= q.forget]
+        for tr in self._tracks:
+            if tr.p < q.report:
+                tr.reported = False
+        return out
+
+
+def _posterior(p: float, lr: float) -> float:
+    odds = p / max(1.0 - p, 1e-12) * lr
+    return odds / (1.0 + odds)
+
+
+def _angle(a: float, b: float) -> float:
+    return abs((a - b + 180.0) % 360.0 - 180.0)

@@ -1,0 +1,100 @@
+"""The room family for validating sound localization, and the adaptive source detector
+(issue 13, first part)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from test_ssl import FS, err, plane_waves, write_wav
+
+from ioi_fsm.cli import main
+from ioi_fsm.perception.audio.arrays import PRESETS
+from ioi_fsm.perception.audio.detection import DetectorParams, SourceDetector, _posterior
+from ioi_fsm.perception.audio.localizer import Localizer
+from ioi_fsm.perception.audio.wav import locate_signal
+from ioi_fsm.perception.simulation.room_family import active_blocks, draw_room, music
+
+
+def test_the_family_draws_rooms_in_its_documented_ranges() -> None:
+    assert draw_room(7) == draw_room(7) and draw_room(7) != draw_room(8)   # deterministic per seed
+    kinds = set()
+    for seed in range(60):
+        sc = draw_room(seed)
+        assert 4 <= sc.room[0] <= 8 and 3.5 <= sc.room[1] <= 7 and 2.4 <= sc.room[2] <= 3.0
+        assert 0.2 <= sc.rt60 <= 0.9 and 0 <= sc.snr_db <= 30 and 0.6 <= sc.array_at[2] <= 1.3
+        assert 1 <= len(sc.speakers) <= 3 and len(sc.talk) == len(sc.speakers)
+        people = [s for s in sc.sources if s.kind in ("speaker", "silent")]
+        for s in sc.sources:
+            d = math.hypot(s.position[0], s.position[1])
+            room = [sc.array_at[i] + s.position[i] for i in range(2)]
+            assert 0.3 < room[0] < sc.room[0] - 0.3 and 0.3 < room[1] < sc.room[1] - 0.3
+            if s.kind in ("speaker", "silent"):
+                assert 1.0 <= d <= 4.0
+                assert 1.05 <= sc.array_at[2] + s.position[2] <= 1.75
+            else:
+                assert 1.5 <= d <= 4.0
+                assert all(err(s.azimuth_deg, p.azimuth_deg) >= 25 for p in people)
+        for a in people:
+            assert all(a is b or err(a.azimuth_deg, b.azimuth_deg) >= 20 for b in people)
+        for turns in sc.talk:
+            assert all(0 <= a < b <= sc.seconds and 1.0 - 1e-9 <= b - a <= 2.5 for a, b in turns[:-1])
+        kinds.add(sc.interferer)
+    assert kinds == {"none", "radio", "tv", "fan"}
+
+
+def test_activity_of_a_speaker_by_block() -> None:
+    dry = np.zeros(4000)
+    dry[1000:2000] = 1.0
+    # a block's RMS against the level while talking (1): 0, 1, sqrt(0.2) = 0.45, 0
+    assert active_blocks([dry], [0, 1000, 1800, 3000], 1000) == [[False], [True], [False], [False]]
+    assert active_blocks([dry], [0, 1800], 1000, above=0.05) == [[False], [True]]
+
+
+def test_music_is_not_speech_shaped_noise_but_tones() -> None:
+    x = music(2.0, FS, seed=1)
+    spec = np.abs(np.fft.rfft(x))
+    assert len(x) == 2 * FS and np.abs(x).max() <= 1.0
+    assert spec.max() > 20 * np.median(spec)          # strong harmonic lines
+
+
+def test_the_existence_update_matches_its_equations() -> None:
+    q = DetectorParams()
+    p = 0.2
+    pred = q.p_stay * p + q.p_birth * (1 - p)
+    lr = math.exp(q.slope * (3.0 - q.e0_db))
+    odds = pred / (1 - pred) * lr
+    assert _posterior(pred, lr) == pytest.approx(odds / (1 + odds))
+    assert _posterior(0.5, 1.0) == pytest.approx(0.5) and _posterior(0.5, q.miss) < 0.5
+
+
+def test_a_steady_source_is_one_track_reported_soon_and_forgotten_after() -> None:
+    arr = PRESETS["kinect7"]
+    loc = Localizer(arr, fs=FS, nfft=512, band=(300.0, 3500.0), method="normmusic", sources=2)
+    rng = np.random.default_rng(5)
+    quiet = rng.standard_normal((7, FS * 3)) * 0.01
+    x = np.concatenate([quiet, plane_waves(arr, [(40.0, 1.0)], FS * 3, seed=1), quiet], axis=1)
+    det = SourceDetector()
+    out = [(t, s) for t, s in locate_signal(x, FS, loc, det)]
+    during = [s for t, ss in out if 3.3 < t < 5.8 for s in ss]
+    assert during and all(err(s["azimuth_deg"], 40.0) <= 3 for s in during)
+    assert len({s["source_id"] for s in during}) == 1 and sum(s["onset"] for s in during) <= 1
+    first = min(t for t, ss in out if any(err(s["azimuth_deg"], 40.0) <= 3 for s in ss))
+    assert first < 3.0 + 0.6                                # within two blocks of its start
+    after = [s for t, ss in out if t > 6.8 for s in ss]
+    assert all(s["power"] < 3.0 for s in after)             # weak, if anything, in plain noise
+    assert not any(err(s["azimuth_deg"], 40.0) <= 3 and s["power"] > 3.0 for s in after)
+
+
+def test_ioi_ssl_detectors_and_the_threshold_option(tmp_path, capsys) -> None:
+    arr = PRESETS["kinect7"]
+    wav = tmp_path / "a.wav"
+    write_wav(wav, plane_waves(arr, [(-60.0, 1.0)], FS * 2, seed=3))
+    assert main(["ssl", str(wav), "--threshold-db", "1"]) == 2
+    assert "--threshold-db is the threshold detector's: add --detector threshold" in capsys.readouterr().err
+    for detector in ("adaptive", "threshold"):
+        out = tmp_path / f"{detector}.jsonl"
+        assert main(["ssl", str(wav), "--detector", detector, "-o", str(out)]) == 0
+        text = out.read_text()
+        assert f'"detector":"{detector}"' in text and '"azimuth_deg":-60.0' in text
