@@ -53,6 +53,7 @@ $(VENV)/.core: pyproject.toml | $(BIN)/python
 
 $(VENV)/.test: pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install -q -e '.[test,perception]'
+	$(BIN)/python -m pip install -q --no-deps 'silero-vad>=6,<7'   # its model only: no torch
 	touch $@ $(VENV)/.core
 
 clean:

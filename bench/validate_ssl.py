@@ -82,6 +82,7 @@ def family(n: int, first: int, json_out: bool) -> int:
 
     from ioi_fsm.perception.audio.detection import SourceDetector
     from ioi_fsm.perception.audio.tracker import DEFAULT_THRESHOLD_DB, SourceTracker
+    from ioi_fsm.perception.audio.vad import make_vad, silero_available
     from ioi_fsm.perception.audio.wav import locate_signal
     from ioi_fsm.perception.simulation.room_family import active_blocks, draw_room, render_room
 
@@ -95,6 +96,10 @@ def family(n: int, first: int, json_out: bool) -> int:
                                                    "pra normmusic (oracle k)": []}
     kinds, rooms = set(), []
     chain_cpu = audio_s = 0.0
+    vads = ["silero", "spectral"] if silero_available() else ["spectral"]
+    vad_cpu = {v: 0.0 for v in vads}
+    vad_objs = {v: make_vad(v, FS) for v in vads}   # loaded once, outside the timing
+    speech_rows: dict[str, list[list[tuple[float, bool]]]] = {v: [] for v in vads}
     for seed in range(first, first + n):
         scene = draw_room(seed)
         x, dry, kind = render_room(scene, arr.xyz, fs=FS)
@@ -111,6 +116,12 @@ def family(n: int, first: int, json_out: bool) -> int:
                     for _t, sounds in locate_signal(x, FS, loc, SourceDetector())]
         chain_cpu += time.process_time() - t0
         audio_s += x.shape[1] / FS
+        for name in vads:
+            t0 = time.process_time()
+            located = locate_signal(x, FS, loc, SourceDetector(), vad=vad_objs[name])
+            judged = [sounds for _t, sounds in located]
+            vad_cpu[name] += time.process_time() - t0
+            speech_rows[name].append(_speech_labels(scene, active, judged))
         interferer = [s for s in scene.sources if s.kind in ("radio", "tv", "fan")]
         theirs, peaks_k = [], []
         for start, act in zip(starts, active):
@@ -148,16 +159,60 @@ def family(n: int, first: int, json_out: bool) -> int:
         "error: degrees, over hits; silent: blocks with a source near a silent person only)")
     rtf = chain_cpu / audio_s
     say(f"real-time factor of ioi ssl's chain (STFT, NormMUSIC, adaptive detection), one core: {rtf:.4f}")
+    speech_summary = {}
+    for name in vads:
+        aucs = [a for a in (_auroc(r) for r in speech_rows[name]) if not math.isnan(a)]
+        pooled = _auroc([p for r in speech_rows[name] for p in r])
+        n_sp = sum(lab for r in speech_rows[name] for _p, lab in r)
+        n_ns = sum(not lab for r in speech_rows[name] for _p, lab in r)
+        speech_summary[name] = {"auroc_mean": statistics.fmean(aucs) if aucs else math.nan,
+                                "auroc_sd": statistics.stdev(aucs) if len(aucs) > 1 else math.nan,
+                                "rooms": len(aucs), "pooled_auroc": pooled, "speech": n_sp, "other": n_ns,
+                                "rtf": vad_cpu[name] / audio_s}
+        m = speech_summary[name]
+        say(f"speech_prob ({name}): AUROC speech (a talking speaker or TV) against radio or fan "
+            f"{m['auroc_mean']:.3f} +- {m['auroc_sd']:.3f} over {m['rooms']} rooms with both "
+            f"(pooled {pooled:.3f}; {n_sp} speech and {n_ns} other sources); chain with it: "
+            f"real-time factor {m['rtf']:.4f}")
     ours_m, pra_m = summary["ioi ssl (adaptive)"], summary["pra normmusic (oracle k)"]
     ok = {"recall_ge_90": ours_m["recall"][0] >= 0.9,
           "interfered_ge_85": ours_m["recall_interfered"][0] >= 0.85,
           "at_least_normmusic": ours_m["recall"][0] >= pra_m["recall"][0],
-          "silent_le_5": ours_m["silent_false"][0] <= 0.05, "rtf_le_0.02": rtf <= 0.02}
+          "silent_le_5": ours_m["silent_false"][0] <= 0.05,
+          "rtf_with_vad_le_0.02": speech_summary[vads[0]]["rtf"] <= 0.02}
     say("targets: " + ", ".join(f"{k} {'met' if v else 'MISSED'}" for k, v in ok.items()))
     if json_out:
         print(json.dumps({"signal": sorted(kinds), "seeds": [first, first + n - 1], "rooms": per_room,
-                          "summary": summary, "rtf": rtf, "targets": ok}))
+                          "summary": summary, "rtf": rtf, "speech": speech_summary, "targets": ok}))
     return 0 if all(ok.values()) else 1
+
+
+def _speech_labels(scene, active: list[list[bool]], judged: list[list[dict]]  # type: ignore[no-untyped-def]
+                   ) -> list[tuple[float, bool]]:
+    """(speech_prob, is speech) of each reported source near exactly one kind of true source:
+    speech is a talking speaker or the TV; other is the radio or the fan."""
+    out = []
+    tv = [s.azimuth_deg for s in scene.sources if s.kind == "tv"]
+    other = [s.azimuth_deg for s in scene.sources if s.kind in ("radio", "fan")]
+    for act, sounds in zip(active, judged):
+        talking = [s.azimuth_deg for s, a in zip(scene.speakers, act) if a] + tv
+        for snd in sounds:
+            az = snd["azimuth_deg"]
+            is_speech = any(err(az, q) <= 10 for q in talking)
+            is_other = any(err(az, q) <= 10 for q in other)
+            if is_speech != is_other:
+                out.append((snd["speech_prob"], is_speech))
+    return out
+
+
+def _auroc(rows: list[tuple[float, bool]]) -> float:
+    """The area under the ROC curve of (score, label) pairs (Mann-Whitney, ties half)."""
+    pos = [p for p, lab in rows if lab]
+    neg = [p for p, lab in rows if not lab]
+    if not pos or not neg:
+        return math.nan
+    wins = sum((p > q) + 0.5 * (p == q) for p in pos for q in neg)
+    return wins / (len(pos) * len(neg))
 
 
 def _score(scene, active: list[list[bool]], audible: list[list[bool]],  # type: ignore[no-untyped-def]

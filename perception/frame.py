@@ -30,6 +30,7 @@ TRUTH_KINDS = ("speak_and_look", "look")
 
 # A finite number: JSON has no NaN or infinity, and out-of-range exponents are refused.
 Fin = Annotated[float, msgspec.Meta(ge=-1.7e308, le=1.7e308)]
+Prob = Annotated[float, msgspec.Meta(ge=0.0, le=1.0)]
 Id = Annotated[str, msgspec.Meta(min_length=1)]
 
 
@@ -51,6 +52,7 @@ class Sound(msgspec.Struct, gc=False):
     direction: tuple[Fin, Fin, Fin] | None = None
     source_id: int | str | None = None  # the sound localizer's id of the source (kept across blocks)
     onset: bool | None = None           # True on the first block of a source (``ioi ssl``)
+    speech_prob: Prob | None = None     # how likely the source is speech (``ioi ssl --vad``)
 
 
 class _TruthRecord(msgspec.Struct, gc=False):

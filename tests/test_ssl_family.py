@@ -98,3 +98,62 @@ def test_ioi_ssl_detectors_and_the_threshold_option(tmp_path, capsys) -> None:
         assert main(["ssl", str(wav), "--detector", detector, "-o", str(out)]) == 0
         text = out.read_text()
         assert f'"detector":"{detector}"' in text and '"azimuth_deg":-60.0' in text
+
+
+def test_steering_favours_the_source_direction() -> None:
+    from ioi_fsm.perception.audio.vad import steer
+    arr = PRESETS["kinect7"]
+    x = plane_waves(arr, [(30.0, 1.0)], 4352, seed=2, snr_db=40.0)
+    on = steer(x, arr, 30.0, 0.0, FS)
+    off = steer(x, arr, -150.0, 0.0, FS)
+    assert on.shape == (4352,)
+    assert np.mean(on ** 2) > 1.5 * np.mean(off ** 2)      # the delays add up only toward it
+    # steered at its own direction, the sum is (nearly) each microphone's signal aligned
+    assert np.mean(on ** 2) > 0.8 * np.mean(x ** 2)
+
+
+def _speech_or_skip() -> np.ndarray:
+    from ioi_fsm.perception.simulation.rooms import speech
+    sig, kind = speech(3.0, FS, seed=4)
+    if kind != "espeak-ng":
+        pytest.skip("needs espeak-ng and sox for real speech (make installs them as root)")
+    return sig
+
+
+def test_the_voice_activity_judges_tell_speech_from_music_and_a_fan() -> None:
+    """silero-vad tells speech from music and from a fan; the spectral fallback tells it from
+    music and from white noise, not from a fan (documented in docs/ssl.md)."""
+    from ioi_fsm.perception.audio.vad import SileroVad, SpectralVad, silero_available
+    from ioi_fsm.perception.simulation.room_family import fan_noise
+    talk = _speech_or_skip()
+    white = np.random.default_rng(1).standard_normal(3 * FS)
+    cases = [(SpectralVad(FS), {"music": music(3.0, FS, seed=2), "white noise": white})]
+    if silero_available():
+        cases.append((SileroVad(FS), {"music": music(3.0, FS, seed=2), "fan": fan_noise(3.0, FS, seed=2),
+                                      "white noise": white}))
+    def mean_prob(judge, sig: np.ndarray) -> float:  # type: ignore[no-untyped-def]
+        st = judge.stream()
+        return float(np.mean([st.prob(sig[i:i + 4096]) for i in range(0, len(sig) - 4096, 4096)]))
+    for judge, others in cases:
+        p_talk = mean_prob(judge, talk)
+        assert 0.0 <= p_talk <= 1.0
+        for name, sig in others.items():
+            assert p_talk > 2 * mean_prob(judge, sig), (type(judge).__name__, name)
+
+
+def test_ioi_ssl_writes_a_speech_probability_per_source(tmp_path, capsys) -> None:
+    from ioi_fsm.perception.io.trace import TraceReader
+    arr = PRESETS["kinect7"]
+    wav = tmp_path / "a.wav"
+    write_wav(wav, plane_waves(arr, [(-60.0, 1.0)], FS * 2, seed=3))
+    out = tmp_path / "s.jsonl"
+    assert main(["ssl", str(wav), "--vad", "spectral", "-o", str(out)]) == 0
+    sounds = [s for _t, _p, ss in TraceReader(out) for s in ss]
+    assert sounds and all(s.speech_prob is not None and 0 <= s.speech_prob <= 1 for s in sounds)
+    assert '"vad":"spectral"' in out.read_text()
+    assert main(["ssl", str(wav), "--vad", "none", "-o", str(out)]) == 0
+    assert all(s.speech_prob is None for _t, _p, ss in TraceReader(out) for s in ss)
+    capsys.readouterr()
+    assert main(["ssl", str(wav), "--vad", "silero", "--rate", "8000", "--band", "300,3500"]) == 2
+    err_text = capsys.readouterr().err
+    assert "takes 16 kHz audio" in err_text or "needs onnxruntime and silero-vad" in err_text, err_text

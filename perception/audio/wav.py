@@ -14,6 +14,7 @@ from ..errors import AudioError
 from .detection import SourceDetector
 from .localizer import Localizer
 from .tracker import SourceTracker
+from .vad import VoiceActivity, steer
 
 __all__ = ["read_wav_blocks", "locate_wav", "locate_signal"]
 
@@ -77,8 +78,9 @@ def read_wav_blocks(path: str | Path, *, block_samples: int, hop_samples: int
             start += hop_samples
 
 
-def locate_wav(path: str | Path, localizer: Localizer, tracker: Tracker, *,
-               block_frames: int = 16, yaw_deg: float = 0.0) -> Iterator[tuple[float, list[dict[str, Any]]]]:
+def locate_wav(path: str | Path, localizer: Localizer, tracker: Tracker, *, block_frames: int = 16,
+               yaw_deg: float = 0.0, vad: VoiceActivity | None = None
+               ) -> Iterator[tuple[float, list[dict[str, Any]]]]:
     """(t, sounds) per block: t is the block's centre time in the file, sounds in the robot frame
     (the array's azimuths turned by its mounting ``yaw_deg``), as ``ioi-trace`` sound dicts.
 
@@ -86,11 +88,12 @@ def locate_wav(path: str | Path, localizer: Localizer, tracker: Tracker, *,
     localizer cannot read (not a WAV, another rate, another channel count) is an AudioError
     before the caller has written anything."""
     _check_wav(path, localizer)
-    return _locate_blocks(path, localizer, tracker, block_frames, yaw_deg)
+    return _locate_blocks(path, localizer, tracker, block_frames, yaw_deg, vad)
 
 
 def locate_signal(x: np.ndarray, rate: int, localizer: Localizer, tracker: Tracker, *, block_frames: int = 16,
-                  yaw_deg: float = 0.0) -> Iterator[tuple[float, list[dict[str, Any]]]]:
+                  yaw_deg: float = 0.0, vad: VoiceActivity | None = None
+                  ) -> Iterator[tuple[float, list[dict[str, Any]]]]:
     """As :func:`locate_wav`, on samples already in memory (channels x samples, at ``rate``):
     the same blocks, localization and tracking, so that a benchmark measures what
     ``ioi ssl`` reports."""
@@ -103,20 +106,23 @@ def locate_signal(x: np.ndarray, rate: int, localizer: Localizer, tracker: Track
     def blocks() -> Iterator[tuple[int, np.ndarray, int, int]]:
         for start in range(0, x.shape[1] - block + 1, block_frames * hop):
             yield start, x[:, start:start + block], rate, x.shape[0]
-    return _locate(blocks(), localizer, tracker, block, yaw_deg)
+    return _locate(blocks(), localizer, tracker, block, yaw_deg, vad, block_frames * hop)
 
 
 def _locate_blocks(path: str | Path, localizer: Localizer, tracker: Tracker, block_frames: int,
-                   yaw_deg: float) -> Iterator[tuple[float, list[dict[str, Any]]]]:
+                   yaw_deg: float, vad: VoiceActivity | None) -> Iterator[tuple[float, list[dict[str, Any]]]]:
     hop = localizer.nfft // 2
     block = localizer.nfft + (block_frames - 1) * hop
     return _locate(read_wav_blocks(path, block_samples=block, hop_samples=block_frames * hop),
-                   localizer, tracker, block, yaw_deg)
+                   localizer, tracker, block, yaw_deg, vad, block_frames * hop)
 
 
 def _locate(blocks: Iterator[tuple[int, np.ndarray, int, int]], localizer: Localizer, tracker: Tracker,
-            block: int, yaw_deg: float) -> Iterator[tuple[float, list[dict[str, Any]]]]:
-    """(t, sounds) per block of samples: localization, then tracking."""
+            block: int, yaw_deg: float, vad: VoiceActivity | None = None, step: int = 0
+            ) -> Iterator[tuple[float, list[dict[str, Any]]]]:
+    """(t, sounds) per block of samples: localization, then tracking, then (with ``vad``)
+    each source's speech probability from the block's new ``step`` samples steered at it."""
+    streams: dict[Any, Any] = {}
     for start, x, rate, _ch in blocks:
         spec = localizer.spectrum(x)
         t = (start + block / 2) / rate
@@ -127,5 +133,12 @@ def _locate(blocks: Iterator[tuple[int, np.ndarray, int, int]], localizer: Local
                      "onset": src["onset"]}
             if not localizer.array.planar:
                 sound["elevation_deg"] = src["elevation_deg"]
+            if vad is not None:
+                stream = streams.get(src["source_id"])
+                if stream is None or src["onset"]:
+                    stream = streams[src["source_id"]] = vad.stream()
+                y = steer(x[:, -step:] if step else x, localizer.array, src["azimuth_deg"],
+                          src["elevation_deg"], rate)
+                sound["speech_prob"] = round(stream.prob(y), 3)
             sounds.append(sound)
         yield round(t, 6), sounds

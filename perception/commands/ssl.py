@@ -47,6 +47,10 @@ def register(sub: Any) -> None:
                    "floor and sources with existence probabilities; the default, chosen on the "
                    "training rooms of the room family, docs/ssl.md) or threshold (a fixed prominence "
                    "over the block's median, --threshold-db)")
+    a.add_argument("--vad", choices=("auto", "silero", "spectral", "none"), default="auto",
+                   help="the speech probability of each source (speech_prob): silero (the pretrained "
+                   "silero-vad model; needs onnxruntime and silero-vad), spectral (a cheap fallback), "
+                   "none, or auto (default: silero when installed, else spectral; docs/ssl.md)")
     a.add_argument("--threshold-db", type=real(), default=None,
                    help="peak prominence over the spectrum's median to count as a source "
                         "(default 3 for MUSIC, 1 for SRP)")
@@ -63,6 +67,7 @@ def run(args: argparse.Namespace) -> int:
     from ..audio.detection import DetectorParams, SourceDetector
     from ..audio.localizer import Localizer
     from ..audio.tracker import DEFAULT_THRESHOLD_DB, SourceTracker
+    from ..audio.vad import make_vad, silero_available
     from ..audio.wav import locate_wav
     from ..errors import SettingError
     from ..io.trace import TraceWriter
@@ -95,8 +100,13 @@ def run(args: argparse.Namespace) -> int:
             "band_hz": [lo, hi], "detector": args.detector, "yaw_deg": args.yaw_deg}
     if args.detector == "threshold":
         meta["threshold_db"] = threshold
+    vad_name = args.vad
+    if vad_name == "auto":
+        vad_name = "silero" if silero_available() and args.rate == 16000 else "spectral"
+    vad = make_vad(vad_name, args.rate)
+    meta["vad"] = vad_name
     located = locate_wav(args.wav, localizer, tracker, block_frames=args.block_frames,
-                         yaw_deg=args.yaw_deg)  # checks the file before anything is written
+                         yaw_deg=args.yaw_deg, vad=vad)  # checks the file before anything is written
     out = sys.stdout if args.output in (None, "-") else args.output
     if out is not sys.stdout:
         refuse_inputs("-o", args.output, [args.wav, args.array])
