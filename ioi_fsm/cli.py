@@ -174,15 +174,21 @@ def _cmd_diagram(args: argparse.Namespace) -> int:
         else:
             sys.stdout.write(out)
     else:
+        from .atomic import AtomicOutput, same_file
         path = Path(args.output)
+        if Path(args.spec).exists() and same_file(path, args.spec):
+            raise SpecError(f"-o {path}: is the spec it draws; an output never overwrites an input",
+                            source="command line")
+        data = out if isinstance(out, bytes) else out.encode("utf-8")
         try:
-            if isinstance(out, bytes):
-                path.write_bytes(out)
-            else:
-                path.write_text(out, encoding="utf-8")
-        except OSError as exc:
+            with AtomicOutput(path, binary=True) as output:   # whole or not at all
+                output.fh.write(data)
+        except (FileNotFoundError, NotADirectoryError, IsADirectoryError, PermissionError) as exc:
             raise SpecError(f"cannot write {path}: {exc.strerror}", source="command line") from None
-        print(f"wrote {path} ({fmt}, {len(out)} bytes)", file=sys.stderr)
+        except OSError as exc:   # a full disk: exit 4, naming the file
+            exc.filename = exc.filename or str(path)
+            raise
+        print(f"wrote {path} ({fmt}, {len(data)} bytes)", file=sys.stderr)
     return EXIT_OK
 
 

@@ -259,7 +259,8 @@ def to_mermaid(d: Diagram) -> str:
     # the title is YAML front matter: on one line, and a double-quoted (JSON) string unless
     # it is plain words that YAML reads as written
     title = _one_line(d.name)
-    if not re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9_ .()-]*", title):
+    plain = re.fullmatch(r"[A-Za-z_][A-Za-z0-9_ .()-]*", title) and title.lower() not in _YAML_WORDS
+    if not plain:
         title = json.dumps(title)
     out = ["---", f"title: {title}", "---", "stateDiagram-v2", "    direction LR"]
     for s in d.states:
@@ -279,6 +280,10 @@ def to_mermaid(d: Diagram) -> str:
         out.append(f"    classDef highlight fill:{HIGHLIGHT},stroke:#444")
         out.append(f"    class {d.highlight} highlight")
     return "\n".join(out) + "\n"
+
+
+# words YAML 1.1 reads as something other than a string (a plain title must stay a string)
+_YAML_WORDS = frozenset({"null", "true", "false", "yes", "no", "on", "off", "y", "n", "nan", "inf"})
 
 
 def _one_line(s: str) -> str:

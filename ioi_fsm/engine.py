@@ -33,7 +33,7 @@ from types import MappingProxyType
 from typing import Any, NoReturn, Union
 
 from . import expr as ex
-from .errors import ObservationError, SnapshotError, TimeWentBackwards
+from .errors import ObservationError, SnapshotError, TimeWentBackwards, excerpt
 from .spec import Spec, runs_mask
 
 __all__ = ["Program", "Machine", "Event", "MachineState", "Observation", "advance"]
@@ -64,7 +64,12 @@ class Event:
 
 def _finite_time(x: object) -> bool:
     """A time a snapshot may hold: a finite real number (a boolean is not one)."""
-    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
+    if not isinstance(x, int | float) or isinstance(x, bool):
+        return False
+    try:
+        return math.isfinite(x)
+    except OverflowError:   # an integer too large for a float (JSON allows any length)
+        return False
 
 
 @dataclass(frozen=True, slots=True)
@@ -368,7 +373,7 @@ class Machine:
         if type(value.inputs) is not int or not 0 <= value.inputs < program.n_bits:
             raise SnapshotError(f"inputs {value.inputs!r} out of range")
         if value.t is not None and not _finite_time(value.t):
-            raise SnapshotError(f"t {value.t!r} is not a finite time in seconds")
+            raise SnapshotError(f"t {excerpt(value.t)} is not a finite time in seconds")
         m.mode = program.index[value.state]
         m.t = -math.inf if value.t is None else value.t
         m.bits = value.inputs
@@ -376,7 +381,8 @@ class Machine:
         m.running = sum(1 << i for i, s in enumerate(m.starts) if s is not None)
         for n, s in zip(program.timer_names, m.starts):
             if s is not None and (not _finite_time(s) or s > m.t):
-                raise SnapshotError(f"timer {n!r} start {s!r} is not a time at or before t={value.t!r}")
+                raise SnapshotError(f"timer {n!r} start {excerpt(s)} is not a time at or before "
+                                    f"t={excerpt(value.t)}")
         return m
 
     def snapshot(self) -> dict[str, Any]:

@@ -21,6 +21,7 @@ which is what makes the model checker's discretization exact (docs/verification.
 from __future__ import annotations
 
 import ast
+import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
@@ -200,8 +201,14 @@ class _Parser:
     def number(self, node: ast.AST) -> float:
         if isinstance(node, ast.Constant):
             if isinstance(node.value, bool) or not isinstance(node.value, int | float):
-                raise self.fail(node, f"{node.value!r} is not a number")
-            return float(node.value)
+                raise self.fail(node, f"{excerpt(repr(node.value))} is not a number")
+            try:
+                value = float(node.value)
+            except OverflowError:
+                value = math.inf
+            if not math.isfinite(value):
+                raise self.fail(node, f"{excerpt(repr(node.value))} is not a finite number")
+            return value
         if isinstance(node, ast.Name):
             if node.id in self.params:
                 return float(self.params[node.id])

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from .engine import Event, Machine, Observation, Program, _finite_time, check_time
-from .errors import ObservationError, SnapshotError
+from .errors import ObservationError, SnapshotError, excerpt
 from .spec import Spec
 
 __all__ = ["Robot", "FocusEvent"]
@@ -257,6 +257,6 @@ class Robot:
             r.focus = data["focus"]
             if r.focus is not None and (not isinstance(r.focus, str) or r.focus not in r._entered):
                 raise SnapshotError(f"focus {r.focus!r} is not a person in the goal state")
-        except (KeyError, TypeError, IndexError) as exc:
-            raise SnapshotError(f"malformed robot snapshot: {exc!r}") from None
+        except (KeyError, TypeError, IndexError, AttributeError) as exc:
+            raise SnapshotError(f"malformed robot snapshot: {excerpt(repr(exc))}") from None
         return r

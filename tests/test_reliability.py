@@ -501,3 +501,62 @@ def test_a_detector_step_with_one_bad_person_changes_nothing(decision: str) -> N
             got = got or [s for s in a.frame_scores().values() if s > 0.5]
         seen += got
     assert seen                             # a's gaze since 2.5 s reaches an IoI after the bad frame
+
+
+def test_review_finds_numbers_snapshots_titles_and_seeds(tmp_path: Path, capsys) -> None:
+    """What the hostile review of issue 12 found (docs/reliability.md): a guard constant beyond
+    a float, a YAML integer of 4,301 digits, a robot snapshot that is not a mapping, a huge
+    integer time, a Mermaid title YAML reads as null, and a list of 10,001 seeds."""
+    import yaml
+
+    from ioi_fsm import Machine, Program, Robot, builtin_spec
+    from ioi_fsm.diagram import diagram, to_mermaid
+    from ioi_fsm.errors import SnapshotError
+    from ioi_fsm.spec import load_spec
+    text = (Path(__file__).resolve().parents[1] / "spec" / "ioi.yaml").read_text()
+    cases = {"inf": (text.replace("guard: h and e\n", "guard: h and e and t1 < 1e309\n"),
+                     "is not a finite number"),
+             "big": (text.replace("guard: h and e\n", "guard: h and e and t1 < 1" + "0" * 309 + "\n"),
+                     "is not a finite number"),
+             "digits": (text.replace("version: 1\n", "version: 1" + "0" * 4300 + "\n"), "cannot be read")}
+    for name, (body, problem) in cases.items():
+        path = tmp_path / f"{name}.yaml"
+        path.write_text(body)
+        assert main(["verify", str(path)]) == 2
+        err = capsys.readouterr().err
+        assert problem in err and len(err) < 600, err
+    p = Program(builtin_spec("ioi"))
+    for bad in (None, [], "x"):
+        with pytest.raises(SnapshotError):
+            Robot.restore(p, bad)  # type: ignore[arg-type]
+    m = Machine(p)
+    m.step(0.0, {"h": True})
+    with pytest.raises(SnapshotError, match="is not a finite time"):
+        Machine.restore(p, {**m.snapshot(), "t": 10 ** 400})
+    named = tmp_path / "null.yaml"
+    named.write_text(text.replace("name: ioi\n", "name: 'null'\n"))
+    front = to_mermaid(diagram(load_spec(named))).split("---\n")[1]
+    assert yaml.safe_load(front) == {"title": "null"}
+    with pytest.raises(SystemExit):
+        main(["paper-table", "--seeds", ",".join(str(i) for i in range(10_001))])
+    assert "10,001 seeds: at most 10,000" in capsys.readouterr().err
+
+
+def test_diagram_output_is_atomic_and_never_its_input(tmp_path: Path, capsys) -> None:
+    spec = tmp_path / "s.yaml"
+    spec.write_text((Path(__file__).resolve().parents[1] / "spec" / "ioi.yaml").read_text())
+    before = spec.read_bytes()
+    link = tmp_path / "link.yaml"
+    link.symlink_to(spec)
+    for out in (spec, link):
+        assert main(["diagram", str(spec), "-o", str(out)]) == 2
+        assert "an output never overwrites an input" in capsys.readouterr().err
+    assert spec.read_bytes() == before
+    keep = tmp_path / "keep.dot"
+    assert main(["diagram", "ioi", "-o", str(keep)]) == 0
+    old = keep.read_bytes()
+    assert main(["diagram", str(tmp_path / "missing.yaml"), "-o", str(keep)]) == 2
+    assert keep.read_bytes() == old and f", {len(old)} bytes)" in capsys.readouterr().err
+    if Path("/dev/full").exists():
+        assert main(["diagram", "ioi", "-o", "/dev/full"]) == 4
+        assert "/dev/full: No space left on device" in capsys.readouterr().err

@@ -157,3 +157,37 @@ def test_ioi_ssl_writes_a_speech_probability_per_source(tmp_path, capsys) -> Non
     assert main(["ssl", str(wav), "--vad", "silero", "--rate", "8000", "--band", "300,3500"]) == 2
     err_text = capsys.readouterr().err
     assert "takes 16 kHz audio" in err_text or "needs onnxruntime and silero-vad" in err_text, err_text
+
+
+def test_ioi_ssl_reads_standard_input_as_a_stream(tmp_path) -> None:
+    """``ioi ssl -`` on a pipe: the same frames as from the file, and the first block's frame
+    is written while the input is still open (bounded latency: a block, then its processing)."""
+    import select
+    import subprocess
+    import sys
+    arr = PRESETS["kinect7"]
+    wav = tmp_path / "a.wav"
+    write_wav(wav, plane_waves(arr, [(25.0, 1.0)], FS * 3, seed=6))
+    from_file = subprocess.run([sys.executable, "-m", "ioi_fsm.cli", "ssl", str(wav), "--vad", "spectral"],
+                               capture_output=True, text=True, timeout=120)
+    assert from_file.returncode == 0, from_file.stderr
+    data = wav.read_bytes()
+    proc = subprocess.Popen([sys.executable, "-m", "ioi_fsm.cli", "ssl", "-", "--vad", "spectral"],
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert proc.stdin is not None and proc.stdout is not None
+    first_block = 44 + 2 * 7 * (512 + 15 * 256)
+    proc.stdin.write(data[:first_block + 2 * 7 * 4096])     # the header and two blocks' samples
+    proc.stdin.flush()
+    got = []
+    while len(got) < 2:                                      # the header line, then a frame
+        ready, _, _ = select.select([proc.stdout], [], [], 60)
+        assert ready, "no frame while the input is still open"
+        got.append(proc.stdout.readline())
+    assert b'"t":' in got[1]
+    proc.stdin.write(data[first_block + 2 * 7 * 4096:])
+    proc.stdin.close()
+    rest = proc.stdout.read()
+    assert proc.wait(timeout=120) == 0
+    streamed = (b"".join(got) + rest).decode().splitlines()
+    assert streamed[1:] == from_file.stdout.splitlines()[1:]          # same frames (header: source)
+    assert '"source":"standard input"' in streamed[0]

@@ -22,7 +22,7 @@ from typing import Any
 
 import yaml
 
-from ..errors import SpecError, SpecFormatError
+from ..errors import SpecError, SpecFormatError, excerpt
 
 
 @dataclass
@@ -72,7 +72,11 @@ def _to_y(node: yaml.Node, source: str) -> _Y:
     if isinstance(node, yaml.SequenceNode):
         return _Y([_to_y(n, source) for n in node.value], line)
     if isinstance(node, yaml.ScalarNode):
-        value = yaml.constructor.SafeConstructor().construct_object(node)
+        try:
+            value = yaml.constructor.SafeConstructor().construct_object(node)
+        except ValueError as exc:   # e.g. an integer of more than 4300 digits
+            raise SpecFormatError(f"value {excerpt(node.value)} cannot be read ({excerpt(str(exc))})",
+                                  source=source, line=line) from None
         if not isinstance(value, str | int | float | bool | type(None)):
             raise SpecFormatError(f"unsupported value {node.value!r} (tag {node.tag})",
                                   source=source, line=line)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import struct
+import sys
 import wave
 from collections.abc import Iterator
 from pathlib import Path
@@ -21,34 +22,40 @@ __all__ = ["read_wav_blocks", "locate_wav", "locate_signal"]
 Tracker = SourceTracker | SourceDetector   # what tells the sources of a block
 
 
+STDIN = "-"   # the WAV argument that reads standard input (a pipe from a recorder, say)
+
+
+def _name(path: str | Path) -> str:
+    return "standard input" if str(path) == STDIN else str(path)
+
+
 def _open_wav(path: str | Path) -> Any:
-    """The open ``wave`` reader of a 16- or 32-bit PCM WAV file; an AudioError names the file."""
+    """The open ``wave`` reader of a 16- or 32-bit PCM WAV file (``-``: standard input, read as a
+    stream); an AudioError names the file."""
     try:
-        wf = wave.open(str(path), "rb")  # noqa: SIM115 - the caller closes it
+        src: Any = sys.stdin.buffer if str(path) == STDIN else str(path)
+        wf = wave.open(src, "rb")  # noqa: SIM115 - the caller closes it
     except (OSError, EOFError, wave.Error, struct.error) as exc:
         why = str(exc) or "it ends before its header does"
-        raise AudioError(f"{path}: not a readable WAV file ({why})") from None
+        raise AudioError(f"{_name(path)}: not a readable WAV file ({why})") from None
     except RuntimeError:   # the wave module's chunk reader, on a chunk size past the file
         why = "a chunk's size runs past its end"
-        raise AudioError(f"{path}: not a readable WAV file ({why})") from None
+        raise AudioError(f"{_name(path)}: not a readable WAV file ({why})") from None
     width = wf.getsampwidth()
     if width not in (2, 4):
         wf.close()
-        raise AudioError(f"{path}: {8 * width}-bit samples; 16- and 32-bit PCM are supported")
+        raise AudioError(f"{_name(path)}: {8 * width}-bit samples; 16- and 32-bit PCM are supported")
     return wf
 
 
-def _check_wav(path: str | Path, localizer: Localizer) -> tuple[int, int]:
-    """(sample rate, channels) of a WAV file that ``localizer`` can read, or an AudioError that
-    names the file and the mismatch."""
-    with _open_wav(path) as wf:
-        rate, ch = wf.getframerate(), wf.getnchannels()
+def _check_wav(wf: Any, path: str | Path, localizer: Localizer) -> None:
+    """An AudioError naming the file unless ``localizer`` can read the open WAV ``wf``."""
+    rate, ch = wf.getframerate(), wf.getnchannels()
     if rate != localizer.fs:
-        raise AudioError(f"{path}: sample rate {rate} Hz, the localizer expects {localizer.fs} Hz")
+        raise AudioError(f"{_name(path)}: sample rate {rate} Hz, the localizer expects {localizer.fs} Hz")
     if ch != len(localizer.array.positions):
-        raise AudioError(f"{path}: {ch} channels, array {localizer.array.name} has "
+        raise AudioError(f"{_name(path)}: {ch} channels, array {localizer.array.name} has "
                          f"{len(localizer.array.positions)} microphones")
-    return rate, ch
 
 
 def read_wav_blocks(path: str | Path, *, block_samples: int, hop_samples: int
@@ -56,26 +63,33 @@ def read_wav_blocks(path: str | Path, *, block_samples: int, hop_samples: int
     """(start sample, channels x samples float array, rate, channels) for consecutive blocks of a
     PCM WAV file, read incrementally (memory bounded by one block)."""
     with _open_wav(path) as wf:
-        ch, width, rate = wf.getnchannels(), wf.getsampwidth(), wf.getframerate()
-        dtype = "<i2" if width == 2 else "<i4"
-        scale = float(2 ** (8 * width - 1))
-        buf = np.zeros((ch, 0))
-        start = 0
-        while True:
-            need = block_samples - buf.shape[1]
-            raw = wf.readframes(max(need, 0))
-            if len(raw) % (ch * width):   # the file ends inside a sample: cut short
-                whole = start + buf.shape[1] + len(raw) // (ch * width)
-                raise AudioError(f"{path}: the WAV data ends inside a sample (after {whole} whole samples): "
-                                 "the file is cut short")
-            if raw:
-                data = np.frombuffer(raw, dtype=dtype).reshape(-1, ch).T / scale
-                buf = np.concatenate([buf, data], axis=1)
-            if buf.shape[1] < block_samples:
-                return
-            yield start, buf[:, :block_samples], rate, ch
-            buf = buf[:, hop_samples:]
-            start += hop_samples
+        yield from _blocks(wf, path, block_samples, hop_samples)
+
+
+def _blocks(wf: Any, path: str | Path, block_samples: int, hop_samples: int
+            ) -> Iterator[tuple[int, np.ndarray, int, int]]:
+    """The blocks of an open WAV reader: each is yielded as soon as its samples have been read,
+    so that a stream (standard input) is localized as it arrives."""
+    ch, width, rate = wf.getnchannels(), wf.getsampwidth(), wf.getframerate()
+    dtype = "<i2" if width == 2 else "<i4"
+    scale = float(2 ** (8 * width - 1))
+    buf = np.zeros((ch, 0))
+    start = 0
+    while True:
+        need = block_samples - buf.shape[1]
+        raw = wf.readframes(max(need, 0))
+        if len(raw) % (ch * width):   # the file ends inside a sample: cut short
+            whole = start + buf.shape[1] + len(raw) // (ch * width)
+            raise AudioError(f"{_name(path)}: the WAV data ends inside a sample (after {whole} whole "
+                             "samples): the file is cut short")
+        if raw:
+            data = np.frombuffer(raw, dtype=dtype).reshape(-1, ch).T / scale
+            buf = np.concatenate([buf, data], axis=1)
+        if buf.shape[1] < block_samples:
+            return
+        yield start, buf[:, :block_samples], rate, ch
+        buf = buf[:, hop_samples:]
+        start += hop_samples
 
 
 def locate_wav(path: str | Path, localizer: Localizer, tracker: Tracker, *, block_frames: int = 16,
@@ -84,11 +98,23 @@ def locate_wav(path: str | Path, localizer: Localizer, tracker: Tracker, *, bloc
     """(t, sounds) per block: t is the block's centre time in the file, sounds in the robot frame
     (the array's azimuths turned by its mounting ``yaw_deg``), as ``ioi-trace`` sound dicts.
 
-    The file is checked when this is called, not when the first block is read: a file the
-    localizer cannot read (not a WAV, another rate, another channel count) is an AudioError
-    before the caller has written anything."""
-    _check_wav(path, localizer)
-    return _locate_blocks(path, localizer, tracker, block_frames, yaw_deg, vad)
+    The file (``-``: standard input) is opened and checked when this is called, not when the
+    first block is read: a file the localizer cannot read (not a WAV, another rate, another
+    channel count) is an AudioError before the caller has written anything. It is read once,
+    block by block: a block's sounds come as soon as its samples have arrived."""
+    wf = _open_wav(path)
+    try:
+        _check_wav(wf, path, localizer)
+    except AudioError:
+        wf.close()
+        raise
+    hop = localizer.nfft // 2
+    block = localizer.nfft + (block_frames - 1) * hop
+
+    def blocks() -> Iterator[tuple[int, np.ndarray, int, int]]:
+        with wf:
+            yield from _blocks(wf, path, block, block_frames * hop)
+    return _locate(blocks(), localizer, tracker, block, yaw_deg, vad, block_frames * hop)
 
 
 def locate_signal(x: np.ndarray, rate: int, localizer: Localizer, tracker: Tracker, *, block_frames: int = 16,
@@ -107,14 +133,6 @@ def locate_signal(x: np.ndarray, rate: int, localizer: Localizer, tracker: Track
         for start in range(0, x.shape[1] - block + 1, block_frames * hop):
             yield start, x[:, start:start + block], rate, x.shape[0]
     return _locate(blocks(), localizer, tracker, block, yaw_deg, vad, block_frames * hop)
-
-
-def _locate_blocks(path: str | Path, localizer: Localizer, tracker: Tracker, block_frames: int,
-                   yaw_deg: float, vad: VoiceActivity | None) -> Iterator[tuple[float, list[dict[str, Any]]]]:
-    hop = localizer.nfft // 2
-    block = localizer.nfft + (block_frames - 1) * hop
-    return _locate(read_wav_blocks(path, block_samples=block, hop_samples=block_frames * hop),
-                   localizer, tracker, block, yaw_deg, vad, block_frames * hop)
 
 
 def _locate(blocks: Iterator[tuple[int, np.ndarray, int, int]], localizer: Localizer, tracker: Tracker,

@@ -112,6 +112,8 @@ def seed_list(text: str) -> list[int]:
             out = list(range(lo, hi + 1))
         else:
             out = [int(x) for x in text.split(",")]
+            if len(out) > MAX_SEEDS:
+                raise argparse.ArgumentTypeError(f"{len(out):,} seeds: at most {MAX_SEEDS:,}")
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r}: seeds are A-B or A,B,C (whole numbers)") from None
     if not out or len(set(out)) != len(out):

@@ -28,7 +28,8 @@ def register(sub: Any) -> None:
                        "channel per microphone) with MUSIC, NormMUSIC or SRP-PHAT, track them, "
                        "and write an ioi-trace whose frames carry only sounds (t = each block's "
                        "centre time in the file), to merge with a vision trace (docs/ssl.md).")
-    a.add_argument("wav", help="multichannel 16- or 32-bit PCM WAV file")
+    a.add_argument("wav", help="multichannel 16- or 32-bit PCM WAV file, or - for standard input "
+                   "(a stream, e.g. from a recorder: each block's sounds are written as it arrives)")
     a.add_argument("--array", default="kinect7",
                    help="kinect7, respeaker4, respeaker6, or an array file (JSON/YAML: mics in metres)")
     a.add_argument("--method", default="normmusic", choices=("music", "normmusic", "srp"),
@@ -96,7 +97,8 @@ def run(args: argparse.Namespace) -> int:
         tracker = SourceTracker(threshold_db=threshold, min_interval_deg=args.min_interval)
     show = progress(sys.stderr.isatty())
     blocks = detected = 0
-    meta = {"source": str(args.wav), "array": array.name, "method": args.method, "nfft": args.nfft,
+    meta = {"source": "standard input" if args.wav == "-" else str(args.wav), "array": array.name,
+            "method": args.method, "nfft": args.nfft,
             "band_hz": [lo, hi], "detector": args.detector, "yaw_deg": args.yaw_deg}
     if args.detector == "threshold":
         meta["threshold_db"] = threshold
@@ -113,6 +115,8 @@ def run(args: argparse.Namespace) -> int:
     with TraceWriter(out, meta=meta) as w:
         for t, sounds in located:
             w.frame(t, [], sounds)
+            if out is sys.stdout:
+                sys.stdout.flush()      # a reader downstream gets each block as it is done
             blocks += 1
             detected += len(sounds)
             if blocks % 20 == 0:
