@@ -146,3 +146,22 @@ def test_the_shipped_specs_analyse_as_before(ioi_spec) -> None:
     assert a.stay_counts == {"monitoring": (18, 38), "vocal_attention": (0, 20),
                              "visual_attention": (28, 110), "ioi": (6, 28)}
     assert a.stay_put["ioi"] == ["f=0 h=1 e=0 and ta < 1.5", "f=1 h=1 e=0"]
+
+
+def test_a_spec_whose_proofs_would_take_long_is_refused_with_the_limit() -> None:
+    """Load-time proofs enumerate the timers' regions: too many is a message, not a hang
+    (the review of issue 12: four timers of ten regions each took 28 s to load)."""
+    from ioi_fsm.errors import StructureError
+    from ioi_fsm.spec.analysis import MAX_ANALYSIS_WORK
+    text = (ROOT / "spec" / "ioi.yaml").read_text()
+
+    def with_timers(k: int) -> str:
+        timers = "".join(f"  y{i}: {{runs_while: h}}\n" for i in range(k))
+        t = text.replace("\nstates:", timers + "\nstates:", 1)
+        extra = " and ".join(f"(y{i} < 1 or y{i} < 2 or y{i} < 3 or y{i} < 4 or y{i} >= 4)" for i in range(k))
+        return t.replace("guard: h and not e and ta >= delta_away",
+                         f"guard: h and not e and ta >= delta_away and {extra}", 1)
+    parse_spec(with_timers(2), source="two.yaml")           # 102,400 timer valuations: loads
+    with pytest.raises(StructureError, match=f"at most {MAX_ANALYSIS_WORK:,}") as err:
+        parse_spec(with_timers(4), source="four.yaml")
+    assert "y3: 10" in str(err.value) and "four.yaml:1" in str(err.value)

@@ -16,6 +16,7 @@ descriptions of :mod:`ioi_fsm.spec.stays`.
 from __future__ import annotations
 
 import itertools
+import math
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 
 from .. import expr as ex
@@ -89,6 +90,7 @@ def _analyse(spec: Spec, r: _Reader) -> Analysis:
     """
     consts = timer_constants(spec)
     regions = {t.name: region_values(consts[t.name]) for t in spec.timers}
+    _check_size(spec, regions)
     run = runs_mask(spec)
     n = len(spec.inputs)
     sets = GuardSets([t.guard for t in spec.transitions] + [t.runs_while for t in spec.timers], n)
@@ -178,6 +180,32 @@ def _analyse(spec: Spec, r: _Reader) -> Analysis:
     if pres is not None:
         _check_release(spec, r, run, absent)
     return Analysis(max_chain, stay_put, stay_counts, regions)
+
+
+# The proofs enumerate every valuation of the timers' regions (per state, of the timers its
+# guards read; for the step chains, of every timer a guard reads), each over all input
+# valuations at once. Their work, in units of one valuation over 1,024 input valuations, is
+# bounded so that loading ends in about a second or is refused with a message (issue 12).
+MAX_ANALYSIS_WORK = 400_000
+
+
+def _check_size(spec: Spec, regions: Mapping[str, tuple[float, ...]]) -> None:
+    def points(timers: Iterable[int]) -> int:
+        return math.prod(len(regions[spec.timers[i].name]) for i in timers)
+    per_state = sum(points({a.index for t in spec.transitions_from(s.name) for a in ex.atoms(t.guard)})
+                    for s in spec.states)
+    every = sorted({a.index for t in spec.transitions for a in ex.atoms(t.guard)})
+    chains = len(spec.states) * points(every)
+    width = max(1, (1 << len(spec.inputs)) >> 10)
+    work = (per_state + chains) * width
+    if work > MAX_ANALYSIS_WORK:
+        sizes = ", ".join(f"{spec.timers[i].name}: {len(regions[spec.timers[i].name])}" for i in every)
+        raise StructureError(
+            f"the load-time proofs would enumerate {points(every):,} valuations of the timers' regions "
+            f"(regions per timer: {sizes}) over {1 << len(spec.inputs):,} input valuations, past "
+            f"the limit ({work:,} units of work, at most {MAX_ANALYSIS_WORK:,}: "
+            "ioi_fsm.spec.analysis.MAX_ANALYSIS_WORK); fewer distinct constants per timer, fewer "
+            "timers or fewer inputs lower it", source=spec.source, line=1)
 
 
 def _timer_points(spec: Spec, timers: Sequence[int], regions: Mapping[str, tuple[float, ...]],

@@ -17,7 +17,7 @@ class EventLog(LineWriter):
 
     def __init__(self, target: str | Path | IO[str], *, spec: str, source: str = "") -> None:
         super().__init__(target)
-        self._line({"format": "ioi-events", "version": 1, "spec": spec, "trace": source})
+        self._start({"format": "ioi-events", "version": 1, "spec": spec, "trace": source})
 
     def write(self, events: Iterable[Any]) -> None:
         for e in events:

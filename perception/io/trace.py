@@ -220,6 +220,15 @@ class LineWriter:
             self.abort()
             raise TraceError(f"cannot write: {exc.strerror or exc}", source=self._name) from None
 
+    def _start(self, header: Any) -> None:
+        """The first line, written by the constructor: if it fails or is interrupted (Ctrl-C),
+        the temporary file goes too, for no ``with`` block owns the writer yet."""
+        try:
+            self._line(header)
+        except BaseException:
+            self.abort()
+            raise
+
     def _finish(self) -> None:
         """What a complete output ends with (nothing here; a trace's end record)."""
 
@@ -257,7 +266,7 @@ class TraceWriter(LineWriter):
         header: dict[str, Any] = {"format": FORMAT, "version": VERSION, "trailer": True}
         if meta:
             header["meta"] = dict(meta)
-        self._line(header)
+        self._start(header)
         self._last = -math.inf
         self._counts = {"frames": 0, "truths": 0, "cues": 0}
 
