@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import contextlib
 import os
+import signal
 import tempfile
-from collections.abc import Iterable
+import weakref
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +20,25 @@ def same_file(a: str | Path, b: str | Path) -> bool:
         return os.path.samefile(a, b)
     except OSError:
         return False
+
+
+def _unlink(path: str) -> None:
+    with contextlib.suppress(OSError):
+        os.unlink(path)
+
+
+@contextlib.contextmanager
+def _interrupts_held() -> Iterator[None]:
+    """SIGINT and SIGTERM held back (delivered on exit) where the platform allows it."""
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    held = {signal.SIGINT, signal.SIGTERM}
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 class AtomicOutput:
@@ -40,8 +61,12 @@ class AtomicOutput:
                        else open(self.path, "w", encoding="utf-8"))  # noqa: SIM115
             return
         target = Path(os.path.realpath(path))
-        fd, self._tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
         self._target = target
+        with _interrupts_held():   # a Ctrl-C between creating the file and noting it would leave it
+            fd, self._tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+            # dropped when this output is garbage without a commit: a Ctrl-C can come between a
+            # writer's construction and the ``with`` block that would abort it
+            self._finalizer = weakref.finalize(self, _unlink, self._tmp)
         try:
             if target.exists():
                 mode = target.stat().st_mode & 0o7777
@@ -65,6 +90,7 @@ class AtomicOutput:
             self.fh.close()
             if self._tmp is not None:
                 os.replace(self._tmp, self._target)
+                self._finalizer.detach()
                 self._tmp = None
         except OSError as exc:
             self.abort()
@@ -80,8 +106,8 @@ class AtomicOutput:
 
     def _remove(self) -> None:
         if self._tmp is not None:
-            with contextlib.suppress(OSError):
-                os.unlink(self._tmp)
+            _unlink(self._tmp)
+            self._finalizer.detach()
             self._tmp = None
 
     def __enter__(self) -> AtomicOutput:

@@ -397,8 +397,22 @@ class Machine:
     @classmethod
     def restore(cls, program: Program, data: Mapping[str, Any]) -> Machine:
         try:
-            if data.get("format") != "ioi-machine" or data.get("version") != 1:
+            version = data.get("version")
+            if data.get("format") != "ioi-machine" or type(version) is not int or version != 1:
                 raise SnapshotError("not an ioi-machine v1 snapshot")
+            unit = data.get("time_unit", 1.0)
+            if isinstance(unit, bool) or not isinstance(unit, int | float):
+                raise SnapshotError(f"time_unit {excerpt(unit)} is not a number")
+            person = data.get("person")
+            if person is not None and not isinstance(person, str):
+                raise SnapshotError(f"person {excerpt(person)} is not an id (a string)")
+            given = data["inputs"]
+            if not isinstance(given, Mapping):
+                raise SnapshotError(f"inputs {excerpt(given)} are not a mapping of input names to "
+                                    f"true or false")
+            for k, v in given.items():
+                if not isinstance(v, bool):   # a snapshot writes booleans: 0, 1 or null are not
+                    raise SnapshotError(f"inputs: input {excerpt(k)} must be a boolean, got {excerpt(v)}")
             if data["digest"] != program.spec.digest:
                 raise SnapshotError(f"snapshot was taken with another spec (digest "
                                     f"{str(data['digest'])[:12]}, this spec "

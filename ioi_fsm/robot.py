@@ -242,6 +242,9 @@ class Robot:
                 if not _finite_time(seen) or seen > r.t:
                     raise SnapshotError(f"person {m.person!r}: first_seen {seen!r} is not a time at "
                                         f"or before t={t!r}")
+                if entered is None and program.states[m.mode] == program.spec.goal.name:
+                    raise SnapshotError(f"person {m.person!r} is in the goal state without its "
+                                        f"entry time (entered)")
                 r._machines[m.person] = m
                 r._first_seen[m.person] = seen
                 if entered is not None:

@@ -63,6 +63,9 @@ DEFAULT_DT = 0.1
 # each here (docs/performance.md), so 1,600,000 steps take about a minute and 1.6 GB.
 MAX_STATES = 200_000
 MAX_EDGES = 1_600_000
+# A failing response invariant's counterexample holds its condition for within / dt frames:
+# past this many, the first ones are shown (a within of 1e6 s would be 10 million frames).
+MAX_TRACE_FRAMES = 10_000
 Key = tuple[Any, ...]
 ROOT: Key = ("root",)
 
@@ -320,14 +323,15 @@ def _check_response(i: Invariant, comp: dict[str, Any], x: _Explorer,
     q = min(bad, key=lambda k: depth[k])
     inputs = []
     cur = q
-    for j in range(n, -1, -1):
+    for j in range(n, max(-1, n - MAX_TRACE_FRAMES), -1):   # a counterexample of bounded length
         for b, q2 in allowed[cur]:
             if q2[0] != target and (j == 0 or not at(j - 1)[q2]):
                 inputs.append(b)
                 cur = q2
                 break
     trace = _trace(x, parent, q, inputs)
-    problem = (f"{i.text} held for {n + 1} frames ({i.within_label} = {i.within:g} s) "
+    shown = "" if len(inputs) > n else f" (the first {len(inputs):,} of them shown)"
+    problem = (f"{i.text} held for {n + 1:,} frames{shown} ({i.within_label} = {i.within:g} s) "
                f"from frame {len(trace) - len(inputs)} without reaching {i.reaches}")
     return InvariantResult(i.name, i.kind, i.doc, False, problem, trace)
 

@@ -560,3 +560,32 @@ def test_diagram_output_is_atomic_and_never_its_input(tmp_path: Path, capsys) ->
     if Path("/dev/full").exists():
         assert main(["diagram", "ioi", "-o", "/dev/full"]) == 4
         assert "/dev/full: No space left on device" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name, code", [('"\\ud800"', "U+D800"), ('"a\\x01b"', "U+0001"),
+                                        ('"a\\x85b"', "U+0085")])
+def test_a_spec_string_that_is_not_text_is_refused_at_load(tmp_path: Path, capsys, name: str,
+                                                            code: str) -> None:
+    """A lone surrogate or a control character in a spec's strings would break every output
+    (an encoding error, DOT that Graphviz refuses, an SCXML parse error): refused at load."""
+    text = (Path(__file__).resolve().parents[1] / "spec" / "ioi.yaml").read_text()
+    path = tmp_path / "n.yaml"
+    path.write_text(text.replace("name: ioi\n", f"name: {name}\n"))
+    for argv in (["verify", str(path)], ["diagram", str(path), "-f", "scxml"]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert "n.yaml:6: " in err and code in err and "is not text" in err
+    raw = tmp_path / "emoji.yaml"
+    raw.write_text(text.replace("name: ioi\n", 'name: "\U0001F600 robot"\n'), encoding="utf-8")
+    assert main(["diagram", str(raw), "-f", "scxml", "-o", str(tmp_path / "e.scxml")]) == 0
+
+
+def test_a_response_invariant_with_a_huge_bound_gives_a_bounded_counterexample(tmp_path: Path,
+                                                                               capsys) -> None:
+    text = (Path(__file__).resolve().parents[1] / "spec" / "ioi.yaml").read_text()
+    path = tmp_path / "r.yaml"
+    path.write_text(text + "  - name: never_reached\n    holding: h and not f\n    within: 1000000\n"
+                           "    reaches: ioi\n")
+    assert main(["verify", str(path)]) == 1
+    out = capsys.readouterr().out
+    assert "held for 10,000,001 frames (the first 10,000 of them shown)" in out and len(out) < 100_000

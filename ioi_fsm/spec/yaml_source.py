@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import difflib
 import keyword
+import re
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
@@ -49,6 +50,11 @@ class _Y:
 _STD_TAGS = {"tag:yaml.org,2002:" + t for t in ("map", "seq", "str", "int", "float", "bool", "null")}
 
 
+# C0 controls but tab, newline and carriage return; DEL; C1 controls; lone surrogates (a
+# "\ud800" escape in a double-quoted YAML string): none can be written to a UTF-8 output
+_NOT_TEXT = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\x7f-\x9f\ud800-\udfff]")
+
+
 def _to_y(node: yaml.Node, source: str) -> _Y:
     line = node.start_mark.line + 1
     if node.tag not in _STD_TAGS:
@@ -80,6 +86,13 @@ def _to_y(node: yaml.Node, source: str) -> _Y:
         if not isinstance(value, str | int | float | bool | type(None)):
             raise SpecFormatError(f"unsupported value {node.value!r} (tag {node.tag})",
                                   source=source, line=line)
+        if isinstance(value, str):
+            bad = _NOT_TEXT.search(value)
+            if bad:
+                raise SpecFormatError(f"{excerpt(value)}: character U+{ord(bad.group()):04X} at "
+                                      f"{bad.start() + 1} is not text (a control character or a lone "
+                                      "surrogate): every output of the spec would carry it",
+                                      source=source, line=line)
         plain_bool = isinstance(value, bool) and node.style is None
         return _Y(value, line, node.value if plain_bool else None)
     raise SpecFormatError("aliases and tags are not supported", source=source, line=line)

@@ -16,8 +16,7 @@ class EventLog(LineWriter):
     change, or an event type's own ``event_kind`` (the joint detector's ``intent``)."""
 
     def __init__(self, target: str | Path | IO[str], *, spec: str, source: str = "") -> None:
-        super().__init__(target)
-        self._start({"format": "ioi-events", "version": 1, "spec": spec, "trace": source})
+        super().__init__(target, {"format": "ioi-events", "version": 1, "spec": spec, "trace": source})
 
     def write(self, events: Iterable[Any]) -> None:
         for e in events:

@@ -199,7 +199,7 @@ class LineWriter:
     appears at :meth:`close`, and leaving a ``with`` block by an exception, or :meth:`abort`,
     drops it) or a stream it was given. A failed write is a TraceError naming the output."""
 
-    def __init__(self, target: str | Path | IO[str]) -> None:
+    def __init__(self, target: str | Path | IO[str], header: Any = None) -> None:
         from .atomic import AtomicOutput
         self._out: AtomicOutput | None = None
         if isinstance(target, str | Path):
@@ -212,6 +212,8 @@ class LineWriter:
         else:
             self._fh = target
             self._name = str(getattr(target, "name", "the output stream"))
+        if header is not None:
+            self._start(header)
 
     def _line(self, obj: Any) -> None:
         try:
@@ -222,7 +224,8 @@ class LineWriter:
 
     def _start(self, header: Any) -> None:
         """The first line, written by the constructor: if it fails or is interrupted (Ctrl-C),
-        the temporary file goes too, for no ``with`` block owns the writer yet."""
+        the temporary file goes too, for no ``with`` block owns the writer yet. Subclasses make
+        their header before the file is opened, so nothing else happens in that window."""
         try:
             self._line(header)
         except BaseException:
@@ -262,13 +265,12 @@ class TraceWriter(LineWriter):
     """Write an ``ioi-trace`` v1 file (or stream) one line at a time."""
 
     def __init__(self, target: str | Path | IO[str], *, meta: Mapping[str, Any] | None = None) -> None:
-        super().__init__(target)
         header: dict[str, Any] = {"format": FORMAT, "version": VERSION, "trailer": True}
         if meta:
             header["meta"] = dict(meta)
-        self._start(header)
         self._last = -math.inf
         self._counts = {"frames": 0, "truths": 0, "cues": 0}
+        super().__init__(target, header)   # all made before the file: nothing to leave behind
 
     def _finish(self) -> None:
         """The end record: a reader tells a complete trace from a cut one by it."""
