@@ -95,7 +95,8 @@ def family(n: int, first: int, json_out: bool) -> int:
                                                    "ioi ssl peaks (oracle k)": [],
                                                    "pra normmusic (oracle k)": []}
     kinds, rooms = set(), []
-    chain_cpu = audio_s = 0.0
+    chain_cpu = audio_s = pra_cpu = 0.0
+    chain_blocks = pra_blocks = 0
     vads = ["silero", "spectral"] if silero_available() else ["spectral"]
     vad_cpu = {v: 0.0 for v in vads}
     vad_objs = {v: make_vad(v, FS) for v in vads}   # loaded once, outside the timing
@@ -115,6 +116,7 @@ def family(n: int, first: int, json_out: bool) -> int:
         adaptive = [[s["azimuth_deg"] for s in sounds]
                     for _t, sounds in locate_signal(x, FS, loc, SourceDetector())]
         chain_cpu += time.process_time() - t0
+        chain_blocks += len(adaptive)
         audio_s += x.shape[1] / FS
         for name in vads:
             t0 = time.process_time()
@@ -132,9 +134,12 @@ def family(n: int, first: int, json_out: bool) -> int:
                 continue
             loc_k = Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=DEFAULT, sources=min(k, 6))
             peaks_k.append([p[0] for p in peaks(loc_k.spectrum(x[:, start:start + size]), loc_k.azimuths, k)])
-            doa = pra.doa.algorithms["NormMUSIC"](arr.xyz.T, FS, NFFT, c=343.0, num_src=k, azimuth=grid)
             spec = stft_block(x[:, start:start + size], NFFT)
+            t0 = time.process_time()
+            doa = pra.doa.algorithms["NormMUSIC"](arr.xyz.T, FS, NFFT, c=343.0, num_src=k, azimuth=grid)
             doa.locate_sources(spec.transpose(1, 2, 0), num_src=k, freq_range=list(BAND))
+            pra_cpu += time.process_time() - t0
+            pra_blocks += 1
             theirs.append([math.degrees(a) for a in np.atleast_1d(doa.azimuth_recon)])
         for name, found in (("ioi ssl (adaptive)", adaptive), ("ioi ssl (threshold)", ours),
                             ("ioi ssl peaks (oracle k)", peaks_k),
@@ -159,6 +164,9 @@ def family(n: int, first: int, json_out: bool) -> int:
         "error: degrees, over hits; silent: blocks with a source near a silent person only)")
     rtf = chain_cpu / audio_s
     say(f"real-time factor of ioi ssl's chain (STFT, NormMUSIC, adaptive detection), one core: {rtf:.4f}")
+    ours_ms, theirs_ms = 1000 * chain_cpu / chain_blocks, 1000 * pra_cpu / max(pra_blocks, 1)
+    say(f"per block: ioi ssl's chain {ours_ms:.2f} ms (its STFT included), pyroomacoustics NormMUSIC "
+        f"{theirs_ms:.2f} ms (given the STFT and the number of sources): {theirs_ms / ours_ms:.1f}x")
     speech_summary = {}
     for name in vads:
         aucs = [a for a in (_auroc(r) for r in speech_rows[name]) if not math.isnan(a)]
@@ -179,11 +187,13 @@ def family(n: int, first: int, json_out: bool) -> int:
           "interfered_ge_85": ours_m["recall_interfered"][0] >= 0.85,
           "at_least_normmusic": ours_m["recall"][0] >= pra_m["recall"][0],
           "silent_le_5": ours_m["silent_false"][0] <= 0.05,
+          "ratio_ge_3": theirs_ms / ours_ms >= 3.0,
           "rtf_with_vad_le_0.02": speech_summary[vads[0]]["rtf"] <= 0.02}
     say("targets: " + ", ".join(f"{k} {'met' if v else 'MISSED'}" for k, v in ok.items()))
     if json_out:
         print(json.dumps({"signal": sorted(kinds), "seeds": [first, first + n - 1], "rooms": per_room,
-                          "summary": summary, "rtf": rtf, "speech": speech_summary, "targets": ok}))
+                          "summary": summary, "rtf": rtf, "speech": speech_summary,
+                          "ms_per_block": {"ours": ours_ms, "pra_normmusic": theirs_ms}, "targets": ok}))
     return 0 if all(ok.values()) else 1
 
 
