@@ -239,10 +239,11 @@ class Robot:
                     raise SnapshotError(f"person {m.person!r} was stepped at t={m.t!r}, after the "
                                         f"robot's t={t!r}")
                 seen, entered = item["first_seen"], item["entered"]
+                in_goal = m.mode == program.goal
                 if not _finite_time(seen) or seen > r.t:
                     raise SnapshotError(f"person {m.person!r}: first_seen {seen!r} is not a time at "
                                         f"or before t={t!r}")
-                if entered is None and program.states[m.mode] == program.spec.goal.name:
+                if entered is None and in_goal:
                     raise SnapshotError(f"person {m.person!r} is in the goal state without its "
                                         f"entry time (entered)")
                 r._machines[m.person] = m
@@ -252,7 +253,7 @@ class Robot:
                             or entered[0] > r.t or not (entered[1] is None or isinstance(entered[1], str))):
                         raise SnapshotError(f"person {m.person!r}: entered {entered!r} is not "
                                             f"[time at or before t, path]")
-                    if program.states[m.mode] != program.spec.goal.name:
+                    if not in_goal:
                         raise SnapshotError(f"person {m.person!r} has an entry time but is not in the "
                                             f"goal state")
                     r._entered[m.person] = (entered[0], entered[1])
