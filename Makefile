@@ -25,7 +25,8 @@ docs: $(VENV)/.core sysdeps   ## regenerate the diagrams and generated tables un
 	$(BIN)/python docs/generate.py
 
 # Graphviz draws the SVG/PNG diagrams, PlantUML checks the PlantUML output, espeak-ng and
-# sox synthesise speech for the audio simulation; all are installed with apt-get when
+# sox synthesise speech for the audio simulation, PortAudio (libportaudio2) records from sound
+# cards (ioi ssl --device; the tests use a virtual ALSA device); all are installed with apt-get when
 # running as root (as CI does). Without them the tests that need them are skipped (and
 # say so), and the audio simulation falls back to a speech-like signal.
 sysdeps:
@@ -33,6 +34,7 @@ sysdeps:
 	command -v plantuml >/dev/null 2>&1 || missing="$$missing plantuml"; \
 	command -v espeak-ng >/dev/null 2>&1 || missing="$$missing espeak-ng"; \
 	command -v sox >/dev/null 2>&1 || missing="$$missing sox"; \
+	ldconfig -p 2>/dev/null | grep -q libportaudio.so || missing="$$missing libportaudio2"; \
 	if [ -n "$$missing" ]; then \
 	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
 	    echo "installing Debian packages:$$missing"; \

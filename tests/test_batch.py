@@ -26,7 +26,8 @@ from ioi_fsm.spec.loader import builtin_spec  # noqa: E402
 CONFIGS = [PerceptionConfig(), PerceptionConfig.paper(),
            PerceptionConfig(metric="cosine", f_on=0.2, s_on=0.3, h_off=0.0, f_off=0.0),
            PerceptionConfig(delta_l_deg=8.0, yaw_max_deg=10.0, pitch_max_deg=15.0, s_off=1.2, h_on=0.3),
-           PerceptionConfig(h_off=1.5, f_on=0.6, s_on=0.0, s_off=0.2)]
+           PerceptionConfig(h_off=1.5, f_on=0.6, s_on=0.0, s_off=0.2),
+           PerceptionConfig(min_speech_prob=0.5, s_on=0.0)]
 
 
 class _Frames:
@@ -76,9 +77,10 @@ _face = st.one_of(st.just({}), st.booleans().map(lambda b: {"frontal": b}),
                   st.builds(lambda y, p: {"yaw_deg": y, "pitch_deg": p},
                             st.floats(-40, 40), st.one_of(st.none(), st.floats(-40, 40))))
 _person = st.tuples(_ids, st.floats(-0.5, 4.0), st.floats(-3.0, 3.0), st.floats(0.0, 2.0), _face)
-_sound = st.one_of(st.builds(lambda a: Sound(azimuth_deg=a), st.floats(-180, 180)),
-                   st.builds(lambda a, e: Sound(azimuth_deg=a, elevation_deg=e),
-                             st.floats(-180, 180), st.floats(-60, 60)))
+_speech = st.one_of(st.none(), st.sampled_from([0.0, 0.2, 0.5, 0.9, 1.0]))
+_sound = st.one_of(st.builds(lambda a, p: Sound(azimuth_deg=a, speech_prob=p), st.floats(-180, 180), _speech),
+                   st.builds(lambda a, e, p: Sound(azimuth_deg=a, elevation_deg=e, speech_prob=p),
+                             st.floats(-180, 180), st.floats(-60, 60), _speech))
 _frame = st.tuples(st.sampled_from([0.02, 0.05, 0.1, 0.1, 0.1, 0.3, 1.0]), st.lists(_person, max_size=3),
                    st.lists(_sound, max_size=2), st.lists(_ids, max_size=1))
 

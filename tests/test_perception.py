@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 from ioi_fsm import Event, Program, builtin_spec
 from ioi_fsm.perception.decisions.debounce import Debounce, debounce
 from ioi_fsm.perception.detectors.detector import Detector
+from ioi_fsm.perception.errors import SettingError
 from ioi_fsm.perception.evaluation.matching import Detection, auroc, label_frames, match, percentile
 from ioi_fsm.perception.evaluation.paper_table import paper_table
 from ioi_fsm.perception.frame import Person, Sound, Truth
@@ -43,6 +44,24 @@ def test_eq1_gate_at_15_degrees(offset: float, accepted: bool) -> None:
     a = localize(who, Sound(azimuth_deg=20.0))
     assert a.candidate == "p" and a.angle_deg == pytest.approx(offset, abs=1e-9)
     assert (a.person == "p") is accepted
+
+
+@pytest.mark.parametrize("prob, heard", [(None, True), (0.0, False), (0.29, False), (0.3, True), (1.0, True)])
+def test_eq1_takes_only_speech(prob: float | None, heard: bool) -> None:
+    """With min_speech_prob 0.3 (the default) a sound less likely speech goes to nobody (its
+    candidate is still given); a sound without speech_prob is speech; 0 takes every sound."""
+    who = [("p", *at(20.0, 2.0, 1.3))]
+    a = localize(who, Sound(azimuth_deg=20.0, speech_prob=prob), 15.0, "cosine", 0.3)
+    assert a.candidate == "p" and (a.person == "p") is heard
+    assert localize(who, Sound(azimuth_deg=20.0, speech_prob=prob), 15.0, "cosine", 0.0).person == "p"
+    det = Detector(FULL)
+    assert det.config.min_speech_prob == 0.3
+    det.process(0.0, [Person("p", at(20.0, 2.0, 1.3), yaw_deg=0.0)],
+                [Sound(azimuth_deg=20.0, speech_prob=prob)])
+    assert (det.last_associations[0].person == "p") is heard
+    assert PerceptionConfig.paper().min_speech_prob == 0.0
+    with pytest.raises(SettingError, match="min_speech_prob"):
+        PerceptionConfig(min_speech_prob=1.5)
 
 
 def test_detector_takes_delta_l_from_the_spec() -> None:

@@ -234,13 +234,16 @@ def test_room_recording_is_localized() -> None:
 
 
 def test_end_to_end_from_waveforms(tmp_path: Path, capsys) -> None:
-    """Simulated session -> its room audio -> ioi ssl -> merged into the vision trace -> the
-    detector: speech is localized onto the speaker (an audio-path IoI), the radio onto nobody."""
+    """Simulated session -> its audio in a reverberant room of the room family, with a radio
+    playing music -> ioi ssl -> merged into the vision trace -> the detector: speech is
+    localized onto the speaker (an audio-path IoI), the radio onto nobody."""
     pytest.importorskip("pyroomacoustics")
     assert main(["simulate", "-o", str(tmp_path), "--sessions", "1", "--per-type", "1", "--seed", "7",
                  "--audio", "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["audio"] and (tmp_path / "session_00.wav").exists()
+    (room,) = summary["rooms"]
+    assert room["rt60_s"] >= 0.5 and room == json.loads((tmp_path / "audio.json").read_text())["rooms"][0]
     sounds, merged = tmp_path / "sounds.jsonl", tmp_path / "merged" / "session_00.jsonl"
     merged.parent.mkdir()
     assert main(["ssl", str(tmp_path / "session_00.wav"), "-o", str(sounds)]) == 0
@@ -260,6 +263,33 @@ def test_end_to_end_from_waveforms(tmp_path: Path, capsys) -> None:
         for e in det.process(t, ps, ss):
             if isinstance(e, Event) and e.detected:
                 assert not any(a <= t < b for a, b in radio)
+
+
+def test_the_home_family_is_heard_in_rooms_of_the_family(tmp_path: Path, capsys) -> None:
+    """``--audio`` with the home family: one WAV per episode, rooms drawn per seed from the
+    room family's ranges (the same seed, the same room and the same samples)."""
+    pytest.importorskip("pyroomacoustics")
+    from ioi_fsm.perception.simulation.family import make_family
+    from ioi_fsm.perception.simulation.session_audio import draw_acoustics, render_session
+    args = ["simulate", "--family", "home", "--sessions", "2", "--seed", "3", "--audio", "--json"]
+    assert main([*args, "-o", str(tmp_path / "a")]) == 0
+    rooms = json.loads(capsys.readouterr().out)["rooms"]
+    assert [r["session"] for r in rooms] == ["session_00", "session_01"]
+    for r in rooms:
+        assert 0.2 <= r["rt60_s"] <= 0.9 and 0 <= r["snr_db"] <= 30 and 0.6 <= r["array_height_m"] <= 1.3
+    with wave.open(str(tmp_path / "a" / "session_01.wav"), "rb") as w:
+        assert w.getnchannels() == 7 and w.getframerate() == 16000
+        eps = make_family(3, episodes=2)
+        assert abs(w.getnframes() / 16000 - eps[1].duration) < 0.01
+    assert main([*args, "-o", str(tmp_path / "b")]) == 0
+    capsys.readouterr()
+    for name in ("session_00.wav", "session_01.wav", "audio.json"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
+    ac = [draw_acoustics(s) for s in range(40)]
+    assert 5 <= sum(a.fan is not None for a in ac) <= 16 and len({a.rt60 for a in ac}) == 40
+    x, about = render_session(eps[0], PRESETS["kinect7"].xyz)
+    assert x.shape == (7, int(eps[0].duration * 16000)) and np.isfinite(x).all()
+    assert about["rt60_s"] == rooms[0]["rt60_s"]
 
 
 def test_wav_is_read_in_bounded_memory(tmp_path: Path) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import struct
 import sys
 import wave
-from collections.abc import Iterator
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -17,9 +17,10 @@ from .localizer import Localizer
 from .tracker import SourceTracker
 from .vad import VoiceActivity, steer
 
-__all__ = ["read_wav_blocks", "locate_wav", "locate_signal"]
+__all__ = ["read_wav_blocks", "locate_wav", "locate_signal", "locate_blocks", "Muted"]
 
 Tracker = SourceTracker | SourceDetector   # what tells the sources of a block
+Muted = Callable[[float, float], bool]     # (block start s, block end s) -> is the robot speaking
 
 
 STDIN = "-"   # the WAV argument that reads standard input (a pipe from a recorder, say)
@@ -93,7 +94,7 @@ def _blocks(wf: Any, path: str | Path, block_samples: int, hop_samples: int
 
 
 def locate_wav(path: str | Path, localizer: Localizer, tracker: Tracker, *, block_frames: int = 16,
-               yaw_deg: float = 0.0, vad: VoiceActivity | None = None
+               yaw_deg: float = 0.0, vad: VoiceActivity | None = None, muted: Muted | None = None
                ) -> Iterator[tuple[float, list[dict[str, Any]]]]:
     """(t, sounds) per block: t is the block's centre time in the file, sounds in the robot frame
     (the array's azimuths turned by its mounting ``yaw_deg``), as ``ioi-trace`` sound dicts.
@@ -114,11 +115,12 @@ def locate_wav(path: str | Path, localizer: Localizer, tracker: Tracker, *, bloc
     def blocks() -> Iterator[tuple[int, np.ndarray, int, int]]:
         with wf:
             yield from _blocks(wf, path, block, block_frames * hop)
-    return _locate(blocks(), localizer, tracker, block, yaw_deg, vad, block_frames * hop)
+    return locate_blocks(blocks(), localizer, tracker, block_frames=block_frames, yaw_deg=yaw_deg, vad=vad,
+                         muted=muted)
 
 
 def locate_signal(x: np.ndarray, rate: int, localizer: Localizer, tracker: Tracker, *, block_frames: int = 16,
-                  yaw_deg: float = 0.0, vad: VoiceActivity | None = None
+                  yaw_deg: float = 0.0, vad: VoiceActivity | None = None, muted: Muted | None = None
                   ) -> Iterator[tuple[float, list[dict[str, Any]]]]:
     """As :func:`locate_wav`, on samples already in memory (channels x samples, at ``rate``):
     the same blocks, localization and tracking, so that a benchmark measures what
@@ -132,18 +134,34 @@ def locate_signal(x: np.ndarray, rate: int, localizer: Localizer, tracker: Track
     def blocks() -> Iterator[tuple[int, np.ndarray, int, int]]:
         for start in range(0, x.shape[1] - block + 1, block_frames * hop):
             yield start, x[:, start:start + block], rate, x.shape[0]
-    return _locate(blocks(), localizer, tracker, block, yaw_deg, vad, block_frames * hop)
+    return locate_blocks(blocks(), localizer, tracker, block_frames=block_frames, yaw_deg=yaw_deg, vad=vad,
+                         muted=muted)
 
 
-def _locate(blocks: Iterator[tuple[int, np.ndarray, int, int]], localizer: Localizer, tracker: Tracker,
-            block: int, yaw_deg: float, vad: VoiceActivity | None = None, step: int = 0
-            ) -> Iterator[tuple[float, list[dict[str, Any]]]]:
-    """(t, sounds) per block of samples: localization, then tracking, then (with ``vad``)
-    each source's speech probability from the block's new ``step`` samples steered at it."""
+def locate_blocks(blocks: Iterable[tuple[int, np.ndarray, int, int]], localizer: Localizer, tracker: Tracker,
+                  *, block_frames: int = 16, yaw_deg: float = 0.0, vad: VoiceActivity | None = None,
+                  muted: Muted | None = None) -> Iterator[tuple[float, list[dict[str, Any]]]]:
+    """(t, sounds) per block of samples ((start sample, channels x samples, rate, channels),
+    ``block_frames`` STFT frames long, each ``block_frames`` hops after the last): localization,
+    then tracking, then (with ``vad``) each source's speech probability from the block's new
+    samples steered at it.
+
+    ``muted(start_s, end_s)``, when given, says whether the robot itself was speaking during a
+    block: such a block has no sounds, and neither the tracker nor the speech judges see it
+    (the robot's own voice is not a source to track, nor a noise floor to learn)."""
+    hop = localizer.nfft // 2
+    block = localizer.nfft + (block_frames - 1) * hop
+    step = block_frames * hop
     streams: dict[Any, Any] = {}
     for start, x, rate, _ch in blocks:
-        spec = localizer.spectrum(x)
         t = (start + block / 2) / rate
+        if muted is not None and muted(start / rate, (start + block) / rate):
+            streams.clear()     # the speech judges start afresh after the robot's turn
+            yield round(t, 6), []
+            continue
+        if not np.isfinite(x).all():
+            raise AudioError(f"block at {start / rate:.3f} s: samples that are not finite numbers")
+        spec = localizer.spectrum(x)
         sounds = []
         for src in tracker.observe(t, spec, localizer):
             az = (src["azimuth_deg"] + yaw_deg + 180.0) % 360.0 - 180.0

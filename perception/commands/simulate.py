@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
+from pathlib import Path
 from typing import Any
 
 from ioi_fsm.cli import UsageError, print_json
@@ -21,8 +23,9 @@ def register(sub: Any) -> None:
     m.add_argument("-o", "--output", required=True, metavar="DIR", help="folder to write")
     suite_options(m, family=True)
     m.add_argument("--audio", action="store_true",
-                   help="also render what the robot's array hears (one WAV per session; needs "
-                        "pyroomacoustics)")
+                   help="also render what the robot's Kinect array hears, one WAV per session, in a "
+                        "room drawn from the room family (RT60 0.2-0.9 s, SNR 0-30 dB; docs/ssl.md; "
+                        "needs pyroomacoustics)")
     m.add_argument("--json", action="store_true", help="print a JSON summary")
     m.set_defaults(func=run)
 
@@ -32,24 +35,28 @@ def run(args: argparse.Namespace) -> int:
 
     output_path("-o", args.output, folder=True)
     if args.audio:  # checked before anything is written
-        if args.family != "paper":
-            raise UsageError("--audio renders the paper's room only (--family paper)")
         import importlib.util
         if importlib.util.find_spec("pyroomacoustics") is None:
             raise UsageError("--audio needs pyroomacoustics: pip install 'ioi-fsm[audio]'")
     suite, level = simulated_suite(args)
     paths = write_suite(args.output, suite, noise=level)
     kinds_audio: set[str] = set()
+    rooms: list[dict[str, Any]] = []
     if args.audio:  # what the robot's Kinect array hears, one WAV per session
         from ..audio.arrays import PRESETS
-        from ..simulation.rooms import render_session, write_wav
+        from ..simulation.rooms import write_wav
+        from ..simulation.session_audio import render_session
         show = progress(sys.stderr.isatty() and not args.json)
         for i, (session, path) in enumerate(zip(suite, paths)):
             show(f"rendering audio {i + 1}/{len(paths)}")
-            x, kind = render_session(session, PRESETS["kinect7"].xyz, seed=session.seed)
-            kinds_audio.add(kind)
+            x, room = render_session(session, PRESETS["kinect7"].xyz)
+            kinds_audio.update(k for k in room["speech"].split(", ") if k != "none")
+            rooms.append({"session": path.stem, **room})
             write_wav(path.with_suffix(".wav"), x)
         show("")
+        from ..io.atomic import write_text_atomic
+        write_text_atomic(Path(args.output) / "audio.json", json.dumps(
+            {"array": "kinect7", "rate_hz": 16000, "rooms": rooms}, indent=2) + "\n")
     kinds: dict[str, int] = {}
     for s in suite:
         for _p, _a, _b, k in s.truths_true:
@@ -61,6 +68,8 @@ def run(args: argparse.Namespace) -> int:
     summary = {"folder": str(args.output), "family": args.family, "sessions": len(paths), "noise": level,
                "seed": args.seed, "duration_s": round(sum(s.duration for s in suite), 1),
                "scenes": scenes, "truths": kinds, "audio": sorted(kinds_audio) if args.audio else None}
+    if args.audio:
+        summary["rooms"] = rooms
     if args.family == "paper":
         summary["scenes_per_type"] = (args.per_type or 2) * len(suite)
     if args.json:
@@ -76,8 +85,10 @@ def run(args: argparse.Namespace) -> int:
                   f"({summary['duration_s'] / 60:.1f} min, noise {level}, seed {args.seed}); scenes: "
                   + ", ".join(f"{v} {k}" for k, v in sorted(scenes.items())) + "; ground truth: " + truths)
         if args.audio:
+            rt = [r["rt60_s"] for r in rooms]
             print(f"and one 7-channel WAV per session (Kinect array, 16 kHz, speech: "
-                  f"{', '.join(sorted(kinds_audio))})")
+                  f"{', '.join(sorted(kinds_audio)) or 'none'}; RT60 {min(rt):.2f}-{max(rt):.2f} s; "
+                  f"each room in audio.json)")
     return 0
 
 

@@ -6,6 +6,8 @@ import argparse
 import sys
 from typing import Any
 
+from ioi_fsm.cli import EXIT_IO, UsageError, path_arg, print_json
+
 from .common import progress, real, refuse_inputs, whole
 
 __all__ = ["register"]
@@ -23,13 +25,28 @@ def _band(text: str) -> tuple[float, float]:
 
 
 def register(sub: Any) -> None:
-    a = sub.add_parser("ssl", help="sound source localization from a multichannel WAV file",
+    a = sub.add_parser("ssl", help="sound source localization from a multichannel WAV file or a sound card",
                        description="Localize sound sources in a multichannel PCM WAV file (one "
-                       "channel per microphone) with MUSIC, NormMUSIC or SRP-PHAT, track them, "
-                       "and write an ioi-trace whose frames carry only sounds (t = each block's "
-                       "centre time in the file), to merge with a vision trace (docs/ssl.md).")
-    a.add_argument("wav", help="multichannel 16- or 32-bit PCM WAV file, or - for standard input "
+                       "channel per microphone), or live from a sound card (--device), with MUSIC, "
+                       "NormMUSIC or SRP-PHAT, track them, judge whether each is speech, and write an "
+                       "ioi-trace whose frames carry only sounds (t = each block's centre time in the "
+                       "recording), to merge with a vision trace (docs/ssl.md).")
+    a.add_argument("wav", nargs="?", default=None, type=path_arg,
+                   help="multichannel 16- or 32-bit PCM WAV file, or - for standard input "
                    "(a stream, e.g. from a recorder: each block's sounds are written as it arrives)")
+    a.add_argument("--device", metavar="NAME", default=None,
+                   help="record live from this input device instead of a file (its index or a "
+                   "unique part of its name, as --list-devices shows; needs sounddevice and "
+                   "PortAudio); Ctrl-C stops it, keeping every block done")
+    a.add_argument("--list-devices", action="store_true", help="list the input devices and exit")
+    a.add_argument("--duration", type=real(above=0.0), default=None, metavar="S",
+                   help="stop after this many seconds of audio (default: the whole file, or until Ctrl-C)")
+    a.add_argument("--robot-speech", metavar="FILE", type=path_arg, default=None,
+                   help="when the robot itself spoke: a text file of START END lines (seconds of "
+                   "the recording); blocks then have no sounds (docs/ssl.md)")
+    a.add_argument("--robot-speech-tail", type=real(low=0.0), default=0.3, metavar="S",
+                   help="blocks this long after the robot stops speaking are muted too: its "
+                   "voice's reverberation (default 0.3 s)")
     a.add_argument("--array", default="kinect7",
                    help="kinect7, respeaker4, respeaker6, or an array file (JSON/YAML: mics in metres)")
     a.add_argument("--method", default="normmusic", choices=("music", "normmusic", "srp"),
@@ -60,19 +77,51 @@ def register(sub: Any) -> None:
     a.add_argument("--yaw-deg", type=real(), default=0.0,
                    help="the array's mounting yaw in the robot frame (degrees)")
     a.add_argument("-o", "--output", metavar="FILE", help="ioi-trace to write (default: standard output)")
+    a.add_argument("--json", action="store_true",
+                   help="with -o or --list-devices: print a JSON summary on standard output")
     a.set_defaults(func=run)
 
 
-def run(args: argparse.Namespace) -> int:
+def _list_devices(args: argparse.Namespace) -> int:
+    from ..audio.device import input_devices
+    devices = input_devices()
+    if args.json:
+        print_json({"devices": devices})
+    elif not devices:
+        print("no input devices")
+    else:
+        for d in devices:
+            print(f"{d['index']:3d}  {d['name']}  ({d['host_api']}, {d['input_channels']} channels, "
+                  f"{d['default_rate_hz']:g} Hz)")
+    return 0
+
+
+def _check_sources(args: argparse.Namespace) -> None:
+    """One input: a file (or -) or --device; the options that go with it."""
+    if args.list_devices:
+        if args.wav is not None or args.device is not None:
+            raise UsageError("--list-devices takes no WAV file and no --device")
+        return
+    if (args.wav is None) == (args.device is None):
+        raise UsageError("give a WAV file (or - for standard input) or --device NAME, one of them")
+    if args.json and args.output in (None, "-"):
+        raise UsageError("--json prints a summary beside a trace written with -o FILE (the trace "
+                         "itself goes to standard output without -o)")
+
+
+def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after another
+    _check_sources(args)
+    if args.list_devices:
+        return _list_devices(args)
     from ..audio.arrays import PRESETS, MicArray
     from ..audio.detection import DetectorParams, SourceDetector
     from ..audio.localizer import Localizer
+    from ..audio.self_speech import SpeechIntervals
     from ..audio.tracker import DEFAULT_THRESHOLD_DB, SourceTracker
     from ..audio.vad import make_vad, silero_available
-    from ..audio.wav import locate_wav
-    from ..errors import SettingError
+    from ..audio.wav import locate_blocks, locate_wav
+    from ..errors import AudioError, SettingError
     from ..io.trace import TraceWriter
-
     array = PRESETS[args.array] if args.array in PRESETS else MicArray.load(args.array)
     lo, hi = args.band
     if hi > args.rate / 2:
@@ -97,7 +146,9 @@ def run(args: argparse.Namespace) -> int:
         tracker = SourceTracker(threshold_db=threshold, min_interval_deg=args.min_interval)
     show = progress(sys.stderr.isatty())
     blocks = detected = 0
-    meta = {"source": "standard input" if args.wav == "-" else str(args.wav), "array": array.name,
+    source = (f"device {args.device}" if args.device is not None
+              else "standard input" if args.wav == "-" else str(args.wav))
+    meta = {"source": source, "array": array.name,
             "method": args.method, "nfft": args.nfft,
             "band_hz": [lo, hi], "detector": args.detector, "yaw_deg": args.yaw_deg}
     if args.detector == "threshold":
@@ -107,22 +158,85 @@ def run(args: argparse.Namespace) -> int:
         vad_name = "silero" if silero_available() and args.rate == 16000 else "spectral"
     vad = make_vad(vad_name, args.rate)
     meta["vad"] = vad_name
-    located = locate_wav(args.wav, localizer, tracker, block_frames=args.block_frames,
-                         yaw_deg=args.yaw_deg, vad=vad)  # checks the file before anything is written
-    out = sys.stdout if args.output in (None, "-") else args.output
-    if out is not sys.stdout:
-        refuse_inputs("-o", args.output, [args.wav, args.array])
-    with TraceWriter(out, meta=meta) as w:
-        for t, sounds in located:
-            w.frame(t, [], sounds)
-            if out is sys.stdout:
-                sys.stdout.flush()      # a reader downstream gets each block as it is done
-            blocks += 1
-            detected += len(sounds)
-            if blocks % 20 == 0:
-                show(f"  {t:7.1f} s of audio, {detected} source detections")
-    show("")
+    robot = None
+    if args.robot_speech is not None:
+        robot = SpeechIntervals.load(args.robot_speech, tail=args.robot_speech_tail)
+        meta["robot_speech"] = {"file": str(args.robot_speech), "intervals": len(robot),
+                                "tail_s": args.robot_speech_tail}
+    elif args.robot_speech_tail != 0.3:
+        raise UsageError("--robot-speech-tail goes with --robot-speech FILE")
+    inputs = [p for p in (args.wav, args.array, args.robot_speech) if p not in (None, "-")]
     if args.output not in (None, "-"):
-        print(f"wrote {args.output}: {blocks} blocks, {detected} source detections "
-              f"({args.method}, array {array.name})", file=sys.stderr)
-    return 0
+        refuse_inputs("-o", args.output, inputs)
+    muted_count = [0]
+
+    def muted(start: float, end: float) -> bool:
+        assert robot is not None
+        hit = robot(start, end)
+        muted_count[0] += hit
+        return hit
+    how: dict[str, Any] = {"block_frames": args.block_frames, "yaw_deg": args.yaw_deg, "vad": vad,
+                           "muted": muted if robot is not None else None}
+    device = None
+    if args.device is not None:
+        from ..audio.device import open_device
+        hop = args.nfft // 2
+        device = open_device(args.device, channels=len(array.positions), rate=args.rate,
+                             block=args.nfft + (args.block_frames - 1) * hop, hop=args.block_frames * hop,
+                             max_seconds=args.duration)
+        located = locate_blocks(device, localizer, tracker, **how)
+    else:   # checks the file before anything is written
+        located = locate_wav(args.wav, localizer, tracker, **how)
+    out = sys.stdout if args.output in (None, "-") else args.output
+    half_block = (args.nfft + (args.block_frames - 1) * (args.nfft // 2)) / args.rate / 2
+    interrupted = False
+    failed: AudioError | None = None
+    last_t = 0.0
+    with TraceWriter(out, meta=meta) as w:
+        try:
+            for t, sounds in located:
+                if args.duration is not None and device is None and t + half_block > args.duration + 1e-9:
+                    break       # the same rule as the device's: every block ends by --duration
+                w.frame(t, [], sounds)
+                if out is sys.stdout:
+                    sys.stdout.flush()      # a reader downstream gets each block as it is done
+                blocks += 1
+                detected += len(sounds)
+                last_t = t
+                if blocks % 20 == 0:
+                    show(f"  {t:7.1f} s of audio, {detected} source detections")
+        except KeyboardInterrupt:
+            if device is None:
+                raise
+            interrupted = True      # live input: Ctrl-C is how it stops; the blocks done are kept
+        except AudioError as exc:
+            if device is None:
+                raise
+            failed = exc            # the device failed: the blocks done are kept, then the error
+        finally:
+            if device is not None:
+                device.close()
+    show("")
+    muted_blocks = muted_count[0]
+    summary = {"output": None if out is sys.stdout else str(out), "source": source, "blocks": blocks,
+               "detections": detected, "seconds": round(last_t, 3), "method": args.method,
+               "array": array.name, "vad": vad_name,
+               "muted_blocks": muted_blocks if robot is not None else None,
+               "overflows": device.overflows if device is not None else None, "interrupted": interrupted,
+               "device_error": None if failed is None else str(failed)}
+    notes = []
+    if robot is not None:
+        notes.append(f"{muted_blocks} muted while the robot spoke")
+    if device is not None and device.overflows:
+        notes.append(f"{device.overflows} reads lost samples (processing fell behind)")
+    if args.json:
+        print_json(summary)
+    if args.output not in (None, "-") or notes or interrupted:
+        where = f"wrote {args.output}: " if args.output not in (None, "-") else ""
+        print(f"{where}{blocks} blocks, {detected} source detections ({args.method}, array {array.name})"
+              + "".join(f"; {n}" for n in notes) + ("; stopped by Ctrl-C" if interrupted else ""),
+              file=sys.stderr)
+    if failed is not None:
+        print(f"ioi ssl: error: {failed}", file=sys.stderr)
+        return EXIT_IO
+    return 130 if interrupted else 0

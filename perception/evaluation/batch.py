@@ -59,6 +59,7 @@ class Packed:
     S_off: np.ndarray
     S_vec: np.ndarray          # (sounds, 3) unit directions
     S_planar: np.ndarray       # a bearing only (compared in the horizontal plane)
+    S_speech: np.ndarray       # speech_prob (1 where a sound has none)
     G_off: np.ndarray          # the application's e, per frame: track indices (-1: unknown id)
     G_tid: np.ndarray
     given_names: frozenset[str]
@@ -81,6 +82,7 @@ def pack(frames: Any) -> Packed:
     pitch: list[float] = []
     svec: list[tuple[float, float, float]] = []
     planar: list[bool] = []
+    speech: list[float] = []
     gtid: list[int] = []
     names: set[str] = set()
     nan = math.nan
@@ -113,6 +115,7 @@ def pack(frames: Any) -> Packed:
             x, y, z, flat = sound_vector(s)
             svec.append((x, y, z))
             planar.append(flat)
+            speech.append(1.0 if s.speech_prob is None else s.speech_prob)
         if len(frame) > 3 and frame[3]:
             for name, who in frame[3].items():
                 names.add(name)
@@ -125,7 +128,8 @@ def pack(frames: Any) -> Packed:
     return Packed(list(index), np.asarray(T, float), np.asarray(p_off, i64), np.asarray(tid, i64),
                   np.asarray(pos, float).reshape(-1, 3), np.asarray(face, i64), np.asarray(yaw, float),
                   np.asarray(pitch, float), np.asarray(s_off, i64), np.asarray(svec, float).reshape(-1, 3),
-                  np.asarray(planar, np.bool_), np.asarray(g_off, i64), np.asarray(gtid, i64),
+                  np.asarray(planar, np.bool_), np.asarray(speech, float), np.asarray(g_off, i64),
+                  np.asarray(gtid, i64),
                   frozenset(names))
 
 
@@ -260,8 +264,13 @@ def detect(packed: Packed, program: Any, layout: Any, tabs: Tables | None = None
         raise FrameError(f"the spec has no application-given input {sorted(unknown)[0]!r} (it has "
                          f"{sorted(n for n, _ in layout.given)})", field="given")
     k = _kernel()
+    s_off, s_vec, s_planar = packed.S_off, packed.S_vec, packed.S_planar
+    if cfg.min_speech_prob > 0:   # eq. (1) takes only speech: the other sounds are not there for it
+        keep = packed.S_speech >= cfg.min_speech_prob
+        s_off = np.concatenate([[0], np.cumsum(keep)])[s_off].astype(np.int64)
+        s_vec, s_planar = np.ascontiguousarray(s_vec[keep]), s_planar[keep]
     tid, tt, path = k(packed.T, packed.P_off, packed.P_tid, packed.P_pos, packed.P_face, packed.P_yaw,
-                      packed.P_pitch, packed.S_off, packed.S_vec, packed.S_planar, packed.G_off, packed.G_tid,
+                      packed.P_pitch, s_off, s_vec, s_planar, packed.G_off, packed.G_tid,
                       len(packed.ids), float(cfg.delta_l_deg), cfg.metric == "cosine", float(cfg.yaw_max_deg),
                       float(cfg.pitch_max_deg), np.asarray(cue_bit, np.int64), np.asarray(cue_on, float),
                       np.asarray(cue_off, float), int(bits["h"]), int(layout.unobserved_absent),

@@ -43,11 +43,12 @@ class Association(NamedTuple):
 
 
 def localize(positions: Sequence[tuple[str, float, float, float]], sound: Sound,
-             delta_l_deg: float = 15.0, metric: str = "dot") -> Association:
+             delta_l_deg: float = 15.0, metric: str = "dot", min_speech: float = 0.0) -> Association:
     """Eq. (1): X_hat = argmax_i <X_i, S>, rejected when angle(X_hat, S) > delta_l.
 
     ``positions`` are (id, x, y, z) in the robot frame. Each sound goes to at most one person.
-    """
+    A sound whose ``speech_prob`` is below ``min_speech`` is rejected too (a sound without
+    one is taken as speech): the candidate is still given."""
     sx, sy, sz, planar = sound_vector(sound)
     best: str | None = None
     best_score = -math.inf
@@ -65,7 +66,8 @@ def localize(positions: Sequence[tuple[str, float, float, float]], sound: Sound,
     if best is None:
         return Association(None, None, math.nan)
     angle = math.degrees(math.acos(max(-1.0, min(1.0, best_cos))))
-    return Association(best if angle <= delta_l_deg else None, best, angle)
+    speech = sound.speech_prob is None or sound.speech_prob >= min_speech
+    return Association(best if angle <= delta_l_deg and speech else None, best, angle)
 
 
 def candidates(tracks: Mapping[str, Any], persons: Sequence[Person]
@@ -81,11 +83,11 @@ def candidates(tracks: Mapping[str, Any], persons: Sequence[Person]
 
 
 def associate(tracks: Mapping[str, Any], persons: Sequence[Person], sounds: Sequence[Sound],
-              delta_l: float, metric: str) -> tuple[list[Association], set[str]]:
+              delta_l: float, metric: str, min_speech: float = 0.0) -> tuple[list[Association], set[str]]:
     """Eq. (1) for every sound, over the people in view and those still tracked in a dropout
     (at their last position, ``tracks[id].pos``): (associations, ids with speech)."""
     where, _ = candidates(tracks, persons)
-    found = [localize(where, s, delta_l, metric) for s in sounds]
+    found = [localize(where, s, delta_l, metric, min_speech) for s in sounds]
     return found, {a.person for a in found if a.person is not None}
 
 
@@ -98,10 +100,10 @@ class Hearing:
     their candidates agree (no track in a dropout, or the same ones at the same places);
     otherwise it is associated anew. Either way the result is :func:`associate`'s."""
 
-    __slots__ = ("delta_l", "metric", "_frame", "_here", "_where", "_result")
+    __slots__ = ("delta_l", "metric", "min_speech", "_frame", "_here", "_where", "_result")
 
-    def __init__(self, delta_l: float, metric: str) -> None:
-        self.delta_l, self.metric = delta_l, metric
+    def __init__(self, delta_l: float, metric: str, min_speech: float = 0.0) -> None:
+        self.delta_l, self.metric, self.min_speech = delta_l, metric, min_speech
         self._frame: tuple[float, Sequence[Person], Sequence[Sound]] | None = None
         self._here: set[str] = set()
         self._where: list[tuple[str, float, float, float]] = []
@@ -120,7 +122,7 @@ class Hearing:
                 return self._result
         else:
             where, here = candidates(tracks, persons)
-        found = [localize(where, s, self.delta_l, self.metric) for s in sounds]
+        found = [localize(where, s, self.delta_l, self.metric, self.min_speech) for s in sounds]
         self._frame, self._here, self._where = (t, persons, sounds), here, where
         self._result = found, {a.person for a in found if a.person is not None}
         return self._result

@@ -25,6 +25,12 @@ paper``) is the Table 1 reproduction instead.
   timers; ``s_on = 0.1`` drops a one-frame spurious sound, ``s_off = 0.2`` ends a speech
   soon after it stops (a later utterance is a new onset). ``h_on = 0``: a tracked person
   counts at once.
+* ``min_speech_prob = 0.3``: eq. (1) gives a person only the sounds at least this likely
+  speech (``speech_prob``, from ``ioi ssl``'s voice-activity judge; a sound without one is
+  taken as speech, so traces without it are read as before). Chosen by
+  ``bench/e2e_audio.py`` on training seeds 101-120 of both worlds heard in rooms of the room
+  family (the best mean F1 of 0, 0.3, 0.5, 0.7 and 0.9): it keeps music and most of a radio
+  from someone's s; a TV that talks is speech and is left to eq. (1) and the face.
 """
 
 from __future__ import annotations
@@ -51,6 +57,7 @@ class PerceptionConfig:
     f_off: float = 0.5
     s_on: float = 0.1
     s_off: float = 0.2
+    min_speech_prob: float = 0.3   # eq. (1) takes only sounds this likely speech (0: every sound)
 
     def __post_init__(self) -> None:
         if self.metric not in ("dot", "cosine"):
@@ -63,14 +70,17 @@ class PerceptionConfig:
                 raise SettingError(f"must be a finite number >= 0, got {v!r}", field=f.name)
             if f.name.endswith("_deg") and v > 180:
                 raise SettingError(f"an angle of at most 180 deg, got {v!r}", field=f.name)
+            if f.name == "min_speech_prob" and v > 1:
+                raise SettingError(f"a probability of at most 1, got {v!r}", field=f.name)
 
     @classmethod
     def paper(cls) -> PerceptionConfig:
         """The settings of the Table 1 reproduction (``--preset paper``): eq. (1) as written
         (the raw dot product, delta_l 15 deg), faces frontal within 20 deg of yaw and 25 of
-        pitch, and the debounce times this reproduction has always used with them."""
+        pitch, the debounce times this reproduction has always used with them, and every sound
+        heard as speech (the paper has no voice-activity judge)."""
         return cls(delta_l_deg=15.0, metric="dot", yaw_max_deg=20.0, pitch_max_deg=25.0, h_on=0.0,
-                   h_off=0.5, f_on=0.0, f_off=0.3, s_on=0.15, s_off=0.5)
+                   h_off=0.5, f_on=0.0, f_off=0.3, s_on=0.15, s_off=0.5, min_speech_prob=0.0)
 
     def with_values(self, values: Mapping[str, str | float]) -> PerceptionConfig:
         """A copy with fields set from ``name=value`` pairs (as given on a command line)."""

@@ -83,12 +83,13 @@ class Speech:
     def __init__(self, config: PerceptionConfig, *, hearing: Hearing | None = None, **_: Any) -> None:
         dl = config.delta_l_deg
         assert dl is not None  # resolved from the spec by cue_layout()
+        mine = (dl, config.metric, config.min_speech_prob)
         if hearing is None:
-            hearing = Hearing(dl, config.metric)
-        elif (hearing.delta_l, hearing.metric) != (dl, config.metric):
-            raise SettingError(f"the shared eq. (1) front end has delta_l {hearing.delta_l} deg and metric "
-                               f"{hearing.metric!r}, this detector {dl} deg and {config.metric!r}",
-                               field="hearing")
+            hearing = Hearing(*mine)
+        elif (hearing.delta_l, hearing.metric, hearing.min_speech) != mine:
+            raise SettingError(f"the shared eq. (1) front end has delta_l {hearing.delta_l} deg, metric "
+                               f"{hearing.metric!r} and min_speech_prob {hearing.min_speech}, this detector "
+                               f"{dl} deg, {config.metric!r} and {config.min_speech_prob}", field="hearing")
         self.hearing = hearing
         self._hear = hearing.__call__  # (a bound method: CPython calls it faster than the instance)
         self.last_associations: list[Association] = []

@@ -30,7 +30,8 @@ import numpy as np
 
 from .rooms import speech
 
-__all__ = ["RoomSource", "RoomScene", "draw_room", "render_room", "music", "fan_noise", "INTERFERERS"]
+__all__ = ["RoomSource", "RoomScene", "draw_room", "render_room", "music", "fan_noise", "band_limit",
+           "INTERFERERS"]
 
 INTERFERERS = ("none", "radio", "tv", "fan")
 
@@ -152,7 +153,8 @@ def fan_noise(seconds: float, fs: int = 16000, *, seed: int = 0) -> np.ndarray:
     return y
 
 
-def _band(x: np.ndarray, fs: int, lo: float, hi: float) -> np.ndarray:
+def band_limit(x: np.ndarray, fs: int, lo: float, hi: float) -> np.ndarray:
+    """``x`` with only its spectrum between ``lo`` and ``hi`` Hz (a TV's loudspeaker)."""
     spec = np.fft.rfft(x)
     f = np.fft.rfftfreq(len(x), 1 / fs)
     out: np.ndarray = np.fft.irfft(spec * ((f >= lo) & (f <= hi)), n=len(x))
@@ -189,7 +191,7 @@ def render_room(scene: RoomScene, array_xyz: np.ndarray, *, fs: int = 16000, max
             elif src.kind == "tv":
                 voice, kind = speech(scene.seconds, fs, seed=scene.seed * 100 + 99)
                 kinds.add(kind)
-                sig = _band(voice, fs, 300.0, 3400.0)
+                sig = band_limit(voice, fs, 300.0, 3400.0)
             else:
                 sig = fan_noise(scene.seconds, fs, seed=scene.seed)
             ref = max(float(np.sqrt(np.mean(d[d != 0] ** 2))) if np.any(d) else 0.0 for d in dry) or 0.3

@@ -7,6 +7,7 @@ kind of signal it made (``"espeak-ng"`` or ``"speech-like"``).
 
 from __future__ import annotations
 
+import functools
 import shutil
 import subprocess
 import tempfile
@@ -16,10 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .simulator import RADIO, Session
-
-__all__ = ["speech_like", "espeak", "speech", "room_recording", "render_session", "write_wav", "ROOM",
-           "ROBOT_IN_ROOM"]
+__all__ = ["speech_like", "espeak", "speech", "room_recording", "write_wav"]
 
 SENTENCES = ("hello robot, can you help me", "what time is it", "please turn on the light",
              "could you bring my glasses", "the weather is nice today", "let us call my daughter")
@@ -44,7 +42,16 @@ def speech_like(seconds: float, fs: int = 16000, *, seed: int = 0) -> np.ndarray
 
 
 def espeak(text: str, fs: int = 16000) -> np.ndarray | None:
-    """Speech from Debian's espeak-ng (and sox to resample), or None when either is missing."""
+    """Speech from Debian's espeak-ng (and sox to resample), or None when either is missing.
+
+    A copy of the same sentence made before is returned again (a long session says its few
+    sentences many times; espeak-ng is deterministic)."""
+    voice = _espeak(text, fs)
+    return None if voice is None else voice.copy()
+
+
+@functools.lru_cache(maxsize=64)
+def _espeak(text: str, fs: int) -> np.ndarray | None:
     if shutil.which("espeak-ng") is None or shutil.which("sox") is None:
         return None
     with tempfile.TemporaryDirectory() as tmp:
@@ -95,57 +102,13 @@ def room_recording(array_xyz: np.ndarray, sources: Sequence[tuple[Sequence[float
     return out
 
 
-# Where the robot stands in the simulated room (pyroomacoustics needs room coordinates):
-# the robot frame's origin, x forward along the room's length.
-ROOM = (6.5, 7.0, 2.7)
-ROBOT_IN_ROOM = (0.5, 3.5, 0.0)
-
-
-def render_session(session: Session, array_xyz: np.ndarray, *, fs: int = 16000, rt60: float = 0.3,
-                   snr_db: float = 20.0, array_height: float = 1.0, seed: int = 0) -> tuple[np.ndarray, str]:
-    """What the robot's array hears in a simulated session (``simulator.Session``): every
-    utterance at its speaker's place, the radio while it plays, in a reverberant room.
-    Returns (channels x samples, the kind of speech signal used)."""
-    import pyroomacoustics as pra
-
-    segments, duration = session.segments, float(session.duration)
-    absorption, max_order = pra.inverse_sabine(rt60, list(ROOM))
-    room = pra.ShoeBox(list(ROOM), fs=fs, materials=pra.Material(absorption), max_order=min(max_order, 12))
-    base = np.asarray(ROBOT_IN_ROOM, dtype=float)
-    kinds = set()
-    k = 0
-    for segs in segments.values():
-        for seg in segs:
-            if not seg.speaking or seg.t1 <= seg.t0:
-                continue
-            sig, kind = speech(seg.t1 - seg.t0, fs, seed=seed * 1000 + k)
-            kinds.add(kind)
-            room.add_source((base + np.asarray(seg.place0)).tolist(), signal=sig, delay=seg.t0)
-            k += 1
-    for a, b in session.radio:
-        sig, _ = speech(b - a, fs, seed=seed * 1000 + 999)
-        room.add_source((base + np.asarray(RADIO)).tolist(), signal=0.8 * sig, delay=a)
-    centre = base + np.array([0.0, 0.0, array_height])
-    room.add_microphone_array(pra.MicrophoneArray((centre[None, :] + array_xyz).T, fs))
-    n = int(duration * fs)
-    if not room.sources:
-        x = np.zeros((len(array_xyz), n))
-    else:
-        room.simulate()
-        x = np.asarray(room.mic_array.signals, dtype=float)[:, :n]
-        if x.shape[1] < n:
-            x = np.pad(x, ((0, 0), (0, n - x.shape[1])))
-    rng = np.random.default_rng(seed)
-    level = x.std() if x.std() > 0 else 1e-3
-    x = x + rng.standard_normal(x.shape) * level * 10 ** (-snr_db / 20)
-    return x, ", ".join(sorted(kinds)) or "none"
-
-
 def write_wav(path: str | Path, x: np.ndarray, fs: int = 16000) -> None:
-    """16-bit PCM, one channel per row, peak-normalised to half scale."""
+    """16-bit PCM, one channel per row, peak-normalised to half scale; the file appears whole
+    (``ioi_fsm.atomic``) or not at all."""
+    from ..io.atomic import AtomicOutput
     peak = float(np.abs(x).max()) or 1.0
     data = (x / peak * 0.5 * 32767).astype("<i2")
-    with wave.open(str(path), "wb") as w:
+    with AtomicOutput(path, binary=True) as out, wave.open(out.fh, "wb") as w:
         w.setnchannels(x.shape[0])
         w.setsampwidth(2)
         w.setframerate(fs)

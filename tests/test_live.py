@@ -1,0 +1,216 @@
+"""Live input (``ioi ssl --device``) through a virtual ALSA device, and the robot's own speech.
+
+The virtual device is ALSA's ``file`` plugin over its ``null`` device, defined in a private
+``.asoundrc`` (HOME points at a temporary folder): it records the samples of a raw file, so
+a live run can be compared with the same samples read from a WAV. It needs sounddevice and
+the PortAudio library (``make sysdeps`` installs Debian's libportaudio2 as root); without
+them the device tests are skipped with the reason.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_ssl import FS, plane_waves, write_wav
+
+from ioi_fsm.cli import main
+from ioi_fsm.perception.audio.arrays import PRESETS
+from ioi_fsm.perception.audio.device import sounddevice_missing
+from ioi_fsm.perception.audio.self_speech import SpeechIntervals
+from ioi_fsm.perception.errors import AudioError
+
+IOI = [sys.executable, "-m", "ioi_fsm.cli"]
+
+
+def _virtual_device(tmp: Path, x: np.ndarray) -> dict[str, str]:
+    """An environment whose ALSA has a capture device ``ioi_test`` recording ``x`` (16-bit),
+    then silence."""
+    raw = tmp / "in.raw"
+    raw.write_bytes((np.clip(x, -1, 1) * 32767).astype("<i2").T.tobytes())
+    home = tmp / "home"
+    home.mkdir()
+    (home / ".asoundrc").write_text(
+        'pcm.ioi_test {\n  type file\n  slave.pcm "null"\n  file "/dev/null"\n'
+        f'  infile "{raw}"\n  format "raw"\n}}\n')
+    return {**os.environ, "HOME": str(home), "PYTHONPATH": os.pathsep.join(sys.path)}
+
+
+def _needs_device(env: dict[str, str]) -> None:
+    why = sounddevice_missing()
+    if why is not None:
+        pytest.skip(why)
+    out = subprocess.run(IOI + ["ssl", "--list-devices", "--json"], env=env, capture_output=True, text=True)
+    if out.returncode != 0 or "ioi_test" not in out.stdout:
+        pytest.skip(f"ALSA's virtual device did not appear through PortAudio: {out.stdout} {out.stderr}")
+
+
+def _signal(seconds: float) -> np.ndarray:
+    arr = PRESETS["kinect7"]
+    x = plane_waves(arr, [(40.0, 1.0)], int(FS * seconds), seed=3)
+    return 0.5 * x / np.abs(x).max()
+
+
+def test_a_device_gives_the_trace_of_the_same_samples_in_a_file(tmp_path: Path) -> None:
+    x = _signal(4.0)
+    env = _virtual_device(tmp_path, x)
+    _needs_device(env)
+    wav = tmp_path / "same.wav"
+    write_wav(wav, x)
+    live, file = tmp_path / "live.jsonl", tmp_path / "file.jsonl"
+    out = subprocess.run(IOI + ["ssl", "--device", "ioi_test", "--duration", "3", "--vad", "spectral",
+                                "-o", str(live), "--json"], env=env, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    summary = json.loads(out.stdout)
+    assert summary["source"] == "device ioi_test" and summary["overflows"] == 0
+    assert main(["ssl", str(wav), "--duration", "3", "--vad", "spectral", "-o", str(file)]) == 0
+    lines_live = live.read_text().splitlines()
+    lines_file = file.read_text().splitlines()
+    assert lines_live[1:] == lines_file[1:]             # the same blocks, sounds and times
+    assert len(lines_live) - 2 == summary["blocks"] >= 10   # (the header and the trailer)
+    frames = [json.loads(s) for s in lines_live[1:-1]]
+    assert frames[-1]["t"] + 0.128 <= 3.0 + 1e-6          # every block ends by --duration
+    found = [s["azimuth_deg"] for f in frames for s in f.get("sounds", [])]
+    assert found and all(abs(a - 40.0) <= 5.0 for a in found)
+
+
+def test_ctrl_c_stops_a_live_run_and_keeps_its_blocks(tmp_path: Path) -> None:
+    env = _virtual_device(tmp_path, _signal(2.0))
+    _needs_device(env)
+    live = tmp_path / "live.jsonl"
+    proc = subprocess.Popen(IOI + ["ssl", "--device", "ioi_test", "--vad", "none", "-o", str(live)],
+                            env=env, stderr=subprocess.PIPE, text=True)
+    time.sleep(3.0)   # the virtual device is not paced: many blocks are done by then
+    assert proc.poll() is None, proc.stderr.read() if proc.stderr else ""
+    proc.send_signal(signal.SIGINT)
+    _out, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130, err
+    assert "stopped by Ctrl-C" in err and "Traceback" not in err
+    lines = live.read_text().splitlines()
+    assert json.loads(lines[-1]).get("end") or len(lines) > 10   # a whole, readable trace
+    assert main(["eval", str(live)]) in (0, 2)   # readable (it has no ground truth to score)
+    assert not list(tmp_path.glob(".live.jsonl.*"))   # no temporary file left
+
+
+def test_device_errors_name_the_option(tmp_path: Path, capsys) -> None:
+    env = _virtual_device(tmp_path, _signal(1.0))
+    _needs_device(env)
+    out = subprocess.run(IOI + ["ssl", "--device", "no_such_card", "-o", str(tmp_path / "o.jsonl")],
+                         env=env, capture_output=True, text=True)
+    assert out.returncode == 2
+    assert "--device" in out.stderr and "no such input device" in out.stderr and "ioi_test" in out.stderr
+    assert "Traceback" not in out.stderr and not (tmp_path / "o.jsonl").exists()
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["ssl"], "one of them"),
+    (["ssl", "x.wav", "--device", "0"], "one of them"),
+    (["ssl", "--list-devices", "x.wav"], "--list-devices takes no"),
+    (["ssl", "x.wav", "--json"], "--json prints a summary"),
+    (["ssl", "x.wav", "--robot-speech-tail", "1", "-o", "y.jsonl"], None),
+])
+def test_ssl_option_errors(argv: list[str], words: str | None, capsys, tmp_path: Path) -> None:
+    os.chdir(tmp_path)
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and (words is None or words in err)
+
+
+def test_robot_speech_intervals(tmp_path: Path) -> None:
+    f = tmp_path / "tts.txt"
+    f.write_text("# when the robot spoke\n5 6.5\n\n1,2  # a greeting\n6.0 7\n")
+    r = SpeechIntervals.load(f, tail=0.3)
+    assert (r.starts, r.ends) == ((1.0, 5.0), (2.0, 7.0))   # sorted, overlaps merged
+    assert r(0.5, 1.1) and r(2.2, 2.4) and not r(2.31, 2.6) and not r(3.0, 4.9) and r(4.9, 5.1)
+    assert r(7.29, 8) and not r(7.31, 8)
+    for text, line, words in [("1\n", 1, "START END"), ("0 1\nx 2\n", 2, "not a number"),
+                              ("3 2\n", 1, "START <= END"), ("0 nan\n", 1, "finite"),
+                              ("\n-1 2\n", 2, "START <= END")]:
+        f.write_text(text)
+        with pytest.raises(AudioError) as e:
+            SpeechIntervals.load(f)
+        assert str(e.value).startswith(f"{f}:{line}: ") and words in str(e.value)
+    with pytest.raises(AudioError, match="cannot read it"):
+        SpeechIntervals.load(tmp_path / "missing.txt")
+
+
+def test_the_robots_own_speech_is_muted(tmp_path: Path, capsys) -> None:
+    """While the robot speaks (a loud source where nobody is), its blocks have no sounds; the
+    other blocks are those of a run without --robot-speech, up to the tracker's memory."""
+    arr = PRESETS["kinect7"]
+    x = _signal(6.0)
+    wav = tmp_path / "a.wav"
+    write_wav(wav, x)
+    tts = tmp_path / "tts.txt"
+    tts.write_text("2.0 3.0\n")
+    muted, plain = tmp_path / "muted.jsonl", tmp_path / "plain.jsonl"
+    assert main(["ssl", str(wav), "--vad", "spectral", "-o", str(plain)]) == 0
+    assert main(["ssl", str(wav), "--vad", "spectral", "--robot-speech", str(tts), "-o", str(muted),
+                 "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    frames = [json.loads(s) for s in muted.read_text().splitlines()[1:-1]]
+    before = [json.loads(s) for s in plain.read_text().splitlines()[1:-1]]
+    half = 0.128
+    hit = [f for f in frames if f["t"] + half > 2.0 and f["t"] - half < 3.3]
+    assert hit and all(not f.get("sounds") for f in hit) and summary["muted_blocks"] == len(hit)
+    assert any(f.get("sounds") for f in before if f["t"] + half > 2.0 and f["t"] - half < 3.3)
+    early = [f for f in frames if f["t"] + half <= 2.0]
+    assert early == [f for f in before if f["t"] + half <= 2.0]
+    assert any(f.get("sounds") for f in frames if f["t"] - half > 3.3)   # heard again after
+    head = json.loads(muted.read_text().splitlines()[0])
+    assert head["meta"]["robot_speech"] == {"file": str(tts), "intervals": 1, "tail_s": 0.3}
+    del arr
+
+
+class _FakeStream:
+    """A stream that gives ``x`` (channels x samples, 16-bit scale) in reads, says one read
+    overflowed, then fails as an unplugged card does."""
+
+    def __init__(self, x: np.ndarray, fail_after: int) -> None:
+        self.x = (np.clip(x, -1, 1) * 32767).astype(np.int16).T
+        self.pos, self.reads, self.fail_after = 0, 0, fail_after
+        self.started = self.closed = False
+
+    def start(self) -> None:
+        self.started = True
+
+    def stop(self) -> None:
+        pass
+
+    def close(self) -> None:
+        self.closed = True
+
+    def read(self, n: int):  # noqa: ANN201 - sounddevice's (frames, overflowed)
+        import sounddevice as sd
+        self.reads += 1
+        if self.reads > self.fail_after:
+            raise sd.PortAudioError("Unanticipated host error")
+        out = self.x[self.pos:self.pos + n]
+        self.pos += n
+        return out, self.reads == 2
+
+
+def test_a_device_that_fails_keeps_the_blocks_done(tmp_path: Path, monkeypatch, capsys) -> None:
+    why = sounddevice_missing()
+    if why is not None:
+        pytest.skip(why)
+    from ioi_fsm.perception.audio import device as dev
+    fake = _FakeStream(_signal(4.0), fail_after=8)
+
+    def open_fake(name: str, **kw):  # noqa: ANN202
+        return dev.DeviceBlocks(fake, kw["channels"], kw["rate"], kw["block"], kw["hop"], kw["max_seconds"])
+    monkeypatch.setattr(dev, "open_device", open_fake)
+    out = tmp_path / "live.jsonl"
+    assert main(["ssl", "--device", "card", "--vad", "none", "-o", str(out), "--json"]) == 4
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["blocks"] == 8 and summary["overflows"] == 1
+    assert "the device stopped after" in summary["device_error"] and fake.closed
+    frames = out.read_text().splitlines()
+    assert len(frames) == 8 + 2 and json.loads(frames[-1])["end"]["frames"] == 8
