@@ -103,3 +103,28 @@ def _example_inputs(folder: Path) -> None:
         w.writeframes(x.T.tobytes())
     mics = "\n".join(f"  - [{x:.4f}, {y:.4f}, {z:.4f}]" for x, y, z in PRESETS["kinect7"].positions)
     (folder / "my_array.yaml").write_text(f"name: my_array\nmics:\n{mics}\n")
+    _example_images(folder)
+
+
+def _example_images(folder: Path) -> None:
+    """docs/vision.md's inputs: a photograph, a folder of frames, a short video and intrinsics
+    (scikit-image's astronaut; skipped where OpenCV or scikit-image is missing)."""
+    try:
+        import cv2
+        from skimage import data
+    except ImportError:
+        return
+    import numpy as np
+    img = cv2.cvtColor(data.astronaut(), cv2.COLOR_RGB2BGR)
+    cv2.imwrite(str(folder / "photo.jpg"), img)
+    (folder / "frames").mkdir()
+    video = cv2.VideoWriter(str(folder / "clip.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), 10, (512, 512))
+    for i in range(8):
+        frame = cv2.warpAffine(img, np.float32([[1, 0, 2 * i], [0, 1, 0]]), (512, 512),
+                               borderMode=cv2.BORDER_REFLECT)
+        cv2.imwrite(str(folder / "frames" / f"f{i:02d}.png"), frame)
+        video.write(frame)
+    video.release()
+    (folder / "camera_info.yaml").write_text(
+        "image_width: 512\nimage_height: 512\ncamera_matrix:\n  rows: 3\n  cols: 3\n"
+        "  data: [443.4, 0, 255.5, 0, 443.4, 255.5, 0, 0, 1]\n")

@@ -95,7 +95,7 @@ def test_ctrl_c_stops_a_live_run_and_keeps_its_blocks(tmp_path: Path) -> None:
     assert "stopped by Ctrl-C" in err and "Traceback" not in err
     lines = live.read_text().splitlines()
     assert json.loads(lines[-1]).get("end") or len(lines) > 10   # a whole, readable trace
-    assert main(["eval", str(live)]) in (0, 2)   # readable (it has no ground truth to score)
+    assert main(["eval", str(live)]) == 0   # readable (it has no ground truth to score)
     assert not list(tmp_path.glob(".live.jsonl.*"))   # no temporary file left
 
 

@@ -13,7 +13,8 @@ from typing import Any
 
 __all__ = ["register", "MODULES"]
 
-MODULES = ("demo", "simulate", "evaluate", "paper_table", "compare", "fit", "tune", "ssl", "merge")
+MODULES = ("demo", "simulate", "evaluate", "paper_table", "compare", "fit", "tune", "ssl", "merge",
+           "perceive")
 
 
 def register(sub: Any) -> None:

@@ -1,0 +1,160 @@
+"""``ioi perceive``: people, tracks and head pose from images to an ioi-trace of persons."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+from ioi_fsm.cli import UsageError, path_arg, print_json
+
+from .common import progress, real, refuse_inputs, whole
+
+__all__ = ["register"]
+
+
+def _point(text: str) -> tuple[float, float, float]:
+    parts = text.split(",")
+    if len(parts) != 3:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected x,y,z in metres")
+    x, y, z = (real()(p.strip()) for p in parts)
+    return x, y, z
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser("perceive", help="people, tracks and head pose from images or video",
+                       description="Detect and track people in a video, an image, a folder or glob of "
+                       "images, or a camera; estimate each one's head pose relative to the line of "
+                       "sight to the robot and their position in the robot frame; write an ioi-trace "
+                       "of persons (docs/vision.md). Needs the 'vision' extra.")
+    p.add_argument("source", nargs="?", default=None, type=path_arg,
+                   help="a video file, an image, a folder of images or a glob ('frames/*.png')")
+    p.add_argument("--camera", type=whole(0), default=None, metavar="N",
+                   help="read camera N (OpenCV capture) instead of a SOURCE; Ctrl-C stops it")
+    p.add_argument("--detector", default="face", choices=("face", "hog", "yolo"),
+                   help="face: MediaPipe's face detector (default; people who face the camera); "
+                   "hog: OpenCV's HOG people detector (whole bodies); yolo: an ONNX model (--model)")
+    p.add_argument("--model", type=path_arg, default=None, metavar="FILE",
+                   help="the YOLO ONNX model (--detector yolo)")
+    p.add_argument("--face-pose", default="mesh", choices=("mesh", "cascade", "none"),
+                   help="mesh: head pose from MediaPipe's face mesh and solvePnP (default); cascade: "
+                   "a frontal verdict only (OpenCV's Haar cascade); none: no face fields")
+    p.add_argument("--intrinsics", type=path_arg, default=None, metavar="FILE",
+                   help="camera intrinsics: YAML/JSON (fx, fy, cx, cy, width, height) or a ROS "
+                   "camera_info YAML; without it they are guessed from --hfov (with a warning)")
+    p.add_argument("--hfov", type=real(above=0.0), default=60.0, metavar="DEG",
+                   help="the horizontal field of view to guess intrinsics from (default 60)")
+    p.add_argument("--camera-pose", default="0,0,1.2", metavar="POSE",
+                   help="the camera on the robot: x,y,z[,roll,pitch,yaw] (m, deg; REP 103) or a YAML/JSON "
+                   "file with position and rpy_deg (default 0,0,1.2: 1.2 m up, looking forward)")
+    p.add_argument("--target", type=_point, default=None, metavar="X,Y,Z",
+                   help="where people look when they look at the robot (robot frame; default: the camera)")
+    p.add_argument("--depth", default=None, metavar="DIR",
+                   help="aligned depth images, one per colour image with the same name (16-bit PNG in mm, "
+                   "or .npy in m)")
+    p.add_argument("--fps", type=real(above=0.0), default=10.0,
+                   help="frame rate of a folder of images, or of a video without timestamps (default 10)")
+    p.add_argument("--limit", type=whole(1), default=None, metavar="N", help="stop after N frames")
+    p.add_argument("-o", "--output", metavar="FILE", help="ioi-trace to write (default: standard output)")
+    p.add_argument("--annotate", metavar="OUT", default=None,
+                   help="also draw boxes, ids, head angles and the machine's state: a folder of PNGs, or "
+                   "a file ending in .mp4")
+    p.add_argument("--json", action="store_true", help="with -o: print a JSON summary")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ioi_fsm import Program, builtin_spec
+
+    from ..detectors.detector import Detector
+    from ..errors import SettingError
+    from ..frontend.face import FrontalFace
+    from ..io.trace import TraceWriter
+    from ..vision.camera import CameraModel, CameraPose
+    from ..vision.detect import make_detector
+    from ..vision.images import open_images
+    from ..vision.persons import CameraPerception
+
+    if (args.source is None) == (args.camera is None):
+        raise UsageError("give a SOURCE (video, image, folder or glob) or --camera N, one of them")
+    if args.json and args.output in (None, "-"):
+        raise UsageError("--json prints a summary beside a trace written with -o FILE")
+    if args.model is not None and args.detector != "yolo":
+        raise UsageError("--model goes with --detector yolo")
+    camera = CameraModel.load(args.intrinsics) if args.intrinsics else None
+    pose = CameraPose.parse(args.camera_pose)
+    inputs = [x for x in (args.source, args.intrinsics, args.model) if x is not None]
+    if args.output not in (None, "-"):
+        refuse_inputs("-o", args.output, inputs)
+    if args.annotate is not None:
+        refuse_inputs("--annotate", args.annotate, inputs + ([args.output] if args.output else []))
+    detector = make_detector(args.detector, **({"model": args.model} if args.detector == "yolo" else {}))
+    landmarker = fallback = None
+    if args.face_pose == "mesh":
+        from ..vision.face_landmarks import MeshLandmarker
+        landmarker = MeshLandmarker()
+    elif args.face_pose == "cascade":
+        from ..vision.face_landmarks import CascadeFrontal
+        fallback = CascadeFrontal()
+    images = open_images(args.source, camera=args.camera, fps=args.fps, depth_dir=args.depth,
+                         limit=args.limit)
+    seeing = CameraPerception(detector, camera=camera, pose=pose, landmarker=landmarker, fallback=fallback,
+                              target=args.target)
+    if seeing.guessed:
+        print(f"ioi perceive: warning: no --intrinsics: guessed from a {args.hfov:g} deg horizontal field of "
+              "view; positions and head angles are only as good as that guess", file=sys.stderr)
+    annotator = None
+    if args.annotate is not None:
+        from ..vision.annotate import Annotator
+        annotator = Annotator(args.annotate, fps=args.fps)
+    det = Detector(Program(builtin_spec("ioi")))
+    face_rule = FrontalFace(yaw_max_deg=det.config.yaw_max_deg, pitch_max_deg=det.config.pitch_max_deg)
+    meta = {"source": f"camera {args.camera}" if args.camera is not None else str(args.source),
+            "detector": args.detector, "face_pose": args.face_pose,
+            "intrinsics": str(args.intrinsics) if args.intrinsics else f"guessed, hfov {args.hfov:g} deg",
+            "camera_pose": {"position": list(pose.position), "rpy_deg": [pose.roll, pose.pitch, pose.yaw]}}
+    out = sys.stdout if args.output in (None, "-") else args.output
+    show = progress(sys.stderr.isatty())
+    frames = people = 0
+    ids: set[str] = set()
+    interrupted = False
+    ok = False
+    try:
+        with TraceWriter(out, meta=meta) as w:
+            try:
+                for t, image, name in images:
+                    persons = seeing.process(t, image, images.depth(name))
+                    det.process(t, persons, [])
+                    w.frame(t, persons)
+                    if out is sys.stdout:
+                        sys.stdout.flush()
+                    if annotator is not None:
+                        annotator.draw(image, seeing.last_seen, frontal=face_rule, state=det.robot.state, t=t)
+                    frames += 1
+                    people += len(persons)
+                    ids.update(p.id for p in persons)
+                    if frames % 10 == 0:
+                        show(f"  {frames} frames, {len(ids)} people tracked")
+            except KeyboardInterrupt:
+                if args.camera is None:
+                    raise
+                interrupted = True
+        ok = True
+    except SettingError as exc:
+        if exc.source is None and exc.field is None:
+            raise SettingError(exc.problem, field="SOURCE") from None
+        raise
+    finally:
+        if annotator is not None:
+            annotator.close(keep=ok)
+    show("")
+    summary = {"output": None if out is sys.stdout else str(out), "frames": frames, "person_frames": people,
+               "tracks": len(ids), "intrinsics_guessed": seeing.guessed, "interrupted": interrupted,
+               "annotated": annotator.frames if annotator is not None else None}
+    if args.json:
+        print_json(summary)
+    if out is not sys.stdout:
+        print(f"wrote {args.output}: {frames} frames, {people} person detections, {len(ids)} tracks"
+              + (f"; {annotator.frames} annotated frames in {args.annotate}" if annotator else ""),
+              file=sys.stderr)
+    return 130 if interrupted else 0
