@@ -108,8 +108,8 @@ def run_deepsort(frames: list[dict[str, Any]]) -> tuple[list[dict[str, tuple[flo
         cur = {}
         for tk in tracks:
             if tk.is_confirmed() and tk.time_since_update == 0:
-                l, t_, r, b = tk.to_ltrb(orig=True)
-                cur[str(tk.track_id)] = (float(l), float(t_), float(r), float(b))
+                left, top, right, bottom = tk.to_ltrb(orig=True)
+                cur[str(tk.track_id)] = (float(left), float(top), float(right), float(bottom))
         out.append(cur)
     return out, cpu / len(frames)
 
@@ -168,7 +168,8 @@ def main() -> int:
     print("| tracker | MOTA | IDF1 | identity switches | ms per frame |")
     print("|---|---|---|---|---|")
     for name, s in summary.items():
-        print(f"| {name} | {s['mota'][0]:.3f} +- {s['mota'][1]:.3f} | {s['idf1'][0]:.3f} +- {s['idf1'][1]:.3f} | "
+        print(f"| {name} | {s['mota'][0]:.3f} +- {s['mota'][1]:.3f} | "
+              f"{s['idf1'][0]:.3f} +- {s['idf1'][1]:.3f} | "
               f"{s['id_switches'][0]:.1f} +- {s['id_switches'][1]:.1f} | {s['ms_per_frame'][0]:.2f} |")
     return 0
 
