@@ -90,9 +90,11 @@ def one(family: str, seed: int, tmp: Path) -> dict[str, Any]:
     wav = path.with_suffix(".wav")
     write_wav(wav, x)
     sounds, merged = folder / "sounds.jsonl", folder / "merged.jsonl"
-    with contextlib.redirect_stderr(io.StringIO()):
-        if ioi_main(["ssl", str(wav), "-o", str(sounds)]) != 0:
-            raise SystemExit(f"ioi ssl failed on {wav}")
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        code = ioi_main(["ssl", str(wav), "-o", str(sounds)])
+    if code != 0:
+        raise SystemExit(f"ioi ssl failed on {wav} (exit {code}): {err.getvalue().strip()}")
     merge_sounds(path, sounds, merged)
     program = Program(builtin_spec("ioi"))
     row: dict[str, Any] = {"seed": seed, "rt60_s": room["rt60_s"], "snr_db": room["snr_db"],
@@ -140,9 +142,11 @@ def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for key in [f"waveforms/{m}" for m in SETTINGS] + ["sensor model"]:
         vals = [r[key] for r in rows]
+        # a session with no ground truth or no detection has no F1 / precision / recall: left out
         out[key] = {
-            "f1": [v["f1"] or 0.0 for v in vals], "precision": [v["precision"] or 0.0 for v in vals],
-            "recall": [v["recall"] or 0.0 for v in vals],
+            "f1": [v["f1"] for v in vals if v["f1"] is not None],
+            "precision": [v["precision"] for v in vals if v["precision"] is not None],
+            "recall": [v["recall"] for v in vals if v["recall"] is not None],
             "av_recall": [v["recall_by_kind"]["speak_and_look"] for v in vals
                           if "speak_and_look" in v["recall_by_kind"]],
             "fa_per_h": [v["false_alarms_per_hour"] or 0.0 for v in vals]}
@@ -170,8 +174,10 @@ def main() -> int:
     if args.json:
         print(json.dumps({"family": args.family, "seeds": args.seeds, "summary": s, "rows": rows}, indent=1))
         return 0
-    print(f"end to end from waveforms, {args.family} family, seeds {args.seeds[0]}-{args.seeds[-1]} "
-          f"({len(rows)} sessions), mean +- sd over sessions")
+    seeds = ",".join(str(x) for x in args.seeds) if len(args.seeds) < 6 else \
+        f"{args.seeds[0]}..{args.seeds[-1]} ({len(args.seeds)} seeds)"
+    print(f"end to end from waveforms, {args.family} family, seeds {seeds}, mean +- sd over sessions "
+          "(a session without a figure, e.g. no detection for a precision, is left out of its mean)")
     print("| sounds | F1 | precision | recall | audio-path recall | false alarms / h |")
     print("|---|---|---|---|---|---|")
     for key, v in s.items():

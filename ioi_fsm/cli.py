@@ -271,8 +271,12 @@ def print_json(obj: Any, **options: Any) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    ap = build_parser()
-    args = ap.parse_args(argv)
+    try:
+        ap = build_parser()
+        args = ap.parse_args(argv)
+    except KeyboardInterrupt:   # while the commands' modules load
+        print("\nioi: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
     name = f"ioi {args.command}"
     try:
         code = int(args.func(args))
@@ -283,7 +287,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_MISSING_TOOL
     except (IoIError, UsageError) as exc:
         print(f"{name}: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
+        return int(getattr(exc, "exit_code", EXIT_USAGE))   # 4 for an output that failed
     except ImportError as exc:  # a command whose install extra is missing
         print(f"{name}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE

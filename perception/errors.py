@@ -10,8 +10,8 @@ from __future__ import annotations
 
 from ioi_fsm.errors import IoIError
 
-__all__ = ["PerceptionError", "TraceError", "FrameError", "SettingError", "ParamsError", "AudioError",
-           "in_source"]
+__all__ = ["PerceptionError", "TraceError", "OutputError", "FrameError", "SettingError", "ParamsError",
+           "AudioError", "in_source", "read_small_text"]
 
 
 class PerceptionError(IoIError, ValueError):
@@ -40,6 +40,11 @@ class TraceError(PerceptionError):
         super().__init__(problem, source=source, line=line, field=field)
 
 
+class OutputError(TraceError):
+    """Writing an output failed (a full disk, a vanished folder): the command line's exit 4."""
+    exit_code = 4
+
+
 class FrameError(PerceptionError):
     """A frame given to a detector or a writer is not a valid frame (nothing has changed)."""
 
@@ -62,3 +67,23 @@ def in_source(exc: PerceptionError, source: str) -> PerceptionError:
         return exc
     return type(exc)(exc.problem, source=source, line=exc.line, field=exc.field, t=exc.t, person=exc.person)
 
+
+
+def read_small_text(path: str, *, limit: int, error: type[PerceptionError], field: str | None = None,
+                    what: str = "file") -> str:
+    """The UTF-8 text of a small input file (a settings, array or interval file), read at most
+    ``limit`` bytes: a longer one (``/dev/zero``, a wrong file) is an ``error`` naming it
+    rather than all the memory there is. A leading byte-order mark is dropped."""
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read(limit + 1)
+    except OSError as exc:
+        raise error(f"cannot read the {what}: {exc.strerror or exc}", source=str(path),
+                    field=field) from None
+    if len(data) > limit:
+        raise error(f"longer than {limit:,} bytes: not a {what}", source=str(path), field=field)
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise error(f"not UTF-8 text (byte {exc.start}): not a {what}", source=str(path),
+                    field=field) from None

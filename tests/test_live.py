@@ -112,9 +112,9 @@ def test_device_errors_name_the_option(tmp_path: Path, capsys) -> None:
 @pytest.mark.parametrize("argv, words", [
     (["ssl"], "one of them"),
     (["ssl", "x.wav", "--device", "0"], "one of them"),
-    (["ssl", "--list-devices", "x.wav"], "--list-devices takes no"),
+    (["ssl", "--list-devices", "x.wav"], "drop a WAV file"),
     (["ssl", "x.wav", "--json"], "--json prints a summary"),
-    (["ssl", "x.wav", "--robot-speech-tail", "1", "-o", "y.jsonl"], None),
+    (["ssl", "x.wav", "--robot-speech-tail", "1", "-o", "y.jsonl"], "goes with --robot-speech"),
 ])
 def test_ssl_option_errors(argv: list[str], words: str | None, capsys, tmp_path: Path) -> None:
     os.chdir(tmp_path)
@@ -130,15 +130,20 @@ def test_robot_speech_intervals(tmp_path: Path) -> None:
     assert (r.starts, r.ends) == ((1.0, 5.0), (2.0, 7.0))   # sorted, overlaps merged
     assert r(0.5, 1.1) and r(2.2, 2.4) and not r(2.31, 2.6) and not r(3.0, 4.9) and r(4.9, 5.1)
     assert r(7.29, 8) and not r(7.31, 8)
-    for text, line, words in [("1\n", 1, "START END"), ("0 1\nx 2\n", 2, "not a number"),
-                              ("3 2\n", 1, "START <= END"), ("0 nan\n", 1, "finite"),
-                              ("\n-1 2\n", 2, "START <= END")]:
+    for text, line, words in [("1\n", 1, "START END"), ("0 1\nx 2\n", 2, "START END"),
+                              ("3 2\n", 1, "START <= END"), ("0 nan\n", 1, "START END"),
+                              ("\n-1 2\n", 2, "START <= END"), ("1_0 2_0\n", 1, "START END"),
+                              ("1,,2\n", 1, "START END")]:
         f.write_text(text)
         with pytest.raises(AudioError) as e:
             SpeechIntervals.load(f)
-        assert str(e.value).startswith(f"{f}:{line}: ") and words in str(e.value)
-    with pytest.raises(AudioError, match="cannot read it"):
+        assert str(e.value).startswith(f"{f}:{line} --robot-speech: ") and words in str(e.value)
+    with pytest.raises(AudioError, match="cannot read"):
         SpeechIntervals.load(tmp_path / "missing.txt")
+    f.write_bytes("\ufeff1 2\n".encode())   # a byte-order mark, as some editors write
+    assert SpeechIntervals.load(f).starts == (1.0,)
+    with pytest.raises(AudioError, match="longer than"):
+        SpeechIntervals.load("/dev/zero")
 
 
 def test_the_robots_own_speech_is_muted(tmp_path: Path, capsys) -> None:
@@ -214,3 +219,78 @@ def test_a_device_that_fails_keeps_the_blocks_done(tmp_path: Path, monkeypatch, 
     assert "the device stopped after" in summary["device_error"] and fake.closed
     frames = out.read_text().splitlines()
     assert len(frames) == 8 + 2 and json.loads(frames[-1])["end"]["frames"] == 8
+
+
+def _riff(path: Path, x: np.ndarray, *, bits: int = 16, float32: bool = False, extensible: bool = False,
+          data_size: int | None = None) -> None:
+    """A WAV file written by hand (as sox writes them for many channels: extensible headers)."""
+    import struct
+    ch = x.shape[0]
+    if float32:
+        pcm = x.T.astype("<f4").tobytes()
+        bits = 32
+    elif bits == 24:
+        v = np.clip(np.round(x.T * (2 ** 23 - 1)), -2 ** 23, 2 ** 23 - 1).astype("<i4").reshape(-1)
+        pcm = np.stack([(v & 0xFF), (v >> 8) & 0xFF, (v >> 16) & 0xFF], axis=1).astype(np.uint8).tobytes()
+    else:
+        pcm = np.round(x.T * (2 ** (bits - 1) - 1)).astype("<i2" if bits == 16 else "<i4").tobytes()
+    align = ch * bits // 8
+    tag = 0xFFFE if extensible else (3 if float32 else 1)
+    fmt = struct.pack("<HHIIHH", tag, ch, 16000, 16000 * align, align, bits)
+    if extensible:
+        rest = b"\x00\x00\x00\x00\x10\x00\x80\x00\x00\xaa\x00\x38\x9b\x71"   # KSDATAFORMAT's GUID
+        guid = struct.pack("<H", 3 if float32 else 1) + rest
+        fmt += struct.pack("<HHI", 22, bits, 0) + guid
+    body = b"WAVEfmt " + struct.pack("<I", len(fmt)) + fmt + b"LIST" + struct.pack("<I", 4) + b"INFO"
+    body += b"data" + struct.pack("<I", len(pcm) if data_size is None else data_size) + pcm
+    path.write_bytes(b"RIFF" + struct.pack("<I", 4 + len(body) - 4) + body)
+
+
+def test_wav_formats_give_the_same_trace(tmp_path: Path) -> None:
+    """16-bit plain, 24-bit and 32-bit PCM and float in extensible headers (sox's for 7
+    channels), with a LIST chunk before the data: the same sounds as the 16-bit file; a file
+    cut on a sample boundary is refused as cut short; a stream of unknown length is read."""
+    x = _signal(3.0)
+    outs = []
+    kinds: list[tuple[str, dict]] = [("p16", {}), ("e24", {"bits": 24, "extensible": True}),
+                                     ("e32", {"bits": 32, "extensible": True}),
+                                     ("ef", {"float32": True, "extensible": True})]
+    for name, kw in kinds:
+        wav = tmp_path / f"{name}.wav"
+        _riff(wav, x, **kw)
+        out = tmp_path / f"{name}.jsonl"
+        assert main(["ssl", str(wav), "--vad", "spectral", "-o", str(out)]) == 0
+        outs.append([json.loads(s) for s in out.read_text().splitlines()[1:]])
+    for o in outs[1:]:   # the same blocks; bearings within a tenth of a degree
+        assert len(o) == len(outs[0])
+        for a, b in zip(o, outs[0]):
+            assert [round(s["azimuth_deg"]) for s in a.get("sounds", [])] == \
+                [round(s["azimuth_deg"]) for s in b.get("sounds", [])]
+    cut = tmp_path / "cut.wav"
+    full = (tmp_path / "p16.wav").read_bytes()
+    cut.write_bytes(full[: len(full) // 2 // 14 * 14])
+    assert main(["ssl", str(cut), "-o", str(tmp_path / "cut.jsonl")]) == 2
+    assert not (tmp_path / "cut.jsonl").exists()
+    stream = tmp_path / "stream.wav"
+    _riff(stream, x, data_size=0xFFFFFFFF)
+    with open(stream, "rb") as fh:
+        proc = subprocess.run(IOI + ["ssl", "-", "--vad", "spectral"], stdin=fh, capture_output=True,
+                              text=True, env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
+    assert proc.returncode == 0, proc.stderr
+    assert len(proc.stdout.splitlines()) == len(outs[0]) + 1
+
+
+def test_ssl_refuses_what_makes_no_sense(tmp_path: Path, capsys) -> None:
+    wav = tmp_path / "a.wav"
+    write_wav(wav, _signal(1.0))
+    for argv, words in [
+        (["ssl", "--list-devices", "-o", "x.jsonl"], "drop -o"),
+        (["ssl", "--list-devices", "--robot-speech", "r.txt"], "drop --robot-speech"),
+        (["ssl", str(wav), "--robot-speech-tail", "0.3"], "goes with --robot-speech"),
+        (["ssl", str(wav), "--duration", "0.1"], "shorter than one block"),
+        (["ssl", "-", "--robot-speech", "/dev/stdin"], "standard input is the WAV stream"),
+        (["ssl", "--device", " "], "an empty device name"),
+    ]:
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert words in err and "Traceback" not in err and len(err.strip().splitlines()) == 1, err

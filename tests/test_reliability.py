@@ -115,7 +115,7 @@ def test_interrupts_and_io_errors_are_one_line_with_their_exit_codes(monkeypatch
 def test_a_full_disk_is_a_message(tmp_path: Path, capsys) -> None:
     write_suite(tmp_path / "s", make_suite(1, sessions=1))
     a = tmp_path / "s" / "session_00.jsonl"
-    assert main(["merge", str(a), str(a), "-o", "/dev/full"]) == 2
+    assert main(["merge", str(a), str(a), "-o", "/dev/full"]) == 4
     assert "/dev/full" in capsys.readouterr().err
 
 
@@ -384,7 +384,7 @@ FULL_DISK = [
                                                  for a in FULL_DISK])
 def test_a_full_disk_behind_stdout_or_an_output_is_one_message(tmp_path: Path, argv: list) -> None:
     """Every command, with standard output or its output file on a full disk (/dev/full):
-    exit 4 (or 2 when the output is refused as a file), one message, no traceback."""
+    exit 4, one message, no traceback."""
     import struct
 
     import numpy as np
@@ -404,7 +404,7 @@ def test_a_full_disk_behind_stdout_or_an_output_is_one_message(tmp_path: Path, a
                              stderr=subprocess.PIPE, text=True, timeout=300)
     err = got.stderr
     assert "Traceback" not in err, err
-    assert got.returncode in (2, 4), (got.returncode, err)
+    assert got.returncode == 4, (got.returncode, err)
     assert err.strip().count("\n") <= 1 and "error:" in err, err     # one message (a progress line aside)
 
 

@@ -186,7 +186,7 @@ def test_ioi_ssl_refuses_a_wrong_file(tmp_path: Path, capsys) -> None:
     assert "not a readable WAV file" in err and out == ""  # no header on standard output either
     (tmp_path / "short.wav").write_bytes(b"RIFF")
     assert main(["ssl", str(tmp_path / "short.wav")]) == 2
-    assert "(it ends before its header does)" in capsys.readouterr().err
+    assert "(it ends inside the RIFF header)" in capsys.readouterr().err
     for band, why in (("300", "expected LO,HI"), ("3500,300", "LO must be below HI"), ("a,b", "not a number"),
                       ("-5,300", "at least 0"), ("300,9000", "above half the sample rate")):
         with pytest.raises(SystemExit) if why != "above half the sample rate" else _nothing():
@@ -308,3 +308,26 @@ def test_wav_is_read_in_bounded_memory(tmp_path: Path) -> None:
     tracemalloc.stop()
     assert wav.stat().st_size > 5_000_000 and n > 100
     assert peak < 3_000_000, peak  # the steering vectors and one block, not the file
+
+
+def test_simulated_audio_is_reproducible_and_never_stale(tmp_path: Path, capsys) -> None:
+    """The same seed gives the same WAV bytes in another process (espeak-ng through sox without
+    dither); a later run into the folder without --audio removes the earlier audio, so no
+    trace is paired with another session's WAV; any integer is a seed."""
+    pytest.importorskip("pyroomacoustics")
+    import os
+    import subprocess
+    import sys
+    args = ["simulate", "--sessions", "1", "--per-type", "1", "--seed", "5", "--audio"]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    for name in ("a", "b"):
+        r = subprocess.run([sys.executable, "-m", "ioi_fsm.cli", *args, "-o", str(tmp_path / name)],
+                           capture_output=True, text=True, env=env)
+        assert r.returncode == 0, r.stderr
+    a, b = tmp_path / "a" / "session_00.wav", tmp_path / "b" / "session_00.wav"
+    assert a.read_bytes() == b.read_bytes()
+    assert main(["simulate", "--sessions", "1", "--per-type", "1", "--seed", "6", "-o", str(a.parent)]) == 0
+    assert not (tmp_path / "a" / "session_00.wav").exists() and not (tmp_path / "a" / "audio.json").exists()
+    assert main(["simulate", "--sessions", "1", "--per-type", "1", "--seed", "-3", "--audio", "--json",
+                 "-o", str(tmp_path / "c")]) == 0
+    assert json.loads(capsys.readouterr().out.splitlines()[-1])["rooms"]

@@ -388,9 +388,69 @@ def test_end_to_end_from_images_and_a_wav_to_an_ioi(tmp_path: Path, capsys) -> N
     assert hits, "no IoI"
     t, first = hits[0]
     assert first.path == "audio" and 1.0 <= t <= 2.5, (t, first)
+    # the same through ioi run, which does all of it in one loop and prints the IoI as it happens
+    capsys.readouterr()
+    events = tmp_path / "events.jsonl"
+    assert main(["run", str(frames), "--wav", str(wav), "--events", str(events)]) == 0
+    printed = [line for line in capsys.readouterr().out.splitlines() if "IoI" in line]
+    assert printed and "(audio path)" in printed[0] and 1.0 <= float(printed[0].split()[0]) <= 2.5
+    assert '"ioi-events"' in events.read_text().splitlines()[0]
     out = tmp_path / "video.jsonl"
     assert main(["perceive", str(tmp_path / "clip.mp4"), "-o", str(out)]) == 0
     capsys.readouterr()
     assert main(["eval", str(out), "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["frames"] == 50
     assert sum(len(ps) for _t, ps, _s in TraceReader(out)) >= 40
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["run"], "one of them"),
+    (["run", "--camera", "0", "--wav", "a.wav"], "--wav goes with a video"),
+    (["run", "x.png", "--audio", "card"], "--audio DEVICE goes with a live --camera"),
+    (["run", "x.png", "--wav", "a.wav", "--audio", "card"], "not allowed with"),
+])
+def test_ioi_run_option_errors(argv: list[str], words: str, tmp_path: Path, capsys, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    code = None
+    try:
+        code = main(argv)
+    except SystemExit as exc:   # argparse's own refusal (mutually exclusive options)
+        code = int(exc.code or 0)
+    assert code == 2
+    err = capsys.readouterr().err
+    assert words in err and "Traceback" not in err
+
+
+def test_live_sounds_from_a_device_queue() -> None:
+    """The live audio path without a sound card: PortAudio's callback (called here by hand)
+    fills the queue, the loop takes the blocks whose samples have all arrived and localizes
+    them; a full queue drops chunks and counts them."""
+    from test_ssl import plane_waves
+
+    from ioi_fsm.perception.audio.arrays import PRESETS
+    from ioi_fsm.perception.audio.detection import SourceDetector
+    from ioi_fsm.perception.audio.device import DeviceQueue
+    from ioi_fsm.perception.audio.localizer import Localizer
+    from ioi_fsm.perception.audio.wav import BlockLocator
+    from ioi_fsm.perception.commands.run import _LiveSounds
+
+    class Stream:
+        def start(self) -> None: ...
+        def stop(self) -> None: ...
+        def close(self) -> None: ...
+
+    callbacks = []
+    q = DeviceQueue(lambda cb: (callbacks.append(cb), Stream())[1], channels=7, rate=16000, block=4096,
+                    hop=4096, max_chunks=200)
+    x = plane_waves(PRESETS["kinect7"], [(30.0, 1.0)], 16000 * 2, seed=2)
+    pcm = (x / np.abs(x).max() * 16000).astype(np.int16).T
+    for k in range(0, len(pcm) - 256, 256):
+        callbacks[0](pcm[k:k + 256], 256, None, None)
+    loc = Localizer(PRESETS["kinect7"], method="normmusic", sources=2)
+    live = _LiveSounds(q, BlockLocator(loc, SourceDetector(), block_frames=16), 16000)
+    heard = [s for t in np.arange(0.2, 2.0, 0.1) for s in live.at(float(t))]
+    assert heard and all(abs(s.azimuth_deg - 30.0) <= 5 for s in heard)
+    assert q.dropped == 0
+    for _ in range(250):      # nobody reads: the queue holds 200 chunks, the rest are counted
+        callbacks[0](pcm[:256], 256, None, None)
+    assert q.dropped == 50

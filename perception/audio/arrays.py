@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import AudioError
+from ..errors import AudioError, read_small_text
 
 __all__ = ["MicArray", "PRESETS", "SPEED_OF_SOUND"]
 
@@ -40,11 +40,10 @@ class MicArray:
 
         from ioi_fsm.spec.yaml_source import load_data
         try:
-            text = Path(path).read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            why = exc.strerror if isinstance(exc, OSError) else "not UTF-8 text"
-            raise AudioError(f"{path}: cannot read the array file ({why}); --array takes kinect7, "
-                             f"respeaker4, respeaker6 or an array file") from None
+            text = read_small_text(str(path), limit=1 << 20, error=AudioError, what="array file")
+        except AudioError as exc:
+            raise AudioError(f"{path}: {exc.problem}; --array takes kinect7, respeaker4, respeaker6 or "
+                             "an array file") from None
         try:
             if str(path).endswith((".yaml", ".yml")):
                 data = load_data(text)

@@ -23,7 +23,8 @@ import numpy as np
 
 from ..errors import AudioError
 
-__all__ = ["DeviceBlocks", "input_devices", "open_device", "sounddevice_missing"]
+__all__ = ["DeviceBlocks", "DeviceQueue", "input_devices", "open_device", "open_device_queue",
+           "sounddevice_missing"]
 
 
 def sounddevice_missing() -> str | None:
@@ -124,10 +125,12 @@ def open_device(name: str, *, channels: int, rate: int, block: int, hop: int,
     dev = _resolve(name)
     try:
         info = sd.query_devices(dev, "input")
-    except (ValueError, sd.PortAudioError) as exc:
+    except (ValueError, OverflowError, sd.PortAudioError) as exc:
         known = "; ".join(f"{d['index']}: {d['name']}" for d in input_devices()) or "none"
-        raise AudioError(f"{name}: no such input device ({exc}); input devices: {known}",
-                         field="--device") from None
+        if "Multiple" in str(exc):
+            raise AudioError(f"{name}: names more than one input device (give its index or more of its "
+                             f"name); input devices: {known}", field="--device") from None
+        raise AudioError(f"{name}: no such input device; input devices: {known}", field="--device") from None
     if info["max_input_channels"] < channels:
         raise AudioError(f"{name}: {info['name']} records {info['max_input_channels']} channels, the array "
                          f"has {channels} microphones", field="--device")
@@ -139,3 +142,74 @@ def open_device(name: str, *, channels: int, rate: int, block: int, hop: int,
         raise AudioError(f"{name}: cannot record {channels} channels at {rate} Hz ({exc})",
                          field="--device") from None
     return DeviceBlocks(stream, channels, rate, block, hop, max_seconds)
+
+
+class DeviceQueue:
+    """An input stream read without blocking, for a loop that also waits on something else
+    (a camera): PortAudio's callback puts each chunk of samples in a bounded queue;
+    ``blocks()`` returns the localizer's blocks whose samples have all arrived, oldest
+    first. A chunk that finds the queue full is dropped and counted (``dropped``); the
+    blocks' times stay sample counts of what arrived."""
+
+    def __init__(self, stream_factory: Any, *, channels: int, rate: int, block: int, hop: int,
+                 max_chunks: int = 256) -> None:
+        import queue
+        self._q: Any = queue.Queue(maxsize=max_chunks)
+        self.dropped = 0
+        self.channels, self.rate, self.block, self.hop = channels, rate, block, hop
+        self._buf = np.zeros((channels, 0))
+        self._start = 0
+        self.status_flags = 0
+
+        def callback(indata: Any, frames: int, _time: Any, status: Any) -> None:   # PortAudio's thread
+            if status:
+                self.status_flags += 1
+            try:
+                self._q.put_nowait(np.array(indata, dtype=np.int16, copy=True))
+            except queue.Full:
+                self.dropped += 1
+        self.stream = stream_factory(callback)
+        self._closed = False
+
+    def start(self) -> None:
+        self.stream.start()
+
+    def blocks(self) -> list[tuple[int, np.ndarray]]:
+        """(start sample, channels x samples) of every block now complete."""
+        import queue
+        while True:
+            try:
+                chunk = self._q.get_nowait()
+            except queue.Empty:
+                break
+            self._buf = np.concatenate([self._buf, chunk.astype(float).T / 32768.0], axis=1)
+        out = []
+        while self._buf.shape[1] >= self.block:
+            out.append((self._start, self._buf[:, :self.block].copy()))
+            self._buf = self._buf[:, self.hop:]
+            self._start += self.hop
+        return out
+
+    def close(self) -> None:
+        if not self._closed:
+            self._closed = True
+            try:
+                self.stream.stop()
+            finally:
+                self.stream.close()
+
+
+def open_device_queue(name: str, *, channels: int, rate: int, block: int, hop: int) -> DeviceQueue:
+    """As :func:`open_device`, read through PortAudio's callback into a :class:`DeviceQueue`."""
+    sd = _sd()
+    dev = _resolve(name)
+    open_device(name, channels=channels, rate=rate, block=block, hop=hop).stream.close()  # the same checks
+
+    def factory(callback: Any) -> Any:
+        try:
+            return sd.InputStream(device=dev, channels=channels, samplerate=rate, dtype="int16",
+                                  blocksize=hop, latency="low", callback=callback)
+        except (ValueError, sd.PortAudioError) as exc:
+            raise AudioError(f"{name}: cannot record {channels} channels at {rate} Hz ({exc})",
+                             field="--audio") from None
+    return DeviceQueue(factory, channels=channels, rate=rate, block=block, hop=hop)

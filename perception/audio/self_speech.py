@@ -4,8 +4,8 @@ The paper's robot must not take its own voice for someone's speech. The applicat
 when it speaks (its text-to-speech engine starts and stops); this is that input, for a
 recording: a text file of intervals, one per line, ``START END`` or ``START,END`` in
 seconds of the recording's time (as the blocks of ``ioi ssl`` are timed), ``#`` comments
-and blank lines allowed. A block that overlaps an interval, or ends less than ``tail``
-seconds after one (the room's reverberation), is muted (``wav.locate_blocks``). Live
+and blank lines allowed. A block that overlaps an interval, or starts less than ``tail``
+seconds after one ends (the room's reverberation), is muted (``wav.locate_blocks``). Live
 applications pass their own ``muted(start_s, end_s)`` callable instead.
 """
 
@@ -13,14 +13,18 @@ from __future__ import annotations
 
 import bisect
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..errors import AudioError
+from ..errors import AudioError, read_small_text
 
 __all__ = ["SpeechIntervals", "MAX_INTERVALS"]
 
 MAX_INTERVALS = 1_000_000
+MAX_BYTES = 64 << 20          # a file of intervals longer than this is not one
+_NUMBER = r"([-+]?[0-9]+(?:\.[0-9]*)?(?:[eE][-+]?[0-9]+)?|\.[0-9]+(?:[eE][-+]?[0-9]+)?)"
+_LINE = re.compile(_NUMBER + r"\s*(?:,|\s)\s*" + _NUMBER)
 
 
 @dataclass(frozen=True)
@@ -33,28 +37,22 @@ class SpeechIntervals:
     @classmethod
     def load(cls, path: str | Path, *, tail: float = 0.3) -> SpeechIntervals:
         """Read a file of intervals; an AudioError names the file and the line of a bad one."""
-        try:
-            text = Path(path).read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            why = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
-            raise AudioError(f"cannot read it: {why}", source=str(path), field="--robot-speech") from None
+        text = read_small_text(str(path), limit=MAX_BYTES, error=AudioError, field="--robot-speech",
+                               what="file of intervals")
         spans: list[tuple[float, float, int]] = []
+        src, opt = str(path), "--robot-speech"
         for n, line in enumerate(text.splitlines(), start=1):
-            body = line.split("#", 1)[0].replace(",", " ").split()
+            body = line.split("#", 1)[0].strip()
             if not body:
                 continue
-            src = str(path)
-            if len(body) != 2:
-                raise AudioError(f"expected START END (two numbers of seconds), got {line.strip()[:80]!r}",
-                                 source=src, line=n)
-            try:
-                a, b = float(body[0]), float(body[1])
-            except ValueError:
-                raise AudioError(f"not a number of seconds: {line.strip()[:80]!r}", source=src,
-                                 line=n) from None
+            m = _LINE.fullmatch(body)
+            if m is None:
+                raise AudioError(f"expected START END or START,END (two numbers of seconds), got "
+                                 f"{body[:80]!r}", source=src, line=n, field=opt)
+            a, b = float(m.group(1)), float(m.group(2))
             if not (math.isfinite(a) and math.isfinite(b) and 0 <= a <= b):
                 raise AudioError(f"an interval needs 0 <= START <= END (finite), got {a:g} {b:g}",
-                                 source=src, line=n)
+                                 source=src, line=n, field=opt)
             spans.append((a, b, n))
             if len(spans) > MAX_INTERVALS:
                 raise AudioError(f"more than {MAX_INTERVALS:,} intervals", source=src, line=n)

@@ -10,7 +10,7 @@ from ioi_fsm.cli import UsageError, path_arg, print_json
 
 from .common import progress, real, refuse_inputs, whole
 
-__all__ = ["register"]
+__all__ = ["register", "vision_options", "check_vision", "build_vision"]
 
 
 def _point(text: str) -> tuple[float, float, float]:
@@ -21,16 +21,8 @@ def _point(text: str) -> tuple[float, float, float]:
     return x, y, z
 
 
-def register(sub: Any) -> None:
-    p = sub.add_parser("perceive", help="people, tracks and head pose from images or video",
-                       description="Detect and track people in a video, an image, a folder or glob of "
-                       "images, or a camera; estimate each one's head pose relative to the line of "
-                       "sight to the robot and their position in the robot frame; write an ioi-trace "
-                       "of persons (docs/vision.md). Needs the 'vision' extra.")
-    p.add_argument("source", nargs="?", default=None, type=path_arg,
-                   help="a video file, an image, a folder of images or a glob ('frames/*.png')")
-    p.add_argument("--camera", type=whole(0), default=None, metavar="N",
-                   help="read camera N (OpenCV capture) instead of a SOURCE; Ctrl-C stops it")
+def vision_options(p: argparse.ArgumentParser) -> None:
+    """The camera's options (``ioi perceive`` and ``ioi run``)."""
     p.add_argument("--detector", default="face", choices=("face", "hog", "yolo"),
                    help="face: MediaPipe's face detector (default; people who face the camera); "
                    "hog: OpenCV's HOG people detector (whole bodies); yolo: an ONNX model (--model)")
@@ -55,6 +47,19 @@ def register(sub: Any) -> None:
     p.add_argument("--fps", type=real(above=0.0), default=10.0,
                    help="frame rate of a folder of images, or of a video without timestamps (default 10)")
     p.add_argument("--limit", type=whole(1), default=None, metavar="N", help="stop after N frames")
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser("perceive", help="people, tracks and head pose from images or video",
+                       description="Detect and track people in a video, an image, a folder or glob of "
+                       "images, or a camera; estimate each one's head pose relative to the line of "
+                       "sight to the robot and their position in the robot frame; write an ioi-trace "
+                       "of persons (docs/vision.md). Needs the 'vision' extra.")
+    p.add_argument("source", nargs="?", default=None, type=path_arg,
+                   help="a video file, an image, a folder of images or a glob ('frames/*.png')")
+    p.add_argument("--camera", type=whole(0), default=None, metavar="N",
+                   help="read camera N (OpenCV capture) instead of a SOURCE; Ctrl-C stops it")
+    vision_options(p)
     p.add_argument("-o", "--output", metavar="FILE", help="ioi-trace to write (default: standard output)")
     p.add_argument("--annotate", metavar="OUT", default=None,
                    help="also draw boxes, ids, head angles and the machine's state: a folder of PNGs, or "
@@ -63,31 +68,24 @@ def register(sub: Any) -> None:
     p.set_defaults(func=run)
 
 
-def run(args: argparse.Namespace) -> int:
-    from ioi_fsm import Program, builtin_spec
+def check_vision(args: argparse.Namespace) -> None:
+    """The camera options that go together (UsageError otherwise), before anything is opened."""
+    if (args.source is None) == (args.camera is None):
+        raise UsageError("give a SOURCE (video, image, folder or glob) or --camera N, one of them")
+    if args.model is not None and args.detector != "yolo":
+        raise UsageError("--model goes with --detector yolo")
 
-    from ..detectors.detector import Detector
-    from ..errors import SettingError
-    from ..frontend.face import FrontalFace
-    from ..io.trace import TraceWriter
+
+def build_vision(args: argparse.Namespace, *, command: str = "perceive") -> tuple[Any, Any, dict[str, Any]]:
+    """(the images, the CameraPerception, the trace header's meta) of the camera options;
+    the intrinsics, pose, model and images are checked before anything is written."""
     from ..vision.camera import CameraModel, CameraPose
     from ..vision.detect import make_detector
     from ..vision.images import open_images
     from ..vision.persons import CameraPerception
 
-    if (args.source is None) == (args.camera is None):
-        raise UsageError("give a SOURCE (video, image, folder or glob) or --camera N, one of them")
-    if args.json and args.output in (None, "-"):
-        raise UsageError("--json prints a summary beside a trace written with -o FILE")
-    if args.model is not None and args.detector != "yolo":
-        raise UsageError("--model goes with --detector yolo")
     camera = CameraModel.load(args.intrinsics) if args.intrinsics else None
     pose = CameraPose.parse(args.camera_pose)
-    inputs = [x for x in (args.source, args.intrinsics, args.model) if x is not None]
-    if args.output not in (None, "-"):
-        refuse_inputs("-o", args.output, inputs)
-    if args.annotate is not None:
-        refuse_inputs("--annotate", args.annotate, inputs + ([args.output] if args.output else []))
     detector = make_detector(args.detector, **({"model": args.model} if args.detector == "yolo" else {}))
     landmarker = fallback = None
     if args.face_pose == "mesh":
@@ -101,18 +99,38 @@ def run(args: argparse.Namespace) -> int:
     seeing = CameraPerception(detector, camera=camera, pose=pose, landmarker=landmarker, fallback=fallback,
                               target=args.target)
     if seeing.guessed:
-        print(f"ioi perceive: warning: no --intrinsics: guessed from a {args.hfov:g} deg horizontal field of "
-              "view; positions and head angles are only as good as that guess", file=sys.stderr)
+        print(f"ioi {command}: warning: no --intrinsics: guessed from a {args.hfov:g} deg horizontal field "
+              "of view; positions and head angles are only as good as that guess", file=sys.stderr)
+    meta = {"source": f"camera {args.camera}" if args.camera is not None else str(args.source),
+            "detector": args.detector, "face_pose": args.face_pose,
+            "intrinsics": str(args.intrinsics) if args.intrinsics else f"guessed, hfov {args.hfov:g} deg",
+            "camera_pose": {"position": list(pose.position), "rpy_deg": [pose.roll, pose.pitch, pose.yaw]}}
+    return images, seeing, meta
+
+
+def run(args: argparse.Namespace) -> int:
+    from ioi_fsm import Program, builtin_spec
+
+    from ..detectors.detector import Detector
+    from ..errors import SettingError
+    from ..frontend.face import FrontalFace
+    from ..io.trace import TraceWriter
+
+    if args.json and args.output in (None, "-"):
+        raise UsageError("--json prints a summary beside a trace written with -o FILE")
+    check_vision(args)
+    inputs = [x for x in (args.source, args.intrinsics, args.model) if x is not None]
+    if args.output not in (None, "-"):
+        refuse_inputs("-o", args.output, inputs)
+    if args.annotate is not None:
+        refuse_inputs("--annotate", args.annotate, inputs + ([args.output] if args.output else []))
+    images, seeing, meta = build_vision(args)
     annotator = None
     if args.annotate is not None:
         from ..vision.annotate import Annotator
         annotator = Annotator(args.annotate, fps=args.fps)
     det = Detector(Program(builtin_spec("ioi")))
     face_rule = FrontalFace(yaw_max_deg=det.config.yaw_max_deg, pitch_max_deg=det.config.pitch_max_deg)
-    meta = {"source": f"camera {args.camera}" if args.camera is not None else str(args.source),
-            "detector": args.detector, "face_pose": args.face_pose,
-            "intrinsics": str(args.intrinsics) if args.intrinsics else f"guessed, hfov {args.hfov:g} deg",
-            "camera_pose": {"position": list(pose.position), "rpy_deg": [pose.roll, pose.pitch, pose.yaw]}}
     out = sys.stdout if args.output in (None, "-") else args.output
     show = progress(sys.stderr.isatty())
     frames = people = 0

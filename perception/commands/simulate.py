@@ -39,6 +39,7 @@ def run(args: argparse.Namespace) -> int:
         if importlib.util.find_spec("pyroomacoustics") is None:
             raise UsageError("--audio needs pyroomacoustics: pip install 'ioi-fsm[audio]'")
     suite, level = simulated_suite(args)
+    _drop_audio(Path(args.output))   # an earlier run's audio would pair with these traces
     paths = write_suite(args.output, suite, noise=level)
     kinds_audio: set[str] = set()
     rooms: list[dict[str, Any]] = []
@@ -47,16 +48,21 @@ def run(args: argparse.Namespace) -> int:
         from ..simulation.rooms import write_wav
         from ..simulation.session_audio import render_session
         show = progress(sys.stderr.isatty() and not args.json)
-        for i, (session, path) in enumerate(zip(suite, paths)):
-            show(f"rendering audio {i + 1}/{len(paths)}")
-            x, room = render_session(session, PRESETS["kinect7"].xyz)
-            kinds_audio.update(k for k in room["speech"].split(", ") if k != "none")
-            rooms.append({"session": path.stem, **room})
-            write_wav(path.with_suffix(".wav"), x)
-        show("")
-        from ..io.atomic import write_text_atomic
-        write_text_atomic(Path(args.output) / "audio.json", json.dumps(
-            {"array": "kinect7", "rate_hz": 16000, "rooms": rooms}, indent=2) + "\n")
+        try:
+            for i, (session, path) in enumerate(zip(suite, paths)):
+                show(f"rendering audio {i + 1}/{len(paths)}")
+                x, room = render_session(session, PRESETS["kinect7"].xyz)
+                kinds_audio.update(k for k in room["speech"].split(", ") if k != "none")
+                rooms.append({"session": path.stem, **room})
+                write_wav(path.with_suffix(".wav"), x)
+            from ..io.atomic import write_text_atomic
+            write_text_atomic(Path(args.output) / "audio.json", json.dumps(
+                {"array": "kinect7", "rate_hz": 16000, "rooms": rooms}, indent=2) + "\n")
+        except BaseException:   # interrupted or failed: the traces stay, with no audio at all
+            _drop_audio(Path(args.output))
+            raise
+        finally:
+            show("")
     kinds: dict[str, int] = {}
     for s in suite:
         for _p, _a, _b, k in s.truths_true:
@@ -71,7 +77,8 @@ def run(args: argparse.Namespace) -> int:
     if args.audio:
         summary["rooms"] = rooms
     if args.family == "paper":
-        summary["scenes_per_type"] = (args.per_type or 2) * len(suite)
+        summary["scenes_per_type"] = (args.per_type or 2) * len(suite)      # in all the sessions
+        summary["scenes_per_type_per_session"] = args.per_type or 2
     if args.json:
         print_json(summary)
     else:
@@ -79,7 +86,8 @@ def run(args: argparse.Namespace) -> int:
         if args.family == "paper":
             print(f"wrote {_traces(len(paths))} to {args.output} ({summary['duration_s'] / 60:.1f} min, "
                   f"noise {level}, seed {args.seed}); each scene type "
-                  f"({', '.join(SCENE_TYPES)}) {summary['scenes_per_type']} times; ground truth: " + truths)
+                  f"({', '.join(SCENE_TYPES)}) {summary['scenes_per_type_per_session']} times per session, "
+                  f"{summary['scenes_per_type']} in all; ground truth: " + truths)
         else:
             print(f"wrote {_traces(len(paths))} of the home family to {args.output} "
                   f"({summary['duration_s'] / 60:.1f} min, noise {level}, seed {args.seed}); scenes: "
@@ -90,6 +98,16 @@ def run(args: argparse.Namespace) -> int:
                   f"{', '.join(sorted(kinds_audio)) or 'none'}; RT60 {min(rt):.2f}-{max(rt):.2f} s; "
                   f"each room in audio.json)")
     return 0
+
+
+def _drop_audio(folder: Path) -> None:
+    """Remove the audio of a simulated suite (``session_NN.wav``, ``audio.json``) from ``folder``."""
+    if not folder.is_dir():
+        return
+    for old in folder.glob("session_*.wav"):
+        if old.name[8:-4].isdigit():
+            old.unlink(missing_ok=True)
+    (folder / "audio.json").unlink(missing_ok=True)
 
 
 def _traces(n: int) -> str:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from typing import Any
 
@@ -32,8 +33,8 @@ def register(sub: Any) -> None:
                        "ioi-trace whose frames carry only sounds (t = each block's centre time in the "
                        "recording), to merge with a vision trace (docs/ssl.md).")
     a.add_argument("wav", nargs="?", default=None, type=path_arg,
-                   help="multichannel 16- or 32-bit PCM WAV file, or - for standard input "
-                   "(a stream, e.g. from a recorder: each block's sounds are written as it arrives)")
+                   help="multichannel WAV file (16-, 24- or 32-bit PCM or 32-bit float), or - for standard "
+                   "input (a stream, e.g. from a recorder: each block's sounds are written as it arrives)")
     a.add_argument("--device", metavar="NAME", default=None,
                    help="record live from this input device instead of a file (its index or a "
                    "unique part of its name, as --list-devices shows; needs sounddevice and "
@@ -44,7 +45,7 @@ def register(sub: Any) -> None:
     a.add_argument("--robot-speech", metavar="FILE", type=path_arg, default=None,
                    help="when the robot itself spoke: a text file of START END lines (seconds of "
                    "the recording); blocks then have no sounds (docs/ssl.md)")
-    a.add_argument("--robot-speech-tail", type=real(low=0.0), default=0.3, metavar="S",
+    a.add_argument("--robot-speech-tail", type=real(low=0.0), default=None, metavar="S",
                    help="blocks this long after the robot stops speaking are muted too: its "
                    "voice's reverberation (default 0.3 s)")
     a.add_argument("--array", default="kinect7",
@@ -82,6 +83,9 @@ def register(sub: Any) -> None:
     a.set_defaults(func=run)
 
 
+_STDIN_PATHS = {os.path.realpath(p) for p in ("/dev/stdin", "/proc/self/fd/0", "/dev/fd/0")}
+
+
 def _list_devices(args: argparse.Namespace) -> int:
     from ..audio.device import input_devices
     devices = input_devices()
@@ -99,11 +103,25 @@ def _list_devices(args: argparse.Namespace) -> int:
 def _check_sources(args: argparse.Namespace) -> None:
     """One input: a file (or -) or --device; the options that go with it."""
     if args.list_devices:
-        if args.wav is not None or args.device is not None:
-            raise UsageError("--list-devices takes no WAV file and no --device")
+        extra = [o for o, v in (("a WAV file", args.wav), ("--device", args.device), ("-o", args.output),
+                                ("--duration", args.duration), ("--robot-speech", args.robot_speech))
+                 if v is not None]
+        if extra:
+            raise UsageError(f"--list-devices lists the input devices and does nothing else: drop {extra[0]}")
         return
     if (args.wav is None) == (args.device is None):
         raise UsageError("give a WAV file (or - for standard input) or --device NAME, one of them")
+    if args.device is not None and not args.device.strip():
+        raise UsageError("--device: an empty device name (--list-devices shows them)")
+    if args.robot_speech_tail is not None and args.robot_speech is None:
+        raise UsageError("--robot-speech-tail goes with --robot-speech FILE")
+    if args.wav == "-" and args.robot_speech is not None and (
+            args.robot_speech == "-" or os.path.realpath(args.robot_speech) in _STDIN_PATHS):
+        raise UsageError("--robot-speech: standard input is the WAV stream; give the intervals as a file")
+    block_s = (args.nfft + (args.block_frames - 1) * (args.nfft // 2)) / args.rate
+    if args.duration is not None and args.duration < block_s:
+        raise UsageError(f"--duration {args.duration:g}: shorter than one block ({block_s:.3f} s), so "
+                         "nothing would be localized")
     if args.json and args.output in (None, "-"):
         raise UsageError("--json prints a summary beside a trace written with -o FILE (the trace "
                          "itself goes to standard output without -o)")
@@ -160,11 +178,9 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
     meta["vad"] = vad_name
     robot = None
     if args.robot_speech is not None:
-        robot = SpeechIntervals.load(args.robot_speech, tail=args.robot_speech_tail)
-        meta["robot_speech"] = {"file": str(args.robot_speech), "intervals": len(robot),
-                                "tail_s": args.robot_speech_tail}
-    elif args.robot_speech_tail != 0.3:
-        raise UsageError("--robot-speech-tail goes with --robot-speech FILE")
+        tail = 0.3 if args.robot_speech_tail is None else args.robot_speech_tail
+        robot = SpeechIntervals.load(args.robot_speech, tail=tail)
+        meta["robot_speech"] = {"file": str(args.robot_speech), "intervals": len(robot), "tail_s": tail}
     inputs = [p for p in (args.wav, args.array, args.robot_speech) if p not in (None, "-")]
     if args.output not in (None, "-"):
         refuse_inputs("-o", args.output, inputs)
@@ -186,17 +202,14 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
                              max_seconds=args.duration)
         located = locate_blocks(device, localizer, tracker, **how)
     else:   # checks the file before anything is written
-        located = locate_wav(args.wav, localizer, tracker, **how)
+        located = locate_wav(args.wav, localizer, tracker, max_seconds=args.duration, **how)
     out = sys.stdout if args.output in (None, "-") else args.output
-    half_block = (args.nfft + (args.block_frames - 1) * (args.nfft // 2)) / args.rate / 2
     interrupted = False
     failed: AudioError | None = None
     last_t = 0.0
     with TraceWriter(out, meta=meta) as w:
         try:
             for t, sounds in located:
-                if args.duration is not None and device is None and t + half_block > args.duration + 1e-9:
-                    break       # the same rule as the device's: every block ends by --duration
                 w.frame(t, [], sounds)
                 if out is sys.stdout:
                     sys.stdout.flush()      # a reader downstream gets each block as it is done
@@ -209,6 +222,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
             if device is None:
                 raise
             interrupted = True      # live input: Ctrl-C is how it stops; the blocks done are kept
+            _ignore_interrupts()    # a second Ctrl-C must not cut the trace's end short
         except AudioError as exc:
             if device is None:
                 raise
@@ -216,6 +230,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
         finally:
             if device is not None:
                 device.close()
+    _restore_interrupts()   # the trace is whole
     show("")
     muted_blocks = muted_count[0]
     summary = {"output": None if out is sys.stdout else str(out), "source": source, "blocks": blocks,
@@ -240,3 +255,19 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
         print(f"ioi ssl: error: {failed}", file=sys.stderr)
         return EXIT_IO
     return 130 if interrupted else 0
+
+
+_SAVED: list[Any] = []
+
+
+def _ignore_interrupts() -> None:
+    import signal
+    import threading
+    if threading.current_thread() is threading.main_thread():
+        _SAVED.append(signal.signal(signal.SIGINT, signal.SIG_IGN))
+
+
+def _restore_interrupts() -> None:
+    import signal
+    while _SAVED:
+        signal.signal(signal.SIGINT, _SAVED.pop())

@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from ..decisions.bayes_filter import CueModel
-from ..errors import ParamsError
+from ..errors import OutputError, ParamsError
 from .intent_model import STATES, JointModel
 
 __all__ = ["FilterParams", "DEFAULT_PARAMS"]
@@ -57,7 +57,7 @@ class FilterParams:
         try:
             write_text_atomic(path, yaml.safe_dump(self.to_dict(), sort_keys=False))
         except OSError as exc:
-            raise ParamsError(f"cannot write: {exc.strerror or exc}", source=str(path)) from None
+            raise OutputError(f"cannot write: {exc.strerror or exc}", source=str(path)) from None
 
     @classmethod
     def load(cls, path: str | Path) -> FilterParams:

@@ -32,7 +32,7 @@ from typing import IO, Any
 
 import msgspec
 
-from ..errors import FrameError, TraceError
+from ..errors import FrameError, OutputError, TraceError
 from ..frame import TRUTH_KINDS, AnyFrame, CueTruth, Line, Person, Sound, Truth, check_frame, check_rest
 
 __all__ = ["TraceReader", "TraceWriter", "LineWriter", "FORMAT", "VERSION", "HEADER_TEXT"]
@@ -207,7 +207,7 @@ class LineWriter:
             try:
                 self._out = AtomicOutput(target)
             except OSError as exc:
-                raise TraceError(f"cannot write: {exc.strerror or exc}", source=str(target)) from None
+                raise OutputError(f"cannot write: {exc.strerror or exc}", source=str(target)) from None
             self._fh: IO[str] = self._out.fh
         else:
             self._fh = target
@@ -220,7 +220,7 @@ class LineWriter:
             self._fh.write(_dumps(obj) + "\n")
         except OSError as exc:
             self.abort()
-            raise TraceError(f"cannot write: {exc.strerror or exc}", source=self._name) from None
+            raise OutputError(f"cannot write: {exc.strerror or exc}", source=self._name) from None
 
     def _start(self, header: Any) -> None:
         """The first line, written by the constructor: if it fails or is interrupted (Ctrl-C),
@@ -244,7 +244,7 @@ class LineWriter:
             else:
                 self._fh.flush()
         except OSError as exc:
-            raise TraceError(f"cannot write: {exc.strerror or exc}", source=self._name) from None
+            raise OutputError(f"cannot write: {exc.strerror or exc}", source=self._name) from None
 
     def abort(self) -> None:
         """The output is not complete: drop the file (a stream keeps what was written)."""

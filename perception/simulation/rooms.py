@@ -45,7 +45,8 @@ def espeak(text: str, fs: int = 16000) -> np.ndarray | None:
     """Speech from Debian's espeak-ng (and sox to resample), or None when either is missing.
 
     A copy of the same sentence made before is returned again (a long session says its few
-    sentences many times; espeak-ng is deterministic)."""
+    sentences many times). The same text gives the same samples: espeak-ng is deterministic,
+    and sox resamples without dither (``-D``; its default dither is random)."""
     voice = _espeak(text, fs)
     return None if voice is None else voice.copy()
 
@@ -57,8 +58,8 @@ def _espeak(text: str, fs: int) -> np.ndarray | None:
     with tempfile.TemporaryDirectory() as tmp:
         raw, out = Path(tmp) / "raw.wav", Path(tmp) / "out.wav"
         subprocess.run(["espeak-ng", "-w", str(raw), text], check=True, capture_output=True)
-        subprocess.run(["sox", str(raw), "-r", str(fs), "-c", "1", "-b", "16", str(out)], check=True,
-                       capture_output=True)
+        subprocess.run(["sox", "-D", str(raw), "-r", str(fs), "-c", "1", "-b", "16", str(out)],
+                       check=True, capture_output=True)
         with wave.open(str(out), "rb") as w:
             data: np.ndarray = np.frombuffer(w.readframes(w.getnframes()), dtype="<i2").astype(float)
     voice: np.ndarray = data / (np.abs(data).max() + 1e-12)
@@ -108,8 +109,13 @@ def write_wav(path: str | Path, x: np.ndarray, fs: int = 16000) -> None:
     from ..io.atomic import AtomicOutput
     peak = float(np.abs(x).max()) or 1.0
     data = (x / peak * 0.5 * 32767).astype("<i2")
-    with AtomicOutput(path, binary=True) as out, wave.open(out.fh, "wb") as w:
-        w.setnchannels(x.shape[0])
-        w.setsampwidth(2)
-        w.setframerate(fs)
-        w.writeframes(data.T.tobytes())
+    try:
+        with AtomicOutput(path, binary=True) as out, wave.open(out.fh, "wb") as w:
+            w.setnchannels(x.shape[0])
+            w.setsampwidth(2)
+            w.setframerate(fs)
+            w.writeframes(data.T.tobytes())
+    except OSError as exc:   # say which file (a full disk, a vanished folder)
+        if exc.filename is None:
+            exc.filename = str(path)
+        raise

@@ -58,9 +58,14 @@ class Acoustics:
                 "interferer_db": round(self.interferer_db, 1)}
 
 
+def _base(seed: int) -> int:
+    """A session seed as a non-negative integer for numpy's generators (any int is a seed)."""
+    return int(seed) % 2**31
+
+
 def draw_acoustics(seed: int) -> Acoustics:
     """The acoustics of the session with this seed (independent of its behaviour's draws)."""
-    rng = np.random.default_rng([13, seed])
+    rng = np.random.default_rng([13, _base(seed)])
     rt60 = float(rng.uniform(0.2, 0.9))
     snr = float(rng.uniform(0.0, 30.0))
     height = float(rng.uniform(0.6, 1.3))
@@ -127,6 +132,7 @@ def render_session(session: Any, array_xyz: np.ndarray, *, fs: int = 16000, max_
     from scipy.signal import fftconvolve
 
     ac = draw_acoustics(int(session.seed))
+    base = _base(session.seed)
     speech_parts = _speech_pieces(session)
     noise_parts = _interferer_pieces(session, ac)
     parts = speech_parts + noise_parts
@@ -156,7 +162,7 @@ def render_session(session: Any, array_xyz: np.ndarray, *, fs: int = 16000, max_
     x = np.zeros((m, n))
     kinds: set[str] = set()
     if not parts:
-        rng = np.random.default_rng([13, int(session.seed), 1])
+        rng = np.random.default_rng([13, base, 1])
         return rng.standard_normal((m, n)) * 1e-3, {**ac.describe(), "speech": "none",
                                                      "room_m": [round(s, 2) for s in size]}
     room.compute_rir()
@@ -171,14 +177,14 @@ def render_session(session: Any, array_xyz: np.ndarray, *, fs: int = 16000, max_
             x[mic, start:start + len(y)] += y
 
     for k, piece in enumerate(sorted(speech_parts, key=lambda p: (p.t0, p.at))):
-        voice, kind = speech(piece.t1 - piece.t0, fs, seed=int(session.seed) * 1000 + k)
+        voice, kind = speech(piece.t1 - piece.t0, fs, seed=base * 1000 + k)
         kinds.add(kind)
         voice_level.append(float(np.sqrt(np.mean(voice ** 2))) if voice.size else 0.0)
         add(voice, piece.t0, piece.at)
     ref = float(np.median(voice_level)) if voice_level else 0.3
     for k, piece in enumerate(noise_parts):
         seconds = piece.t1 - piece.t0
-        seed = int(session.seed) * 1000 + 900 + k
+        seed = base * 1000 + 900 + k
         if piece.kind == "radio":
             sig, db = music(seconds, fs, seed=seed), ac.interferer_db
         elif piece.kind == "tv":
@@ -189,7 +195,7 @@ def render_session(session: Any, array_xyz: np.ndarray, *, fs: int = 16000, max_
             sig, db = fan_noise(seconds, fs, seed=seed), ac.fan_db
         sig = sig / (np.sqrt(np.mean(sig ** 2)) + 1e-12) * ref * 10 ** (db / 20)
         add(sig, piece.t0, piece.at)
-    rng = np.random.default_rng([13, int(session.seed), 2])
+    rng = np.random.default_rng([13, base, 2])
     level = float(x.std()) or 1e-3
     x += rng.standard_normal(x.shape) * level * 10 ** (-ac.snr_db / 20)
     return x, {**ac.describe(), "speech": ", ".join(sorted(kinds)) or "none",

@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import SettingError
+from ..errors import SettingError, read_small_text
 
 __all__ = ["CameraModel", "CameraPose", "OPTICAL_TO_BODY"]
 
@@ -36,11 +36,7 @@ OPTICAL_TO_BODY = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]]
 def _read_mapping(path: str | Path, what: str) -> Mapping[str, Any]:
     """A JSON or YAML file's top-level mapping (YAML read safely: data, never code)."""
     import yaml
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        why = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
-        raise SettingError(f"cannot read the {what} file: {why}", source=str(path)) from None
+    text = read_small_text(str(path), limit=1 << 20, error=SettingError, what=f"{what} file")
     try:
         data = json.loads(text) if str(path).endswith(".json") else yaml.safe_load(text)
     except (ValueError, yaml.YAMLError) as exc:

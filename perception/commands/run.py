@@ -1,0 +1,197 @@
+"""``ioi run``: camera, sound localization and the detector together, printing IoI events as
+they happen (from a camera and a sound card, or from a video or images and a WAV file)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Iterator
+from typing import Any
+
+from ioi_fsm.cli import UsageError, path_arg
+
+from .common import progress, real, refuse_inputs, settings, settings_option, spec_of, whole
+from .perceive import build_vision, check_vision, vision_options
+
+__all__ = ["register"]
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser("run", help="camera, sound localization and the detector together, live",
+                       description="Run the camera pipeline (as ioi perceive), sound source localization "
+                       "(as ioi ssl, with its defaults) and the IoI detector together, and print each IoI "
+                       "as it happens. Live: --camera N with --audio DEVICE; offline: a video, an image "
+                       "folder or glob with --wav FILE (times from both starting at 0). docs/vision.md.")
+    p.add_argument("source", nargs="?", default=None, type=path_arg,
+                   help="a video file, a folder of images or a glob (or --camera N)")
+    p.add_argument("--camera", type=whole(0), default=None, metavar="N",
+                   help="read camera N (OpenCV capture) instead of a SOURCE; Ctrl-C stops it")
+    audio = p.add_mutually_exclusive_group()
+    audio.add_argument("--wav", type=path_arg, default=None, metavar="FILE",
+                       help="the microphone array's recording that goes with SOURCE (its time 0 is the "
+                       "first image's)")
+    audio.add_argument("--audio", default=None, metavar="DEVICE",
+                       help="record live from this sound card (ioi ssl --list-devices shows them)")
+    p.add_argument("--array", default="kinect7",
+                   help="kinect7, respeaker4, respeaker6, or an array file (default kinect7)")
+    p.add_argument("--array-yaw-deg", type=real(), default=0.0, metavar="DEG",
+                   help="the microphone array's mounting yaw in the robot frame (degrees)")
+    p.add_argument("--vad", choices=("auto", "silero", "spectral", "none"), default="auto",
+                   help="each sound's speech probability (as ioi ssl; default auto)")
+    vision_options(p)
+    p.add_argument("--spec", default="ioi", help="spec file or built-in name (default: ioi)")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="perception setting, e.g. min_speech_prob=0.5 (docs/perception.md)")
+    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                   help="override a spec parameter")
+    settings_option(p)
+    p.add_argument("--events", metavar="FILE", default=None, help="also write every event (ioi-events)")
+    p.add_argument("-o", "--output", metavar="FILE", default=None,
+                   help="also write the merged frames (persons and sounds) as an ioi-trace")
+    p.set_defaults(func=run)
+
+
+def _sound(d: dict[str, Any]) -> Any:
+    from ..frame import Sound
+    return Sound(**d)
+
+
+class _WavSounds:
+    """The sounds of a WAV file's blocks at a frame's time: each frame takes the block whose
+    span contains its time (as ``ioi merge``); a block's onsets go to its first frame only."""
+
+    def __init__(self, located: Iterator[tuple[float, list[dict[str, Any]]]]) -> None:
+        self._it = located
+        self.cur = next(self._it, None)
+        self.nxt = next(self._it, None)
+        self._given: Any = None
+
+    def at(self, t: float) -> list[Any]:
+        while self.cur is not None and self.nxt is not None and t >= (self.cur[0] + self.nxt[0]) / 2:
+            self.cur, self.nxt = self.nxt, next(self._it, None)
+        cur, nxt = self.cur, self.nxt
+        if cur is None:
+            return []
+        half = (nxt[0] - cur[0]) / 2 if nxt is not None else 0.128
+        if abs(t - cur[0]) > half:
+            return []
+        return _once(self, cur)
+
+
+def _once(holder: Any, block: tuple[float, list[dict[str, Any]]]) -> list[Any]:
+    """The block's sounds; after its first frame, without onsets."""
+    sounds = [_sound(d) for d in block[1]]
+    if holder._given is block:
+        import msgspec
+        sounds = [msgspec.structs.replace(s, onset=False) if s.onset else s for s in sounds]
+    holder._given = block
+    return sounds
+
+
+class _LiveSounds:
+    """The sounds of a sound card's blocks, localized as their samples arrive (``DeviceQueue``)."""
+
+    def __init__(self, queue: Any, locate: Any, rate: int) -> None:
+        self.queue, self.locate, self.rate = queue, locate, rate
+        self.blocks: list[tuple[float, list[dict[str, Any]]]] = []
+        self._given: Any = None
+
+    def at(self, t: float) -> list[Any]:
+        for start, x in self.queue.blocks():
+            self.blocks.append(self.locate(start, x, self.rate))
+            del self.blocks[:-3]
+        best = min(self.blocks, key=lambda b: abs(b[0] - t), default=None)
+        if best is None or abs(best[0] - t) > 0.2:
+            return []
+        return _once(self, best)
+
+
+def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one loop
+    from ioi_fsm import Event, Program
+
+    from ..audio.arrays import PRESETS, MicArray
+    from ..audio.detection import SourceDetector
+    from ..audio.localizer import Localizer
+    from ..audio.vad import make_vad, silero_available
+    from ..audio.wav import BlockLocator, locate_wav
+    from ..detectors.detector import Detector
+    from ..io.events import EventLog
+    from ..io.trace import TraceWriter
+
+    check_vision(args)
+    if args.camera is not None and args.wav is not None:
+        raise UsageError("--wav goes with a video or images; a live camera goes with --audio DEVICE")
+    if args.camera is None and args.audio is not None:
+        raise UsageError("--audio DEVICE goes with a live --camera N; a video or images go with --wav FILE")
+    inputs = [x for x in (args.source, args.wav, args.intrinsics, args.model, args.array) if x is not None]
+    for opt, out in (("-o", args.output), ("--events", args.events)):
+        if out is not None:
+            refuse_inputs(opt, out, inputs)
+    spec = spec_of(args)
+    cfg = settings(args.set, args)
+    det = Detector(Program(spec), config=cfg)
+    images, seeing, meta = build_vision(args, command="run")
+    sounds: Any = None
+    if args.wav is not None or args.audio is not None:
+        array = PRESETS[args.array] if args.array in PRESETS else MicArray.load(args.array)
+        localizer = Localizer(array, fs=16000, method="normmusic", sources=2)
+        vad_name = args.vad if args.vad != "auto" else ("silero" if silero_available() else "spectral")
+        vad = make_vad(vad_name, 16000)
+        if args.wav is not None:
+            sounds = _WavSounds(locate_wav(args.wav, localizer, SourceDetector(), yaw_deg=args.array_yaw_deg,
+                                           vad=vad))
+        else:
+            from ..audio.device import open_device_queue
+            hop = localizer.nfft // 2
+            q = open_device_queue(args.audio, channels=len(array.positions), rate=16000,
+                                  block=localizer.nfft + 15 * hop, hop=16 * hop)
+            sounds = _LiveSounds(q, BlockLocator(localizer, SourceDetector(), yaw_deg=args.array_yaw_deg,
+                                                 vad=vad), 16000)
+        meta = {**meta, "audio": str(args.wav or f"device {args.audio}"), "array": array.name,
+                "vad": vad_name}
+    log = EventLog(args.events, spec=spec.name, source=meta["source"]) if args.events else None
+    trace = TraceWriter(args.output, meta=meta) if args.output else None
+    show = progress(sys.stderr.isatty())
+    frames = hits = 0
+    interrupted = False
+    ok = False
+    try:
+        if sounds is not None and isinstance(sounds, _LiveSounds):
+            sounds.queue.start()
+        try:
+            for t, image, name in images:
+                persons = seeing.process(t, image, images.depth(name))
+                heard = sounds.at(t) if sounds is not None else []
+                events = det.process(t, persons, heard)
+                if trace is not None:
+                    trace.frame(t, persons, heard)
+                if log is not None and events:
+                    log.write(events)
+                for e in events:
+                    if isinstance(e, Event) and e.detected:
+                        show("")
+                        print(f"{t:7.1f} s  IoI  person {e.person} ({e.path} path)", flush=True)
+                        hits += 1
+                frames += 1
+                if frames % 10 == 0:
+                    show(f"  {t:6.1f} s, {frames} frames, state {det.robot.state}")
+        except KeyboardInterrupt:
+            if args.camera is None:
+                raise
+            interrupted = True
+        ok = True
+    finally:
+        if sounds is not None and isinstance(sounds, _LiveSounds):
+            sounds.queue.close()
+        for w in (trace, log):
+            if w is not None:
+                if ok:
+                    w.close()
+                else:
+                    w.abort()
+    show("")
+    dropped = getattr(getattr(sounds, "queue", None), "dropped", 0)
+    notes = [f"{dropped} audio chunks dropped (processing fell behind)"] if dropped else []
+    notes += ["stopped by Ctrl-C"] if interrupted else []
+    print(f"{frames} frames, {hits} IoI" + "".join(f"; {n}" for n in notes), file=sys.stderr)
+    return 130 if interrupted else 0
