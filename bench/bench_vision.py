@@ -5,7 +5,8 @@ side on a 640 x 480 canvas, drifting a pixel per frame. Prints the median millis
 ``--frames`` frames of: face detection (both MediaPipe models), face mesh + solvePnP per face,
 the HOG people detector, the tracker's update with 5 people, and the whole pipeline
 (``CameraPerception.process``: detection, tracking, mesh and head pose for each person),
-with its frames per second.
+with its frames per second; and the appearance vectors per person (the histogram, and
+MobileNetV2 when torch and its weights are installed).
 
     python bench/bench_vision.py [--frames 100] [--json]
 """
@@ -73,6 +74,17 @@ def main() -> int:
                                              pairs)
     res["detection_mesh_pnp_per_face_ms"] = res["face_detection_ms"] / 2 + res["mesh_pnp_per_face_ms"]
     res["hog_ms"] = _median_ms(hog.detect, frames[: max(10, args.frames // 5)])
+    from ioi_fsm.perception.vision.appearance import ColourHistogram
+    hist = ColourHistogram()
+    res["appearance_histogram_per_person_ms"] = _median_ms(lambda fb: hist.vectors(fb[0], [fb[1]]), pairs)
+    try:
+        from ioi_fsm.perception.vision.appearance import MobileNetEmbedder
+        net = MobileNetEmbedder()
+        net.vectors(frames[0], faces[0])   # warm-up
+        res["appearance_mobilenet_per_person_ms"] = _median_ms(
+            lambda fb: net.vectors(fb[0], [fb[1]]), pairs[: max(10, len(pairs) // 5)])
+    except Exception as exc:  # noqa: BLE001 - torch or the weights missing: say so, measure the rest
+        print(f"(mobilenet appearance not measured: {exc})")
     tr = BoxTracker()
     seq = [[Box(20 + 110 * i + k, 100, 100 + 110 * i + k, 300, appearance=np.eye(5)[i]) for i in range(5)]
            for k in range(args.frames)]

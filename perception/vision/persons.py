@@ -22,7 +22,7 @@ one):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -88,15 +88,17 @@ class CameraPerception:
     (intrinsics; None: guessed from the first image, ``guessed`` is then True), ``pose`` (the
     camera on the robot), ``landmarker`` (``face_landmarks.MeshLandmarker``), ``fallback``
     (``face_landmarks.CascadeFrontal``), ``target`` (the point people look at when they look
-    at the robot; default the camera)."""
+    at the robot; default the camera), ``appearance`` (``appearance.ColourHistogram`` or
+    ``MobileNetEmbedder``: vectors for the tracker)."""
 
     def __init__(self, detector: PersonDetector, *, camera: CameraModel | None = None,
                  pose: CameraPose | None = None, landmarker: Any = None, fallback: Any = None,
                  tracker: BoxTracker | None = None, target: tuple[float, float, float] | None = None,
-                 settings: VisionSettings | None = None) -> None:
+                 settings: VisionSettings | None = None, appearance: Any = None) -> None:
         self.detector, self.camera, self.pose = detector, camera, pose or CameraPose()
         self.landmarker, self.fallback, self.target = landmarker, fallback, target
         self.tracker = tracker or BoxTracker()
+        self.appearance = appearance
         self.settings = settings or VisionSettings()
         self.guessed = camera is None or camera.guessed
         self.last_seen: list[Seen] = []
@@ -113,7 +115,10 @@ class CameraPerception:
         if depth is not None and np.asarray(depth).shape[:2] != img.shape[:2]:
             raise SettingError(f"the depth image is {np.asarray(depth).shape[:2]}, the colour image "
                                f"{img.shape[:2]}: depth must be aligned to the colour image", field="--depth")
-        tracks = self.tracker.update(t, self.detector.detect(img))
+        boxes = self.detector.detect(img)
+        if self.appearance is not None and boxes:
+            boxes = [replace(b, appearance=v) for b, v in zip(boxes, self.appearance.vectors(img, boxes))]
+        tracks = self.tracker.update(t, boxes)
         seen = [self._one(tr, img, cam, depth) for tr in tracks]
         self.last_seen = seen
         return [s.person for s in seen]
