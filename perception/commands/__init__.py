@@ -14,7 +14,7 @@ from typing import Any
 __all__ = ["register", "MODULES"]
 
 MODULES = ("demo", "simulate", "evaluate", "paper_table", "compare", "fit", "tune", "ssl", "merge",
-           "perceive", "run")
+           "perceive", "run", "import_")
 
 
 def register(sub: Any) -> None:

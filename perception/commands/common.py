@@ -27,6 +27,8 @@ def load_plugins() -> list[str]:
     pyproject.toml): a module that registers a frame source or a cue. Their names."""
     if not _loaded:
         from importlib.metadata import entry_points
+
+        from .. import importers  # noqa: F401 - the built-in importers register their formats
         for ep in entry_points(group=PLUGIN_GROUP):
             try:
                 ep.load()

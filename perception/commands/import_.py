@@ -1,0 +1,89 @@
+"""``ioi import``: a recording in another format (ODAS, HARK) as an ioi-trace."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+from ioi_fsm.cli import path_arg, print_json
+
+from .common import load_plugins, real, refuse_inputs
+
+__all__ = ["register"]
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser("import", help="convert an ODAS, HARK or Azure Kinect recording to an ioi-trace",
+                       description="Read a recording of another system (odas: ODAS's SSL or SST JSON "
+                       "stream; hark: HarkSource messages as rostopic echo writes them; kinect: Azure "
+                       "Kinect Body Tracking JSON) and write it as an ioi-trace (sounds, or persons), to "
+                       "merge with the other half (ioi merge). Every command that reads frames also "
+                       "reads these with --format NAME (docs/importers.md).")
+    p.add_argument("format", choices=("odas", "hark", "kinect"), help="the recording's format")
+    p.add_argument("file", type=path_arg, help="the recording")
+    p.add_argument("-o", "--output", metavar="FILE", help="ioi-trace to write (default: standard output)")
+    p.add_argument("--yaw-deg", type=real(), default=0.0,
+                   help="the array's mounting yaw in the robot frame (degrees)")
+    p.add_argument("--rate-hz", type=real(above=0.0), default=125.0,
+                   help="odas: its frames per second (the hop: 128 samples at 16 kHz, 125)")
+    p.add_argument("--min-activity", type=real(low=0.0), default=0.5,
+                   help="odas SST: the least activity of a source to keep (default 0.5)")
+    p.add_argument("--min-energy", type=real(low=0.0), default=0.5,
+                   help="odas SSL: the least energy of a potential to keep (default 0.5)")
+    p.add_argument("--relative", action="store_true",
+                   help="hark: times from the first message (default: the messages' own stamps)")
+    p.add_argument("--camera-pose", default=None, metavar="POSE",
+                   help="kinect: the depth camera on the robot, x,y,z[,roll,pitch,yaw] (as ioi perceive; "
+                   "default 0,0,1.2)")
+    p.add_argument("--skip-bad-lines", action="store_true",
+                   help="skip malformed records (the count is reported) instead of stopping")
+    p.add_argument("--json", action="store_true", help="with -o: print a JSON summary")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ioi_fsm.cli import UsageError
+
+    from ..io.sources import open_source
+    from ..io.trace import TraceWriter
+    load_plugins()
+    if args.json and args.output in (None, "-"):
+        raise UsageError("--json prints a summary beside a trace written with -o FILE")
+    options: dict[str, Any] = {"yaw_deg": args.yaw_deg}
+    if args.format == "odas":
+        options.update(rate_hz=args.rate_hz, min_activity=args.min_activity, min_energy=args.min_energy)
+    elif args.format == "hark" and args.relative:
+        options["relative"] = True
+    if args.format != "odas" and (args.rate_hz, args.min_activity, args.min_energy) != (125.0, 0.5, 0.5):
+        raise UsageError("--rate-hz, --min-activity and --min-energy are odas options")
+    if args.format == "odas" and args.relative:
+        raise UsageError("--relative is a hark option (odas times are its frame numbers over --rate-hz)")
+    if args.format == "kinect":
+        if args.yaw_deg or args.relative:
+            raise UsageError("kinect takes --camera-pose (not --yaw-deg or --relative)")
+        from ..vision.camera import CameraPose
+        options = {"pose": CameraPose.parse(args.camera_pose or "0,0,1.2")}
+    elif args.camera_pose is not None:
+        raise UsageError("--camera-pose is a kinect option")
+    if args.output not in (None, "-"):
+        refuse_inputs("-o", args.output, [args.file])
+    source = open_source(args.file, format=args.format, skip_bad_lines=args.skip_bad_lines, **options)
+    out = sys.stdout if args.output in (None, "-") else args.output
+    frames = sounds = persons = 0
+    with TraceWriter(out, meta={"imported_from": str(args.file), **source.meta}) as w:
+        for frame in source:
+            w.frame(frame[0], frame[1], frame[2])
+            frames += 1
+            sounds += len(frame[2])
+            persons += len(frame[1])
+    skipped = len(source.skipped)
+    if args.json:
+        print_json({"output": str(out), "frames": frames, "sounds": sounds, "persons": persons,
+                    "skipped": skipped})
+    if out is not sys.stdout or skipped:
+        print(f"{'wrote ' + str(args.output) + ': ' if out is not sys.stdout else ''}{frames} frames, "
+              f"{persons or sounds} {'person detections' if persons else 'sounds'} from {args.file} "
+              f"({args.format})"
+              + (f"; {skipped} malformed records skipped" if skipped else ""), file=sys.stderr)
+    return 0

@@ -1,0 +1,97 @@
+"""HARK's localized sound sources as a frame source (``--format hark``).
+
+A dump of ``hark_msgs/HarkSource`` messages as ``rostopic echo`` writes them: YAML documents
+separated by ``---``, each ``header`` (``stamp: {secs, nsecs}``), ``count``,
+``exist_src_num`` and ``src``, a list of ``HarkSourceVal`` (``id``, ``power``, ``x``, ``y``,
+``z`` the unit direction, ``azimuth`` and ``elevation`` in degrees). Each message is a frame
+at its stamp (seconds; with ``relative``, from the first message's); each source a sound with
+its azimuth (turned by ``yaw_deg``) and elevation, ``power``, ``source_id`` (HARK's id) and
+``onset`` on the first message it appears in. The YAML is read safely (data, never code).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+from ..errors import TraceError
+from ..frame import Sound, Truth
+
+__all__ = ["HarkSource"]
+
+
+def _number(d: Any, key: str) -> float:
+    v = d[key]
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+        raise ValueError(f"{key} {v!r} is not a finite number")
+    return float(v)
+
+
+class HarkSource:
+    def __init__(self, path: str | Path, *, skip_bad_lines: bool = False, relative: bool = False,
+                 yaw_deg: float = 0.0) -> None:
+        self.path = Path(path)
+        self.skip_bad_lines, self.relative, self.yaw_deg = skip_bad_lines, relative, yaw_deg
+        self.meta: dict[str, Any] = {"format": "hark", "relative": relative}
+        self.truths: list[Truth] = []
+        self.skipped: list[tuple[int, str]] = []
+        self._span: list[float] = []
+
+    @property
+    def name(self) -> str:
+        return str(self.path)
+
+    @property
+    def duration(self) -> float:
+        return self._span[-1] - self._span[0] if self._span else 0.0
+
+    def __iter__(self) -> Iterator[tuple[float, list[Any], list[Sound]]]:
+        import yaml
+        seen: set[Any] = set()
+        t0: float | None = None
+        s0 = ns0 = 0.0
+        last = -math.inf
+        with open(self.path, encoding="utf-8") as fh:
+            docs = yaml.safe_load_all(fh)
+            n = 0
+            while True:
+                n += 1
+                try:
+                    doc = next(docs)
+                except StopIteration:
+                    return
+                except yaml.YAMLError as exc:
+                    raise TraceError(f"message {n}: not YAML ({str(exc).splitlines()[0][:120]})",
+                                     source=self.name) from None
+                if doc is None:
+                    continue
+                try:
+                    stamp = doc["header"]["stamp"]
+                    secs, nsecs = _number(stamp, "secs"), _number(stamp, "nsecs")
+                    t = secs + nsecs * 1e-9
+                    if t < last:
+                        raise ValueError(f"the stamp went backwards ({t:.9f} after {last:.9f})")
+                    sounds = []
+                    for s in doc.get("src") or []:
+                        az = (_number(s, "azimuth") + self.yaw_deg + 180.0) % 360.0 - 180.0
+                        sid = s["id"]
+                        sounds.append(Sound(azimuth_deg=round(az, 3), elevation_deg=_number(s, "elevation"),
+                                            power=_number(s, "power"), source_id=sid, onset=sid not in seen))
+                        seen.add(sid)
+                except (KeyError, TypeError, ValueError, AttributeError) as exc:
+                    why = f"not a HarkSource message ({exc})"
+                    if not self.skip_bad_lines:
+                        raise TraceError(f"message {n}: {why}", source=self.name) from None
+                    self.skipped.append((n, why))
+                    continue
+                last = t
+                if t0 is None:
+                    t0, s0, ns0 = t, secs, nsecs
+                # from the first stamp in whole seconds and nanoseconds: no rounding of 1.7e9 s
+                time = round((secs - s0) + (nsecs - ns0) * 1e-9, 9) if self.relative else t
+                if not self._span:
+                    self._span.append(time)
+                self._span[1:] = [time]
+                yield time, [], sounds

@@ -1,0 +1,131 @@
+"""ODAS (introlab/odas) sound localization output as a frame source (``--format odas``).
+
+ODAS writes a stream of pretty-printed JSON objects (not one per line), to a file or its
+sockets: SSL potentials ``{"timeStamp": N, "src": [{"x", "y", "z", "E"}, ...]}`` and SST
+tracked sources ``{"timeStamp": N, "src": [{"id", "tag", "x", "y", "z", "activity"}, ...]}``
+(an id of 0 is an empty slot). Each object is a frame at ``t = timeStamp / rate_hz`` (ODAS's
+frames are its hop: 128 samples at 16 kHz, 125 per second, by default); its sources are
+sounds with a direction vector (the array's frame, turned by ``yaw_deg`` into the robot's):
+
+* SST: every source with an id and ``activity >= min_activity`` (0.5), its id the sound's
+  ``source_id``, ``onset`` on its first frame;
+* SSL: every potential with ``E >= min_energy`` (0.5; E is an energy, not an elevation).
+
+A malformed object stops reading with a TraceError naming the file and the object's number
+(``skip_bad_lines``: skipped and counted).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+from ..errors import TraceError
+from ..frame import Sound, Truth
+
+__all__ = ["OdasSource", "json_objects"]
+
+MAX_OBJECT_BYTES = 1 << 20
+
+
+def json_objects(fh: Any, name: str) -> Iterator[tuple[int, Any]]:
+    """(number, object) for each JSON value of a stream of concatenated values, read in chunks
+    (a value longer than 1 MB is refused)."""
+    dec = json.JSONDecoder()
+    buf, n = "", 0
+    while True:
+        chunk = fh.read(65536)
+        buf += chunk
+        while True:
+            stripped = buf.lstrip()
+            if not stripped:
+                buf = ""
+                break
+            try:
+                obj, end = dec.raw_decode(stripped)
+            except json.JSONDecodeError as exc:
+                if not chunk:   # at the end: what is left is not JSON
+                    raise TraceError(f"object {n + 1}: not JSON ({exc.msg})", source=name) from None
+                if len(stripped) > MAX_OBJECT_BYTES:
+                    raise TraceError(f"object {n + 1}: longer than {MAX_OBJECT_BYTES:,} bytes",
+                                     source=name) from None
+                buf = stripped
+                break
+            n += 1
+            yield n, obj
+            buf = stripped[end:]
+        if not chunk:
+            return
+
+
+def _rotate(x: float, y: float, z: float, yaw_deg: float) -> tuple[float, float, float]:
+    c, s = math.cos(math.radians(yaw_deg)), math.sin(math.radians(yaw_deg))
+    return (c * x - s * y, s * x + c * y, z)
+
+
+class OdasSource:
+    def __init__(self, path: str | Path, *, skip_bad_lines: bool = False, rate_hz: float = 125.0,
+                 min_activity: float = 0.5, min_energy: float = 0.5, yaw_deg: float = 0.0) -> None:
+        self.path = Path(path)
+        self.skip_bad_lines = skip_bad_lines
+        self.rate_hz, self.yaw_deg = rate_hz, yaw_deg
+        self.min_activity, self.min_energy = min_activity, min_energy
+        self.meta: dict[str, Any] = {"format": "odas", "rate_hz": rate_hz}
+        self.truths: list[Truth] = []
+        self.skipped: list[tuple[int, str]] = []
+        self._span: list[float] = []
+
+    @property
+    def name(self) -> str:
+        return str(self.path)
+
+    @property
+    def duration(self) -> float:
+        return self._span[-1] - self._span[0] if self._span else 0.0
+
+    def __iter__(self) -> Iterator[tuple[float, list[Any], list[Sound]]]:
+        seen: set[Any] = set()
+        last = -math.inf
+        with open(self.path, encoding="utf-8") as fh:
+            for n, obj in json_objects(fh, self.name):
+                try:
+                    t, sounds = self._frame(obj, seen)
+                    if t < last:
+                        raise ValueError(f"timeStamp went backwards ({t * self.rate_hz:g} after "
+                                         f"{last * self.rate_hz:g})")
+                except (KeyError, TypeError, ValueError) as exc:
+                    why = f"not an ODAS SSL/SST object ({exc})"
+                    if not self.skip_bad_lines:
+                        raise TraceError(f"object {n}: {why}", source=self.name) from None
+                    self.skipped.append((n, why))
+                    continue
+                last = t
+                if not self._span:
+                    self._span.append(t)
+                self._span[1:] = [t]
+                yield t, [], sounds
+
+    def _frame(self, obj: Any, seen: set[Any]) -> tuple[float, list[Sound]]:
+        stamp = obj["timeStamp"]
+        if isinstance(stamp, bool) or not isinstance(stamp, int | float) or not math.isfinite(stamp):
+            raise ValueError(f"timeStamp {stamp!r} is not a number")
+        sounds = []
+        for s in obj["src"]:
+            x, y, z = (float(s[k]) for k in ("x", "y", "z"))
+            if not all(math.isfinite(v) for v in (x, y, z)):
+                raise ValueError("a direction that is not finite")
+            if "id" in s:      # SST: a tracked source
+                sid = s["id"]
+                if sid == 0 or float(s.get("activity", 0.0)) < self.min_activity or (x, y, z) == (0, 0, 0):
+                    continue
+                sounds.append(Sound(direction=_rotate(x, y, z, self.yaw_deg), power=float(s["activity"]),
+                                    source_id=sid, onset=sid not in seen))
+                seen.add(sid)
+            else:              # SSL: a potential
+                if float(s["E"]) < self.min_energy or (x, y, z) == (0, 0, 0):
+                    continue
+                sounds.append(Sound(direction=_rotate(x, y, z, self.yaw_deg), power=float(s["E"])))
+        return round(float(stamp) / self.rate_hz, 6), sounds

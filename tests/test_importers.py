@@ -1,0 +1,150 @@
+"""Importers of what robots record (ODAS's JSON stream, HARK's HarkSource messages) as frame
+sources and through ``ioi import``; the samples follow the formats' documentation."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from ioi_fsm.cli import main
+from ioi_fsm.perception.errors import TraceError
+from ioi_fsm.perception.importers.hark import HarkSource
+from ioi_fsm.perception.importers.odas import OdasSource
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _sst(stamp: int, *src: dict) -> str:
+    return json.dumps({"timeStamp": stamp, "src": list(src)}, indent=4) + "\n"
+
+
+def test_odas_sst_and_ssl(tmp_path: Path) -> None:
+    frames = list(OdasSource(ROOT / "docs" / "examples" / "odas_sst.json"))
+    assert [t for t, _p, _s in frames] == [0.08, 0.088]
+    (a,), (b,) = frames[0][2], frames[1][2]          # the empty slot and the quiet source dropped
+    assert a.source_id == 3 and a.onset and not b.onset and a.power == 0.98
+    assert a.direction == pytest.approx((0.94, 0.342, 0.0))
+    turned = list(OdasSource(ROOT / "docs" / "examples" / "odas_sst.json", yaw_deg=90.0))[0][2][0]
+    assert turned.direction == pytest.approx((-0.342, 0.94, 0.0))
+    ssl = tmp_path / "ssl.odas"
+    ssl.write_text(_sst(0, {"x": 1.0, "y": 0.0, "z": 0.0, "E": 0.9},
+                        {"x": 0.0, "y": 1.0, "z": 0.0, "E": 0.1}))
+    ((_t, _p, (s,)),) = list(OdasSource(ssl))
+    assert s.source_id is None and s.power == 0.9
+
+
+def test_odas_stream_across_chunks_and_bad_objects(tmp_path: Path) -> None:
+    """Thousands of objects (well past the reader's 64 KB chunks) in order; a malformed one
+    is named by its number, or skipped and counted."""
+    path = tmp_path / "long.odas"
+    path.write_text("".join(_sst(k, {"id": 1 + k % 3, "tag": "dynamic", "x": math.cos(k / 50),
+                                    "y": math.sin(k / 50), "z": 0.0, "activity": 0.9}) for k in range(3000)))
+    assert path.stat().st_size > 4 * 65536
+    frames = list(OdasSource(path))
+    assert len(frames) == 3000 and frames[-1][0] == pytest.approx(2999 / 125)
+    bad = tmp_path / "bad.odas"
+    broken = '{"timeStamp": 1, "src": [{"id": 2, "x": "a", "y": 0, "z": 0}]}\n'
+    bad.write_text(_sst(0) + broken + _sst(2) + "{oops")
+    with pytest.raises(TraceError, match="object 2: not an ODAS SSL/SST object"):
+        list(OdasSource(bad))
+    src = OdasSource(bad, skip_bad_lines=True)
+    with pytest.raises(TraceError, match="object 4: not JSON"):
+        list(src)
+    bad.write_text(_sst(5) + _sst(3))
+    with pytest.raises(TraceError, match="backwards"):
+        list(OdasSource(bad))
+
+
+def test_hark_messages(tmp_path: Path) -> None:
+    sample = ROOT / "docs" / "examples" / "hark_sources.yaml"
+    frames = list(HarkSource(sample))
+    assert frames[0][0] == pytest.approx(1700000000.5) and frames[1][2] == []
+    (s,) = frames[0][2]
+    assert (s.azimuth_deg, s.elevation_deg, s.power, s.source_id, s.onset) == (25.0, 0.0, 28.5, 3, True)
+    assert [t for t, _p, _s in HarkSource(sample, relative=True)] == [0.0, 0.1]
+    assert list(HarkSource(sample, yaw_deg=170.0))[0][2][0].azimuth_deg == -165.0
+    bad = tmp_path / "bad.hark"
+    bad.write_text(sample.read_text() + "header:\n  stamp: {secs: x, nsecs: 0}\nsrc: []\n---\n")
+    with pytest.raises(TraceError, match="message 3: not a HarkSource message"):
+        list(HarkSource(bad))
+    bad.write_text("a: [\n")
+    with pytest.raises(TraceError, match="not YAML"):
+        list(HarkSource(bad))
+
+
+def test_ioi_import_and_the_commands_read_them(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "odas.jsonl"
+    assert main(["import", "odas", str(ROOT / "docs" / "examples" / "odas_sst.json"), "-o", str(out),
+                 "--json"]) == 0
+    assert json.loads(capsys.readouterr().out) == {"output": str(out), "frames": 2, "sounds": 2, "persons": 0,
+                                                   "skipped": 0}
+    lines = [json.loads(s) for s in out.read_text().splitlines()]
+    assert lines[0]["meta"]["format"] == "odas" and lines[1]["sounds"][0]["source_id"] == 3
+    hark = ROOT / "docs" / "examples" / "hark_sources.yaml"
+    assert main(["eval", str(hark), "--format", "hark", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["frames"] == 2
+    for argv, words in [(["import", "hark", "x.hark", "--rate-hz", "100"], "odas options"),
+                        (["import", "odas", "x.odas", "--relative"], "hark option"),
+                        (["import", "odas", str(out), "-o", str(out)], "one of the inputs")]:
+        assert main(argv) == 2
+        assert words in capsys.readouterr().err
+
+
+def _body(body_id: int, head_mm: tuple[float, float, float], facing: tuple[float, float, float]) -> dict:
+    """A body of the SDK's JSON: 32 joints in the depth camera's frame (mm; x right, y down, z
+    forward), the face's joints placed around the head so that it faces ``facing``."""
+    import numpy as np
+    joints = np.zeros((32, 3))
+    h = np.asarray(head_mm, dtype=float)
+    f = np.asarray(facing, dtype=float) / np.linalg.norm(facing)
+    side = np.cross(f, [0.0, -1.0, 0.0])      # the person's left, up being -y
+    side /= np.linalg.norm(side)
+    joints[26] = h
+    joints[27] = h + 90 * f                  # nose
+    joints[29] = h + 75 * side - 10 * f      # ear, left
+    joints[31] = h - 75 * side - 10 * f      # ear, right
+    joints[3] = h + [0, 150, 0]              # neck
+    return {"body_id": body_id, "joint_positions": joints.tolist(),
+            "joint_orientations": [[1.0, 0.0, 0.0, 0.0]] * 32}
+
+
+def test_kinect_bodies(tmp_path: Path, capsys) -> None:
+    """Two people 2 m in front of the camera: one faces it (yaw and pitch 0 off the line of
+    sight, though 0.8 m to the side), the other looks 40 deg away; positions in the robot
+    frame; a body without its face joints has no face fields."""
+    import numpy as np
+    left = np.array([-800.0, 0.0, 2000.0])           # 0.8 m to the camera's left (optical -x)
+    doc = {"k4abt_sdk_version": "1.1.2", "source_file": "x.mkv", "joint_names": [], "bone_list": [],
+           "frames": [{"timestamp_usec": 1_000_000 + 33_333 * k, "frame_id": k, "num_bodies": 2,
+                       "bodies": [_body(1, tuple(left), tuple(-left)),
+                                  _body(2, (300.0, 0.0, 2500.0), (math.sin(math.radians(40)) * -1, 0.0,
+                                                                  -math.cos(math.radians(40))))]}
+                      for k in range(3)]}
+    noface = _body(3, (0.0, 0.0, 3000.0), (0.0, 0.0, -1.0))
+    for j in (27, 29, 31):
+        noface["joint_positions"][j] = [0.0, 0.0, 0.0]
+    doc["frames"][2]["bodies"].append(noface)
+    path = tmp_path / "bodies.k4abt.json"
+    path.write_text(json.dumps(doc))
+    from ioi_fsm.perception.importers.kinect import KinectBodies
+    from ioi_fsm.perception.vision.camera import CameraPose
+    frames = list(KinectBodies(path, pose=CameraPose((0.0, 0.0, 1.2))))
+    assert [t for t, _p, _s in frames] == pytest.approx([1.0, 1.033333, 1.066666])
+    a, b = frames[0][1]
+    assert a.id == "k1" and a.position == pytest.approx((2.0, 0.8, 1.2))
+    assert abs(a.yaw_deg) < 0.01 and abs(a.pitch_deg) < 0.01
+    # b looks 40 deg clockwise of the camera's axis from 6.8 deg clockwise of it: 33.2 off its
+    # line of sight
+    assert b.yaw_deg == pytest.approx(-(40 - math.degrees(math.atan2(0.3, 2.5))), abs=0.05)
+    assert frames[2][1][2].yaw_deg is None and frames[2][1][2].position == pytest.approx((3.0, 0.0, 1.2))
+    out = tmp_path / "k.jsonl"
+    assert main(["import", "kinect", str(path), "--camera-pose", "0,0,1.2", "-o", str(out)]) == 0
+    assert main(["eval", str(out), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["person_frames"] == 7
+    broken = {"body_id": 1, "joint_positions": [[0, 0]]}
+    path.write_text(json.dumps({"frames": [{"timestamp_usec": 0, "bodies": [broken]}]}))
+    with pytest.raises(TraceError, match="frame 1: not a body tracking frame"):
+        list(KinectBodies(path))
