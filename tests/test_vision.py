@@ -282,15 +282,23 @@ def test_yolo_onnx_letterbox_decode_and_nms(tmp_path: Path) -> None:
                      [50, 40, 8, 12, 0.5, 0.5, 0.0]])     # a person with score 0.25: below 0.4
     model = tmp_path / "v5.onnx"
     _constant_model(model, rows)
-    det = YoloDetector(model=model)
+    with pytest.raises(SettingError, match="--yolo-layout"):
+        YoloDetector(model=model)    # 4 candidates of 7 values: too few to tell v5 from v8 by shape
+    det = YoloDetector(model=model, layout="v5")
     (b,) = det.detect(np.zeros((64, 128, 3), np.uint8))
     assert (b.x1, b.y1, b.x2, b.y2) == pytest.approx((48, 16, 80, 48)) and b.score == pytest.approx(0.81)
     v8 = tmp_path / "v8.onnx"
     cols = np.zeros((12, 6))          # v8: (4 + classes) x candidates, candidates the longer side
     cols[0], cols[1] = [32, 32, 16, 16, 0.7, 0.1], [10, 30, 8, 8, 0.1, 0.9]
     _constant_model(v8, cols.T)
-    (b8,) = YoloDetector(model=v8).detect(np.zeros((64, 128, 3), np.uint8))
+    (b8,) = YoloDetector(model=v8, layout="v8").detect(np.zeros((64, 128, 3), np.uint8))
     assert (b8.x1, b8.x2) == pytest.approx((48, 80)) and b8.score == pytest.approx(0.7)
+    e2e = tmp_path / "e2e.onnx"          # end to end: [x1, y1, x2, y2, score, class], NMS done
+    _constant_model(e2e, np.array([[24, 24, 40, 40, 0.9, 0], [0, 0, 10, 10, 0.95, 2]] + [[0] * 6] * 8))
+    with pytest.raises(SettingError, match="6 values per box"):
+        YoloDetector(model=e2e)
+    (be,) = YoloDetector(model=e2e, layout="xyxy").detect(np.zeros((64, 128, 3), np.uint8))
+    assert (be.x1, be.y1, be.x2, be.y2) == pytest.approx((48, 16, 80, 48)) and be.score == pytest.approx(0.9)
     for kw, words in [({}, "--model FILE"), ({"model": tmp_path / "none.onnx"}, "no such model"),
                       ({"model": tmp_path / "v5.onnx.txt"}, "no such model")]:
         with pytest.raises(SettingError, match=words):
@@ -330,7 +338,7 @@ def test_ioi_perceive_a_folder_of_photographs(tmp_path: Path, capsys) -> None:
 @pytest.mark.parametrize("argv, words", [
     (["perceive"], "one of them"),
     (["perceive", "nowhere/*.png"], "no such file"),
-    (["perceive", "x.png", "--model", "m.onnx"], "--model goes with"),
+    (["perceive", "x.png", "--model", "m.onnx"], "--model and --yolo-layout go with"),
     (["perceive", "--camera", "7"], "camera 7"),
 ])
 def test_ioi_perceive_errors(argv: list[str], words: str, tmp_path: Path, capsys, monkeypatch) -> None:
@@ -489,3 +497,68 @@ def test_appearance_vectors() -> None:
     assert u.shape == (1280,) and u @ v > u @ w
     with pytest.raises(SettingError, match="not found"):
         MobileNetEmbedder(weights="/nonexistent.pt")
+
+
+def test_perceive_guards_inputs_and_outputs(tmp_path: Path, capsys) -> None:
+    """What the hostile review found: an output over an input image, pose or depth file, or
+    another output, is refused; --hfov is used; a photograph gives its person at once; HOG on
+    a small image finds nobody and says so; bad depth images and intrinsics are refused with
+    their file; an annotated folder replaces its old frames and keeps nothing of a failed run."""
+    _mediapipe()
+    from skimage import data
+    img = cv2.cvtColor(data.astronaut(), cv2.COLOR_RGB2BGR)
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    for i in range(3):
+        cv2.imwrite(str(frames / f"f{i}.png"), img)
+    (frames / "notes.txt").write_text("not an image")
+    before = (frames / "f0.png").read_bytes()
+    pose = tmp_path / "pose.yaml"
+    pose.write_text("position: [0, 0, 1.2]\nrpy_deg: [0, 0, 0]\n")
+    for argv, words in [
+        (["perceive", str(frames), "-o", str(frames / "f0.png")], "is one of the inputs"),
+        (["perceive", str(frames / "*.png"), "-o", str(frames / "f1.png")], "is one of the inputs"),
+        (["perceive", str(frames), "--camera-pose", str(pose), "-o", str(pose)], "is one of the inputs"),
+        (["perceive", str(frames), "--annotate", str(frames), "-o", str(tmp_path / "p.jsonl")],
+         "holds an input"),
+        (["perceive", str(frames), "--annotate", str(tmp_path / "a.avi")], "written as .mp4"),
+        (["perceive", str(frames), "--hfov", "200"], "1..179"),
+        (["perceive", str(frames), "--fps", "1e-300"], "0.01..10000"),
+    ]:
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert words in err and "Traceback" not in err, (argv, err)
+    assert (frames / "f0.png").read_bytes() == before and pose.read_text().startswith("position")
+    one = tmp_path / "one.jsonl"
+    assert main(["perceive", str(frames / "f0.png"), "-o", str(one)]) == 0
+    (person,) = json.loads(one.read_text().splitlines()[1])["persons"]   # a photograph: at once
+    wide = tmp_path / "wide.jsonl"
+    assert main(["perceive", str(frames / "f0.png"), "--hfov", "90", "-o", str(wide)]) == 0
+    assert json.loads(wide.read_text().splitlines()[1])["persons"][0]["position"] != person["position"]
+    capsys.readouterr()
+    assert main(["perceive", str(frames), "-o", str(tmp_path / "f.jsonl"), "--json"]) == 0
+    assert "1 files in the folder are not images (left out)" in json.loads(capsys.readouterr().out)["notes"]
+    small = tmp_path / "small"
+    small.mkdir()
+    cv2.imwrite(str(small / "s.png"), img[:100, :60])
+    assert main(["perceive", str(small), "--detector", "hog", "-o", str(tmp_path / "s.jsonl"), "--json"]) == 0
+    assert any("HOG window" in n for n in json.loads(capsys.readouterr().out)["notes"])
+    depth = tmp_path / "depth"
+    depth.mkdir()
+    for i in range(3):
+        cv2.imwrite(str(depth / f"f{i}.png"), np.full((512, 512), 40, np.uint8))   # 8 bits: not mm
+    assert main(["perceive", str(frames), "--depth", str(depth), "-o", str(tmp_path / "d.jsonl")]) == 2
+    assert "16 bits" in capsys.readouterr().err and not (tmp_path / "d.jsonl").exists()
+    bad = tmp_path / "intr.yaml"
+    bad.write_text("width: 1920\nheight: 1080\nfx: 1000\nfy: 1000\ncx: 960\ncy: 540\n")
+    assert main(["perceive", str(frames), "--intrinsics", str(bad), "-o", str(tmp_path / "i.jsonl")]) == 2
+    assert "another shape" in capsys.readouterr().err
+    bad.write_text("width: 512\nheight: 512\nfx: 500\nfy: 500\ncx: 256\ncy: 256\ndistortion: [0.1]\n")
+    assert main(["perceive", str(frames), "--intrinsics", str(bad)]) == 2
+    assert "distortion" in capsys.readouterr().err
+    ann = tmp_path / "ann"
+    ann.mkdir()
+    for i in range(10):
+        (ann / f"frame_{i:06d}.png").write_bytes(b"old")
+    assert main(["perceive", str(frames), "--annotate", str(ann), "-o", str(tmp_path / "a.jsonl")]) == 0
+    assert len(list(ann.glob("frame_*.png"))) == 3 and not list(tmp_path.glob(".ann.*"))

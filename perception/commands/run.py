@@ -6,12 +6,21 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 from ioi_fsm.cli import UsageError, path_arg
 
-from .common import progress, real, refuse_inputs, settings, settings_option, spec_of, whole
-from .perceive import build_vision, check_vision, vision_options
+from .common import progress, real, settings, settings_option, spec_of, whole
+from .perceive import (
+    build_vision,
+    check_outputs,
+    check_vision,
+    see,
+    vision_inputs,
+    vision_notes,
+    vision_options,
+)
 
 __all__ = ["register"]
 
@@ -65,14 +74,17 @@ class _WavSounds:
         self.cur = next(self._it, None)
         self.nxt = next(self._it, None)
         self._given: Any = None
+        self.ended: float | None = None if self.nxt is not None else (self.cur[0] if self.cur else 0.0)
 
     def at(self, t: float) -> list[Any]:
         while self.cur is not None and self.nxt is not None and t >= (self.cur[0] + self.nxt[0]) / 2:
             self.cur, self.nxt = self.nxt, next(self._it, None)
+            if self.nxt is None:
+                self.ended = self.cur[0]
         cur, nxt = self.cur, self.nxt
         if cur is None:
             return []
-        half = (nxt[0] - cur[0]) / 2 if nxt is not None else 0.128
+        half = (nxt[0] - cur[0]) / 2 if nxt is not None else 0.5     # the last block: as ioi merge
         if abs(t - cur[0]) > half:
             return []
         return _once(self, cur)
@@ -123,14 +135,13 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
         raise UsageError("--wav goes with a video or images; a live camera goes with --audio DEVICE")
     if args.camera is None and args.audio is not None:
         raise UsageError("--audio DEVICE goes with a live --camera N; a video or images go with --wav FILE")
-    inputs = [x for x in (args.source, args.wav, args.intrinsics, args.model, args.array) if x is not None]
-    for opt, out in (("-o", args.output), ("--events", args.events)):
-        if out is not None:
-            refuse_inputs(opt, out, inputs)
     spec = spec_of(args)
     cfg = settings(args.set, args)
     det = Detector(Program(spec), config=cfg)
     images, seeing, meta = build_vision(args, command="run")
+    inputs = vision_inputs(args, images) + [Path(x) for x in (args.wav, args.array) if x is not None
+                                            and Path(x).is_file()]
+    check_outputs([("-o", args.output), ("--events", args.events)], inputs)
     sounds: Any = None
     if args.wav is not None or args.audio is not None:
         array = PRESETS[args.array] if args.array in PRESETS else MicArray.load(args.array)
@@ -153,6 +164,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
     trace = TraceWriter(args.output, meta=meta) if args.output else None
     show = progress(sys.stderr.isatty())
     frames = hits = 0
+    last_t = 0.0
     interrupted = False
     ok = False
     try:
@@ -160,7 +172,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
             sounds.queue.start()
         try:
             for t, image, name in images:
-                persons = seeing.process(t, image, images.depth(name))
+                persons = see(seeing, images, t, image, name)
                 heard = sounds.at(t) if sounds is not None else []
                 events = det.process(t, persons, heard)
                 if trace is not None:
@@ -173,6 +185,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
                         print(f"{t:7.1f} s  IoI  person {e.person} ({e.path} path)", flush=True)
                         hits += 1
                 frames += 1
+                last_t = t
                 if frames % 10 == 0:
                     show(f"  {t:6.1f} s, {frames} frames, state {det.robot.state}")
         except KeyboardInterrupt:
@@ -191,7 +204,13 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
                     w.abort()
     show("")
     dropped = getattr(getattr(sounds, "queue", None), "dropped", 0)
-    notes = [f"{dropped} audio chunks dropped (processing fell behind)"] if dropped else []
+    notes = vision_notes(seeing, images)
+    notes += [f"{dropped} audio chunks dropped (processing fell behind)"] if dropped else []
+    if sounds is None:
+        notes.append("no --wav or --audio: the vision path only")
+    elif isinstance(sounds, _WavSounds) and sounds.ended is not None and last_t > sounds.ended + 0.5:
+        notes.append(f"the WAV ends at {sounds.ended:.1f} s, the images go on to {last_t:.1f} s "
+                     "(silence after)")
     notes += ["stopped by Ctrl-C"] if interrupted else []
     print(f"{frames} frames, {hits} IoI" + "".join(f"; {n}" for n in notes), file=sys.stderr)
     return 130 if interrupted else 0

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -37,8 +38,9 @@ def _read_mapping(path: str | Path, what: str) -> Mapping[str, Any]:
     """A JSON or YAML file's top-level mapping (YAML read safely: data, never code)."""
     import yaml
     text = read_small_text(str(path), limit=1 << 20, error=SettingError, what=f"{what} file")
+    from ioi_fsm.spec.yaml_source import load_data
     try:
-        data = json.loads(text) if str(path).endswith(".json") else yaml.safe_load(text)
+        data = json.loads(text) if str(path).endswith(".json") else load_data(text)
     except (ValueError, yaml.YAMLError) as exc:
         raise SettingError(f"not a readable {what} file: {str(exc).splitlines()[0][:120]}",
                            source=str(path)) from None
@@ -55,10 +57,15 @@ def _numbers(value: Any, n: int | None, field_name: str, source: str) -> list[fl
                            field=field_name)
     out = []
     for v in value:
+        if isinstance(v, str) and _EXPONENT.fullmatch(v.strip()):
+            v = float(v)      # YAML 1.1 reads 5e2 (no dot) as a string; it is a number here
         if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
             raise SettingError(f"not a finite number: {v!r}", source=source, field=field_name)
         out.append(float(v))
     return out
+
+
+_EXPONENT = re.compile(r"[-+]?([0-9]+\.?[0-9]*|\.[0-9]+)[eE][-+]?[0-9]+")
 
 
 @dataclass(frozen=True)
@@ -75,13 +82,22 @@ class CameraModel:
     guessed: bool = False
 
     def __post_init__(self) -> None:
-        if not (self.width > 0 and self.height > 0):
-            raise SettingError(f"image size must be positive, got {self.width} x {self.height}",
+        if not (0 < self.width <= 100_000 and 0 < self.height <= 100_000):
+            raise SettingError(f"image size must be 1..100000 pixels, got {self.width} x {self.height}",
                                field="width")
         for name in ("fx", "fy"):
-            if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0):
-                raise SettingError(f"must be a finite focal length > 0 (pixels), got {getattr(self, name)}",
-                                   field=name)
+            v = getattr(self, name)
+            if not (math.isfinite(v) and 1.0 <= v <= 1e6):
+                raise SettingError(f"must be a focal length of 1..1e6 pixels, got {v}", field=name)
+        for name, size in (("cx", self.width), ("cy", self.height)):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and -size <= v <= 2 * size):
+                raise SettingError(f"the principal point must lie near the image (-{size}..{2 * size} "
+                                   f"pixels), got {v}", field=name)
+        dist = self.distortion
+        if len(dist) not in (0, 4, 5, 8, 12, 14) or not all(math.isfinite(d) for d in dist):
+            raise SettingError(f"OpenCV's distortion model has 4, 5, 8, 12 or 14 finite coefficients, got "
+                               f"{len(self.distortion)}", field="distortion")
 
     @classmethod
     def from_fov(cls, width: int, height: int, hfov_deg: float = 60.0) -> CameraModel:
@@ -107,6 +123,9 @@ class CameraModel:
                 h = d.get("image_height", d.get("height"))
                 dist_key = next((x for x in ("distortion_coefficients", "D", "d") if x in d), None)
                 dist = _numbers(d[dist_key], None, dist_key, src) if dist_key else []
+                if k[3] != 0 or k[6] != 0 or k[7] != 0 or k[8] != 1:
+                    raise SettingError(f"not a camera matrix [fx, s, cx, 0, fy, cy, 0, 0, 1]: {k}",
+                                       source=src, field=key)
                 fx, fy, cx, cy = k[0], k[4], k[2], k[5]
             else:
                 missing = [x for x in ("width", "height", "fx", "fy", "cx", "cy") if x not in d]
@@ -126,9 +145,14 @@ class CameraModel:
             raise
 
     def for_image(self, width: int, height: int) -> CameraModel:
-        """The same camera at another resolution (a resized stream): intrinsics scaled."""
+        """The same camera at another resolution (a resized stream): intrinsics scaled; a
+        SettingError when the shape differs (another camera, or a crop: scaling would be wrong)."""
         if (width, height) == (self.width, self.height):
             return self
+        if abs(width / height - self.width / self.height) > 0.01 * self.width / self.height:
+            raise SettingError(f"the intrinsics are for {self.width} x {self.height} images, this one is "
+                               f"{width} x {height} (another shape: not the same camera, or cropped)",
+                               field="--intrinsics")
         sx, sy = width / self.width, height / self.height
         return CameraModel(width, height, self.fx * sx, self.fy * sy, (self.cx + 0.5) * sx - 0.5,
                            (self.cy + 0.5) * sy - 0.5, self.distortion, self.guessed)
@@ -172,9 +196,10 @@ class CameraPose:
 
     def __post_init__(self) -> None:
         vals = [*self.position, self.roll, self.pitch, self.yaw]
-        if len(self.position) != 3 or not all(math.isfinite(v) for v in vals):
-            raise SettingError(f"a pose is x, y, z (m) and roll, pitch, yaw (deg), finite; got {vals}",
-                               field="camera pose")
+        if len(self.position) != 3 or not all(math.isfinite(v) for v in vals) \
+                or any(abs(v) > 100 for v in self.position) or any(abs(a) > 360 for a in vals[3:]):
+            raise SettingError(f"a pose is x, y, z (m, within 100 m) and roll, pitch, yaw (deg, within "
+                               f"360); got {vals}", field="camera pose")
         object.__setattr__(self, "_r", _rpy(self.roll, self.pitch, self.yaw) @ OPTICAL_TO_BODY)
 
     @classmethod
@@ -183,13 +208,17 @@ class CameraPose:
         ``rpy_deg``."""
         if Path(text).is_file():
             d = _read_mapping(text, "camera pose")
+            unknown = sorted(set(d) - {"position", "rpy_deg"})
+            if unknown:
+                raise SettingError(f"unknown key {unknown[0]!r}: a pose file has position and rpy_deg",
+                                   source=text)
             pos = _numbers(d.get("position", [0.0, 0.0, 1.2]), 3, "position", text)
             rpy = _numbers(d.get("rpy_deg", [0.0, 0.0, 0.0]), 3, "rpy_deg", text)
             return cls((pos[0], pos[1], pos[2]), *rpy)
         try:
             v = [float(x) for x in text.split(",")]
         except ValueError:
-            raise SettingError(f"{text!r}: expected x,y,z[,roll,pitch,yaw] or a pose file",
+            raise SettingError(f"{text}: not x,y,z[,roll,pitch,yaw] numbers, and no such pose file",
                                field="--camera-pose") from None
         if len(v) not in (3, 6):
             raise SettingError(f"{text!r}: expected 3 or 6 numbers, got {len(v)}", field="--camera-pose")

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..errors import SettingError
 from .detect import check_image, nms
-from .libs import mediapipe_solutions
+from .libs import mediapipe_solutions, quiet_native_stderr
 from .tracker import Box
 
 __all__ = ["FaceDetector"]
@@ -37,16 +37,24 @@ class FaceDetector:
         if chosen is None:
             raise SettingError(f"models must be both, short or full, got {models!r}", field="models")
         sol = mediapipe_solutions()
-        self._fds: list[Any] = [sol.face_detection.FaceDetection(model_selection=m,
-                                                                 min_detection_confidence=min_confidence)
-                                for m in chosen]
+        with quiet_native_stderr():
+            self._fds: list[Any] = [sol.face_detection.FaceDetection(model_selection=m,
+                                                                     min_detection_confidence=min_confidence)
+                                    for m in chosen]
+        self._first = True
 
     def detect(self, image: np.ndarray) -> list[Box]:
         img = np.ascontiguousarray(check_image(image))
         h, w = img.shape[:2]
         found: list[Box] = []
-        for fd in self._fds:
-            for d in fd.process(img).detections or []:
+        if self._first:      # the graphs' start-up notes on the native stderr, once
+            self._first = False
+            with quiet_native_stderr():
+                results = [fd.process(img) for fd in self._fds]
+        else:
+            results = [fd.process(img) for fd in self._fds]
+        for result in results:
+            for d in result.detections or []:
                 rb = d.location_data.relative_bounding_box
                 x1, y1 = rb.xmin * w, rb.ymin * h
                 kp = {name: (p.x * w, p.y * h)

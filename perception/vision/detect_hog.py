@@ -31,9 +31,13 @@ class HogDetector:
         self._hog: Any = self._cv.HOGDescriptor()
         self._hog.setSVMDetector(self._cv.HOGDescriptor_getDefaultPeopleDetector())
         self.stride, self.scale, self.min_score = stride, scale, min_score
+        self.too_small = 0     # images under 64 x 128 pixels, where no person can be found
 
     def detect(self, image: np.ndarray) -> list[Box]:
         img = check_image(image)
+        if img.shape[0] < 128 or img.shape[1] < 64:   # smaller than the detector's window: nobody fits
+            self.too_small += 1                      # (OpenCV would crash on it)
+            return []
         gray = self._cv.cvtColor(img, self._cv.COLOR_RGB2GRAY)
         rects, weights = self._hog.detectMultiScale(gray, winStride=(self.stride, self.stride),
                                                     padding=(8, 8), scale=self.scale)

@@ -14,7 +14,7 @@ import numpy as np
 
 from .detect import check_image
 from .head_pose import MESH_INDICES
-from .libs import cv2, mediapipe_solutions
+from .libs import cv2, mediapipe_solutions, quiet_native_stderr
 from .tracker import Box
 
 __all__ = ["MeshLandmarker", "CascadeFrontal", "crop_box"]
@@ -36,9 +36,11 @@ class MeshLandmarker:
     def __init__(self, *, grow: float = 1.6, min_side: int = 192, min_confidence: float = 0.5) -> None:
         sol = mediapipe_solutions()
         self._cv = cv2()
-        self._mesh: Any = sol.face_mesh.FaceMesh(static_image_mode=True, max_num_faces=1,
-                                                 refine_landmarks=False,
-                                                 min_detection_confidence=min_confidence)
+        with quiet_native_stderr():
+            self._mesh: Any = sol.face_mesh.FaceMesh(static_image_mode=True, max_num_faces=1,
+                                                     refine_landmarks=False,
+                                                     min_detection_confidence=min_confidence)
+        self._first = True
         self.grow, self.min_side = grow, min_side
 
     def landmarks(self, image: np.ndarray, box: Box) -> np.ndarray | None:
@@ -51,7 +53,12 @@ class MeshLandmarker:
         if k > 1.0:
             crop = self._cv.resize(crop, (round(crop.shape[1] * k), round(crop.shape[0] * k)),
                                    interpolation=self._cv.INTER_LINEAR)
-        result = self._mesh.process(np.ascontiguousarray(crop))
+        if self._first:
+            self._first = False
+            with quiet_native_stderr():
+                result = self._mesh.process(np.ascontiguousarray(crop))
+        else:
+            result = self._mesh.process(np.ascontiguousarray(crop))
         if not result.multi_face_landmarks:
             return None
         lm = result.multi_face_landmarks[0].landmark

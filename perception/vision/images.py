@@ -33,6 +33,13 @@ class ImageSource:
     def __init__(self, kind: str, items: Any, *, fps: float, depth_dir: Path | None = None,
                  limit: int | None = None) -> None:
         self.kind, self.items, self.fps, self.depth_dir, self.limit = kind, items, fps, depth_dir, limit
+        self.not_images = 0
+        self.announced: int | None = None
+        self.video_fps: float | None = None
+        self.read = 0
+        if depth_dir is not None and kind == "files":   # every depth image there before anything runs
+            for p in items[: limit or len(items)]:
+                self.depth_path(str(p))
 
     def __iter__(self) -> Iterator[tuple[float, np.ndarray, str]]:
         cv = cv2()
@@ -64,29 +71,55 @@ class ImageSource:
                 t = max(t, last)
                 last = t
                 n += 1
+                self.read += 1
                 yield round(t, 6), cv.cvtColor(img, cv.COLOR_BGR2RGB), f"frame {i}"
                 i += 1
         finally:
             cap.release()
 
-    def depth(self, name: str) -> np.ndarray | None:
-        if self.depth_dir is None:
-            return None
+    def depth_path(self, name: str) -> Path:
+        """The depth image that goes with colour image ``name`` (SettingError if there is none)."""
+        assert self.depth_dir is not None
         stem = Path(name).stem
-        npy = self.depth_dir / f"{stem}.npy"
-        if npy.is_file():
-            arr: np.ndarray = np.load(npy, allow_pickle=False)
-            return arr
-        png = self.depth_dir / f"{stem}.png"
-        if png.is_file():
-            cv = cv2()
-            d = cv.imread(str(png), cv.IMREAD_UNCHANGED)
-            if d is None or d.ndim != 2:
-                raise SettingError("a depth image is one channel (16-bit PNG, millimetres)", source=str(png))
-            out: np.ndarray = d
-            return out
+        for suffix in (".npy", ".png"):
+            p = self.depth_dir / f"{stem}{suffix}"
+            if p.is_file():
+                return p
         raise SettingError(f"no depth image for {Path(name).name} ({stem}.png or {stem}.npy)",
                            source=str(self.depth_dir), field="--depth")
+
+    def depth(self, name: str) -> np.ndarray | None:
+        """The aligned depth image: a 16-bit PNG (millimetres) or a .npy of floats (metres)."""
+        if self.depth_dir is None:
+            return None
+        path = self.depth_path(name)
+        if path.suffix == ".npy":
+            try:
+                arr: np.ndarray = np.load(path, allow_pickle=False)
+            except (ValueError, OSError, EOFError) as exc:
+                raise SettingError(f"not a readable .npy array ({exc})", source=str(path),
+                                   field="--depth") from None
+            if arr.ndim != 2 or arr.dtype.kind != "f":
+                raise SettingError(f"a .npy depth image is one channel of floats in metres, got {arr.dtype} "
+                                   f"{arr.shape}", source=str(path), field="--depth")
+            return arr
+        d = cv2().imread(str(path), cv2().IMREAD_UNCHANGED)
+        if d is None or d.ndim != 2 or d.dtype != np.uint16:
+            what = "unreadable" if d is None else f"{d.dtype} {d.shape}"
+            raise SettingError(f"a depth PNG is one channel of 16 bits (millimetres), this one is {what}",
+                               source=str(path), field="--depth")
+        out: np.ndarray = d
+        return out
+
+    def notes(self) -> list[str]:
+        """What the user should know about what was read (files left out, a short video)."""
+        out = []
+        if self.not_images:
+            out.append(f"{self.not_images} files in the folder are not images (left out)")
+        if self.announced is not None and self.read < self.announced and self.limit is None:
+            out.append(f"the video gave {self.read} of the {self.announced} frames its container announces "
+                       "(cut short or damaged?)")
+        return out
 
 
 def open_images(source: str | None, *, camera: int | None = None, fps: float = 10.0,
@@ -99,8 +132,13 @@ def open_images(source: str | None, *, camera: int | None = None, fps: float = 1
         ddir = Path(depth_dir)
         if not ddir.is_dir():
             raise SettingError(f"{depth_dir}: not a folder", field="--depth")
+    if not 0.01 <= fps <= 10_000:
+        raise SettingError(f"a frame rate of 0.01..10000 per second, got {fps:g}", field="--fps")
     if camera is not None:
-        cap = cv.VideoCapture(camera)
+        try:
+            cap = cv.VideoCapture(camera)
+        except (OverflowError, cv.error):
+            raise SettingError(f"camera {camera}: no such camera", field="--camera") from None
         if not cap.isOpened():
             raise SettingError(f"camera {camera}: cannot be opened (no such device, or it is busy)",
                                field="--camera")
@@ -111,10 +149,13 @@ def open_images(source: str | None, *, camera: int | None = None, fps: float = 1
         raise SettingError("give a SOURCE (video, image, folder or glob) or --camera N", field="SOURCE")
     p = Path(source)
     if p.is_dir():
-        files = sorted(f for f in p.iterdir() if f.suffix.lower() in IMAGE_SUFFIXES)
+        every = [f for f in p.iterdir() if f.is_file()]
+        files = sorted(f for f in every if f.suffix.lower() in IMAGE_SUFFIXES)
         if not files:
             raise SettingError(f"no images ({', '.join(IMAGE_SUFFIXES)}) in the folder", source=source)
-        return ImageSource("files", files, fps=fps, depth_dir=ddir, limit=limit)
+        src = ImageSource("files", files, fps=fps, depth_dir=ddir, limit=limit)
+        src.not_images = len(every) - len(files)
+        return src
     if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES:
         return ImageSource("files", [p], fps=fps, depth_dir=ddir, limit=limit)
     if p.is_file():
@@ -125,7 +166,11 @@ def open_images(source: str | None, *, camera: int | None = None, fps: float = 1
             cap.release()
             raise SettingError("--depth goes with a folder of images (one depth image per colour image)",
                                field="--depth")
-        return ImageSource("video", cap, fps=fps, limit=limit)
+        src = ImageSource("video", cap, fps=fps, limit=limit)
+        count = int(cap.get(cv.CAP_PROP_FRAME_COUNT) or 0)
+        src.announced = count if count > 0 else None
+        src.video_fps = float(cap.get(cv.CAP_PROP_FPS) or 0.0) or None
+        return src
     matches = sorted(Path(m) for m in glob.glob(source) if Path(m).suffix.lower() in IMAGE_SUFFIXES)
     if matches:
         return ImageSource("files", matches, fps=fps, depth_dir=ddir, limit=limit)
