@@ -17,7 +17,8 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import TraceError
-from ..frame import Sound, Truth
+from ..frame import Sound
+from .base import ImportedSource
 
 __all__ = ["HarkSource"]
 
@@ -29,23 +30,13 @@ def _number(d: Any, key: str) -> float:
     return float(v)
 
 
-class HarkSource:
+class HarkSource(ImportedSource):
+    record = "message"
+
     def __init__(self, path: str | Path, *, skip_bad_lines: bool = False, relative: bool = False,
                  yaw_deg: float = 0.0) -> None:
-        self.path = Path(path)
-        self.skip_bad_lines, self.relative, self.yaw_deg = skip_bad_lines, relative, yaw_deg
-        self.meta: dict[str, Any] = {"format": "hark", "relative": relative}
-        self.truths: list[Truth] = []
-        self.skipped: list[tuple[int, str]] = []
-        self._span: list[float] = []
-
-    @property
-    def name(self) -> str:
-        return str(self.path)
-
-    @property
-    def duration(self) -> float:
-        return self._span[-1] - self._span[0] if self._span else 0.0
+        super().__init__(path, skip_bad_lines=skip_bad_lines, meta={"format": "hark", "relative": relative})
+        self.relative, self.yaw_deg = relative, yaw_deg
 
     def __iter__(self) -> Iterator[tuple[float, list[Any], list[Sound]]]:
         import yaml
@@ -81,17 +72,12 @@ class HarkSource:
                                             power=_number(s, "power"), source_id=sid, onset=sid not in seen))
                         seen.add(sid)
                 except (KeyError, TypeError, ValueError, AttributeError) as exc:
-                    why = f"not a HarkSource message ({exc})"
-                    if not self.skip_bad_lines:
-                        raise TraceError(f"message {n}: {why}", source=self.name) from None
-                    self.skipped.append((n, why))
+                    self._bad(n, f"not a HarkSource message ({exc})")
                     continue
                 last = t
                 if t0 is None:
                     t0, s0, ns0 = t, secs, nsecs
                 # from the first stamp in whole seconds and nanoseconds: no rounding of 1.7e9 s
                 time = round((secs - s0) + (nsecs - ns0) * 1e-9, 9) if self.relative else t
-                if not self._span:
-                    self._span.append(time)
-                self._span[1:] = [time]
+                self._seen(time)
                 yield time, [], sounds

@@ -28,7 +28,8 @@ from typing import Any
 import numpy as np
 
 from ..errors import TraceError, read_small_text
-from ..frame import Person, Truth
+from ..frame import Person
+from .base import ImportedSource
 
 __all__ = ["KinectBodies", "MAX_BYTES"]
 
@@ -36,26 +37,15 @@ MAX_BYTES = 2 << 30
 HEAD, NOSE, EAR_LEFT, EAR_RIGHT = 26, 27, 29, 31
 
 
-class KinectBodies:
+class KinectBodies(ImportedSource):
+    record = "frame"
+
     def __init__(self, path: str | Path, *, skip_bad_lines: bool = False, pose: Any = None,
                  target: tuple[float, float, float] | None = None) -> None:
         from ..vision.camera import CameraPose
-        self.path = Path(path)
-        self.skip_bad_lines = skip_bad_lines
+        super().__init__(path, skip_bad_lines=skip_bad_lines, meta={"format": "kinect"})
         self.pose = pose if pose is not None else CameraPose()
         self.target = np.asarray(self.pose.position if target is None else target, dtype=float)
-        self.meta: dict[str, Any] = {"format": "kinect"}
-        self.truths: list[Truth] = []
-        self.skipped: list[tuple[int, str]] = []
-        self._span: list[float] = []
-
-    @property
-    def name(self) -> str:
-        return str(self.path)
-
-    @property
-    def duration(self) -> float:
-        return self._span[-1] - self._span[0] if self._span else 0.0
 
     def _load(self) -> list[Any]:
         text = read_small_text(str(self.path), limit=MAX_BYTES, error=TraceError, what="body tracking file")
@@ -93,13 +83,8 @@ class KinectBodies:
                     where = (round(float(head[0]), 4), round(float(head[1]), 4), round(float(head[2]), 4))
                     persons.append(Person(f"k{int(body['body_id'])}", where, yaw_deg=yaw, pitch_deg=pitch))
             except (KeyError, TypeError, ValueError) as exc:
-                why = f"not a body tracking frame ({exc})"
-                if not self.skip_bad_lines:
-                    raise TraceError(f"frame {n}: {why}", source=self.name) from None
-                self.skipped.append((n, why))
+                self._bad(n, f"not a body tracking frame ({exc})")
                 continue
             last = t
-            if not self._span:
-                self._span.append(t)
-            self._span[1:] = [t]
+            self._seen(t)
             yield round(t, 6), persons, []

@@ -24,7 +24,8 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import TraceError
-from ..frame import Sound, Truth
+from ..frame import Sound
+from .base import ImportedSource
 
 __all__ = ["OdasSource", "json_objects"]
 
@@ -66,25 +67,14 @@ def _rotate(x: float, y: float, z: float, yaw_deg: float) -> tuple[float, float,
     return (c * x - s * y, s * x + c * y, z)
 
 
-class OdasSource:
+class OdasSource(ImportedSource):
+    record = "object"
+
     def __init__(self, path: str | Path, *, skip_bad_lines: bool = False, rate_hz: float = 125.0,
                  min_activity: float = 0.5, min_energy: float = 0.5, yaw_deg: float = 0.0) -> None:
-        self.path = Path(path)
-        self.skip_bad_lines = skip_bad_lines
+        super().__init__(path, skip_bad_lines=skip_bad_lines, meta={"format": "odas", "rate_hz": rate_hz})
         self.rate_hz, self.yaw_deg = rate_hz, yaw_deg
         self.min_activity, self.min_energy = min_activity, min_energy
-        self.meta: dict[str, Any] = {"format": "odas", "rate_hz": rate_hz}
-        self.truths: list[Truth] = []
-        self.skipped: list[tuple[int, str]] = []
-        self._span: list[float] = []
-
-    @property
-    def name(self) -> str:
-        return str(self.path)
-
-    @property
-    def duration(self) -> float:
-        return self._span[-1] - self._span[0] if self._span else 0.0
 
     def __iter__(self) -> Iterator[tuple[float, list[Any], list[Sound]]]:
         seen: set[Any] = set()
@@ -97,15 +87,10 @@ class OdasSource:
                         raise ValueError(f"timeStamp went backwards ({t * self.rate_hz:g} after "
                                          f"{last * self.rate_hz:g})")
                 except (KeyError, TypeError, ValueError) as exc:
-                    why = f"not an ODAS SSL/SST object ({exc})"
-                    if not self.skip_bad_lines:
-                        raise TraceError(f"object {n}: {why}", source=self.name) from None
-                    self.skipped.append((n, why))
+                    self._bad(n, f"not an ODAS SSL/SST object ({exc})")
                     continue
                 last = t
-                if not self._span:
-                    self._span.append(t)
-                self._span[1:] = [t]
+                self._seen(t)
                 yield t, [], sounds
 
     def _frame(self, obj: Any, seen: set[Any]) -> tuple[float, list[Sound]]:
