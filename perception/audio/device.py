@@ -108,12 +108,17 @@ class DeviceBlocks:
         return data, bool(overflowed)
 
     def close(self) -> None:
-        if not self._closed:
-            self._closed = True
-            try:
-                self.stream.stop()
-            finally:
-                self.stream.close()
+        _close(self)
+
+
+def _close(reader: Any) -> None:
+    """Stop and close a reader's stream, once."""
+    if not reader._closed:
+        reader._closed = True
+        try:
+            reader.stream.stop()
+        finally:
+            reader.stream.close()
 
 
 def open_device(name: str, *, channels: int, rate: int, block: int, hop: int,
@@ -191,12 +196,7 @@ class DeviceQueue:
         return out
 
     def close(self) -> None:
-        if not self._closed:
-            self._closed = True
-            try:
-                self.stream.stop()
-            finally:
-                self.stream.close()
+        _close(self)
 
 
 def open_device_queue(name: str, *, channels: int, rate: int, block: int, hop: int) -> DeviceQueue:

@@ -12,8 +12,8 @@ from ioi_fsm.cli import UsageError, path_arg, print_json
 
 from .common import progress, real, refuse_inputs, whole
 
-__all__ = ["register", "vision_options", "check_vision", "build_vision", "vision_inputs", "check_outputs",
-           "see", "vision_notes"]
+__all__ = ["register", "source_options", "vision_options", "check_vision", "build_vision", "vision_inputs",
+           "check_outputs", "see", "vision_notes"]
 
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg")
 
@@ -24,6 +24,14 @@ def _point(text: str) -> tuple[float, float, float]:
         raise argparse.ArgumentTypeError(f"{text!r}: expected x,y,z in metres")
     x, y, z = (real()(p.strip()) for p in parts)
     return x, y, z
+
+
+def source_options(p: argparse.ArgumentParser) -> None:
+    """Where the images come from (``ioi perceive`` and ``ioi run``)."""
+    p.add_argument("source", nargs="?", default=None, type=path_arg,
+                   help="a video file, an image, a folder of images or a glob ('frames/*.png')")
+    p.add_argument("--camera", type=whole(0), default=None, metavar="N",
+                   help="read camera N (OpenCV capture) instead of a SOURCE; Ctrl-C stops it")
 
 
 def vision_options(p: argparse.ArgumentParser) -> None:
@@ -68,10 +76,7 @@ def register(sub: Any) -> None:
                        "images, or a camera; estimate each one's head pose relative to the line of "
                        "sight to the robot and their position in the robot frame; write an ioi-trace "
                        "of persons (docs/vision.md). Needs the 'vision' extra.")
-    p.add_argument("source", nargs="?", default=None, type=path_arg,
-                   help="a video file, an image, a folder of images or a glob ('frames/*.png')")
-    p.add_argument("--camera", type=whole(0), default=None, metavar="N",
-                   help="read camera N (OpenCV capture) instead of a SOURCE; Ctrl-C stops it")
+    source_options(p)
     vision_options(p)
     p.add_argument("-o", "--output", metavar="FILE", help="ioi-trace to write (default: standard output)")
     p.add_argument("--annotate", metavar="OUT", default=None,

@@ -11,12 +11,13 @@ from typing import Any
 
 from ioi_fsm.cli import UsageError, path_arg
 
-from .common import progress, real, settings, settings_option, spec_of, whole
+from .common import progress, real, settings, settings_option, spec_of
 from .perceive import (
     build_vision,
     check_outputs,
     check_vision,
     see,
+    source_options,
     vision_inputs,
     vision_notes,
     vision_options,
@@ -31,10 +32,7 @@ def register(sub: Any) -> None:
                        "(as ioi ssl, with its defaults) and the IoI detector together, and print each IoI "
                        "as it happens. Live: --camera N with --audio DEVICE; offline: a video, an image "
                        "folder or glob with --wav FILE (times from both starting at 0). docs/vision.md.")
-    p.add_argument("source", nargs="?", default=None, type=path_arg,
-                   help="a video file, a folder of images or a glob (or --camera N)")
-    p.add_argument("--camera", type=whole(0), default=None, metavar="N",
-                   help="read camera N (OpenCV capture) instead of a SOURCE; Ctrl-C stops it")
+    source_options(p)
     audio = p.add_mutually_exclusive_group()
     audio.add_argument("--wav", type=path_arg, default=None, metavar="FILE",
                        help="the microphone array's recording that goes with SOURCE (its time 0 is the "
