@@ -148,3 +148,89 @@ def test_kinect_bodies(tmp_path: Path, capsys) -> None:
     path.write_text(json.dumps({"frames": [{"timestamp_usec": 0, "bodies": [broken]}]}))
     with pytest.raises(TraceError, match="frame 1: not a body tracking frame"):
         list(KinectBodies(path))
+
+
+def _write_bag(path: Path, ros2: bool) -> None:
+    """A bag as a ROS4HRI robot records it, written by the rosbags library: the camera 1.2 m up
+    on base_link (static), person p1's face f1 2 m ahead and 0.5 m to the left looking at the
+    camera, then turned 45 deg away; her voice v1 speaks from 1 s to 2 s; 30 frames at 10 Hz."""
+    import numpy as np
+    from rosbags.typesys import Stores
+    from ioi_fsm.perception.importers.rosbag import typestore
+    ts = typestore(ros2)
+    T = ts.types
+    Time = T["builtin_interfaces/msg/Time"]
+    Header = T["std_msgs/msg/Header"]
+
+    def header(t: float, frame: str) -> object:
+        stamp = Time(sec=int(t), nanosec=int(round((t % 1) * 1e9)))
+        return Header(stamp=stamp, frame_id=frame) if ros2 else Header(seq=0, stamp=stamp, frame_id=frame)
+
+    def transform(t: float, parent: str, child: str, p: tuple, yaw: float) -> object:
+        q = T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2))
+        v = T["geometry_msgs/msg/Vector3"](x=p[0], y=p[1], z=p[2])
+        return T["geometry_msgs/msg/TransformStamped"](header=header(t, parent), child_frame_id=child,
+                                                      transform=T["geometry_msgs/msg/Transform"](translation=v,
+                                                                                                 rotation=q))
+    if ros2:
+        from rosbags.rosbag2 import StoragePlugin, Writer
+        writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
+    else:
+        from rosbags.rosbag1 import Writer
+        writer = Writer(path)
+    del Stores, np
+    with writer:
+        conns = {}
+        for topic, kind in [("/tf", "tf2_msgs/msg/TFMessage"), ("/tf_static", "tf2_msgs/msg/TFMessage"),
+                            ("/humans/persons/tracked", "hri_msgs/msg/IdsList"),
+                            ("/humans/persons/p1/face_id", "std_msgs/msg/String"),
+                            ("/humans/persons/p1/voice_id", "std_msgs/msg/String"),
+                            ("/humans/voices/v1/is_speaking", "std_msgs/msg/Bool")]:
+            conns[topic] = writer.add_connection(topic, kind, typestore=ts)
+
+        def put(topic: str, t: float, msg: object) -> None:
+            ser = ts.serialize_cdr if ros2 else ts.serialize_ros1
+            writer.write(conns[topic], int(t * 1e9), ser(msg, conns[topic].msgtype))
+        TF = T["tf2_msgs/msg/TFMessage"]
+        put("/tf_static", 0.01, TF(transforms=[transform(0.0, "base_link", "camera", (0.0, 0.0, 1.2), 0.0)]))
+        put("/humans/persons/p1/face_id", 0.02, T["std_msgs/msg/String"](data="f1"))
+        put("/humans/persons/p1/voice_id", 0.02, T["std_msgs/msg/String"](data="v1"))
+        face_at = (2.0, 0.5, 0.0)        # in the camera's frame (REP 103 axes here)
+        to_cam = math.atan2(-0.5, -2.0)
+        for k in range(30):
+            t = 1.0 + k / 10
+            yaw = to_cam if k < 15 else to_cam + math.radians(45)
+            put("/tf", t, TF(transforms=[transform(t, "camera", "face_f1", face_at, yaw),
+                                         transform(t, "camera", "voice_v1", face_at, 0.0)]))
+            put("/humans/persons/tracked", t + 0.001, T["hri_msgs/msg/IdsList"](header=header(t, ""), ids=["p1"]))
+            if k in (5, 15):
+                put("/humans/voices/v1/is_speaking", t, T["std_msgs/msg/Bool"](data=k == 5))
+
+
+@pytest.mark.parametrize("ros2", [True, False], ids=["ros2-mcap", "ros1"])
+def test_rosbag_with_ros4hri_topics(tmp_path: Path, ros2: bool, capsys) -> None:
+    pytest.importorskip("rosbags")
+    from ioi_fsm.perception.importers.rosbag import RosbagSource
+    bag = tmp_path / ("bag2" if ros2 else "x.bag")
+    _write_bag(bag, ros2)
+    src = RosbagSource(bag)
+    frames = list(src)
+    assert len(frames) == 30 and frames[0][0] == pytest.approx(1.0)
+    p = frames[0][1][0]
+    assert p.id == "p1" and p.position == pytest.approx((2.0, 0.5, 1.2))
+    assert abs(p.yaw_deg) < 0.01 and abs(p.pitch_deg) < 0.01           # looking at the camera
+    assert frames[20][1][0].yaw_deg == pytest.approx(45.0, abs=0.01)   # turned 45 deg away
+    speaking = [t for t, _p, s in frames if s]
+    assert speaking[0] == pytest.approx(1.5) and speaking[-1] == pytest.approx(2.4)
+    s = frames[5][2][0]
+    assert s.source_id == "v1" and s.onset and s.direction == pytest.approx(
+        tuple(v / math.hypot(2.0, 0.5, 1.2) for v in (2.0, 0.5, 1.2)))
+    assert src.meta["unplaced"] == 0 and "/tf" in src.meta["topics"]
+    out = tmp_path / "t.jsonl"
+    assert main(["import", "rosbag", str(bag), "-o", str(out)]) == 0
+    capsys.readouterr()
+    assert main(["eval", str(out), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["person_frames"] == 30
+    (tmp_path / "junk.bag").write_bytes(b"not a bag")
+    with pytest.raises(TraceError, match="not a readable ROS bag"):
+        list(RosbagSource(tmp_path / "junk.bag"))

@@ -20,7 +20,7 @@ def register(sub: Any) -> None:
                        "Kinect Body Tracking JSON) and write it as an ioi-trace (sounds, or persons), to "
                        "merge with the other half (ioi merge). Every command that reads frames also "
                        "reads these with --format NAME (docs/importers.md).")
-    p.add_argument("format", choices=("odas", "hark", "kinect"), help="the recording's format")
+    p.add_argument("format", choices=("rosbag", "odas", "hark", "kinect"), help="the recording's format")
     p.add_argument("file", type=path_arg, help="the recording")
     p.add_argument("-o", "--output", metavar="FILE", help="ioi-trace to write (default: standard output)")
     p.add_argument("--yaw-deg", type=real(), default=0.0,
@@ -36,6 +36,10 @@ def register(sub: Any) -> None:
     p.add_argument("--camera-pose", default=None, metavar="POSE",
                    help="kinect: the depth camera on the robot, x,y,z[,roll,pitch,yaw] (as ioi perceive; "
                    "default 0,0,1.2)")
+    p.add_argument("--robot-frame", default=None, metavar="FRAME",
+                   help="rosbag: the TF frame that is the robot frame (default base_link)")
+    p.add_argument("--target", default=None, metavar="X,Y,Z",
+                   help="rosbag, kinect: where people look when they look at the robot, robot frame (m)")
     p.add_argument("--skip-bad-lines", action="store_true",
                    help="skip malformed records (the count is reported) instead of stopping")
     p.add_argument("--json", action="store_true", help="with -o: print a JSON summary")
@@ -59,13 +63,32 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--rate-hz, --min-activity and --min-energy are odas options")
     if args.format == "odas" and args.relative:
         raise UsageError("--relative is a hark option (odas times are its frame numbers over --rate-hz)")
+    target = None
+    if args.target is not None:
+        from .perceive import _point
+        try:
+            target = _point(args.target)
+        except argparse.ArgumentTypeError as exc:
+            raise UsageError(f"--target: {exc}") from None
+    if args.format == "rosbag":
+        if args.yaw_deg or args.relative or args.camera_pose is not None:
+            raise UsageError("rosbag takes --robot-frame and --target (the bag's TF places everything)")
+        options = {"robot_frame": args.robot_frame or "base_link"}
+        if target is not None:
+            options["target"] = target
+    elif args.robot_frame is not None:
+        raise UsageError("--robot-frame is a rosbag option")
     if args.format == "kinect":
         if args.yaw_deg or args.relative:
             raise UsageError("kinect takes --camera-pose (not --yaw-deg or --relative)")
         from ..vision.camera import CameraPose
         options = {"pose": CameraPose.parse(args.camera_pose or "0,0,1.2")}
+        if target is not None:
+            options["target"] = target
     elif args.camera_pose is not None:
         raise UsageError("--camera-pose is a kinect option")
+    if target is not None and args.format not in ("rosbag", "kinect"):
+        raise UsageError("--target is a rosbag and kinect option")
     if args.output not in (None, "-"):
         refuse_inputs("-o", args.output, [args.file])
     source = open_source(args.file, format=args.format, skip_bad_lines=args.skip_bad_lines, **options)

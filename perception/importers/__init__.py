@@ -25,10 +25,17 @@ def _kinect(path: Any, **kw: Any) -> Any:
     return KinectBodies(path, **kw)
 
 
-IMPORTERS = {"odas": "ODAS SSL/SST JSON stream (a file)",
+def _rosbag(path: Any, **kw: Any) -> Any:
+    from .rosbag import RosbagSource
+    return RosbagSource(path, **kw)
+
+
+IMPORTERS = {"rosbag": "ROS 1 or ROS 2 bag with ROS4HRI (or HARK) topics, read with rosbags",
+             "odas": "ODAS SSL/SST JSON stream (a file)",
              "hark": "HARK HarkSource messages (rostopic echo YAML)",
              "kinect": "Azure Kinect Body Tracking JSON (offline_processor)"}
 
 register_source("odas", _odas, suffixes=(".odas",), doc=IMPORTERS["odas"])
 register_source("hark", _hark, suffixes=(".hark",), doc=IMPORTERS["hark"])
 register_source("kinect", _kinect, suffixes=(".k4abt.json",), doc=IMPORTERS["kinect"])
+register_source("rosbag", _rosbag, suffixes=(".bag",), doc=IMPORTERS["rosbag"])
