@@ -156,6 +156,7 @@ def _write_bag(path: Path, ros2: bool) -> None:
     camera, then turned 45 deg away; her voice v1 speaks from 1 s to 2 s; 30 frames at 10 Hz."""
     import numpy as np
     from rosbags.typesys import Stores
+
     from ioi_fsm.perception.importers.rosbag import typestore
     ts = typestore(ros2)
     T = ts.types
@@ -202,7 +203,8 @@ def _write_bag(path: Path, ros2: bool) -> None:
             yaw = to_cam if k < 15 else to_cam + math.radians(45)
             put("/tf", t, TF(transforms=[transform(t, "camera", "face_f1", face_at, yaw),
                                          transform(t, "camera", "voice_v1", face_at, 0.0)]))
-            put("/humans/persons/tracked", t + 0.001, T["hri_msgs/msg/IdsList"](header=header(t, ""), ids=["p1"]))
+            tracked = T["hri_msgs/msg/IdsList"](header=header(t, ""), ids=["p1"])
+            put("/humans/persons/tracked", t + 0.001, tracked)
             if k in (5, 15):
                 put("/humans/voices/v1/is_speaking", t, T["std_msgs/msg/Bool"](data=k == 5))
 
