@@ -228,6 +228,9 @@ def test_rosbag_with_ros4hri_topics(tmp_path: Path, ros2: bool, capsys) -> None:
     assert s.source_id == "v1" and s.onset and s.direction == pytest.approx(
         tuple(v / math.hypot(2.0, 0.5, 1.2) for v in (2.0, 0.5, 1.2)))
     assert src.meta["unplaced"] == 0 and "/tf" in src.meta["topics"]
+    if ros2:    # a ROS 2 bag is a folder: the commands take it as one recording, found by its metadata
+        assert main(["eval", str(bag), "--json"]) == 0
+        assert json.loads(capsys.readouterr().out)["person_frames"] == 30
     out = tmp_path / "t.jsonl"
     assert main(["import", "rosbag", str(bag), "-o", str(out)]) == 0
     capsys.readouterr()

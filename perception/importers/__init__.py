@@ -38,4 +38,5 @@ IMPORTERS = {"rosbag": "ROS 1 or ROS 2 bag with ROS4HRI (or HARK) topics, read w
 register_source("odas", _odas, suffixes=(".odas",), doc=IMPORTERS["odas"])
 register_source("hark", _hark, suffixes=(".hark",), doc=IMPORTERS["hark"])
 register_source("kinect", _kinect, suffixes=(".k4abt.json",), doc=IMPORTERS["kinect"])
-register_source("rosbag", _rosbag, suffixes=(".bag",), doc=IMPORTERS["rosbag"])
+register_source("rosbag", _rosbag, suffixes=(".bag",), doc=IMPORTERS["rosbag"],
+                folder=lambda p: (p / "metadata.yaml").is_file())

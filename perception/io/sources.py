@@ -54,16 +54,19 @@ class SourceFormat:
     suffixes: tuple[str, ...]
     doc: str = ""
     validated: bool = False
+    folder: Callable[[Path], bool] | None = None   # a folder that is one recording (a ROS 2 bag)
 
 
 SOURCES: dict[str, SourceFormat] = {}
 
 
 def register_source(name: str, opener: Callable[..., FrameSource], *, suffixes: Sequence[str],
-                    doc: str = "", validated: bool = False) -> None:
+                    doc: str = "", validated: bool = False,
+                    folder: Callable[[Path], bool] | None = None) -> None:
     """Register a frame-source format (the first registered for a suffix is its default);
-    ``validated``: its frames are already valid Person/Sound values in time order."""
-    SOURCES[name] = SourceFormat(name, opener, tuple(suffixes), doc, validated)
+    ``validated``: its frames are already valid Person/Sound values in time order; ``folder``
+    says whether a folder is itself one recording of the format (a ROS 2 bag is a folder)."""
+    SOURCES[name] = SourceFormat(name, opener, tuple(suffixes), doc, validated, folder)
 
 
 register_source("ioi-trace", TraceReader, suffixes=(".jsonl",), doc="ioi-trace v1 (JSON Lines)",
@@ -118,7 +121,7 @@ def _format_for(path: Path, fmt: str | None) -> SourceFormat:
                              source="command line", field="--format")
         return SOURCES[fmt]
     for sf in SOURCES.values():
-        if path.name.endswith(sf.suffixes):
+        if path.name.endswith(sf.suffixes) or (sf.folder is not None and path.is_dir() and sf.folder(path)):
             return sf
     return SOURCES["ioi-trace"]  # what the tools have always read, whatever its name
 
@@ -144,7 +147,9 @@ def source_paths(items: Sequence[str | Path], *, format: str | None = None) -> l
     suffixes = tuple(s for sf in formats.values() for s in sf.suffixes)
     for item in items:
         p = Path(item)
-        if p.is_dir():
+        if p.is_dir() and any(sf.folder is not None and sf.folder(p) for sf in formats.values()):
+            paths.append(p)     # a folder that is one recording
+        elif p.is_dir():
             found = sorted(f for f in p.iterdir() if f.is_file() and f.name.endswith(suffixes))
             if not found:
                 raise TraceError(f"no {' or '.join('*' + s for s in suffixes)} files in this folder",
