@@ -80,7 +80,7 @@ def test_ioi_import_and_the_commands_read_them(tmp_path: Path, capsys) -> None:
     assert main(["import", "odas", str(ROOT / "docs" / "examples" / "odas_sst.json"), "-o", str(out),
                  "--json"]) == 0
     assert json.loads(capsys.readouterr().out) == {"output": str(out), "frames": 2, "sounds": 2, "persons": 0,
-                                                   "skipped": 0}
+                                                   "skipped": 0, "notes": []}
     lines = [json.loads(s) for s in out.read_text().splitlines()]
     assert lines[0]["meta"]["format"] == "odas" and lines[1]["sounds"][0]["source_id"] == 3
     hark = ROOT / "docs" / "examples" / "hark_sources.yaml"
@@ -227,7 +227,7 @@ def test_rosbag_with_ros4hri_topics(tmp_path: Path, ros2: bool, capsys) -> None:
     s = frames[5][2][0]
     assert s.source_id == "v1" and s.onset and s.direction == pytest.approx(
         tuple(v / math.hypot(2.0, 0.5, 1.2) for v in (2.0, 0.5, 1.2)))
-    assert src.meta["unplaced"] == 0 and "/tf" in src.meta["topics"]
+    assert src.unplaced == 0 and src.notes() == [] and "/tf" in src.meta["topics"]
     if ros2:    # a ROS 2 bag is a folder: the commands take it as one recording, found by its metadata
         assert main(["eval", str(bag), "--json"]) == 0
         assert json.loads(capsys.readouterr().out)["person_frames"] == 30
@@ -239,3 +239,50 @@ def test_rosbag_with_ros4hri_topics(tmp_path: Path, ros2: bool, capsys) -> None:
     (tmp_path / "junk.bag").write_bytes(b"not a bag")
     with pytest.raises(TraceError, match="not a readable ROS bag"):
         list(RosbagSource(tmp_path / "junk.bag"))
+
+
+def test_importers_refuse_and_count_what_is_wrong(tmp_path: Path, capsys) -> None:
+    """The hostile review's cases: an output inside a ROS 2 bag folder; YAML aliases that would
+    expand a value; text that is not UTF-8; a Kinect body id that is not an integer; a body
+    without its head joint (counted); a message of another type on a topic that is read
+    (counted)."""
+    pytest.importorskip("rosbags")
+    bag = tmp_path / "bag2"
+    _write_bag(bag, True)
+    mcap = next(bag.glob("*.mcap"))
+    before = mcap.read_bytes()
+    assert main(["import", "rosbag", str(bag), "-o", str(mcap)]) == 2
+    assert "inside the recording's folder" in capsys.readouterr().err and mcap.read_bytes() == before
+    laughs = tmp_path / "l.hark"
+    rows = ["a: &a [1,2,3,4,5,6,7,8,9]"] + [f"{c}: &{c} [{', '.join(['*' + p] * 9)}]"
+                                           for p, c in zip("abcdef", "bcdefg")]
+    laughs.write_text("\n".join(rows) + "\nheader: {stamp: {secs: 1, nsecs: 0}}\n"
+                      "src: [{id: 1, power: 1, azimuth: *g, elevation: 0}]\n")
+    with pytest.raises(TraceError, match="azimuth is not a number"):
+        list(HarkSource(laughs))
+    junk = tmp_path / "j.odas"
+    junk.write_bytes(b"\xff\xfe\x00junk")
+    with pytest.raises(TraceError, match="not UTF-8"):
+        list(OdasSource(junk))
+    from ioi_fsm.perception.importers.kinect import KinectBodies
+    k = tmp_path / "b.k4abt.json"
+    head_missing = _body(2, (0.0, 0.0, 2000.0), (0.0, 0.0, -1.0))
+    head_missing["joint_positions"][26] = [0.0, 0.0, 0.0]
+    k.write_text(json.dumps({"frames": [{"timestamp_usec": 0, "bodies": [head_missing]}]}))
+    src = KinectBodies(k)
+    assert list(src)[0][1] == [] and src.notes() == ["1 bodies left out: their HEAD joint is missing"]
+    float_id = {**head_missing, "body_id": 1.7}
+    k.write_text(json.dumps({"frames": [{"timestamp_usec": 0, "bodies": [float_id]}]}))
+    with pytest.raises(TraceError, match="body_id is not an integer"):
+        list(KinectBodies(k))
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    from ioi_fsm.perception.importers.rosbag import RosbagSource, typestore
+    ts = typestore(True)
+    odd = tmp_path / "odd"
+    with Writer(odd, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        c = w.add_connection("/humans/persons/tracked", "std_msgs/msg/Int32", typestore=ts)
+        w.write(c, 1, ts.serialize_cdr(ts.types["std_msgs/msg/Int32"](data=3), c.msgtype))
+    src = RosbagSource(odd)
+    assert list(src) == [] and src.notes() == [
+        "1 messages on /humans/persons/tracked (std_msgs/msg/Int32, not hri_msgs/msg/IdsList) ignored"]

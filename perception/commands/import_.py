@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import itertools
 import sys
+from pathlib import Path
 from typing import Any
 
 from ioi_fsm.cli import path_arg, print_json
@@ -23,13 +25,13 @@ def register(sub: Any) -> None:
     p.add_argument("format", choices=("rosbag", "odas", "hark", "kinect"), help="the recording's format")
     p.add_argument("file", type=path_arg, help="the recording")
     p.add_argument("-o", "--output", metavar="FILE", help="ioi-trace to write (default: standard output)")
-    p.add_argument("--yaw-deg", type=real(), default=0.0,
+    p.add_argument("--yaw-deg", type=real(), default=None,
                    help="the array's mounting yaw in the robot frame (degrees)")
-    p.add_argument("--rate-hz", type=real(above=0.0), default=125.0,
+    p.add_argument("--rate-hz", type=real(above=0.0), default=None,
                    help="odas: its frames per second (the hop: 128 samples at 16 kHz, 125)")
-    p.add_argument("--min-activity", type=real(low=0.0), default=0.5,
+    p.add_argument("--min-activity", type=real(low=0.0), default=None,
                    help="odas SST: the least activity of a source to keep (default 0.5)")
-    p.add_argument("--min-energy", type=real(low=0.0), default=0.5,
+    p.add_argument("--min-energy", type=real(low=0.0), default=None,
                    help="odas SSL: the least energy of a potential to keep (default 0.5)")
     p.add_argument("--relative", action="store_true",
                    help="hark: times from the first message (default: the messages' own stamps)")
@@ -54,12 +56,14 @@ def run(args: argparse.Namespace) -> int:
     load_plugins()
     if args.json and args.output in (None, "-"):
         raise UsageError("--json prints a summary beside a trace written with -o FILE")
-    options: dict[str, Any] = {"yaw_deg": args.yaw_deg}
+    options: dict[str, Any] = {"yaw_deg": args.yaw_deg or 0.0}
     if args.format == "odas":
-        options.update(rate_hz=args.rate_hz, min_activity=args.min_activity, min_energy=args.min_energy)
+        options.update(rate_hz=args.rate_hz or 125.0,
+                       min_activity=0.5 if args.min_activity is None else args.min_activity,
+                       min_energy=0.5 if args.min_energy is None else args.min_energy)
     elif args.format == "hark" and args.relative:
         options["relative"] = True
-    if args.format != "odas" and (args.rate_hz, args.min_activity, args.min_energy) != (125.0, 0.5, 0.5):
+    if args.format != "odas" and (args.rate_hz, args.min_activity, args.min_energy) != (None, None, None):
         raise UsageError("--rate-hz, --min-activity and --min-energy are odas options")
     if args.format == "odas" and args.relative:
         raise UsageError("--relative is a hark option (odas times are its frame numbers over --rate-hz)")
@@ -71,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
         except argparse.ArgumentTypeError as exc:
             raise UsageError(f"--target: {exc}") from None
     if args.format == "rosbag":
-        if args.yaw_deg or args.relative or args.camera_pose is not None:
+        if args.yaw_deg is not None or args.relative or args.camera_pose is not None:
             raise UsageError("rosbag takes --robot-frame and --target (the bag's TF places everything)")
         options = {"robot_frame": args.robot_frame or "base_link"}
         if target is not None:
@@ -79,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
     elif args.robot_frame is not None:
         raise UsageError("--robot-frame is a rosbag option")
     if args.format == "kinect":
-        if args.yaw_deg or args.relative:
+        if args.yaw_deg is not None or args.relative:
             raise UsageError("kinect takes --camera-pose (not --yaw-deg or --relative)")
         from ..vision.camera import CameraPose
         options = {"pose": CameraPose.parse(args.camera_pose or "0,0,1.2")}
@@ -91,22 +95,32 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--target is a rosbag and kinect option")
     if args.output not in (None, "-"):
         refuse_inputs("-o", args.output, [args.file])
+        out_path, in_path = Path(args.output).resolve(), Path(args.file).resolve()
+        if Path(args.output).is_dir():
+            raise UsageError(f"-o {args.output}: is a folder; give the trace file to write")
+        if in_path.is_dir() and in_path in out_path.parents:
+            raise UsageError(f"-o {args.output}: is inside the recording's folder {args.file}; an output "
+                             "never goes into an input")
     source = open_source(args.file, format=args.format, skip_bad_lines=args.skip_bad_lines, **options)
     out = sys.stdout if args.output in (None, "-") else args.output
     frames = sounds = persons = 0
+    it = iter(source)
+    first = next(it, None)     # a file that cannot be read at all fails before anything is written
     with TraceWriter(out, meta={"imported_from": str(args.file), **source.meta}) as w:
-        for frame in source:
+        for frame in itertools.chain([first] if first is not None else [], it):
             w.frame(frame[0], frame[1], frame[2])
             frames += 1
             sounds += len(frame[2])
             persons += len(frame[1])
     skipped = len(source.skipped)
+    notes = list(getattr(getattr(source, "source", source), "notes", lambda: [])())
+    if skipped:
+        notes.insert(0, f"{skipped} malformed records skipped")
     if args.json:
         print_json({"output": str(out), "frames": frames, "sounds": sounds, "persons": persons,
-                    "skipped": skipped})
-    if out is not sys.stdout or skipped:
-        print(f"{'wrote ' + str(args.output) + ': ' if out is not sys.stdout else ''}{frames} frames, "
-              f"{persons or sounds} {'person detections' if persons else 'sounds'} from {args.file} "
-              f"({args.format})"
-              + (f"; {skipped} malformed records skipped" if skipped else ""), file=sys.stderr)
+                    "skipped": skipped, "notes": notes})
+    if out is not sys.stdout or notes:
+        where = f"wrote {args.output}: " if out is not sys.stdout else ""
+        print(f"{where}{frames} frames, {persons} person detections, {sounds} sounds from {args.file} "
+              f"({args.format})" + "".join(f"; {n}" for n in notes), file=sys.stderr)
     return 0

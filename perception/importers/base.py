@@ -34,6 +34,10 @@ class ImportedSource:
     def duration(self) -> float:
         return self._span[-1] - self._span[0] if self._span else 0.0
 
+    def notes(self) -> list[str]:
+        """What the import left out or changed, with counts (after it has been read)."""
+        return []
+
     def _seen(self, t: float) -> None:
         """A frame at ``t`` was given out."""
         if not self._span:

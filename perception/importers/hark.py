@@ -23,11 +23,16 @@ from .base import ImportedSource
 __all__ = ["HarkSource"]
 
 
-def _number(d: Any, key: str) -> float:
+def _number(d: Any, key: str, low: float = -math.inf, high: float = math.inf) -> float:
+    """``d[key]`` as a finite number in [low, high] (a ValueError naming the key; never the value's
+    whole text, which YAML aliases can make huge)."""
     v = d[key]
-    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-        raise ValueError(f"{key} {v!r} is not a finite number")
-    return float(v)
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise ValueError(f"{key} is not a number ({type(v).__name__})")
+    f = float(v)
+    if not (math.isfinite(f) and low <= f <= high):
+        raise ValueError(f"{key} = {str(v)[:40]} is not a finite number in {low:g}..{high:g}")
+    return f
 
 
 class HarkSource(ImportedSource):
@@ -44,7 +49,11 @@ class HarkSource(ImportedSource):
         t0: float | None = None
         s0 = ns0 = 0.0
         last = -math.inf
-        with open(self.path, encoding="utf-8") as fh:
+        try:
+            fh = open(self.path, encoding="utf-8")  # noqa: SIM115 - closed below
+        except OSError as exc:
+            raise TraceError(f"cannot open: {exc.strerror or exc}", source=self.name) from None
+        with fh:
             docs = yaml.safe_load_all(fh)
             n = 0
             while True:
@@ -56,11 +65,16 @@ class HarkSource(ImportedSource):
                 except yaml.YAMLError as exc:
                     raise TraceError(f"message {n}: not YAML ({str(exc).splitlines()[0][:120]})",
                                      source=self.name) from None
+                except UnicodeDecodeError:
+                    raise TraceError(f"message {n}: not UTF-8 text", source=self.name) from None
+                except (RecursionError, ValueError, OverflowError) as exc:   # nesting; 4,300-digit numbers
+                    raise TraceError(f"message {n}: cannot be read ({str(exc)[:120] or 'nested too deeply'})",
+                                     source=self.name) from None
                 if doc is None:
                     continue
                 try:
                     stamp = doc["header"]["stamp"]
-                    secs, nsecs = _number(stamp, "secs"), _number(stamp, "nsecs")
+                    secs, nsecs = _number(stamp, "secs", 0), _number(stamp, "nsecs", 0, 999_999_999)
                     t = secs + nsecs * 1e-9
                     if t < last:
                         raise ValueError(f"the stamp went backwards ({t:.9f} after {last:.9f})")
@@ -68,10 +82,13 @@ class HarkSource(ImportedSource):
                     for s in doc.get("src") or []:
                         az = (_number(s, "azimuth") + self.yaw_deg + 180.0) % 360.0 - 180.0
                         sid = s["id"]
-                        sounds.append(Sound(azimuth_deg=round(az, 3), elevation_deg=_number(s, "elevation"),
+                        if isinstance(sid, bool) or not isinstance(sid, int):
+                            raise ValueError(f"id is not an integer ({type(sid).__name__})")
+                        el = _number(s, "elevation", -90, 90)
+                        sounds.append(Sound(azimuth_deg=round(az, 3), elevation_deg=el,
                                             power=_number(s, "power"), source_id=sid, onset=sid not in seen))
                         seen.add(sid)
-                except (KeyError, TypeError, ValueError, AttributeError) as exc:
+                except (KeyError, TypeError, ValueError, AttributeError, OverflowError) as exc:
                     self._bad(n, f"not a HarkSource message ({exc})")
                     continue
                 last = t

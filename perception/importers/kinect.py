@@ -46,13 +46,18 @@ class KinectBodies(ImportedSource):
         super().__init__(path, skip_bad_lines=skip_bad_lines, meta={"format": "kinect"})
         self.pose = pose if pose is not None else CameraPose()
         self.target = np.asarray(self.pose.position if target is None else target, dtype=float)
+        self.unplaced = 0
+
+    def notes(self) -> list[str]:
+        return [f"{self.unplaced} bodies left out: their HEAD joint is missing"] if self.unplaced else []
 
     def _load(self) -> list[Any]:
         text = read_small_text(str(self.path), limit=MAX_BYTES, error=TraceError, what="body tracking file")
         try:
             doc = json.loads(text)
-        except ValueError as exc:
-            raise TraceError(f"not JSON ({exc})", source=self.name) from None
+        except (ValueError, RecursionError) as exc:
+            raise TraceError(f"not JSON ({str(exc)[:120] or 'nested too deeply'})",
+                             source=self.name) from None
         if not isinstance(doc, dict) or not isinstance(doc.get("frames"), list):
             raise TraceError("not Azure Kinect body tracking JSON (no list of frames)", source=self.name)
         self.meta.update({k: doc[k] for k in ("k4abt_sdk_version", "source_file") if k in doc})
@@ -64,14 +69,25 @@ class KinectBodies(ImportedSource):
         last = -math.inf
         for n, frame in enumerate(self._load(), start=1):
             try:
-                t = float(frame["timestamp_usec"]) * 1e-6
+                stamp = frame["timestamp_usec"]
+                if isinstance(stamp, bool) or not isinstance(stamp, int | float):
+                    raise ValueError(f"timestamp_usec is not a number ({type(stamp).__name__})")
+                t = float(stamp) * 1e-6
                 if not math.isfinite(t) or t < last:
-                    raise ValueError(f"timestamp {frame['timestamp_usec']!r} not after the last")
+                    raise ValueError(f"timestamp_usec {str(stamp)[:30]} is not after the last")
                 persons = []
                 for body in frame["bodies"]:
+                    bid = body["body_id"]
+                    if isinstance(bid, bool) or not isinstance(bid, int):
+                        raise ValueError(f"body_id is not an integer ({type(bid).__name__})")
                     joints = np.asarray(body["joint_positions"], dtype=float) / 1000.0
-                    if joints.shape != (32, 3) or not np.isfinite(joints).all():
+                    if joints.shape != (32, 3):
                         raise ValueError(f"joint_positions of shape {joints.shape}: 32 x [x, y, z] expected")
+                    if not np.isfinite(joints).all():
+                        raise ValueError("a joint position that is not a finite number")
+                    if not np.any(joints[HEAD] != 0):     # the SDK's missing joint: nowhere to put the person
+                        self.unplaced += 1
+                        continue
                     robot = self.pose.to_robot(joints)
                     head = robot[HEAD]
                     yaw = pitch = None
@@ -81,8 +97,8 @@ class KinectBodies(ImportedSource):
                             y, p = relative_angles(forward, head, self.target)
                             yaw, pitch = round(y, 2), round(max(-90.0, min(90.0, p)), 2)
                     where = (round(float(head[0]), 4), round(float(head[1]), 4), round(float(head[2]), 4))
-                    persons.append(Person(f"k{int(body['body_id'])}", where, yaw_deg=yaw, pitch_deg=pitch))
-            except (KeyError, TypeError, ValueError) as exc:
+                    persons.append(Person(f"k{bid}", where, yaw_deg=yaw, pitch_deg=pitch))
+            except (KeyError, TypeError, ValueError, OverflowError) as exc:
                 self._bad(n, f"not a body tracking frame ({exc})")
                 continue
             last = t

@@ -37,8 +37,15 @@ def json_objects(fh: Any, name: str) -> Iterator[tuple[int, Any]]:
     (a value longer than 1 MB is refused)."""
     dec = json.JSONDecoder()
     buf, n = "", 0
+    first = True
     while True:
-        chunk = fh.read(65536)
+        try:
+            chunk = fh.read(65536)
+        except UnicodeDecodeError as exc:
+            raise TraceError(f"not UTF-8 text (byte {exc.start} of a chunk): not an ODAS stream",
+                             source=name) from None
+        if first:
+            chunk, first = chunk.lstrip("\ufeff"), False     # a byte-order mark
         buf += chunk
         while True:
             stripped = buf.lstrip()
@@ -47,7 +54,11 @@ def json_objects(fh: Any, name: str) -> Iterator[tuple[int, Any]]:
                 break
             try:
                 obj, end = dec.raw_decode(stripped)
-            except json.JSONDecodeError as exc:
+            except RecursionError:
+                raise TraceError(f"object {n + 1}: nested too deeply", source=name) from None
+            except ValueError as exc:   # a number of thousands of digits (JSONDecodeError is one too)
+                if not isinstance(exc, json.JSONDecodeError):
+                    raise TraceError(f"object {n + 1}: {str(exc)[:120]}", source=name) from None
                 if not chunk:   # at the end: what is left is not JSON
                     raise TraceError(f"object {n + 1}: not JSON ({exc.msg})", source=name) from None
                 if len(stripped) > MAX_OBJECT_BYTES:
@@ -60,6 +71,14 @@ def json_objects(fh: Any, name: str) -> Iterator[tuple[int, Any]]:
             buf = stripped[end:]
         if not chunk:
             return
+
+
+def _finite(d: Any, key: str) -> float:
+    """``d[key]`` as a finite number (a ValueError naming the key otherwise)."""
+    v = d[key]
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(float(v)):
+        raise ValueError(f"{key} is not a finite number ({type(v).__name__})")
+    return float(v)
 
 
 def _rotate(x: float, y: float, z: float, yaw_deg: float) -> tuple[float, float, float]:
@@ -79,14 +98,18 @@ class OdasSource(ImportedSource):
     def __iter__(self) -> Iterator[tuple[float, list[Any], list[Sound]]]:
         seen: set[Any] = set()
         last = -math.inf
-        with open(self.path, encoding="utf-8") as fh:
+        try:
+            fh = open(self.path, encoding="utf-8")  # noqa: SIM115 - closed below
+        except OSError as exc:
+            raise TraceError(f"cannot open: {exc.strerror or exc}", source=self.name) from None
+        with fh:
             for n, obj in json_objects(fh, self.name):
                 try:
                     t, sounds = self._frame(obj, seen)
                     if t < last:
                         raise ValueError(f"timeStamp went backwards ({t * self.rate_hz:g} after "
                                          f"{last * self.rate_hz:g})")
-                except (KeyError, TypeError, ValueError) as exc:
+                except (KeyError, TypeError, ValueError, OverflowError) as exc:
                     self._bad(n, f"not an ODAS SSL/SST object ({exc})")
                     continue
                 last = t
@@ -99,18 +122,20 @@ class OdasSource(ImportedSource):
             raise ValueError(f"timeStamp {stamp!r} is not a number")
         sounds = []
         for s in obj["src"]:
-            x, y, z = (float(s[k]) for k in ("x", "y", "z"))
-            if not all(math.isfinite(v) for v in (x, y, z)):
-                raise ValueError("a direction that is not finite")
+            x, y, z = (_finite(s, k) for k in ("x", "y", "z"))
             if "id" in s:      # SST: a tracked source
                 sid = s["id"]
-                if sid == 0 or float(s.get("activity", 0.0)) < self.min_activity or (x, y, z) == (0, 0, 0):
+                if isinstance(sid, bool) or not isinstance(sid, int | str):
+                    raise ValueError(f"id {str(sid)[:40]!r} is not an integer or a string")
+                activity = _finite(s, "activity")
+                if sid == 0 or activity < self.min_activity or (x, y, z) == (0, 0, 0):
                     continue
-                sounds.append(Sound(direction=_rotate(x, y, z, self.yaw_deg), power=float(s["activity"]),
+                sounds.append(Sound(direction=_rotate(x, y, z, self.yaw_deg), power=activity,
                                     source_id=sid, onset=sid not in seen))
                 seen.add(sid)
             else:              # SSL: a potential
-                if float(s["E"]) < self.min_energy or (x, y, z) == (0, 0, 0):
+                energy = _finite(s, "E")
+                if energy < self.min_energy or (x, y, z) == (0, 0, 0):
                     continue
-                sounds.append(Sound(direction=_rotate(x, y, z, self.yaw_deg), power=float(s["E"])))
+                sounds.append(Sound(direction=_rotate(x, y, z, self.yaw_deg), power=energy))
         return round(float(stamp) / self.rate_hz, 6), sounds

@@ -11,7 +11,7 @@ ROS4HRI (REP 155) as a robot records it:
   and head direction in ``robot_frame``; yaw and pitch are relative to the line of sight to
   ``target`` (``vision.head_pose.relative_angles``); without a face frame, ``body_<id>`` gives
   the position only; a person with neither at the frame's time (stale after ``max_age``) is
-  left out and counted (``meta["unplaced"]``);
+  left out and counted (``notes()``, which ``ioi import`` prints);
 * ``/humans/voices/<id>/is_speaking`` (``std_msgs/Bool``) with the ``voice_<id>`` frame: a
   sound in the voice's direction while it speaks, ``source_id`` the voice id;
 * HARK's ``hark_msgs/HarkSource`` (``hark_topic``): its sources as sounds (as ``importers.hark``),
@@ -74,8 +74,25 @@ def _stamp(msg: Any, fallback: float) -> float:
     return t if t > 0 else fallback
 
 
-_READ = ("tf2_msgs/msg/TFMessage", "hri_msgs/msg/IdsList", "std_msgs/msg/String", "std_msgs/msg/Bool",
-         "hark_msgs/msg/HarkSource")
+def _expected(topic: str, hark_topic: str) -> str | None:
+    """The message type read on ``topic`` (None: a topic this importer does not read)."""
+    if topic in ("/tf", "/tf_static"):
+        return "tf2_msgs/msg/TFMessage"
+    if topic in ("/humans/persons/tracked", "/humans/faces/tracked"):
+        return "hri_msgs/msg/IdsList"
+    if topic.startswith("/humans/persons/") and topic.rsplit("/", 1)[-1] in ("face_id", "voice_id") \
+            and topic.count("/") == 4:
+        return "std_msgs/msg/String"
+    if topic.startswith("/humans/voices/") and topic.endswith("/is_speaking") and topic.count("/") == 4:
+        return "std_msgs/msg/Bool"
+    if topic == hark_topic:
+        return "hark_msgs/msg/HarkSource"
+    return None
+
+
+def _why(exc: BaseException) -> str:
+    text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    return text[:160]
 
 
 def _place(p: np.ndarray) -> tuple[float, float, float]:
@@ -111,16 +128,21 @@ class RosbagSource(ImportedSource):
                          meta={"format": "rosbag", "robot_frame": robot_frame})
         self.robot_frame, self.target = robot_frame, target
         self.max_age, self.hark_topic = max_age, hark_topic
+        self.topics: list[str] = []
+        self.ignored: dict[str, int] = defaultdict(int)
+        self.unplaced = self.reordered = self.hark_unplaced = 0
 
-    def _read(self) -> tuple[list[tuple[float, list[str]]], Any]:
+    def _read(self) -> tuple[list[tuple[float, float, list[str]]], Any]:
         try:
-            from rosbags.highlevel import AnyReader, AnyReaderError
+            from rosbags.highlevel import AnyReader
         except ImportError:
             raise TraceError("reading rosbags needs the rosbags package: pip install rosbags",
                              source=self.name) from None
+        if not self.path.exists():
+            raise TraceError("no such file or folder", source=self.name)
         tf = TfBuffer(max_age=self.max_age)
-        frames: list[tuple[float, list[str]]] = []
-        faces_frames: list[tuple[float, list[str]]] = []
+        frames: list[tuple[float, float, list[str]]] = []
+        faces_frames: list[tuple[float, float, list[str]]] = []
         links: dict[str, dict[str, _Timed]] = {"face_id": defaultdict(_Timed),
                                                "voice_id": defaultdict(_Timed)}
         speaking: dict[str, _Timed] = defaultdict(_Timed)
@@ -129,18 +151,21 @@ class RosbagSource(ImportedSource):
         try:
             reader = AnyReader([self.path], default_typestore=typestore(ros2))
             reader.open()
-        except (AnyReaderError, OSError, ValueError, KeyError) as exc:
-            raise TraceError(f"not a readable ROS bag ({str(exc).splitlines()[0][:160]})",
-                             source=self.name) from None
+        except Exception as exc:  # noqa: BLE001 - rosbags raises many classes for a bad bag
+            raise TraceError(f"not a readable ROS bag ({_why(exc)})", source=self.name) from None
         n = 0
         try:
-            self.meta["topics"] = sorted({c.topic for c in reader.connections})
+            self.topics = sorted({c.topic for c in reader.connections})
             for conn, bag_ns, raw in reader.messages():
                 n += 1
                 topic, bag_t = conn.topic, bag_ns * 1e-9
+                want = _expected(topic, self.hark_topic)
+                if want is None:
+                    continue
+                if conn.msgtype != want:
+                    self.ignored[f"{topic} ({conn.msgtype}, not {want})"] += 1
+                    continue
                 try:
-                    if conn.msgtype not in _READ:
-                        continue
                     msg: Any = reader.deserialize(raw, conn.msgtype)
                     if topic in ("/tf", "/tf_static"):
                         for tr in msg.transforms:
@@ -149,44 +174,67 @@ class RosbagSource(ImportedSource):
                                    matrix((p.x, p.y, p.z), (q.x, q.y, q.z, q.w)),
                                    static=topic == "/tf_static")
                     elif topic == "/humans/persons/tracked":
-                        frames.append((_stamp(msg, bag_t), [str(i) for i in msg.ids]))
+                        frames.append((_stamp(msg, bag_t), bag_t, [str(i) for i in msg.ids]))
                     elif topic == "/humans/faces/tracked":
-                        faces_frames.append((_stamp(msg, bag_t), [str(i) for i in msg.ids]))
-                    elif topic.startswith("/humans/persons/") and topic.rsplit("/", 1)[-1] in links:
+                        faces_frames.append((_stamp(msg, bag_t), bag_t, [str(i) for i in msg.ids]))
+                    elif topic.startswith("/humans/persons/"):
                         pid, kind = topic.split("/")[3], topic.rsplit("/", 1)[-1]
                         links[kind][pid].set(bag_t, str(msg.data))
-                    elif topic.startswith("/humans/voices/") and topic.endswith("/is_speaking"):
+                    elif topic.startswith("/humans/voices/"):
                         speaking[topic.split("/")[3]].set(bag_t, bool(msg.data))
-                    elif topic == self.hark_topic:
-                        hark.set(_stamp(msg, bag_t),
-                                 [(s.id, s.power, s.azimuth, s.elevation) for s in msg.src])
-                except (AttributeError, TypeError, ValueError, KeyError, IndexError) as exc:
-                    self._bad(n, f"a {conn.msgtype} on {topic} that cannot be read ({exc})")
+                    else:   # HARK
+                        srcs = []
+                        for v in msg.src:
+                            vals = (v.power, v.x, v.y, v.z, v.azimuth, v.elevation)
+                            if not all(math.isfinite(float(x)) for x in vals):
+                                raise ValueError("a source value that is not a finite number")
+                            srcs.append((int(v.id), *(float(x) for x in vals)))
+                        hark.set(_stamp(msg, bag_t), (msg.header.frame_id, srcs))
+                except (AttributeError, TypeError, ValueError, KeyError, IndexError, OverflowError) as exc:
+                    self._bad(n, f"a {conn.msgtype} on {topic} that cannot be read ({_why(exc)})")
+        except TraceError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - a damaged bag, whatever the library raises
+            raise TraceError(f"message {n + 1}: the bag is damaged ({_why(exc)})", source=self.name) from None
         finally:
             reader.close()
         if not frames:
-            frames = [(t, [f"f{i}" for i in ids]) for t, ids in faces_frames]
-            for t, ids in faces_frames:     # a face is its own person
+            frames = [(t, tb, [f"f{i}" for i in ids]) for t, tb, ids in faces_frames]
+            for _t, tb, ids in faces_frames:     # a face is its own person
                 for i in ids:
-                    links["face_id"][f"f{i}"].set(t, i)
-        frames.sort(key=lambda f: f[0])
-        return frames, (tf, links, speaking, hark)
+                    links["face_id"][f"f{i}"].set(tb, i)
+        if not frames:     # a HARK-only bag: a frame at each of its messages, sounds only
+            frames = [(t, t, []) for t in hark.times]
+        order = sorted(range(len(frames)), key=lambda k: frames[k][0])
+        self.reordered = sum(1 for a, b in zip(order, order[1:]) if b < a)
+        return [frames[k] for k in order], (tf, links, speaking, hark)
+
+    def notes(self) -> list[str]:
+        out = []
+        if self.unplaced:
+            out.append(f"{self.unplaced} person-frames left out: no face_<id> or body_<id> transform at "
+                       "their time")
+        for what, count in sorted(self.ignored.items()):
+            out.append(f"{count} messages on {what} ignored")
+        if self.reordered:
+            out.append(f"{self.reordered} tracked-persons messages out of stamp order (put in order)")
+        if self.hark_unplaced:
+            out.append(f"{self.hark_unplaced} HARK messages whose frame TF does not place: their directions "
+                       "taken as the robot frame's")
+        return out
 
     def __iter__(self) -> Iterator[tuple[float, list[Person], list[Sound]]]:
         from ..vision.head_pose import relative_angles
         frames, (tf, links, speaking, hark) = self._read()
         target = np.asarray(self.target, dtype=float)
-        unplaced = 0
-        seen_voices: set[str] = set()
+        self.meta["topics"] = self.topics
+        talking: set[str] = set()
         seen_hark: set[Any] = set()
-        last = -math.inf
-        for t, ids in frames:
-            if t < last:
-                continue
-            last = t
+        tol = 0.05    # a face or voice id recorded just after the frame (latched topics) still belongs to it
+        for t, tb, ids in frames:
             persons = []
             for pid in ids:
-                fid = links["face_id"][pid].at(t) if pid in links["face_id"] else None
+                fid = links["face_id"][pid].at(tb + tol) if pid in links["face_id"] else None
                 face = tf.lookup(self.robot_frame, f"face_{fid}", t) if fid else None
                 if face is not None:
                     head = face[:3, 3]
@@ -196,26 +244,48 @@ class RosbagSource(ImportedSource):
                     continue
                 body = tf.lookup(self.robot_frame, f"body_{pid}", t)
                 if body is None:
-                    unplaced += 1
+                    self.unplaced += 1
                     continue
-                b = body[:3, 3]
-                persons.append(Person(pid, _place(b)))
+                persons.append(Person(pid, _place(body[:3, 3])))
             sounds = []
             for pid in ids:
-                vid = links["voice_id"][pid].at(t) if pid in links["voice_id"] else None
-                if vid is None or not (speaking.get(vid) and speaking[vid].at(t)):
+                vid = links["voice_id"][pid].at(tb + tol) if pid in links["voice_id"] else None
+                on = vid is not None and vid in speaking and bool(speaking[vid].at(tb))
+                if not on:
+                    talking.discard(str(vid))
                     continue
                 voice = tf.lookup(self.robot_frame, f"voice_{vid}", t)
                 if voice is None or not np.linalg.norm(voice[:3, 3]) > 0:
                     continue
                 d = voice[:3, 3] / np.linalg.norm(voice[:3, 3])
                 sounds.append(Sound(direction=(float(d[0]), float(d[1]), float(d[2])), source_id=str(vid),
-                                    onset=vid not in seen_voices))
-                seen_voices.add(vid)
-            for sid, power, az, el in hark.at(t, self.max_age) or []:
-                sounds.append(Sound(azimuth_deg=float(az), elevation_deg=float(el), power=float(power),
-                                    source_id=int(sid), onset=sid not in seen_hark))
-                seen_hark.add(sid)
+                                    onset=vid not in talking))
+                talking.add(str(vid))
+            sounds += self._hark_sounds(hark.at(t, self.max_age), tf, t, seen_hark)
             self._seen(t)
             yield round(t, 6), persons, sounds
-        self.meta["unplaced"] = unplaced
+
+    def _hark_sounds(self, msg: Any, tf: TfBuffer, t: float, seen: set[Any]) -> list[Sound]:
+        """A HarkSource message's sources in the robot frame: its directions turned by the TF of
+        its header's frame (as given when that frame is empty or unknown)."""
+        if msg is None:
+            return []
+        frame, srcs = msg
+        rot = None
+        if frame and frame.lstrip("/") != self.robot_frame:
+            m = tf.lookup(self.robot_frame, frame, t)
+            if m is None:
+                self.hark_unplaced += 1
+            else:
+                rot = m[:3, :3]
+        out = []
+        for sid, power, x, y, z, az, el in srcs:
+            if rot is not None and math.hypot(x, y, z) > 0:
+                d = rot @ np.array([x, y, z]) / math.hypot(x, y, z)
+                az = math.degrees(math.atan2(d[1], d[0]))
+                el = math.degrees(math.asin(max(-1.0, min(1.0, float(d[2])))))
+            out.append(Sound(azimuth_deg=round(float(az), 3),
+                             elevation_deg=round(max(-90.0, min(90.0, el)), 3),
+                             power=power, source_id=sid, onset=sid not in seen))
+            seen.add(sid)
+        return out

@@ -13,6 +13,7 @@ no path. Static transforms never go stale. A transform is a 4 x 4 matrix:
 from __future__ import annotations
 
 import bisect
+import math
 from collections import defaultdict, deque
 from collections.abc import Sequence
 
@@ -24,9 +25,11 @@ __all__ = ["TfBuffer", "matrix"]
 def matrix(p: Sequence[float], q: Sequence[float]) -> np.ndarray:
     """Eq. F1: the 4 x 4 transform of translation ``p`` and quaternion ``q`` (x, y, z, w)."""
     x, y, z, w = (float(v) for v in q)
+    if not all(math.isfinite(v) for v in (x, y, z, w, *(float(u) for u in p))):
+        raise ValueError("a transform with a value that is not a finite number")
     n = x * x + y * y + z * z + w * w
-    if not n > 0:
-        raise ValueError("a zero quaternion")
+    if not n > 1e-12:
+        raise ValueError("a zero-length quaternion")
     s = 2.0 / n
     out = np.eye(4)
     out[:3, :3] = [[1 - s * (y * y + z * z), s * (x * y - z * w), s * (x * z + y * w)],
@@ -79,7 +82,7 @@ class TfBuffer:
         todo = deque([target])
         while todo and source not in back:
             f = todo.popleft()
-            for g in self._near.get(f, ()):
+            for g in sorted(self._near.get(f, ())):     # sorted: the same path on every run
                 if g not in back:
                     back[g] = f
                     todo.append(g)
