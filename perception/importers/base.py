@@ -38,6 +38,13 @@ class ImportedSource:
         """What the import left out or changed, with counts (after it has been read)."""
         return []
 
+    def _open_text(self) -> Any:
+        """The file, open as UTF-8 text (a TraceError naming it when it cannot be opened)."""
+        try:
+            return open(self.path, encoding="utf-8")  # noqa: SIM115 - the caller closes it
+        except OSError as exc:
+            raise TraceError(f"cannot open: {exc.strerror or exc}", source=self.name) from None
+
     def _seen(self, t: float) -> None:
         """A frame at ``t`` was given out."""
         if not self._span:

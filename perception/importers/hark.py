@@ -49,11 +49,7 @@ class HarkSource(ImportedSource):
         t0: float | None = None
         s0 = ns0 = 0.0
         last = -math.inf
-        try:
-            fh = open(self.path, encoding="utf-8")  # noqa: SIM115 - closed below
-        except OSError as exc:
-            raise TraceError(f"cannot open: {exc.strerror or exc}", source=self.name) from None
-        with fh:
+        with self._open_text() as fh:
             docs = yaml.safe_load_all(fh)
             n = 0
             while True:

@@ -98,11 +98,7 @@ class OdasSource(ImportedSource):
     def __iter__(self) -> Iterator[tuple[float, list[Any], list[Sound]]]:
         seen: set[Any] = set()
         last = -math.inf
-        try:
-            fh = open(self.path, encoding="utf-8")  # noqa: SIM115 - closed below
-        except OSError as exc:
-            raise TraceError(f"cannot open: {exc.strerror or exc}", source=self.name) from None
-        with fh:
+        with self._open_text() as fh:
             for n, obj in json_objects(fh, self.name):
                 try:
                     t, sounds = self._frame(obj, seen)
