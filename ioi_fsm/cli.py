@@ -242,7 +242,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 # the arguments that name files or folders (or a built-in spec or array)
 PATH_ARGS = frozenset({"spec", "settings", "params", "events", "output", "traces", "wav", "array",
-                       "vision", "sounds", "plots"})
+                       "vision", "sounds", "plots", "annotate", "depth", "intrinsics", "model", "file"})
 
 
 def path_arg(text: str) -> str:
