@@ -63,6 +63,14 @@ class _Pending:
     given: dict[str, list[str]] = field(default_factory=dict)
 
 
+def _frame_time(p: _Pending) -> float:
+    return p.t
+
+
+def _stamp(block: tuple[float, list[Sound]]) -> float:
+    return block[0]
+
+
 class NodeCore:
     def __init__(self, make_detector: Callable[[], Any], *, settings: NodeSettings | None = None,
                  on_events: Callable[[float, list[Any]], None] | None = None,
@@ -94,8 +102,8 @@ class NodeCore:
         if self._last_out is not None and t < self._last_out - self.settings.jump_s:
             self._reset(t)
         self.counts["persons"] += 1
-        i = bisect.bisect_right([p.t for p in self._pending], t)
-        self._pending.insert(i, _Pending(t, list(ps), self.clock() if self.clock else None))
+        bisect.insort_right(self._pending, _Pending(t, list(ps), self.clock() if self.clock else None),
+                            key=_frame_time)
         self._advance(t)
         return None
 
@@ -108,8 +116,7 @@ class NodeCore:
         if self._is_late(t):
             return None
         self.counts["sounds"] += 1
-        keys = [s[0] for s in self._sounds]
-        self._sounds.insert(bisect.bisect_right(keys, t), (t, list(ss)))
+        bisect.insort_right(self._sounds, (t, list(ss)), key=_stamp)
         self._advance(t)
         return None
 
@@ -123,9 +130,8 @@ class NodeCore:
         self.counts["given"] += 1
         target = next((p for p in self._pending if p.t >= stamp), None)
         if target is None:
-            self._pending.append(_Pending(float(stamp), [], None))   # a frame of its own
-            target = self._pending[-1]
-            self._pending.sort(key=lambda p: p.t)
+            target = _Pending(float(stamp), [], None)                # a frame of its own
+            bisect.insort_right(self._pending, target, key=_frame_time)
         target.given.setdefault(name, []).extend(ids)
         self._advance(float(stamp))
         return None
@@ -171,8 +177,7 @@ class NodeCore:
 
     def _sounds_for(self, t: float) -> list[Sound]:
         """The newest sounds stamped in (t - hold, t]; their onsets only once."""
-        keys = [s[0] for s in self._sounds]
-        i = bisect.bisect_right(keys, t) - 1
+        i = bisect.bisect_right(self._sounds, t, key=_stamp) - 1
         chosen: list[Sound] = []
         if i >= 0 and t - self._sounds[i][0] <= self.settings.sound_hold_s:
             block = self._sounds[i]

@@ -11,6 +11,7 @@ from typing import Any
 from ioi_fsm.cli import path_arg, print_json
 
 from .common import load_plugins, real, refuse_inputs
+from .perceive import point_arg
 
 __all__ = ["register"]
 
@@ -40,7 +41,7 @@ def register(sub: Any) -> None:
                    "default 0,0,1.2)")
     p.add_argument("--robot-frame", default=None, metavar="FRAME",
                    help="rosbag: the TF frame that is the robot frame (default base_link)")
-    p.add_argument("--target", default=None, metavar="X,Y,Z",
+    p.add_argument("--target", type=point_arg, default=None, metavar="X,Y,Z",
                    help="rosbag, kinect: where people look when they look at the robot, robot frame (m)")
     p.add_argument("--skip-bad-lines", action="store_true",
                    help="skip malformed records (the count is reported) instead of stopping")
@@ -67,13 +68,7 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--rate-hz, --min-activity and --min-energy are odas options")
     if args.format == "odas" and args.relative:
         raise UsageError("--relative is a hark option (odas times are its frame numbers over --rate-hz)")
-    target = None
-    if args.target is not None:
-        from .perceive import _point
-        try:
-            target = _point(args.target)
-        except argparse.ArgumentTypeError as exc:
-            raise UsageError(f"--target: {exc}") from None
+    target = args.target
     if args.format == "rosbag":
         if args.yaw_deg is not None or args.relative or args.camera_pose is not None:
             raise UsageError("rosbag takes --robot-frame and --target (the bag's TF places everything)")

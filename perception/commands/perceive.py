@@ -12,13 +12,14 @@ from ioi_fsm.cli import UsageError, path_arg, print_json
 
 from .common import progress, real, refuse_inputs, whole
 
-__all__ = ["register", "source_options", "vision_options", "check_vision", "build_vision", "vision_inputs",
-           "check_outputs", "see", "vision_notes"]
+__all__ = ["register", "point_arg", "source_options", "vision_options", "check_vision", "build_vision",
+           "vision_inputs", "check_outputs", "see", "vision_notes"]
 
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg")
 
 
-def _point(text: str) -> tuple[float, float, float]:
+def point_arg(text: str) -> tuple[float, float, float]:
+    """An argparse type: X,Y,Z in metres, finite."""
     parts = text.split(",")
     if len(parts) != 3:
         raise argparse.ArgumentTypeError(f"{text!r}: expected x,y,z in metres")
@@ -60,7 +61,7 @@ def vision_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--camera-pose", default="0,0,1.2", metavar="POSE",
                    help="the camera on the robot: x,y,z[,roll,pitch,yaw] (m, deg; REP 103) or a YAML/JSON "
                    "file with position and rpy_deg (default 0,0,1.2: 1.2 m up, looking forward)")
-    p.add_argument("--target", type=_point, default=None, metavar="X,Y,Z",
+    p.add_argument("--target", type=point_arg, default=None, metavar="X,Y,Z",
                    help="where people look when they look at the robot (robot frame; default: the camera)")
     p.add_argument("--depth", default=None, metavar="DIR",
                    help="aligned depth images, one per colour image with the same name (16-bit PNG in mm, "

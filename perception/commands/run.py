@@ -58,20 +58,32 @@ def register(sub: Any) -> None:
     p.set_defaults(func=run)
 
 
-def _sound(d: dict[str, Any]) -> Any:
-    from ..frame import Sound
-    return Sound(**d)
+class _Sounds:
+    """What both audio inputs share: a block's sounds as the frame contract's values, its
+    onsets on its first frame only (as ``ioi merge``)."""
+
+    def __init__(self) -> None:
+        self._given: Any = None
+
+    def _once(self, block: tuple[float, list[dict[str, Any]]]) -> list[Any]:
+        from ..frame import Sound
+        sounds = [Sound(**d) for d in block[1]]
+        if self._given is block:
+            import msgspec
+            sounds = [msgspec.structs.replace(s, onset=False) if s.onset else s for s in sounds]
+        self._given = block
+        return sounds
 
 
-class _WavSounds:
+class _WavSounds(_Sounds):
     """The sounds of a WAV file's blocks at a frame's time: each frame takes the block whose
-    span contains its time (as ``ioi merge``); a block's onsets go to its first frame only."""
+    span contains its time (as ``ioi merge``)."""
 
     def __init__(self, located: Iterator[tuple[float, list[dict[str, Any]]]]) -> None:
+        super().__init__()
         self._it = located
         self.cur = next(self._it, None)
         self.nxt = next(self._it, None)
-        self._given: Any = None
         self.ended: float | None = None if self.nxt is not None else (self.cur[0] if self.cur else 0.0)
 
     def at(self, t: float) -> list[Any]:
@@ -85,26 +97,16 @@ class _WavSounds:
         half = (nxt[0] - cur[0]) / 2 if nxt is not None else 0.5     # the last block: as ioi merge
         if abs(t - cur[0]) > half:
             return []
-        return _once(self, cur)
+        return self._once(cur)
 
 
-def _once(holder: Any, block: tuple[float, list[dict[str, Any]]]) -> list[Any]:
-    """The block's sounds; after its first frame, without onsets."""
-    sounds = [_sound(d) for d in block[1]]
-    if holder._given is block:
-        import msgspec
-        sounds = [msgspec.structs.replace(s, onset=False) if s.onset else s for s in sounds]
-    holder._given = block
-    return sounds
-
-
-class _LiveSounds:
+class _LiveSounds(_Sounds):
     """The sounds of a sound card's blocks, localized as their samples arrive (``DeviceQueue``)."""
 
     def __init__(self, queue: Any, locate: Any, rate: int) -> None:
+        super().__init__()
         self.queue, self.locate, self.rate = queue, locate, rate
         self.blocks: list[tuple[float, list[dict[str, Any]]]] = []
-        self._given: Any = None
 
     def at(self, t: float) -> list[Any]:
         for start, x in self.queue.blocks():
@@ -113,7 +115,7 @@ class _LiveSounds:
         best = min(self.blocks, key=lambda b: abs(b[0] - t), default=None)
         if best is None or abs(best[0] - t) > 0.2:
             return []
-        return _once(self, best)
+        return self._once(best)
 
 
 def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one loop
@@ -201,9 +203,11 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
                 else:
                     w.abort()
     show("")
-    dropped = getattr(getattr(sounds, "queue", None), "dropped", 0)
+    queue = getattr(sounds, "queue", None)
+    dropped, flagged = getattr(queue, "dropped", 0), getattr(queue, "status_flags", 0)
     notes = vision_notes(seeing, images)
     notes += [f"{dropped} audio chunks dropped (processing fell behind)"] if dropped else []
+    notes += [f"{flagged} audio chunks that PortAudio flagged (an overflow: samples lost)"] if flagged else []
     if sounds is None:
         notes.append("no --wav or --audio: the vision path only")
     elif isinstance(sounds, _WavSounds) and sounds.ended is not None and last_t > sounds.ended + 0.5:
