@@ -19,7 +19,11 @@ such as ``e``). Decisions use these stamps only, never the computer's clock:
 * **malformed** messages (what ``frame.check_frame`` refuses) are counted and passed to
   ``on_error``, never raised.
 
-``on_events(t, events)`` gets each frame's events. ``clock`` (a callable in seconds; the
+A frame may carry its own sounds (``persons(stamp, persons, sounds)``: a ROS4HRI voice is
+placed with the persons); then the sound messages are not consulted for it.
+
+``on_events(t, events)`` gets each frame's events; ``on_frame(t, events)`` is called after
+every frame (a node that publishes a state per frame). ``clock`` (a callable in seconds; the
 runtime's) is used only to measure how long a frame took from its arrival to its events
 (``diagnostics()["latency_ms"]``). No threads: the runtime calls in from its own.
 """
@@ -60,6 +64,7 @@ class _Pending:
     t: float
     persons: list[Person]
     arrived: float | None
+    sounds: list[Sound] | None = None
     given: dict[str, list[str]] = field(default_factory=dict)
 
 
@@ -71,15 +76,21 @@ def _stamp(block: tuple[float, list[Sound]]) -> float:
     return block[0]
 
 
+def _stamp3(item: tuple[float, str, list[str]]) -> float:
+    return item[0]
+
+
 class NodeCore:
     def __init__(self, make_detector: Callable[[], Any], *, settings: NodeSettings | None = None,
                  on_events: Callable[[float, list[Any]], None] | None = None,
                  on_error: Callable[[str], None] | None = None,
+                 on_frame: Callable[[float, list[Any]], None] | None = None,
                  clock: Callable[[], float] | None = None) -> None:
         self.make_detector = make_detector
         self.detector = make_detector()
         self.settings = settings or NodeSettings()
-        self.on_events, self.on_error, self.clock = on_events, on_error, clock
+        self.on_events, self.on_error, self.on_frame, self.clock = on_events, on_error, on_frame, clock
+        self._given_next: list[tuple[float, str, list[str]]] = []   # for a frame not yet received
         self._pending: list[_Pending] = []           # sorted by t
         self._sounds: list[tuple[float, list[Sound]]] = []   # sorted by stamp
         self._given_sound: Any = None
@@ -91,19 +102,28 @@ class NodeCore:
 
     # ------------------------------------------------------------------ inputs
 
-    def persons(self, stamp: float, persons: Sequence[Any]) -> None:
-        """One perception frame (``Person`` values, or mappings as in an ioi-trace)."""
+    def persons(self, stamp: float, persons: Sequence[Any], sounds: Sequence[Any] | None = None, *,
+                arrived: float | None = None) -> None:
+        """One perception frame (``Person`` values, or mappings as in an ioi-trace), with its
+        own ``sounds`` when the runtime places them (else the sound messages give them);
+        ``arrived``: when the runtime received it, on ``clock`` (default: now)."""
         try:
-            t, ps, _ = check_frame({"t": stamp, "persons": list(persons)})
+            t, ps, ss = check_frame({"t": stamp, "persons": list(persons), "sounds": list(sounds or ())})
         except FrameError as exc:
-            return self._malformed(f"persons at {stamp!r}: {exc}")
+            return self.malformed(f"persons at {stamp!r}: {exc}")
         if self._is_late(t):
             return None
         if self._last_out is not None and t < self._last_out - self.settings.jump_s:
             self._reset(t)
         self.counts["persons"] += 1
-        bisect.insort_right(self._pending, _Pending(t, list(ps), self.clock() if self.clock else None),
-                            key=_frame_time)
+        if arrived is None and self.clock is not None:
+            arrived = self.clock()
+        pending = _Pending(t, list(ps), arrived,
+                           sounds=None if sounds is None else list(ss))
+        while self._given_next and self._given_next[0][0] <= t:
+            _at, name, ids = self._given_next.pop(0)
+            pending.given.setdefault(name, []).extend(ids)
+        bisect.insort_right(self._pending, pending, key=_frame_time)
         self._advance(t)
         return None
 
@@ -112,7 +132,7 @@ class NodeCore:
         try:
             t, _, ss = check_frame({"t": stamp, "sounds": list(sounds)})
         except FrameError as exc:
-            return self._malformed(f"sounds at {stamp!r}: {exc}")
+            return self.malformed(f"sounds at {stamp!r}: {exc}")
         if self._is_late(t):
             return None
         self.counts["sounds"] += 1
@@ -122,16 +142,19 @@ class NodeCore:
 
     def given(self, stamp: float, name: str, ids: Sequence[str]) -> None:
         """The application's input ``name`` (e.g. ``e``) for these persons, from ``stamp`` on:
-        it goes with the first frame at or after it."""
+        it goes with the first frame at or after it (waiting for one if none has come)."""
         if not isinstance(name, str) or not all(isinstance(i, str) for i in ids):
-            return self._malformed(f"given at {stamp!r}: a name and person ids (strings)")
+            return self.malformed(f"given at {stamp!r}: a name and person ids (strings)")
         if self._is_late(float(stamp)):
             return None
         self.counts["given"] += 1
         target = next((p for p in self._pending if p.t >= stamp), None)
         if target is None:
-            target = _Pending(float(stamp), [], None)                # a frame of its own
-            bisect.insort_right(self._pending, target, key=_frame_time)
+            if len(self._given_next) >= self.settings.max_pending:
+                self.counts["forced"] += 1
+                self._given_next.pop(0)
+            bisect.insort_right(self._given_next, (float(stamp), name, list(ids)), key=_stamp3)
+            return None
         target.given.setdefault(name, []).extend(ids)
         self._advance(float(stamp))
         return None
@@ -150,7 +173,8 @@ class NodeCore:
             return True
         return False
 
-    def _malformed(self, why: str) -> None:
+    def malformed(self, why: str) -> None:
+        """Count a message the runtime could not read (and pass ``why`` to ``on_error``)."""
         self.counts["malformed"] += 1
         if self.on_error is not None:
             self.on_error(why)
@@ -160,6 +184,7 @@ class NodeCore:
         self.flush()
         self.detector = self.make_detector()
         self._sounds.clear()
+        self._given_next.clear()
         self._last_out = None
         self._latest = t
         self.counts["resets"] += 1
@@ -193,7 +218,7 @@ class NodeCore:
         return chosen
 
     def _emit(self, p: _Pending) -> None:
-        sounds = self._sounds_for(p.t)
+        sounds = self._sounds_for(p.t) if p.sounds is None else p.sounds
         events = (self.detector.process(p.t, p.persons, sounds, given=p.given) if p.given
                   else self.detector.process(p.t, p.persons, sounds))
         self._last_out = p.t
@@ -203,6 +228,8 @@ class NodeCore:
             self._latency.append(1000.0 * (self.clock() - p.arrived))
         if events and self.on_events is not None:
             self.on_events(p.t, events)
+        if self.on_frame is not None:
+            self.on_frame(p.t, events)
 
     def diagnostics(self) -> dict[str, Any]:
         """Counts, what waits, and the latency from a frame's arrival to its events (ms)."""

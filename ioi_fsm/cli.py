@@ -26,7 +26,7 @@ __all__ = ["main", "build_parser", "resolve_spec", "spec_params", "whole", "real
            "COMMAND_MODULES"]
 
 # Modules that add subcommands (each has register(subparsers)): perception's, by name
-COMMAND_MODULES = ("ioi_fsm.perception.commands",)
+COMMAND_MODULES = ("ioi_fsm.perception.commands", "ioi_fsm.adapters.commands")
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_MISSING_TOOL = 0, 1, 2, 3
 EXIT_IO = 4              # reading or writing failed (a full disk, a vanished file)

@@ -8,14 +8,18 @@ one robot's sensors, in one YAML file, so that they travel with the data they su
       s_on: 0.2
     spec:                # spec parameters (the spec's `parameters:`)
       delta_t1: 2.5
+    node:                # a robot node's options (ioi ros1; docs/ros.md)
+      robot_frame: base_footprint
 
-Both sections are optional. On the command line, ``--set`` and ``--param`` given beside
+Every section is optional. The ``node`` section's values are kept as written, with their
+lines, for the runtime that reads them to check (perception knows no node options). On the command line, ``--set`` and ``--param`` given beside
 ``--settings`` override the file's values. A bad file is a SettingError naming the file, the
 line and the key.
 """
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
@@ -36,6 +40,7 @@ class Settings:
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
     spec_params: dict[str, float] = field(default_factory=dict)
     source: str | None = None
+    node: dict[str, tuple[str, int]] = field(default_factory=dict)   # name -> (text, line)
 
     @classmethod
     def load(cls, path: str | Path, *, base: Settings | None = None) -> Settings:
@@ -58,8 +63,8 @@ class Settings:
                                source=where, line=None if mark is None else mark.line + 1) from None
         top = _mapping(root, where, "the file")
         for key in top:
-            if key not in ("format", "version", "perception", "spec"):
-                raise SettingError("unknown key; a settings file has format, version, perception, spec",
+            if key not in ("format", "version", "perception", "spec", "node"):
+                raise SettingError("unknown key; a settings file has format, version, perception, spec, node",
                                    source=where, line=top[key][1], field=key)
         fmt, fline = top.get("format", (None, 1))
         ver, vline = top.get("version", (None, 1))
@@ -86,13 +91,17 @@ class Settings:
                     raise SettingError(f"a spec parameter is a finite number, got {text_value!r}",
                                        source=where, line=line, field=f"spec.{name}")
                 params[name] = number
+        node = dict(base.node) if base is not None else {}
+        if "node" in top:
+            for name, (n, line) in _mapping(top["node"][0], where, "node").items():
+                node[name] = (_scalar(n, where, line, f"node.{name}"), line)
         try:
             config = (base.perception if base is not None else PerceptionConfig()).with_values(values)
         except SettingError as exc:
             at = _line_of(top["perception"][0], exc.field) if "perception" in top else None
             raise SettingError(exc.problem, source=where, line=at,
                                field=f"perception.{exc.field}") from None
-        return cls(config, {**(base.spec_params if base is not None else {}), **params}, where)
+        return cls(config, {**(base.spec_params if base is not None else {}), **params}, where, node)
 
     def to_text(self, *, comment: str = "", full: bool = False) -> str:
         """The settings as a settings file: every perception setting that differs from the
@@ -109,13 +118,16 @@ class Settings:
         if self.spec_params:
             lines.append("spec:")
             lines += [f"  {name}: {_text(value)}" for name, value in self.spec_params.items()]
+        if self.node:
+            lines.append("node:")
+            lines += [f"  {name}: {json.dumps(text)}" for name, (text, _line) in self.node.items()]
         return "\n".join(lines) + "\n"
 
     def with_values(self, perception: Mapping[str, str] | None = None,
                     spec_params: Mapping[str, float] | None = None) -> Settings:
         """A copy with some values overridden (as ``--set`` and ``--param`` do)."""
         return Settings(self.perception.with_values(perception or {}),
-                        {**self.spec_params, **(spec_params or {})}, self.source)
+                        {**self.spec_params, **(spec_params or {})}, self.source, self.node)
 
 
 def _text(value: Any) -> str:

@@ -24,19 +24,15 @@ then the frames are made in time order.
 
 from __future__ import annotations
 
-import bisect
-import math
 from collections import defaultdict
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from ..errors import TraceError
 from ..frame import Person, Sound
 from .base import ImportedSource
-from .tf_buffer import TfBuffer, matrix
+from .ros4hri import Ros4hri, hark_sources_of, stamp_of, transforms_of
 
 __all__ = ["RosbagSource", "MESSAGE_DEFINITIONS"]
 
@@ -63,17 +59,6 @@ def typestore(ros2: bool) -> Any:
     return store
 
 
-def _stamp(msg: Any, fallback: float) -> float:
-    h = getattr(msg, "header", None)
-    st = getattr(h, "stamp", None)
-    if st is None:
-        return fallback
-    secs = getattr(st, "sec", getattr(st, "secs", 0))
-    nsecs = getattr(st, "nanosec", getattr(st, "nsecs", 0))
-    t = float(secs) + float(nsecs) * 1e-9
-    return t if t > 0 else fallback
-
-
 def _expected(topic: str, hark_topic: str) -> str | None:
     """The message type read on ``topic`` (None: a topic this importer does not read)."""
     if topic in ("/tf", "/tf_static"):
@@ -95,29 +80,6 @@ def _why(exc: BaseException) -> str:
     return text[:160]
 
 
-def _place(p: np.ndarray) -> tuple[float, float, float]:
-    return (round(float(p[0]), 4), round(float(p[1]), 4), round(float(p[2]), 4))
-
-
-class _Timed:
-    """A value that changes over time: ``at(t)`` is the latest set at or before ``t``."""
-
-    def __init__(self) -> None:
-        self.times: list[float] = []
-        self.values: list[Any] = []
-
-    def set(self, t: float, value: Any) -> None:
-        i = bisect.bisect_right(self.times, t)
-        self.times.insert(i, t)
-        self.values.insert(i, value)
-
-    def at(self, t: float, max_age: float | None = None) -> Any:
-        i = bisect.bisect_right(self.times, t) - 1
-        if i < 0 or (max_age is not None and t - self.times[i] > max_age):
-            return None
-        return self.values[i]
-
-
 class RosbagSource(ImportedSource):
     record = "message"
 
@@ -132,7 +94,7 @@ class RosbagSource(ImportedSource):
         self.ignored: dict[str, int] = defaultdict(int)
         self.unplaced = self.reordered = self.hark_unplaced = 0
 
-    def _read(self) -> tuple[list[tuple[float, float, list[str]]], Any]:
+    def _read(self) -> tuple[list[tuple[float, float, list[str]]], Ros4hri]:
         try:
             from rosbags.highlevel import AnyReader
         except ImportError:
@@ -140,13 +102,10 @@ class RosbagSource(ImportedSource):
                              source=self.name) from None
         if not self.path.exists():
             raise TraceError("no such file or folder", source=self.name)
-        tf = TfBuffer(max_age=self.max_age)
+        state = Ros4hri(robot_frame=self.robot_frame, target=self.target, max_age=self.max_age,
+                        max_persons=10**9)
         frames: list[tuple[float, float, list[str]]] = []
         faces_frames: list[tuple[float, float, list[str]]] = []
-        links: dict[str, dict[str, _Timed]] = {"face_id": defaultdict(_Timed),
-                                               "voice_id": defaultdict(_Timed)}
-        speaking: dict[str, _Timed] = defaultdict(_Timed)
-        hark = _Timed()
         ros2 = self.path.is_dir()
         try:
             reader = AnyReader([self.path], default_typestore=typestore(ros2))
@@ -168,28 +127,19 @@ class RosbagSource(ImportedSource):
                 try:
                     msg: Any = reader.deserialize(raw, conn.msgtype)
                     if topic in ("/tf", "/tf_static"):
-                        for tr in msg.transforms:
-                            p, q = tr.transform.translation, tr.transform.rotation
-                            tf.add(tr.header.frame_id, tr.child_frame_id, _stamp(tr, bag_t),
-                                   matrix((p.x, p.y, p.z), (q.x, q.y, q.z, q.w)),
-                                   static=topic == "/tf_static")
+                        for parent, child, t, m in transforms_of(msg, bag_t):
+                            state.transform(parent, child, t, m, static=topic == "/tf_static")
                     elif topic == "/humans/persons/tracked":
-                        frames.append((_stamp(msg, bag_t), bag_t, [str(i) for i in msg.ids]))
+                        frames.append((stamp_of(msg, bag_t), bag_t, [str(i) for i in msg.ids]))
                     elif topic == "/humans/faces/tracked":
-                        faces_frames.append((_stamp(msg, bag_t), bag_t, [str(i) for i in msg.ids]))
+                        faces_frames.append((stamp_of(msg, bag_t), bag_t, [str(i) for i in msg.ids]))
                     elif topic.startswith("/humans/persons/"):
-                        pid, kind = topic.split("/")[3], topic.rsplit("/", 1)[-1]
-                        links[kind][pid].set(bag_t, str(msg.data))
+                        state.link(topic.split("/")[3], topic.rsplit("/", 1)[-1], bag_t, str(msg.data))
                     elif topic.startswith("/humans/voices/"):
-                        speaking[topic.split("/")[3]].set(bag_t, bool(msg.data))
+                        state.speaks(topic.split("/")[3], bag_t, bool(msg.data))
                     else:   # HARK
-                        srcs = []
-                        for v in msg.src:
-                            vals = (v.power, v.x, v.y, v.z, v.azimuth, v.elevation)
-                            if not all(math.isfinite(float(x)) for x in vals):
-                                raise ValueError("a source value that is not a finite number")
-                            srcs.append((int(v.id), *(float(x) for x in vals)))
-                        hark.set(_stamp(msg, bag_t), (msg.header.frame_id, srcs))
+                        state.hark_message(stamp_of(msg, bag_t), str(msg.header.frame_id),
+                                           hark_sources_of(msg))
                 except (AttributeError, TypeError, ValueError, KeyError, IndexError, OverflowError) as exc:
                     self._bad(n, f"a {conn.msgtype} on {topic} that cannot be read ({_why(exc)})")
         except TraceError:
@@ -202,12 +152,12 @@ class RosbagSource(ImportedSource):
             frames = [(t, tb, [f"f{i}" for i in ids]) for t, tb, ids in faces_frames]
             for _t, tb, ids in faces_frames:     # a face is its own person
                 for i in ids:
-                    links["face_id"][f"f{i}"].set(tb, i)
+                    state.link(f"f{i}", "face_id", tb, i)
         if not frames:     # a HARK-only bag: a frame at each of its messages, sounds only
-            frames = [(t, t, []) for t in hark.times]
+            frames = [(t, t, []) for t in state.hark.times]
         order = sorted(range(len(frames)), key=lambda k: frames[k][0])
         self.reordered = sum(1 for a, b in zip(order, order[1:]) if b < a)
-        return [frames[k] for k in order], (tf, links, speaking, hark)
+        return [frames[k] for k in order], state
 
     def notes(self) -> list[str]:
         out = []
@@ -224,68 +174,10 @@ class RosbagSource(ImportedSource):
         return out
 
     def __iter__(self) -> Iterator[tuple[float, list[Person], list[Sound]]]:
-        from ..vision.head_pose import relative_angles
-        frames, (tf, links, speaking, hark) = self._read()
-        target = np.asarray(self.target, dtype=float)
+        frames, state = self._read()
         self.meta["topics"] = self.topics
-        talking: set[str] = set()
-        seen_hark: set[Any] = set()
-        tol = 0.05    # a face or voice id recorded just after the frame (latched topics) still belongs to it
         for t, tb, ids in frames:
-            persons = []
-            for pid in ids:
-                fid = links["face_id"][pid].at(tb + tol) if pid in links["face_id"] else None
-                face = tf.lookup(self.robot_frame, f"face_{fid}", t) if fid else None
-                if face is not None:
-                    head = face[:3, 3]
-                    yaw, pitch = relative_angles(face[:3, 0], head, target)
-                    persons.append(Person(pid, _place(head), yaw_deg=round(yaw, 2),
-                                          pitch_deg=round(max(-90.0, min(90.0, pitch)), 2)))
-                    continue
-                body = tf.lookup(self.robot_frame, f"body_{pid}", t)
-                if body is None:
-                    self.unplaced += 1
-                    continue
-                persons.append(Person(pid, _place(body[:3, 3])))
-            sounds = []
-            for pid in ids:
-                vid = links["voice_id"][pid].at(tb + tol) if pid in links["voice_id"] else None
-                on = vid is not None and vid in speaking and bool(speaking[vid].at(tb))
-                if not on:
-                    talking.discard(str(vid))
-                    continue
-                voice = tf.lookup(self.robot_frame, f"voice_{vid}", t)
-                if voice is None or not np.linalg.norm(voice[:3, 3]) > 0:
-                    continue
-                d = voice[:3, 3] / np.linalg.norm(voice[:3, 3])
-                sounds.append(Sound(direction=(float(d[0]), float(d[1]), float(d[2])), source_id=str(vid),
-                                    onset=vid not in talking))
-                talking.add(str(vid))
-            sounds += self._hark_sounds(hark.at(t, self.max_age), tf, t, seen_hark)
+            persons, sounds = state.frame(t, tb, ids)
+            self.unplaced, self.hark_unplaced = state.unplaced, state.hark_unplaced
             self._seen(t)
             yield round(t, 6), persons, sounds
-
-    def _hark_sounds(self, msg: Any, tf: TfBuffer, t: float, seen: set[Any]) -> list[Sound]:
-        """A HarkSource message's sources in the robot frame: its directions turned by the TF of
-        its header's frame (as given when that frame is empty or unknown)."""
-        if msg is None:
-            return []
-        frame, srcs = msg
-        rot = None
-        if frame and frame.lstrip("/") != self.robot_frame:
-            m = tf.lookup(self.robot_frame, frame, t)
-            if m is None:
-                self.hark_unplaced += 1
-            else:
-                rot = m[:3, :3]
-        out = []
-        for sid, power, x, y, z, az, el in srcs:
-            if rot is not None and math.hypot(x, y, z) > 0:
-                d = rot @ np.array([x, y, z]) / math.hypot(x, y, z)
-                az = math.degrees(math.atan2(d[1], d[0]))
-                el = math.degrees(math.asin(max(-1.0, min(1.0, float(d[2])))))
-            out.append(Sound(azimuth_deg=round(float(az), 3),
-                             elevation_deg=round(max(-90.0, min(90.0, el)), 3),
-                             power=power, source_id=sid, onset=sid not in seen))
-            seen.add(sid)
-        return out

@@ -61,6 +61,42 @@ class TfBuffer:
         times.insert(i, t)
         mats.insert(i, transform)
 
+    def forget(self, before: float) -> None:
+        """Drop the transforms no lookup at or after ``before`` can use: on each edge those
+        before the one in force then, and edges that are stale by then (a person gone)."""
+        for key in list(self._times):
+            times, mats = self._times[key], self._mats[key]
+            if times[-1] < before - self.max_age:
+                del self._times[key], self._mats[key]
+                parent, child = key
+                if key not in self._static and (child, parent) not in self._static \
+                        and (child, parent) not in self._times:
+                    self._near[parent].discard(child)
+                    self._near[child].discard(parent)
+                    for f in (parent, child):
+                        if not self._near[f]:
+                            del self._near[f]
+                continue
+            i = bisect.bisect_right(times, before) - 1
+            if i > 0:
+                del times[:i], mats[:i]
+
+    def newest(self, frame: str) -> float | None:
+        """The newest stamp of a transform into ``frame`` (None: none received; static: +inf)."""
+        frame = frame.lstrip("/")
+        best = None
+        for g in self._near.get(frame, ()):
+            if (g, frame) in self._static:
+                return math.inf
+            times = self._times.get((g, frame))
+            if times and (best is None or times[-1] > best):
+                best = times[-1]
+        return best
+
+    def size(self) -> int:
+        """How many transforms are held."""
+        return len(self._static) + sum(len(t) for t in self._times.values())
+
     def _edge(self, parent: str, child: str, t: float) -> np.ndarray | None:
         key = (parent, child)
         if key in self._static:

@@ -1,0 +1,211 @@
+"""The runtimes' ``ioi`` subcommands: ``ioi ros1`` (registered by ``ioi_fsm.cli`` by module
+name; rospy is imported only when the command runs)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import sys
+import time
+from typing import Any
+
+__all__ = ["register"]
+
+EPILOG = """\
+next to a robot's ROS4HRI stack (its master at ROS_MASTER_URI):
+  ioi ros1                                   # defaults: base_link, ROS4HRI topics in, engagement out
+  ioi ros1 --settings robot.yaml             # perception, spec and node: options in one file
+  ioi ros1 /humans/persons/tracked:=/my/persons   # ROS remappings, as for any node
+  rostopic echo /ioi/events                  # what it decided, as JSON
+
+replaying a bag (its clock):  rosparam set /use_sim_time true; ioi ros1 & rosbag play --clock run.bag
+(docs/ros.md)"""
+
+
+def register(sub: Any) -> None:
+    from ioi_fsm.perception.commands.common import settings_option
+    from ioi_fsm.perception.commands.perceive import point_arg
+    p = sub.add_parser("ros1", help="run the detector as a ROS 1 node (ROS4HRI in, engagement out)",
+                       description="Subscribe to the ROS4HRI topics (/humans/persons/tracked, the persons' "
+                       "face_id and voice_id, TF face_<id> and voice_<id> frames, the voices' is_speaking) "
+                       "and HARK's HarkSource, run the IoI detector on the messages' stamps, and publish "
+                       "/humans/persons/<id>/engagement_status, an ENGAGE_WITH intent on /intents per IoI, "
+                       "/ioi/state, /ioi/events (JSON) and /ioi/diagnostics. With no arguments it runs with "
+                       "the defaults against ROS_MASTER_URI; Ctrl-C stops it (exit 130).",
+                       epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("remap", nargs="*", metavar="FROM:=TO",
+                   help="ROS remappings and private parameters (_name:=value), as for any ROS node")
+    p.add_argument("--spec", default="ioi", help="spec file or built-in name (default: ioi)")
+    settings_option(p)
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="a perception setting over the settings file's (docs/perception.md)")
+    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                   help="override a spec parameter")
+    p.add_argument("--robot-frame", default=None, metavar="FRAME",
+                   help="the robot's TF frame, REP 103 axes (default base_link)")
+    p.add_argument("--target", type=point_arg, default=None, metavar="X,Y,Z",
+                   help="where people look when they look at the robot, robot frame (m; default 0,0,1.2)")
+    p.add_argument("--hark-topic", default=None, metavar="TOPIC",
+                   help="HARK's localized sources (hark_msgs/HarkSource; default /HarkSource)")
+    p.add_argument("--name", default="ioi", help="the node's name (default ioi)")
+    p.add_argument("--duration", type=_seconds, default=None, metavar="S",
+                   help="stop after S seconds of wall time (default: until Ctrl-C or ROS shuts down)")
+    p.add_argument("--wait-master", type=_seconds, default=10.0, metavar="S",
+                   help="wait at most S seconds for the ROS master (default 10)")
+    p.add_argument("--settings-check", action="store_true",
+                   help="print the node options and exit (checks --settings and the options)")
+    p.set_defaults(func=run_ros1)
+
+    r = sub.add_parser("ros1-replay", help="play an ioi-trace to ROS 1 as ROS4HRI and HARK topics",
+                       description="Publish a trace's frames as a robot's ROS4HRI stack would (tracked "
+                       "persons, their face_id, face_<id> TF frames in the robot frame, HARK's HarkSource "
+                       "for the sounds), paced at --speed times the trace's rate: to try ioi ros1, or any "
+                       "ROS4HRI consumer, without a robot (docs/ros.md).")
+    r.add_argument("trace", help="the frames (an ioi-trace, or any format ioi eval reads)")
+    r.add_argument("--format", default=None, metavar="NAME", help="the trace's format (default: by suffix)")
+    r.add_argument("--speed", type=_seconds, default=1.0,
+                   help="times the trace's rate (default 1; 0: as fast as the messages go)")
+    r.add_argument("--clock", action="store_true",
+                   help="also publish /clock (for nodes run with /use_sim_time true)")
+    r.add_argument("--offset", type=_seconds, default=None, metavar="S",
+                   help="add S seconds to every stamp (default 0, or what makes the first stamp 1 s: "
+                        "ROS reads a zero stamp as unset)")
+    r.add_argument("--robot-frame", default="base_link", metavar="FRAME",
+                   help="the TF parent (default base_link)")
+    r.add_argument("--target", type=point_arg, default=(0.0, 0.0, 1.2), metavar="X,Y,Z",
+                   help="where a person looks when facing the robot, robot frame (m; default 0,0,1.2)")
+    r.add_argument("--wait", type=_seconds, default=10.0, metavar="S",
+                   help="wait at most S seconds for a subscriber to the tracked persons (default 10; "
+                        "0: none)")
+    r.add_argument("--subscribers", type=int, default=1, metavar="N",
+                   help="a new person's frame waits until N nodes have its face_id (default 1; 0: never)")
+    r.add_argument("--name", default="ioi_replay", help="the node's name (default ioi_replay)")
+    r.set_defaults(func=run_replay)
+
+
+def _ros1(name: str, wait: float, argv: list[str]) -> Any:
+    """rospy, with this process a node called ``name`` (the master reached within ``wait``)."""
+    from .ros1_node import import_rospy
+    from .ros_options import RuntimeUnavailable
+    rospy = import_rospy()
+    uri = os.environ.get("ROS_MASTER_URI", "http://localhost:11311")
+    if not _master_online(uri, wait):
+        raise RuntimeUnavailable(f"no ROS master at {uri} (ROS_MASTER_URI) after {wait:g} s: "
+                                 "start roscore, or point ROS_MASTER_URI at the robot's")
+    rospy.init_node(name, argv=[sys.argv[0], *argv], anonymous=False, disable_signals=True)
+    return rospy
+
+
+def run_replay(args: argparse.Namespace) -> int:
+    from ioi_fsm.cli import UsageError
+    from ioi_fsm.perception.commands.common import load_plugins
+    from ioi_fsm.perception.io.sources import open_source
+
+    from .ros1_replay import Ros1Replay
+    load_plugins()
+    if args.subscribers < 0:
+        raise UsageError("--subscribers: a whole number >= 0")
+    frames = list(open_source(args.trace, format=args.format))       # read whole: errors before ROS
+    offset = args.offset
+    if offset is None:
+        offset = 0.0 if not frames or frames[0][0] > 0 else 1.0 - frames[0][0]
+        if offset:
+            print(f"ioi ros1-replay: stamps are the trace's times + {offset:g} s (a zero stamp is unset "
+                  "in ROS)", file=sys.stderr)
+    rospy = _ros1(args.name, 10.0, [])
+    replay = Ros1Replay(rospy, robot_frame=args.robot_frame, target=args.target, clock=args.clock,
+                        subscribers=args.subscribers)
+    if args.wait > 0 and not replay.wait_for(1, args.wait):
+        print(f"ioi ros1-replay: nobody subscribed to /humans/persons/tracked in {args.wait:g} s; "
+              "playing anyway", file=sys.stderr)
+    interrupted = False
+    try:
+        n = replay.play(frames, speed=args.speed, offset=offset)
+    except KeyboardInterrupt:
+        interrupted, n = True, replay.frames
+    time.sleep(0.2)                                   # the last messages leave
+    rospy.signal_shutdown("done")
+    print(f"ioi ros1-replay: {n} frames published", file=sys.stderr)
+    return 130 if interrupted else 0
+
+
+def _seconds(text: str) -> float:
+    from ioi_fsm.perception.commands.common import real
+    return float(real(low=0.0)(text))
+
+
+def node_options(args: argparse.Namespace) -> Any:
+    """The node options: the defaults, the ``--settings`` file's ``node:`` section, then the
+    command line's."""
+    from ioi_fsm.perception.commands.common import settings_file
+
+    from .ros_options import NodeOptions
+    opts = NodeOptions()
+    file = settings_file(args)
+    if file is not None and file.node:
+        opts = opts.with_text(dict(file.node.items()), source=file.source or "--settings")
+    line: dict[str, tuple[str, int | None]] = {}
+    for name in ("robot_frame", "hark_topic"):
+        if getattr(args, name) is not None:
+            line[name] = (getattr(args, name), None)
+    if args.target is not None:
+        line["target"] = (",".join(str(v) for v in args.target), None)
+    return opts.with_text(line, source="the command line") if line else opts
+
+
+def _master_online(uri: str, wait: float) -> bool:
+    import rosgraph
+    end = time.monotonic() + wait
+    while True:
+        if rosgraph.is_master_online(uri):
+            return True
+        if time.monotonic() >= end:
+            return False
+        time.sleep(0.2)
+
+
+def run_ros1(args: argparse.Namespace) -> int:
+    from ioi_fsm import Program
+    from ioi_fsm.cli import UsageError
+    from ioi_fsm.perception.commands.common import settings, spec_of
+    from ioi_fsm.perception.detectors.detector import Detector
+
+    from .ros1_node import Ros1Node
+    for item in args.remap:
+        if ":=" not in item:
+            raise UsageError(f"{item!r}: ioi ros1 takes no files; a remapping is FROM:=TO")
+    opts = node_options(args)
+    spec = spec_of(args)
+    cfg = settings(args.set, args)
+    program = Program(spec)
+    Detector(program, config=cfg)          # the settings are checked before ROS is touched
+    if args.settings_check:
+        from dataclasses import asdict
+
+        from ioi_fsm.cli import print_json
+        print_json({"spec": spec.name, "node": asdict(opts)}, indent=2)
+        return 0
+    rospy = _ros1(args.name, args.wait_master, args.remap)
+    uri = os.environ.get("ROS_MASTER_URI", "http://localhost:11311")
+    node = Ros1Node(lambda: Detector(program, config=cfg), options=opts, rospy=rospy)
+    node.start()
+    def on_term(_signum: int, _frame: Any) -> None:      # a launcher's stop: as ROS shutting down
+        rospy.signal_shutdown("SIGTERM")
+    signal.signal(signal.SIGTERM, on_term)
+    print(f"ioi ros1: node /{args.name.lstrip('/')} on {uri}, robot frame {opts.robot_frame}",
+          file=sys.stderr, flush=True)
+    interrupted = False
+    try:
+        node.spin(duration=args.duration)
+    except KeyboardInterrupt:
+        interrupted = True
+        node.core.flush()
+    finally:
+        if not rospy.is_shutdown():
+            rospy.signal_shutdown("ioi ros1 stops")
+    d = node.diagnostics()
+    notes = [f"{d[k]} {k}" for k in ("late", "malformed", "resets", "queue_dropped", "unplaced") if d.get(k)]
+    print(f"ioi ros1: {d['frames']} frames, {d['events']} events" + "".join(f"; {n}" for n in notes),
+          file=sys.stderr)
+    return 130 if interrupted else 0

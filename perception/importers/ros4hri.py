@@ -1,0 +1,254 @@
+"""ROS4HRI (REP 155) and HARK inputs to frames, one message at a time: what a bag importer
+and a live ROS node share.
+
+The inputs are the messages' contents (the middleware's objects are read by attribute, so
+rospy's, rosbags' and a ROS 2 binding's all fit): transforms, the tracked ids, the persons'
+face and voice links, the voices' speaking flags and HARK's localized sources. A frame is
+made at the stamp of a tracked-persons message:
+
+* a person's position and head direction come from the ``face_<face id>`` transform in
+  ``robot_frame`` (x out of the face): yaw and pitch relative to the line of sight from the
+  head to ``target`` (``vision.head_pose.relative_angles``); without one, ``body_<id>`` gives
+  the position only; with neither (stale after ``max_age``) the person is left out and
+  counted (``unplaced``);
+* a voice that speaks gives a sound in the direction of its ``voice_<id>`` frame (an onset
+  when it starts); HARK's sources give sounds as the ``hark`` importer does, from the latest
+  message within ``max_age``, turned into the robot frame by the TF of its header's frame.
+
+Each kind of input is stamped as the caller says: the transforms and HARK by their header,
+the links and speaking flags (``std_msgs`` without a header) by their receive time, and the
+frame has both (``t`` its stamp, ``tb`` its receive time). Memory stays flat over a long run:
+:meth:`Ros4hri.forget` drops what is older than any lookup can still use, and the links of at
+most ``max_persons`` persons are kept (the least recently tracked go first).
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from collections import OrderedDict
+from collections.abc import Iterable, Iterator
+from typing import Any
+
+import numpy as np
+
+from ..frame import Person, Sound
+from .tf_buffer import TfBuffer, matrix
+
+__all__ = ["Ros4hri", "stamp_of", "transforms_of", "hark_sources_of"]
+
+LINK_TOLERANCE_S = 0.05   # a face or voice id received just after its frame still belongs to it
+LINK_WAIT_S = 0.5         # a live node waits this long (stamps) for a new person's face link
+
+
+def stamp_of(msg: Any, fallback: float) -> float:
+    """The seconds of a message's ``header.stamp`` (ROS 1 ``secs/nsecs`` or ROS 2
+    ``sec/nanosec``); ``fallback`` when it has none or it is zero (never set)."""
+    h = getattr(msg, "header", None)
+    st = getattr(h, "stamp", None)
+    if st is None:
+        return fallback
+    secs = getattr(st, "sec", getattr(st, "secs", 0))
+    nsecs = getattr(st, "nanosec", getattr(st, "nsecs", 0))
+    t = float(secs) + float(nsecs) * 1e-9
+    return t if t > 0 else fallback
+
+
+def transforms_of(msg: Any, fallback: float) -> Iterator[tuple[str, str, float, np.ndarray]]:
+    """A ``tf2_msgs/TFMessage``'s transforms: (parent, child, stamp, 4 x 4 matrix)."""
+    for tr in msg.transforms:
+        p, q = tr.transform.translation, tr.transform.rotation
+        yield (str(tr.header.frame_id), str(tr.child_frame_id), stamp_of(tr, fallback),
+               matrix((p.x, p.y, p.z), (q.x, q.y, q.z, q.w)))
+
+
+def hark_sources_of(msg: Any) -> list[tuple[int, float, float, float, float, float, float]]:
+    """A ``hark_msgs/HarkSource``'s sources: (id, power, x, y, z, azimuth, elevation)."""
+    out = []
+    for v in msg.src:
+        vals = (v.power, v.x, v.y, v.z, v.azimuth, v.elevation)
+        if not all(math.isfinite(float(x)) for x in vals):
+            raise ValueError("a source value that is not a finite number")
+        out.append((int(v.id), *(float(x) for x in vals)))
+    return out  # type: ignore[return-value]
+
+
+class _Timed:
+    """A value that changes over time: ``at(t)`` is the latest set at or before ``t``."""
+    __slots__ = ("times", "values")
+
+    def __init__(self) -> None:
+        self.times: list[float] = []
+        self.values: list[Any] = []
+
+    def set(self, t: float, value: Any) -> None:
+        i = bisect.bisect_right(self.times, t)
+        if i > 0 and self.values[i - 1] == value and i == len(self.times):
+            return                      # the same value again (a latched topic, a flag at rate)
+        self.times.insert(i, t)
+        self.values.insert(i, value)
+
+    def at(self, t: float, max_age: float | None = None) -> Any:
+        i = bisect.bisect_right(self.times, t) - 1
+        if i < 0 or (max_age is not None and t - self.times[i] > max_age):
+            return None
+        return self.values[i]
+
+    def forget(self, before: float) -> None:
+        """Drop what no lookup at or after ``before`` can see (the value then is kept)."""
+        i = bisect.bisect_right(self.times, before) - 1
+        if i > 0:
+            del self.times[:i], self.values[:i]
+
+
+def _place(p: np.ndarray) -> tuple[float, float, float]:
+    return (round(float(p[0]), 4), round(float(p[1]), 4), round(float(p[2]), 4))
+
+
+class Ros4hri:
+    """The state of the ROS4HRI inputs, and frames made from it (see the module's text)."""
+
+    def __init__(self, *, robot_frame: str = "base_link",
+                 target: tuple[float, float, float] = (0.0, 0.0, 1.2), max_age: float = 0.5,
+                 max_persons: int = 1000) -> None:
+        self.robot_frame = robot_frame.lstrip("/")
+        self.target = np.asarray(target, dtype=float)
+        self.max_age, self.max_persons = max_age, max_persons
+        self.tf = TfBuffer(max_age=max_age)
+        self.links: dict[str, OrderedDict[str, _Timed]] = {"face_id": OrderedDict(),
+                                                          "voice_id": OrderedDict()}
+        self.speaking: OrderedDict[str, _Timed] = OrderedDict()
+        self.hark = _Timed()
+        self._talking: set[str] = set()
+        self._seen_hark: set[int] = set()
+        self.unplaced = self.hark_unplaced = 0
+
+    # ------------------------------------------------------------------ inputs
+
+    def transform(self, parent: str, child: str, t: float, m: np.ndarray, *, static: bool = False) -> None:
+        self.tf.add(parent, child, t, m, static=static)
+
+    def link(self, person: str, kind: str, t: float, value: str) -> None:
+        """``/humans/persons/<person>/<kind>`` (``face_id`` or ``voice_id``) received at ``t``."""
+        table = self.links[kind]
+        entry = table.get(person)
+        if entry is None:
+            entry = table[person] = _Timed()
+            while len(table) > self.max_persons:
+                table.popitem(last=False)
+        table.move_to_end(person)
+        entry.set(t, value)
+
+    def speaks(self, voice: str, t: float, on: bool) -> None:
+        """``/humans/voices/<voice>/is_speaking`` received at ``t``."""
+        entry = self.speaking.get(voice)
+        if entry is None:
+            entry = self.speaking[voice] = _Timed()
+            while len(self.speaking) > self.max_persons:
+                self.speaking.popitem(last=False)
+        self.speaking.move_to_end(voice)
+        entry.set(t, bool(on))
+
+    def hark_message(self, t: float, frame: str, sources: list[Any]) -> None:
+        self.hark.set(t, (frame, sources))
+
+    # ------------------------------------------------------------------ frames
+
+    def frame(self, t: float, tb: float, ids: Iterable[str]) -> tuple[list[Person], list[Sound]]:
+        """The persons ``ids`` (tracked at stamp ``t``, received at ``tb``) and the sounds then."""
+        from ..vision.head_pose import relative_angles
+        ids = list(ids)
+        persons = []
+        for pid in ids:
+            table = self.links["face_id"]
+            fid = table[pid].at(tb + LINK_TOLERANCE_S) if pid in table else None
+            if pid in table:
+                table.move_to_end(pid)
+            face = self.tf.lookup(self.robot_frame, f"face_{fid}", t) if fid else None
+            if face is not None:
+                head = face[:3, 3]
+                yaw, pitch = relative_angles(face[:3, 0], head, self.target)
+                persons.append(Person(pid, _place(head), yaw_deg=round(yaw, 2),
+                                      pitch_deg=round(max(-90.0, min(90.0, pitch)), 2)))
+                continue
+            body = self.tf.lookup(self.robot_frame, f"body_{pid}", t)
+            if body is None:
+                self.unplaced += 1
+                continue
+            persons.append(Person(pid, _place(body[:3, 3])))
+        sounds = []
+        for pid in ids:
+            table = self.links["voice_id"]
+            vid = table[pid].at(tb + LINK_TOLERANCE_S) if pid in table else None
+            on = vid is not None and vid in self.speaking and bool(self.speaking[vid].at(tb))
+            if not on:
+                self._talking.discard(str(vid))
+                continue
+            voice = self.tf.lookup(self.robot_frame, f"voice_{vid}", t)
+            if voice is None or not np.linalg.norm(voice[:3, 3]) > 0:
+                continue
+            d = voice[:3, 3] / np.linalg.norm(voice[:3, 3])
+            sounds.append(Sound(direction=(float(d[0]), float(d[1]), float(d[2])), source_id=str(vid),
+                                onset=vid not in self._talking))
+            self._talking.add(str(vid))
+        sounds += self._hark_sounds(t)
+        return persons, sounds
+
+    def _hark_sounds(self, t: float) -> list[Sound]:
+        msg = self.hark.at(t, self.max_age)
+        if msg is None:
+            return []
+        frame, srcs = msg
+        rot = None
+        if frame and frame.lstrip("/") != self.robot_frame:
+            m = self.tf.lookup(self.robot_frame, frame, t)
+            if m is None:
+                self.hark_unplaced += 1
+            else:
+                rot = m[:3, :3]
+        out = []
+        for sid, power, x, y, z, az, el in srcs:
+            if rot is not None and math.hypot(x, y, z) > 0:
+                d = rot @ np.array([x, y, z]) / math.hypot(x, y, z)
+                az = math.degrees(math.atan2(d[1], d[0]))
+                el = math.degrees(math.asin(max(-1.0, min(1.0, float(d[2])))))
+            out.append(Sound(azimuth_deg=round(float(az), 3),
+                             elevation_deg=round(max(-90.0, min(90.0, el)), 3),
+                             power=power, source_id=sid, onset=sid not in self._seen_hark))
+            self._seen_hark.add(sid)
+        if len(self._seen_hark) > 4 * self.max_persons:    # HARK's ids only grow: keep the recent
+            self._seen_hark = {s[0] for s in srcs}
+        return out
+
+    def ready(self, t: float, tb: float, ids: Iterable[str], *, first_seen: dict[str, float]) -> bool:
+        """Whether what a frame at ``t`` (received at ``tb``) of persons ``ids`` needs has come,
+        for a live node that waits for it: each person's face link (for ``LINK_WAIT_S`` after
+        the person is first tracked, ``first_seen``), then a face or body transform stamped at
+        or after ``t`` (where one has ever come), and HARK's message for ``t`` while HARK
+        publishes."""
+        for pid in ids:
+            table = self.links["face_id"]
+            fid = table[pid].at(tb + LINK_TOLERANCE_S) if pid in table else None
+            if fid is None and t - first_seen.get(pid, t) < LINK_WAIT_S:
+                return False
+            newest = [n for n in (self.tf.newest(f"face_{fid}") if fid else None,
+                                  self.tf.newest(f"body_{pid}")) if n is not None]
+            if newest and max(newest) < t:
+                return False
+        last_hark = self.hark.times[-1] if self.hark.times else None
+        return last_hark is None or last_hark >= t or t - last_hark > self.max_age
+
+    def forget(self, before: float) -> None:
+        """Drop the history no frame stamped at or after ``before`` can use (a live node calls
+        this now and then; a bag importer, which looks up every time, never does)."""
+        self.tf.forget(before)
+        self.hark.forget(before)
+        for table in (*self.links.values(), self.speaking):
+            for entry in table.values():
+                entry.forget(before - LINK_TOLERANCE_S)
+
+    def size(self) -> int:
+        """How many values are held (for a memory check)."""
+        return (self.tf.size() + len(self.hark.times) + sum(len(e.times) for table in self.links.values()
+                                                             for e in table.values())
+                + sum(len(e.times) for e in self.speaking.values()))
