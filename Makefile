@@ -26,7 +26,8 @@ docs: $(VENV)/.core sysdeps   ## regenerate the diagrams and generated tables un
 
 # Graphviz draws the SVG/PNG diagrams, PlantUML checks the PlantUML output, espeak-ng and
 # sox synthesise speech for the audio simulation, PortAudio (libportaudio2) records from sound
-# cards (ioi ssl --device; the tests use a virtual ALSA device); all are installed with apt-get when
+# cards (ioi ssl --device; the tests use a virtual ALSA device), Debian's ROS 1 (ros-core, rospy and
+# the standard messages: ioi ros1, tested against a real master on 127.0.0.1); all are installed with apt-get when
 # running as root (as CI does). Without them the tests that need them are skipped (and
 # say so), and the audio simulation falls back to a speech-like signal.
 sysdeps:
@@ -35,6 +36,9 @@ sysdeps:
 	command -v espeak-ng >/dev/null 2>&1 || missing="$$missing espeak-ng"; \
 	command -v sox >/dev/null 2>&1 || missing="$$missing sox"; \
 	ldconfig -p 2>/dev/null | grep -q libportaudio.so || missing="$$missing libportaudio2"; \
+	{ command -v rosmaster >/dev/null 2>&1 && command -v rosbag >/dev/null 2>&1 && \
+	  [ -d /usr/lib/python3/dist-packages/tf2_msgs ]; } || [ -d /opt/ros ] || \
+	  missing="$$missing ros-core python3-rospy python3-std-msgs python3-geometry-msgs python3-tf2-msgs python3-rosbag python3-rostopic"; \
 	if [ -n "$$missing" ]; then \
 	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
 	    echo "installing Debian packages:$$missing"; \

@@ -92,7 +92,8 @@ class Ros1Node:
         from std_msgs.msg import Bool, String
         from tf2_msgs.msg import TFMessage
         self._std = {"String": String, "Bool": Bool, "TFMessage": TFMessage}
-        self.state = Ros4hri(robot_frame=o.robot_frame, target=o.target, max_age=o.max_age)
+        self.state = Ros4hri(robot_frame=o.robot_frame, target=o.target, max_age=o.max_age,
+                             hark_elevation=o.hark_elevation)
         self.core = NodeCore(make_detector, settings=NodeSettings(reorder_s=o.reorder_s, jump_s=o.jump_s),
                              on_frame=self._published, on_error=self._error, clock=time.perf_counter)
         self.inbox: queue.Queue[tuple[str, str, Any, float, float]] = queue.Queue(maxsize=o.queue_size)

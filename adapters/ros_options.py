@@ -6,6 +6,7 @@ command line: middleware-neutral, so that every ROS runtime reads the same names
       target: 0,0,1.2            # where a person looks when looking at the robot (robot frame, m)
       max_age: 0.5               # a transform or HARK message older than this is stale (s)
       hark_topic: /HarkSource    # HARK's localized sources (hark_msgs/HarkSource)
+      hark_elevation: true       # false: HARK's bearings only (an array that has no elevation)
       frame_wait_s: 0.1          # a frame waits at most this long (wall s) for its transforms
       reorder_s: 0.0             # frames wait this long for earlier stamps (s; NodeCore)
       jump_s: 1.0                # stamps this far back: the time jumped (a bag loop), reset
@@ -37,6 +38,7 @@ class NodeOptions:
     target: tuple[float, float, float] = (0.0, 0.0, 1.2)
     max_age: float = 0.5
     hark_topic: str = "/HarkSource"
+    hark_elevation: bool = True
     frame_wait_s: float = 0.1
     reorder_s: float = 0.0
     jump_s: float = 1.0
@@ -63,6 +65,12 @@ class NodeOptions:
 
 def _parse(text: str, default: Any) -> Any:
     text = str(text).strip()
+    if isinstance(default, bool):
+        if text.lower() in ("true", "yes", "on", "1"):
+            return True
+        if text.lower() in ("false", "no", "off", "0"):
+            return False
+        raise ValueError(f"true or false is expected, got {text!r}")
     if isinstance(default, str):
         if not text or any(c.isspace() for c in text):
             raise ValueError(f"a name without spaces is expected, got {text!r}")

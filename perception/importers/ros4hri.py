@@ -13,7 +13,9 @@ made at the stamp of a tracked-persons message:
   counted (``unplaced``);
 * a voice that speaks gives a sound in the direction of its ``voice_<id>`` frame (an onset
   when it starts); HARK's sources give sounds as the ``hark`` importer does, from the latest
-  message within ``max_age``, turned into the robot frame by the TF of its header's frame.
+  message within ``max_age``, turned into the robot frame by the TF of its header's frame
+  (``hark_elevation`` False: bearings only, for an array that localizes in azimuth alone,
+  whose elevation 0 would otherwise be taken as level with the array).
 
 Each kind of input is stamped as the caller says: the transforms and HARK by their header,
 the links and speaking flags (``std_msgs`` without a header) by their receive time, and the
@@ -110,15 +112,17 @@ class Ros4hri:
 
     def __init__(self, *, robot_frame: str = "base_link",
                  target: tuple[float, float, float] = (0.0, 0.0, 1.2), max_age: float = 0.5,
-                 max_persons: int = 1000) -> None:
+                 max_persons: int = 1000, hark_elevation: bool = True) -> None:
         self.robot_frame = robot_frame.lstrip("/")
         self.target = np.asarray(target, dtype=float)
-        self.max_age, self.max_persons = max_age, max_persons
+        self.max_age, self.max_persons, self.hark_elevation = max_age, max_persons, hark_elevation
         self.tf = TfBuffer(max_age=max_age)
         self.links: dict[str, OrderedDict[str, _Timed]] = {"face_id": OrderedDict(),
                                                           "voice_id": OrderedDict()}
         self.speaking: OrderedDict[str, _Timed] = OrderedDict()
         self.hark = _Timed()
+        self.hark_newest = -math.inf          # the newest HARK stamp received (kept apart: the same
+                                              # message again is not stored)
         self._talking: set[str] = set()
         self._seen_hark: set[int] = set()
         self.unplaced = self.hark_unplaced = 0
@@ -151,6 +155,7 @@ class Ros4hri:
 
     def hark_message(self, t: float, frame: str, sources: list[Any]) -> None:
         self.hark.set(t, (frame, sources))
+        self.hark_newest = max(self.hark_newest, t)
 
     # ------------------------------------------------------------------ frames
 
@@ -213,7 +218,7 @@ class Ros4hri:
                 az = math.degrees(math.atan2(d[1], d[0]))
                 el = math.degrees(math.asin(max(-1.0, min(1.0, float(d[2])))))
             out.append(Sound(azimuth_deg=round(float(az), 3),
-                             elevation_deg=round(max(-90.0, min(90.0, el)), 3),
+                             elevation_deg=round(max(-90.0, min(90.0, el)), 3) if self.hark_elevation else None,
                              power=power, source_id=sid, onset=sid not in self._seen_hark))
             self._seen_hark.add(sid)
         if len(self._seen_hark) > 4 * self.max_persons:    # HARK's ids only grow: keep the recent
@@ -235,8 +240,8 @@ class Ros4hri:
                                   self.tf.newest(f"body_{pid}")) if n is not None]
             if newest and max(newest) < t:
                 return False
-        last_hark = self.hark.times[-1] if self.hark.times else None
-        return last_hark is None or last_hark >= t or t - last_hark > self.max_age
+        last = self.hark_newest
+        return last >= t or t - last > self.max_age
 
     def forget(self, before: float) -> None:
         """Drop the history no frame stamped at or after ``before`` can use (a live node calls

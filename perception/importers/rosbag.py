@@ -85,11 +85,11 @@ class RosbagSource(ImportedSource):
 
     def __init__(self, path: str | Path, *, skip_bad_lines: bool = False, robot_frame: str = "base_link",
                  target: tuple[float, float, float] = (0.0, 0.0, 1.2), max_age: float = 0.5,
-                 hark_topic: str = "/HarkSource") -> None:
+                 hark_topic: str = "/HarkSource", hark_elevation: bool = True) -> None:
         super().__init__(path, skip_bad_lines=skip_bad_lines,
                          meta={"format": "rosbag", "robot_frame": robot_frame})
         self.robot_frame, self.target = robot_frame, target
-        self.max_age, self.hark_topic = max_age, hark_topic
+        self.max_age, self.hark_topic, self.hark_elevation = max_age, hark_topic, hark_elevation
         self.topics: list[str] = []
         self.ignored: dict[str, int] = defaultdict(int)
         self.unplaced = self.reordered = self.hark_unplaced = 0
@@ -103,7 +103,7 @@ class RosbagSource(ImportedSource):
         if not self.path.exists():
             raise TraceError("no such file or folder", source=self.name)
         state = Ros4hri(robot_frame=self.robot_frame, target=self.target, max_age=self.max_age,
-                        max_persons=10**9)
+                        max_persons=10**9, hark_elevation=self.hark_elevation)
         frames: list[tuple[float, float, list[str]]] = []
         faces_frames: list[tuple[float, float, list[str]]] = []
         ros2 = self.path.is_dir()

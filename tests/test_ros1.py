@@ -1,0 +1,185 @@
+"""ioi ros1 on a real ROS 1 master (Debian's ros-core, bound to 127.0.0.1): a trace played
+from another process as ROS4HRI and HARK topics, the node's outputs recorded by `rosbag
+record` and read back with the rosbags library (an implementation this project did not
+write); a replay in a loop resets the node and gives the same events again."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from ioi_fsm import Event, Program, builtin_spec
+from ioi_fsm.adapters.ros1_node import DEBIAN_PYTHON_PATH
+
+ROOT = Path(__file__).resolve().parents[1]
+IOI = str(Path(sys.executable).with_name("ioi"))
+
+
+def _ros_available() -> str | None:
+    if shutil.which("rosmaster") is None or shutil.which("rosbag") is None:
+        return "ROS 1 is not installed (as root, make sysdeps installs Debian's ros-core)"
+    if not Path(DEBIAN_PYTHON_PATH, "rospy").is_dir():
+        try:
+            import rospy  # noqa: F401
+        except ImportError:
+            return "rospy is not installed"
+    return None
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@pytest.fixture(scope="module")
+def master(tmp_path_factory: pytest.TempPathFactory):
+    why = _ros_available()
+    if why:
+        pytest.skip(why)
+    home = tmp_path_factory.mktemp("ros_home")
+    port = _free_port()
+    env = {**os.environ, "ROS_MASTER_URI": f"http://127.0.0.1:{port}", "ROS_IP": "127.0.0.1",
+           "ROS_HOSTNAME": "127.0.0.1", "ROS_HOME": str(home), "ROS_LOG_DIR": str(home / "log")}
+    proc = subprocess.Popen(["rosmaster", "--core", "-p", str(port), "-w", "3"], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 20
+    while True:
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
+            break
+        except OSError:
+            if time.monotonic() > deadline or proc.poll() is not None:
+                proc.kill()
+                pytest.fail("rosmaster did not start")
+            time.sleep(0.1)
+    yield env
+    proc.send_signal(signal.SIGINT)
+    try:
+        proc.wait(10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+
+
+def _trace(tmp: Path, until: float = 40.0) -> tuple[Path, list]:
+    from ioi_fsm.perception.io.trace import TraceWriter
+    from ioi_fsm.perception.simulation.simulator import make_session
+    frames = [f for f in make_session(3).frames() if f[0] <= until]
+    path = tmp / "session.jsonl"
+    with TraceWriter(path, meta={"test": "ros1"}) as w:
+        for t, persons, sounds in frames:
+            w.frame(t, persons, sounds)
+    return path, frames
+
+
+def _detections(frames) -> list[tuple[float, str, str]]:
+    from ioi_fsm.perception.detectors.detector import Detector
+    det = Detector(Program(builtin_spec("ioi")))
+    out = []
+    for f in frames:
+        for e in det.process(f[0], f[1], f[2]):
+            if isinstance(e, Event) and e.detected:
+                out.append((round(f[0], 3), str(e.person), str(e.path)))
+    return out
+
+
+def _record(env: dict, bag: Path) -> subprocess.Popen:
+    proc = subprocess.Popen(["rosbag", "record", "--tcpnodelay", "-O", str(bag), "-e",
+                             "/ioi/.*|/humans/.*|/tf|/HarkSource|/intents"], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    time.sleep(2.0)                                 # it subscribes to what exists
+    return proc
+
+
+def _stop(proc: subprocess.Popen, timeout: float = 20) -> int:
+    proc.send_signal(signal.SIGINT)
+    try:
+        return proc.wait(timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        raise
+
+
+def _replay(env: dict, trace: Path) -> None:
+    r = subprocess.run([IOI, "ros1-replay", str(trace), "--speed", "8", "--offset", "100",
+                        "--subscribers", "2"], env=env, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+
+
+def _bag_outputs(bag: Path) -> dict:
+    from rosbags.highlevel import AnyReader
+
+    from ioi_fsm.perception.importers.rosbag import typestore
+    out: dict = {"events": [], "intents": [], "engagement": {}, "state": [], "diagnostics": []}
+    with AnyReader([bag], default_typestore=typestore(False)) as reader:
+        for conn, _ns, raw in reader.messages():
+            topic = conn.topic
+            if not topic.startswith(("/ioi/", "/intents")) and not topic.endswith("/engagement_status"):
+                continue
+            msg = reader.deserialize(raw, conn.msgtype)
+            if topic == "/ioi/events":
+                out["events"].append(json.loads(msg.data))
+            elif topic == "/ioi/state":
+                out["state"].append(msg.data)
+            elif topic == "/ioi/diagnostics":
+                out["diagnostics"].append(json.loads(msg.data))
+            elif topic == "/intents":
+                out["intents"].append(msg)
+            else:
+                t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+                out["engagement"].setdefault(topic.split("/")[3], []).append((t, msg.level))
+    return out
+
+
+def test_node_on_a_real_master_publishes_the_detectors_decisions(master: dict, tmp_path: Path) -> None:
+    from ioi_fsm.perception.importers.rosbag import RosbagSource
+    trace, frames = _trace(tmp_path)
+    expected = [(round(t + 100, 3), p, path) for t, p, path in _detections(frames)]
+    assert expected, "the test session has IoIs in its first 40 s"
+    settings = tmp_path / "robot.yaml"      # the trace's sounds are bearings: HARK's elevation 0 is none
+    settings.write_text("format: ioi-settings\nversion: 1\nnode:\n  hark_elevation: false\n")
+    node = subprocess.Popen([IOI, "ros1", "--duration", "300", "--settings", str(settings)], env=master, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        bags = []
+        for k in range(2):          # the second pass goes back in time: a bag replayed in a loop
+            bag = tmp_path / f"run{k}.bag"
+            rec = _record(master, bag)
+            _replay(master, trace)
+            time.sleep(1.0)
+            _stop(rec)
+            bags.append(bag)
+    finally:
+        code = _stop(node)
+        err = node.stderr.read() if node.stderr else ""
+    assert code == 130, err
+    assert "1 resets" in err and "time went back" in err, err
+    for bag in bags:
+        got = _bag_outputs(bag)
+        hits = [(round(e["t"], 3), e["person"], e["path"]) for e in got["events"] if e.get("detected")]
+        # the node decided what the detector decides on the bag's recording of the topics
+        # (read by the bag importer); against the trace itself, HARK's float32 fields can move
+        # a decision by a frame
+        offline = _detections(RosbagSource(bag, hark_elevation=False))
+        assert hits == offline, (hits, offline)
+        assert [(p, path) for _t, p, path in hits] == [(p, path) for _t, p, path in expected]
+        assert all(abs(a[0] - b[0]) <= 0.15 for a, b in zip(hits, expected)), (hits, expected)
+        assert len(got["intents"]) == len(expected)
+        for intent, (_t, person, _path) in zip(got["intents"], hits):
+            assert intent.intent == "__intent_engage_with__" and json.loads(intent.data) == {"recipient": person}
+        for t, person, _path in hits:
+            levels = got["engagement"][person]
+            assert any(lv == 3 and abs(ts - t) < 1e-3 for ts, lv in levels)          # ENGAGED at the IoI
+            first = min(h[0] for h in hits if h[1] == person)
+            assert all(lv != 3 for ts, lv in levels if ts < first - 1e-3)
+        assert "ioi" in got["state"]            # the robot-level state reached IoI
+        assert got["diagnostics"] and got["diagnostics"][-1]["malformed"] == 0
