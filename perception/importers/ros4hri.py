@@ -8,8 +8,9 @@ made at the stamp of a tracked-persons message:
 
 * a person's position and head direction come from the ``face_<face id>`` transform in
   ``robot_frame`` (x out of the face): yaw and pitch relative to the line of sight from the
-  head to ``target`` (``vision.head_pose.relative_angles``); without one, ``body_<id>`` gives
-  the position only; with neither (stale after ``max_age``) the person is left out and
+  head to ``target`` (``vision.head_pose.relative_angles``); without one, or when a
+  ``body_<id>`` transform is newer (the face was lost, the body is still tracked),
+  ``body_<id>`` gives the position only; with neither (stale after ``max_age``) the person is left out and
   counted (``unplaced``);
 * a voice that speaks gives a sound in the direction of its ``voice_<id>`` frame (an onset
   when it starts); HARK's sources give sounds as the ``hark`` importer does, from the latest
@@ -170,6 +171,10 @@ class Ros4hri:
             if pid in table:
                 table.move_to_end(pid)
             face = self.tf.lookup(self.robot_frame, f"face_{fid}", t) if fid else None
+            if face is not None and fid:       # a body seen since the face was: the face is gone
+                body_t = self.tf.stamp_at(f"body_{pid}", t)
+                if body_t is not None and body_t > (self.tf.stamp_at(f"face_{fid}", t) or -math.inf):
+                    face = None
             if face is not None:
                 head = face[:3, 3]
                 yaw, pitch = relative_angles(face[:3, 0], head, self.target)

@@ -93,6 +93,20 @@ class TfBuffer:
                 best = times[-1]
         return best
 
+    def stamp_at(self, frame: str, t: float) -> float | None:
+        """The stamp of the latest transform into ``frame`` at or before ``t`` (static: +inf)."""
+        frame = frame.lstrip("/")
+        best = None
+        for g in self._near.get(frame, ()):
+            if (g, frame) in self._static:
+                return math.inf
+            times = self._times.get((g, frame))
+            if times:
+                i = bisect.bisect_right(times, t) - 1
+                if i >= 0 and (best is None or times[i] > best):
+                    best = times[i]
+        return best
+
     def size(self) -> int:
         """How many transforms are held."""
         return len(self._static) + sum(len(t) for t in self._times.values())

@@ -1,0 +1,151 @@
+"""What the ROS nodes share, without a running ROS: frames to ROS4HRI messages and back,
+flat memory over ten thousand track ids, node options from a settings file, and the message
+classes generated with genpy checked against the rosbags library's definitions and bytes."""
+
+from __future__ import annotations
+
+import math
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ioi_fsm.adapters.ros4hri_frames import FrameMessages
+from ioi_fsm.adapters.ros_messages import DEFINITIONS, ros1_message_text
+from ioi_fsm.adapters.ros_options import NodeOptions
+from ioi_fsm.perception.errors import SettingError
+from ioi_fsm.perception.importers.ros4hri import Ros4hri
+from ioi_fsm.perception.importers.tf_buffer import matrix
+from ioi_fsm.perception.simulation.simulator import make_session
+
+
+def _feed(state: Ros4hri, fm: FrameMessages, tb: float) -> None:
+    for child, p, q in fm.transforms:
+        state.transform("base_link", child, fm.t, matrix(p, q))
+    for pid in fm.ids:
+        state.link(pid, "face_id", tb, pid)
+
+
+def test_frames_to_ros4hri_and_back_keep_position_and_head_direction() -> None:
+    frames = list(make_session(5).frames())[:400]
+    state = Ros4hri(hark_elevation=False)
+    compared = 0
+    for t, persons, sounds in frames:
+        fm = FrameMessages.of(t + 1.0, persons, sounds)
+        _feed(state, fm, t + 1.0)
+        back, _ = state.frame(t + 1.0, t + 1.0, fm.ids)
+        assert [b.id for b in back] == [p.id for p in persons]
+        for p, b in zip(persons, back):
+            assert np.allclose(b.position, p.position, atol=1e-4)
+            if p.yaw_deg is not None:
+                assert abs(b.yaw_deg - p.yaw_deg) < 0.02 and abs(b.pitch_deg - p.pitch_deg) < 0.02
+                compared += 1
+            else:
+                assert b.yaw_deg is None
+    assert compared > 300
+
+
+def test_ten_thousand_track_ids_at_flat_memory() -> None:
+    """A person at a time, each tracked for 0.3 s at 10 Hz with a face, a voice and HARK: what
+    the state holds stays bounded when the node forgets now and then."""
+    state = Ros4hri(max_persons=200)
+
+    def run(first: int, last: int) -> None:
+        t = first * 1.0
+        for k in range(first, last):
+            pid = f"p{k}"
+            for i in range(3):
+                t = k + i / 10
+                state.transform("base_link", f"face_{pid}", t, matrix((2, 0, 1.2), (0, 0, 1, 0)))
+                state.link(pid, "face_id", t, pid)
+                state.link(pid, "voice_id", t, f"v{k}")
+                state.speaks(f"v{k}", t, i % 2 == 0)
+                state.hark_message(t, "", [(k, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0)])
+                state.frame(t, t, [pid])
+            state.forget(t - 2.0)
+
+    run(0, 1000)
+    tracemalloc.start()
+    run(1000, 2000)
+    at_2k = tracemalloc.get_traced_memory()[0]
+    run(2000, 10000)
+    at_10k = tracemalloc.get_traced_memory()[0]
+    tracemalloc.stop()
+    assert state.size() < 1000
+    assert len(state.links["face_id"]) == 200 and len(state.speaking) == 200
+    assert at_10k < 1.2 * at_2k + 200_000, (at_2k, at_10k)
+
+
+def test_node_options_from_a_settings_file(tmp_path: Path) -> None:
+    from ioi_fsm.perception.frontend.settings_file import Settings
+    f = tmp_path / "robot.yaml"
+    f.write_text("format: ioi-settings\nversion: 1\nnode:\n  robot_frame: base_footprint\n"
+                 "  target: 0,0,1.0\n  hark_elevation: false\n")
+    s = Settings.load(f)
+    o = NodeOptions().with_text(dict(s.node), source=str(f))
+    assert (o.robot_frame, o.target, o.hark_elevation) == ("base_footprint", (0.0, 0.0, 1.0), False)
+    assert "node:" in s.to_text()
+    f.write_text("format: ioi-settings\nversion: 1\nnode:\n  robot_frame: base_link\n  reorder: 2\n")
+    with pytest.raises(SettingError, match=r"robot.yaml:5 node.reorder: unknown node option"):
+        NodeOptions().with_text(dict(Settings.load(f).node), source=str(f))
+    for bad, why in (("max_age: -1", "seconds >= 0"), ("queue_size: 0", "whole number"),
+                     ("hark_elevation: maybe", "true or false"), ("target: 1,2", "x,y,z"),
+                     ("max_age: nan", "finite")):
+        f.write_text(f"format: ioi-settings\nversion: 1\nnode:\n  {bad}\n")
+        with pytest.raises(SettingError, match=rf"robot.yaml:4 node\.{bad.split(':')[0]}: .*{why}"):
+            NodeOptions().with_text(dict(Settings.load(f).node), source=str(f))
+
+
+def _genpy():
+    try:
+        from ioi_fsm.adapters.ros1_node import import_rospy
+        import_rospy()
+        import genpy  # noqa: F401
+    except Exception as exc:  # noqa: BLE001
+        pytest.skip(f"genpy (ROS 1) is not installed: {exc}")
+
+
+def test_generated_ros1_classes_match_rosbags_definitions_and_bytes() -> None:
+    """MD5 sums (what a ROS 1 subscriber checks) and serialized bytes agree with the rosbags
+    library's, for every message type the node generates."""
+    _genpy()
+    from io import BytesIO
+
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+    from std_msgs.msg import Header
+
+    from ioi_fsm.adapters.ros_messages import ros1_classes
+    store = get_typestore(Stores.ROS1_NOETIC)
+    types: dict = {}
+    for name, text in DEFINITIONS.items():
+        types.update(get_types_from_msg(text, name.replace("/", "/msg/")))
+    store.register(types)
+    classes = ros1_classes()
+    for name, cls in classes.items():
+        _text, md5 = store.generate_msgdef(name.replace("/", "/msg/"))
+        assert cls._md5sum == md5, name
+        assert "MSG: std_msgs/Header" in ros1_message_text(name, Header._full_text) or "header" not in \
+            DEFINITIONS[name]
+    Level, Intent = classes["hri_msgs/EngagementLevel"], classes["hri_actions_msgs/Intent"]
+    Hark, Val = classes["hark_msgs/HarkSource"], classes["hark_msgs/HarkSourceVal"]
+    lv = Level(level=3)
+    lv.header.stamp.secs, lv.header.stamp.nsecs, lv.header.frame_id = 12, 5000, "base_link"
+    intent = Intent(intent="__intent_engage_with__", data='{"recipient": "p1"}', source="p1",
+                    modality="__modality_other__", priority=128, confidence=1.0)
+    hark = Hark(count=7, exist_src_num=1, src=[Val(id=3, power=30.5, x=1.0, y=0.0, z=0.0, azimuth=0.0,
+                                                    elevation=math.pi)])
+    for msg, name in ((lv, "hri_msgs/msg/EngagementLevel"), (intent, "hri_actions_msgs/msg/Intent"),
+                      (hark, "hark_msgs/msg/HarkSource")):
+        buf = BytesIO()
+        msg.serialize(buf)
+        back = store.deserialize_ros1(buf.getvalue(), name)
+        assert store.serialize_ros1(back, name).tobytes() == buf.getvalue()
+    assert store.deserialize_ros1(_bytes(lv), "hri_msgs/msg/EngagementLevel").header.stamp.nanosec == 5000
+
+
+def _bytes(msg) -> bytes:
+    from io import BytesIO
+    buf = BytesIO()
+    msg.serialize(buf)
+    return buf.getvalue()
