@@ -27,12 +27,12 @@ def register(sub: Any) -> None:
     from ioi_fsm.perception.commands.common import settings_option
     from ioi_fsm.perception.commands.perceive import point_arg
     p = sub.add_parser("ros1", help="run the detector as a ROS 1 node (ROS4HRI in, engagement out)",
-                       description="Subscribe to the ROS4HRI topics (/humans/persons/tracked, the persons' "
+                       description=_wrap("Subscribe to the ROS4HRI topics (/humans/persons/tracked, the persons' "
                        "face_id and voice_id, TF face_<id> and voice_<id> frames, the voices' is_speaking) "
                        "and HARK's HarkSource, run the IoI detector on the messages' stamps, and publish "
                        "/humans/persons/<id>/engagement_status, an ENGAGE_WITH intent on /intents per IoI, "
                        "/ioi/state, /ioi/events (JSON) and /ioi/diagnostics. With no arguments it runs with "
-                       "the defaults against ROS_MASTER_URI; Ctrl-C stops it (exit 130).",
+                       "the defaults against ROS_MASTER_URI; Ctrl-C stops it (exit 130)."),
                        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("remap", nargs="*", metavar="FROM:=TO",
                    help="ROS remappings and private parameters (_name:=value), as for any ROS node")
@@ -128,6 +128,11 @@ def run_replay(args: argparse.Namespace) -> int:
     rospy.signal_shutdown("done")
     print(f"ioi ros1-replay: {n} frames published", file=sys.stderr)
     return 130 if interrupted else 0
+
+
+def _wrap(text: str) -> str:
+    import textwrap
+    return textwrap.fill(text, 78)
 
 
 def _seconds(text: str) -> float:

@@ -147,8 +147,8 @@ def test_node_on_a_real_master_publishes_the_detectors_decisions(master: dict, t
     assert expected, "the test session has IoIs in its first 40 s"
     settings = tmp_path / "robot.yaml"      # the trace's sounds are bearings: HARK's elevation 0 is none
     settings.write_text("format: ioi-settings\nversion: 1\nnode:\n  hark_elevation: false\n")
-    node = subprocess.Popen([IOI, "ros1", "--duration", "300", "--settings", str(settings)], env=master, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    node = subprocess.Popen([IOI, "ros1", "--duration", "300", "--settings", str(settings)], env=master,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         bags = []
         for k in range(2):          # the second pass goes back in time: a bag replayed in a loop
@@ -175,7 +175,8 @@ def test_node_on_a_real_master_publishes_the_detectors_decisions(master: dict, t
         assert all(abs(a[0] - b[0]) <= 0.15 for a, b in zip(hits, expected)), (hits, expected)
         assert len(got["intents"]) == len(expected)
         for intent, (_t, person, _path) in zip(got["intents"], hits):
-            assert intent.intent == "__intent_engage_with__" and json.loads(intent.data) == {"recipient": person}
+            assert intent.intent == "__intent_engage_with__"
+            assert json.loads(intent.data) == {"recipient": person}
         for t, person, _path in hits:
             levels = got["engagement"][person]
             assert any(lv == 3 and abs(ts - t) < 1e-3 for ts, lv in levels)          # ENGAGED at the IoI
