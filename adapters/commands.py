@@ -1,5 +1,6 @@
-"""The runtimes' ``ioi`` subcommands: ``ioi ros1`` (registered by ``ioi_fsm.cli`` by module
-name; rospy is imported only when the command runs)."""
+"""The runtimes' ``ioi`` subcommands: ``ioi ros1`` and ``ioi ros2`` (the node), ``ioi
+ros1-replay`` and ``ioi ros2-replay`` (a trace played as a robot's topics). Registered by
+``ioi_fsm.cli`` by module name; rospy and cyclonedds are imported only when one runs."""
 
 from __future__ import annotations
 
@@ -7,35 +8,52 @@ import argparse
 import os
 import signal
 import sys
+import textwrap
 import time
 from typing import Any
 
-__all__ = ["register"]
+__all__ = ["register", "node_options"]
 
-EPILOG = """\
+EPILOG = {"ros1": """\
 next to a robot's ROS4HRI stack (its master at ROS_MASTER_URI):
-  ioi ros1                                   # defaults: base_link, ROS4HRI topics in, engagement out
+  ioi ros1                                   # defaults: base_link, ROS4HRI in, engagement out
   ioi ros1 --settings robot.yaml             # perception, spec and node: options in one file
   ioi ros1 /humans/persons/tracked:=/my/persons   # ROS remappings, as for any node
   rostopic echo /ioi/events                  # what it decided, as JSON
 
 replaying a bag (its clock):  rosparam set /use_sim_time true; ioi ros1 & rosbag play --clock run.bag
-(docs/ros.md)"""
+(docs/ros.md)""", "ros2": """\
+next to a ROS 2 robot's ROS4HRI stack (the DDS domain ROS_DOMAIN_ID, CYCLONEDDS_URI's discovery):
+  ioi ros2                                   # defaults: base_link, ROS4HRI in, engagement out
+  ioi ros2 --loopback                        # this machine only: 127.0.0.1, no multicast
+  ros2 topic echo /ioi/events                # what it decided, as JSON
+(docs/ros.md)"""}
+
+DESCRIPTION = ("Subscribe to the ROS4HRI topics (/humans/persons/tracked, the persons' face_id and voice_id, "
+               "TF face_<id> and voice_<id> frames, the voices' is_speaking) and HARK's HarkSource, run the "
+               "IoI detector on the messages' stamps, and publish /humans/persons/<id>/engagement_status, an "
+               "ENGAGE_WITH intent on /intents per IoI, /ioi/state, /ioi/events (JSON) and "
+               "/ioi/diagnostics. {how} Ctrl-C stops it (exit 130).")
 
 
 def register(sub: Any) -> None:
+    for runtime in ("ros1", "ros2"):
+        _node_parser(sub, runtime)
+        _replay_parser(sub, runtime)
+
+
+def _node_parser(sub: Any, runtime: str) -> None:
     from ioi_fsm.perception.commands.common import settings_option
     from ioi_fsm.perception.commands.perceive import point_arg
-    p = sub.add_parser("ros1", help="run the detector as a ROS 1 node (ROS4HRI in, engagement out)",
-                       description=_wrap("Subscribe to the ROS4HRI topics (/humans/persons/tracked, the persons' "
-                       "face_id and voice_id, TF face_<id> and voice_<id> frames, the voices' is_speaking) "
-                       "and HARK's HarkSource, run the IoI detector on the messages' stamps, and publish "
-                       "/humans/persons/<id>/engagement_status, an ENGAGE_WITH intent on /intents per IoI, "
-                       "/ioi/state, /ioi/events (JSON) and /ioi/diagnostics. With no arguments it runs with "
-                       "the defaults against ROS_MASTER_URI; Ctrl-C stops it (exit 130)."),
-                       epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("remap", nargs="*", metavar="FROM:=TO",
-                   help="ROS remappings and private parameters (_name:=value), as for any ROS node")
+    how = ("With no arguments it runs with the defaults against ROS_MASTER_URI (rospy)." if runtime == "ros1"
+           else "It speaks DDS directly (cyclonedds, no rclpy): ROS 2's topic names, types and CDR.")
+    p = sub.add_parser(runtime, help=f"run the detector as a ROS {runtime[-1]} node (ROS4HRI in, engagement "
+                       "out)",
+                       description=textwrap.fill(DESCRIPTION.format(how=how), 78), epilog=EPILOG[runtime],
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    if runtime == "ros1":
+        p.add_argument("remap", nargs="*", metavar="FROM:=TO",
+                       help="ROS remappings and private parameters (_name:=value), as for any ROS node")
     p.add_argument("--spec", default="ioi", help="spec file or built-in name (default: ioi)")
     settings_option(p)
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
@@ -50,24 +68,36 @@ def register(sub: Any) -> None:
                    help="HARK's localized sources (hark_msgs/HarkSource; default /HarkSource)")
     p.add_argument("--name", default="ioi", help="the node's name (default ioi)")
     p.add_argument("--duration", type=_seconds, default=None, metavar="S",
-                   help="stop after S seconds of wall time (default: until Ctrl-C or ROS shuts down)")
-    p.add_argument("--wait-master", type=_seconds, default=10.0, metavar="S",
-                   help="wait at most S seconds for the ROS master (default 10)")
+                   help="stop after S seconds of wall time (default: until Ctrl-C or the middleware stops)")
+    if runtime == "ros1":
+        p.add_argument("--wait-master", type=_seconds, default=10.0, metavar="S",
+                       help="wait at most S seconds for the ROS master (default 10)")
+    else:
+        p.add_argument("--loopback", action="store_true",
+                       help="keep DDS on 127.0.0.1 without multicast (this machine only)")
     p.add_argument("--settings-check", action="store_true",
                    help="print the node options and exit (checks --settings and the options)")
-    p.set_defaults(func=run_ros1)
+    p.set_defaults(func=run_node, runtime=runtime)
 
-    r = sub.add_parser("ros1-replay", help="play an ioi-trace to ROS 1 as ROS4HRI and HARK topics",
-                       description="Publish a trace's frames as a robot's ROS4HRI stack would (tracked "
-                       "persons, their face_id, face_<id> TF frames in the robot frame, HARK's HarkSource "
-                       "for the sounds), paced at --speed times the trace's rate: to try ioi ros1, or any "
-                       "ROS4HRI consumer, without a robot (docs/ros.md).")
+
+def _replay_parser(sub: Any, runtime: str) -> None:
+    from ioi_fsm.perception.commands.perceive import point_arg
+    text = ("Publish a trace's frames as a robot's ROS4HRI stack would (tracked persons, their face_id, "
+            "face_<id> TF frames in the robot frame, HARK's HarkSource for the sounds), paced at --speed "
+            "times the trace's rate: to try the node, or any ROS4HRI consumer, without a robot "
+            "(docs/ros.md).")
+    r = sub.add_parser(f"{runtime}-replay", help=f"play an ioi-trace to ROS {runtime[-1]} as ROS4HRI and "
+                       "HARK topics", description=textwrap.fill(text, 78))
     r.add_argument("trace", help="the frames (an ioi-trace, or any format ioi eval reads)")
     r.add_argument("--format", default=None, metavar="NAME", help="the trace's format (default: by suffix)")
     r.add_argument("--speed", type=_seconds, default=1.0,
                    help="times the trace's rate (default 1; 0: as fast as the messages go)")
-    r.add_argument("--clock", action="store_true",
-                   help="also publish /clock (for nodes run with /use_sim_time true)")
+    if runtime == "ros1":
+        r.add_argument("--clock", action="store_true",
+                       help="also publish /clock (for nodes run with /use_sim_time true)")
+    else:
+        r.add_argument("--loopback", action="store_true",
+                       help="keep DDS on 127.0.0.1 without multicast (this machine only)")
     r.add_argument("--offset", type=_seconds, default=None, metavar="S",
                    help="add S seconds to every stamp (default 0, or what makes the first stamp 1 s: "
                         "ROS reads a zero stamp as unset)")
@@ -78,66 +108,26 @@ def register(sub: Any) -> None:
     r.add_argument("--wait", type=_seconds, default=10.0, metavar="S",
                    help="wait at most S seconds for a subscriber to the tracked persons (default 10; "
                         "0: none)")
-    r.add_argument("--subscribers", type=int, default=1, metavar="N",
+    r.add_argument("--subscribers", type=_count, default=1, metavar="N",
                    help="a new person's frame waits until N nodes have its face_id (default 1; 0: never)")
-    r.add_argument("--name", default="ioi_replay", help="the node's name (default ioi_replay)")
-    r.set_defaults(func=run_replay)
-
-
-def _ros1(name: str, wait: float, argv: list[str]) -> Any:
-    """rospy, with this process a node called ``name`` (the master reached within ``wait``)."""
-    from .ros1_node import import_rospy
-    from .ros_options import RuntimeUnavailable
-    rospy = import_rospy()
-    uri = os.environ.get("ROS_MASTER_URI", "http://localhost:11311")
-    if not _master_online(uri, wait):
-        raise RuntimeUnavailable(f"no ROS master at {uri} (ROS_MASTER_URI) after {wait:g} s: "
-                                 "start roscore, or point ROS_MASTER_URI at the robot's")
-    rospy.init_node(name, argv=[sys.argv[0], *argv], anonymous=False, disable_signals=True)
-    return rospy
-
-
-def run_replay(args: argparse.Namespace) -> int:
-    from ioi_fsm.cli import UsageError
-    from ioi_fsm.perception.commands.common import load_plugins
-    from ioi_fsm.perception.io.sources import open_source
-
-    from .ros1_replay import Ros1Replay
-    load_plugins()
-    if args.subscribers < 0:
-        raise UsageError("--subscribers: a whole number >= 0")
-    frames = list(open_source(args.trace, format=args.format))       # read whole: errors before ROS
-    offset = args.offset
-    if offset is None:
-        offset = 0.0 if not frames or frames[0][0] > 0 else 1.0 - frames[0][0]
-        if offset:
-            print(f"ioi ros1-replay: stamps are the trace's times + {offset:g} s (a zero stamp is unset "
-                  "in ROS)", file=sys.stderr)
-    rospy = _ros1(args.name, 10.0, [])
-    replay = Ros1Replay(rospy, robot_frame=args.robot_frame, target=args.target, clock=args.clock,
-                        subscribers=args.subscribers)
-    if args.wait > 0 and not replay.wait_for(1, args.wait):
-        print(f"ioi ros1-replay: nobody subscribed to /humans/persons/tracked in {args.wait:g} s; "
-              "playing anyway", file=sys.stderr)
-    interrupted = False
-    try:
-        n = replay.play(frames, speed=args.speed, offset=offset)
-    except KeyboardInterrupt:
-        interrupted, n = True, replay.frames
-    time.sleep(0.2)                                   # the last messages leave
-    rospy.signal_shutdown("done")
-    print(f"ioi ros1-replay: {n} frames published", file=sys.stderr)
-    return 130 if interrupted else 0
-
-
-def _wrap(text: str) -> str:
-    import textwrap
-    return textwrap.fill(text, 78)
+    if runtime == "ros1":
+        r.add_argument("--name", default="ioi_replay", help="the node's name (default ioi_replay)")
+    r.set_defaults(func=run_replay, runtime=runtime)
 
 
 def _seconds(text: str) -> float:
     from ioi_fsm.perception.commands.common import real
     return float(real(low=0.0)(text))
+
+
+def _count(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = -1
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: a whole number >= 0")
+    return n
 
 
 def node_options(args: argparse.Namespace) -> Any:
@@ -170,47 +160,124 @@ def _master_online(uri: str, wait: float) -> bool:
         time.sleep(0.2)
 
 
-def run_ros1(args: argparse.Namespace) -> int:
+def _ros1(name: str, wait: float, argv: list[str]) -> Any:
+    """rospy, with this process a node called ``name`` (the master reached within ``wait``)."""
+    from .ros1_node import import_rospy
+    from .ros_options import RuntimeUnavailable
+    rospy = import_rospy()
+    uri = os.environ.get("ROS_MASTER_URI", "http://localhost:11311")
+    if not _master_online(uri, wait):
+        raise RuntimeUnavailable(f"no ROS master at {uri} (ROS_MASTER_URI) after {wait:g} s: "
+                                 "start roscore, or point ROS_MASTER_URI at the robot's")
+    rospy.init_node(name, argv=[sys.argv[0], *argv], anonymous=False, disable_signals=True)
+    return rospy
+
+
+def run_node(args: argparse.Namespace) -> int:
     from ioi_fsm import Program
     from ioi_fsm.cli import UsageError
     from ioi_fsm.perception.commands.common import settings, spec_of
     from ioi_fsm.perception.detectors.detector import Detector
-
-    from .ros1_node import Ros1Node
-    for item in args.remap:
+    name = f"ioi {args.runtime}"
+    for item in getattr(args, "remap", []):
         if ":=" not in item:
-            raise UsageError(f"{item!r}: ioi ros1 takes no files; a remapping is FROM:=TO")
+            raise UsageError(f"{item!r}: {name} takes no files; a remapping is FROM:=TO")
     opts = node_options(args)
     spec = spec_of(args)
     cfg = settings(args.set, args)
     program = Program(spec)
-    Detector(program, config=cfg)          # the settings are checked before ROS is touched
+    Detector(program, config=cfg)          # the settings are checked before the middleware is touched
     if args.settings_check:
         from dataclasses import asdict
 
         from ioi_fsm.cli import print_json
         print_json({"spec": spec.name, "node": asdict(opts)}, indent=2)
         return 0
-    rospy = _ros1(args.name, args.wait_master, args.remap)
-    uri = os.environ.get("ROS_MASTER_URI", "http://localhost:11311")
-    node = Ros1Node(lambda: Detector(program, config=cfg), options=opts, rospy=rospy)
-    node.start()
-    def on_term(_signum: int, _frame: Any) -> None:      # a launcher's stop: as ROS shutting down
-        rospy.signal_shutdown("SIGTERM")
+
+    def log(text: str) -> None:
+        print(text, file=sys.stderr, flush=True)
+
+    def make() -> Any:
+        return Detector(program, config=cfg)
+    stop = {"now": False}
+    if args.runtime == "ros1":
+        from .ros1_node import make_node as make_ros1
+        rospy = _ros1(args.name, args.wait_master, args.remap)
+        node, transport = make_ros1(make, rospy=rospy, options=opts, log=log, name=name)
+        where = f"node /{args.name.lstrip('/')} on {os.environ.get('ROS_MASTER_URI', 'http://localhost:11311')}"
+
+        def halt() -> None:
+            rospy.signal_shutdown("stop")
+
+        def spin() -> None:
+            transport.spin(node, duration=args.duration)
+    else:
+        from .ros2_node import loopback_config
+        from .ros2_node import make_node as make_ros2
+        if args.loopback:
+            loopback_config()
+        node, transport2 = make_ros2(make, options=opts, log=log, name=name)
+        where = f"DDS domain {os.environ.get('ROS_DOMAIN_ID', '0') or '0'}" + (", loopback" if args.loopback else "")
+
+        def halt() -> None:
+            stop["now"] = True
+
+        def spin() -> None:
+            transport2.spin(node, duration=args.duration, stop=lambda: stop["now"])
+
+    def on_term(_signum: int, _frame: Any) -> None:      # a launcher's stop: as the middleware stopping
+        halt()
     signal.signal(signal.SIGTERM, on_term)
-    print(f"ioi ros1: node /{args.name.lstrip('/')} on {uri}, robot frame {opts.robot_frame}",
-          file=sys.stderr, flush=True)
+    log(f"{name}: {where}, robot frame {opts.robot_frame}")
     interrupted = False
     try:
-        node.spin(duration=args.duration)
+        spin()
     except KeyboardInterrupt:
         interrupted = True
-        node.core.flush()
+        node.finish()
     finally:
-        if not rospy.is_shutdown():
-            rospy.signal_shutdown("ioi ros1 stops")
+        halt()
     d = node.diagnostics()
-    notes = [f"{d[k]} {k}" for k in ("late", "malformed", "resets", "queue_dropped", "unplaced") if d.get(k)]
-    print(f"ioi ros1: {d['frames']} frames, {d['events']} events" + "".join(f"; {n}" for n in notes),
-          file=sys.stderr)
+    notes = [f"{d[k]} {k}" for k in ("late", "malformed", "resets", "queue_dropped", "unplaced", "bad_ids")
+             if d.get(k)]
+    log(f"{name}: {d['frames']} frames, {d['events']} events" + "".join(f"; {n}" for n in notes))
+    return 130 if interrupted else 0
+
+
+def run_replay(args: argparse.Namespace) -> int:
+    from ioi_fsm.perception.commands.common import load_plugins
+    from ioi_fsm.perception.io.sources import open_source
+    name = f"ioi {args.runtime}-replay"
+    load_plugins()
+    frames = list(open_source(args.trace, format=args.format))       # read whole: errors before ROS
+    offset = args.offset
+    if offset is None:
+        offset = 0.0 if not frames or frames[0][0] > 0 else 1.0 - frames[0][0]
+        if offset:
+            print(f"{name}: stamps are the trace's times + {offset:g} s (a zero stamp is unset in ROS)",
+                  file=sys.stderr)
+    if args.runtime == "ros1":
+        from .ros1_replay import Ros1Replay
+        rospy = _ros1(args.name, 10.0, [])
+        replay: Any = Ros1Replay(rospy, robot_frame=args.robot_frame, target=args.target, clock=args.clock,
+                                 subscribers=args.subscribers)
+        options: dict[str, Any] = {}
+    else:
+        from .ros2_node import Ros2Replay, loopback_config
+        if args.loopback:
+            loopback_config()
+        replay = Ros2Replay(robot_frame=args.robot_frame, target=args.target)
+        options = {"readers": args.subscribers}
+    if args.wait > 0 and not replay.wait_for(1, args.wait):
+        print(f"{name}: nobody subscribed to /humans/persons/tracked in {args.wait:g} s; playing anyway",
+              file=sys.stderr)
+    interrupted = False
+    try:
+        n = replay.play(frames, speed=args.speed, offset=offset, **options)
+    except KeyboardInterrupt:
+        interrupted, n = True, replay.frames
+    time.sleep(0.3)                                   # the last messages leave
+    if args.runtime == "ros1":
+        rospy.signal_shutdown("done")
+    print(f"{name}: {n} frames published", file=sys.stderr)
     return 130 if interrupted else 0

@@ -16,10 +16,10 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from typing import Any
 
-from .ros4hri_frames import FrameMessages
+from .ros4hri_frames import FrameMessages, paced
 from .ros_messages import ros1_classes
 
 __all__ = ["Ros1Replay"]
@@ -56,22 +56,12 @@ class Ros1Replay:
             time.sleep(0.05)
         return True
 
-    def play(self, frames: Iterable[tuple[Any, ...]], *, speed: float = 1.0, offset: float = 0.0,
-             on_frame: Callable[[float], None] | None = None) -> int:
-        start_wall = start_t = None
-        for frame in frames:
-            t, persons, sounds = frame[0], frame[1], frame[2]
+    def play(self, frames: Iterable[tuple[Any, ...]], *, speed: float = 1.0, offset: float = 0.0) -> int:
+        """Publish every frame (``ros4hri_frames.paced``); the number published."""
+        for fm in paced(frames, speed=speed, offset=offset, target=self.target):
             if self.rospy.is_shutdown():
                 break
-            if speed > 0:
-                if start_wall is None:
-                    start_wall, start_t = time.monotonic(), t
-                delay = start_wall + (t - start_t) / speed - time.monotonic()
-                if delay > 0:
-                    time.sleep(delay)
-            self.publish(FrameMessages.of(t + offset, persons, sounds, target=self.target))
-            if on_frame is not None:
-                on_frame(t + offset)
+            self.publish(fm)
         return self.frames
 
     def publish(self, fm: FrameMessages) -> None:

@@ -15,11 +15,12 @@ faces the target when frontal and looks 90 deg aside when not; a person without 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+import time
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["FrameMessages", "face_quaternion"]
+__all__ = ["FrameMessages", "face_quaternion", "paced"]
 
 
 def face_quaternion(head: Sequence[float], yaw_deg: float, pitch_deg: float,
@@ -67,3 +68,19 @@ class FrameMessages:
             hark.append((int(sid), float(s.power if s.power is not None else 1.0), float(az or 0.0),
                          float(el or 0.0)))
         return cls(float(t), ids, transforms, hark)
+
+
+def paced(frames: Iterable[tuple[Any, ...]], *, speed: float = 1.0, offset: float = 0.0,
+          target: Sequence[float] = (0.0, 0.0, 1.2)) -> Iterator[FrameMessages]:
+    """Each frame's messages (stamps + ``offset``) when it is due: at ``speed`` times the
+    frames' own rate from the first (0: at once). The caller publishes them."""
+    start_wall = start_t = None
+    for frame in frames:
+        t = float(frame[0])
+        if speed > 0:
+            if start_wall is None or start_t is None:
+                start_wall, start_t = time.monotonic(), t
+            delay = start_wall + (t - start_t) / speed - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+        yield FrameMessages.of(t + offset, frame[1], frame[2], target=target)

@@ -110,9 +110,42 @@ def _stop(proc: subprocess.Popen, timeout: float = 20) -> int:
 
 
 def _replay(env: dict, trace: Path) -> None:
-    r = subprocess.run([IOI, "ros1-replay", str(trace), "--speed", "8", "--offset", "100",
+    r = subprocess.run([IOI, "ros1-replay", str(trace), "--speed", "5", "--offset", "100",
                         "--subscribers", "2"], env=env, capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
+
+
+LISTENER = r"""
+import json, sys, time
+sys.path.append("/usr/lib/python3/dist-packages")
+import rospy
+from ioi_fsm.adapters.ros_messages import ros1_classes
+Level = ros1_classes()["hri_msgs/EngagementLevel"]
+rospy.init_node("listener", disable_signals=True)
+out = open(sys.argv[1], "w")
+def on(pid):
+    def got(msg):
+        out.write(json.dumps([pid, msg.header.stamp.to_sec(), msg.level]) + "\n")
+        out.flush()
+    return got
+subs = [rospy.Subscriber(f"/humans/persons/{pid}/engagement_status", Level, on(pid), tcp_nodelay=True)
+        for pid in sys.argv[2:]]
+print("ready", flush=True)
+try:
+    while True:
+        time.sleep(0.1)
+except KeyboardInterrupt:
+    out.close()
+"""
+
+
+def _listen(env: dict, path: Path, ids: list[str]) -> subprocess.Popen:
+    """Engagement messages of these persons, subscribed before anyone publishes them (rosbag
+    record finds a new topic only when it next polls the master)."""
+    proc = subprocess.Popen([sys.executable, "-c", LISTENER, str(path), *ids], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.DEVNULL, text=True)
+    assert proc.stdout is not None and proc.stdout.readline().strip() == "ready"
+    return proc
 
 
 def _bag_outputs(bag: Path) -> dict:
@@ -150,21 +183,28 @@ def test_node_on_a_real_master_publishes_the_detectors_decisions(master: dict, t
     node = subprocess.Popen([IOI, "ros1", "--duration", "300", "--settings", str(settings)], env=master,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        bags = []
+        bags, heard = [], []
+        ids = sorted({p.id for f in frames for p in f[1]})
         for k in range(2):          # the second pass goes back in time: a bag replayed in a loop
-            bag = tmp_path / f"run{k}.bag"
-            rec = _record(master, bag)
+            bag, levels = tmp_path / f"run{k}.bag", tmp_path / f"levels{k}.jsonl"
+            rec, listener = _record(master, bag), _listen(master, levels, ids)
             _replay(master, trace)
             time.sleep(1.0)
             _stop(rec)
+            _stop(listener)
             bags.append(bag)
+            heard.append(levels)
     finally:
         code = _stop(node)
         err = node.stderr.read() if node.stderr else ""
     assert code == 130, err
     assert "1 resets" in err and "time went back" in err, err
-    for bag in bags:
+    for bag, levels in zip(bags, heard):
         got = _bag_outputs(bag)
+        got["engagement"] = {}
+        for line in levels.read_text().splitlines():
+            pid, ts, lv = json.loads(line)
+            got["engagement"].setdefault(pid, []).append((ts, lv))
         hits = [(round(e["t"], 3), e["person"], e["path"]) for e in got["events"] if e.get("detected")]
         # the node decided what the detector decides on the bag's recording of the topics
         # (read by the bag importer); against the trace itself, HARK's float32 fields can move

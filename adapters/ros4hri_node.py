@@ -1,0 +1,273 @@
+"""The ROS4HRI node, whatever the middleware: which topics it follows, how messages become
+frames (waiting for their transforms), and what it publishes after each frame. A ROS 1
+(rospy) or ROS 2 (DDS) runtime supplies a :class:`Transport` and calls :meth:`handle` for
+every message, in arrival order, from one thread (docs/ros.md says what the topics mean).
+
+Inputs, by the ``kind`` the transport is asked to deliver them as:
+
+=============  ============================================  ======================
+kind           topic                                         type
+=============  ============================================  ======================
+tf, tf_static  ``/tf``, ``/tf_static``                       tf2_msgs/TFMessage
+persons        ``/humans/persons/tracked``                   hri_msgs/IdsList
+faces          ``/humans/faces/tracked``                     hri_msgs/IdsList
+voices         ``/humans/voices/tracked``                    hri_msgs/IdsList
+face_id        ``/humans/persons/<id>/face_id`` (latched)    std_msgs/String
+voice_id       ``/humans/persons/<id>/voice_id`` (latched)   std_msgs/String
+speaking       ``/humans/voices/<id>/is_speaking``           std_msgs/Bool
+hark           ``hark_topic``                                hark_msgs/HarkSource
+end            ``/ioi/end_interaction``                      std_msgs/String
+=============  ============================================  ======================
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import time
+from collections.abc import Callable
+from typing import Any, Protocol
+
+from ioi_fsm.perception.importers.ros4hri import Ros4hri, hark_sources_of, stamp_of, transforms_of
+
+from .node_core import NodeCore, NodeSettings
+from .ros_messages import ENGAGEMENT
+from .ros_options import NodeOptions
+
+__all__ = ["Ros4hriNode", "Transport", "KINDS", "valid_id"]
+
+KINDS = {"tf": "tf2_msgs/TFMessage", "tf_static": "tf2_msgs/TFMessage", "persons": "hri_msgs/IdsList",
+         "faces": "hri_msgs/IdsList", "voices": "hri_msgs/IdsList", "face_id": "std_msgs/String",
+         "voice_id": "std_msgs/String", "speaking": "std_msgs/Bool", "hark": "hark_msgs/HarkSource",
+         "end": "std_msgs/String"}
+LATCHED = ("tf_static", "face_id", "voice_id")
+# the fixed outputs, advertised at start (a publisher made at its first message would lose it:
+# subscribers connect after it appears): topic, type, latched
+OUTPUTS = (("/intents", "hri_actions_msgs/Intent", False), ("/ioi/state", "std_msgs/String", True),
+           ("/ioi/events", "std_msgs/String", False), ("/ioi/diagnostics", "std_msgs/String", False))
+
+_ID = re.compile(r"[A-Za-z][A-Za-z0-9_]*\Z")
+
+
+def valid_id(text: str) -> bool:
+    """Whether an id can be part of a topic name (a ROS name: a letter, then letters, digits
+    and underscores); ROS4HRI's ids are such names."""
+    return bool(_ID.match(text)) and len(text) <= 200
+
+
+class Transport(Protocol):
+    """What the node needs from a middleware."""
+
+    def advertise(self, topic: str, ros_type: str, *, latched: bool) -> None: ...
+    def subscribe(self, topic: str, kind: str, *, latched: bool) -> None: ...
+    def unsubscribe(self, topic: str) -> None: ...
+    def engagement(self, person: str, t: float, level: int) -> None: ...
+    def release(self, person: str, t: float) -> None: ...
+    def intent(self, person: str, modality: str) -> None: ...
+    def text(self, topic: str, data: str, *, latched: bool = False) -> None: ...
+
+
+def _level(program: Any, state: str, left_goal: bool) -> int:
+    if left_goal:
+        return ENGAGEMENT["DISENGAGING"]
+    if state == program.states[program.goal]:
+        return ENGAGEMENT["ENGAGED"]
+    if state == program.states[program.initial]:
+        return ENGAGEMENT["DISENGAGED"]
+    return ENGAGEMENT["ENGAGING"]
+
+
+class Ros4hriNode:
+    def __init__(self, make_detector: Callable[[], Any], transport: Transport, *,
+                 options: NodeOptions | None = None, log: Callable[[str], None] | None = None,
+                 name: str = "ioi") -> None:
+        self.transport = transport
+        self.options = o = options or NodeOptions()
+        self.log = log or (lambda text: None)
+        self.name = name
+        self.state = Ros4hri(robot_frame=o.robot_frame, target=o.target, max_age=o.max_age,
+                             hark_elevation=o.hark_elevation)
+        self.core = NodeCore(make_detector, settings=NodeSettings(reorder_s=o.reorder_s, jump_s=o.jump_s),
+                             on_frame=self._published, on_error=self._error, clock=time.perf_counter)
+        self.topics: set[str] = set()               # per person and voice topics followed
+        self._last_tracked: dict[str, float] = {}   # person -> stamp last tracked
+        self._first_tracked: dict[str, float] = {}  # person -> stamp first tracked
+        self._last_voice: dict[str, float] = {}     # voice -> when last heard of
+        self._waiting: list[tuple[float, float, list[str], float]] = []   # frames waiting for inputs
+        self._engaged: set[str] = set()             # persons whose engagement is published
+        self._faces_only = True
+        self._robot_state: str | None = None
+        self._next_diag: float | None = None
+        self._next_forget = float("-inf")
+        self._errors = 0
+        self.bad_ids = 0
+        self.extra: Callable[[], dict[str, Any]] = dict     # the transport's own diagnostics
+
+    def start(self) -> None:
+        """Advertise the fixed outputs and subscribe to the fixed inputs."""
+        for topic, ros_type, latched in OUTPUTS:
+            self.transport.advertise(topic, ros_type, latched=latched)
+        for topic, kind in (("/tf", "tf"), ("/tf_static", "tf_static"),
+                            ("/humans/persons/tracked", "persons"), ("/humans/faces/tracked", "faces"),
+                            ("/humans/voices/tracked", "voices"),
+                            (self.options.hark_topic, "hark"), ("/ioi/end_interaction", "end")):
+            self.transport.subscribe(topic, kind, latched=kind in LATCHED)
+
+    @property
+    def waiting(self) -> bool:
+        return bool(self._waiting)
+
+    # ------------------------------------------------------------------ messages
+
+    def handle(self, kind: str, topic: str, msg: Any, received: float, arrived: float) -> None:
+        """One message: ``received`` its ROS time of arrival, ``arrived`` the same on the
+        latency clock (``time.perf_counter``)."""
+        try:
+            if kind in ("tf", "tf_static"):
+                for parent, child, t, m in transforms_of(msg, received):
+                    self.state.transform(parent, child, t, m, static=kind == "tf_static")
+            elif kind == "persons" or (kind == "faces" and self._faces_only):
+                ids = self._ids(msg, topic)
+                if kind == "persons":
+                    self._faces_only = False
+                else:
+                    for i in ids:
+                        self.state.link(f"f{i}", "face_id", received, i)
+                    ids = [f"f{i}" for i in ids]
+                self._frame(stamp_of(msg, received), received, ids, arrived, follow=kind == "persons")
+            elif kind in ("face_id", "voice_id"):
+                person = topic.split("/")[3]
+                self.state.link(person, kind, received, str(msg.data))
+                if kind == "voice_id" and msg.data:
+                    self._follow_voice(str(msg.data), received)
+            elif kind == "voices":
+                for v in self._ids(msg, topic):
+                    self._follow_voice(v, received)
+            elif kind == "speaking":
+                vid = topic.split("/")[3]
+                self._last_voice[vid] = received
+                self.state.speaks(vid, received, bool(msg.data))
+            elif kind == "hark":
+                self.state.hark_message(stamp_of(msg, received), str(msg.header.frame_id),
+                                        hark_sources_of(msg))
+            elif kind == "end":
+                self.core.given(received, "e", [str(msg.data)])
+        except (AttributeError, TypeError, ValueError, IndexError, OverflowError) as exc:
+            self.core.malformed(f"a message on {topic} that cannot be read ({str(exc)[:120]})")
+        if self._waiting:
+            self.release()
+
+    def _ids(self, msg: Any, topic: str) -> list[str]:
+        ids = [str(i) for i in msg.ids]
+        good = [i for i in ids if valid_id(i)]
+        if len(good) != len(ids):
+            self.bad_ids += len(ids) - len(good)
+            bad = next(i for i in ids if not valid_id(i))
+            self._error(f"{topic}: id {bad[:40]!r} is not a ROS name (a letter, then letters, digits, _): "
+                        "left out")
+        return list(dict.fromkeys(good))                     # each once, in order
+
+    def _frame(self, t: float, received: float, ids: list[str], arrived: float, *, follow: bool) -> None:
+        if follow:
+            for pid in ids:
+                if pid not in self._last_tracked:
+                    for kind in ("face_id", "voice_id"):
+                        self._follow(f"/humans/persons/{pid}/{kind}", kind)
+                    self._first_tracked[pid] = t
+                self._last_tracked[pid] = t
+        self._waiting.append((t, received, ids, arrived))
+
+    def release(self, *, everything: bool = False) -> None:
+        """Hand on the frames whose inputs have come (``Ros4hri.ready``), any frame a newer one
+        follows, and any that has waited ``frame_wait_s`` of wall time."""
+        wait = self.options.frame_wait_s
+        while self._waiting:
+            t, received, ids, arrived = self._waiting[0]
+            if not (everything or len(self._waiting) > 1 or time.perf_counter() - arrived >= wait
+                    or self.state.ready(t, received, ids, first_seen=self._first_tracked)):
+                return
+            self._waiting.pop(0)
+            persons, sounds = self.state.frame(t, received, ids)
+            self.core.persons(t, persons, sounds, arrived=arrived)
+            if t >= self._next_forget or t < self._next_forget - self.options.jump_s - 1.0:
+                self._forget(t)
+
+    def finish(self) -> None:
+        """Every waiting frame handed on (the node stops)."""
+        self.release(everything=True)
+        self.core.flush()
+
+    def _follow(self, topic: str, kind: str) -> None:
+        if topic not in self.topics:
+            self.topics.add(topic)
+            self.transport.subscribe(topic, kind, latched=kind in LATCHED)
+
+    def _leave(self, topic: str) -> None:
+        if topic in self.topics:
+            self.topics.discard(topic)
+            self.transport.unsubscribe(topic)
+
+    def _follow_voice(self, vid: str, t: float) -> None:
+        if not valid_id(vid):
+            self.bad_ids += 1
+            return
+        self._last_voice[vid] = t
+        self._follow(f"/humans/voices/{vid}/is_speaking", "speaking")
+
+    def _forget(self, t: float) -> None:
+        """Leave the topics of persons gone for ``forget_s``; drop the history no frame uses."""
+        o = self.options
+        self._next_forget = t + 1.0
+        self.state.forget(t - o.max_age - 1.0)
+        gone = [p for p, last in self._last_tracked.items() if t - last > o.forget_s or last > t + o.jump_s]
+        for pid in gone:
+            del self._last_tracked[pid]
+            self._first_tracked.pop(pid, None)
+            for kind in ("face_id", "voice_id"):
+                self._leave(f"/humans/persons/{pid}/{kind}")
+        for vid in [v for v, last in self._last_voice.items() if abs(t - last) > o.forget_s]:
+            del self._last_voice[vid]
+            self._leave(f"/humans/voices/{vid}/is_speaking")
+
+    # ------------------------------------------------------------------ outputs
+
+    def _published(self, t: float, events: list[Any]) -> None:
+        """After each frame: events, intents, every held person's engagement, the state."""
+        tr = self.transport
+        program = self.core.detector.robot.program
+        goal = program.states[program.goal]
+        left: set[str] = set()
+        for e in events:
+            rec = e.to_json()
+            rec["kind"] = "focus" if "focus" in rec else "transition"
+            tr.text("/ioi/events", json.dumps(rec, sort_keys=True))
+            if getattr(e, "detected", False):
+                tr.intent(str(e.person), "__modality_speech__" if e.path == "audio" else "__modality_other__")
+            if getattr(e, "source", None) == goal and getattr(e, "target", goal) != goal:
+                left.add(str(e.person))
+        held = self.core.detector.robot.persons
+        for pid, st in held.items():
+            self._engaged.add(pid)
+            tr.engagement(pid, t, _level(program, st, pid in left))
+        for pid in [p for p in self._engaged if p not in held]:      # released: last word, then leave
+            self._engaged.discard(pid)
+            tr.release(pid, t)
+        state = self.core.detector.robot.state
+        if state != self._robot_state:
+            self._robot_state = state
+            tr.text("/ioi/state", state, latched=True)
+        if self._next_diag is None or t >= self._next_diag or t < self._next_diag - self.options.jump_s - 1:
+            self._next_diag = t + self.options.diagnostics_s
+            tr.text("/ioi/diagnostics", json.dumps(self.diagnostics(), sort_keys=True))
+
+    def diagnostics(self) -> dict[str, Any]:
+        return {**self.core.diagnostics(), **self.extra(), "subscriptions": len(self.topics),
+                "engagement_publishers": len(self._engaged), "unplaced": self.state.unplaced,
+                "bad_ids": self.bad_ids, "held_values": self.state.size()}
+
+    def _error(self, why: str) -> None:
+        self._errors += 1
+        if self._errors <= 20:
+            self.log(f"{self.name}: {why}")
+        elif self._errors == 21:
+            self.log(f"{self.name}: further problems are counted in /ioi/diagnostics only")
