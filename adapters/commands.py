@@ -217,7 +217,8 @@ def run_node(args: argparse.Namespace) -> int:
         if args.loopback:
             loopback_config()
         node, transport2 = make_ros2(make, options=opts, log=log, name=name)
-        where = f"DDS domain {os.environ.get('ROS_DOMAIN_ID', '0') or '0'}" + (", loopback" if args.loopback else "")
+        where = f"DDS domain {os.environ.get('ROS_DOMAIN_ID', '0') or '0'}"
+        where += ", loopback" if args.loopback else ""
 
         def halt() -> None:
             stop["now"] = True

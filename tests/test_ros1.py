@@ -142,8 +142,8 @@ except KeyboardInterrupt:
 def _listen(env: dict, path: Path, ids: list[str]) -> subprocess.Popen:
     """Engagement messages of these persons, subscribed before anyone publishes them (rosbag
     record finds a new topic only when it next polls the master)."""
-    proc = subprocess.Popen([sys.executable, "-c", LISTENER, str(path), *ids], env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.DEVNULL, text=True)
+    proc = subprocess.Popen([sys.executable, "-c", LISTENER, str(path), *ids], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     assert proc.stdout is not None and proc.stdout.readline().strip() == "ready"
     return proc
 
