@@ -75,6 +75,9 @@ def _node_parser(sub: Any, runtime: str) -> None:
     else:
         p.add_argument("--loopback", action="store_true",
                        help="keep DDS on 127.0.0.1 without multicast (this machine only)")
+    p.add_argument("--snapshot", default=None, metavar="FILE",
+                   help="save the detector's state to FILE every snapshot_s (and when idle or stopping), "
+                        "and start from it when it exists: a restarted node goes on where it was")
     p.add_argument("--settings-check", action="store_true",
                    help="print the node options and exit (checks --settings and the options)")
     p.set_defaults(func=run_node, runtime=runtime)
@@ -203,7 +206,8 @@ def run_node(args: argparse.Namespace) -> int:
     if args.runtime == "ros1":
         from .ros1_node import make_node as make_ros1
         rospy = _ros1(args.name, args.wait_master, args.remap)
-        node, transport = make_ros1(make, rospy=rospy, options=opts, log=log, name=name)
+        node, transport = make_ros1(make, rospy=rospy, options=opts, log=log, name=name,
+                                    snapshot=args.snapshot)
         where = f"node /{args.name.lstrip('/')} on {os.environ.get('ROS_MASTER_URI', 'http://localhost:11311')}"
 
         def halt() -> None:
@@ -216,7 +220,7 @@ def run_node(args: argparse.Namespace) -> int:
         from .ros2_node import make_node as make_ros2
         if args.loopback:
             loopback_config()
-        node, transport2 = make_ros2(make, options=opts, log=log, name=name)
+        node, transport2 = make_ros2(make, options=opts, log=log, name=name, snapshot=args.snapshot)
         where = f"DDS domain {os.environ.get('ROS_DOMAIN_ID', '0') or '0'}"
         where += ", loopback" if args.loopback else ""
 

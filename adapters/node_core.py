@@ -231,6 +231,18 @@ class NodeCore:
         if self.on_frame is not None:
             self.on_frame(p.t, events)
 
+    @property
+    def last_frame(self) -> float | None:
+        """The stamp of the last frame handed on (None: none yet)."""
+        return self._last_out
+
+    def resume(self, last_frame: float | None) -> None:
+        """Go on after a restart (the detector restored from a snapshot): frames stamped
+        before ``last_frame`` are late, as they were before the restart."""
+        self._last_out = last_frame
+        if last_frame is not None:
+            self._latest = max(self._latest, last_frame)
+
     def diagnostics(self) -> dict[str, Any]:
         """Counts, what waits, and the latency from a frame's arrival to its events (ms)."""
         lat = sorted(self._latency)

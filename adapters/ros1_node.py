@@ -141,19 +141,19 @@ class Ros1Transport:
             try:
                 item = self.inbox.get(timeout=0.01 if node.waiting else 0.05)
             except queue.Empty:
-                node.release()
+                node.idle()
                 continue
             node.handle(*item)
         node.finish()
 
 
 def make_node(make_detector: Callable[[], Any], *, rospy: Any, options: NodeOptions | None = None,
-              log: Callable[[str], None] | None = None,
-              name: str = "ioi") -> tuple[Ros4hriNode, Ros1Transport]:
+              log: Callable[[str], None] | None = None, name: str = "ioi",
+              snapshot: str | None = None) -> tuple[Ros4hriNode, Ros1Transport]:
     """A ROS4HRI node on rospy (after ``init_node``), subscribed."""
     o = options or NodeOptions()
     transport = Ros1Transport(rospy, queue_size=o.queue_size)
-    node = Ros4hriNode(make_detector, transport, options=o, name=name,
+    node = Ros4hriNode(make_detector, transport, options=o, name=name, snapshot=snapshot,
                        log=log or (lambda text: print(text, file=sys.stderr, flush=True)))
     node.extra = transport.diagnostics
     node.start()

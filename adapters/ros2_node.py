@@ -157,7 +157,7 @@ class Ros2Transport(_Dds):
             for _ts, _n, kind, topic, sample in batch:
                 node.handle(kind, topic, sample, time.time(), time.perf_counter())
             if not batch:
-                node.release()
+                node.idle()
         node.finish()
 
 
@@ -231,10 +231,10 @@ class Ros2Replay(_Dds):
 
 
 def make_node(make_detector: Callable[[], Any], *, options: NodeOptions | None = None,
-              log: Callable[[str], None] | None = None,
-              name: str = "ioi") -> tuple[Ros4hriNode, Ros2Transport]:
+              log: Callable[[str], None] | None = None, name: str = "ioi",
+              snapshot: str | None = None) -> tuple[Ros4hriNode, Ros2Transport]:
     """A ROS4HRI node on a ROS 2 transport, subscribed."""
     transport = Ros2Transport()
-    node = Ros4hriNode(make_detector, transport, options=options, log=log, name=name)
+    node = Ros4hriNode(make_detector, transport, options=options, log=log, name=name, snapshot=snapshot)
     node.start()
     return node, transport

@@ -26,6 +26,7 @@ import json
 import re
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any, Protocol
 
 from ioi_fsm.perception.importers.ros4hri import Ros4hri, hark_sources_of, stamp_of, transforms_of
@@ -80,7 +81,7 @@ def _level(program: Any, state: str, left_goal: bool) -> int:
 class Ros4hriNode:
     def __init__(self, make_detector: Callable[[], Any], transport: Transport, *,
                  options: NodeOptions | None = None, log: Callable[[str], None] | None = None,
-                 name: str = "ioi") -> None:
+                 name: str = "ioi", snapshot: str | Path | None = None) -> None:
         self.transport = transport
         self.options = o = options or NodeOptions()
         self.log = log or (lambda text: None)
@@ -101,10 +102,18 @@ class Ros4hriNode:
         self._next_forget = float("-inf")
         self._errors = 0
         self.bad_ids = 0
+        self.snapshot_path = None if snapshot is None else Path(snapshot)
+        self._next_snapshot: float | None = None
+        self._unsaved = False                       # frames handed on since the last snapshot
+        self._last_frame_wall = 0.0
+        self.snapshots = 0
         self.extra: Callable[[], dict[str, Any]] = dict     # the transport's own diagnostics
 
     def start(self) -> None:
-        """Advertise the fixed outputs and subscribe to the fixed inputs."""
+        """Restore the snapshot (when there is one), advertise the fixed outputs and subscribe
+        to the fixed inputs."""
+        if self.snapshot_path is not None and self.snapshot_path.exists():
+            self._restore(self.snapshot_path)
         for topic, ros_type, latched in OUTPUTS:
             self.transport.advertise(topic, ros_type, latched=latched)
         for topic, kind in (("/tf", "tf"), ("/tf_static", "tf_static"),
@@ -189,13 +198,63 @@ class Ros4hriNode:
             self._waiting.pop(0)
             persons, sounds = self.state.frame(t, received, ids)
             self.core.persons(t, persons, sounds, arrived=arrived)
+            self._last_frame_wall = time.perf_counter()
             if t >= self._next_forget or t < self._next_forget - self.options.jump_s - 1.0:
                 self._forget(t)
 
     def finish(self) -> None:
-        """Every waiting frame handed on (the node stops)."""
+        """Every waiting frame handed on (the node stops), and the last snapshot written."""
         self.release(everything=True)
         self.core.flush()
+        if self._unsaved:
+            self.save()
+
+    def idle(self) -> None:
+        """Nothing came for a while (the transport's loop says so): frames that waited are
+        handed on, and after half a second without frames the state is saved."""
+        self.release()
+        if self._unsaved and time.perf_counter() - self._last_frame_wall > 0.5:
+            self.save()
+
+    # ------------------------------------------------------------------ snapshots
+
+    def save(self) -> None:
+        """Write the snapshot (atomically: a crash leaves the previous one)."""
+        if self.snapshot_path is None:
+            return
+        from ioi_fsm.atomic import write_text_atomic
+        from ioi_fsm.perception.detectors.snapshot import detector_snapshot
+        data = {"format": "ioi-node", "version": 1, "last_frame": self.core.last_frame,
+                "detector": detector_snapshot(self.core.detector)}
+        try:
+            write_text_atomic(self.snapshot_path, json.dumps(data, allow_nan=False))
+        except OSError as exc:
+            self._error(f"cannot write the snapshot {self.snapshot_path}: {exc.strerror or exc}")
+            return
+        self._unsaved = False
+        self.snapshots += 1
+
+    def _restore(self, path: Path) -> None:
+        from ioi_fsm.errors import SnapshotError
+        from ioi_fsm.perception.detectors.snapshot import restore_detector
+        from ioi_fsm.perception.errors import TraceError, read_small_text
+        text = read_small_text(str(path), limit=64 << 20, error=TraceError, what="snapshot")
+        try:
+            data = json.loads(text)
+        except ValueError as exc:
+            raise SnapshotError(f"{path}: not JSON ({exc})") from None
+        if not isinstance(data, dict) or data.get("format") != "ioi-node" or data.get("version") != 1:
+            raise SnapshotError(f"{path}: not an ioi-node v1 snapshot")
+        last = data.get("last_frame")
+        if last is not None and (isinstance(last, bool) or not isinstance(last, int | float)):
+            raise SnapshotError(f"{path}: last_frame {last!r} is not a time")
+        try:
+            restore_detector(self.core.detector, data.get("detector"))
+        except SnapshotError as exc:
+            raise SnapshotError(f"{path}: {exc}") from None
+        self.core.resume(None if last is None else float(last))
+        held = self.core.detector.robot.persons
+        self.log(f"{self.name}: restored from {path} (t={last}, {len(held)} persons held)")
 
     def _follow(self, topic: str, kind: str) -> None:
         if topic not in self.topics:
@@ -256,6 +315,11 @@ class Ros4hriNode:
         if state != self._robot_state:
             self._robot_state = state
             tr.text("/ioi/state", state, latched=True)
+        self._unsaved = True
+        if self.snapshot_path is not None and (self._next_snapshot is None or t >= self._next_snapshot
+                                               or t < self._next_snapshot - self.options.jump_s - 1):
+            self._next_snapshot = t + self.options.snapshot_s
+            self.save()
         if self._next_diag is None or t >= self._next_diag or t < self._next_diag - self.options.jump_s - 1:
             self._next_diag = t + self.options.diagnostics_s
             tr.text("/ioi/diagnostics", json.dumps(self.diagnostics(), sort_keys=True))
@@ -263,7 +327,7 @@ class Ros4hriNode:
     def diagnostics(self) -> dict[str, Any]:
         return {**self.core.diagnostics(), **self.extra(), "subscriptions": len(self.topics),
                 "engagement_publishers": len(self._engaged), "unplaced": self.state.unplaced,
-                "bad_ids": self.bad_ids, "held_values": self.state.size()}
+                "bad_ids": self.bad_ids, "held_values": self.state.size(), "snapshots": self.snapshots}
 
     def _error(self, why: str) -> None:
         self._errors += 1

@@ -13,6 +13,7 @@ command line: middleware-neutral, so that every ROS runtime reads the same names
       queue_size: 2000           # messages waiting for the node's thread at most
       forget_s: 10.0             # a person not tracked this long: its topics are left
       diagnostics_s: 1.0         # /ioi/diagnostics every this many seconds of stamp time
+      snapshot_s: 1.0            # with --snapshot FILE: the state saved every this many seconds
 """
 
 from __future__ import annotations
@@ -45,6 +46,7 @@ class NodeOptions:
     queue_size: int = 2000
     forget_s: float = 10.0
     diagnostics_s: float = 1.0
+    snapshot_s: float = 1.0
 
     def with_text(self, values: dict[str, tuple[str, int | None]], *, source: str) -> NodeOptions:
         """A copy with ``name -> (text, line)`` values (a settings file's, or the command

@@ -70,11 +70,11 @@ def master(tmp_path_factory: pytest.TempPathFactory):
         proc.kill()
 
 
-def _trace(tmp: Path, until: float = 40.0) -> tuple[Path, list]:
+def _trace(tmp: Path, until: float = 40.0, after: float = -1.0, name: str = "session") -> tuple[Path, list]:
     from ioi_fsm.perception.io.trace import TraceWriter
     from ioi_fsm.perception.simulation.simulator import make_session
-    frames = [f for f in make_session(3).frames() if f[0] <= until]
-    path = tmp / "session.jsonl"
+    frames = [f for f in make_session(3).frames() if after < f[0] <= until]
+    path = tmp / f"{name}.jsonl"
     with TraceWriter(path, meta={"test": "ros1"}) as w:
         for t, persons, sounds in frames:
             w.frame(t, persons, sounds)
@@ -89,6 +89,20 @@ def _detections(frames) -> list[tuple[float, str, str]]:
         for e in det.process(f[0], f[1], f[2]):
             if isinstance(e, Event) and e.detected:
                 out.append((round(f[0], 3), str(e.person), str(e.path)))
+    return out
+
+
+def _float32(frames: list, offset: float) -> list:
+    """The frames a node sees of a trace played as ROS4HRI and HARK: what HARK's float32
+    fields keep of the sounds (the bearings rounded as the importer rounds them)."""
+    import numpy as np
+
+    from ioi_fsm.perception.frame import Sound
+    out = []
+    for t, persons, sounds in frames:
+        ss = [Sound(azimuth_deg=round(float(np.float32(s.azimuth_deg)), 3), power=float(np.float32(s.power)),
+                    source_id=s.source_id) for s in sounds]
+        out.append((t + offset, persons, ss))
     return out
 
 
@@ -224,3 +238,63 @@ def test_node_on_a_real_master_publishes_the_detectors_decisions(master: dict, t
             assert all(lv != 3 for ts, lv in levels if ts < first - 1e-3)
         assert "ioi" in got["state"]            # the robot-level state reached IoI
         assert got["diagnostics"] and got["diagnostics"][-1]["malformed"] == 0
+
+
+EVENTS = r"""
+import sys, time
+sys.path.append("/usr/lib/python3/dist-packages")
+import rospy
+from std_msgs.msg import String
+rospy.init_node("events_listener", disable_signals=True)
+out = open(sys.argv[1], "w")
+def got(msg):
+    out.write(msg.data + "\n")
+    out.flush()
+sub = rospy.Subscriber("/ioi/events", String, got, tcp_nodelay=True)
+print("ready", flush=True)
+try:
+    while True:
+        time.sleep(0.1)
+except KeyboardInterrupt:
+    out.close()
+"""
+
+
+def test_a_node_killed_and_restarted_goes_on_from_its_snapshot(master: dict, tmp_path: Path) -> None:
+    """Killed (SIGKILL) 0.8 s after an IoI, restarted on the same snapshot: no IoI is lost, and
+    none is repeated (a fresh detector would detect the same person again 0.4 s later)."""
+    _trace(tmp_path, until=40.0)
+    first, _ = _trace(tmp_path, until=6.5, name="first")
+    second, _ = _trace(tmp_path, after=6.5, until=40.0, name="second")
+    _p, frames = _trace(tmp_path, until=40.0)
+    expected = [(round(t, 3), p, path) for t, p, path in _detections(_float32(frames, 100.0))]
+    settings = tmp_path / "robot.yaml"
+    settings.write_text("format: ioi-settings\nversion: 1\nnode:\n  hark_elevation: false\n")
+    snap = tmp_path / "state.json"
+    cmd = [IOI, "ros1", "--duration", "120", "--settings", str(settings), "--snapshot", str(snap)]
+    events = tmp_path / "events.jsonl"
+    listener = subprocess.Popen([sys.executable, "-c", EVENTS, str(events)], env=master, stdout=subprocess.PIPE,
+                                stderr=subprocess.DEVNULL, text=True)
+    assert listener.stdout is not None and listener.stdout.readline().strip() == "ready"
+    try:
+        node = subprocess.Popen(cmd, env=master, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        r = subprocess.run([IOI, "ros1-replay", str(first), "--speed", "5", "--offset", "100"], env=master,
+                           capture_output=True, text=True, timeout=120)
+        assert r.returncode == 0, r.stderr
+        time.sleep(1.5)                       # idle: the node saves its state
+        node.kill()                           # a crash: no chance to save anything more
+        node.wait(10)
+        assert json.loads(snap.read_text())["format"] == "ioi-node"
+        node = subprocess.Popen(cmd, env=master, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        r = subprocess.run([IOI, "ros1-replay", str(second), "--speed", "5", "--offset", "100"], env=master,
+                           capture_output=True, text=True, timeout=120)
+        assert r.returncode == 0, r.stderr
+        time.sleep(1.0)
+        assert _stop(node) == 130
+        err = node.stderr.read() if node.stderr else ""
+    finally:
+        _stop(listener)
+    assert "restored from" in err and "2 persons held" in err, err
+    got = [json.loads(line) for line in events.read_text().splitlines()]
+    hits = [(round(e["t"], 3), e["person"], e["path"]) for e in got if e.get("detected")]
+    assert hits == expected, (hits, expected)

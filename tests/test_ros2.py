@@ -12,9 +12,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
 import pytest
-from test_ros1 import _detections, _trace
+from test_ros1 import _detections, _float32, _trace
 
 pytest.importorskip("cyclonedds")
 pytest.importorskip("rosbags")
@@ -125,17 +124,6 @@ def _netns() -> str | None:
         return "unshare or ip (iproute2) is missing"
     r = subprocess.run(["unshare", "-n", "sh", "-c", "ip link set lo up"], capture_output=True, text=True)
     return None if r.returncode == 0 else f"no network namespace here ({r.stderr.strip()[:80]})"
-
-
-def _float32(frames: list, offset: float) -> list:
-    """The frames the node sees: what HARK's float32 fields keep of the sounds."""
-    from ioi_fsm.perception.frame import Sound
-    out = []
-    for t, persons, sounds in frames:
-        ss = [Sound(azimuth_deg=round(float(np.float32(s.azimuth_deg)), 3), power=float(np.float32(s.power)),
-                    source_id=s.source_id) for s in sounds]
-        out.append((t + offset, persons, ss))
-    return out
 
 
 def test_ros2_node_over_dds_in_its_own_network_namespace(tmp_path: Path) -> None:

@@ -12,9 +12,9 @@ one robot's sensors, in one YAML file, so that they travel with the data they su
       robot_frame: base_footprint
 
 Every section is optional. The ``node`` section's values are kept as written, with their
-lines, for the runtime that reads them to check (perception knows no node options). On the command line, ``--set`` and ``--param`` given beside
-``--settings`` override the file's values. A bad file is a SettingError naming the file, the
-line and the key.
+lines, for the runtime that reads them to check (perception knows no node options). On the
+command line, ``--set`` and ``--param`` given beside ``--settings`` override the file's
+values. A bad file is a SettingError naming the file, the line and the key.
 """
 
 from __future__ import annotations

@@ -222,8 +222,8 @@ class Ros4hri:
                 d = rot @ np.array([x, y, z]) / math.hypot(x, y, z)
                 az = math.degrees(math.atan2(d[1], d[0]))
                 el = math.degrees(math.asin(max(-1.0, min(1.0, float(d[2])))))
-            out.append(Sound(azimuth_deg=round(float(az), 3),
-                             elevation_deg=round(max(-90.0, min(90.0, el)), 3) if self.hark_elevation else None,
+            elevation = round(max(-90.0, min(90.0, el)), 3) if self.hark_elevation else None
+            out.append(Sound(azimuth_deg=round(float(az), 3), elevation_deg=elevation,
                              power=power, source_id=sid, onset=sid not in self._seen_hark))
             self._seen_hark.add(sid)
         if len(self._seen_hark) > 4 * self.max_persons:    # HARK's ids only grow: keep the recent

@@ -1,0 +1,69 @@
+"""Detector snapshots (``ioi-detector``): a detector restored from a snapshot taken at any
+frame goes on exactly as the one that was never stopped (deterministic and filtered, JSON in
+between); a snapshot of other settings, or one tampered with, is refused before anything
+changes."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from ioi_fsm import Program, builtin_spec
+from ioi_fsm.errors import SnapshotError
+from ioi_fsm.perception.detectors.detector import Detector, filtered_detector
+from ioi_fsm.perception.detectors.snapshot import detector_snapshot, restore_detector
+from ioi_fsm.perception.frontend.config import PerceptionConfig
+from ioi_fsm.perception.simulation.simulator import make_session
+
+PROGRAM = Program(builtin_spec("ioi"))
+
+
+def _events(det, frames) -> list:
+    return [(f[0], e.to_json()) for f in frames for e in det.process(*f)]
+
+
+@pytest.mark.parametrize("make", [lambda: Detector(PROGRAM), lambda: filtered_detector(PROGRAM)],
+                         ids=["deterministic", "filtered"])
+@pytest.mark.parametrize("seed", [3, 8])
+def test_a_restored_detector_goes_on_exactly(make, seed: int) -> None:
+    frames = list(make_session(seed).frames())
+    whole = _events(make(), frames)
+    for cut in (1, 57, len(frames) // 3, len(frames) // 2 + 13, len(frames) - 2):
+        a = make()
+        before = _events(a, frames[:cut])
+        snap = json.loads(json.dumps(detector_snapshot(a), allow_nan=False))
+        b = make()
+        restore_detector(b, snap)
+        assert b.robot.persons == a.robot.persons and list(b.front.tracks) == list(a.front.tracks)
+        assert before + _events(b, frames[cut:]) == whole, cut
+
+
+def test_a_snapshot_of_other_settings_or_tampered_with_is_refused() -> None:
+    frames = list(make_session(3).frames())[:400]
+    a = Detector(PROGRAM)
+    _events(a, frames)
+    snap = json.loads(json.dumps(detector_snapshot(a)))
+    other = Detector(PROGRAM, config=PerceptionConfig().with_values({"s_on": "0.4"}))
+    with pytest.raises(SnapshotError, match="other config"):
+        restore_detector(other, snap)
+    with pytest.raises(SnapshotError, match="other decision"):
+        restore_detector(filtered_detector(PROGRAM), snap)
+    bad = json.loads(json.dumps(snap))
+    bad["front"]["tracks"][0][2]["since"] = [1.0]
+    fresh = Detector(PROGRAM)
+    with pytest.raises(SnapshotError, match=r"since: a list of \d values"):
+        restore_detector(fresh, bad)
+    bad = json.loads(json.dumps(snap))
+    bad["front"]["tracks"][0][2]["out"] = "all"
+    with pytest.raises(SnapshotError, match="out: a whole number"):
+        restore_detector(fresh, bad)
+    bad = json.loads(json.dumps(snap))
+    bad["front"]["tracks"][0][2]["__class__"] = 1
+    with pytest.raises(SnapshotError, match="no field '__class__'"):
+        restore_detector(fresh, bad)
+    for broken in ({}, {"format": "ioi-detector", "version": 1}, [], None):
+        with pytest.raises(SnapshotError):
+            restore_detector(fresh, broken)
+    # nothing changed: the refused restores left a fresh detector
+    assert not fresh.front.tracks and _events(fresh, frames) == _events(Detector(PROGRAM), frames)
