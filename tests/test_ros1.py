@@ -273,8 +273,8 @@ def test_a_node_killed_and_restarted_goes_on_from_its_snapshot(master: dict, tmp
     snap = tmp_path / "state.json"
     cmd = [IOI, "ros1", "--duration", "120", "--settings", str(settings), "--snapshot", str(snap)]
     events = tmp_path / "events.jsonl"
-    listener = subprocess.Popen([sys.executable, "-c", EVENTS, str(events)], env=master, stdout=subprocess.PIPE,
-                                stderr=subprocess.DEVNULL, text=True)
+    listener = subprocess.Popen([sys.executable, "-c", EVENTS, str(events)], env=master,
+                                stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     assert listener.stdout is not None and listener.stdout.readline().strip() == "ready"
     try:
         node = subprocess.Popen(cmd, env=master, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
