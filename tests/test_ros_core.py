@@ -149,3 +149,27 @@ def _bytes(msg) -> bytes:
     buf = BytesIO()
     msg.serialize(buf)
     return buf.getvalue()
+
+
+def test_a_stale_face_transform_leaves_the_person_out_and_a_body_takes_over() -> None:
+    """The face's TF stops (the face detector lost it): the person keeps the last face for
+    max_age, then is left out (counted); a body transform newer than the face places them
+    without a head direction; a new face transform brings the head back."""
+    state = Ros4hri(max_age=0.5)
+    q = (0.0, 0.0, 1.0, 0.0)          # facing back toward the robot
+    state.link("p1", "face_id", 0.0, "f1")
+    for k in range(10):
+        state.transform("base_link", "face_f1", k / 10, matrix((2.0, 0.0, 1.2), q))
+    face_at = [state.frame(t, t, ["p1"])[0] for t in (0.9, 1.3, 1.5)]
+    assert face_at[0][0].yaw_deg == 0.0 and face_at[1][0].yaw_deg == 0.0     # 0.4 s old: still used
+    assert face_at[2] == [] and state.unplaced == 1                           # 0.6 s old: stale
+    state.transform("base_link", "body_p1", 1.6, matrix((2.1, 0.1, 1.0), (0, 0, 0, 1)))
+    (p,), _ = state.frame(1.6, 1.6, ["p1"])
+    assert p.position == (2.1, 0.1, 1.0) and p.yaw_deg is None
+    state.transform("base_link", "face_f1", 1.7, matrix((2.0, 0.0, 1.2), q))
+    (p,), _ = state.frame(1.7, 1.7, ["p1"])
+    assert p.yaw_deg == 0.0
+    assert state.ready(1.8, 1.8, ["p1"], first_seen={"p1": 0.0}) is False    # waits for its transforms
+    state.transform("base_link", "face_f1", 1.8, matrix((2.0, 0.0, 1.2), q))
+    state.transform("base_link", "body_p1", 1.8, matrix((2.1, 0.1, 1.0), (0, 0, 0, 1)))
+    assert state.ready(1.8, 1.8, ["p1"], first_seen={"p1": 0.0}) is True
