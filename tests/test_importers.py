@@ -286,3 +286,38 @@ def test_importers_refuse_and_count_what_is_wrong(tmp_path: Path, capsys) -> Non
     src = RosbagSource(odd)
     assert list(src) == [] and src.notes() == [
         "1 messages on /humans/persons/tracked (std_msgs/msg/Int32, not hri_msgs/msg/IdsList) ignored"]
+
+
+def test_odas_from_its_socket_sink(tmp_path: Path) -> None:
+    """ODAS connects to the address its socket sink names and streams its JSON objects: `ioi
+    import odas tcp://127.0.0.1:PORT` listens there and writes what the file gives."""
+    import socket
+    import subprocess
+    import sys
+    import time
+    sample = ROOT / "docs" / "examples" / "odas_sst.json"
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    out, ref = tmp_path / "live.jsonl", tmp_path / "file.jsonl"
+    ioi = str(Path(sys.executable).with_name("ioi"))
+    proc = subprocess.Popen([ioi, "import", "odas", f"tcp://127.0.0.1:{port}", "-o", str(out)],
+                            stderr=subprocess.PIPE, text=True)
+    data = sample.read_bytes()
+    deadline = time.monotonic() + 20
+    while True:
+        try:
+            conn = socket.create_connection(("127.0.0.1", port), timeout=1)
+            break
+        except OSError:
+            assert time.monotonic() < deadline and proc.poll() is None, "the importer did not listen"
+            time.sleep(0.05)
+    with conn:
+        for k in range(0, len(data), 7):          # in small pieces, as a stream comes
+            conn.sendall(data[k:k + 7])
+    assert proc.wait(20) == 0, proc.stderr.read() if proc.stderr else ""
+    assert main(["import", "odas", str(sample), "-o", str(ref)]) == 0
+    frames = [line for line in out.read_text().splitlines() if '"t"' in line]
+    assert frames and frames == [line for line in ref.read_text().splitlines() if '"t"' in line]
+    with pytest.raises(TraceError, match="expected tcp://HOST:PORT"):
+        list(OdasSource("tcp://nowhere"))

@@ -24,7 +24,8 @@ def register(sub: Any) -> None:
                        "merge with the other half (ioi merge). Every command that reads frames also "
                        "reads these with --format NAME (docs/importers.md).")
     p.add_argument("format", choices=("rosbag", "odas", "hark", "kinect"), help="the recording's format")
-    p.add_argument("file", type=path_arg, help="the recording")
+    p.add_argument("file", type=path_arg, help="the recording (odas: or tcp://HOST:PORT, to listen for "
+                   "ODAS's socket sink)")
     p.add_argument("-o", "--output", metavar="FILE", help="ioi-trace to write (default: standard output)")
     p.add_argument("--yaw-deg", type=real(), default=None,
                    help="the array's mounting yaw in the robot frame (degrees)")
@@ -101,16 +102,24 @@ def run(args: argparse.Namespace) -> int:
     frames = sounds = persons = 0
     it = iter(source)
     first = next(it, None)     # a file that cannot be read at all fails before anything is written
+    interrupted = False
     with TraceWriter(out, meta={"imported_from": str(args.file), **source.meta}) as w:
-        for frame in itertools.chain([first] if first is not None else [], it):
-            w.frame(frame[0], frame[1], frame[2])
-            frames += 1
-            sounds += len(frame[2])
-            persons += len(frame[1])
+        try:
+            for frame in itertools.chain([first] if first is not None else [], it):
+                w.frame(frame[0], frame[1], frame[2])
+                frames += 1
+                sounds += len(frame[2])
+                persons += len(frame[1])
+        except KeyboardInterrupt:
+            if not getattr(source, "live", False):
+                raise
+            interrupted = True          # a live stream: Ctrl-C is its end; what came is kept
     skipped = len(source.skipped)
     notes = list(getattr(getattr(source, "source", source), "notes", lambda: [])())
     if skipped:
         notes.insert(0, f"{skipped} malformed records skipped")
+    if interrupted:
+        notes.append("stopped by Ctrl-C")
     if args.json:
         print_json({"output": str(out), "frames": frames, "sounds": sounds, "persons": persons,
                     "skipped": skipped, "notes": notes})
@@ -118,4 +127,4 @@ def run(args: argparse.Namespace) -> int:
         where = f"wrote {args.output}: " if out is not sys.stdout else ""
         print(f"{where}{frames} frames, {persons} person detections, {sounds} sounds from {args.file} "
               f"({args.format})" + "".join(f"; {n}" for n in notes), file=sys.stderr)
-    return 0
+    return 130 if interrupted else 0

@@ -13,12 +13,19 @@ sounds with a direction vector (the array's frame, turned by ``yaw_deg`` into th
 
 A malformed object stops reading with a TraceError naming the file and the object's number
 (``skip_bad_lines``: skipped and counted).
+
+ODAS's sockets are clients: its configuration names the address it sends each stream to
+(``interface: {type = "socket"; ip = ...; port = ...}``). A ``path`` of the form
+``tcp://HOST:PORT`` listens there (``tcp://127.0.0.1:9000`` for SST on this machine) for
+``listen_s`` seconds, takes one connection and reads it until ODAS closes it (or Ctrl-C:
+what came is kept).
 """
 
 from __future__ import annotations
 
 import json
 import math
+import socket
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -27,7 +34,7 @@ from ..errors import TraceError
 from ..frame import Sound
 from .base import ImportedSource
 
-__all__ = ["OdasSource", "json_objects"]
+__all__ = ["OdasSource", "json_objects", "tcp_address"]
 
 MAX_OBJECT_BYTES = 1 << 20
 
@@ -73,6 +80,17 @@ def json_objects(fh: Any, name: str) -> Iterator[tuple[int, Any]]:
             return
 
 
+def tcp_address(text: str) -> tuple[str, int] | None:
+    """``tcp://HOST:PORT`` -> (host, port); None for anything else (a file). (A path made of it
+    has lost one slash: ``tcp:/HOST:PORT`` is read alike.)"""
+    if not text.startswith("tcp:/"):
+        return None
+    host, sep, port = text[len("tcp:/"):].lstrip("/").rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise TraceError("expected tcp://HOST:PORT (e.g. tcp://127.0.0.1:9000)", source=text)
+    return host.strip("[]"), int(port)
+
+
 def _finite(d: Any, key: str) -> float:
     """``d[key]`` as a finite number (a ValueError naming the key otherwise)."""
     v = d[key]
@@ -90,10 +108,36 @@ class OdasSource(ImportedSource):
     record = "object"
 
     def __init__(self, path: str | Path, *, skip_bad_lines: bool = False, rate_hz: float = 125.0,
-                 min_activity: float = 0.5, min_energy: float = 0.5, yaw_deg: float = 0.0) -> None:
+                 min_activity: float = 0.5, min_energy: float = 0.5, yaw_deg: float = 0.0,
+                 listen_s: float = 30.0) -> None:
         super().__init__(path, skip_bad_lines=skip_bad_lines, meta={"format": "odas", "rate_hz": rate_hz})
         self.rate_hz, self.yaw_deg = rate_hz, yaw_deg
         self.min_activity, self.min_energy = min_activity, min_energy
+        self.address = tcp_address(str(path))
+        self.live = self.address is not None       # a socket: Ctrl-C ends it, keeping what came
+        self.listen_s = listen_s
+        self._text = str(path) if self.address is None else "tcp://{}:{}".format(*self.address)
+
+    @property
+    def name(self) -> str:
+        return self._text
+
+    def _open_text(self) -> Any:
+        if self.address is None:
+            return super()._open_text()
+        host, port = self.address
+        try:
+            server = socket.create_server((host, port), family=socket.AF_INET6 if ":" in host else socket.AF_INET)
+        except OSError as exc:
+            raise TraceError(f"cannot listen there: {exc.strerror or exc}", source=self.name) from None
+        with server:
+            server.settimeout(self.listen_s)
+            try:
+                conn, _peer = server.accept()
+            except TimeoutError:
+                raise TraceError(f"ODAS did not connect within {self.listen_s:g} s (its socket sink must "
+                                 f"name {host}:{port})", source=self.name) from None
+        return conn.makefile("r", encoding="utf-8", newline="")
 
     def __iter__(self) -> Iterator[tuple[float, list[Any], list[Sound]]]:
         seen: set[Any] = set()
