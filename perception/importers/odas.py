@@ -127,7 +127,8 @@ class OdasSource(ImportedSource):
             return super()._open_text()
         host, port = self.address
         try:
-            server = socket.create_server((host, port), family=socket.AF_INET6 if ":" in host else socket.AF_INET)
+            family = socket.AF_INET6 if ":" in host else socket.AF_INET
+            server = socket.create_server((host, port), family=family)
         except OSError as exc:
             raise TraceError(f"cannot listen there: {exc.strerror or exc}", source=self.name) from None
         with server:
