@@ -133,17 +133,20 @@ LISTENER = r"""
 import json, sys, time
 sys.path.append("/usr/lib/python3/dist-packages")
 import rospy
+from std_msgs.msg import String
 from ioi_fsm.adapters.ros_messages import ros1_classes
 Level = ros1_classes()["hri_msgs/EngagementLevel"]
 rospy.init_node("listener", disable_signals=True)
 out = open(sys.argv[1], "w")
+def write(rec):
+    out.write(json.dumps(rec) + "\n")
+    out.flush()
 def on(pid):
-    def got(msg):
-        out.write(json.dumps([pid, msg.header.stamp.to_sec(), msg.level]) + "\n")
-        out.flush()
-    return got
+    return lambda msg: write(["level", pid, msg.header.stamp.to_sec(), msg.level])
 subs = [rospy.Subscriber(f"/humans/persons/{pid}/engagement_status", Level, on(pid), tcp_nodelay=True)
         for pid in sys.argv[2:]]
+subs.append(rospy.Subscriber("/ioi/events", String, lambda m: write(["event", json.loads(m.data)]),
+                             tcp_nodelay=True))
 print("ready", flush=True)
 try:
     while True:
@@ -154,8 +157,8 @@ except KeyboardInterrupt:
 
 
 def _listen(env: dict, path: Path, ids: list[str]) -> subprocess.Popen:
-    """Engagement messages of these persons, subscribed before anyone publishes them (rosbag
-    record finds a new topic only when it next polls the master)."""
+    """Events, and the engagement messages of these persons, subscribed before anyone
+    publishes them (rosbag record finds a new topic only when it next polls the master)."""
     proc = subprocess.Popen([sys.executable, "-c", LISTENER, str(path), *ids], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     assert proc.stdout is not None and proc.stdout.readline().strip() == "ready"
@@ -217,8 +220,9 @@ def test_node_on_a_real_master_publishes_the_detectors_decisions(master: dict, t
         got = _bag_outputs(bag)
         got["engagement"] = {}
         for line in levels.read_text().splitlines():
-            pid, ts, lv = json.loads(line)
-            got["engagement"].setdefault(pid, []).append((ts, lv))
+            rec = json.loads(line)
+            if rec[0] == "level":
+                got["engagement"].setdefault(rec[1], []).append((rec[2], rec[3]))
         hits = [(round(e["t"], 3), e["person"], e["path"]) for e in got["events"] if e.get("detected")]
         # the node decided what the detector decides on the bag's recording of the topics
         # (read by the bag importer); against the trace itself, HARK's float32 fields can move
@@ -240,26 +244,6 @@ def test_node_on_a_real_master_publishes_the_detectors_decisions(master: dict, t
         assert got["diagnostics"] and got["diagnostics"][-1]["malformed"] == 0
 
 
-EVENTS = r"""
-import sys, time
-sys.path.append("/usr/lib/python3/dist-packages")
-import rospy
-from std_msgs.msg import String
-rospy.init_node("events_listener", disable_signals=True)
-out = open(sys.argv[1], "w")
-def got(msg):
-    out.write(msg.data + "\n")
-    out.flush()
-sub = rospy.Subscriber("/ioi/events", String, got, tcp_nodelay=True)
-print("ready", flush=True)
-try:
-    while True:
-        time.sleep(0.1)
-except KeyboardInterrupt:
-    out.close()
-"""
-
-
 def test_a_node_killed_and_restarted_goes_on_from_its_snapshot(master: dict, tmp_path: Path) -> None:
     """Killed (SIGKILL) 0.8 s after an IoI, restarted on the same snapshot: no IoI is lost, and
     none is repeated (a fresh detector would detect the same person again 0.4 s later)."""
@@ -273,9 +257,7 @@ def test_a_node_killed_and_restarted_goes_on_from_its_snapshot(master: dict, tmp
     snap = tmp_path / "state.json"
     cmd = [IOI, "ros1", "--duration", "120", "--settings", str(settings), "--snapshot", str(snap)]
     events = tmp_path / "events.jsonl"
-    listener = subprocess.Popen([sys.executable, "-c", EVENTS, str(events)], env=master,
-                                stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
-    assert listener.stdout is not None and listener.stdout.readline().strip() == "ready"
+    listener = _listen(master, events, [])
     try:
         node = subprocess.Popen(cmd, env=master, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         r = subprocess.run([IOI, "ros1-replay", str(first), "--speed", "5", "--offset", "100"], env=master,
@@ -295,6 +277,6 @@ def test_a_node_killed_and_restarted_goes_on_from_its_snapshot(master: dict, tmp
     finally:
         _stop(listener)
     assert "restored from" in err and "2 persons held" in err, err
-    got = [json.loads(line) for line in events.read_text().splitlines()]
+    got = [rec[1] for rec in map(json.loads, events.read_text().splitlines()) if rec[0] == "event"]
     hits = [(round(e["t"], 3), e["person"], e["path"]) for e in got if e.get("detected")]
     assert hits == expected, (hits, expected)

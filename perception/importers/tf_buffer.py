@@ -83,15 +83,7 @@ class TfBuffer:
 
     def newest(self, frame: str) -> float | None:
         """The newest stamp of a transform into ``frame`` (None: none received; static: +inf)."""
-        frame = frame.lstrip("/")
-        best = None
-        for g in self._near.get(frame, ()):
-            if (g, frame) in self._static:
-                return math.inf
-            times = self._times.get((g, frame))
-            if times and (best is None or times[-1] > best):
-                best = times[-1]
-        return best
+        return self.stamp_at(frame, math.inf)
 
     def stamp_at(self, frame: str, t: float) -> float | None:
         """The stamp of the latest transform into ``frame`` at or before ``t`` (static: +inf)."""
