@@ -92,6 +92,8 @@ with open(sys.argv[1], "w") as out:
     while time.monotonic() < end:
         for n, r in readers.items():
             for s in r.take(N=100):
+                if not s.sample_info.valid_data:     # a writer gone (the replay ended)
+                    continue
                 if "engagement" in n:
                     rec = [n.split("/")[3], s.header.stamp.sec + s.header.stamp.nanosec * 1e-9, s.level]
                 elif n == "/intents":
