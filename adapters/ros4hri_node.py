@@ -284,9 +284,11 @@ class Ros4hriNode:
             self._first_tracked.pop(pid, None)
             for kind in ("face_id", "voice_id"):
                 self._leave(f"/humans/persons/{pid}/{kind}")
+            self.state.drop(person=pid)
         for vid in [v for v, last in self._last_voice.items() if abs(t - last) > o.forget_s]:
             del self._last_voice[vid]
             self._leave(f"/humans/voices/{vid}/is_speaking")
+            self.state.drop(voice=vid)
 
     # ------------------------------------------------------------------ outputs
 

@@ -173,3 +173,88 @@ def test_a_stale_face_transform_leaves_the_person_out_and_a_body_takes_over() ->
     state.transform("base_link", "face_f1", 1.8, matrix((2.0, 0.0, 1.2), q))
     state.transform("base_link", "body_p1", 1.8, matrix((2.1, 0.1, 1.0), (0, 0, 0, 1)))
     assert state.ready(1.8, 1.8, ["p1"], first_seen={"p1": 0.0}) is True
+
+
+class _FakeTransport:
+    """A middleware that records: what the node subscribes to and publishes."""
+
+    def __init__(self) -> None:
+        self.subscribed: set[str] = set()
+        self.advertised: set[str] = set()
+        self.levels: list[tuple[str, float, int]] = []
+        self.texts: list[tuple[str, str]] = []
+        self.intents: list[tuple[str, str]] = []
+        self.released: list[str] = []
+
+    def advertise(self, topic, ros_type, *, latched):
+        self.advertised.add(topic)
+
+    def subscribe(self, topic, kind, *, latched):
+        assert topic not in self.subscribed
+        self.subscribed.add(topic)
+
+    def unsubscribe(self, topic):
+        self.subscribed.remove(topic)
+
+    def engagement(self, person, t, level):
+        self.levels.append((person, t, level))
+
+    def release(self, person, t):
+        self.released.append(person)
+
+    def intent(self, person, modality):
+        self.intents.append((person, modality))
+
+    def text(self, topic, data, *, latched=False):
+        self.texts.append((topic, data))
+
+
+def _msg(**fields):
+    from types import SimpleNamespace
+    return SimpleNamespace(**fields)
+
+
+def _stamped(t: float, **fields):
+    sec = int(t)
+    return _msg(header=_msg(stamp=_msg(sec=sec, nanosec=int(round((t - sec) * 1e9))), frame_id="base_link"),
+                **fields)
+
+
+def test_the_node_over_two_thousand_people_keeps_flat_state() -> None:
+    """The middleware-neutral node (no ROS): one person after another, each looking at the robot
+    for 5 s at 10 Hz; every one reaches IoI once, and what the node follows, publishes to and
+    holds stays bounded."""
+    from ioi_fsm import Program, builtin_spec
+    from ioi_fsm.adapters.ros4hri_frames import face_quaternion
+    from ioi_fsm.adapters.ros4hri_node import Ros4hriNode
+    from ioi_fsm.perception.detectors.detector import Detector
+    program = Program(builtin_spec("ioi"))
+    tr = _FakeTransport()
+    node = Ros4hriNode(lambda: Detector(program), tr)
+    node.start()
+    assert {"/humans/persons/tracked", "/tf"} <= tr.subscribed and "/ioi/events" in tr.advertised
+    fixed = len(tr.subscribed)
+    q = face_quaternion((2.0, 0.0, 1.2), 0.0, 0.0, (0.0, 0.0, 1.2))
+    t = 1.0
+    sizes = []
+    for k in range(2000):
+        pid = f"p{k}"
+        for i in range(50):
+            t = 1.0 + k * 6.0 + i / 10
+            transform = _msg(header=_msg(stamp=_stamped(t).header.stamp, frame_id="base_link"),
+                             child_frame_id=f"face_{pid}",
+                             transform=_msg(translation=_msg(x=2.0, y=0.0, z=1.2),
+                                            rotation=_msg(x=q[0], y=q[1], z=q[2], w=q[3])))
+            node.handle("tf", "/tf", _msg(transforms=[transform]), t, 0.0)
+            if i == 0:
+                node.handle("face_id", f"/humans/persons/{pid}/face_id", _msg(data=pid), t, 0.0)
+            node.handle("persons", "/humans/persons/tracked", _stamped(t, ids=[pid]), t, 0.0)
+        node.handle("persons", "/humans/persons/tracked", _stamped(t + 1.0, ids=[]), t + 1.0, 0.0)
+        if k in (500, 1999):
+            sizes.append((len(tr.subscribed), node.state.size(), len(node.core.detector.robot.persons),
+                          len(node._last_tracked)))
+    node.finish()
+    assert len(tr.intents) == 2000 and {p for p, _m in tr.intents} == {f"p{k}" for k in range(2000)}
+    assert sizes[0] == sizes[1], sizes                          # flat: the same at 500 and 2000
+    assert sizes[1][0] - fixed <= 2 * 4 and sizes[1][1] < 200, sizes   # a few recent persons' topics
+    assert len(tr.released) >= 1990

@@ -257,6 +257,16 @@ class Ros4hri:
             for entry in table.values():
                 entry.forget(before - LINK_TOLERANCE_S)
 
+    def drop(self, *, person: str | None = None, voice: str | None = None) -> None:
+        """Forget a person's links, or a voice's speaking flags (gone for good: a live node's
+        ``forget_s``)."""
+        if person is not None:
+            for table in self.links.values():
+                table.pop(person, None)
+        if voice is not None:
+            self.speaking.pop(voice, None)
+            self._talking.discard(voice)
+
     def size(self) -> int:
         """How many values are held (for a memory check)."""
         return (self.tf.size() + len(self.hark.times) + sum(len(e.times) for table in self.links.values()
