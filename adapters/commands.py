@@ -53,7 +53,8 @@ def _node_parser(sub: Any, runtime: str) -> None:
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     if runtime == "ros1":
         p.add_argument("remap", nargs="*", metavar="FROM:=TO",
-                       help="ROS remappings and private parameters (_name:=value), as for any ROS node")
+                       help="ROS remappings (/humans/persons/tracked:=/my/persons, __name:=other, "
+                            "__ns:=/robot), as for any ROS node; node options go in --settings")
     p.add_argument("--spec", default="ioi", help="spec file or built-in name (default: ioi)")
     settings_option(p)
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
@@ -115,6 +116,8 @@ def _replay_parser(sub: Any, runtime: str) -> None:
                    help="a new person's frame waits until N nodes have its face_id (default 1; 0: never)")
     if runtime == "ros1":
         r.add_argument("--name", default="ioi_replay", help="the node's name (default ioi_replay)")
+        r.add_argument("--wait-master", type=_seconds, default=10.0, metavar="S",
+                       help="wait at most S seconds for the ROS master (default 10)")
     r.set_defaults(func=run_replay, runtime=runtime)
 
 
@@ -154,9 +157,16 @@ def node_options(args: argparse.Namespace) -> Any:
 
 def _master_online(uri: str, wait: float) -> bool:
     import rosgraph
+
+    from .ros_options import RuntimeUnavailable
     end = time.monotonic() + wait
     while True:
-        if rosgraph.is_master_online(uri):
+        try:
+            online = rosgraph.is_master_online(uri)
+        except ValueError as exc:           # not a URI rospy can use
+            raise RuntimeUnavailable(f"ROS_MASTER_URI={uri!r} is not a master's address ({exc}); "
+                                     "expected http://HOST:PORT") from None
+        if online:
             return True
         if time.monotonic() >= end:
             return False
@@ -182,33 +192,35 @@ def run_node(args: argparse.Namespace) -> int:
     from ioi_fsm.perception.commands.common import settings, spec_of
     from ioi_fsm.perception.detectors.detector import Detector
     name = f"ioi {args.runtime}"
-    for item in getattr(args, "remap", []):
-        if ":=" not in item:
-            raise UsageError(f"{item!r}: {name} takes no files; a remapping is FROM:=TO")
+    _check_remaps(getattr(args, "remap", []), name)
+    if not valid_name(args.name):
+        raise UsageError(f"--name {args.name!r}: a node's name is a letter, then letters, digits and _")
     opts = node_options(args)
     spec = spec_of(args)
     cfg = settings(args.set, args)
     program = Program(spec)
-    Detector(program, config=cfg)          # the settings are checked before the middleware is touched
+
+    def make() -> Any:
+        return Detector(program, config=cfg)
+    make()                                 # the settings are checked before the middleware is touched
+    _check_snapshot(args.snapshot, make)
     if args.settings_check:
         from dataclasses import asdict
 
         from ioi_fsm.cli import print_json
-        print_json({"spec": spec.name, "node": asdict(opts)}, indent=2)
+        print_json({"spec": spec.name, "node": asdict(opts), "snapshot": args.snapshot}, indent=2)
         return 0
 
     def log(text: str) -> None:
         print(text, file=sys.stderr, flush=True)
-
-    def make() -> Any:
-        return Detector(program, config=cfg)
     stop = {"now": False}
+    _interrupt_on_signals()
     if args.runtime == "ros1":
         from .ros1_node import make_node as make_ros1
         rospy = _ros1(args.name, args.wait_master, args.remap)
         node, transport = make_ros1(make, rospy=rospy, options=opts, log=log, name=name,
                                     snapshot=args.snapshot)
-        where = f"node /{args.name.lstrip('/')} on {os.environ.get('ROS_MASTER_URI', 'http://localhost:11311')}"
+        where = f"node {rospy.get_name()} on {os.environ.get('ROS_MASTER_URI', 'http://localhost:11311')}"
 
         def halt() -> None:
             rospy.signal_shutdown("stop")
@@ -230,9 +242,7 @@ def run_node(args: argparse.Namespace) -> int:
         def spin() -> None:
             transport2.spin(node, duration=args.duration, stop=lambda: stop["now"])
 
-    def on_term(_signum: int, _frame: Any) -> None:      # a launcher's stop: as the middleware stopping
-        halt()
-    signal.signal(signal.SIGTERM, on_term)
+    _stop_on_signals(halt)
     log(f"{name}: {where}, robot frame {opts.robot_frame}")
     interrupted = False
     try:
@@ -243,16 +253,87 @@ def run_node(args: argparse.Namespace) -> int:
     finally:
         halt()
     d = node.diagnostics()
-    notes = [f"{d[k]} {k}" for k in ("late", "malformed", "resets", "queue_dropped", "unplaced", "bad_ids")
-             if d.get(k)]
+    notes = [f"{d[k]} {k}" for k in ("late", "malformed", "resets", "queue_dropped", "unplaced", "bad_ids",
+                                      "hark_unplaced", "voice_unplaced") if d.get(k)]
     log(f"{name}: {d['frames']} frames, {d['events']} events" + "".join(f"; {n}" for n in notes))
     return 130 if interrupted else 0
+
+
+def valid_name(text: str) -> bool:
+    from .ros4hri_node import valid_id
+    return valid_id(text)
+
+
+def _check_remaps(items: list[str], name: str) -> None:
+    from ioi_fsm.cli import UsageError
+    for item in items:
+        left, sep, right = item.partition(":=")
+        if not sep or not left or not right or ":=" in right:
+            raise UsageError(f"{item!r}: {name} takes no files; a remapping is FROM:=TO")
+        if left.startswith("_") and not left.startswith("__"):
+            raise UsageError(f"{item!r}: private parameters are not read; node options go in the "
+                             "--settings file's node: section (docs/ros.md)")
+
+
+def _check_snapshot(path: str | None, make: Any) -> None:
+    """A --snapshot FILE that cannot serve, refused before the middleware is touched: its
+    folder must exist, and a snapshot already there must fit this detector."""
+    if path is None:
+        return
+    import json
+    from pathlib import Path
+
+    from ioi_fsm.cli import UsageError
+    from ioi_fsm.errors import SnapshotError
+    from ioi_fsm.perception.detectors.snapshot import restore_detector
+    p = Path(path)
+    if p.is_dir():
+        raise UsageError(f"--snapshot {path}: is a folder; give the snapshot file")
+    if not p.parent.is_dir():
+        raise UsageError(f"--snapshot {path}: the folder {p.parent} does not exist")
+    if p.exists():
+        try:
+            data = json.loads(p.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
+            raise SnapshotError(f"{path}: not a readable snapshot ({str(exc)[:100]})") from None
+        if not isinstance(data, dict) or data.get("format") != "ioi-node":
+            raise SnapshotError(f"{path}: not an ioi-node v1 snapshot")
+        try:
+            restore_detector(make(), data.get("detector"))
+        except SnapshotError as exc:
+            raise SnapshotError(f"{path}: {exc}") from None
+
+
+def _stop_on_signals(halt: Any) -> None:
+    """SIGTERM (a launcher) and SIGHUP (the terminal closed) stop the node as the middleware
+    stopping would; SIGINT is Ctrl-C even when a script started the node in the background."""
+    def on_term(_signum: int, _frame: Any) -> None:
+        halt()
+    signal.signal(signal.SIGTERM, on_term)
+    signal.signal(signal.SIGHUP, on_term)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
+def _interrupt_on_signals() -> None:
+    """Before the node runs (waiting for the master): SIGTERM and SIGHUP end the wait as
+    Ctrl-C does (a message, exit 130)."""
+    def on_term(_signum: int, _frame: Any) -> None:
+        raise KeyboardInterrupt
+    signal.signal(signal.SIGTERM, on_term)
+    signal.signal(signal.SIGHUP, on_term)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def run_replay(args: argparse.Namespace) -> int:
     from ioi_fsm.perception.commands.common import load_plugins
     from ioi_fsm.perception.io.sources import open_source
+    from ioi_fsm.cli import UsageError
+
+    from .ros_options import NodeOptions
     name = f"ioi {args.runtime}-replay"
+    NodeOptions().with_text({"robot_frame": (args.robot_frame, None)}, source="--robot-frame")
+    if args.runtime == "ros1" and not valid_name(args.name):
+        raise UsageError(f"--name {args.name!r}: a node's name is a letter, then letters, digits and _")
     load_plugins()
     frames = list(open_source(args.trace, format=args.format))       # read whole: errors before ROS
     offset = args.offset
@@ -263,7 +344,8 @@ def run_replay(args: argparse.Namespace) -> int:
                   file=sys.stderr)
     if args.runtime == "ros1":
         from .ros1_replay import Ros1Replay
-        rospy = _ros1(args.name, 10.0, [])
+        _interrupt_on_signals()
+        rospy = _ros1(args.name, args.wait_master, [])
         replay: Any = Ros1Replay(rospy, robot_frame=args.robot_frame, target=args.target, clock=args.clock,
                                  subscribers=args.subscribers)
         options: dict[str, Any] = {}

@@ -23,7 +23,8 @@ states between ENGAGING, leaving IoI DISENGAGING); ``/intents``
 Time is the messages': header stamps, and for a message without a header (the ids, the
 speaking flags) the ROS time it was received (``rospy.get_rostime()``, the bag's clock under
 ``/use_sim_time``). rospy calls back from its own threads; the callbacks only queue the
-message (bounded: a full queue drops and counts), and the node's one thread does the rest,
+message (bounded: a full queue drops and counts), and the node's one thread does the rest
+(only registering new subscriptions with the master is left to a worker thread),
 in arrival order, through :class:`ros4hri_node.Ros4hriNode` (what ROS 1 and ROS 2 share).
 """
 
@@ -32,6 +33,7 @@ from __future__ import annotations
 import json
 import queue
 import sys
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -83,8 +85,54 @@ class Ros1Transport:
         self.dropped = 0
         self._subs: dict[str, Any] = {}
         self._pubs: dict[str, Any] = {}
+        # Subscribing registers with the master (XML-RPC, milliseconds each): once the node
+        # runs, a worker thread does it, so that new people do not hold up the frames
+        self._requests: queue.Queue[tuple[str, str, str] | None] | None = None
+        self._retired: dict[str, Any] = {}
+        self._worker: threading.Thread | None = None
+
+    def run_in_background(self) -> None:
+        """From now on, subscribe and unsubscribe in a worker thread (the node runs)."""
+        if self._worker is None:
+            self._requests = queue.Queue()
+            self._worker = threading.Thread(target=self._work, name="ioi-subscriptions", daemon=True)
+            self._worker.start()
+
+    def _work(self) -> None:
+        assert self._requests is not None
+        while True:
+            item = self._requests.get()
+            if item is None:
+                return
+            op, topic, kind = item
+            try:
+                if op == "subscribe":
+                    self._subscribe_now(topic, kind)
+                elif op == "unsubscribe":
+                    self._unsubscribe_now(topic)
+                else:
+                    self._retired.pop(topic).unregister()
+            except Exception:  # noqa: BLE001 - rospy shutting down under us
+                return
+
+    def stop_background(self) -> None:
+        if self._requests is not None and self._worker is not None:
+            self._requests.put(None)
+            self._worker.join(2.0)
 
     def subscribe(self, topic: str, kind: str, *, latched: bool) -> None:
+        if self._requests is not None:
+            self._requests.put(("subscribe", topic, kind))
+        else:
+            self._subscribe_now(topic, kind)
+
+    def unsubscribe(self, topic: str) -> None:
+        if self._requests is not None:
+            self._requests.put(("unsubscribe", topic, ""))
+        else:
+            self._unsubscribe_now(topic)
+
+    def _subscribe_now(self, topic: str, kind: str) -> None:
         inbox, rospy = self.inbox, self.rospy
 
         def queued(msg: Any) -> None:      # rospy's thread: stamp the arrival, queue, return
@@ -95,7 +143,7 @@ class Ros1Transport:
         self._subs[topic] = rospy.Subscriber(topic, self.classes[KINDS[kind]], queued, queue_size=100,
                                              tcp_nodelay=True)
 
-    def unsubscribe(self, topic: str) -> None:
+    def _unsubscribe_now(self, topic: str) -> None:
         sub = self._subs.pop(topic, None)
         if sub is not None:
             sub.unregister()
@@ -118,8 +166,14 @@ class Ros1Transport:
 
     def release(self, person: str, t: float) -> None:
         self.engagement(person, t, ENGAGEMENT["DISENGAGED"])
-        pub = self._pubs.pop(f"/humans/persons/{person}/engagement_status", None)
-        if pub is not None:
+        topic = f"/humans/persons/{person}/engagement_status"
+        pub = self._pubs.pop(topic, None)
+        if pub is None:
+            return
+        if self._requests is not None and topic not in self._retired:
+            self._retired[topic] = pub                      # unregistered by the worker
+            self._requests.put(("unadvertise", topic, ""))
+        else:
             pub.unregister()
 
     def intent(self, person: str, modality: str) -> None:
@@ -136,6 +190,7 @@ class Ros1Transport:
 
     def spin(self, node: Ros4hriNode, *, duration: float | None = None) -> None:
         """Handle queued messages until ROS shuts down (or ``duration`` wall seconds)."""
+        self.run_in_background()
         end = None if duration is None else time.monotonic() + duration
         while not self.rospy.is_shutdown() and (end is None or time.monotonic() < end):
             try:
@@ -145,6 +200,7 @@ class Ros1Transport:
                 continue
             node.handle(*item)
         node.finish()
+        self.stop_background()
 
 
 def make_node(make_detector: Callable[[], Any], *, rospy: Any, options: NodeOptions | None = None,

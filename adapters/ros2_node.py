@@ -65,6 +65,7 @@ class _Dds:
         self.types = idl.TYPES
         self._topics: dict[str, Any] = {}
         self._writers: dict[str, Any] = {}
+        self._reaper: Any = None
 
     def qos(self, latched: bool) -> Any:
         c, d = self.core, self.util.duration
@@ -86,7 +87,24 @@ class _Dds:
         return w
 
     def drop_writer(self, name: str) -> None:
-        self._writers.pop(name, None)
+        """Delete a writer, in a worker thread: DDS lingers on deleting a reliable writer until
+        its readers have acknowledged everything (up to a second when one has gone away), which
+        would stop the node's loop, and its readers' queues overflow meanwhile."""
+        w = self._writers.pop(name, None)
+        if w is None:
+            return
+        if self._reaper is None:
+            import queue
+            import threading
+            self._reaper = queue.Queue()
+            threading.Thread(target=self._reap, args=(self._reaper,), name="ioi-dds-reaper", daemon=True).start()
+        self._reaper.put(w)
+
+    @staticmethod
+    def _reap(q: Any) -> None:
+        while True:
+            w = q.get()
+            del w                   # the last reference: the writer is deleted here
 
     def stamp(self, t: float) -> Any:
         sec = math.floor(t)
@@ -177,13 +195,16 @@ class Ros2Replay(_Dds):
         status = self.writer(topic, ros_type, latched=latched).get_publication_matched_status()
         return int(status.current_count)
 
-    def wait_for(self, readers: int = 1, timeout: float = 10.0) -> bool:
-        """Wait until ``readers`` readers of the tracked persons are matched (a consumer is up)."""
+    def wait_for(self, readers: int = 1, timeout: float = 10.0, settle: float = 1.0) -> bool:
+        """Wait until ``readers`` readers of the tracked persons are matched (a consumer is up),
+        then ``settle`` seconds: this side matching first does not mean the reader has found
+        this writer too, and what is sent before it has is lost (VOLATILE)."""
         end = time.monotonic() + timeout
         while self.matched("/humans/persons/tracked", "hri_msgs/IdsList") < readers:
             if time.monotonic() > end:
                 return False
             time.sleep(0.05)
+        time.sleep(settle)
         return True
 
     def play(self, frames: Iterable[tuple[Any, ...]], *, speed: float = 1.0, offset: float = 0.0,

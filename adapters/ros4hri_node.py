@@ -29,7 +29,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, Protocol
 
-from ioi_fsm.perception.importers.ros4hri import Ros4hri, hark_sources_of, stamp_of, transforms_of
+from ioi_fsm.perception.importers.ros4hri import Ros4hri, hark_source_of, stamp_of, transform_of
 
 from .node_core import NodeCore, NodeSettings
 from .ros_messages import ENGAGEMENT
@@ -95,6 +95,9 @@ class Ros4hriNode:
         self._first_tracked: dict[str, float] = {}  # person -> stamp first tracked
         self._last_voice: dict[str, float] = {}     # voice -> when last heard of
         self._waiting: list[tuple[float, float, list[str], float]] = []   # frames waiting for inputs
+        self._ends: list[str] = []                  # /ioi/end_interaction ids for the next frame
+        self._logged: dict[str, int] = {}           # how often each kind of problem was logged
+        self._next_idle_diag = 0.0
         self._engaged: set[str] = set()             # persons whose engagement is published
         self._faces_only = True
         self._robot_state: str | None = None
@@ -133,7 +136,12 @@ class Ros4hriNode:
         latency clock (``time.perf_counter``)."""
         try:
             if kind in ("tf", "tf_static"):
-                for parent, child, t, m in transforms_of(msg, received):
+                for k, one in enumerate(msg.transforms):       # a bad one is left out, not the rest
+                    try:
+                        parent, child, t, m = transform_of(one, received)
+                    except (AttributeError, TypeError, ValueError, OverflowError) as exc:
+                        self.core.malformed(f"{topic}: transform {k} cannot be read ({str(exc)[:100]})")
+                        continue
                     self.state.transform(parent, child, t, m, static=kind == "tf_static")
             elif kind == "persons" or (kind == "faces" and self._faces_only):
                 ids = self._ids(msg, topic)
@@ -143,7 +151,8 @@ class Ros4hriNode:
                     for i in ids:
                         self.state.link(f"f{i}", "face_id", received, i)
                     ids = [f"f{i}" for i in ids]
-                self._frame(stamp_of(msg, received), received, ids, arrived, follow=kind == "persons")
+                self._frame(round(stamp_of(msg, received), 6), received, ids, arrived,
+                            follow=kind == "persons")
             elif kind in ("face_id", "voice_id"):
                 person = topic.split("/")[3]
                 self.state.link(person, kind, received, str(msg.data))
@@ -157,10 +166,15 @@ class Ros4hriNode:
                 self._last_voice[vid] = received
                 self.state.speaks(vid, received, bool(msg.data))
             elif kind == "hark":
-                self.state.hark_message(stamp_of(msg, received), str(msg.header.frame_id),
-                                        hark_sources_of(msg))
-            elif kind == "end":
-                self.core.given(received, "e", [str(msg.data)])
+                sources = []
+                for k, v in enumerate(msg.src):
+                    try:
+                        sources.append(hark_source_of(v))
+                    except (AttributeError, TypeError, ValueError, OverflowError) as exc:
+                        self.core.malformed(f"{topic}: source {k} cannot be read ({str(exc)[:100]})")
+                self.state.hark_message(stamp_of(msg, received), str(msg.header.frame_id), sources)
+            elif kind == "end":           # for the next frame that comes (its stamp may be on another clock)
+                self._ends.append(str(msg.data))
         except (AttributeError, TypeError, ValueError, IndexError, OverflowError) as exc:
             self.core.malformed(f"a message on {topic} that cannot be read ({str(exc)[:120]})")
         if self._waiting:
@@ -177,6 +191,14 @@ class Ros4hriNode:
         return list(dict.fromkeys(good))                     # each once, in order
 
     def _frame(self, t: float, received: float, ids: list[str], arrived: float, *, follow: bool) -> None:
+        last = self.core.last_frame
+        if last is not None and t < last - self.options.jump_s:
+            # the stamps went back (a bag in a loop): what waits goes first, then the history
+            self.release(everything=True)
+            self.state.reset()
+            self._first_tracked = {p: t for p in self._first_tracked}
+            self._last_tracked = {p: t for p in self._last_tracked}
+            self._next_forget = self._next_snapshot_reset(t)
         if follow:
             for pid in ids:
                 if pid not in self._last_tracked:
@@ -185,6 +207,12 @@ class Ros4hriNode:
                     self._first_tracked[pid] = t
                 self._last_tracked[pid] = t
         self._waiting.append((t, received, ids, arrived))
+
+    def _next_snapshot_reset(self, t: float) -> float:
+        """After a jump back: the periodic jobs start again from ``t``."""
+        self._next_snapshot = None
+        self._next_diag = None
+        return t
 
     def release(self, *, everything: bool = False) -> None:
         """Hand on the frames whose inputs have come (``Ros4hri.ready``), any frame a newer one
@@ -197,6 +225,9 @@ class Ros4hriNode:
                 return
             self._waiting.pop(0)
             persons, sounds = self.state.frame(t, received, ids)
+            if self._ends:
+                self.core.given(t, "e", self._ends)
+                self._ends = []
             self.core.persons(t, persons, sounds, arrived=arrived)
             self._last_frame_wall = time.perf_counter()
             if t >= self._next_forget or t < self._next_forget - self.options.jump_s - 1.0:
@@ -211,10 +242,16 @@ class Ros4hriNode:
 
     def idle(self) -> None:
         """Nothing came for a while (the transport's loop says so): frames that waited are
-        handed on, and after half a second without frames the state is saved."""
+        handed on, after half a second without frames the state is saved, and without frames
+        the diagnostics still go out every ``diagnostics_s`` of wall time (a dead tracker, a
+        wrong remapping show)."""
         self.release()
-        if self._unsaved and time.perf_counter() - self._last_frame_wall > 0.5:
+        now = time.perf_counter()
+        if self._unsaved and now - self._last_frame_wall > 0.5:
             self.save()
+        if now - self._last_frame_wall > self.options.diagnostics_s and now >= self._next_idle_diag:
+            self._next_idle_diag = now + self.options.diagnostics_s
+            self.transport.text("/ioi/diagnostics", json.dumps(self.diagnostics(), sort_keys=True))
 
     # ------------------------------------------------------------------ snapshots
 
@@ -300,8 +337,8 @@ class Ros4hriNode:
         left: set[str] = set()
         for e in events:
             rec = e.to_json()
-            rec["kind"] = "focus" if "focus" in rec else "transition"
-            tr.text("/ioi/events", json.dumps(rec, sort_keys=True))
+            kind = getattr(e, "event_kind", None) or ("focus" if "focus" in rec else "transition")
+            tr.text("/ioi/events", json.dumps({"event": kind, **rec}, sort_keys=True))   # an ioi-events line
             if getattr(e, "detected", False):
                 tr.intent(str(e.person), "__modality_speech__" if e.path == "audio" else "__modality_other__")
             if getattr(e, "source", None) == goal and getattr(e, "target", goal) != goal:
@@ -312,6 +349,8 @@ class Ros4hriNode:
             tr.engagement(pid, t, _level(program, st, pid in left))
         for pid in [p for p in self._engaged if p not in held]:      # released: last word, then leave
             self._engaged.discard(pid)
+            if pid in left:                                          # lost while in IoI
+                tr.engagement(pid, t, ENGAGEMENT["DISENGAGING"])
             tr.release(pid, t)
         state = self.core.detector.robot.state
         if state != self._robot_state:
@@ -329,11 +368,16 @@ class Ros4hriNode:
     def diagnostics(self) -> dict[str, Any]:
         return {**self.core.diagnostics(), **self.extra(), "subscriptions": len(self.topics),
                 "engagement_publishers": len(self._engaged), "unplaced": self.state.unplaced,
+                "hark_unplaced": self.state.hark_unplaced, "voice_unplaced": self.state.voice_unplaced,
                 "bad_ids": self.bad_ids, "held_values": self.state.size(), "snapshots": self.snapshots}
 
     def _error(self, why: str) -> None:
+        """Log a problem: each kind (the text before its first ':') three times, then a note
+        that the rest of that kind is only counted (in /ioi/diagnostics)."""
         self._errors += 1
-        if self._errors <= 20:
+        key = why.split(":", 1)[0].split(" at ", 1)[0][:60]
+        n = self._logged[key] = self._logged.get(key, 0) + 1
+        if n <= 3:
             self.log(f"{self.name}: {why}")
-        elif self._errors == 21:
-            self.log(f"{self.name}: further problems are counted in /ioi/diagnostics only")
+        elif n == 4:
+            self.log(f"{self.name}: more of '{key}' are counted in /ioi/diagnostics only")

@@ -19,6 +19,7 @@ command line: middleware-neutral, so that every ROS runtime reads the same names
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
@@ -59,14 +60,26 @@ class NodeOptions:
                 raise SettingError(f"unknown node option; known: {', '.join(sorted(known))}", **where)
             default = getattr(self, name)
             try:
-                changes[name] = _parse(text, default)
+                changes[name] = _parse(text, default, name)
             except ValueError as exc:
                 raise SettingError(str(exc), **where) from None
         return replace(self, **changes)
 
 
-def _parse(text: str, default: Any) -> Any:
+_TOPIC = re.compile(r"/?[A-Za-z][A-Za-z0-9_]*(/[A-Za-z][A-Za-z0-9_]*)*\Z")
+_FRAME = re.compile(r"/?[A-Za-z0-9_][A-Za-z0-9_./-]*\Z")
+
+
+def _parse(text: str, default: Any, name: str = "") -> Any:
     text = str(text).strip()
+    if name == "hark_topic":
+        if not _TOPIC.match(text):
+            raise ValueError(f"not a ROS topic name (/a/b: letters, digits, _), got {text!r}")
+        return text
+    if name == "robot_frame":
+        if not _FRAME.match(text):
+            raise ValueError(f"not a TF frame name, got {text!r}")
+        return text.lstrip("/")
     if isinstance(default, bool):
         if text.lower() in ("true", "yes", "on", "1"):
             return True
@@ -91,8 +104,8 @@ def _parse(text: str, default: Any) -> Any:
             raise ValueError(f"a whole number >= 1 is expected, got {text!r}")
         return n
     x = _number(text)
-    if x < 0:
-        raise ValueError(f"a number of seconds >= 0 is expected, got {text!r}")
+    if not 0 <= x < 1e6:
+        raise ValueError(f"a number of seconds from 0 to 1e6 is expected, got {text!r}")
     return x
 
 

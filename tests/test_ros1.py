@@ -280,3 +280,28 @@ def test_a_node_killed_and_restarted_goes_on_from_its_snapshot(master: dict, tmp
     got = [rec[1] for rec in map(json.loads, events.read_text().splitlines()) if rec[0] == "event"]
     hits = [(round(e["t"], 3), e["person"], e["path"]) for e in got if e.get("detected")]
     assert hits == expected, (hits, expected)
+
+
+def test_bad_options_are_one_line_before_ros_is_touched(tmp_path: Path) -> None:
+    bad_snap = tmp_path / "snap.json"
+    bad_snap.write_text("{not json")
+    env = {**os.environ, "ROS_HOME": str(tmp_path / "ros"), "ROS_MASTER_URI": "http://127.0.0.1:9"}
+    cases = [
+        (["--name", "x/y"], 2, "a node's name"),
+        (["a:=b:=c"], 2, "a remapping is FROM:=TO"),
+        (["_robot_frame:=odom"], 2, "private parameters are not read"),
+        (["--snapshot", str(tmp_path / "nowhere" / "s.json")], 2, "does not exist"),
+        (["--snapshot", str(bad_snap), "--settings-check"], 2, "not a readable snapshot"),
+        (["--hark-topic", "1abc", "--settings-check"], 2, "not a ROS topic name"),
+        (["--robot-frame", "base link", "--settings-check"], 2, "not a TF frame name"),
+    ]
+    if _ros_available() is None:
+        cases += [(["--wait-master", "0"], 3, "no ROS master at http://127.0.0.1:9")]
+    for args, code, text in cases:
+        r = subprocess.run([IOI, "ros1", *args], env=env, capture_output=True, text=True, timeout=60)
+        assert r.returncode == code and text in r.stderr, (args, r.returncode, r.stderr)
+        assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    if _ros_available() is None:
+        r = subprocess.run([IOI, "ros1", "--wait-master", "0"], env={**env, "ROS_MASTER_URI": "garbage"},
+                           capture_output=True, text=True, timeout=60)
+        assert r.returncode == 3 and "is not a master's address" in r.stderr and "Traceback" not in r.stderr

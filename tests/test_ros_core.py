@@ -4,6 +4,7 @@ classes generated with genpy checked against the rosbags library's definitions a
 
 from __future__ import annotations
 
+import json
 import math
 import tracemalloc
 from pathlib import Path
@@ -89,7 +90,8 @@ def test_node_options_from_a_settings_file(tmp_path: Path) -> None:
     f.write_text("format: ioi-settings\nversion: 1\nnode:\n  robot_frame: base_link\n  reorder: 2\n")
     with pytest.raises(SettingError, match=r"robot.yaml:5 node.reorder: unknown node option"):
         NodeOptions().with_text(dict(Settings.load(f).node), source=str(f))
-    for bad, why in (("max_age: -1", "seconds >= 0"), ("queue_size: 0", "whole number"),
+    for bad, why in (("max_age: -1", "seconds from 0 to 1e6"), ("jump_s: 1e7", "seconds from 0 to 1e6"),
+                     ("hark_topic: bad//topic", "not a ROS topic name"), ("queue_size: 0", "whole number"),
                      ("hark_elevation: maybe", "true or false"), ("target: 1,2", "x,y,z"),
                      ("max_age: nan", "finite")):
         f.write_text(f"format: ioi-settings\nversion: 1\nnode:\n  {bad}\n")
@@ -258,3 +260,89 @@ def test_the_node_over_two_thousand_people_keeps_flat_state() -> None:
     assert sizes[0] == sizes[1], sizes                          # flat: the same at 500 and 2000
     assert sizes[1][0] - fixed <= 2 * 4 and sizes[1][1] < 200, sizes   # a few recent persons' topics
     assert len(tr.released) >= 1990
+
+
+def _play(node, frames, *, offset: float = 100.0, wall: float = 1000.0, tf: bool = True,
+          bad_first_transform: bool = False) -> float:
+    """Frames given to a node as ROS4HRI messages (TF, face ids, HARK, tracked), in order."""
+    from ioi_fsm.adapters.ros4hri_frames import FrameMessages
+    for t, persons, sounds in frames:
+        fm = FrameMessages.of(t + offset, persons, sounds)
+        wall += 0.02
+        trs = [_msg(header=_stamped(fm.t).header, child_frame_id=c,
+                    transform=_msg(translation=_msg(x=p[0], y=p[1], z=p[2]),
+                                   rotation=_msg(x=q[0], y=q[1], z=q[2], w=q[3])))
+               for c, p, q in fm.transforms]
+        if bad_first_transform:
+            trs.insert(0, _msg(header=_stamped(fm.t).header, child_frame_id="odom",
+                               transform=_msg(translation=_msg(x=0, y=0, z=0), rotation=_msg(x=0, y=0, z=0, w=0))))
+        if tf:
+            node.handle("tf", "/tf", _msg(transforms=trs), wall, 0.0)
+        for pid in fm.ids:
+            node.handle("face_id", f"/humans/persons/{pid}/face_id", _msg(data=pid), wall, 0.0)
+        src = [_msg(id=i, power=pw, x=1.0, y=0.0, z=0.0, azimuth=az, elevation=el) for i, pw, az, el in fm.hark]
+        node.handle("hark", "/HarkSource", _stamped(fm.t, src=src), wall, 0.0)
+        node.handle("persons", "/humans/persons/tracked", _stamped(fm.t, ids=fm.ids), wall, 0.0)
+    return wall
+
+
+def _node(**options):
+    from ioi_fsm import Program, builtin_spec
+    from ioi_fsm.adapters.ros4hri_node import Ros4hriNode
+    from ioi_fsm.perception.detectors.detector import Detector
+    program = Program(builtin_spec("ioi"))
+    tr = _FakeTransport()
+    node = Ros4hriNode(lambda: Detector(program), tr, options=NodeOptions(hark_elevation=False, **options))
+    node.start()
+    return node, tr
+
+
+def _session40() -> list:
+    return [f for f in make_session(3).frames() if f[0] <= 40]
+
+
+def test_the_node_on_faults_a_robot_has() -> None:
+    """A bad transform costs only itself; a loop back in time resets the perception history too;
+    the application's end of an interaction applies to the next frame whatever its clock."""
+    frames = _session40()
+    ref, ref_tr = _node()
+    _play(ref, frames)
+    ref.finish()
+    node, tr = _node()
+    _play(node, frames, bad_first_transform=True)
+    assert tr.intents == ref_tr.intents and len(ref_tr.intents) == 2
+    assert node.core.counts["malformed"] == len(frames) and node.state.unplaced == ref.state.unplaced
+    # the same session again from the start, without any transform: nobody can be placed
+    before = node.state.unplaced
+    _play(node, frames, tf=False, wall=5000.0)
+    assert node.core.counts["resets"] == 1
+    assert node.state.unplaced - before == sum(len(f[1]) for f in frames)     # no stale transform used
+    # /ioi/end_interaction, stamped by a wall clock far from the frames' stamps
+    node, tr = _node()
+    first_ioi = next(i for i, f in enumerate(frames) if f[0] >= 5.7) + 1
+    _play(node, frames[:first_ioi])
+    assert node.core.detector.robot.persons["p2"] == "ioi"
+    node.handle("end", "/ioi/end_interaction", _msg(data="p2"), 1e9, 0.0)
+    _play(node, frames[first_ioi:first_ioi + 1], wall=2000.0)
+    assert node.core.detector.robot.persons["p2"] != "ioi"
+    events = [json.loads(d) for topic, d in tr.texts if topic == "/ioi/events"]
+    ended = [e for e in events if e["event"] == "transition" and e["person"] == "p2"][-1]
+    assert ended["inputs"]["e"] is True and ended["source"] == "ioi"
+    assert events[-1] == {"event": "focus", **events[-1]} and events[-1]["focus"] is None
+
+
+def test_a_person_lost_in_ioi_is_disengaging_then_disengaged_and_idle_diagnostics() -> None:
+    frames = _session40()
+    node, tr = _node()
+    cut = next(i for i, f in enumerate(frames) if f[0] >= 6.0)
+    _play(node, frames[:cut])
+    assert node.core.detector.robot.persons["p2"] == "ioi"
+    gone = [(t, [p for p in ps if p.id != "p2"], ss) for t, ps, ss in frames[cut:cut + 80]]
+    _play(node, gone)
+    levels = [lv for p, _t, lv in tr.levels if p == "p2"]
+    assert levels[-1] == 4 and "p2" in tr.released          # DISENGAGING, then the release's DISENGAGED
+    n = sum(1 for topic, _d in tr.texts if topic == "/ioi/diagnostics")
+    import time
+    node._last_frame_wall = time.perf_counter() - 5.0       # no frame for five seconds
+    node.idle()
+    assert sum(1 for topic, _d in tr.texts if topic == "/ioi/diagnostics") == n + 1

@@ -38,7 +38,7 @@ import numpy as np
 from ..frame import Person, Sound
 from .tf_buffer import TfBuffer, matrix
 
-__all__ = ["Ros4hri", "stamp_of", "transforms_of", "hark_sources_of"]
+__all__ = ["Ros4hri", "stamp_of", "transforms_of", "transform_of", "hark_sources_of", "hark_source_of"]
 
 LINK_TOLERANCE_S = 0.05   # a face or voice id received just after its frame still belongs to it
 LINK_WAIT_S = 0.5         # a live node waits this long (stamps) for a new person's face link
@@ -57,23 +57,32 @@ def stamp_of(msg: Any, fallback: float) -> float:
     return t if t > 0 else fallback
 
 
+def transform_of(tr: Any, fallback: float) -> tuple[str, str, float, np.ndarray]:
+    """One ``geometry_msgs/TransformStamped``: (parent, child, stamp, 4 x 4 matrix); a
+    ValueError for a zero quaternion or a value that is not finite."""
+    p, q = tr.transform.translation, tr.transform.rotation
+    return (str(tr.header.frame_id), str(tr.child_frame_id), stamp_of(tr, fallback),
+            matrix((p.x, p.y, p.z), (q.x, q.y, q.z, q.w)))
+
+
 def transforms_of(msg: Any, fallback: float) -> Iterator[tuple[str, str, float, np.ndarray]]:
-    """A ``tf2_msgs/TFMessage``'s transforms: (parent, child, stamp, 4 x 4 matrix)."""
+    """A ``tf2_msgs/TFMessage``'s transforms (the first bad one raises)."""
     for tr in msg.transforms:
-        p, q = tr.transform.translation, tr.transform.rotation
-        yield (str(tr.header.frame_id), str(tr.child_frame_id), stamp_of(tr, fallback),
-               matrix((p.x, p.y, p.z), (q.x, q.y, q.z, q.w)))
+        yield transform_of(tr, fallback)
+
+
+def hark_source_of(v: Any) -> tuple[int, float, float, float, float, float, float]:
+    """One ``hark_msgs/HarkSourceVal``: (id, power, x, y, z, azimuth, elevation)."""
+    vals = (v.power, v.x, v.y, v.z, v.azimuth, v.elevation)
+    if not all(math.isfinite(float(x)) for x in vals):
+        raise ValueError("a source value that is not a finite number")
+    power, x, y, z, az, el = (float(x) for x in vals)
+    return int(v.id), power, x, y, z, az, el
 
 
 def hark_sources_of(msg: Any) -> list[tuple[int, float, float, float, float, float, float]]:
-    """A ``hark_msgs/HarkSource``'s sources: (id, power, x, y, z, azimuth, elevation)."""
-    out = []
-    for v in msg.src:
-        vals = (v.power, v.x, v.y, v.z, v.azimuth, v.elevation)
-        if not all(math.isfinite(float(x)) for x in vals):
-            raise ValueError("a source value that is not a finite number")
-        out.append((int(v.id), *(float(x) for x in vals)))
-    return out  # type: ignore[return-value]
+    """A ``hark_msgs/HarkSource``'s sources (the first bad one raises)."""
+    return [hark_source_of(v) for v in msg.src]
 
 
 class _Timed:
@@ -126,7 +135,7 @@ class Ros4hri:
                                               # message again is not stored)
         self._talking: set[str] = set()
         self._seen_hark: set[int] = set()
-        self.unplaced = self.hark_unplaced = 0
+        self.unplaced = self.hark_unplaced = self.voice_unplaced = 0
 
     # ------------------------------------------------------------------ inputs
 
@@ -196,6 +205,7 @@ class Ros4hri:
                 continue
             voice = self.tf.lookup(self.robot_frame, f"voice_{vid}", t)
             if voice is None or not np.linalg.norm(voice[:3, 3]) > 0:
+                self.voice_unplaced += 1
                 continue
             d = voice[:3, 3] / np.linalg.norm(voice[:3, 3])
             sounds.append(Sound(direction=(float(d[0]), float(d[1]), float(d[2])), source_id=str(vid),
@@ -256,6 +266,20 @@ class Ros4hri:
         for table in (*self.links.values(), self.speaking):
             for entry in table.values():
                 entry.forget(before - LINK_TOLERANCE_S)
+
+    def reset(self) -> None:
+        """The stamps went back (a bag in a loop): the timed history goes; the face and voice
+        links stay (latched topics are not sent again), valid from any time."""
+        self.tf = TfBuffer(max_age=self.max_age)
+        self.hark = _Timed()
+        self.hark_newest = -math.inf
+        self.speaking.clear()
+        self._talking.clear()
+        self._seen_hark.clear()
+        for table in self.links.values():
+            for entry in table.values():
+                if entry.values:
+                    entry.times, entry.values = [-math.inf], [entry.values[-1]]
 
     def drop(self, *, person: str | None = None, voice: str | None = None) -> None:
         """Forget a person's links, or a voice's speaking flags (gone for good: a live node's
