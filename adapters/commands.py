@@ -325,9 +325,9 @@ def _interrupt_on_signals() -> None:
 
 
 def run_replay(args: argparse.Namespace) -> int:
+    from ioi_fsm.cli import UsageError
     from ioi_fsm.perception.commands.common import load_plugins
     from ioi_fsm.perception.io.sources import open_source
-    from ioi_fsm.cli import UsageError
 
     from .ros_options import NodeOptions
     name = f"ioi {args.runtime}-replay"
