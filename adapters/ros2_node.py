@@ -97,7 +97,8 @@ class _Dds:
             import queue
             import threading
             self._reaper = queue.Queue()
-            threading.Thread(target=self._reap, args=(self._reaper,), name="ioi-dds-reaper", daemon=True).start()
+            threading.Thread(target=self._reap, args=(self._reaper,), name="ioi-dds-reaper",
+                             daemon=True).start()
         self._reaper.put(w)
 
     @staticmethod

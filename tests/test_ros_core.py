@@ -274,13 +274,14 @@ def _play(node, frames, *, offset: float = 100.0, wall: float = 1000.0, tf: bool
                                    rotation=_msg(x=q[0], y=q[1], z=q[2], w=q[3])))
                for c, p, q in fm.transforms]
         if bad_first_transform:
-            trs.insert(0, _msg(header=_stamped(fm.t).header, child_frame_id="odom",
-                               transform=_msg(translation=_msg(x=0, y=0, z=0), rotation=_msg(x=0, y=0, z=0, w=0))))
+            zero = _msg(translation=_msg(x=0, y=0, z=0), rotation=_msg(x=0, y=0, z=0, w=0))
+            trs.insert(0, _msg(header=_stamped(fm.t).header, child_frame_id="odom", transform=zero))
         if tf:
             node.handle("tf", "/tf", _msg(transforms=trs), wall, 0.0)
         for pid in fm.ids:
             node.handle("face_id", f"/humans/persons/{pid}/face_id", _msg(data=pid), wall, 0.0)
-        src = [_msg(id=i, power=pw, x=1.0, y=0.0, z=0.0, azimuth=az, elevation=el) for i, pw, az, el in fm.hark]
+        src = [_msg(id=i, power=pw, x=1.0, y=0.0, z=0.0, azimuth=az, elevation=el)
+               for i, pw, az, el in fm.hark]
         node.handle("hark", "/HarkSource", _stamped(fm.t, src=src), wall, 0.0)
         node.handle("persons", "/humans/persons/tracked", _stamped(fm.t, ids=fm.ids), wall, 0.0)
     return wall
