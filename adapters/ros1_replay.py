@@ -14,7 +14,6 @@ link before the next frame.
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Iterable
 from typing import Any
@@ -86,10 +85,7 @@ class Ros1Replay:
             self.pub_tf.publish(self.TFMessage(transforms=trs))
         hark = self.Hark(count=self.frames, exist_src_num=len(fm.hark))
         hark.header.stamp, hark.header.frame_id = stamp, self.hark_frame
-        for sid, power, az, el in fm.hark:
-            a, e = math.radians(az), math.radians(el)
-            x, y, z = math.cos(e) * math.cos(a), math.cos(e) * math.sin(a), math.sin(e)
-            hark.src.append(self.HarkVal(id=sid, power=power, x=x, y=y, z=z, azimuth=az, elevation=el))
+        hark.src = [self.HarkVal(**v) for v in fm.hark]
         self.pub_hark.publish(hark)
         tracked = self.IdsList(ids=fm.ids)
         tracked.header.stamp = stamp

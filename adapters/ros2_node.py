@@ -239,12 +239,7 @@ class Ros2Replay(_Dds):
             for child, p, q in fm.transforms]
         if trs:
             self.writer("/tf", "tf2_msgs/TFMessage").write(T["tf2_msgs/TFMessage"](transforms=trs))
-        src = []
-        for sid, power, az, el in fm.hark:
-            a, e = math.radians(az), math.radians(el)
-            src.append(T["hark_msgs/HarkSourceVal"](id=sid, power=power, x=math.cos(e) * math.cos(a),
-                                                    y=math.cos(e) * math.sin(a), z=math.sin(e), azimuth=az,
-                                                    elevation=el))
+        src = [T["hark_msgs/HarkSourceVal"](**v) for v in fm.hark]
         self.writer("/HarkSource", "hark_msgs/HarkSource").write(T["hark_msgs/HarkSource"](
             header=self.header(fm.t), count=self.frames, exist_src_num=len(src), src=src))
         self.writer("/humans/persons/tracked", "hri_msgs/IdsList").write(

@@ -41,7 +41,7 @@ class FrameMessages:
     t: float
     ids: list[str]
     transforms: list[tuple[str, tuple[float, float, float], tuple[float, float, float, float]]]
-    hark: list[tuple[int, float, float, float]]          # (id, power, azimuth, elevation)
+    hark: list[dict[str, Any]]          # HarkSourceVal fields: id, power, x, y, z, azimuth, elevation
 
     @classmethod
     def of(cls, t: float, persons: Sequence[Any], sounds: Sequence[Any], *,
@@ -65,8 +65,10 @@ class FrameMessages:
                 az = math.degrees(math.atan2(y, x))
                 el = math.degrees(math.atan2(z, math.hypot(x, y)))
             sid = s.source_id if isinstance(s.source_id, int) else k
-            hark.append((int(sid), float(s.power if s.power is not None else 1.0), float(az or 0.0),
-                         float(el or 0.0)))
+            a, e = math.radians(float(az or 0.0)), math.radians(float(el or 0.0))
+            hark.append({"id": int(sid), "power": float(s.power if s.power is not None else 1.0),
+                         "x": math.cos(e) * math.cos(a), "y": math.cos(e) * math.sin(a), "z": math.sin(e),
+                         "azimuth": float(az or 0.0), "elevation": float(el or 0.0)})
         return cls(float(t), ids, transforms, hark)
 
 

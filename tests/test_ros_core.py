@@ -280,8 +280,7 @@ def _play(node, frames, *, offset: float = 100.0, wall: float = 1000.0, tf: bool
             node.handle("tf", "/tf", _msg(transforms=trs), wall, 0.0)
         for pid in fm.ids:
             node.handle("face_id", f"/humans/persons/{pid}/face_id", _msg(data=pid), wall, 0.0)
-        src = [_msg(id=i, power=pw, x=1.0, y=0.0, z=0.0, azimuth=az, elevation=el)
-               for i, pw, az, el in fm.hark]
+        src = [_msg(**v) for v in fm.hark]
         node.handle("hark", "/HarkSource", _stamped(fm.t, src=src), wall, 0.0)
         node.handle("persons", "/humans/persons/tracked", _stamped(fm.t, ids=fm.ids), wall, 0.0)
     return wall
