@@ -198,7 +198,8 @@ class Ros4hriNode:
             self.state.reset()
             self._first_tracked = {p: t for p in self._first_tracked}
             self._last_tracked = {p: t for p in self._last_tracked}
-            self._next_forget = self._next_snapshot_reset(t)
+            self._next_forget = t                   # the periodic jobs start again from t
+            self._next_snapshot = self._next_diag = None
         if follow:
             for pid in ids:
                 if pid not in self._last_tracked:
@@ -207,12 +208,6 @@ class Ros4hriNode:
                     self._first_tracked[pid] = t
                 self._last_tracked[pid] = t
         self._waiting.append((t, received, ids, arrived))
-
-    def _next_snapshot_reset(self, t: float) -> float:
-        """After a jump back: the periodic jobs start again from ``t``."""
-        self._next_snapshot = None
-        self._next_diag = None
-        return t
 
     def release(self, *, everything: bool = False) -> None:
         """Hand on the frames whose inputs have come (``Ros4hri.ready``), any frame a newer one
