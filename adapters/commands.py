@@ -204,6 +204,7 @@ def run_node(args: argparse.Namespace) -> int:
         return Detector(program, config=cfg)
     make()                                 # the settings are checked before the middleware is touched
     _check_snapshot(args.snapshot, make)
+    domain = _domain_id() if args.runtime == "ros2" else 0
     if args.settings_check:
         from dataclasses import asdict
 
@@ -232,8 +233,9 @@ def run_node(args: argparse.Namespace) -> int:
         from .ros2_node import make_node as make_ros2
         if args.loopback:
             loopback_config()
-        node, transport2 = make_ros2(make, options=opts, log=log, name=name, snapshot=args.snapshot)
-        where = f"DDS domain {os.environ.get('ROS_DOMAIN_ID', '0') or '0'}"
+        node, transport2 = make_ros2(make, options=opts, log=log, name=name, snapshot=args.snapshot,
+                                     domain_id=domain)
+        where = f"DDS domain {domain}"
         where += ", loopback" if args.loopback else ""
 
         def halt() -> None:
@@ -253,8 +255,9 @@ def run_node(args: argparse.Namespace) -> int:
     finally:
         halt()
     d = node.diagnostics()
-    notes = [f"{d[k]} {k}" for k in ("late", "malformed", "resets", "queue_dropped", "unplaced", "bad_ids",
-                                      "hark_unplaced", "voice_unplaced") if d.get(k)]
+    notes = [f"{d[k]} {k}" for k in ("late", "malformed", "resets", "queue_dropped", "dds_lost", "unplaced",
+                                      "bad_ids", "hark_unplaced", "voice_unplaced", "detector_errors",
+                                      "snapshot_failures") if d.get(k)]
     log(f"{name}: {d['frames']} frames, {d['events']} events" + "".join(f"; {n}" for n in notes))
     return 130 if interrupted else 0
 
@@ -277,31 +280,35 @@ def _check_remaps(items: list[str], name: str) -> None:
 
 def _check_snapshot(path: str | None, make: Any) -> None:
     """A --snapshot FILE that cannot serve, refused before the middleware is touched: its
-    folder must exist, and a snapshot already there must fit this detector."""
+    folder must exist and be writable, and a snapshot already there must fit this detector
+    (restored into a throwaway one, with every check the node makes)."""
     if path is None:
         return
-    import json
     from pathlib import Path
 
     from ioi_fsm.cli import UsageError
-    from ioi_fsm.errors import SnapshotError
-    from ioi_fsm.perception.detectors.snapshot import restore_detector
+
+    from .ros4hri_node import restore_node_snapshot
     p = Path(path)
     if p.is_dir():
         raise UsageError(f"--snapshot {path}: is a folder; give the snapshot file")
     if not p.parent.is_dir():
         raise UsageError(f"--snapshot {path}: the folder {p.parent} does not exist")
-    if p.exists():
-        try:
-            data = json.loads(p.read_text(encoding="utf-8"))
-        except (OSError, ValueError) as exc:
-            raise SnapshotError(f"{path}: not a readable snapshot ({str(exc)[:100]})") from None
-        if not isinstance(data, dict) or data.get("format") != "ioi-node":
-            raise SnapshotError(f"{path}: not an ioi-node v1 snapshot")
-        try:
-            restore_detector(make(), data.get("detector"))
-        except SnapshotError as exc:
-            raise SnapshotError(f"{path}: {exc}") from None
+    if not os.access(p.parent, os.W_OK):
+        raise UsageError(f"--snapshot {path}: the folder {p.parent} is not writable")
+    if p.exists() or p.is_symlink():
+        restore_node_snapshot(p, make())
+
+
+def _domain_id() -> int:
+    """ROS 2's ROS_DOMAIN_ID (default 0), checked: DDS takes 0 to 232."""
+    from ioi_fsm.cli import UsageError
+    text = os.environ.get("ROS_DOMAIN_ID", "").strip()
+    if not text:
+        return 0
+    if not text.isdigit() or int(text) > 232:
+        raise UsageError(f"ROS_DOMAIN_ID={text!r}: a whole number from 0 to 232 (ROS 2 uses 0-101)")
+    return int(text)
 
 
 def _stop_on_signals(halt: Any) -> None:
@@ -351,9 +358,11 @@ def run_replay(args: argparse.Namespace) -> int:
         options: dict[str, Any] = {}
     else:
         from .ros2_node import Ros2Replay, loopback_config
+        domain = _domain_id()
+        _interrupt_on_signals()
         if args.loopback:
             loopback_config()
-        replay = Ros2Replay(robot_frame=args.robot_frame, target=args.target)
+        replay = Ros2Replay(robot_frame=args.robot_frame, target=args.target, domain_id=domain)
         options = {"readers": args.subscribers}
     if args.wait > 0 and not replay.wait_for(1, args.wait):
         print(f"{name}: nobody subscribed to /humans/persons/tracked in {args.wait:g} s; playing anyway",

@@ -98,7 +98,7 @@ class NodeCore:
         self._last_out: float | None = None          # the last frame handed on
         self._latency: deque[float] = deque(maxlen=1000)
         self.counts = {"persons": 0, "sounds": 0, "given": 0, "frames": 0, "late": 0, "malformed": 0,
-                       "forced": 0, "resets": 0, "events": 0}
+                       "forced": 0, "resets": 0, "events": 0, "detector_errors": 0}
 
     # ------------------------------------------------------------------ inputs
 
@@ -219,8 +219,16 @@ class NodeCore:
 
     def _emit(self, p: _Pending) -> None:
         sounds = self._sounds_for(p.t) if p.sounds is None else p.sounds
-        events = (self.detector.process(p.t, p.persons, sounds, given=p.given) if p.given
-                  else self.detector.process(p.t, p.persons, sounds))
+        try:
+            events = (self.detector.process(p.t, p.persons, sounds, given=p.given) if p.given
+                      else self.detector.process(p.t, p.persons, sounds))
+        except Exception as exc:  # noqa: BLE001 - a runtime must go on: say so, start afresh
+            self.counts["detector_errors"] += 1
+            self.detector = self.make_detector()
+            if self.on_error is not None:
+                self.on_error(f"the detector failed at {p.t:.3f} ({type(exc).__name__}: {str(exc)[:120]}); "
+                              "it starts afresh")
+            events = []
         self._last_out = p.t
         self.counts["frames"] += 1
         self.counts["events"] += len(events)

@@ -158,6 +158,17 @@ class Ros2Transport(_Dds):
     def text(self, topic: str, data: str, *, latched: bool = False) -> None:
         self.writer(topic, "std_msgs/String", latched=latched).write(self.types["std_msgs/String"](data=data))
 
+    def diagnostics(self) -> dict[str, Any]:
+        """Samples DDS lost or rejected on the node's readers (a reader's queue overflowed)."""
+        lost = 0
+        for reader, _cond, _kind in list(self.readers.values()):
+            try:
+                lost += int(reader.get_sample_lost_status().total_count)
+                lost += int(reader.get_sample_rejected_status().total_count)
+            except Exception:  # noqa: BLE001 - a reader being deleted
+                continue
+        return {"dds_lost": lost}
+
     def spin(self, node: Ros4hriNode, *, duration: float | None = None,
              stop: Callable[[], bool] | None = None) -> None:
         """Take and handle samples until ``stop()`` (or ``duration`` wall seconds)."""
@@ -248,10 +259,11 @@ class Ros2Replay(_Dds):
 
 
 def make_node(make_detector: Callable[[], Any], *, options: NodeOptions | None = None,
-              log: Callable[[str], None] | None = None, name: str = "ioi",
-              snapshot: str | None = None) -> tuple[Ros4hriNode, Ros2Transport]:
+              log: Callable[[str], None] | None = None, name: str = "ioi", snapshot: str | None = None,
+              domain_id: int | None = None) -> tuple[Ros4hriNode, Ros2Transport]:
     """A ROS4HRI node on a ROS 2 transport, subscribed."""
-    transport = Ros2Transport()
+    transport = Ros2Transport(domain_id=domain_id)
     node = Ros4hriNode(make_detector, transport, options=options, log=log, name=name, snapshot=snapshot)
+    node.extra = transport.diagnostics
     node.start()
     return node, transport

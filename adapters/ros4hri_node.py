@@ -35,7 +35,7 @@ from .node_core import NodeCore, NodeSettings
 from .ros_messages import ENGAGEMENT
 from .ros_options import NodeOptions
 
-__all__ = ["Ros4hriNode", "Transport", "KINDS", "valid_id"]
+__all__ = ["Ros4hriNode", "Transport", "KINDS", "valid_id", "restore_node_snapshot", "stale_temporaries"]
 
 KINDS = {"tf": "tf2_msgs/TFMessage", "tf_static": "tf2_msgs/TFMessage", "persons": "hri_msgs/IdsList",
          "faces": "hri_msgs/IdsList", "voices": "hri_msgs/IdsList", "face_id": "std_msgs/String",
@@ -66,6 +66,38 @@ class Transport(Protocol):
     def release(self, person: str, t: float) -> None: ...
     def intent(self, person: str, modality: str) -> None: ...
     def text(self, topic: str, data: str, *, latched: bool = False) -> None: ...
+
+
+def restore_node_snapshot(path: str | Path, detector: Any) -> float | None:
+    """Put the ``ioi-node`` snapshot at ``path`` into ``detector`` (made as the one that wrote
+    it); the stamp of its last frame. Everything is checked first: a SnapshotError names the
+    file and what does not fit, and ``detector`` is as it was."""
+    import math
+
+    from ioi_fsm.errors import SnapshotError
+    from ioi_fsm.perception.detectors.snapshot import restore_detector
+    from ioi_fsm.perception.errors import TraceError, read_small_text
+    text = read_small_text(str(path), limit=64 << 20, error=TraceError, what="snapshot")
+    try:
+        data = json.loads(text)
+    except ValueError as exc:
+        raise SnapshotError(f"{path}: not JSON ({str(exc)[:100]})") from None
+    if not isinstance(data, dict) or data.get("format") != "ioi-node" or data.get("version") != 1:
+        raise SnapshotError(f"{path}: not an ioi-node v1 snapshot")
+    last = data.get("last_frame")
+    if last is not None and (isinstance(last, bool) or not isinstance(last, int | float)
+                             or not math.isfinite(last)):
+        raise SnapshotError(f"{path}: last_frame {last!r} is not a time")
+    try:
+        restore_detector(detector, data.get("detector"))
+    except SnapshotError as exc:
+        raise SnapshotError(f"{path}: {exc}") from None
+    return None if last is None else float(last)
+
+
+def stale_temporaries(path: Path) -> list[Path]:
+    """What a write of ``path`` killed half-way left beside it (``ioi_fsm.atomic``'s names)."""
+    return sorted(path.parent.glob(f".{path.name}.*.tmp"))
 
 
 def _level(program: Any, state: str, left_goal: bool) -> int:
@@ -109,14 +141,18 @@ class Ros4hriNode:
         self._next_snapshot: float | None = None
         self._unsaved = False                       # frames handed on since the last snapshot
         self._last_frame_wall = 0.0
-        self.snapshots = 0
+        self.snapshots = self.snapshot_failures = 0
         self.extra: Callable[[], dict[str, Any]] = dict     # the transport's own diagnostics
 
     def start(self) -> None:
         """Restore the snapshot (when there is one), advertise the fixed outputs and subscribe
         to the fixed inputs."""
-        if self.snapshot_path is not None and self.snapshot_path.exists():
-            self._restore(self.snapshot_path)
+        if self.snapshot_path is not None:
+            for tmp in stale_temporaries(self.snapshot_path):     # a save killed half-way
+                tmp.unlink(missing_ok=True)
+                self.log(f"{self.name}: removed {tmp}, left by a save that was killed")
+            if self.snapshot_path.exists():
+                self._restore(self.snapshot_path)
         for topic, ros_type, latched in OUTPUTS:
             self.transport.advertise(topic, ros_type, latched=latched)
         for topic, kind in (("/tf", "tf"), ("/tf_static", "tf_static"),
@@ -261,30 +297,15 @@ class Ros4hriNode:
         try:
             write_text_atomic(self.snapshot_path, json.dumps(data, allow_nan=False))
         except OSError as exc:
+            self.snapshot_failures += 1
             self._error(f"cannot write the snapshot {self.snapshot_path}: {exc.strerror or exc}")
             return
         self._unsaved = False
         self.snapshots += 1
 
     def _restore(self, path: Path) -> None:
-        from ioi_fsm.errors import SnapshotError
-        from ioi_fsm.perception.detectors.snapshot import restore_detector
-        from ioi_fsm.perception.errors import TraceError, read_small_text
-        text = read_small_text(str(path), limit=64 << 20, error=TraceError, what="snapshot")
-        try:
-            data = json.loads(text)
-        except ValueError as exc:
-            raise SnapshotError(f"{path}: not JSON ({exc})") from None
-        if not isinstance(data, dict) or data.get("format") != "ioi-node" or data.get("version") != 1:
-            raise SnapshotError(f"{path}: not an ioi-node v1 snapshot")
-        last = data.get("last_frame")
-        if last is not None and (isinstance(last, bool) or not isinstance(last, int | float)):
-            raise SnapshotError(f"{path}: last_frame {last!r} is not a time")
-        try:
-            restore_detector(self.core.detector, data.get("detector"))
-        except SnapshotError as exc:
-            raise SnapshotError(f"{path}: {exc}") from None
-        self.core.resume(None if last is None else float(last))
+        last = restore_node_snapshot(path, self.core.detector)
+        self.core.resume(last)
         held = self.core.detector.robot.persons
         self.log(f"{self.name}: restored from {path} (t={last}, {len(held)} persons held)")
 
@@ -364,7 +385,8 @@ class Ros4hriNode:
         return {**self.core.diagnostics(), **self.extra(), "subscriptions": len(self.topics),
                 "engagement_publishers": len(self._engaged), "unplaced": self.state.unplaced,
                 "hark_unplaced": self.state.hark_unplaced, "voice_unplaced": self.state.voice_unplaced,
-                "bad_ids": self.bad_ids, "held_values": self.state.size(), "snapshots": self.snapshots}
+                "bad_ids": self.bad_ids, "held_values": self.state.size(), "snapshots": self.snapshots,
+                "snapshot_failures": self.snapshot_failures}
 
     def _error(self, why: str) -> None:
         """Log a problem: each kind (the text before its first ':') three times, then a note

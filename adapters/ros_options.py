@@ -75,7 +75,7 @@ def _parse(text: str, default: Any, name: str = "") -> Any:
     if name == "hark_topic":
         if not _TOPIC.match(text):
             raise ValueError(f"not a ROS topic name (/a/b: letters, digits, _), got {text!r}")
-        return text
+        return "/" + text.lstrip("/")          # a relative name is the node's namespace's: the root
     if name == "robot_frame":
         if not _FRAME.match(text):
             raise ValueError(f"not a TF frame name, got {text!r}")

@@ -74,7 +74,12 @@ def read_small_text(path: str, *, limit: int, error: type[PerceptionError], fiel
     """The UTF-8 text of a small input file (a settings, array or interval file), read at most
     ``limit`` bytes: a longer one (``/dev/zero``, a wrong file) is an ``error`` naming it
     rather than all the memory there is. A leading byte-order mark is dropped."""
+    import os
+    import stat
     try:
+        mode = os.stat(path).st_mode
+        if stat.S_ISFIFO(mode) or stat.S_ISSOCK(mode) or stat.S_ISDIR(mode):
+            raise error(f"not a regular file: not a {what}", source=str(path), field=field)
         with open(path, "rb") as fh:
             data = fh.read(limit + 1)
     except OSError as exc:

@@ -49,19 +49,22 @@ def test_a_snapshot_of_other_settings_or_tampered_with_is_refused() -> None:
         restore_detector(other, snap)
     with pytest.raises(SnapshotError, match="other decision"):
         restore_detector(filtered_detector(PROGRAM), snap)
-    bad = json.loads(json.dumps(snap))
-    bad["front"]["tracks"][0][2]["since"] = [1.0]
     fresh = Detector(PROGRAM)
-    with pytest.raises(SnapshotError, match=r"since: a list of \d values"):
-        restore_detector(fresh, bad)
-    bad = json.loads(json.dumps(snap))
-    bad["front"]["tracks"][0][2]["out"] = "all"
-    with pytest.raises(SnapshotError, match="out: a whole number"):
-        restore_detector(fresh, bad)
-    bad = json.loads(json.dumps(snap))
-    bad["front"]["tracks"][0][2]["__class__"] = 1
-    with pytest.raises(SnapshotError, match="no field '__class__'"):
-        restore_detector(fresh, bad)
+    changed = json.loads(json.dumps(snap))
+    changed["front"]["tracks"][0][2]["out"] = 3
+    with pytest.raises(SnapshotError, match="does not match its sha256"):
+        restore_detector(fresh, changed)
+    # one made to look intact (its digest computed again) is still checked value by value
+    from ioi_fsm.perception.detectors.snapshot import _digest
+    for key, value, why in (("since", [1.0], r"since: a list of \d values"),
+                            ("out", "all", "out: a whole number"), ("out", 10**400, "out: a whole number"),
+                            ("__class__", 1, "no field '__class__'"),
+                            ("last_seen", {"float": "nan"}, "nan where a finite number belongs")):
+        bad = json.loads(json.dumps(snap))
+        bad["front"]["tracks"][0][2][key] = value
+        bad["sha256"] = _digest(bad)
+        with pytest.raises(SnapshotError, match=why):
+            restore_detector(fresh, bad)
     for broken in ({}, {"format": "ioi-detector", "version": 1}, [], None):
         with pytest.raises(SnapshotError):
             restore_detector(fresh, broken)

@@ -105,3 +105,27 @@ def test_given_inputs_and_latency() -> None:
     core.flush()
     d = core.diagnostics()
     assert d["given"] == 1 and d["latency_ms"]["median"] >= 0
+
+
+def test_a_detector_that_fails_is_replaced_not_a_crash() -> None:
+    """A frame the detector cannot take (a restored state that turned out wrong): counted,
+    said, and the next frames go to a fresh detector."""
+    frames = _session_frames()[:50]
+    made: list = []
+    errors: list = []
+
+    def make():
+        det = Detector(PROGRAM)
+        if not made:
+            def broken(*_a, **_k):
+                raise ArithmeticError("math domain error")
+            det.process = broken
+        made.append(det)
+        return det
+    core = NodeCore(make, on_error=errors.append, settings=NodeSettings(reorder_s=0.0))
+    for t, persons, _s in frames:
+        core.persons(t, persons)
+    core.flush()
+    d = core.diagnostics()
+    assert d["detector_errors"] == 1 and d["frames"] == len(frames) and len(made) == 2
+    assert any("the detector failed" in e and "ArithmeticError" in e for e in errors)

@@ -285,13 +285,18 @@ def test_a_node_killed_and_restarted_goes_on_from_its_snapshot(master: dict, tmp
 def test_bad_options_are_one_line_before_ros_is_touched(tmp_path: Path) -> None:
     bad_snap = tmp_path / "snap.json"
     bad_snap.write_text("{not json")
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
     env = {**os.environ, "ROS_HOME": str(tmp_path / "ros"), "ROS_MASTER_URI": "http://127.0.0.1:9"}
     cases = [
         (["--name", "x/y"], 2, "a node's name"),
         (["a:=b:=c"], 2, "a remapping is FROM:=TO"),
         (["_robot_frame:=odom"], 2, "private parameters are not read"),
         (["--snapshot", str(tmp_path / "nowhere" / "s.json")], 2, "does not exist"),
-        (["--snapshot", str(bad_snap), "--settings-check"], 2, "not a readable snapshot"),
+        (["--snapshot", str(bad_snap), "--settings-check"], 2, "snap.json: not JSON"),
+        (["--snapshot", "/dev/zero", "--settings-check"], 2, "longer than"),
+        (["--snapshot", str(fifo), "--settings-check"], 2, "not a regular file"),
+        (["--settings", str(fifo), "--settings-check"], 2, "not a regular file"),
         (["--hark-topic", "1abc", "--settings-check"], 2, "not a ROS topic name"),
         (["--robot-frame", "base link", "--settings-check"], 2, "not a TF frame name"),
     ]

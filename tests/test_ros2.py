@@ -159,3 +159,10 @@ def test_ros2_node_over_dds_in_its_own_network_namespace(tmp_path: Path) -> None
             assert any(p == person and lv == 3 and abs(ts - t) < 1e-3 for p, ts, lv in levels)
         first = {p: min(t for t, q, _x in hits if q == p) for _t, p, _x in hits}
         assert all(lv != 3 for p, ts, lv in levels if p in first and ts < first[p] - 1e-3)
+
+
+def test_a_bad_domain_id_is_one_line() -> None:
+    for value in ("abc", "999", "-1"):
+        r = subprocess.run([str(BIN / "ioi"), "ros2", "--settings-check"], capture_output=True, text=True,
+                           env={**os.environ, "ROS_DOMAIN_ID": value}, timeout=60)
+        assert r.returncode == 2 and "ROS_DOMAIN_ID" in r.stderr and "Traceback" not in r.stderr, r.stderr

@@ -8,11 +8,15 @@ filter), and restoring checks every value against a fresh track of the same dete
 (same type, same length) before anything changes. A snapshot fits only a detector with the
 same spec (the robot snapshot's digest), the same perception settings and the same
 decision strategy (both recorded). Non-finite floats (a track's ``last_seen`` is -inf until
-it leaves the view) are written as ``{"float": "-inf"}``.
+it leaves the view) are written as ``{"float": "-inf"}``, and only where a fresh track has
+one. A snapshot carries the SHA-256 of its content: one changed by hand or damaged on disk
+is refused (plausible-looking numbers cannot all be checked for meaning, a digest can).
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 from collections.abc import Mapping
 from dataclasses import asdict
@@ -61,9 +65,9 @@ def _decode(data: Any, fresh: Any, where: str) -> Any:
             x = float(data["float"])
         except (TypeError, ValueError):
             raise SnapshotError(f"{where}: {data!r} is not a number") from None
-        if isinstance(fresh, float | type(None)):
+        if isinstance(fresh, float) and not math.isfinite(fresh) and x == fresh:
             return x
-        raise SnapshotError(f"{where}: a number where a {type(fresh).__name__} belongs")
+        raise SnapshotError(f"{where}: {data['float']} where a finite number belongs")
     if _slots(fresh) and not isinstance(fresh, (*_SCALARS, list, tuple)):
         if not isinstance(data, dict) or set(data) != {"slots"} or not isinstance(data["slots"], dict):
             raise SnapshotError(f"{where}: the state of a {type(fresh).__name__} is expected")
@@ -75,7 +79,7 @@ def _decode(data: Any, fresh: Any, where: str) -> Any:
         items = [_decode(d, f, f"{where}[{i}]") for i, (d, f) in enumerate(zip(data, fresh))]
         return items if isinstance(fresh, list) else tuple(items)
     if fresh is None:                                  # not set yet (a time, a flag): any plain value
-        if isinstance(data, _SCALARS):
+        if isinstance(data, _SCALARS) and not (isinstance(data, int) and not -2**62 < data < 2**62):
             return data
         raise SnapshotError(f"{where}: a plain value is expected, got {data!r}"[:200])
     if isinstance(fresh, float):
@@ -87,7 +91,7 @@ def _decode(data: Any, fresh: Any, where: str) -> Any:
             raise SnapshotError(f"{where}: a {type(fresh).__name__} is expected, got {data!r}"[:200])
         return data
     if isinstance(fresh, int):
-        if isinstance(data, bool) or not isinstance(data, int):
+        if isinstance(data, bool) or not isinstance(data, int) or not -2 < data < 2**62:
             raise SnapshotError(f"{where}: a whole number is expected, got {data!r}"[:200])
         return data
     raise SnapshotError(f"{where}: cannot be restored")
@@ -138,9 +142,17 @@ def detector_snapshot(det: Any) -> dict[str, Any]:
     for pid, tr in front.tracks.items():
         tr.flush()
         tracks.append([pid, type(tr).__name__, _encode(tr)["slots"]])
-    return {"format": FORMAT, "version": 1, **_identity(det),
-            "front": {"t": _encode(front.t), "heard": _encode(front.heard), "tracks": tracks},
-            "robot": det.robot.snapshot()}
+    out = {"format": FORMAT, "version": 1, **_identity(det),
+           "front": {"t": _encode(front.t), "heard": _encode(front.heard), "tracks": tracks},
+           "robot": det.robot.snapshot()}
+    return {**out, "sha256": _digest(out)}
+
+
+def _digest(data: Mapping[str, Any]) -> str:
+    """SHA-256 of the content (every key but the digest itself), in one canonical form."""
+    body = {k: v for k, v in data.items() if k != "sha256"}
+    text = json.dumps(_plain(body), sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
 def restore_detector(det: Any, data: Mapping[str, Any]) -> None:
@@ -149,6 +161,13 @@ def restore_detector(det: Any, data: Mapping[str, Any]) -> None:
     try:
         if not isinstance(data, Mapping) or data.get("format") != FORMAT or data.get("version") != 1:
             raise SnapshotError(f"not an {FORMAT} v1 snapshot")
+        try:
+            intact = data.get("sha256") == _digest(data)
+        except (TypeError, ValueError):
+            intact = False
+        if not intact:
+            raise SnapshotError("its content does not match its sha256: changed or damaged since it was "
+                                "written")
         mine = _identity(det)
         for key in ("decision", "config", "params"):
             if _plain(data.get(key)) != _plain(mine[key]):
@@ -156,8 +175,8 @@ def restore_detector(det: Any, data: Mapping[str, Any]) -> None:
                                     f"differ): make the detector with the same settings")
         robot = Robot.restore(det.program, data["robot"])
         front = data["front"]
-        t = _decode(front["t"], 0.0, "front.t")
-        heard = _decode(front["heard"], 0.0, "front.heard")
+        t = _decode(front["t"], det.front.t, "front.t")             # -inf in a fresh detector
+        heard = _decode(front["heard"], det.front.heard, "front.heard")
         staged = []
         seen: set[str] = set()
         for k, item in enumerate(front["tracks"]):

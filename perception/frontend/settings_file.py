@@ -50,8 +50,9 @@ class Settings:
 
         from ioi_fsm.spec.yaml_source import DataLoader
         where = str(path)
+        from ..errors import read_small_text
+        text = read_small_text(where, limit=1 << 20, error=SettingError, what="settings file")
         try:
-            text = Path(path).read_text(encoding="utf-8")
             root = yaml.compose(text, Loader=DataLoader)
         except OSError as exc:
             raise SettingError(f"cannot read: {exc.strerror or exc}", source=where) from None
