@@ -78,8 +78,9 @@ def read_small_text(path: str, *, limit: int, error: type[PerceptionError], fiel
     import stat
     try:
         mode = os.stat(path).st_mode
-        if stat.S_ISFIFO(mode) or stat.S_ISSOCK(mode) or stat.S_ISDIR(mode):
-            raise error(f"not a regular file: not a {what}", source=str(path), field=field)
+        if stat.S_ISFIFO(mode) or stat.S_ISSOCK(mode):         # reading it would wait for a writer
+            raise error(f"cannot read the {what}: a pipe or socket, not a regular file", source=str(path),
+                        field=field)
         with open(path, "rb") as fh:
             data = fh.read(limit + 1)
     except OSError as exc:
