@@ -229,6 +229,12 @@ def test_node_on_a_real_master_publishes_the_detectors_decisions(master: dict, t
         # a decision by a frame
         offline = _detections(RosbagSource(bag, hark_elevation=False))
         assert hits == offline, (hits, offline)
+        imported = bag.with_suffix(".jsonl")        # the same through `ioi import rosbag --hark-bearings`
+        r = subprocess.run([IOI, "import", "rosbag", str(bag), "--hark-bearings", "-o", str(imported)],
+                           capture_output=True, text=True, timeout=120)
+        assert r.returncode == 0, r.stderr
+        from ioi_fsm.perception.io.sources import open_source
+        assert _detections(open_source(imported)) == offline
         assert [(p, path) for _t, p, path in hits] == [(p, path) for _t, p, path in expected]
         assert all(abs(a[0] - b[0]) <= 0.15 for a, b in zip(hits, expected)), (hits, expected)
         assert len(got["intents"]) == len(expected)

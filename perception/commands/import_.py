@@ -42,6 +42,9 @@ def register(sub: Any) -> None:
                    "default 0,0,1.2)")
     p.add_argument("--robot-frame", default=None, metavar="FRAME",
                    help="rosbag: the TF frame that is the robot frame (default base_link)")
+    p.add_argument("--hark-bearings", action="store_true",
+                   help="rosbag: HARK's sources as bearings only (an array that has no elevation: its "
+                        "elevation 0 would put every sound at the array's height)")
     p.add_argument("--target", type=point_arg, default=None, metavar="X,Y,Z",
                    help="rosbag, kinect: where people look when they look at the robot, robot frame (m)")
     p.add_argument("--skip-bad-lines", action="store_true",
@@ -73,11 +76,11 @@ def run(args: argparse.Namespace) -> int:
     if args.format == "rosbag":
         if args.yaw_deg is not None or args.relative or args.camera_pose is not None:
             raise UsageError("rosbag takes --robot-frame and --target (the bag's TF places everything)")
-        options = {"robot_frame": args.robot_frame or "base_link"}
+        options = {"robot_frame": args.robot_frame or "base_link", "hark_elevation": not args.hark_bearings}
         if target is not None:
             options["target"] = target
-    elif args.robot_frame is not None:
-        raise UsageError("--robot-frame is a rosbag option")
+    elif args.robot_frame is not None or args.hark_bearings:
+        raise UsageError("--robot-frame and --hark-bearings are rosbag options")
     if args.format == "kinect":
         if args.yaw_deg is not None or args.relative:
             raise UsageError("kinect takes --camera-pose (not --yaw-deg or --relative)")
