@@ -253,10 +253,10 @@ class Ros4hri:
                 return False
             newest = [n for n in (self.tf.newest(f"face_{fid}") if fid else None,
                                   self.tf.newest(f"body_{pid}")) if n is not None]
-            if newest and max(newest) < t:
+            if newest and max(newest) < t - 1e-6:          # stamps rounded to the microsecond
                 return False
         last = self.hark_newest
-        return last >= t or t - last > self.max_age
+        return last >= t - 1e-6 or t - last > self.max_age
 
     def forget(self, before: float) -> None:
         """Drop the history no frame stamped at or after ``before`` can use (a live node calls

@@ -1,0 +1,162 @@
+"""ioi ros2's latency and CPU over DDS (cyclonedds, loopback, in a network namespace of its
+own), as bench/bench_ros1.py measures ioi ros1: 5 people at 30 Hz (their face_<id> TF,
+then /humans/persons/tracked stamped with the wall clock when sent), latency from that
+stamp to the arrival of the engagement message, side by side with a DDS relay that answers
+each tracked message at once (what any cyclonedds Python node pays); the node's CPU from
+/proc. Runs itself under `unshare -n` (root; only loopback, never multicast).
+
+    .venv/bin/python bench/bench_ros2.py [--seconds 30] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import signal
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+RELAY = r'''
+import time
+from ioi_fsm.adapters.ros2_node import loopback_config, _Dds
+loopback_config()
+d = _Dds()
+T = d.types
+r = d.sub.DataReader(d.dp, d.topic("/humans/persons/tracked", "hri_msgs/IdsList"), qos=d.qos(False))
+ws = d.core.WaitSet(d.dp)
+ws.attach(d.core.ReadCondition(r, d.core.SampleState.Any | d.core.ViewState.Any | d.core.InstanceState.Any))
+try:
+    while True:
+        ws.wait(d.util.duration(milliseconds=50))
+        for s in r.take(N=64):
+            if not s.sample_info.valid_data:
+                continue
+            for pid in s.ids:
+                d.writer(f"/relay/{pid}/engagement_status", "hri_msgs/EngagementLevel").write(
+                    T["hri_msgs/EngagementLevel"](header=s.header, level=1))
+except KeyboardInterrupt:
+    pass
+'''
+
+
+def _cpu_seconds(pid: int) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _stats(xs: list[float]) -> dict[str, float]:
+    xs = sorted(xs)
+    p99 = xs[min(len(xs) - 1, int(0.99 * len(xs)))]
+    return {"n": len(xs), "median_ms": statistics.median(xs), "p99_ms": p99, "max_ms": xs[-1]}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seconds", type=float, default=30.0, help="measured span (default 30)")
+    ap.add_argument("--people", type=int, default=5)
+    ap.add_argument("--rate", type=float, default=30.0)
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+    if os.environ.get("IOI_BENCH_NETNS") != "1":           # into a network namespace of our own
+        script = "ip link set lo up && exec \"$0\" \"$@\""
+        r = subprocess.run(["unshare", "-n", "sh", "-c", script, sys.executable, *sys.argv],
+                           env={**os.environ, "IOI_BENCH_NETNS": "1",
+                                "PATH": f"/usr/sbin:/sbin:{os.environ.get('PATH', '')}"})
+        return r.returncode
+    from ioi_fsm.adapters.ros2_node import _Dds, loopback_config
+    from ioi_fsm.adapters.ros4hri_frames import face_quaternion
+    loopback_config()
+    ioi = str(Path(sys.executable).with_name("ioi"))
+    node = subprocess.Popen([ioi, "ros2", "--loopback", "--duration", str(args.seconds + 30)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    relay = subprocess.Popen([sys.executable, "-c", RELAY], stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL)
+    try:
+        d = _Dds()
+        T = d.types
+        ids = [f"p{k}" for k in range(args.people)]
+        readers = {}
+        for pid in ids:
+            for kind, topic in (("ioi", f"/humans/persons/{pid}/engagement_status"),
+                                ("relay", f"/relay/{pid}/engagement_status")):
+                readers[topic] = (kind, d.sub.DataReader(d.dp, d.topic(topic, "hri_msgs/EngagementLevel"),
+                                                         qos=d.qos(False)))
+        for pid in ids:
+            d.writer(f"/humans/persons/{pid}/face_id", "std_msgs/String", latched=True).write(
+                T["std_msgs/String"](data=pid))
+        tf = d.writer("/tf", "tf2_msgs/TFMessage")
+        tracked = d.writer("/humans/persons/tracked", "hri_msgs/IdsList")
+        deadline = time.monotonic() + 20
+        while tracked.get_publication_matched_status().current_count < 2 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(1.0)
+        lat: dict[str, list[float]] = {"ioi": [], "relay": []}
+        period, warm = 1.0 / args.rate, 5.0
+        start = time.monotonic()
+        cpu0 = wall0 = None
+        k = 0
+        while True:
+            now = time.monotonic()
+            if now - start > warm + args.seconds:
+                break
+            measuring = now - start > warm
+            if measuring and cpu0 is None:
+                cpu0, wall0 = _cpu_seconds(node.pid), now
+            stamp = d.stamp(time.time())
+            trs = []
+            for j, pid in enumerate(ids):
+                a = 2 * math.pi * j / len(ids)
+                pos = (2.0 + math.cos(a), math.sin(a), 1.2)
+                yaw = 60.0 * math.sin(2 * math.pi * (k * period) / (4.0 + j))
+                q = face_quaternion(pos, yaw, 0.0, (0.0, 0.0, 1.2))
+                trs.append(T["geometry_msgs/TransformStamped"](
+                    header=T["std_msgs/Header"](stamp=stamp, frame_id="base_link"), child_frame_id=f"face_{pid}",
+                    transform=T["geometry_msgs/Transform"](T["geometry_msgs/Vector3"](*pos),
+                                                           T["geometry_msgs/Quaternion"](*q))))
+            tf.write(T["tf2_msgs/TFMessage"](transforms=trs))
+            tracked.write(T["hri_msgs/IdsList"](header=T["std_msgs/Header"](stamp=stamp), ids=ids))
+            k += 1
+            while True:                                 # listen until the next frame is due
+                for kind, r in readers.values():
+                    for s in r.take(N=64):
+                        if s.sample_info.valid_data and measuring:
+                            sent = s.header.stamp.sec + s.header.stamp.nanosec * 1e-9
+                            lat[kind].append(1000.0 * (time.time() - sent))
+                if time.monotonic() >= start + k * period:
+                    break
+                time.sleep(0.0005)
+        cpu = (_cpu_seconds(node.pid) - cpu0) / (time.monotonic() - wall0) if cpu0 is not None else math.nan
+        out = {"people": args.people, "rate_hz": args.rate, "seconds": args.seconds, "frames": k,
+               "ioi": _stats(lat["ioi"]) if lat["ioi"] else None,
+               "relay": _stats(lat["relay"]) if lat["relay"] else None, "node_cpu_percent": 100 * cpu,
+               "machine": f"{os.cpu_count()} cores, {os.uname().machine}, Python {sys.version.split()[0]}"}
+    finally:
+        for p in (node, relay):
+            p.send_signal(signal.SIGINT)
+            try:
+                p.wait(10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    print(f"ROS 2 (DDS, loopback), {args.people} people at {args.rate:g} Hz, {args.seconds:g} s measured "
+          f"({out['machine']})")
+    for name, label in (("ioi", "ioi ros2"), ("relay", "cyclonedds relay (floor)")):
+        s = out[name]
+        if s is None:
+            print(f"  {label:26s} no engagement messages received")
+            continue
+        print(f"  {label:26s} latency median {s['median_ms']:.2f} ms, p99 {s['p99_ms']:.2f} ms, "
+              f"max {s['max_ms']:.1f} ms ({s['n']} messages)")
+    print(f"  ioi ros2 CPU: {out['node_cpu_percent']:.1f} % of one core")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
