@@ -115,7 +115,8 @@ def main() -> int:
                 yaw = 60.0 * math.sin(2 * math.pi * (k * period) / (4.0 + j))
                 q = face_quaternion(pos, yaw, 0.0, (0.0, 0.0, 1.2))
                 trs.append(T["geometry_msgs/TransformStamped"](
-                    header=T["std_msgs/Header"](stamp=stamp, frame_id="base_link"), child_frame_id=f"face_{pid}",
+                    header=T["std_msgs/Header"](stamp=stamp, frame_id="base_link"),
+                    child_frame_id=f"face_{pid}",
                     transform=T["geometry_msgs/Transform"](T["geometry_msgs/Vector3"](*pos),
                                                            T["geometry_msgs/Quaternion"](*q))))
             tf.write(T["tf2_msgs/TFMessage"](transforms=trs))
