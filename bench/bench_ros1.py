@@ -14,17 +14,15 @@ the floor any rospy node pays). The node's CPU from /proc over the measured span
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
 import os
-import signal
 import socket
-import statistics
 import subprocess
 import sys
 import time
 from pathlib import Path
+
+import ros_bench
 
 sys.path.append("/usr/lib/python3/dist-packages")
 
@@ -57,24 +55,8 @@ def _port() -> int:
         return int(s.getsockname()[1])
 
 
-def _cpu_seconds(pid: int) -> float:
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-
-
-def _stats(xs: list[float]) -> dict[str, float]:
-    xs = sorted(xs)
-    p99 = xs[min(len(xs) - 1, int(0.99 * len(xs)))]
-    return {"n": len(xs), "median_ms": statistics.median(xs), "p99_ms": p99, "max_ms": xs[-1]}
-
-
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--seconds", type=float, default=30.0, help="measured span (default 30)")
-    ap.add_argument("--people", type=int, default=5)
-    ap.add_argument("--rate", type=float, default=30.0)
-    ap.add_argument("--json", action="store_true")
-    args = ap.parse_args()
+    args = ros_bench.options(__doc__)
     port = _port()
     home = Path(f"/tmp/ioi_bench_ros1_{port}")
     env = {**os.environ, "ROS_MASTER_URI": f"http://127.0.0.1:{port}", "ROS_IP": "127.0.0.1",
@@ -133,7 +115,7 @@ def main() -> int:
                 break
             if cpu0 is None and now - start > warm:
                 measuring["on"] = True
-                cpu0, wall0 = _cpu_seconds(node.pid), now
+                cpu0, wall0 = ros_bench.cpu_seconds(node.pid), now
             stamp = rospy.Time.from_sec(time.time())
             trs = []
             for j, pid in enumerate(ids):
@@ -153,34 +135,15 @@ def main() -> int:
             pub_ids.publish(msg)
             k += 1
             time.sleep(max(0.0, start + k * period - time.monotonic()))
-        cpu = (_cpu_seconds(node.pid) - cpu0) / (time.monotonic() - wall0) if cpu0 is not None else math.nan
+        cpu = math.nan if cpu0 is None else \
+            (ros_bench.cpu_seconds(node.pid) - cpu0) / (time.monotonic() - wall0)
         measuring["on"] = False
         time.sleep(0.3)
-        out = {"people": args.people, "rate_hz": args.rate, "seconds": args.seconds, "frames": k,
-               "ioi": _stats(lat["ioi"]) if lat["ioi"] else None,
-               "relay": _stats(lat["relay"]) if lat["relay"] else None, "node_cpu_percent": 100 * cpu,
-               "machine": f"{os.cpu_count()} cores, {os.uname().machine}, Python {sys.version.split()[0]}"}
+        out = ros_bench.result(args, k, lat, cpu)
         rospy.signal_shutdown("done")
     finally:
-        for p in reversed(procs):
-            p.send_signal(signal.SIGINT)
-            try:
-                p.wait(10)
-            except subprocess.TimeoutExpired:
-                p.kill()
-    if args.json:
-        print(json.dumps(out, indent=2))
-        return 0
-    print(f"ROS 1, {args.people} people at {args.rate:g} Hz, {args.seconds:g} s measured ({out['machine']})")
-    for name in ("ioi", "relay"):
-        s = out[name]
-        label = "ioi ros1" if name == "ioi" else "rospy relay (floor)"
-        if s is None:
-            print(f"  {label:22s} no engagement messages received")
-            continue
-        print(f"  {label:22s} latency median {s['median_ms']:.2f} ms, p99 {s['p99_ms']:.2f} ms, "
-              f"max {s['max_ms']:.1f} ms ({s['n']} messages)")
-    print(f"  ioi ros1 CPU: {out['node_cpu_percent']:.1f} % of one core")
+        ros_bench.stop(procs)
+    ros_bench.report(out, title="ROS 1", labels=("ioi ros1", "rospy relay (floor)"), as_json=args.json)
     return 0
 
 

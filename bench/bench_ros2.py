@@ -10,16 +10,14 @@ each tracked message at once (what any cyclonedds Python node pays); the node's 
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
 import os
-import signal
-import statistics
 import subprocess
 import sys
 import time
 from pathlib import Path
+
+import ros_bench
 
 RELAY = r'''
 import time
@@ -44,24 +42,8 @@ except KeyboardInterrupt:
 '''
 
 
-def _cpu_seconds(pid: int) -> float:
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-
-
-def _stats(xs: list[float]) -> dict[str, float]:
-    xs = sorted(xs)
-    p99 = xs[min(len(xs) - 1, int(0.99 * len(xs)))]
-    return {"n": len(xs), "median_ms": statistics.median(xs), "p99_ms": p99, "max_ms": xs[-1]}
-
-
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--seconds", type=float, default=30.0, help="measured span (default 30)")
-    ap.add_argument("--people", type=int, default=5)
-    ap.add_argument("--rate", type=float, default=30.0)
-    ap.add_argument("--json", action="store_true")
-    args = ap.parse_args()
+    args = ros_bench.options(__doc__)
     if os.environ.get("IOI_BENCH_NETNS") != "1":           # into a network namespace of our own
         script = "ip link set lo up && exec \"$0\" \"$@\""
         r = subprocess.run(["unshare", "-n", "sh", "-c", script, sys.executable, *sys.argv],
@@ -76,6 +58,7 @@ def main() -> int:
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     relay = subprocess.Popen([sys.executable, "-c", RELAY], stdout=subprocess.DEVNULL,
                              stderr=subprocess.DEVNULL)
+    procs = [node, relay]
     try:
         d = _Dds()
         T = d.types
@@ -106,7 +89,7 @@ def main() -> int:
                 break
             measuring = now - start > warm
             if measuring and cpu0 is None:
-                cpu0, wall0 = _cpu_seconds(node.pid), now
+                cpu0, wall0 = ros_bench.cpu_seconds(node.pid), now
             stamp = d.stamp(time.time())
             trs = []
             for j, pid in enumerate(ids):
@@ -131,31 +114,13 @@ def main() -> int:
                 if time.monotonic() >= start + k * period:
                     break
                 time.sleep(0.0005)
-        cpu = (_cpu_seconds(node.pid) - cpu0) / (time.monotonic() - wall0) if cpu0 is not None else math.nan
-        out = {"people": args.people, "rate_hz": args.rate, "seconds": args.seconds, "frames": k,
-               "ioi": _stats(lat["ioi"]) if lat["ioi"] else None,
-               "relay": _stats(lat["relay"]) if lat["relay"] else None, "node_cpu_percent": 100 * cpu,
-               "machine": f"{os.cpu_count()} cores, {os.uname().machine}, Python {sys.version.split()[0]}"}
+        cpu = math.nan if cpu0 is None else \
+            (ros_bench.cpu_seconds(node.pid) - cpu0) / (time.monotonic() - wall0)
+        out = ros_bench.result(args, k, lat, cpu)
     finally:
-        for p in (node, relay):
-            p.send_signal(signal.SIGINT)
-            try:
-                p.wait(10)
-            except subprocess.TimeoutExpired:
-                p.kill()
-    if args.json:
-        print(json.dumps(out, indent=2))
-        return 0
-    print(f"ROS 2 (DDS, loopback), {args.people} people at {args.rate:g} Hz, {args.seconds:g} s measured "
-          f"({out['machine']})")
-    for name, label in (("ioi", "ioi ros2"), ("relay", "cyclonedds relay (floor)")):
-        s = out[name]
-        if s is None:
-            print(f"  {label:26s} no engagement messages received")
-            continue
-        print(f"  {label:26s} latency median {s['median_ms']:.2f} ms, p99 {s['p99_ms']:.2f} ms, "
-              f"max {s['max_ms']:.1f} ms ({s['n']} messages)")
-    print(f"  ioi ros2 CPU: {out['node_cpu_percent']:.1f} % of one core")
+        ros_bench.stop(procs)
+    ros_bench.report(out, title="ROS 2 (DDS, loopback)", labels=("ioi ros2", "cyclonedds relay (floor)"),
+                     as_json=args.json)
     return 0
 
 
