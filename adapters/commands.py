@@ -193,7 +193,7 @@ def run_node(args: argparse.Namespace) -> int:
     from ioi_fsm.perception.detectors.detector import Detector
     name = f"ioi {args.runtime}"
     _check_remaps(getattr(args, "remap", []), name)
-    if not valid_name(args.name):
+    if not _valid_id(args.name):
         raise UsageError(f"--name {args.name!r}: a node's name is a letter, then letters, digits and _")
     opts = node_options(args)
     spec = spec_of(args)
@@ -262,8 +262,8 @@ def run_node(args: argparse.Namespace) -> int:
     return 130 if interrupted else 0
 
 
-def valid_name(text: str) -> bool:
-    from .ros4hri_node import valid_id
+def _valid_id(text: str) -> bool:
+    from .ros4hri_node import valid_id  # (lazily: the node's module loads perception)
     return valid_id(text)
 
 
@@ -339,7 +339,7 @@ def run_replay(args: argparse.Namespace) -> int:
     from .ros_options import NodeOptions
     name = f"ioi {args.runtime}-replay"
     NodeOptions().with_text({"robot_frame": (args.robot_frame, None)}, source="--robot-frame")
-    if args.runtime == "ros1" and not valid_name(args.name):
+    if args.runtime == "ros1" and not _valid_id(args.name):
         raise UsageError(f"--name {args.name!r}: a node's name is a letter, then letters, digits and _")
     load_plugins()
     frames = list(open_source(args.trace, format=args.format))       # read whole: errors before ROS

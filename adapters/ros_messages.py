@@ -11,6 +11,7 @@ later releases renamed it ``action``.
 
 from __future__ import annotations
 
+from functools import cache
 from typing import Any
 
 __all__ = ["DEFINITIONS", "ENGAGEMENT", "ros1_classes", "ros1_message_text"]
@@ -65,8 +66,10 @@ def ros1_message_text(name: str, header_text: str) -> str:
     return ("\n" + "=" * 80 + "\n").join(parts)
 
 
+@cache
 def ros1_classes() -> dict[str, Any]:
-    """The ROS 1 message classes of :data:`DEFINITIONS` (rospy's genpy must be importable)."""
+    """The ROS 1 message classes of :data:`DEFINITIONS` (rospy's genpy must be importable);
+    generated once per process (genpy writes and imports a module for each)."""
     from genpy.dynamic import generate_dynamic
     from std_msgs.msg import Header
     out: dict[str, Any] = {}
