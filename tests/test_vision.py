@@ -233,7 +233,51 @@ def test_faces_in_real_photographs() -> None:
         hr = solve_head_pose(mesh.landmarks(rot, rface), cam, pose)
         assert hr is not None
         off, off0 = math.hypot(hr.yaw_deg, hr.pitch_deg), math.hypot(hp.yaw_deg, hp.pitch_deg)
-        assert abs(off - off0) <= 6   # 4.8 deg at -30 when written
+        assert abs(off - off0) <= 6   # 4.6 deg at -30 when written (4.8 with the plain mesh)
+
+
+def test_rendered_heads_have_exact_poses_and_the_pipeline_recovers_them() -> None:
+    """A head of the face model's shape textured from a real photograph (the astronaut),
+    drawn at known poses: its landmarks' exact projections give the pose back exactly (the
+    renderer's geometry and truth are right), and the images, read by face detection, the
+    mesh and solvePnP, give it within a few degrees (median 2.0 / 2.4 deg within +-30 over
+    20 seeds when written: bench/validate_head_pose.py), the yaw's sign always right."""
+    _mediapipe()
+    from skimage import data
+
+    from ioi_fsm.perception.vision.detect import make_detector
+    from ioi_fsm.perception.vision.face_landmarks import MeshLandmarker
+    from ioi_fsm.perception.vision.head_render import TexturedHead
+    fd, mesh = make_detector("face"), MeshLandmarker()
+    head = TexturedHead.from_photo(data.astronaut(), landmarker=mesh)
+    cam = CameraModel.from_fov(640, 480, 60)
+    pose = CameraPose((0.0, 0.0, 1.2), pitch=8.0)          # looking a little down
+    target = (0.0, 0.1, 1.25)                              # the robot's eyes beside the camera
+    for yaw, pitch, pos in [(0, 0, (1.2, 0.0, 1.1)), (40, -25, (1.5, 0.4, 0.9)), (-55, 30, (0.9, -0.3, 1.3))]:
+        r = head.render(cam, pose, head=pos, yaw_deg=yaw, pitch_deg=pitch, target=target)
+        hp = solve_head_pose(r.landmarks, cam, pose, target=target)
+        assert hp is not None and hp.yaw_deg == pytest.approx(yaw, abs=0.02)
+        assert hp.pitch_deg == pytest.approx(pitch, abs=0.02) and hp.position == pytest.approx(pos, abs=1e-3)
+    level = CameraPose((0.0, 0.0, 1.2))
+    errors = []
+    for yaw, pitch in [(0, 0), (20, 0), (-20, 0), (0, 20), (0, -20), (25, 15), (-25, -15), (15, -25)]:
+        r = head.render(cam, level, head=(1.2, 0.1, 1.25), yaw_deg=yaw, pitch_deg=pitch)
+        boxes = fd.detect(r.image)
+        pts = mesh.landmarks(r.image, boxes[0]) if boxes else None
+        hp = solve_head_pose(pts, cam, level) if pts is not None else None
+        if hp is None:
+            continue
+        errors.append((abs(hp.yaw_deg - yaw), abs(hp.pitch_deg - pitch)))
+        if abs(yaw) >= 15:
+            assert np.sign(hp.yaw_deg) == np.sign(yaw), (yaw, pitch, hp)
+    assert len(errors) >= 6
+    assert np.median([e[0] for e in errors]) <= 4.5 and np.median([e[1] for e in errors]) <= 4.5, errors
+    with pytest.raises(SettingError, match="no face"):
+        TexturedHead.from_photo(np.full((240, 320, 3), 128, np.uint8), landmarker=mesh)
+    with pytest.raises(SettingError, match="shape"):
+        TexturedHead.from_photo(data.astronaut(), shape="cube", landmarker=mesh)   # type: ignore[arg-type]
+    with pytest.raises(SettingError, match="in front of the camera"):
+        head.render(cam, level, head=(-1.0, 0.0, 1.2), yaw_deg=0, pitch_deg=0)
 
 
 def test_hog_and_the_cascade_on_a_photograph() -> None:

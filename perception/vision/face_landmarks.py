@@ -1,9 +1,12 @@
-"""The face's six pose landmarks, from MediaPipe's bundled face mesh; and a fallback that
+"""The face's seven pose landmarks, from MediaPipe's bundled face mesh; and a fallback that
 needs no landmarks and only says whether a face is frontal (OpenCV's Haar cascade).
 
 The mesh runs on a crop around the face (the face box grown by ``grow`` and scaled so that
 its side is at least ``min_side`` pixels, since the mesh model wants about 192 x 192), in
-static-image mode (each crop on its own: the tracker, not the mesh, follows people).
+static-image mode (each crop on its own: the tracker, not the mesh, follows people), with
+the refined eye and lip landmarks (``refine_landmarks``: the attention mesh, which places
+the eye corners the pose uses better; chosen on rendered heads' training poses,
+docs/vision.md).
 """
 
 from __future__ import annotations
@@ -30,20 +33,36 @@ def crop_box(box: Box, width: int, height: int, grow: float) -> tuple[int, int, 
 
 
 class MeshLandmarker:
-    """``landmarks(image, face_box)`` -> 6 x 2 pixels in ``head_pose.FACE_MODEL``'s order, or
-    None when the mesh finds no face in the crop."""
+    """``landmarks(image, face_box)`` -> 7 x 2 pixels in ``head_pose.FACE_MODEL``'s order, or
+    None when the mesh finds no face in the crop; ``mesh(image, face_box)`` -> all 468 points
+    as N x 3 (pixels; the third, MediaPipe's relative depth, in pixels too, smaller nearer)."""
 
     def __init__(self, *, grow: float = 1.6, min_side: int = 192, min_confidence: float = 0.5) -> None:
         sol = mediapipe_solutions()
         self._cv = cv2()
         with quiet_native_stderr():
             self._mesh: Any = sol.face_mesh.FaceMesh(static_image_mode=True, max_num_faces=1,
-                                                     refine_landmarks=False,
+                                                     refine_landmarks=True,
                                                      min_detection_confidence=min_confidence)
         self._first = True
         self.grow, self.min_side = grow, min_side
 
     def landmarks(self, image: np.ndarray, box: Box) -> np.ndarray | None:
+        found = self._run(image, box)
+        if found is None:
+            return None
+        lm, (x1, y1, sx, sy) = found
+        return np.array([[lm[i].x * sx + x1, lm[i].y * sy + y1] for i in MESH_INDICES])
+
+    def mesh(self, image: np.ndarray, box: Box) -> np.ndarray | None:
+        found = self._run(image, box)
+        if found is None:
+            return None
+        lm, (x1, y1, sx, sy) = found
+        return np.array([[p.x * sx + x1, p.y * sy + y1, p.z * sx] for p in lm[:468]])
+
+    def _run(self, image: np.ndarray, box: Box) -> tuple[Any, tuple[float, float, float, float]] | None:
+        """The mesh's landmarks and the crop's offset and scale (x1, y1, sx, sy) back to the image."""
         img = check_image(image)
         x1, y1, x2, y2 = crop_box(box, img.shape[1], img.shape[0], self.grow)
         if x2 - x1 < 8 or y2 - y1 < 8:
@@ -61,10 +80,8 @@ class MeshLandmarker:
             result = self._mesh.process(np.ascontiguousarray(crop))
         if not result.multi_face_landmarks:
             return None
-        lm = result.multi_face_landmarks[0].landmark
         ch, cw = crop.shape[:2]
-        pts = np.array([[lm[i].x * cw / k + x1, lm[i].y * ch / k + y1] for i in MESH_INDICES])
-        return pts
+        return result.multi_face_landmarks[0].landmark, (x1, y1, cw / k, ch / k)
 
     def close(self) -> None:
         self._mesh.close()
