@@ -7,8 +7,10 @@
    and at the highest level alone); the best of the three is the default.
 2. **Report** on held-out seeds 1-20 (``--test-episodes`` episodes per seed and level):
    mean +- sd over the 20 seeds of F1, precision, recall and the audio path's median
-   latency, for the paper preset, the chosen setting, and the settings best at the lowest
-   and at the highest level alone (the trade-off the docs' table shows).
+   latency (from the truth's start, and from the first moment the person both speaks and
+   faces the robot, by the cue truths), for the paper preset, the chosen setting, and the
+   settings best at the lowest and at the highest level alone (the trade-off the docs'
+   table shows).
 
     python bench/choose_defaults.py [--json] [--train-episodes 2] [--test-episodes 3]
 
@@ -43,24 +45,41 @@ def traces(seeds: tuple[int, ...], level: str, episodes: int) -> list[Trace]:
     for seed in seeds:
         for ep in make_family(seed, episodes=episodes, level=level):
             frames = list(ep.frames())
-            out.append(Trace(f"{level}/{ep.seed}", frames, list(ep.truths), ep.duration))
+            out.append(Trace(f"{level}/{ep.seed}", frames, list(ep.truths), ep.duration,
+                             cue_truths=list(ep.cue_truths or [])))
     return out
 
 
-def audio_latency(ev: Evaluator, cfg: dict[str, Any], idx: list[int]) -> float | None:
-    """Median latency of the audio path's true detections on the traces ``idx``."""
+def evidence_time(cues: list[Any], person: str, start: float, end: float) -> float | None:
+    """The first moment of [start, end] at which ``person`` truly speaks and truly faces the
+    robot at once (the cue truths of s and f), or None if never."""
+    s = [(c.start, c.end) for c in cues if c.person == person and c.input == "s"]
+    f = [(c.start, c.end) for c in cues if c.person == person and c.input == "f"]
+    both = [max(a0, b0, start) for a0, a1 in s for b0, b1 in f if max(a0, b0, start) <= min(a1, b1, end)]
+    return min(both) if both else None
+
+
+def audio_latency(ev: Evaluator, cfg: dict[str, Any], idx: list[int]) -> tuple[float | None, float | None]:
+    """Median latency of the audio path's true detections on the traces ``idx``: from the
+    truth's start (the turn to the robot, or the first word of a person who speaks and then
+    turns), and from the evidence (the first moment the person both speaks and faces it)."""
     from ioi_fsm import Program
     from ioi_fsm.perception.detectors.detector import Detector
     from ioi_fsm.perception.runner import Runner
     s = ev.settings(cfg)
     program = Program(ev.make_spec(dict(s.spec_params)))
-    lat = []
+    lat, ev_lat = [], []
     for i in idx:
         tr = ev.traces[i]
         res = Runner().run(tr, [Detector(program, config=s.perception)])  # type: ignore[arg-type]
         m = match(res.detections[0], tr.truths)
-        lat += [d.t - t.start for d, t in m.tp if d.path == "audio"]
-    return statistics.median(lat) if lat else None
+        for d, t in m.tp:
+            if d.path == "audio":
+                lat.append(d.t - t.start)
+                e = evidence_time(tr.cue_truths, t.person, t.start, t.end)
+                if e is not None:
+                    ev_lat.append(d.t - e)
+    return (statistics.median(lat) if lat else None, statistics.median(ev_lat) if ev_lat else None)
 
 
 def main() -> int:
@@ -109,7 +128,8 @@ def main() -> int:
             row[level] = {key: {"mean": statistics.fmean([v for v in xs if v is not None]),
                                 "sd": statistics.stdev([v for v in xs if v is not None])}
                           for key, xs in vals.items()}
-            row[level]["audio_latency_median_s"] = audio_latency(tev, cfg, idx)
+            row[level]["audio_latency_median_s"], row[level]["audio_latency_from_evidence_median_s"] = \
+                audio_latency(tev, cfg, idx)
         rows[name] = row
         say(f"held out: {name} " + ", ".join(f"{lv} {row[lv]['f1']['mean']:.3f}" for lv in LEVELS))
     out = {"train_seeds": [TRAIN_SEEDS[0], TRAIN_SEEDS[-1]], "train_episodes": args.train_episodes,
@@ -119,12 +139,14 @@ def main() -> int:
     if args.json:
         print(json.dumps(out, indent=1))
     else:
-        print("| setting | " + " | ".join(f"F1 {lv}" for lv in LEVELS) + " | audio latency (mid) |")
+        print("| setting | " + " | ".join(f"F1 {lv}" for lv in LEVELS)
+              + " | audio latency (mid), from the truth's start / from the evidence |")
         print("|---|" + "---|" * (len(LEVELS) + 1))
         for name, row in rows.items():
             cells = [f"{row[lv]['f1']['mean']:.3f} +- {row[lv]['f1']['sd']:.3f}" for lv in LEVELS]
-            lat = row["mid"]["audio_latency_median_s"]
-            print(f"| {name} | " + " | ".join(cells) + f" | {lat:.2f} s |" if lat is not None else " | - |")
+            lats = [row["mid"]["audio_latency_median_s"], row["mid"]["audio_latency_from_evidence_median_s"]]
+            print(f"| {name} | " + " | ".join(cells) + " | "
+                  + " / ".join("-" if v is None else f"{v:.2f} s" for v in lats) + " |")
         for name, row in rows.items():
             print(name, json.dumps(row["config"]))
     return 0

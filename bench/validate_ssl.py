@@ -93,7 +93,8 @@ def family(n: int, first: int, json_out: bool) -> int:
     size = NFFT + (BLOCK - 1) * hop
     per_room: dict[str, list[dict[str, float]]] = {"ioi ssl (adaptive)": [], "ioi ssl (threshold)": [],
                                                    "ioi ssl peaks (oracle k)": [],
-                                                   "pra normmusic (oracle k)": []}
+                                                   "pra normmusic (oracle k)": [],
+                                                   "pra srp-phat (oracle k)": [], "pra music (oracle k)": []}
     kinds, rooms = set(), []
     chain_cpu = audio_s = pra_cpu = 0.0
     chain_blocks = pra_blocks = 0
@@ -125,12 +126,12 @@ def family(n: int, first: int, json_out: bool) -> int:
             vad_cpu[name] += time.process_time() - t0
             speech_rows[name].append(_speech_labels(scene, active, judged))
         interferer = [s for s in scene.sources if s.kind in ("radio", "tv", "fan")]
-        theirs, peaks_k = [], []
+        theirs, peaks_k, srp, music = [], [], [], []
         for start, act in zip(starts, active):
             k = sum(act) + len(interferer)
             if k == 0:
-                theirs.append([])
-                peaks_k.append([])
+                for out in (theirs, peaks_k, srp, music):
+                    out.append([])
                 continue
             loc_k = Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=DEFAULT, sources=min(k, 6))
             peaks_k.append([p[0] for p in peaks(loc_k.spectrum(x[:, start:start + size]), loc_k.azimuths, k)])
@@ -141,9 +142,14 @@ def family(n: int, first: int, json_out: bool) -> int:
             pra_cpu += time.process_time() - t0
             pra_blocks += 1
             theirs.append([math.degrees(a) for a in np.atleast_1d(doa.azimuth_recon)])
+            for alg, out in (("SRP", srp), ("MUSIC", music)):   # the other methods, untimed
+                other = pra.doa.algorithms[alg](arr.xyz.T, FS, NFFT, c=343.0, num_src=k, azimuth=grid)
+                other.locate_sources(spec.transpose(1, 2, 0), num_src=k, freq_range=list(BAND))
+                out.append([math.degrees(a) for a in np.atleast_1d(other.azimuth_recon)])
         for name, found in (("ioi ssl (adaptive)", adaptive), ("ioi ssl (threshold)", ours),
                             ("ioi ssl peaks (oracle k)", peaks_k),
-                            ("pra normmusic (oracle k)", theirs)):
+                            ("pra normmusic (oracle k)", theirs), ("pra srp-phat (oracle k)", srp),
+                            ("pra music (oracle k)", music)):
             per_room[name].append(_score(scene, active, audible, found))
     say(f"room family, seeds {first}-{first + n - 1} ({n} rooms), speech: {', '.join(sorted(kinds))}")
     say(f"   {'':26}{'recall':>14}{'radio/TV':>14}{'precision':>14}{'error':>12}{'silent':>12}")

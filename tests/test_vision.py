@@ -259,6 +259,21 @@ def test_rendered_heads_have_exact_poses_and_the_pipeline_recovers_them() -> Non
         assert hp is not None and hp.yaw_deg == pytest.approx(yaw, abs=0.02)
         assert hp.pitch_deg == pytest.approx(pitch, abs=0.02) and hp.position == pytest.approx(pos, abs=1e-3)
     level = CameraPose((0.0, 0.0, 1.2))
+    # the conventions, checked without the shared formulas (REP 103: x forward, y left, z up;
+    # image u right, v down; the camera's pitch positive nose down, its yaw to the left)
+    centre = np.array([cam.cx, cam.cy])
+    def nose(camera_pose: CameraPose, at: tuple[float, float, float], yaw: float = 0, pitch: float = 0
+             ) -> np.ndarray:
+        return head.render(cam, camera_pose, head=at, yaw_deg=yaw, pitch_deg=pitch).landmarks
+
+    assert np.allclose(nose(CameraPose((0.0, 0.0, 1.2), yaw=90.0), (0.0, 2.0, 1.2))[0], centre, atol=1e-6)
+    assert nose(CameraPose((0.0, 0.0, 1.2), pitch=10.0), (2.0, 0.0, 1.2))[0][1] < cam.cy - 50   # seen high
+    assert nose(CameraPose((0.0, 0.0, 1.2), yaw=20.0), (2.0, 0.0, 1.2))[0][0] > cam.cx + 50    # seen right
+    for yaw in (30, -30):    # turned to her own left (+, counter-clockwise from above): image right
+        lm = nose(level, (1.5, 0.0, 1.2), yaw)
+        assert np.sign(lm[0][0] - lm[2:4, 0].mean()) == np.sign(yaw)
+    up, ahead = nose(level, (1.5, 0.0, 1.2), 0, 25), nose(level, (1.5, 0.0, 1.2))
+    assert up[0][1] - up[2:4, 1].mean() < ahead[0][1] - ahead[2:4, 1].mean()   # looking up: the nose rises
     errors = []
     for yaw, pitch in [(0, 0), (20, 0), (-20, 0), (0, 20), (0, -20), (25, 15), (-25, -15), (15, -25)]:
         r = head.render(cam, level, head=(1.2, 0.1, 1.25), yaw_deg=yaw, pitch_deg=pitch)
@@ -278,6 +293,13 @@ def test_rendered_heads_have_exact_poses_and_the_pipeline_recovers_them() -> Non
         TexturedHead.from_photo(data.astronaut(), shape="cube", landmarker=mesh)   # type: ignore[arg-type]
     with pytest.raises(SettingError, match="in front of the camera"):
         head.render(cam, level, head=(-1.0, 0.0, 1.2), yaw_deg=0, pitch_deg=0)
+    with pytest.raises(SettingError, match="outside the camera's view"):
+        head.render(cam, level, head=(0.5, 3.0, 1.2), yaw_deg=0, pitch_deg=0)
+    for bad in ({"yaw_deg": float("nan")}, {"pitch_deg": 120.0}, {"head": (1.0, 0.0)},
+                {"target": (1.2, 0.1, 1.25)}):
+        kw = {"head": (1.2, 0.1, 1.25), "yaw_deg": 0.0, "pitch_deg": 0.0, **bad}
+        with pytest.raises(SettingError):
+            head.render(cam, level, **kw)   # type: ignore[arg-type]
 
 
 def test_hog_and_the_cascade_on_a_photograph() -> None:

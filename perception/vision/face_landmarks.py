@@ -35,14 +35,16 @@ def crop_box(box: Box, width: int, height: int, grow: float) -> tuple[int, int, 
 class MeshLandmarker:
     """``landmarks(image, face_box)`` -> 7 x 2 pixels in ``head_pose.FACE_MODEL``'s order, or
     None when the mesh finds no face in the crop; ``mesh(image, face_box)`` -> all 468 points
-    as N x 3 (pixels; the third, MediaPipe's relative depth, in pixels too, smaller nearer)."""
+    as N x 3 (pixels; the third, MediaPipe's relative depth, in pixels too, smaller nearer).
+    ``refine=False`` runs the plain mesh (without the refined eyes and lips), for comparison."""
 
-    def __init__(self, *, grow: float = 1.6, min_side: int = 192, min_confidence: float = 0.5) -> None:
+    def __init__(self, *, grow: float = 1.6, min_side: int = 192, min_confidence: float = 0.5,
+                 refine: bool = True) -> None:
         sol = mediapipe_solutions()
         self._cv = cv2()
         with quiet_native_stderr():
             self._mesh: Any = sol.face_mesh.FaceMesh(static_image_mode=True, max_num_faces=1,
-                                                     refine_landmarks=True,
+                                                     refine_landmarks=refine,
                                                      min_detection_confidence=min_confidence)
         self._first = True
         self.grow, self.min_side = grow, min_side

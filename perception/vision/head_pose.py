@@ -15,8 +15,9 @@ position ``p = R_cam t + c``. Against the line of sight from the head to the rob
     yaw   = atan2(f_y, f_x) - atan2(l_y, l_x)                  (wrapped to +-180)     (H2)
     pitch = atan2(f_z, |f_xy|) - atan2(l_z, |l_xy|)
 
-both 0 when the person looks straight at the robot, yaw positive when they look to the
-robot's left of it (counter-clockwise seen from above), pitch positive above. A person off
+both 0 when the person looks straight at the robot, yaw positive when the head is turned
+counter-clockwise seen from above (to the person's own left: for a person facing the robot,
+toward the robot's right), pitch positive above. A person off
 the camera's axis who looks at the robot has a non-zero yaw in the camera's own frame and 0
 here. The model's size (eye corners 90 mm apart) also gives the distance, so ``p`` is a
 size-based position when the camera has no depth. The confidence falls with the

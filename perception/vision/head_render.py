@@ -28,6 +28,7 @@ and the seven landmarks' exact projections.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -48,8 +49,9 @@ _RINGS = ((1.3, 0.03), (1.6, 0.08), (1.85, 0.14))
 @dataclass(frozen=True)
 class Rendered:
     """One drawn head: ``image`` (H x W x 3 RGB), ``landmarks`` (7 x 2 pixels, the exact
-    projections of ``FACE_MODEL``'s points), and the truth: ``yaw_deg``, ``pitch_deg`` off
-    the line of sight and the nose tip's ``position`` (robot frame, m)."""
+    projections of ``FACE_MODEL``'s points, whether or not the nose hides one), and the
+    truth: ``yaw_deg`` (wrapped to -180..180), ``pitch_deg`` off the line of sight and the
+    nose tip's ``position`` (robot frame, m)."""
     image: np.ndarray
     landmarks: np.ndarray
     yaw_deg: float
@@ -66,6 +68,17 @@ def look_rotation(forward: np.ndarray) -> np.ndarray:
         raise SettingError("a head looking straight up or down has no defined yaw", field="pitch_deg")
     z = up / np.linalg.norm(up)
     return np.stack([x, np.cross(z, x), z], axis=1)
+
+
+def _point(value: object, name: str) -> np.ndarray:
+    """Three finite numbers (m), or a SettingError naming ``name``."""
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        a = np.array([])
+    if a.shape != (3,) or not np.isfinite(a).all():
+        raise SettingError(f"{name} must be three finite numbers x, y, z (m), got {value!r}", field=name)
+    return a
 
 
 def _similarity(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
@@ -158,10 +171,19 @@ class TexturedHead:
         ``pitch_deg`` off its line of sight to ``target`` (default the camera), drawn by
         ``camera`` at ``pose``."""
         cv = cv2()
-        p = np.asarray(head, dtype=float)
-        los = np.asarray(pose.position if target is None else target, dtype=float) - p
+        p = _point(head, "head")
+        los = (np.asarray(pose.position, dtype=float) if target is None else _point(target, "target")) - p
+        for name, v in (("yaw_deg", yaw_deg), ("pitch_deg", pitch_deg)):
+            if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v):
+                raise SettingError(f"{name} must be a finite number of degrees, got {v!r}", field=name)
+        if float(np.linalg.norm(los)) < 1e-6:
+            raise SettingError("the head is at the target: no line of sight", field="target")
         az = math.atan2(los[1], los[0]) + math.radians(yaw_deg)
         el = math.atan2(los[2], math.hypot(los[0], los[1])) + math.radians(pitch_deg)
+        if abs(el) >= math.radians(89.0):
+            raise SettingError(f"pitch_deg {pitch_deg!r} leaves the head looking (nearly) straight up or "
+                               "down or over backwards: keep it within 89 deg of the horizontal",
+                               field="pitch_deg")
         rot = look_rotation(np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az),
                                       math.sin(el)]))
         optical = (self.vertices @ rot.T + p - np.asarray(pose.position)) @ pose.rotation   # robot -> optical
@@ -170,6 +192,10 @@ class TexturedHead:
         px = np.stack([camera.fx * optical[:, 0] / optical[:, 2] + camera.cx,
                        camera.fy * optical[:, 1] / optical[:, 2] + camera.cy], axis=1)
         h, w = camera.height, camera.width
+        nose = px[MESH_INDICES[0]]
+        if not (0 <= nose[0] < w and 0 <= nose[1] < h):
+            raise SettingError(f"the head is outside the camera's view (its nose at pixel "
+                               f"{nose[0]:.0f}, {nose[1]:.0f} of {w} x {h})", field="head")
         ids = np.full((h, w), -1, np.int32)
         depth = optical[self.triangles, 2].mean(axis=1)
         fixed = np.round(px * 16).astype(np.int32)          # 4 fractional bits
@@ -193,5 +219,6 @@ class TexturedHead:
         mapx[ys, xs], mapy[ys, xs] = src[:, 0], src[:, 1]
         image = cv.remap(self.texture, mapx, mapy, cv.INTER_LINEAR, borderMode=cv.BORDER_CONSTANT,
                          borderValue=(background,) * 3)
-        return Rendered(image, px[list(MESH_INDICES)], float(yaw_deg), float(pitch_deg),
+        yaw = (float(yaw_deg) + 180.0) % 360.0 - 180.0
+        return Rendered(image, px[list(MESH_INDICES)], yaw, float(pitch_deg),
                         (float(p[0]), float(p[1]), float(p[2])))
