@@ -31,7 +31,8 @@ give a silent person the speech cue s. The methods: ``ioi ssl`` as it reports wi
 defaults (localization, then the adaptive detector of ``perception.audio.detection``); the same
 with the earlier prominence threshold and tracker (``--detector threshold``); its localizer's
 peaks alone, asked for the true number of active sources (speakers and interferer) in each
-block; and pyroomacoustics' NormMUSIC on the same STFT blocks, asked for the same number.
+block; and pyroomacoustics' NormMUSIC, SRP-PHAT and MUSIC on the same STFT blocks, asked for
+the same number (NormMUSIC timed, for the speed ratio; the other two not).
 """
 
 from __future__ import annotations
