@@ -6,6 +6,12 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import select
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -493,6 +499,75 @@ def test_ioi_run_option_errors(argv: list[str], words: str, tmp_path: Path, caps
     assert code == 2
     err = capsys.readouterr().err
     assert words in err and "Traceback" not in err
+
+
+_FAKE_CAMERA = """
+import os, time
+if os.environ.get("IOI_FAKE_CAMERA"):
+    import cv2
+    _real = cv2.VideoCapture
+
+    class _Camera:      # camera 0: one photograph, paced at 15 frames a second
+        def __init__(self):
+            self.frame, self.t0, self.n = cv2.imread(os.environ["IOI_FAKE_CAMERA"]), None, 0
+        def isOpened(self):
+            return True
+        def read(self):
+            self.t0 = time.monotonic() if self.t0 is None else self.t0
+            wait = self.t0 + self.n / 15.0 - time.monotonic()
+            if wait > 0:
+                time.sleep(wait)
+            self.n += 1
+            return True, self.frame.copy()
+        def get(self, prop):
+            return 0.0
+        def release(self):
+            pass
+
+    cv2.VideoCapture = lambda src, *a: _Camera() if src == 0 else _real(src, *a)
+"""
+
+
+def test_ioi_run_live_from_a_camera_until_ctrl_c(tmp_path: Path) -> None:
+    """``ioi run --camera 0`` live, with OpenCV's capture replaced (no camera here) by one
+    that serves a real photograph at 15 frames a second: the person facing the camera
+    initiates on the vision path once her face has been held for delta_t1 + delta_t2 (4 s) of
+    the camera's clock; the IoI is printed as it happens; Ctrl-C stops the run with exit 130
+    and keeps the trace and the event log whole."""
+    _mediapipe()
+    from skimage import data
+    shim = tmp_path / "shim"
+    shim.mkdir()
+    (shim / "sitecustomize.py").write_text(_FAKE_CAMERA)
+    photo = tmp_path / "astronaut.png"
+    cv2.imwrite(str(photo), cv2.cvtColor(data.astronaut(), cv2.COLOR_RGB2BGR))
+    env = {**os.environ, "IOI_FAKE_CAMERA": str(photo),
+           "PYTHONPATH": os.pathsep.join([str(shim), *sys.path])}
+    trace, events = tmp_path / "live.jsonl", tmp_path / "events.jsonl"
+    proc = subprocess.Popen([sys.executable, "-m", "ioi_fsm.cli", "run", "--camera", "0", "-o", str(trace),
+                             "--events", str(events)], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    start = time.monotonic()
+    assert proc.stdout is not None
+    ready, _, _ = select.select([proc.stdout], [], [], 90.0)    # the first IoI printed, or give up
+    if not ready:
+        proc.kill()
+        pytest.fail(f"no IoI printed in 90 s: {proc.communicate()[1][-2000:]}")
+    line = proc.stdout.readline()
+    waited = time.monotonic() - start
+    proc.send_signal(signal.SIGINT)
+    rest, err = proc.communicate(timeout=60)
+    assert "IoI" in line and "(vision path)" in line, (line, rest, err)
+    t = float(line.split()[0])
+    assert 3.9 <= t <= 6.0 and waited >= 3.9, (t, waited)
+    assert proc.returncode == 130 and "stopped by Ctrl-C" in err and "Traceback" not in err, err
+    lines = trace.read_text().splitlines()
+    assert json.loads(lines[-1]).get("end") is not None        # the trailer: a whole trace
+    frames = [json.loads(x) for x in lines[1:-1]]
+    assert len(frames) >= 40 and all(len(f["persons"]) == 1 for f in frames[3:])
+    logged = [json.loads(x) for x in events.read_text().splitlines()]
+    assert any(e.get("detected") for e in logged)
+    assert main(["eval", str(trace)]) == 0
 
 
 def test_live_sounds_from_a_device_queue() -> None:
