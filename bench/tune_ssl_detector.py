@@ -30,8 +30,8 @@ from ioi_fsm.perception.audio.detection import DetectorParams, SourceDetector  #
 from ioi_fsm.perception.audio.localizer import Localizer  # noqa: E402
 from ioi_fsm.perception.simulation.room_family import active_blocks, draw_room, render_room  # noqa: E402
 
-GRID = {"e0_db": (-4.0, -3.0, -2.0, -1.0, 0.0, 1.0, 2.0), "slope": (1.0, 2.0, 4.0), "miss": (0.3, 0.6),
-        "candidates": (2, 3, 4), "tau_up_s": (2.0, 8.0)}
+GRID = {"e0_db": (-4.0, -3.0, -2.0, -1.0, 0.0, 1.0, 2.0), "slope": (1.0, 2.0, 4.0, 8.0), "miss": (0.3, 0.6),
+        "candidates": (2, 3, 4, 5), "tau_up_s": (2.0, 8.0)}
 
 
 def rooms(seeds: list[int]):  # type: ignore[no-untyped-def]

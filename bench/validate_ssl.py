@@ -52,6 +52,7 @@ from ioi_fsm.perception.simulation.rooms import room_recording, speech
 
 FS, NFFT, BLOCK = 16000, 512, 16
 DEFAULT = "normmusic"  # the default method of `ioi ssl`
+ONSET = "normmusic onset"  # NormMUSIC with the onset weighting (eq. S1'), the default of `ioi ssl`
 BAND = (300.0, 3500.0)
 
 
@@ -285,10 +286,14 @@ def main() -> int:
     arr = PRESETS["kinect7"]
     rng = np.random.default_rng(1)
     kinds = set()
-    ours = {m: Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=m, sources=1)
+    # eq. S1 (unweighted) for the side-by-side with pyroomacoustics, which has no weighting;
+    # and the default of ioi ssl, NormMUSIC with the onset weighting (eq. S1')
+    ours = {m: Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=m, sources=1, weighting="none")
             for m in ("music", "normmusic", "srp")}
-    ours2 = {m: Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=m, sources=2)
+    ours2 = {m: Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=m, sources=2, weighting="none")
              for m in ("music", "normmusic", "srp")}
+    ours[ONSET] = Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method="normmusic", sources=1)
+    ours2[ONSET] = Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method="normmusic", sources=2)
     grid = np.radians(np.arange(360.0))
     pra_names = {"music": "MUSIC", "normmusic": "NormMUSIC", "srp": "SRP"}
 
@@ -302,7 +307,7 @@ def main() -> int:
 
     results: dict[str, dict[str, float]] = {}
     # A: a single speaker
-    errors: dict[str, list[float]] = {f"ours {m}": [] for m in ours} | {f"pra {m}": [] for m in ours}
+    errors: dict[str, list[float]] = {f"ours {m}": [] for m in ours} | {f"pra {m}": [] for m in pra_names}
     timing_blocks = []
     for trial in range(args.trials):
         az = float(rng.uniform(-180, 180))
@@ -315,14 +320,15 @@ def main() -> int:
             timing_blocks.append(spec)
             for m, loc in ours.items():
                 errors[f"ours {m}"].append(err(our_locate(loc, spec, 1)[0], az))
-                errors[f"pra {m}"].append(err(pra_locate(pra_names[m], spec, 1)[0], az))
+                if m in pra_names:
+                    errors[f"pra {m}"].append(err(pra_locate(pra_names[m], spec, 1)[0], az))
     for name, e in errors.items():
         s = sorted(e)
         results[f"A {name}"] = {"blocks": len(e), "mean_deg": statistics.fmean(e),
                                 "p90_deg": s[int(0.9 * (len(s) - 1))],
                                 **{f"within_{d}": sum(v <= d for v in e) / len(e) for d in (5, 10, 15)}}
     # B: a speaker and a radio playing throughout
-    hits: dict[str, list[bool]] = {f"ours {m}": [] for m in ours} | {f"pra {m}": [] for m in ours}
+    hits: dict[str, list[bool]] = {f"ours {m}": [] for m in ours} | {f"pra {m}": [] for m in pra_names}
     radio_az = 60.0
     for trial in range(args.trials):
         az = float(rng.uniform(-180, 180))
@@ -337,11 +343,12 @@ def main() -> int:
                 continue
             for m, loc in ours2.items():
                 hits[f"ours {m}"].append(min(err(a, az) for a in our_locate(loc, spec, 2)) <= 10)
-                hits[f"pra {m}"].append(min(err(a, az) for a in pra_locate(pra_names[m], spec, 2)) <= 10)
+                if m in pra_names:
+                    hits[f"pra {m}"].append(min(err(a, az) for a in pra_locate(pra_names[m], spec, 2)) <= 10)
     for name, h in hits.items():
         results[f"B {name}"] = {"blocks": len(h), "speaker_within_10": sum(h) / len(h)}
     # C: two speakers 120 deg apart
-    both: dict[str, list[bool]] = {f"ours {m}": [] for m in ours} | {f"pra {m}": [] for m in ours}
+    both: dict[str, list[bool]] = {f"ours {m}": [] for m in ours} | {f"pra {m}": [] for m in pra_names}
     for trial in range(args.trials):
         a1 = float(rng.uniform(-180, 180))
         a2 = a1 + 120.0
@@ -354,8 +361,9 @@ def main() -> int:
             for m, loc in ours2.items():
                 found = our_locate(loc, spec, 2)
                 both[f"ours {m}"].append(all(min(err(f, a) for f in found) <= 10 for a in (a1, a2)))
-                found = pra_locate(pra_names[m], spec, 2)
-                both[f"pra {m}"].append(all(min(err(f, a) for f in found) <= 10 for a in (a1, a2)))
+                if m in pra_names:
+                    found = pra_locate(pra_names[m], spec, 2)
+                    both[f"pra {m}"].append(all(min(err(f, a) for f in found) <= 10 for a in (a1, a2)))
     for name, b in both.items():
         results[f"C {name}"] = {"blocks": len(b), "both_within_10": sum(b) / len(b)}
 
@@ -381,29 +389,29 @@ def main() -> int:
 
     say(f"speech signal: {', '.join(sorted(kinds))}; {args.trials} clips per scenario; RT60 0.3 s, SNR 20 dB")
     say("A. single speaker: azimuth error over speech blocks")
-    say(f"   {'':18}{'blocks':>7}{'mean':>8}{'p90':>8}{'<=5':>8}{'<=10':>8}{'<=15':>8}")
+    say(f"   {'':22}{'blocks':>7}{'mean':>8}{'p90':>8}{'<=5':>8}{'<=10':>8}{'<=15':>8}")
     for name in errors:
         r = results[f"A {name}"]
-        say(f"   {name:18}{r['blocks']:>7}{r['mean_deg']:>7.2f}°{r['p90_deg']:>7.1f}°"
+        say(f"   {name:22}{r['blocks']:>7}{r['mean_deg']:>7.2f}°{r['p90_deg']:>7.1f}°"
             f"{100 * r['within_5']:>7.1f}%{100 * r['within_10']:>7.1f}%{100 * r['within_15']:>7.1f}%")
     say("B. speaker + radio (2 sources): speech blocks with a peak within 10 deg of the speaker")
     for name in hits:
         r = results[f"B {name}"]
-        say(f"   {name:18}{r['blocks']:>7} blocks {100 * r['speaker_within_10']:>6.1f}%")
+        say(f"   {name:22}{r['blocks']:>7} blocks {100 * r['speaker_within_10']:>6.1f}%")
     say("C. two speakers 120 deg apart (2 sources): blocks with both within 10 deg")
     for name in both:
         r = results[f"C {name}"]
-        say(f"   {name:18}{r['blocks']:>7} blocks {100 * r['both_within_10']:>6.1f}%")
+        say(f"   {name:22}{r['blocks']:>7} blocks {100 * r['both_within_10']:>6.1f}%")
     ours_ms, pra_ms = speed["ours_music_ms_per_block"], speed["pra_music_ms_per_block"]
     say(f"speed, same {len(bench)} blocks and 1 deg grid: this MUSIC {ours_ms:.2f} ms, "
         f"pyroomacoustics MUSIC {pra_ms:.2f} ms per block: {speed['ratio']:.1f}x faster")
     say(f"real-time factor of this MUSIC with its STFT, one core: {speed['rtf_with_stft']:.4f} "
         f"({1000 * t_full:.2f} ms per {block_s:.3f} s block)")
     # the accuracy targets are judged on the method `ioi ssl` uses by default
-    ok = {"A_mean_le_3": results[f"A ours {DEFAULT}"]["mean_deg"] <= 3.0,
-          "B_ge_90": results[f"B ours {DEFAULT}"]["speaker_within_10"] >= 0.9,
+    ok = {"A_mean_le_3": results[f"A ours {ONSET}"]["mean_deg"] <= 3.0,
+          "B_ge_90": results[f"B ours {ONSET}"]["speaker_within_10"] >= 0.9,
           "rtf_le_0.02": speed["rtf_with_stft"] <= 0.02, "ratio_ge_3": speed["ratio"] >= 3.0}
-    say(f"targets (accuracy with {DEFAULT}, the default of ioi ssl; speed with MUSIC): "
+    say(f"targets (accuracy with {ONSET}, the default of ioi ssl; speed with MUSIC): "
         + ", ".join(f"{k} {'met' if v else 'MISSED'}" for k, v in ok.items()))
     if args.json:
         print(json.dumps({"signal": sorted(kinds), "results": results, "speed": speed, "targets": ok}))

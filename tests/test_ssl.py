@@ -68,11 +68,14 @@ def test_two_sources_120_degrees_apart() -> None:
     assert err(found[0], 30.0) <= 3 and err(found[1], 150.0) <= 3
 
 
-def test_vectorised_music_equals_a_naive_loop() -> None:
-    """The batched implementation against a per-frequency, per-direction loop of the equations."""
+@pytest.mark.parametrize("weighting", ["none", "onset"])
+def test_vectorised_music_equals_a_naive_loop(weighting: str) -> None:
+    """The batched implementation against a per-frequency, per-frame, per-direction loop of
+    the equations (S1 or the onset-weighted S1', S2, S3)."""
     arr = PRESETS["respeaker4"]
-    loc = Localizer(arr, method="music", azimuth_step_deg=10.0, sources=1)
-    x = plane_waves(arr, [(70.0, 1.0)], 2048)
+    loc = Localizer(arr, method="music", azimuth_step_deg=10.0, sources=1, weighting=weighting)
+    rng = np.random.default_rng(5)
+    x = plane_waves(arr, [(70.0, 1.0)], 4096) * np.repeat(rng.uniform(0.2, 2.0, 16), 256)[None, :]
     from ioi_fsm.perception.audio.localizer import stft_block
     spec = stft_block(x, loc.nfft)[:, :, loc.bins]
     fast = loc.spectrum_stft(spec)[0]
@@ -80,7 +83,19 @@ def test_vectorised_music_equals_a_naive_loop() -> None:
     naive = np.zeros(len(loc.azimuths))
     for fi, f in enumerate(freqs):
         xs = spec[:, :, fi].T                              # (M, B)
-        r = xs @ xs.conj().T / xs.shape[1]                 # S1
+        if weighting == "none":
+            r = xs @ xs.conj().T / xs.shape[1]             # S1
+        else:                                              # S1'
+            power = [float(np.sum(np.abs(xs[:, b]) ** 2)) for b in range(xs.shape[1])]
+            r = np.zeros((xs.shape[0], xs.shape[0]), complex)
+            total = 0.0
+            for b in range(xs.shape[1]):
+                before = power[max(0, b - 3):b]
+                ratio = power[b] / (sum(before) / len(before)) if before else 1.0
+                w = min(10.0, max(0.0, ratio - 1.0)) + 1e-3
+                r += w * np.outer(xs[:, b], xs[:, b].conj())
+                total += w
+            r /= total
         _w, v = np.linalg.eigh(r)
         en = v[:, : r.shape[0] - 1]                        # noise subspace
         for gi, az in enumerate(loc.azimuths):

@@ -45,16 +45,16 @@ __all__ = ["SourceDetector", "DetectorParams"]
 @dataclass(frozen=True)
 class DetectorParams:
     """The detector's constants (see the module's text for the equations)."""
-    e0_db: float = -1.0           # evidence at which a candidate's likelihood ratio is 1
-    slope: float = 1.0            # per dB
-    miss: float = 0.3             # likelihood ratio of a source with no candidate near it
+    e0_db: float = 0.0            # evidence at which a candidate's likelihood ratio is 1
+    slope: float = 8.0            # per dB (nearly a step at e0: above it a peak counts, below it not)
+    miss: float = 0.6             # likelihood ratio of a source with no candidate near it
     p_stay: float = 0.85          # a source goes on to the next block (turns of ~1.7 s at 0.256 s)
     p_birth: float = 0.1          # a new source appears at a direction
     report: float = 0.5
     forget: float = 0.02
     tau_up_s: float = 8.0         # the floor's rise time constant
     a_down: float = 0.5
-    candidates: int = 2
+    candidates: int = 4
     min_interval_deg: float = 20.0
 
 

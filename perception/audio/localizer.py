@@ -5,6 +5,13 @@ y left, z up), on STFT frames grouped in blocks:
 
 * the spatial covariance per frequency bin, averaged over the block's frames:
       R(f) = 1/B sum_b X_b(f) X_b(f)^H                                            (S1)
+  or, with ``weighting="onset"`` (the default for MUSIC and NormMUSIC), weighted toward the
+  frames where the bin's power rises (the precedence effect: at an onset the direct sound
+  arrives before its reflections, so a rising bin is dominated by the direct path):
+      w_b(f) = min(10, max(0, P_b(f) / mean(P_{b-3..b-1}(f)) - 1)) + 1e-3,
+      P_b(f) = ||X_b(f)||^2,   R(f) = sum_b w_b X_b X_b^H / sum_b w_b              (S1')
+  over the block's own frames (the first frame has no predecessor: weight 1e-3), so a
+  block's spectrum depends on its samples alone
 * MUSIC (Schmidt 1986): the noise subspace E_n(f) is spanned by the M - K eigenvectors
   of R(f) with the smallest eigenvalues; for a far-field steering vector
       a_f(theta)_m = exp(-j 2 pi f tau_m(theta)),  tau_m = -(p_m . u(theta)) / c    (S2)
@@ -31,9 +38,10 @@ import numpy as np
 from ..errors import SettingError
 from .arrays import SPEED_OF_SOUND, MicArray
 
-__all__ = ["Localizer", "METHODS", "peaks", "stft_block"]
+__all__ = ["Localizer", "METHODS", "WEIGHTINGS", "onset_weights", "peaks", "stft_block"]
 
 METHODS = ("music", "normmusic", "srp")
+WEIGHTINGS = ("onset", "none")
 
 
 # The steering vectors' memory limit (the default grid and band take about 10 MB).
@@ -65,12 +73,15 @@ class Localizer:
     method: str = "music"
     sources: int = 1             # K, the signal subspace's dimension (MUSIC)
     c: float = SPEED_OF_SOUND
+    weighting: str = "onset"     # "onset" (eq. S1') or "none" (eq. S1); MUSIC and NormMUSIC only
     _a: np.ndarray = field(init=False, repr=False)
     _a_conj: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
             raise SettingError(f"method must be one of {', '.join(METHODS)}, got {self.method!r}")
+        if self.weighting not in WEIGHTINGS:
+            raise SettingError(f"weighting must be one of {', '.join(WEIGHTINGS)}, got {self.weighting!r}")
         m = len(self.array.positions)
         if not 1 <= self.sources < m:
             raise SettingError(f"sources must be between 1 and {m - 1} for {m} microphones")
@@ -118,8 +129,13 @@ class Localizer:
             # diagonal adds a constant, and the i > j half mirrors the i < j half)
             ca = a_conj @ c                                              # (F, G, M)
             p = np.einsum("fgm,fgm->g", ca, self._a).real
+        elif self.weighting == "onset":
+            w = onset_weights((x.real ** 2 + x.imag ** 2).sum(axis=1))  # (F, B), eq. S1'
+            xw = x * np.sqrt(w)[:, None, :]
+            r = (xw @ xw.conj().transpose(0, 2, 1)) / w.sum(axis=1)[:, None, None]
         else:
             r = (x @ x.conj().transpose(0, 2, 1)) / x.shape[2]           # eq. S1, (F, M, M)
+        if self.method != "srp":
             _w, v = np.linalg.eigh(r)                                    # ascending eigenvalues
             es = v[:, :, r.shape[1] - self.sources:]                     # signal subspace (F, M, K)
             # ||E_n^H a||^2 = ||a||^2 - ||E_s^H a||^2, and ||a||^2 = M: K columns, not M - K
@@ -131,6 +147,23 @@ class Localizer:
             p = pf.sum(axis=0)
         out: np.ndarray = p.reshape(self._shape)
         return out
+
+
+def onset_weights(power: np.ndarray, *, history: int = 3, cap: float = 10.0,
+                  floor: float = 1e-3) -> np.ndarray:
+    """Eq. S1''s weights of a block's frames per bin: ``power`` (bins x frames) -> the same
+    shape; each frame's power over the mean of the up to ``history`` frames before it, minus 1,
+    clipped to 0..``cap``, plus ``floor``."""
+    f, b = power.shape
+    cs = np.concatenate([np.zeros((f, 1)), np.cumsum(power, axis=1)], axis=1)   # sums of the first j
+    ref = np.empty_like(power)
+    ref[:, 0] = power[:, 0]
+    for j in range(1, b):
+        lo = max(0, j - history)
+        ref[:, j] = (cs[:, j] - cs[:, lo]) / (j - lo)
+    ratio = power / np.maximum(ref, 1e-30)
+    out: np.ndarray = np.clip(ratio - 1.0, 0.0, cap) + floor
+    return out
 
 
 def peaks(spectrum: np.ndarray, azimuths: np.ndarray, k: int, *, elevations: Sequence[float] = (0.0,),

@@ -52,6 +52,9 @@ def register(sub: Any) -> None:
                    help="kinect7, respeaker4, respeaker6, or an array file (JSON/YAML: mics in metres)")
     a.add_argument("--method", default="normmusic", choices=("music", "normmusic", "srp"),
                    help="localization method (default normmusic: the best in docs/ssl.md)")
+    a.add_argument("--weighting", default="onset", choices=("onset", "none"),
+                   help="the covariance's frames weighted toward power onsets (default onset: the "
+                   "direct sound before its reflections) or all alike (none); MUSIC and NormMUSIC")
     a.add_argument("--sources", type=whole(1), default=2, help="sources to look for per block (default 2)")
     a.add_argument("--rate", type=whole(1), default=16000,
                    help="the file's sample rate, Hz (default 16000)")
@@ -147,7 +150,8 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
                            f"({args.rate / 2:g} Hz)", field="--band")
     try:
         localizer = Localizer(array, fs=args.rate, nfft=args.nfft, band=(lo, hi),
-                              azimuth_step_deg=args.step, method=args.method, sources=args.sources)
+                              azimuth_step_deg=args.step, method=args.method, sources=args.sources,
+                              weighting=args.weighting)
     except SettingError as exc:  # say which options (the localizer's own words name its fields)
         options = {"sources": "--sources", "steering": "--nfft/--band/--step", "azimuth_step": "--step",
                    "band": "--band/--nfft", "method": "--method"}
@@ -167,7 +171,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
     source = (f"device {args.device}" if args.device is not None
               else "standard input" if args.wav == "-" else str(args.wav))
     meta = {"source": source, "array": array.name,
-            "method": args.method, "nfft": args.nfft,
+            "method": args.method, "weighting": args.weighting, "nfft": args.nfft,
             "band_hz": [lo, hi], "detector": args.detector, "yaw_deg": args.yaw_deg}
     if args.detector == "threshold":
         meta["threshold_db"] = threshold
