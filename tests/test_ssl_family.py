@@ -141,6 +141,26 @@ def test_the_voice_activity_judges_tell_speech_from_music_and_a_fan() -> None:
             assert p_talk > 2 * mean_prob(judge, sig), (type(judge).__name__, name)
 
 
+def test_silero_judges_a_blocks_sources_together_as_one_at_a_time() -> None:
+    """``probs`` (a block's sources in one batch per chunk) gives each stream what ``prob``
+    gives it alone, block after block, with streams that start and stop and blocks that are
+    not whole chunks."""
+    from ioi_fsm.perception.audio.vad import SileroVad, silero_available
+    if not silero_available():
+        pytest.skip("silero-vad and onnxruntime are not installed")
+    vad = SileroVad(FS)
+    rng = np.random.default_rng(3)
+    sigs = [music(3.0, FS, seed=5), rng.standard_normal(3 * FS), 0.1 * music(3.0, FS, seed=6)]
+    together, alone = [vad.stream() for _ in sigs], [vad.stream() for _ in sigs]
+    start = 0
+    for block, size in enumerate((4096, 4096, 3000, 5000, 4096)):
+        live = [k for k in range(3) if not (k == 2 and block < 2)]      # the third starts late
+        got = vad.probs([together[k] for k in live], [sigs[k][start:start + size] for k in live])
+        want = [alone[k].prob(sigs[k][start:start + size]) for k in live]
+        assert np.allclose(got, want, atol=1e-5), (block, got, want)
+        start += size
+
+
 def test_ioi_ssl_writes_a_speech_probability_per_source(tmp_path, capsys) -> None:
     from ioi_fsm.perception.io.trace import TraceReader
     arr = PRESETS["kinect7"]

@@ -130,9 +130,9 @@ class Localizer:
             ca = a_conj @ c                                              # (F, G, M)
             p = np.einsum("fgm,fgm->g", ca, self._a).real
         elif self.weighting == "onset":
-            w = onset_weights((x.real ** 2 + x.imag ** 2).sum(axis=1))  # (F, B), eq. S1'
-            xw = x * np.sqrt(w)[:, None, :]
-            r = (xw @ xw.conj().transpose(0, 2, 1)) / w.sum(axis=1)[:, None, None]
+            w = onset_weights(np.einsum("fmb,fmb->fb", x.real, x.real)
+                              + np.einsum("fmb,fmb->fb", x.imag, x.imag))  # (F, B), eq. S1'
+            r = ((x * w[:, None, :]) @ x.conj().transpose(0, 2, 1)) / w.sum(axis=1)[:, None, None]
         else:
             r = (x @ x.conj().transpose(0, 2, 1)) / x.shape[2]           # eq. S1, (F, M, M)
         if self.method != "srp":
@@ -156,11 +156,11 @@ def onset_weights(power: np.ndarray, *, history: int = 3, cap: float = 10.0,
     clipped to 0..``cap``, plus ``floor``."""
     f, b = power.shape
     cs = np.concatenate([np.zeros((f, 1)), np.cumsum(power, axis=1)], axis=1)   # sums of the first j
+    j = np.arange(1, b)
+    lo = np.maximum(0, j - history)
     ref = np.empty_like(power)
     ref[:, 0] = power[:, 0]
-    for j in range(1, b):
-        lo = max(0, j - history)
-        ref[:, j] = (cs[:, j] - cs[:, lo]) / (j - lo)
+    ref[:, 1:] = (cs[:, j] - cs[:, lo]) / (j - lo)
     ratio = power / np.maximum(ref, 1e-30)
     out: np.ndarray = np.clip(ratio - 1.0, 0.0, cap) + floor
     return out

@@ -10,7 +10,9 @@ direction by up to 10 log10 M dB (8.5 dB for 7 microphones). Two judges of it:
 * :class:`SileroVad`: the pretrained silero-vad network (its ONNX model, shipped in the
   ``silero-vad`` wheel, run with onnxruntime on the CPU; nothing is downloaded). Each source
   has its own stream (the network's state), fed the block's new samples in 32 ms chunks; the
-  block's probability is the mean of its chunks'. Install: ``pip install onnxruntime`` and
+  block's probability is the mean of its chunks'. The sources of one block go through the
+  network together (``probs``: one call per chunk for all of them, a batch; the same
+  numbers as one at a time, in a third less time for two). Install: ``pip install onnxruntime`` and
   ``pip install --no-deps silero-vad`` (its declared torch is not needed for the ONNX model).
 * :class:`SpectralVad`: a cheap fallback with no model: speech has most of its energy in
   300-3400 Hz and a spectrum that is neither flat (noise, a fan) nor made of steady lines
@@ -37,22 +39,28 @@ __all__ = ["steer", "VoiceActivity", "SileroVad", "SpectralVad", "make_vad", "si
 VADS = ("silero", "spectral", "none")
 
 
-def steer(x: np.ndarray, array: MicArray, azimuth_deg: float, elevation_deg: float | None, fs: int
-          ) -> np.ndarray:
-    """The block ``x`` (channels x samples) steered at a direction: delay-and-sum (module text)."""
+def steer(x: np.ndarray, array: MicArray, azimuth_deg: float, elevation_deg: float | None, fs: int,
+          *, spectrum: np.ndarray | None = None) -> np.ndarray:
+    """The block ``x`` (channels x samples) steered at a direction: delay-and-sum (module text).
+    ``spectrum``: ``np.fft.rfft(x, axis=1)`` when the caller already has it (several sources
+    of one block share it)."""
     az, el = math.radians(azimuth_deg), math.radians(elevation_deg or 0.0)
     u = np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
     tau = -(array.xyz @ u) / SPEED_OF_SOUND                          # (M,) seconds
     n = x.shape[1]
     f = np.fft.rfftfreq(n, 1.0 / fs)
-    spec = np.fft.rfft(x, axis=1) * np.exp(2j * np.pi * f[None, :] * tau[:, None])
-    y: np.ndarray = np.fft.irfft(spec.mean(axis=0), n=n)
+    spec = np.fft.rfft(x, axis=1) if spectrum is None else spectrum
+    shifted = spec * np.exp(2j * np.pi * f[None, :] * tau[:, None])
+    y: np.ndarray = np.fft.irfft(shifted.mean(axis=0), n=n)
     return y
 
 
 class VoiceActivity(Protocol):
     def stream(self) -> Any:
         """A new per-source stream: ``stream.prob(samples) -> float`` in [0, 1]."""
+
+    def probs(self, streams: list[Any], signals: list[np.ndarray]) -> list[float]:
+        """``stream.prob(signal)`` for each pair, all at once (a block's sources)."""
         ...
 
 
@@ -85,6 +93,28 @@ class SileroVad:
     def stream(self) -> _SileroStream:
         return _SileroStream(self)
 
+    def probs(self, streams: list[_SileroStream], signals: list[np.ndarray]) -> list[float]:
+        """Each stream's probability for its new samples: the chunks of all of them, chunk by
+        chunk, through the network as one batch."""
+        n = self.CHUNK
+        xs = [st.take(y) for st, y in zip(streams, signals)]
+        counts = [len(x) // n for x in xs]
+        out_p: list[list[float]] = [[] for _ in streams]
+        sr = np.array(16000, dtype=np.int64)
+        for i in range(max(counts, default=0)):
+            idx = [k for k, c in enumerate(counts) if c > i]
+            chunk = np.concatenate([np.concatenate([streams[k].context, xs[k][None, i * n:(i + 1) * n]],
+                                                   axis=1) for k in idx])
+            state = np.concatenate([streams[k].state for k in idx], axis=1)
+            out, state = self.session.run(None, {"input": chunk, "state": state, "sr": sr})
+            for j, k in enumerate(idx):
+                streams[k].state = state[:, j:j + 1]
+                streams[k].context = chunk[j:j + 1, -self.CONTEXT:]
+                out_p[k].append(float(out[j, 0]))
+        for st, x, c in zip(streams, xs, counts):
+            st.pending = x[c * n:]
+        return [float(np.mean(p)) if p else 0.0 for p in out_p]
+
 
 class _SileroStream:
     def __init__(self, vad: SileroVad) -> None:
@@ -93,19 +123,13 @@ class _SileroStream:
         self.context = np.zeros((1, SileroVad.CONTEXT), dtype=np.float32)
         self.pending = np.zeros(0, dtype=np.float32)
 
-    def prob(self, samples: np.ndarray) -> float:
+    def take(self, samples: np.ndarray) -> np.ndarray:
+        """The samples to judge: the block's, peak-normalized, after what was left over."""
         peak = float(np.abs(samples).max()) if samples.size else 0.0
-        x = np.concatenate([self.pending, (samples / peak if peak > 0 else samples).astype(np.float32)])
-        probs = []
-        n = SileroVad.CHUNK
-        sr = np.array(16000, dtype=np.int64)
-        for i in range(0, len(x) - n + 1, n):
-            chunk = np.concatenate([self.context, x[None, i:i + n]], axis=1)
-            out, self.state = self.vad.session.run(None, {"input": chunk, "state": self.state, "sr": sr})
-            self.context = chunk[:, -SileroVad.CONTEXT:]
-            probs.append(float(out[0, 0]))
-        self.pending = x[len(x) - len(x) % n:] if len(x) % n else np.zeros(0, dtype=np.float32)
-        return float(np.mean(probs)) if probs else 0.0
+        return np.concatenate([self.pending, (samples / peak if peak > 0 else samples).astype(np.float32)])
+
+    def prob(self, samples: np.ndarray) -> float:
+        return self.vad.probs([self], [samples])[0]
 
 
 class SpectralVad:
@@ -116,6 +140,9 @@ class SpectralVad:
 
     def stream(self) -> SpectralVad:
         return self     # no state: each block is judged alone
+
+    def probs(self, streams: list[SpectralVad], signals: list[np.ndarray]) -> list[float]:
+        return [self.prob(y) for y in signals]
 
     def prob(self, samples: np.ndarray) -> float:
         p = np.abs(np.fft.rfft(samples * np.hanning(len(samples)))) ** 2

@@ -190,6 +190,9 @@ class BlockLocator:
             raise AudioError(f"block at {start / rate:.3f} s: samples that are not finite numbers")
         spec = localizer.spectrum(x)
         sounds = []
+        judged = x[:, -step:] if step else x
+        judged_spec = None                     # its FFT, shared by the block's sources
+        to_judge: list[tuple[dict[str, Any], Any, np.ndarray]] = []
         for src in self.tracker.observe(t, spec, localizer):
             az = (src["azimuth_deg"] + self.yaw_deg + 180.0) % 360.0 - 180.0
             sound = {"azimuth_deg": round(az, 2), "power": src["power"], "source_id": src["source_id"],
@@ -200,8 +203,14 @@ class BlockLocator:
                 stream = self._streams.get(src["source_id"])
                 if stream is None or src["onset"]:
                     stream = self._streams[src["source_id"]] = self.vad.stream()
-                y = steer(x[:, -step:] if step else x, localizer.array, src["azimuth_deg"],
-                          src["elevation_deg"], rate)
-                sound["speech_prob"] = round(stream.prob(y), 3)
+                if judged_spec is None:
+                    judged_spec = np.fft.rfft(judged, axis=1)
+                y = steer(judged, localizer.array, src["azimuth_deg"], src["elevation_deg"], rate,
+                          spectrum=judged_spec)
+                to_judge.append((sound, stream, y))
             sounds.append(sound)
+        if to_judge and self.vad is not None:     # the block's sources judged together
+            probs = self.vad.probs([s for _o, s, _y in to_judge], [y for _o, _s, y in to_judge])
+            for (sound, _s, _y), p in zip(to_judge, probs):
+                sound["speech_prob"] = round(p, 3)
         return round(t, 6), sounds
