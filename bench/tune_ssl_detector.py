@@ -5,9 +5,11 @@ NormMUSIC pseudo-spectrum once (the localizer of ``ioi ssl`` with its defaults),
 every parameter set of a small grid with ``bench/validate_ssl.py``'s per-room figures. The
 choice: the largest mean recall (speaker within 10 deg in its speech blocks) among the sets
 whose mean share of blocks with a source near a silent person only is at most 5 % (the
-issue's target), ties broken by precision. Prints the ten best and the choice.
+issue's target), ties broken by precision. Prints the ten best and the choice. ``--grid
+wide`` scores a grid around and beyond the choice (the defaults sat at the first grids'
+edges): the check that a wider one would not have chosen otherwise.
 
-    python bench/tune_ssl_detector.py [--seeds 101-120] [--json]
+    python bench/tune_ssl_detector.py [--seeds 101-120] [--grid default|wide] [--json]
 """
 
 from __future__ import annotations
@@ -32,6 +34,9 @@ from ioi_fsm.perception.simulation.room_family import active_blocks, draw_room, 
 
 GRID = {"e0_db": (-4.0, -3.0, -2.0, -1.0, 0.0, 1.0, 2.0), "slope": (1.0, 2.0, 4.0, 8.0), "miss": (0.3, 0.6),
         "candidates": (2, 3, 4, 5), "tau_up_s": (2.0, 8.0)}
+# the check that the choice is not at the grid's edge: around it, further out (``--grid wide``)
+WIDE = {"e0_db": (-1.0, 0.0, 1.0), "slope": (4.0, 8.0, 16.0), "miss": (0.3, 0.6, 0.8),
+        "candidates": (3, 4, 5), "tau_up_s": (8.0, 16.0)}
 
 
 def rooms(seeds: list[int]):  # type: ignore[no-untyped-def]
@@ -67,13 +72,16 @@ def evaluate(params: DetectorParams, loc: Localizer, data) -> dict[str, float]: 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", default="101-120")
+    ap.add_argument("--grid", choices=("default", "wide"), default="default",
+                    help="the grid the defaults were chosen on, or a wider one around the choice")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     lo, hi = (int(v) for v in args.seeds.split("-"))
     loc, data = rooms(list(range(lo, hi + 1)))
     results = []
-    keys = list(GRID)
-    for combo in itertools.product(*GRID.values()):
+    grid = WIDE if args.grid == "wide" else GRID
+    keys = list(grid)
+    for combo in itertools.product(*grid.values()):
         params = replace(DetectorParams(), **dict(zip(keys, combo)))
         results.append((params, evaluate(params, loc, data)))
     ok = [r for r in results if r[1]["silent_false"] <= 0.05]

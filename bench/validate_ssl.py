@@ -93,7 +93,8 @@ def family(n: int, first: int, json_out: bool) -> int:
     grid = np.radians(np.arange(360.0))
     hop = NFFT // 2
     size = NFFT + (BLOCK - 1) * hop
-    per_room: dict[str, list[dict[str, float]]] = {"ioi ssl (adaptive)": [], "ioi ssl (threshold)": [],
+    per_room: dict[str, list[dict[str, float]]] = {"ioi ssl (adaptive)": [], "ioi ssl unweighted": [],
+                                                   "ioi ssl (threshold)": [],
                                                    "ioi ssl peaks (oracle k)": [],
                                                    "pra normmusic (oracle k)": [],
                                                    "pra srp-phat (oracle k)": [], "pra music (oracle k)": []}
@@ -119,6 +120,9 @@ def family(n: int, first: int, json_out: bool) -> int:
         adaptive = [[s["azimuth_deg"] for s in sounds]
                     for _t, sounds in locate_signal(x, FS, loc, SourceDetector())]
         chain_cpu += time.process_time() - t0
+        flat = Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=DEFAULT, sources=2, weighting="none")
+        unweighted = [[s["azimuth_deg"] for s in sounds]
+                      for _t, sounds in locate_signal(x, FS, flat, SourceDetector())]
         chain_blocks += len(adaptive)
         audio_s += x.shape[1] / FS
         for name in vads:
@@ -148,7 +152,8 @@ def family(n: int, first: int, json_out: bool) -> int:
                 other = pra.doa.algorithms[alg](arr.xyz.T, FS, NFFT, c=343.0, num_src=k, azimuth=grid)
                 other.locate_sources(spec.transpose(1, 2, 0), num_src=k, freq_range=list(BAND))
                 out.append([math.degrees(a) for a in np.atleast_1d(other.azimuth_recon)])
-        for name, found in (("ioi ssl (adaptive)", adaptive), ("ioi ssl (threshold)", ours),
+        for name, found in (("ioi ssl (adaptive)", adaptive), ("ioi ssl unweighted", unweighted),
+                            ("ioi ssl (threshold)", ours),
                             ("ioi ssl peaks (oracle k)", peaks_k),
                             ("pra normmusic (oracle k)", theirs), ("pra srp-phat (oracle k)", srp),
                             ("pra music (oracle k)", music)):
@@ -170,6 +175,18 @@ def family(n: int, first: int, json_out: bool) -> int:
     n_tv = summary["ioi ssl (adaptive)"]["recall_interfered"][2]
     say(f"   (radio/TV: the {n_tv} rooms with a radio or a TV; "
         "error: degrees, over hits; silent: blocks with a source near a silent person only)")
+    paired = {}
+    for a_name, b_name in (("ioi ssl peaks (oracle k)", "pra normmusic (oracle k)"),
+                           ("ioi ssl (adaptive)", "ioi ssl unweighted"),
+                           ("ioi ssl (adaptive)", "pra normmusic (oracle k)")):
+        d = [ra["recall"] - rb["recall"] for ra, rb in zip(per_room[a_name], per_room[b_name])
+             if not (math.isnan(ra["recall"]) or math.isnan(rb["recall"]))]
+        paired[f"{a_name} - {b_name}"] = {"mean": statistics.fmean(d), "sd": statistics.stdev(d),
+                                          "rooms": len(d), "better": sum(v > 0 for v in d),
+                                          "worse": sum(v < 0 for v in d)}
+        p_ = paired[f"{a_name} - {b_name}"]
+        say(f"   paired over rooms, recall of {a_name} minus {b_name}: {100 * p_['mean']:+.1f} +- "
+            f"{100 * p_['sd']:.1f} points; higher in {p_['better']}, lower in {p_['worse']} of {p_['rooms']}")
     rtf = chain_cpu / audio_s
     say(f"real-time factor of ioi ssl's chain (STFT, NormMUSIC, adaptive detection), one core: {rtf:.4f}")
     ours_ms, theirs_ms = 1000 * chain_cpu / chain_blocks, 1000 * pra_cpu / max(pra_blocks, 1)
@@ -200,7 +217,7 @@ def family(n: int, first: int, json_out: bool) -> int:
     say("targets: " + ", ".join(f"{k} {'met' if v else 'MISSED'}" for k, v in ok.items()))
     if json_out:
         print(json.dumps({"signal": sorted(kinds), "seeds": [first, first + n - 1], "rooms": per_room,
-                          "summary": summary, "rtf": rtf, "speech": speech_summary,
+                          "summary": summary, "paired": paired, "rtf": rtf, "speech": speech_summary,
                           "ms_per_block": {"ours": ours_ms, "pra_normmusic": theirs_ms}, "targets": ok}))
     return 0 if all(ok.values()) else 1
 

@@ -5,13 +5,15 @@ y left, z up), on STFT frames grouped in blocks:
 
 * the spatial covariance per frequency bin, averaged over the block's frames:
       R(f) = 1/B sum_b X_b(f) X_b(f)^H                                            (S1)
-  or, with ``weighting="onset"`` (the default for MUSIC and NormMUSIC), weighted toward the
-  frames where the bin's power rises (the precedence effect: at an onset the direct sound
+  or, with ``weighting="onset"`` (the default for MUSIC and NormMUSIC; SRP-PHAT takes none),
+  weighted toward the frames where the bin's power rises (the precedence effect: at an onset the direct sound
   arrives before its reflections, so a rising bin is dominated by the direct path):
       w_b(f) = min(10, max(0, P_b(f) / mean(P_{b-3..b-1}(f)) - 1)) + 1e-3,
       P_b(f) = ||X_b(f)||^2,   R(f) = sum_b w_b X_b X_b^H / sum_b w_b              (S1')
-  over the block's own frames (the first frame has no predecessor: weight 1e-3), so a
-  block's spectrum depends on its samples alone
+  over the block's own frames (the mean of the up to three frames before; the first frame
+  has none: weight 1e-3), so a block's spectrum depends on its samples alone. The rise 1, the
+  three frames, the cap 10 and the floor 1e-3 are round values; the rise was compared with
+  0.5 and 1.5 on the training rooms (``bench/choose_onset_weighting.py``)
 * MUSIC (Schmidt 1986): the noise subspace E_n(f) is spanned by the M - K eigenvectors
   of R(f) with the smallest eigenvalues; for a far-field steering vector
       a_f(theta)_m = exp(-j 2 pi f tau_m(theta)),  tau_m = -(p_m . u(theta)) / c    (S2)
@@ -73,15 +75,20 @@ class Localizer:
     method: str = "music"
     sources: int = 1             # K, the signal subspace's dimension (MUSIC)
     c: float = SPEED_OF_SOUND
-    weighting: str = "onset"     # "onset" (eq. S1') or "none" (eq. S1); MUSIC and NormMUSIC only
+    weighting: str | None = None  # "onset" (eq. S1') or "none" (eq. S1); None: onset, none for SRP
     _a: np.ndarray = field(init=False, repr=False)
     _a_conj: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
             raise SettingError(f"method must be one of {', '.join(METHODS)}, got {self.method!r}")
+        if self.weighting is None:
+            self.weighting = "none" if self.method == "srp" else "onset"
         if self.weighting not in WEIGHTINGS:
             raise SettingError(f"weighting must be one of {', '.join(WEIGHTINGS)}, got {self.weighting!r}")
+        if self.method == "srp" and self.weighting != "none":
+            raise SettingError("the onset weighting is for MUSIC and NormMUSIC: SRP-PHAT's PHAT "
+                               "already weighs every frame alike (weighting none)")
         m = len(self.array.positions)
         if not 1 <= self.sources < m:
             raise SettingError(f"sources must be between 1 and {m - 1} for {m} microphones")
@@ -118,8 +125,10 @@ class Localizer:
         out: np.ndarray = self.spectrum_stft(spec)
         return out
 
-    def spectrum_stft(self, spec: np.ndarray) -> np.ndarray:
-        """The pseudo-spectrum from STFT frames (frames, channels, bins of the band)."""
+    def spectrum_stft(self, spec: np.ndarray, *, weights: np.ndarray | None = None) -> np.ndarray:
+        """The pseudo-spectrum from STFT frames (frames, channels, bins of the band).
+        ``weights`` (bins x frames): eq. S1''s w_b(f) computed elsewhere (another rise or
+        history: ``bench/choose_onset_weighting.py``), for the onset weighting."""
         a_conj = self._a_conj
         x = spec.transpose(2, 1, 0)                                      # (F, M, B)
         if self.method == "srp":
@@ -130,8 +139,8 @@ class Localizer:
             ca = a_conj @ c                                              # (F, G, M)
             p = np.einsum("fgm,fgm->g", ca, self._a).real
         elif self.weighting == "onset":
-            w = onset_weights(np.einsum("fmb,fmb->fb", x.real, x.real)
-                              + np.einsum("fmb,fmb->fb", x.imag, x.imag))  # (F, B), eq. S1'
+            w = weights if weights is not None else onset_weights(
+                np.einsum("fmb,fmb->fb", x.real, x.real) + np.einsum("fmb,fmb->fb", x.imag, x.imag))
             r = ((x * w[:, None, :]) @ x.conj().transpose(0, 2, 1)) / w.sum(axis=1)[:, None, None]
         else:
             r = (x @ x.conj().transpose(0, 2, 1)) / x.shape[2]           # eq. S1, (F, M, M)
@@ -149,11 +158,11 @@ class Localizer:
         return out
 
 
-def onset_weights(power: np.ndarray, *, history: int = 3, cap: float = 10.0,
+def onset_weights(power: np.ndarray, *, rise: float = 1.0, history: int = 3, cap: float = 10.0,
                   floor: float = 1e-3) -> np.ndarray:
     """Eq. S1''s weights of a block's frames per bin: ``power`` (bins x frames) -> the same
-    shape; each frame's power over the mean of the up to ``history`` frames before it, minus 1,
-    clipped to 0..``cap``, plus ``floor``."""
+    shape; each frame's power over the mean of the up to ``history`` frames before it, minus
+    ``rise``, clipped to 0..``cap``, plus ``floor``."""
     f, b = power.shape
     cs = np.concatenate([np.zeros((f, 1)), np.cumsum(power, axis=1)], axis=1)   # sums of the first j
     j = np.arange(1, b)
@@ -162,7 +171,7 @@ def onset_weights(power: np.ndarray, *, history: int = 3, cap: float = 10.0,
     ref[:, 0] = power[:, 0]
     ref[:, 1:] = (cs[:, j] - cs[:, lo]) / (j - lo)
     ratio = power / np.maximum(ref, 1e-30)
-    out: np.ndarray = np.clip(ratio - 1.0, 0.0, cap) + floor
+    out: np.ndarray = np.clip(ratio - rise, 0.0, cap) + floor
     return out
 
 

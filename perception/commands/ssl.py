@@ -52,9 +52,10 @@ def register(sub: Any) -> None:
                    help="kinect7, respeaker4, respeaker6, or an array file (JSON/YAML: mics in metres)")
     a.add_argument("--method", default="normmusic", choices=("music", "normmusic", "srp"),
                    help="localization method (default normmusic: the best in docs/ssl.md)")
-    a.add_argument("--weighting", default="onset", choices=("onset", "none"),
-                   help="the covariance's frames weighted toward power onsets (default onset: the "
-                   "direct sound before its reflections) or all alike (none); MUSIC and NormMUSIC")
+    a.add_argument("--weighting", default=None, choices=("onset", "none"),
+                   help="the covariance's frames weighted toward power onsets (onset: the direct sound "
+                   "before its reflections; the default for music and normmusic) or all alike (none; "
+                   "srp takes only none)")
     a.add_argument("--sources", type=whole(1), default=2, help="sources to look for per block (default 2)")
     a.add_argument("--rate", type=whole(1), default=16000,
                    help="the file's sample rate, Hz (default 16000)")
@@ -148,13 +149,18 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
     if hi > args.rate / 2:
         raise SettingError(f"{lo:g},{hi:g}: the band's top is above half the sample rate "
                            f"({args.rate / 2:g} Hz)", field="--band")
+    if args.method != "srp" and args.block_frames < args.sources:
+        raise SettingError(f"{args.block_frames}: a block of so few STFT frames gives a covariance of rank "
+                           f"{args.block_frames}, in which MUSIC cannot tell {args.sources} sources apart: "
+                           "take --block-frames >= --sources", field="--block-frames")
     try:
         localizer = Localizer(array, fs=args.rate, nfft=args.nfft, band=(lo, hi),
                               azimuth_step_deg=args.step, method=args.method, sources=args.sources,
                               weighting=args.weighting)
     except SettingError as exc:  # say which options (the localizer's own words name its fields)
         options = {"sources": "--sources", "steering": "--nfft/--band/--step", "azimuth_step": "--step",
-                   "band": "--band/--nfft", "method": "--method"}
+                   "band": "--band/--nfft", "onset weighting": "--weighting", "weighting": "--weighting",
+                   "method": "--method"}
         option = next((o for k, o in options.items() if k in exc.problem), None)
         raise SettingError(exc.problem, field=option) from None
     if args.detector == "adaptive" and args.threshold_db is not None:
@@ -171,7 +177,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
     source = (f"device {args.device}" if args.device is not None
               else "standard input" if args.wav == "-" else str(args.wav))
     meta = {"source": source, "array": array.name,
-            "method": args.method, "weighting": args.weighting, "nfft": args.nfft,
+            "method": args.method, "weighting": localizer.weighting, "nfft": args.nfft,
             "band_hz": [lo, hi], "detector": args.detector, "yaw_deg": args.yaw_deg}
     if args.detector == "threshold":
         meta["threshold_db"] = threshold
