@@ -670,6 +670,15 @@ def test_perceive_guards_inputs_and_outputs(tmp_path: Path, capsys) -> None:
         err = capsys.readouterr().err
         assert words in err and "Traceback" not in err, (argv, err)
     assert (frames / "f0.png").read_bytes() == before and pose.read_text().startswith("position")
+    cut = tmp_path / "cut"       # a JPEG cut short decodes as grey below the cut: refused, nothing written
+    cut.mkdir()
+    cv2.imwrite(str(cut / "a.jpg"), img)
+    whole = (cut / "a.jpg").read_bytes()
+    (cut / "b.jpg").write_bytes(whole[: len(whole) // 2])
+    assert main(["perceive", str(cut), "-o", str(tmp_path / "cut.jsonl")]) == 2
+    err = capsys.readouterr().err
+    assert "b.jpg" in err and "cut short" in err and not (tmp_path / "cut.jsonl").exists()
+    assert main(["perceive", str(cut / "a.jpg"), "-o", str(tmp_path / "cut.jsonl")]) == 0
     one = tmp_path / "one.jsonl"
     assert main(["perceive", str(frames / "f0.png"), "-o", str(one)]) == 0
     (person,) = json.loads(one.read_text().splitlines()[1])["persons"]   # a photograph: at once

@@ -27,6 +27,24 @@ IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg")
 
 
+def _check_whole(path: Path) -> None:
+    """Refuse a JPEG cut short: OpenCV decodes what is there and fills the rest with grey,
+    saying so only on the native standard error (which the commands quiet)."""
+    try:
+        with open(path, "rb") as fh:
+            if fh.read(2) != b"\xff\xd8":
+                return                          # not a JPEG: the decoder itself refuses a broken one
+            fh.seek(0, 2)
+            size = fh.tell()
+            fh.seek(max(0, size - 1024))
+            tail = fh.read()
+    except OSError as exc:
+        raise SettingError(f"cannot read it ({exc.strerror or exc})", source=str(path)) from None
+    if b"\xff\xd9" not in tail:
+        raise SettingError("a JPEG cut short: it has no end-of-image marker (an interrupted copy or "
+                           "download?)", source=str(path))
+
+
 class ImageSource:
     """Iterate for (t, RGB image, name); ``depth(name)`` gives the aligned depth image or None."""
 
@@ -37,9 +55,11 @@ class ImageSource:
         self.announced: int | None = None
         self.video_fps: float | None = None
         self.read = 0
-        if depth_dir is not None and kind == "files":   # every depth image there before anything runs
+        if kind == "files":     # every image checked (and its depth image found) before anything runs
             for p in items[: limit or len(items)]:
-                self.depth_path(str(p))
+                _check_whole(p)
+                if depth_dir is not None:
+                    self.depth_path(str(p))
 
     def __iter__(self) -> Iterator[tuple[float, np.ndarray, str]]:
         cv = cv2()
