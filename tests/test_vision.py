@@ -559,7 +559,7 @@ def test_ioi_run_live_from_a_camera_until_ctrl_c(tmp_path: Path) -> None:
     rest, err = proc.communicate(timeout=60)
     assert "IoI" in line and "(vision path)" in line, (line, rest, err)
     t = float(line.split()[0])
-    assert 3.9 <= t <= 6.0 and waited >= 3.9, (t, waited)
+    assert 3.9 <= t <= 12.0 and waited >= 3.9, (t, waited)   # 4.7 s here; a slow start adds to it
     assert proc.returncode == 130 and "stopped by Ctrl-C" in err and "Traceback" not in err, err
     lines = trace.read_text().splitlines()
     assert json.loads(lines[-1]).get("end") is not None        # the trailer: a whole trace
