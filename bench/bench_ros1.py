@@ -14,7 +14,6 @@ the floor any rospy node pays). The node's CPU from /proc over the measured span
 
 from __future__ import annotations
 
-import math
 import os
 import socket
 import subprocess
@@ -77,7 +76,6 @@ def main() -> int:
         from std_msgs.msg import String
         from tf2_msgs.msg import TFMessage
 
-        from ioi_fsm.adapters.ros4hri_frames import face_quaternion
         from ioi_fsm.adapters.ros_messages import ros1_classes
         m = ros1_classes()
         rospy.init_node("bench_ros1", disable_signals=True)
@@ -104,27 +102,14 @@ def main() -> int:
         deadline = time.monotonic() + 20
         while pub_ids.get_num_connections() < 2 and time.monotonic() < deadline:
             time.sleep(0.05)
-        period = 1.0 / args.rate
-        warm = 5.0
-        start = time.monotonic()
-        cpu0 = wall0 = None
-        k = 0
-        while True:
-            now = time.monotonic()
-            if now - start > warm + args.seconds:
-                break
-            if cpu0 is None and now - start > warm:
-                measuring["on"] = True
-                cpu0, wall0 = ros_bench.cpu_seconds(node.pid), now
+        pace = ros_bench.Pacer(args.rate, args.seconds, node.pid)
+        for k, now_measuring in pace.frames():
+            measuring["on"] = now_measuring
             stamp = rospy.Time.from_sec(time.time())
             trs = []
-            for j, pid in enumerate(ids):
+            for pid, pos, q in ros_bench.face_poses(ids, k, pace.period):
                 tr = TransformStamped()
                 tr.header.stamp, tr.header.frame_id, tr.child_frame_id = stamp, "base_link", f"face_{pid}"
-                a = 2 * math.pi * j / len(ids)
-                pos = (2.0 + math.cos(a), math.sin(a), 1.2)
-                yaw = 60.0 * math.sin(2 * math.pi * (k * period) / (4.0 + j))   # heads turn to and fro
-                q = face_quaternion(pos, yaw, 0.0, (0.0, 0.0, 1.2))
                 tr.transform.translation.x, tr.transform.translation.y, tr.transform.translation.z = pos
                 (tr.transform.rotation.x, tr.transform.rotation.y, tr.transform.rotation.z,
                  tr.transform.rotation.w) = q
@@ -133,13 +118,10 @@ def main() -> int:
             msg = m["hri_msgs/IdsList"](ids=ids)
             msg.header.stamp = stamp
             pub_ids.publish(msg)
-            k += 1
-            time.sleep(max(0.0, start + k * period - time.monotonic()))
-        cpu = math.nan if cpu0 is None else \
-            (ros_bench.cpu_seconds(node.pid) - cpu0) / (time.monotonic() - wall0)
+        cpu = pace.cpu
         measuring["on"] = False
         time.sleep(0.3)
-        out = ros_bench.result(args, k, lat, cpu)
+        out = ros_bench.result(args, pace.sent, lat, cpu)
         rospy.signal_shutdown("done")
     finally:
         ros_bench.stop(procs)

@@ -10,7 +10,6 @@ each tracked message at once (what any cyclonedds Python node pays); the node's 
 
 from __future__ import annotations
 
-import math
 import os
 import subprocess
 import sys
@@ -51,7 +50,6 @@ def main() -> int:
                                 "PATH": f"/usr/sbin:/sbin:{os.environ.get('PATH', '')}"})
         return r.returncode
     from ioi_fsm.adapters.ros2_node import _Dds, loopback_config
-    from ioi_fsm.adapters.ros4hri_frames import face_quaternion
     loopback_config()
     ioi = str(Path(sys.executable).with_name("ioi"))
     node = subprocess.Popen([ioi, "ros2", "--loopback", "--duration", str(args.seconds + 30)],
@@ -79,44 +77,31 @@ def main() -> int:
             time.sleep(0.05)
         time.sleep(1.0)
         lat: dict[str, list[float]] = {"ioi": [], "relay": []}
-        period, warm = 1.0 / args.rate, 5.0
-        start = time.monotonic()
-        cpu0 = wall0 = None
-        k = 0
-        while True:
-            now = time.monotonic()
-            if now - start > warm + args.seconds:
-                break
-            measuring = now - start > warm
-            if measuring and cpu0 is None:
-                cpu0, wall0 = ros_bench.cpu_seconds(node.pid), now
-            stamp = d.stamp(time.time())
-            trs = []
-            for j, pid in enumerate(ids):
-                a = 2 * math.pi * j / len(ids)
-                pos = (2.0 + math.cos(a), math.sin(a), 1.2)
-                yaw = 60.0 * math.sin(2 * math.pi * (k * period) / (4.0 + j))
-                q = face_quaternion(pos, yaw, 0.0, (0.0, 0.0, 1.2))
-                trs.append(T["geometry_msgs/TransformStamped"](
-                    header=T["std_msgs/Header"](stamp=stamp, frame_id="base_link"),
-                    child_frame_id=f"face_{pid}",
-                    transform=T["geometry_msgs/Transform"](T["geometry_msgs/Vector3"](*pos),
-                                                           T["geometry_msgs/Quaternion"](*q))))
-            tf.write(T["tf2_msgs/TFMessage"](transforms=trs))
-            tracked.write(T["hri_msgs/IdsList"](header=T["std_msgs/Header"](stamp=stamp), ids=ids))
-            k += 1
-            while True:                                 # listen until the next frame is due
+        pace = ros_bench.Pacer(args.rate, args.seconds, node.pid)
+
+        def listen(due: float) -> None:     # the node's outputs, until the next frame is due
+            while True:
                 for kind, r in readers.values():
                     for s in r.take(N=64):
-                        if s.sample_info.valid_data and measuring:
+                        if s.sample_info.valid_data and pace.measuring:
                             sent = s.header.stamp.sec + s.header.stamp.nanosec * 1e-9
                             lat[kind].append(1000.0 * (time.time() - sent))
-                if time.monotonic() >= start + k * period:
-                    break
+                if time.monotonic() >= due:
+                    return
                 time.sleep(0.0005)
-        cpu = math.nan if cpu0 is None else \
-            (ros_bench.cpu_seconds(node.pid) - cpu0) / (time.monotonic() - wall0)
-        out = ros_bench.result(args, k, lat, cpu)
+
+        for k, _measuring in pace.frames(listen):
+            stamp = d.stamp(time.time())
+            trs = [T["geometry_msgs/TransformStamped"](
+                       header=T["std_msgs/Header"](stamp=stamp, frame_id="base_link"),
+                       child_frame_id=f"face_{pid}",
+                       transform=T["geometry_msgs/Transform"](T["geometry_msgs/Vector3"](*pos),
+                                                              T["geometry_msgs/Quaternion"](*q)))
+                   for pid, pos, q in ros_bench.face_poses(ids, k, pace.period)]
+            tf.write(T["tf2_msgs/TFMessage"](transforms=trs))
+            tracked.write(T["hri_msgs/IdsList"](header=T["std_msgs/Header"](stamp=stamp), ids=ids))
+        cpu = pace.cpu
+        out = ros_bench.result(args, pace.sent, lat, cpu)
     finally:
         ros_bench.stop(procs)
     ros_bench.report(out, title="ROS 2 (DDS, loopback)", labels=("ioi ros2", "cyclonedds relay (floor)"),

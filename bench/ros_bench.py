@@ -1,5 +1,6 @@
 """What the ROS latency benchmarks share (bench_ros1.py, bench_ros2.py): the options, the
-node's CPU from /proc, latency statistics, stopping the processes and the report."""
+frames' pacing and the moving heads, the node's CPU from /proc, latency statistics, stopping
+the processes and the report."""
 
 from __future__ import annotations
 
@@ -11,6 +12,8 @@ import signal
 import statistics
 import subprocess
 import sys
+import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +31,56 @@ def cpu_seconds(pid: int) -> float:
     """User + system CPU seconds of a process so far."""
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+class Pacer:
+    """Frames at ``rate`` Hz for ``warm`` + ``seconds`` s: ``frames()`` yields (k, measuring),
+    measuring (also ``self.measuring``) once the warm-up is over; ``cpu`` is then the share of
+    a core that process ``pid`` used while measuring. Between frames it sleeps, or calls
+    ``idle(due)``, which must return by the monotonic time ``due``."""
+
+    def __init__(self, rate: float, seconds: float, pid: int, *, warm: float = 5.0) -> None:
+        self.period, self.span, self.warm, self.pid = 1.0 / rate, warm + seconds, warm, pid
+        self.sent = 0
+        self.measuring = False
+        self._cpu0: float | None = None
+        self._wall0 = 0.0
+
+    def frames(self, idle: Callable[[float], None] | None = None) -> Iterator[tuple[int, bool]]:
+        start = time.monotonic()
+        k = 0
+        while (now := time.monotonic()) - start <= self.span:
+            self.measuring = now - start > self.warm
+            if self.measuring and self._cpu0 is None:
+                self._cpu0, self._wall0 = cpu_seconds(self.pid), now
+            yield k, self.measuring
+            k += 1
+            self.sent = k
+            due = start + k * self.period
+            if idle is not None:
+                idle(due)
+            else:
+                time.sleep(max(0.0, due - time.monotonic()))
+
+    @property
+    def cpu(self) -> float:
+        if self._cpu0 is None:
+            return math.nan
+        return (cpu_seconds(self.pid) - self._cpu0) / (time.monotonic() - self._wall0)
+
+
+def face_poses(ids: list[str], k: int, period: float) -> list[tuple[str, tuple[float, float, float],
+                                                                  tuple[float, float, float, float]]]:
+    """Frame ``k``'s heads: (id, position, orientation quaternion) of people on a circle 2 m
+    ahead, each turning to and fro through +-60 deg at its own pace."""
+    from ioi_fsm.adapters.ros4hri_frames import face_quaternion
+    out = []
+    for j, pid in enumerate(ids):
+        a = 2 * math.pi * j / len(ids)
+        pos = (2.0 + math.cos(a), math.sin(a), 1.2)
+        yaw = 60.0 * math.sin(2 * math.pi * (k * period) / (4.0 + j))
+        out.append((pid, pos, face_quaternion(pos, yaw, 0.0, (0.0, 0.0, 1.2))))
+    return out
 
 
 def stats(xs: list[float]) -> dict[str, float] | None:
