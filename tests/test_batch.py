@@ -27,7 +27,10 @@ CONFIGS = [PerceptionConfig(), PerceptionConfig.paper(),
            PerceptionConfig(metric="cosine", f_on=0.2, s_on=0.3, h_off=0.0, f_off=0.0),
            PerceptionConfig(delta_l_deg=8.0, yaw_max_deg=10.0, pitch_max_deg=15.0, s_off=1.2, h_on=0.3),
            PerceptionConfig(h_off=1.5, f_on=0.6, s_on=0.0, s_off=0.2),
-           PerceptionConfig(min_speech_prob=0.5, s_on=0.0)]
+           PerceptionConfig(min_speech_prob=0.5, s_on=0.0),
+           PerceptionConfig(pose_tau_s=0.2, gaze_target="nearest"),
+           PerceptionConfig(pose_tau_s=0.5, yaw_max_deg=15.0, f_off=0.0),
+           PerceptionConfig(gaze_target="nearest", yaw_max_deg=30.0)]
 
 
 class _Frames:

@@ -54,7 +54,7 @@ def register(sub: Any) -> None:
 
 
 def _space(args: argparse.Namespace) -> tuple[Any, ...]:
-    from ..learning.tune import DEFAULT_SPACE, PERCEPTION, Dimension
+    from ..learning.tune import DEFAULT_SPACE, PERCEPTION, WORDS, Dimension
     dims = {d.name: d for d in DEFAULT_SPACE}
     for item in args.grid:
         name, sep, values = item.partition("=")
@@ -62,10 +62,10 @@ def _space(args: argparse.Namespace) -> tuple[Any, ...]:
         if not sep or not name or not values.strip():
             raise UsageError(f"--grid {item!r}: expected NAME=V1,V2,... e.g. delta_t1=2,2.5,3")
         parts = [v.strip() for v in values.split(",") if v.strip()]
-        if name == "metric":
-            bad = [v for v in parts if v not in ("dot", "cosine")]
+        if name in WORDS:
+            bad = [v for v in parts if v not in WORDS[name]]
             if bad:
-                raise UsageError(f"--grid {item!r}: metric is dot or cosine, not {bad[0]!r}")
+                raise UsageError(f"--grid {item!r}: {name} is {' or '.join(WORDS[name])}, not {bad[0]!r}")
             dims[name] = Dimension(name, tuple(parts))
             continue
         try:

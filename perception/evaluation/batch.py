@@ -18,7 +18,7 @@ any spec over it; :func:`supports` says whether a detector's cues are that set.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -63,6 +63,41 @@ class Packed:
     G_off: np.ndarray          # the application's e, per frame: track indices (-1: unknown id)
     G_tid: np.ndarray
     given_names: frozenset[str]
+    # (pose_tau_s, nearest) -> (P_face, P_yaw, P_pitch) conditioned as the front end does
+    conditioned: dict[tuple[float, bool], tuple[np.ndarray, np.ndarray, np.ndarray]] = \
+        field(default_factory=dict, repr=False, compare=False)
+
+    def poses(self, tau_s: float, nearest: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(P_face, P_yaw, P_pitch) after the front end's head-pose conditioning
+        (``frontend.gaze``, run here on the same values in the same order, so the floats are
+        the online detector's): a pose given to another target becomes a face that is not
+        frontal (code 2). Computed once per setting and kept."""
+        key = (float(tau_s), bool(nearest))
+        if key not in self.conditioned:
+            from ..frontend.gaze import GazeConditioner
+            if not (key[0] > 0 or key[1]):
+                self.conditioned[key] = (self.P_face, self.P_yaw, self.P_pitch)
+                return self.conditioned[key]
+            cond = GazeConditioner(tau_s=key[0], nearest=key[1])
+            face, yaw, pitch = self.P_face.copy(), self.P_yaw.copy(), self.P_pitch.copy()
+            tids, pos, codes = self.P_tid.tolist(), self.P_pos.tolist(), self.P_face.tolist()
+            yaws, pitches, off = self.P_yaw.tolist(), self.P_pitch.tolist(), self.P_off.tolist()
+            for k, t in enumerate(self.T.tolist()):
+                a, b = off[k], off[k + 1]
+                if a == b:
+                    continue
+                got = cond.frame(t, tids[a:b], pos[a:b],
+                                 [(yaws[j], None if math.isnan(pitches[j]) else pitches[j])
+                                  if codes[j] == 3 else None for j in range(a, b)])
+                for j, c in zip(range(a, b), got):
+                    if c is not None:
+                        if c[2]:
+                            yaw[j] = c[0]
+                            pitch[j] = math.nan if c[1] is None else c[1]
+                        else:
+                            face[j], yaw[j], pitch[j] = 2, math.nan, math.nan
+            self.conditioned[key] = (face, yaw, pitch)
+        return self.conditioned[key]
 
     @property
     def person_frames(self) -> int:
@@ -269,8 +304,9 @@ def detect(packed: Packed, program: Any, layout: Any, tabs: Tables | None = None
         keep = packed.S_speech >= cfg.min_speech_prob
         s_off = np.concatenate([[0], np.cumsum(keep)])[s_off].astype(np.int64)
         s_vec, s_planar = np.ascontiguousarray(s_vec[keep]), s_planar[keep]
-    tid, tt, path = k(packed.T, packed.P_off, packed.P_tid, packed.P_pos, packed.P_face, packed.P_yaw,
-                      packed.P_pitch, s_off, s_vec, s_planar, packed.G_off, packed.G_tid,
+    p_face, p_yaw, p_pitch = packed.poses(cfg.pose_tau_s, cfg.gaze_target == "nearest")
+    tid, tt, path = k(packed.T, packed.P_off, packed.P_tid, packed.P_pos, p_face, p_yaw,
+                      p_pitch, s_off, s_vec, s_planar, packed.G_off, packed.G_tid,
                       len(packed.ids), float(cfg.delta_l_deg), cfg.metric == "cosine", float(cfg.yaw_max_deg),
                       float(cfg.pitch_max_deg), np.asarray(cue_bit, np.int64), np.asarray(cue_on, float),
                       np.asarray(cue_off, float), int(bits["h"]), int(layout.unobserved_absent),

@@ -10,19 +10,27 @@ paper``) is the Table 1 reproduction instead.
 * ``delta_l_deg``: unset by default, so the detector takes the spec's ``delta_l`` (8 deg in
   the shipped specs; 15 when a spec has none; the paper preset uses 15, the paper's
   typical value). Two people can stand 10 deg apart: 15 deg gives one's speech to the other.
-* ``metric = "cosine"``: the argmax of the cosine (the smallest angle) rather than of eq. (1)'s
-  raw dot product <X_i, S>, which grows with distance and so gives a near speaker's speech
-  to a farther person a few degrees off the sound (``"dot"``, the paper preset).
+* ``metric = "dot"``: eq. (1) as written, the argmax of the raw dot product <X_i, S>, which
+  grows with distance and so can give a near speaker's speech to a farther person a few
+  degrees off the sound, whom the delta_l check then rejects; ``"cosine"`` (the smallest
+  angle) avoids that. The search preferred dot by a small margin on the training seeds
+  (worst level 0.816 against 0.802, with the rest of the defaults); docs/perception.md.
 * ``yaw_max_deg = 10``, ``pitch_max_deg = 40``: a face counts as frontal when the head is
   turned at most this far from the line of sight to the robot. A tight yaw keeps out the
   heads that sweep past the robot while their owner talks to someone else; pitch is loose
   because its estimate carries a model-dependent bias and seated or standing people look
   up or down at the robot. A detector's own ``frontal`` verdict, when given, is used as is.
+* ``pose_tau_s = 0.2``, ``gaze_target = "nearest"`` (``gaze``): head poses are smoothed per
+  track with a 0.2 s time constant before that check (a head-pose estimator's noise of
+  several degrees per frame would otherwise rarely stay within 10 deg), and a head counts
+  as toward the robot only when it points nearer the robot than any other person in the
+  frame (someone who looks at a person standing near the robot's direction is talking to
+  them).
 * debouncing (seconds; a cue switches on after its raw detection has held ``*_on`` and off
-  after it has been absent ``*_off``): ``h_off = 1.0`` bridges track dropouts and
-  occlusions of up to a second; ``f_on = 0.1`` drops a face that only sweeps through
+  after it has been absent ``*_off``): ``h_off = 1.5`` bridges track dropouts and
+  occlusions of up to 1.5 s; ``f_on = 0.1`` drops a face that only sweeps through
   frontal, ``f_off = 0.5`` bridges missed faces and pose noise without resetting the gaze
-  timers; ``s_on = 0.1`` drops a one-frame spurious sound, ``s_off = 0.2`` ends a speech
+  timers; ``s_on = 0.1`` drops a one-frame spurious sound, ``s_off = 0.35`` ends a speech
   soon after it stops (a later utterance is a new onset). ``h_on = 0``: a tracked person
   counts at once.
 * ``min_speech_prob = 0.3``: eq. (1) gives a person only the sounds at least this likely
@@ -44,27 +52,33 @@ from ..errors import SettingError
 
 __all__ = ["PerceptionConfig"]
 
+_WORDS = ("metric", "gaze_target")   # the settings whose values are words, not numbers
+
 
 @dataclass(frozen=True)
 class PerceptionConfig:
     delta_l_deg: float | None = None  # None: the spec's delta_l (else 15)
-    metric: str = "cosine"         # "cosine", or "dot" (eq. 1 as written)
+    metric: str = "dot"            # "dot" (eq. 1 as written), or "cosine"
     yaw_max_deg: float = 10.0
     pitch_max_deg: float = 40.0
     h_on: float = 0.0
-    h_off: float = 1.0
+    h_off: float = 1.5
     f_on: float = 0.1
     f_off: float = 0.5
     s_on: float = 0.1
-    s_off: float = 0.2
+    s_off: float = 0.35
     min_speech_prob: float = 0.3   # eq. (1) takes only sounds this likely speech (0: every sound)
+    pose_tau_s: float = 0.2        # head poses smoothed with this time constant (0: as they come)
+    gaze_target: str = "nearest"   # the robot must be the nearest target of the head ("limits": any)
 
     def __post_init__(self) -> None:
         if self.metric not in ("dot", "cosine"):
             raise SettingError(f"must be 'dot' or 'cosine', got {self.metric!r}", field="metric")
+        if self.gaze_target not in ("limits", "nearest"):
+            raise SettingError(f"must be 'limits' or 'nearest', got {self.gaze_target!r}", field="gaze_target")
         for f in fields(self):
             v = getattr(self, f.name)
-            if f.name == "metric" or (f.name == "delta_l_deg" and v is None):
+            if f.name in _WORDS or (f.name == "delta_l_deg" and v is None):
                 continue
             if not isinstance(v, int | float) or not v >= 0 or math.isinf(v):
                 raise SettingError(f"must be a finite number >= 0, got {v!r}", field=f.name)
@@ -80,7 +94,8 @@ class PerceptionConfig:
         pitch, the debounce times this reproduction has always used with them, and every sound
         heard as speech (the paper has no voice-activity judge)."""
         return cls(delta_l_deg=15.0, metric="dot", yaw_max_deg=20.0, pitch_max_deg=25.0, h_on=0.0,
-                   h_off=0.5, f_on=0.0, f_off=0.3, s_on=0.15, s_off=0.5, min_speech_prob=0.0)
+                   h_off=0.5, f_on=0.0, f_off=0.3, s_on=0.15, s_off=0.5, min_speech_prob=0.0,
+                   pose_tau_s=0.0, gaze_target="limits")
 
     def with_values(self, values: Mapping[str, str | float]) -> PerceptionConfig:
         """A copy with fields set from ``name=value`` pairs (as given on a command line)."""
@@ -89,7 +104,7 @@ class PerceptionConfig:
         for k, v in values.items():
             if k not in known:
                 raise SettingError(f"unknown perception setting; known: {', '.join(known)}", field=k)
-            if k == "metric":
+            if k in _WORDS:
                 changes[k] = str(v)
             else:
                 try:

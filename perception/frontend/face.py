@@ -6,6 +6,7 @@ from __future__ import annotations
 from typing import Any, ClassVar, Literal
 
 from ..frame import Person
+from .gaze import GazeConditioner
 
 __all__ = ["FrontalFace", "is_frontal"]
 
@@ -13,18 +14,27 @@ __all__ = ["FrontalFace", "is_frontal"]
 class FrontalFace:
     """``f``: the detector's ``frontal`` verdict when given, otherwise ``|yaw| <= yaw_max`` and
     ``|pitch| <= pitch_max`` (a missing pitch is not checked); no face fields at all means no
-    face was seen."""
+    face was seen. With ``pose_tau_s`` or ``gaze_target = "nearest"`` set, the front end first
+    conditions the head poses of each frame (``gaze.GazeConditioner``: smoothed per track, and
+    given to the nearest target); ``__call__`` is the decision on one pose as it stands."""
     kind: ClassVar[Literal["person"]] = "person"
     absent: ClassVar[Literal["off", "unobserved"]] = "unobserved"
     debounce: ClassVar[tuple[float, float]] = (0.0, 0.3)
 
-    __slots__ = ("yaw_max", "pitch_max")
+    __slots__ = ("yaw_max", "pitch_max", "tau", "nearest")
 
     def __init__(self, config: Any = None, *, yaw_max_deg: float = 20.0, pitch_max_deg: float = 25.0,
-                 **_: Any) -> None:
+                 pose_tau_s: float = 0.0, gaze_target: str = "limits", **_: Any) -> None:
         """Limits from the settings (``PerceptionConfig``) when given, else from the keywords."""
         self.yaw_max = yaw_max_deg if config is None else config.yaw_max_deg
         self.pitch_max = pitch_max_deg if config is None else config.pitch_max_deg
+        self.tau = pose_tau_s if config is None else config.pose_tau_s
+        self.nearest = (gaze_target if config is None else config.gaze_target) == "nearest"
+
+    def conditioner(self) -> GazeConditioner | None:
+        """A new per-detector conditioner of head poses, or None when poses are used as they come."""
+        c = GazeConditioner(tau_s=self.tau, nearest=self.nearest)
+        return c if c.active else None
 
     @property
     def pose(self) -> tuple[float, float]:

@@ -64,6 +64,10 @@ def _given(end: Any, given: Any, bits: Mapping[str, int], t: float) -> list[tupl
     return out
 
 
+def _index(persons: Sequence[Person], p: Person) -> int:
+    return next(k for k, q in enumerate(persons) if q is p)
+
+
 class FrontEnd:
     """The front end of one detector (its own track table) over a cue layout."""
 
@@ -94,8 +98,12 @@ class FrontEnd:
         # limits) is evaluated here, inline: a call per person-frame costs as much as the rest
         # of this loop (``tests/test_perception.py`` checks it against the extractor's own
         # __call__). Other person cues are called (bound __call__: faster than the instance).
-        pose = [(bit, x.pose) for bit, x in layout.person if getattr(x, "pose", None) is not None]
-        pose_bit, (yaw_max, pitch_max) = pose[0] if pose else (0, (0.0, 0.0))
+        pose = [(bit, x.pose, x) for bit, x in layout.person if getattr(x, "pose", None) is not None]
+        pose_bit, (yaw_max, pitch_max), face = pose[0] if pose else (0, (0.0, 0.0), None)
+        # head poses smoothed and given to their nearest target first (``gaze``), when set
+        cond = getattr(face, "conditioner", lambda: None)()
+        smooth = cond.smooth if cond is not None and cond.tau > 0 else None
+        toward = cond.toward if cond is not None and cond.nearest else None
         person = tuple((bit, x.__call__) for bit, x in layout.person if bit != pose_bit)
         frame_cues = tuple((bit, x.__call__) for bit, x in layout.frame)
         silent = any(not getattr(x, "needs_sounds", False) for _, x in layout.frame)
@@ -141,8 +149,12 @@ class FrontEnd:
                         yaw = p.yaw_deg
                         if yaw is not None:
                             pitch = p.pitch_deg
+                            if smooth is not None:  # gaze.GazeConditioner, when set
+                                yaw, pitch = smooth(pid, t, yaw, pitch)
                             if -yaw_max <= yaw <= yaw_max and (
-                                    pitch is None or -pitch_max <= pitch <= pitch_max):
+                                    pitch is None or -pitch_max <= pitch <= pitch_max) and (
+                                    toward is None or len(persons) < 2 or
+                                    toward(_index(persons, p), yaw, [q.position for q in persons])):
                                 bits |= pose_bit
                     elif fr:
                         bits |= pose_bit

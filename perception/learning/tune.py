@@ -29,7 +29,7 @@ from ..evaluation.matching import match
 from ..frontend.config import PerceptionConfig
 from ..frontend.settings_file import Settings
 
-__all__ = ["Dimension", "DEFAULT_SPACE", "Objective", "Counts", "total", "Trace", "load_traces", "Evaluator",
+__all__ = ["Dimension", "DEFAULT_SPACE", "WORDS", "Objective", "Counts", "total", "Trace", "load_traces", "Evaluator",
            "search", "tune", "TuneReport", "fold_of"]
 
 
@@ -55,7 +55,11 @@ DEFAULT_SPACE: tuple[Dimension, ...] = (
     Dimension("h_off", (0.0, 0.25, 0.5, 1.0, 1.5)),
     Dimension("delta_v", (0.0, 0.25, 0.5, 1.0)),
     Dimension("delta_away", (0.5, 1.0, 1.5, 2.0, 3.0, 4.0)),
+    Dimension("pose_tau_s", (0.0, 0.1, 0.2, 0.3, 0.5)),
+    Dimension("gaze_target", ("limits", "nearest")),
 )
+# the settings whose values are words, and the words
+WORDS = {"metric": ("dot", "cosine"), "gaze_target": ("limits", "nearest")}
 PERCEPTION = frozenset(f.name for f in fields(PerceptionConfig))
 
 

@@ -1,0 +1,123 @@
+"""The head-pose conditioning before the frontal-face decision (perception/frontend/gaze.py):
+smoothing against a naive reference, the nearest-target rule against geometry, and the
+front end's f against the conditioned decision."""
+
+from __future__ import annotations
+
+import math
+import random
+
+import pytest
+
+from ioi_fsm import Program
+from ioi_fsm.perception.detectors.detector import Detector
+from ioi_fsm.perception.errors import SettingError
+from ioi_fsm.perception.frame import Person
+from ioi_fsm.perception.frontend.config import PerceptionConfig
+from ioi_fsm.perception.runner import Runner
+from ioi_fsm.perception.frontend.gaze import FORGET_TAUS, GazeConditioner, line_of_sight_yaw
+from ioi_fsm.spec.loader import builtin_spec
+
+
+def _naive(times: list[float], values: list[float], tau: float) -> list[float]:
+    """The exponentially weighted mean of the values so far, weights exp(-(t_n - t_k) / tau)
+    for the newest and (1 - a) products back: the recursion's closed form, summed directly."""
+    out = []
+    for n in range(len(values)):
+        w = [1.0] * (n + 1)
+        for k in range(n, 0, -1):   # y_n = sum_k values_k * a_k * prod_{j>k} (1 - a_j), a_0 = 1
+            a = 1.0 - math.exp(-(times[k] - times[k - 1]) / tau)
+            w[k] *= a
+            for j in range(k):
+                w[j] *= 1.0 - a
+        out.append(sum(wk * v for wk, v in zip(w, values[: n + 1])))
+    return out
+
+
+def test_smoothing_matches_the_closed_form_at_irregular_times() -> None:
+    rng = random.Random(4)
+    times, t = [], 0.0
+    for _ in range(40):
+        t += rng.choice((0.033, 0.05, 0.1, 0.2, 0.7))
+        times.append(round(t, 6))
+    values = [rng.uniform(-30, 30) for _ in times]
+    cond = GazeConditioner(tau_s=0.3)
+    got = [cond.frame(t, ["a"], [(1.0, 0.0, 1.0)], [(v, v / 2)])[0] for t, v in zip(times, values)]
+    want = _naive(times, values, 0.3)
+    for g, w, v in zip(got, want, values):
+        assert g is not None and g[2]
+        assert g[0] == pytest.approx(w, abs=1e-6)
+        assert g[1] == pytest.approx(w / 2, abs=1e-6)
+
+
+def test_smoothing_reduces_noise_and_wraps_at_180() -> None:
+    rng = random.Random(1)
+    cond = GazeConditioner(tau_s=0.3)
+    raw = [rng.gauss(0.0, 10.0) for _ in range(600)]
+    got = [cond.frame(k / 30, ["a"], [(2.0, 0.0, 1.2)], [(z, None)])[0] for k, z in enumerate(raw)]
+    smooth = [g[0] for g in got[60:] if g is not None]
+    sd = math.sqrt(sum(y * y for y in smooth) / len(smooth))
+    assert sd < 4.0 < 9.0 < math.sqrt(sum(z * z for z in raw) / len(raw))
+    assert all(g is not None and g[1] is None for g in got)   # no pitch stays no pitch
+    # a head turned right around, its estimate flipping between +179 and -179, stays near 180
+    cond = GazeConditioner(tau_s=0.3)
+    ys = [cond.frame(k / 30, ["b"], [(2.0, 0.0, 1.2)], [(179.0 if k % 2 else -179.0, 0.0)])[0] for k in range(30)]
+    assert all(y is not None and abs(y[0]) > 177.0 for y in ys)
+
+
+def test_each_track_is_smoothed_alone_and_an_old_pose_is_forgotten() -> None:
+    cond = GazeConditioner(tau_s=0.2)
+    cond.frame(0.0, ["a", "b"], [(1, 0, 1), (2, 1, 1)], [(40.0, 0.0), (-40.0, 0.0)])
+    a, b = cond.frame(0.1, ["a", "b"], [(1, 0, 1), (2, 1, 1)], [(0.0, 0.0), (0.0, 0.0)])
+    assert a is not None and b is not None and a[0] == pytest.approx(-b[0]) and 0 < a[0] < 40
+    late = cond.frame(0.1 + FORGET_TAUS * 0.2 + 1.0, ["a"], [(1, 0, 1)], [(5.0, None)])[0]
+    assert late == (5.0, None, True)
+    assert GazeConditioner().frame(0.0, ["a"], [(1, 0, 1)], [(12.5, 3.0)]) == [(12.5, 3.0, True)]
+
+
+def test_line_of_sight_yaw_geometry() -> None:
+    # a person 2 m ahead of the robot: the robot is straight ahead of their line of sight (0),
+    # someone 1 m to the robot's left (+y) is, seen from the person, to their right (negative)
+    me = (2.0, 0.0, 1.2)
+    assert line_of_sight_yaw(me, (0.0, 0.0, 0.0)) == pytest.approx(0.0)
+    assert line_of_sight_yaw(me, (0.0, 1.0, 1.2)) == pytest.approx(-math.degrees(math.atan2(1.0, 2.0)))
+    assert line_of_sight_yaw(me, (2.0, 1.0, 1.2)) == pytest.approx(-90.0)
+
+
+def test_the_nearest_target_rule() -> None:
+    cond = GazeConditioner(nearest=True)
+    me, other = (3.0, 0.0, 1.2), (1.5, 0.4, 1.2)     # the other person stands between, a little aside
+    yq = line_of_sight_yaw(me, other)
+    assert -20 < yq < -10
+    poses = [(yq, 0.0), None]
+    looking_at_other = cond.frame(0.0, ["me", "q"], [me, other], poses)
+    assert looking_at_other[0] is not None and looking_at_other[0][2] is False and looking_at_other[1] is None
+    at_robot = cond.frame(0.1, ["me", "q"], [me, other], [(-2.0, 0.0), None])
+    assert at_robot[0] == (-2.0, 0.0, True)
+    halfway = cond.frame(0.2, ["me", "q"], [me, other], [(yq / 2 + 0.5, 0.0), None])   # nearer the robot
+    assert halfway[0] is not None and halfway[0][2] is True
+    alone = cond.frame(0.3, ["me"], [me], [(yq, 0.0)])
+    assert alone[0] is not None and alone[0][2] is True
+
+
+def test_the_front_end_decides_f_on_the_conditioned_pose() -> None:
+    program = Program(builtin_spec("ioi"))
+    me, other = (3.0, 0.0, 1.2), (1.5, 0.4, 1.2)
+    yaw = line_of_sight_yaw(me, other) * 0.8    # within a 15 deg limit, but nearer the other person
+    frames = [(k * 0.1, [Person("me", me, yaw_deg=yaw, pitch_deg=0.0), Person("q", other)], [])
+              for k in range(60)]
+    faced = {}
+    for target in ("limits", "nearest"):
+        det = Detector(program, config=PerceptionConfig(yaw_max_deg=15.0, gaze_target=target))
+        faced[target] = Runner().run(frames, [det]).detections[0]
+    assert faced["limits"] and faced["limits"][0].path == "vision"   # 4 s of gaze: an IoI
+    assert faced["nearest"] == []                                    # given to the other person
+
+
+def test_settings_are_checked() -> None:
+    with pytest.raises(SettingError, match="gaze_target"):
+        PerceptionConfig(gaze_target="robot")
+    with pytest.raises(SettingError, match="pose_tau_s"):
+        PerceptionConfig(pose_tau_s=-1.0)
+    cfg = PerceptionConfig().with_values({"gaze_target": "nearest", "pose_tau_s": "0.25"})
+    assert cfg.gaze_target == "nearest" and cfg.pose_tau_s == 0.25
