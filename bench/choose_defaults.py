@@ -1,10 +1,16 @@
 """How the shipped perception defaults were chosen (issue 11), and what they measure.
 
 1. **Choose** on training seeds only: the home family (docs/simulation.md) at every noise
-   level (none, low, mid, high), seeds 101-120, ``--train-episodes`` episodes each. The
+   level (none, low, mid, high), seeds 101-200, ``--train-episodes`` episodes each. The
    tuner's coordinate descent (``learning.tune.search``) maximizes the *worst* level's F1
-   (``reduce=min``), from three starts (the paper preset, and the settings best at the lowest
-   and at the highest level alone); the best of the three is the default.
+   (``reduce=min``), from three starts (the paper preset with ``metric=cosine``, and the
+   settings best at the lowest and at the highest level alone); the best of the three is the
+   default. ``metric`` is not searched: eq. (1)'s raw dot product gives a speaker's speech
+   to anyone farther away near their bearing, whom the delta_l check then rejects, so with
+   it the detector hears much less of the speech (counted against the cue truths: s hit
+   rate 0.15 on the family at no noise, seed 5, against > 0.95 with cosine) and its audio
+   path falls silent; a search that maximizes F1 alone can prefer that (the family's
+   vision path then detects the same people seconds later).
 2. **Report** on held-out seeds 1-20 (``--test-episodes`` episodes per seed and level):
    mean +- sd over the 20 seeds of F1, precision, recall and the audio path's median
    latency (from the truth's start, and from the first moment the person both speaks and
@@ -31,12 +37,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from ioi_fsm.perception.evaluation.matching import match  # noqa: E402
 from ioi_fsm.perception.frontend.settings_file import PRESETS  # noqa: E402
-from ioi_fsm.perception.learning.tune import Evaluator, Objective, Trace, search, total  # noqa: E402
+from ioi_fsm.perception.learning.tune import DEFAULT_SPACE, Evaluator, Objective, Trace, search, total  # noqa: E402
 from ioi_fsm.perception.simulation.family import NOISE, make_family  # noqa: E402
 from ioi_fsm.spec.loader import builtin_spec  # noqa: E402
 
 LEVELS = tuple(NOISE)
-TRAIN_SEEDS = tuple(range(101, 121))
+TRAIN_SEEDS = tuple(range(101, 201))
 TEST_SEEDS = tuple(range(1, 21))
 
 
@@ -101,9 +107,13 @@ def main() -> int:
         print(f"[{time.time() - t0:6.0f} s] {msg}", file=sys.stderr, flush=True)
 
     start: dict[str, Any] = {}
-    low, _ = search(ev, groups[1:2], f1, progress=say)
-    high, _ = search(ev, groups[3:4], f1, progress=say)
-    found = [search(ev, groups, f1, reduce=min, start=s, progress=say) for s in (start, low, high)]
+    # eq. (1)'s metric is not searched: the raw dot product drops the speech of a speaker
+    # with someone farther away near their bearing (see the module's text); cosine throughout
+    space = [d for d in DEFAULT_SPACE if d.name != "metric"]
+    cos = {"metric": "cosine"}
+    low, _ = search(ev, groups[1:2], f1, space=space, start=cos, progress=say)
+    high, _ = search(ev, groups[3:4], f1, space=space, start=cos, progress=say)
+    found = [search(ev, groups, f1, space=space, reduce=min, start=s, progress=say) for s in (cos, low, high)]
     robust, score = max(found, key=lambda cs: cs[1])
     say("worst-level F1 from each start (paper, best-low, best-high): "
         + ", ".join(f"{s:.3f}" for _, s in found))

@@ -32,12 +32,14 @@ parameters:
     unit: s
     doc: further frontal-face time in visual attention to reach IoI (eq. 4; paper range 2-3 s)
   delta_l:
-    value: 8.0
+    value: 25.0
     unit: deg
     doc: >
       largest angle between a sound's direction and the speaker (eq. 1; used by
-      localization). 8 deg was chosen on the home family's training seeds
-      (docs/perception.md); the paper's typical value, 15, is the paper preset's
+      localization). 25 deg was chosen with the perception defaults on the home
+      family's training seeds (docs/perception.md): the sound goes to the person
+      nearest its direction in angle; the paper's typical value, 15, is the paper
+      preset's
   delta_v:
     value: 0.0
     unit: s

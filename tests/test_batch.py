@@ -30,7 +30,8 @@ CONFIGS = [PerceptionConfig(), PerceptionConfig.paper(),
            PerceptionConfig(min_speech_prob=0.5, s_on=0.0),
            PerceptionConfig(pose_tau_s=0.2, gaze_target="nearest"),
            PerceptionConfig(pose_tau_s=0.5, yaw_max_deg=15.0, f_off=0.0),
-           PerceptionConfig(gaze_target="nearest", yaw_max_deg=30.0)]
+           PerceptionConfig(gaze_target="nearest", yaw_max_deg=30.0, address_hold_s=0.0),
+           PerceptionConfig(address_hold_s=1.0, gaze_target="limits", pose_tau_s=0.0)]
 
 
 class _Frames:

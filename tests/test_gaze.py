@@ -14,8 +14,8 @@ from ioi_fsm.perception.detectors.detector import Detector
 from ioi_fsm.perception.errors import SettingError
 from ioi_fsm.perception.frame import Person
 from ioi_fsm.perception.frontend.config import PerceptionConfig
-from ioi_fsm.perception.runner import Runner
 from ioi_fsm.perception.frontend.gaze import FORGET_TAUS, GazeConditioner, line_of_sight_yaw
+from ioi_fsm.perception.runner import Runner
 from ioi_fsm.spec.loader import builtin_spec
 
 
@@ -44,7 +44,7 @@ def test_smoothing_matches_the_closed_form_at_irregular_times() -> None:
     cond = GazeConditioner(tau_s=0.3)
     got = [cond.frame(t, ["a"], [(1.0, 0.0, 1.0)], [(v, v / 2)])[0] for t, v in zip(times, values)]
     want = _naive(times, values, 0.3)
-    for g, w, v in zip(got, want, values):
+    for g, w in zip(got, want):
         assert g is not None and g[2]
         assert g[0] == pytest.approx(w, abs=1e-6)
         assert g[1] == pytest.approx(w / 2, abs=1e-6)
@@ -61,7 +61,8 @@ def test_smoothing_reduces_noise_and_wraps_at_180() -> None:
     assert all(g is not None and g[1] is None for g in got)   # no pitch stays no pitch
     # a head turned right around, its estimate flipping between +179 and -179, stays near 180
     cond = GazeConditioner(tau_s=0.3)
-    ys = [cond.frame(k / 30, ["b"], [(2.0, 0.0, 1.2)], [(179.0 if k % 2 else -179.0, 0.0)])[0] for k in range(30)]
+    ys = [cond.frame(k / 30, ["b"], [(2.0, 0.0, 1.2)], [(179.0 if k % 2 else -179.0, 0.0)])[0]
+          for k in range(30)]
     assert all(y is not None and abs(y[0]) > 177.0 for y in ys)
 
 
@@ -121,3 +122,56 @@ def test_settings_are_checked() -> None:
         PerceptionConfig(pose_tau_s=-1.0)
     cfg = PerceptionConfig().with_values({"gaze_target": "nearest", "pose_tau_s": "0.25"})
     assert cfg.gaze_target == "nearest" and cfg.pose_tau_s == 0.25
+
+
+def test_a_face_toward_the_robot_just_after_one_toward_a_person_is_held_back() -> None:
+    me, other = (2.0, 1.5, 1.2), (2.0, -1.0, 1.2)      # the other person to the robot's right
+    at_q = line_of_sight_yaw(me, other)
+    cond = GazeConditioner(nearest=True, hold_s=1.0, cone_deg=10.0)
+    pos = [me, other]
+    t, got = 0.0, []
+    for k in range(30):                       # 1.5 s looking at the other person, then the robot
+        t = k * 0.1
+        pose = (at_q + 4.0, 0.0) if k < 15 else (1.0, 0.0)
+        got.append(cond.frame(t, ["me", "q"], pos, [pose, None])[0])
+    toward = [g is not None and g[2] for g in got]
+    assert not any(toward[:15])
+    first = toward.index(True)
+    assert 1.0 - 1e-9 <= first * 0.1 - 1.4 <= 1.1 + 1e-9   # a second after the last look at them
+    assert all(toward[first:])
+    # a look away from everyone (not within the cone of anybody) holds nothing back
+    cond = GazeConditioner(nearest=True, hold_s=1.0, cone_deg=10.0)
+    cond.frame(0.0, ["me", "q"], pos, [(120.0, 0.0), None])
+    assert cond.frame(0.1, ["me", "q"], pos, [(1.0, 0.0), None])[0] == (1.0, 0.0, True)
+
+
+def test_the_conditioner_state_goes_through_a_snapshot() -> None:
+    from ioi_fsm.perception.detectors.snapshot import detector_snapshot, restore_detector
+    program = Program(builtin_spec("ioi"))
+    cfg = PerceptionConfig(pose_tau_s=0.3, address_hold_s=1.0)
+    me, other = (2.0, 1.5, 1.2), (2.0, -1.0, 1.2)
+    at_q = line_of_sight_yaw(me, other)
+    frames = [(k * 0.1, [Person("me", me, yaw_deg=at_q if k < 20 else 0.5, pitch_deg=0.0),
+                         Person("q", other)], []) for k in range(80)]
+    whole = Detector(program, config=cfg)
+    a = Detector(program, config=cfg)
+    for f in frames:
+        whole.process(*f)
+    for f in frames[:22]:
+        a.process(*f)
+    snap = detector_snapshot(a)
+    assert snap["front"]["gaze"]["addressed"] and snap["front"]["gaze"]["poses"]
+    b = Detector(program, config=cfg)
+    restore_detector(b, snap)
+    for f in frames[22:]:
+        b.process(*f)
+    assert b.robot.snapshot() == whole.robot.snapshot()
+    from ioi_fsm.errors import SnapshotError
+    from ioi_fsm.perception.detectors.snapshot import _digest
+    bad = {k: v for k, v in snap.items() if k != "sha256"}
+    bad["front"] = {**snap["front"], "gaze": {"poses": [["me", 1.0, "x", None]], "addressed": []}}
+    bad["sha256"] = _digest(bad)
+    fresh = Detector(program, config=cfg)
+    with pytest.raises(SnapshotError, match=r"front\.gaze\.poses\[0\]: a finite number"):
+        restore_detector(fresh, bad)
+    assert fresh.front.gaze is not None and fresh.front.gaze.state == {}   # left as it was

@@ -196,7 +196,11 @@ def test_track_dropouts_are_bridged_and_lost_people_released() -> None:
         events += [e for e in det.process(t, seen, []) if isinstance(e, Event)]
     assert [e.transition for e in events] == ["gaze_held", "gaze_ioi"]
     assert events[-1].t == pytest.approx(4.1)  # the face counts after f_on = 0.1 s
-    for k in range(60, 72):  # forgotten h_off = 1 s after the last frame in view
+    gone = 60 + round(det.config.h_off / 0.1)   # forgotten h_off after the last frame in view
+    for k in range(60, gone - 1):
+        det.process(k * 0.1, [], [])
+    assert list(det.tracks) == ["a"]
+    for k in range(gone - 1, gone + 2):
         det.process(k * 0.1, [], [])
     assert list(det.tracks) == [] and len(det.robot) == 0
 

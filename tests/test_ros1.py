@@ -228,7 +228,7 @@ def test_node_on_a_real_master_publishes_the_detectors_decisions(master: dict, t
         # (read by the bag importer); against the trace itself, HARK's float32 fields can move
         # a decision by a frame
         offline = _detections(RosbagSource(bag, hark_elevation=False))
-        assert hits == offline, (hits, offline)
+        assert hits == offline, (hits, offline, err[-2000:])   # the node's counts (late, forced) say why
         imported = bag.with_suffix(".jsonl")        # the same through `ioi import rosbag --hark-bearings`
         r = subprocess.run([IOI, "import", "rosbag", str(bag), "--hark-bearings", "-o", str(imported)],
                            capture_output=True, text=True, timeout=120)

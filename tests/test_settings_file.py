@@ -9,6 +9,7 @@ import pytest
 
 from ioi_fsm.cli import main
 from ioi_fsm.perception.errors import SettingError
+from ioi_fsm.perception.frontend.config import PerceptionConfig
 from ioi_fsm.perception.frontend.settings_file import Settings
 
 GOOD = """format: ioi-settings
@@ -45,8 +46,9 @@ def test_a_settings_file_equals_the_same_options(tmp_path: Path, suite: Path,
                        "--param", "delta_t1=2.5")
     assert from_file == by_hand != evaluate(capsys, str(suite))
     # --set and --param override the file
-    assert evaluate(capsys, str(suite), "--settings", str(path), "--set", "s_on=0.1",
-                    "--param", "delta_t1=2") == evaluate(capsys, str(suite))
+    d = PerceptionConfig()
+    assert evaluate(capsys, str(suite), "--settings", str(path), "--set", f"s_on={d.s_on}",
+                    "--set", f"metric={d.metric}", "--param", "delta_t1=2") == evaluate(capsys, str(suite))
     capsys.readouterr()
     assert main(["compare", str(suite), "--settings", str(path), "--json"]) == 0
     assert main(["demo", "--settings", str(path)]) == 0

@@ -172,7 +172,8 @@ class BayesFiltered:
             raise ParamsError(f"holds a cue the spec does not decide: no cue named {unknown[0]!r} (the "
                               f"spec's cues are {list(layout.decided)})", field="hold",
                               source=getattr(params, "path", None) or params.source)
-        holds = tuple((layout.bits[n], *hold[n]) for n in layout.decided if n in hold and any(hold[n]))
+        holds = tuple((layout.bits[n], float(hold[n][0]), float(hold[n][1]))
+                      for n in layout.decided if n in hold and any(hold[n]))
         on, off, unobserved, presence = params.on, params.off, layout.unobserved_absent, layout.presence_bit
         return lambda _pid: _FilteredTrack(models, on, off, unobserved, presence, holds)
 

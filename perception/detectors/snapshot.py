@@ -143,7 +143,8 @@ def detector_snapshot(det: Any) -> dict[str, Any]:
         tr.flush()
         tracks.append([pid, type(tr).__name__, _encode(tr)["slots"]])
     out = {"format": FORMAT, "version": 1, **_identity(det),
-           "front": {"t": _encode(front.t), "heard": _encode(front.heard), "tracks": tracks},
+           "front": {"t": _encode(front.t), "heard": _encode(front.heard), "tracks": tracks,
+                     "gaze": None if front.gaze is None else front.gaze.to_data()},
            "robot": det.robot.snapshot()}
     return {**out, "sha256": _digest(out)}
 
@@ -177,6 +178,16 @@ def restore_detector(det: Any, data: Mapping[str, Any]) -> None:
         front = data["front"]
         t = _decode(front["t"], det.front.t, "front.t")             # -inf in a fresh detector
         heard = _decode(front["heard"], det.front.heard, "front.heard")
+        gaze = None
+        if det.front.gaze is not None:
+            from ..frontend.gaze import GazeConditioner
+            gaze = GazeConditioner()
+            try:
+                gaze.restore(front.get("gaze"), "front.gaze")
+            except ValueError as exc:
+                raise SnapshotError(str(exc)) from None
+        elif front.get("gaze") is not None:
+            raise SnapshotError("front.gaze: this detector conditions no head poses")
         staged = []
         seen: set[str] = set()
         for k, item in enumerate(front["tracks"]):
@@ -198,6 +209,8 @@ def restore_detector(det: Any, data: Mapping[str, Any]) -> None:
         _apply(tr, values)
         det.front.tracks[pid] = tr
     det.front.t, det.front.heard = t, heard
+    if gaze is not None and det.front.gaze is not None:
+        det.front.gaze.state, det.front.gaze.addressed = gaze.state, gaze.addressed
     det.robot = robot
     det.process = det.front.pipeline(robot.step, timed=det.decision.needs_dt, counts=det.decision.counts)
 

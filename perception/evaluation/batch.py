@@ -64,21 +64,22 @@ class Packed:
     G_tid: np.ndarray
     given_names: frozenset[str]
     # (pose_tau_s, nearest) -> (P_face, P_yaw, P_pitch) conditioned as the front end does
-    conditioned: dict[tuple[float, bool], tuple[np.ndarray, np.ndarray, np.ndarray]] = \
+    conditioned: dict[tuple[float, bool, float, float], tuple[np.ndarray, np.ndarray, np.ndarray]] = \
         field(default_factory=dict, repr=False, compare=False)
 
-    def poses(self, tau_s: float, nearest: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def poses(self, tau_s: float, nearest: bool, hold_s: float = 0.0,
+              cone_deg: float = 10.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(P_face, P_yaw, P_pitch) after the front end's head-pose conditioning
         (``frontend.gaze``, run here on the same values in the same order, so the floats are
         the online detector's): a pose given to another target becomes a face that is not
         frontal (code 2). Computed once per setting and kept."""
-        key = (float(tau_s), bool(nearest))
+        key = (float(tau_s), bool(nearest), float(hold_s), float(cone_deg) if hold_s > 0 else 0.0)
         if key not in self.conditioned:
             from ..frontend.gaze import GazeConditioner
-            if not (key[0] > 0 or key[1]):
+            cond = GazeConditioner(tau_s=key[0], nearest=key[1], hold_s=key[2], cone_deg=key[3])
+            if not cond.active:
                 self.conditioned[key] = (self.P_face, self.P_yaw, self.P_pitch)
                 return self.conditioned[key]
-            cond = GazeConditioner(tau_s=key[0], nearest=key[1])
             face, yaw, pitch = self.P_face.copy(), self.P_yaw.copy(), self.P_pitch.copy()
             tids, pos, codes = self.P_tid.tolist(), self.P_pos.tolist(), self.P_face.tolist()
             yaws, pitches, off = self.P_yaw.tolist(), self.P_pitch.tolist(), self.P_off.tolist()
@@ -304,7 +305,8 @@ def detect(packed: Packed, program: Any, layout: Any, tabs: Tables | None = None
         keep = packed.S_speech >= cfg.min_speech_prob
         s_off = np.concatenate([[0], np.cumsum(keep)])[s_off].astype(np.int64)
         s_vec, s_planar = np.ascontiguousarray(s_vec[keep]), s_planar[keep]
-    p_face, p_yaw, p_pitch = packed.poses(cfg.pose_tau_s, cfg.gaze_target == "nearest")
+    p_face, p_yaw, p_pitch = packed.poses(cfg.pose_tau_s, cfg.gaze_target == "nearest",
+                                          cfg.address_hold_s, cfg.yaw_max_deg)
     tid, tt, path = k(packed.T, packed.P_off, packed.P_tid, packed.P_pos, p_face, p_yaw,
                       p_pitch, s_off, s_vec, s_planar, packed.G_off, packed.G_tid,
                       len(packed.ids), float(cfg.delta_l_deg), cfg.metric == "cosine", float(cfg.yaw_max_deg),

@@ -75,10 +75,10 @@ def candidates(tracks: Mapping[str, Any], persons: Sequence[Person]
     """The candidates of eq. (1) as (id, x, y, z): the people in view, then the tracks in a
     dropout at their last position (``tracks[id].pos``, in the order the tracks began:
     deterministic); and the ids in view."""
-    where = [(p.id, *p.position) for p in persons]
+    where = [(p.id, p.position[0], p.position[1], p.position[2]) for p in persons]
     here = {w[0] for w in where}
     if not here.issuperset(tracks):
-        where += [(pid, *tr.pos) for pid, tr in tracks.items() if pid not in here]
+        where += [(pid, tr.pos[0], tr.pos[1], tr.pos[2]) for pid, tr in tracks.items() if pid not in here]
     return where, here
 
 

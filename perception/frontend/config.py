@@ -58,24 +58,26 @@ _WORDS = ("metric", "gaze_target")   # the settings whose values are words, not 
 @dataclass(frozen=True)
 class PerceptionConfig:
     delta_l_deg: float | None = None  # None: the spec's delta_l (else 15)
-    metric: str = "dot"            # "dot" (eq. 1 as written), or "cosine"
-    yaw_max_deg: float = 10.0
+    metric: str = "cosine"         # "cosine", or "dot" (eq. 1 as written)
+    yaw_max_deg: float = 20.0
     pitch_max_deg: float = 40.0
     h_on: float = 0.0
     h_off: float = 1.5
-    f_on: float = 0.1
-    f_off: float = 0.5
+    f_on: float = 0.3
+    f_off: float = 0.8
     s_on: float = 0.1
-    s_off: float = 0.35
+    s_off: float = 1.2
     min_speech_prob: float = 0.3   # eq. (1) takes only sounds this likely speech (0: every sound)
-    pose_tau_s: float = 0.2        # head poses smoothed with this time constant (0: as they come)
+    pose_tau_s: float = 0.1        # head poses smoothed with this time constant (0: as they come)
     gaze_target: str = "nearest"   # the robot must be the nearest target of the head ("limits": any)
+    address_hold_s: float = 0.0    # a face toward the robot this soon after one toward a person is held back
 
     def __post_init__(self) -> None:
         if self.metric not in ("dot", "cosine"):
             raise SettingError(f"must be 'dot' or 'cosine', got {self.metric!r}", field="metric")
         if self.gaze_target not in ("limits", "nearest"):
-            raise SettingError(f"must be 'limits' or 'nearest', got {self.gaze_target!r}", field="gaze_target")
+            raise SettingError(f"must be 'limits' or 'nearest', got {self.gaze_target!r}",
+                               field="gaze_target")
         for f in fields(self):
             v = getattr(self, f.name)
             if f.name in _WORDS or (f.name == "delta_l_deg" and v is None):
@@ -95,7 +97,7 @@ class PerceptionConfig:
         heard as speech (the paper has no voice-activity judge)."""
         return cls(delta_l_deg=15.0, metric="dot", yaw_max_deg=20.0, pitch_max_deg=25.0, h_on=0.0,
                    h_off=0.5, f_on=0.0, f_off=0.3, s_on=0.15, s_off=0.5, min_speech_prob=0.0,
-                   pose_tau_s=0.0, gaze_target="limits")
+                   pose_tau_s=0.0, gaze_target="limits", address_hold_s=0.0)
 
     def with_values(self, values: Mapping[str, str | float]) -> PerceptionConfig:
         """A copy with fields set from ``name=value`` pairs (as given on a command line)."""

@@ -21,19 +21,21 @@ class FrontalFace:
     absent: ClassVar[Literal["off", "unobserved"]] = "unobserved"
     debounce: ClassVar[tuple[float, float]] = (0.0, 0.3)
 
-    __slots__ = ("yaw_max", "pitch_max", "tau", "nearest")
+    __slots__ = ("yaw_max", "pitch_max", "tau", "nearest", "hold")
 
     def __init__(self, config: Any = None, *, yaw_max_deg: float = 20.0, pitch_max_deg: float = 25.0,
-                 pose_tau_s: float = 0.0, gaze_target: str = "limits", **_: Any) -> None:
+                 pose_tau_s: float = 0.0, gaze_target: str = "limits", address_hold_s: float = 0.0,
+                 **_: Any) -> None:
         """Limits from the settings (``PerceptionConfig``) when given, else from the keywords."""
         self.yaw_max = yaw_max_deg if config is None else config.yaw_max_deg
         self.pitch_max = pitch_max_deg if config is None else config.pitch_max_deg
         self.tau = pose_tau_s if config is None else config.pose_tau_s
         self.nearest = (gaze_target if config is None else config.gaze_target) == "nearest"
+        self.hold = address_hold_s if config is None else config.address_hold_s
 
     def conditioner(self) -> GazeConditioner | None:
         """A new per-detector conditioner of head poses, or None when poses are used as they come."""
-        c = GazeConditioner(tau_s=self.tau, nearest=self.nearest)
+        c = GazeConditioner(tau_s=self.tau, nearest=self.nearest, hold_s=self.hold, cone_deg=self.yaw_max)
         return c if c.active else None
 
     @property

@@ -32,6 +32,7 @@ from ..frame import Person, Sound, elapsed
 from ..specialize import own_code
 from .association import Association
 from .cues import CueLayout
+from .gaze import GazeConditioner
 from .tracks import Track, TrackTable
 
 __all__ = ["FrontEnd", "Pipeline"]
@@ -64,6 +65,14 @@ def _given(end: Any, given: Any, bits: Mapping[str, int], t: float) -> list[tupl
     return out
 
 
+def _bad_time(t: Any, last: float) -> None:
+    """The error for a frame time that is not a finite number of seconds after the last one."""
+    if isinstance(t, bool) or not isinstance(t, int | float) or not math.isfinite(t):
+        raise FrameError(f"time must be a finite number of seconds, got {t!r}", field="t")
+    if t < last:
+        raise FrameError(f"time went backwards: t={t!r} after t={last!r}", t=t, field="t")
+
+
 def _index(persons: Sequence[Person], p: Person) -> int:
     return next(k for k, q in enumerate(persons) if q is p)
 
@@ -78,6 +87,11 @@ class FrontEnd:
         self.t = -math.inf          # the time of the last frame
         self.heard = -math.inf      # the time of the last frame with sounds
         self._speech = layout.speech()
+        # head poses smoothed and given to their nearest target before the face decision
+        # (``gaze``), when the settings ask for it: the front end's own state, snapshotted
+        faces = [x for _, x in layout.person if getattr(x, "pose", None) is not None]
+        make = getattr(faces[0], "conditioner", None) if faces else None
+        self.gaze: GazeConditioner | None = make() if make is not None else None
 
     @property
     def last_associations(self) -> list[Association]:
@@ -98,12 +112,12 @@ class FrontEnd:
         # limits) is evaluated here, inline: a call per person-frame costs as much as the rest
         # of this loop (``tests/test_perception.py`` checks it against the extractor's own
         # __call__). Other person cues are called (bound __call__: faster than the instance).
-        pose = [(bit, x.pose, x) for bit, x in layout.person if getattr(x, "pose", None) is not None]
-        pose_bit, (yaw_max, pitch_max), face = pose[0] if pose else (0, (0.0, 0.0), None)
-        # head poses smoothed and given to their nearest target first (``gaze``), when set
-        cond = getattr(face, "conditioner", lambda: None)()
+        pose = [(bit, x.pose) for bit, x in layout.person if getattr(x, "pose", None) is not None]
+        pose_bit, (yaw_max, pitch_max) = pose[0] if pose else (0, (0.0, 0.0))
+        cond = self.gaze
         smooth = cond.smooth if cond is not None and cond.tau > 0 else None
         toward = cond.toward if cond is not None and cond.nearest else None
+        held_back = cond.held_back if cond is not None and cond.hold > 0 else None
         person = tuple((bit, x.__call__) for bit, x in layout.person if bit != pose_bit)
         frame_cues = tuple((bit, x.__call__) for bit, x in layout.frame)
         silent = any(not getattr(x, "needs_sounds", False) for _, x in layout.frame)
@@ -116,6 +130,8 @@ class FrontEnd:
         def run(t: float, persons: Sequence[Person], sounds: Sequence[Sound], *,
                 end: Collection[str] = (), given: Mapping[str, Collection[str]] | None = None) -> Any:
             values = _given(end, given, given_bits, t) if end or given else None  # checked first
+            if cond is not None and not (type(t) in (float, int) and front.t <= t < math.inf):
+                _bad_time(t, front.t)   # the conditioner keeps times: checked before it does
             if timed:
                 dt = elapsed(t - front.t) if tracks else None
                 same_dt = dt == last_dt[0]
@@ -151,7 +167,10 @@ class FrontEnd:
                             pitch = p.pitch_deg
                             if smooth is not None:  # gaze.GazeConditioner, when set
                                 yaw, pitch = smooth(pid, t, yaw, pitch)
-                            if -yaw_max <= yaw <= yaw_max and (
+                            if held_back is not None and held_back(
+                                    pid, t, _index(persons, p), yaw, [q.position for q in persons]):
+                                pass
+                            elif -yaw_max <= yaw <= yaw_max and (
                                     pitch is None or -pitch_max <= pitch <= pitch_max) and (
                                     toward is None or len(persons) < 2 or
                                     toward(_index(persons, p), yaw, [q.position for q in persons])):

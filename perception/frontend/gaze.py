@@ -1,7 +1,7 @@
 """Where a head points, before the frontal-face decision: the head pose smoothed over time
 per track, and the gaze target (the robot, or another person in the frame).
 
-Two settings of :class:`~.config.PerceptionConfig`, both off in the paper preset:
+Three settings of :class:`~.config.PerceptionConfig`, all off in the paper preset:
 
 * ``pose_tau_s`` (tau > 0): a first-order low-pass on each track's yaw and pitch, for frames
   at any times. With z the head pose of a frame and y the smoothed one,
@@ -22,6 +22,12 @@ Two settings of :class:`~.config.PerceptionConfig`, both off in the paper preset
   of q), ``|wrap(yaw - yaw_q)| >= |yaw|``. A person who looks at someone standing near the
   robot's direction is talking to them, not to the robot. ``"limits"`` (the paper) checks
   the yaw and pitch limits only.
+* ``address_hold_s`` (H > 0): a face toward the robot is held back while the head pointed at
+  another person less than H ago (eq. G3): within ``cone_deg`` of them (the detector's yaw
+  limit, the tolerance that makes a head "toward" the robot) and nearer them than the
+  robot. A speaker in a conversation who glances at the robot mid-sentence does not
+  initiate by it; one who turns from the partner to the robot does, H later. A look away
+  from everyone holds nothing back.
 
 The same :class:`GazeConditioner` runs in the online front end (``front_end``) and in the
 batch evaluation path (``evaluation.batch``), so that both compute the same floats. A
@@ -33,6 +39,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Hashable, Sequence
+from typing import Any
 
 from ..frame import elapsed
 
@@ -66,17 +73,52 @@ class GazeConditioner:
         Apply the nearest-target rule.
     """
 
-    __slots__ = ("tau", "nearest", "state")
+    __slots__ = ("tau", "nearest", "hold", "cone", "state", "addressed")
 
-    def __init__(self, *, tau_s: float = 0.0, nearest: bool = False) -> None:
+    def __init__(self, *, tau_s: float = 0.0, nearest: bool = False, hold_s: float = 0.0,
+                 cone_deg: float = 10.0) -> None:
         self.tau = float(tau_s)
         self.nearest = bool(nearest)
+        self.hold = float(hold_s)
+        self.cone = float(cone_deg)
         # key -> (time of the last pose, smoothed yaw, smoothed pitch or None)
         self.state: dict[Hashable, tuple[float, float, float | None]] = {}
+        # key -> the last time the head pointed at another person
+        self.addressed: dict[Hashable, float] = {}
 
     @property
     def active(self) -> bool:
-        return self.tau > 0 or self.nearest
+        return self.tau > 0 or self.nearest or self.hold > 0
+
+    def to_data(self) -> dict[str, list[list[Any]]]:
+        """The state as JSON-ready data (keys must be strings: person ids), for snapshots."""
+        return {"poses": [[k, t, y, p] for k, (t, y, p) in self.state.items()],
+                "addressed": [[k, t] for k, t in self.addressed.items()]}
+
+    def restore(self, data: Any, where: str = "gaze") -> None:
+        """Put :meth:`to_data`'s output back, every value checked first (a ValueError naming
+        the entry leaves the state as it was)."""
+        def num(x: Any, at: str) -> float:
+            if isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(x):
+                raise ValueError(f"{at}: a finite number is expected, got {x!r}"[:200])
+            return float(x)
+
+        if not isinstance(data, dict) or set(data) != {"poses", "addressed"}:
+            raise ValueError(f"{where}: poses and addressed are expected")
+        state: dict[Hashable, tuple[float, float, float | None]] = {}
+        addressed: dict[Hashable, float] = {}
+        for k, item in enumerate(data["poses"] if isinstance(data["poses"], list) else [None]):
+            at = f"{where}.poses[{k}]"
+            if not isinstance(item, list) or len(item) != 4 or not isinstance(item[0], str):
+                raise ValueError(f"{at}: [person id, t, yaw, pitch] is expected")
+            pitch = None if item[3] is None else num(item[3], at)
+            state[item[0]] = (num(item[1], at), num(item[2], at), pitch)
+        for k, item in enumerate(data["addressed"] if isinstance(data["addressed"], list) else [None]):
+            at = f"{where}.addressed[{k}]"
+            if not isinstance(item, list) or len(item) != 2 or not isinstance(item[0], str):
+                raise ValueError(f"{at}: [person id, t] is expected")
+            addressed[item[0]] = num(item[1], at)
+        self.state, self.addressed = state, addressed
 
     def smooth(self, key: Hashable, t: float, yaw: float, pitch: float | None) -> tuple[float, float | None]:
         """The smoothed (yaw, pitch) of track ``key`` after its pose (yaw, pitch) at time ``t``
@@ -108,8 +150,32 @@ class GazeConditioner:
                 return False
         return True
 
+    def held_back(self, key: Hashable, t: float, i: int, yaw: float,
+                  positions: Sequence[Sequence[float]]) -> bool:
+        """Whether a pose toward the robot is held back (eq. G3): the head of person ``i`` (key
+        ``key``) pointed at another person, within ``cone_deg`` of them and nearer them than
+        the robot, less than ``hold_s`` ago (now included). Updates the track's record; call
+        it for every pose of the track (always False without ``hold_s``)."""
+        if self.hold <= 0:
+            return False
+        me, cone = positions[i], self.cone
+        for j, q in enumerate(positions):
+            if j != i:
+                off = abs(_wrap(yaw - line_of_sight_yaw(me, q)))
+                if off <= cone and off < abs(yaw):
+                    self.addressed[key] = t
+                    return True
+        last = self.addressed.get(key)
+        if last is None:
+            return False
+        if t - last < self.hold:
+            return True
+        del self.addressed[key]
+        return False
+
     def frame(self, t: float, keys: Sequence[Hashable], positions: Sequence[Sequence[float]],
-              poses: Sequence[tuple[float, float | None] | None]) -> list[tuple[float, float | None, bool] | None]:
+              poses: Sequence[tuple[float, float | None] | None]
+              ) -> list[tuple[float, float | None, bool] | None]:
         """The conditioned pose of everyone in a frame at time ``t`` (s): :meth:`smooth`, then
         :meth:`toward`, person by person.
 
@@ -133,5 +199,6 @@ class GazeConditioner:
                 out.append(None)
             else:
                 yaw, pitch = self.smooth(keys[i], t, pose[0], pose[1])
-                out.append((yaw, pitch, self.toward(i, yaw, positions)))
+                held = self.held_back(keys[i], t, i, yaw, positions)
+                out.append((yaw, pitch, self.toward(i, yaw, positions) and not held))
         return out

@@ -29,7 +29,8 @@ from ..evaluation.matching import match
 from ..frontend.config import PerceptionConfig
 from ..frontend.settings_file import Settings
 
-__all__ = ["Dimension", "DEFAULT_SPACE", "WORDS", "Objective", "Counts", "total", "Trace", "load_traces", "Evaluator",
+__all__ = ["Dimension", "DEFAULT_SPACE", "WORDS",
+           "Objective", "Counts", "total", "Trace", "load_traces", "Evaluator",
            "search", "tune", "TuneReport", "fold_of"]
 
 
@@ -57,6 +58,7 @@ DEFAULT_SPACE: tuple[Dimension, ...] = (
     Dimension("delta_away", (0.5, 1.0, 1.5, 2.0, 3.0, 4.0)),
     Dimension("pose_tau_s", (0.0, 0.1, 0.2, 0.3, 0.5)),
     Dimension("gaze_target", ("limits", "nearest")),
+    Dimension("address_hold_s", (0.0, 0.5, 1.0, 1.5, 2.0)),
 )
 # the settings whose values are words, and the words
 WORDS = {"metric": ("dot", "cosine"), "gaze_target": ("limits", "nearest")}
