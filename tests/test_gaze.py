@@ -172,6 +172,50 @@ def test_the_conditioner_state_goes_through_a_snapshot() -> None:
     bad["front"] = {**snap["front"], "gaze": {"poses": [["me", 1.0, "x", None]], "addressed": []}}
     bad["sha256"] = _digest(bad)
     fresh = Detector(program, config=cfg)
-    with pytest.raises(SnapshotError, match=r"front\.gaze\.poses\[0\]: a finite number"):
+    with pytest.raises(SnapshotError, match=r"front\.gaze\.poses\[0\]: a number is expected"):
         restore_detector(fresh, bad)
     assert fresh.front.gaze is not None and fresh.front.gaze.state == {}   # left as it was
+    now = snap["front"]["t"]
+    for poses, addressed, why in (
+            ([["me", now + 1.0, 0.0, None]], [], r"poses\[0\]: a number in"),        # a pose from the future
+            ([["me", now, 0.0, None], ["me", now, 1.0, None]], [], "given twice"),
+            ([["me", now, 1e308, None]], [], r"poses\[0\]: a number in"),
+            ([["me", 10**400, 0.0, None]], [], r"poses\[0\]: a number in"),
+            ([], [["me", now + 5.0]], r"addressed\[0\]: a number in")):
+        bad = {k: v for k, v in snap.items() if k != "sha256"}
+        bad["front"] = {**snap["front"], "gaze": {"poses": poses, "addressed": addressed}}
+        bad["sha256"] = _digest(bad)
+        with pytest.raises(SnapshotError, match=why):
+            restore_detector(Detector(program, config=cfg), bad)
+
+
+def test_a_pose_out_of_range_is_neither_smoothed_nor_kept() -> None:
+    program = Program(builtin_spec("ioi"))
+    det = Detector(program)           # the defaults smooth
+    frames = [(k * 0.1, [Person("a", (2.0, 0.0, 1.2), yaw_deg=math.nan if k == 3 else 0.0,
+                                pitch_deg=0.0)], []) for k in range(60)]
+    found = Runner().run(frames, [det]).detections[0]
+    assert [d.path for d in found] == ["vision"]      # one NaN frame does not blind the detector
+    assert det.front.gaze is not None and all(math.isfinite(v[1]) for v in det.front.gaze.state.values())
+
+
+def test_a_duplicate_track_or_a_person_at_the_robot_is_no_gaze_target() -> None:
+    cond = GazeConditioner(nearest=True, hold_s=1.0, cone_deg=20.0)
+    me, twin = (2.0, 0.0, 1.2), (1.95, 0.01, 1.2)      # one person tracked twice, 5 cm apart
+    assert cond.targets(0, [me, twin]) == []
+    assert cond.frame(0.0, ["a", "b"], [me, twin], [(-8.0, 0.0), None])[0] == (-8.0, 0.0, True)
+    at_robot = (0.1, 0.05, 1.0)                           # no line of sight to the robot
+    assert cond.targets(0, [at_robot, me]) == []
+    assert cond.frame(0, ["o", "a"], [(0, 0, 1), (0, -2, 1)], [(50.0, None), None]) == \
+        cond.frame(0, ["o", "a"], [(-0.0, 0.0, 1.0), (0.0, -2.0, 1.0)], [(50.0, None), None])
+
+
+def test_the_hold_looks_only_at_earlier_frames_and_forgets() -> None:
+    me, other = (2.0, 1.5, 1.2), (2.0, -1.0, 1.2)
+    at_q = line_of_sight_yaw(me, other)
+    cond = GazeConditioner(hold_s=0.001, cone_deg=20.0)   # gaze_target "limits"
+    assert cond.frame(0.0, ["me", "q"], [me, other], [(at_q, 0.0), None])[0] == (at_q, 0.0, True)
+    cond = GazeConditioner(hold_s=1.0, cone_deg=10.0)
+    for k in range(200):                                  # fresh ids that look at someone once
+        cond.frame(k * 2.0, [f"p{k}", "q"], [me, other], [(at_q, 0.0), None])
+    assert len(cond.addressed) <= 65

@@ -67,7 +67,7 @@ def test_eq1_takes_only_speech(prob: float | None, heard: bool) -> None:
 def test_detector_takes_delta_l_from_the_spec() -> None:
     from conftest import spec_text
     from ioi_fsm import parse_spec
-    assert Detector(FULL).config.delta_l_deg == 8.0
+    assert Detector(FULL).config.delta_l_deg == 25.0
     wide = parse_spec(spec_text(), params={"delta_l": 40.0})
     assert Detector(wide).config.delta_l_deg == 40.0
     assert Detector(wide, config=PerceptionConfig(delta_l_deg=10.0)).config.delta_l_deg == 10.0
@@ -195,7 +195,8 @@ def test_track_dropouts_are_bridged_and_lost_people_released() -> None:
         seen = [] if 20 <= k < 24 else [p]  # a 0.4 s dropout in the middle of a 6 s gaze
         events += [e for e in det.process(t, seen, []) if isinstance(e, Event)]
     assert [e.transition for e in events] == ["gaze_held", "gaze_ioi"]
-    assert events[-1].t == pytest.approx(4.1)  # the face counts after f_on = 0.1 s
+    assert events[-1].t == pytest.approx(4.4)  # 4 s of gaze after the face counts (f_on 0.3 s), and a frame
+    # later: k / 10 - 0.3 falls a hair short of a whole tenth
     gone = 60 + round(det.config.h_off / 0.1)   # forgotten h_off after the last frame in view
     for k in range(60, gone - 1):
         det.process(k * 0.1, [], [])
@@ -255,8 +256,9 @@ def _detections(spec, session, cfg=None):
 
 @pytest.mark.parametrize("noise", ["none", "paper", "high"])
 def test_radio_scenes_never_yield_ioi(noise: str) -> None:
-    """The suite's radio scenes (radio on, people silent, one glance) give no detection; with
-    the eq. (1) gate opened (delta_l = 180 deg) the radio is pinned on the glancing person."""
+    """The suite's radio scenes (radio on, people silent, one glance) give no detection (at
+    high noise, fewer than with the gate open); with the eq. (1) gate opened (delta_l = 180
+    deg) the radio is pinned on the glancing person."""
     open_gate = PerceptionConfig(delta_l_deg=180.0)
     in_radio = {"gate": 0, "open": 0}
     for s in make_suite(1, sessions=10, sensors=NOISE_LEVELS[noise]):
@@ -265,9 +267,10 @@ def test_radio_scenes_never_yield_ioi(noise: str) -> None:
             for spec in (FULL, AV):
                 dets = _detections(spec, s, cfg)
                 in_radio[key] += sum(1 for d in dets if any(a <= d.t < b for a, b in radio))
-    assert in_radio["gate"] == 0
     if noise != "high":  # at high noise the glance's face is often missed
-        assert in_radio["open"] > 0
+        assert in_radio["gate"] == 0 and in_radio["open"] > 0
+    else:  # the default 25 deg gate lets a radio 15-25 deg off through now and then (docs/perception.md)
+        assert in_radio["gate"] < in_radio["open"]
 
 
 # ----------------------------------------------------------------------------- evaluation

@@ -183,7 +183,7 @@ def restore_detector(det: Any, data: Mapping[str, Any]) -> None:
             from ..frontend.gaze import GazeConditioner
             gaze = GazeConditioner()
             try:
-                gaze.restore(front.get("gaze"), "front.gaze")
+                gaze.restore(front.get("gaze"), now=t, where="front.gaze")
             except ValueError as exc:
                 raise SnapshotError(str(exc)) from None
         elif front.get("gaze") is not None:

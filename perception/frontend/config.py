@@ -2,37 +2,39 @@
 debounce times, with their defaults and the reasons for them.
 
 Defaults, and why (all are fields of :class:`PerceptionConfig`). They were chosen by
-``bench/choose_defaults.py``: on the home family's training seeds (101-120) at every noise
+``bench/choose_defaults.py``: on the home family's training seeds (101-200) at every noise
 level, the setting of ``ioi tune``'s grid whose *worst* level scores best (F1); held-out
 seeds 1-20 give the figures in docs/perception.md. ``PerceptionConfig.paper()`` (``--preset
 paper``) is the Table 1 reproduction instead.
 
-* ``delta_l_deg``: unset by default, so the detector takes the spec's ``delta_l`` (8 deg in
+* ``delta_l_deg``: unset by default, so the detector takes the spec's ``delta_l`` (25 deg in
   the shipped specs; 15 when a spec has none; the paper preset uses 15, the paper's
-  typical value). Two people can stand 10 deg apart: 15 deg gives one's speech to the other.
-* ``metric = "dot"``: eq. (1) as written, the argmax of the raw dot product <X_i, S>, which
-  grows with distance and so can give a near speaker's speech to a farther person a few
-  degrees off the sound, whom the delta_l check then rejects; ``"cosine"`` (the smallest
-  angle) avoids that. The search preferred dot by a small margin on the training seeds
-  (worst level 0.816 against 0.802, with the rest of the defaults); docs/perception.md.
-* ``yaw_max_deg = 10``, ``pitch_max_deg = 40``: a face counts as frontal when the head is
-  turned at most this far from the line of sight to the robot. A tight yaw keeps out the
-  heads that sweep past the robot while their owner talks to someone else; pitch is loose
-  because its estimate carries a model-dependent bias and seated or standing people look
-  up or down at the robot. A detector's own ``frontal`` verdict, when given, is used as is.
-* ``pose_tau_s = 0.2``, ``gaze_target = "nearest"`` (``gaze``): head poses are smoothed per
-  track with a 0.2 s time constant before that check (a head-pose estimator's noise of
-  several degrees per frame would otherwise rarely stay within 10 deg), and a head counts
+  typical value). With the cosine metric the sound goes to the person nearest its
+  direction; delta_l only rejects sounds far from everyone.
+* ``metric = "cosine"``: the argmax of the cosine (the smallest angle) rather than of eq. (1)'s
+  raw dot product <X_i, S>, which grows with distance and so gives a near speaker's speech
+  to a farther person a few degrees off the sound, whom the delta_l check then rejects
+  (``"dot"``, the paper preset): on the home family at no noise, s then hits 15 % of the true
+  speech frames, against more than 95 % with cosine.
+* ``yaw_max_deg = 20``, ``pitch_max_deg = 40``: a face counts as frontal when the (smoothed)
+  head is turned at most this far from the line of sight to the robot. The yaw keeps out
+  most heads that sweep past the robot while their owner talks to someone else (the
+  ``f_on`` delay drops the rest); pitch is loose because its estimate carries a
+  model-dependent bias and seated or standing people look up or down at the robot. A
+  detector's own ``frontal`` verdict, when given, is used as is.
+* ``pose_tau_s = 0.1``, ``gaze_target = "nearest"``, ``address_hold_s = 0`` (``gaze``): head
+  poses are smoothed per track with a 0.1 s time constant before that check (a head-pose
+  estimator's noise of several degrees per frame breaks up a held face), and a head counts
   as toward the robot only when it points nearer the robot than any other person in the
   frame (someone who looks at a person standing near the robot's direction is talking to
-  them).
+  them); no face is held back after a look at someone else (the search did not take it).
 * debouncing (seconds; a cue switches on after its raw detection has held ``*_on`` and off
   after it has been absent ``*_off``): ``h_off = 1.5`` bridges track dropouts and
-  occlusions of up to 1.5 s; ``f_on = 0.1`` drops a face that only sweeps through
-  frontal, ``f_off = 0.5`` bridges missed faces and pose noise without resetting the gaze
-  timers; ``s_on = 0.1`` drops a one-frame spurious sound, ``s_off = 0.35`` ends a speech
-  soon after it stops (a later utterance is a new onset). ``h_on = 0``: a tracked person
-  counts at once.
+  occlusions of up to 1.5 s; ``f_on = 0.3`` drops a face that only sweeps through frontal
+  and most glances, ``f_off = 0.8`` bridges missed faces and pose noise without resetting
+  the gaze timers; ``s_on = 0.1`` drops a one-frame spurious sound, ``s_off = 1.2`` holds a
+  speech through one turn's pauses and missed detections (a turn after a longer pause is a
+  new onset). ``h_on = 0``: a tracked person counts at once.
 * ``min_speech_prob = 0.3``: eq. (1) gives a person only the sounds at least this likely
   speech (``speech_prob``, from ``ioi ssl``'s voice-activity judge; a sound without one is
   taken as speech, so traces without it are read as before). Chosen by

@@ -73,10 +73,6 @@ def _bad_time(t: Any, last: float) -> None:
         raise FrameError(f"time went backwards: t={t!r} after t={last!r}", t=t, field="t")
 
 
-def _index(persons: Sequence[Person], p: Person) -> int:
-    return next(k for k, q in enumerate(persons) if q is p)
-
-
 class FrontEnd:
     """The front end of one detector (its own track table) over a cue layout."""
 
@@ -116,7 +112,9 @@ class FrontEnd:
         pose_bit, (yaw_max, pitch_max) = pose[0] if pose else (0, (0.0, 0.0))
         cond = self.gaze
         smooth = cond.smooth if cond is not None and cond.tau > 0 else None
-        toward = cond.toward if cond is not None and cond.nearest else None
+        rules = cond is not None and cond.uses_targets
+        targets_of = cond.targets if cond is not None else None
+        toward = cond.toward if cond is not None else None
         held_back = cond.held_back if cond is not None and cond.hold > 0 else None
         person = tuple((bit, x.__call__) for bit, x in layout.person if bit != pose_bit)
         frame_cues = tuple((bit, x.__call__) for bit, x in layout.frame)
@@ -149,7 +147,8 @@ class FrontEnd:
             else:
                 fids = no_ids
             out: dict[str, int] = {}
-            for p in persons:  # steps 2-3
+            positions = [q.position for q in persons] if rules and len(persons) > 1 else ()
+            for k, p in enumerate(persons):  # steps 2-3
                 pid = p.id
                 tr = tracks.get(pid)
                 if tr is None:  # a new track: its first decision has no elapsed time
@@ -167,13 +166,14 @@ class FrontEnd:
                             pitch = p.pitch_deg
                             if smooth is not None:  # gaze.GazeConditioner, when set
                                 yaw, pitch = smooth(pid, t, yaw, pitch)
-                            if held_back is not None and held_back(
-                                    pid, t, _index(persons, p), yaw, [q.position for q in persons]):
-                                pass
-                            elif -yaw_max <= yaw <= yaw_max and (
-                                    pitch is None or -pitch_max <= pitch <= pitch_max) and (
-                                    toward is None or len(persons) < 2 or
-                                    toward(_index(persons, p), yaw, [q.position for q in persons])):
+                            if rules:
+                                targets = targets_of(k, positions) if positions else ()  # type: ignore[misc]
+                                # the hold first: it records this pose's target
+                                if (held_back is not None and held_back(pid, t, yaw, targets)) or (
+                                        targets and not toward(yaw, targets)):  # type: ignore[misc]
+                                    yaw = None
+                            if yaw is not None and -yaw_max <= yaw <= yaw_max and (
+                                    pitch is None or -pitch_max <= pitch <= pitch_max):
                                 bits |= pose_bit
                     elif fr:
                         bits |= pose_bit

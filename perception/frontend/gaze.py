@@ -12,20 +12,25 @@ Three settings of :class:`~.config.PerceptionConfig`, all off in the paper prese
   where dt is the time since the track's last head pose (``frame.elapsed``): a long gap
   weighs the old pose as it deserves (e^-dt/tau), so a face lost for a while restarts
   from its new pose, and a pose older than ``FORGET_TAUS`` tau is forgotten (the next
-  one is taken as is; its weight would be below 1e-21). A pose without pitch keeps no pitch. The noise
-  of a head-pose estimator (several degrees per frame) falls by about sqrt(2 tau / T) at
-  frame period T, at the cost of a lag of about tau.
+  one is taken as is; its weight would be below 1e-21). A pose without pitch keeps no
+  pitch; a pose out of range (not finite) is neither smoothed nor kept. The noise of a
+  head-pose estimator (several degrees per frame) falls by about sqrt(2 tau / T) at frame
+  period T, at the cost of a lag of about tau.
 * ``gaze_target = "nearest"``: a head pose counts toward the robot only when the robot is
   the nearest of its possible targets in the horizontal plane: for every other person q in
   the frame, with yaw_q the yaw at which the head would point at q (the angle at the
   person's position from the line of sight to the robot, at the origin, to the direction
   of q), ``|wrap(yaw - yaw_q)| >= |yaw|``. A person who looks at someone standing near the
   robot's direction is talking to them, not to the robot. ``"limits"`` (the paper) checks
-  the yaw and pitch limits only.
-* ``address_hold_s`` (H > 0): a face toward the robot is held back while the head pointed at
-  another person less than H ago (eq. G3): within ``cone_deg`` of them (the detector's yaw
-  limit, the tolerance that makes a head "toward" the robot) and nearer them than the
-  robot. A speaker in a conversation who glances at the robot mid-sentence does not
+  the yaw and pitch limits only. The robot is the frame's origin, where the frame
+  contract's yaw points (a head pose measured toward another ``--target`` errs by the angle
+  between the two lines of sight); a person within ``MIN_TARGET_M`` of the robot has no
+  line of sight to it here, and a person within ``MIN_TARGET_M`` of another (a duplicate
+  track) is no target for them.
+* ``address_hold_s`` (H > 0): a face toward the robot is held back while, in an earlier
+  frame less than H ago, the head pointed at another person (eq. G3): within ``cone_deg``
+  of them (the detector's yaw limit, the tolerance that makes a head "toward" the robot)
+  and nearer them than the robot. A speaker in a conversation who glances at the robot mid-sentence does not
   initiate by it; one who turns from the partner to the robot does, H later. A look away
   from everyone holds nothing back.
 
@@ -43,9 +48,10 @@ from typing import Any
 
 from ..frame import elapsed
 
-__all__ = ["GazeConditioner", "line_of_sight_yaw", "FORGET_TAUS", "TARGETS"]
+__all__ = ["GazeConditioner", "line_of_sight_yaw", "FORGET_TAUS", "MIN_TARGET_M", "TARGETS"]
 
 FORGET_TAUS = 50.0                  # a smoothed pose older than this many tau is forgotten
+MIN_TARGET_M = 0.3                  # a person this close (horizontally) is no gaze target
 TARGETS = ("limits", "nearest")
 
 
@@ -63,7 +69,8 @@ def line_of_sight_yaw(me: Sequence[float], target: Sequence[float]) -> float:
 
 
 class GazeConditioner:
-    """Per-track smoothed head poses (eqs. G1-G2) and the nearest-target rule, frame by frame.
+    """Per-track smoothed head poses (eqs. G1-G2), the nearest-target rule and the hold after
+    a look at another person (eq. G3), frame by frame.
 
     Parameters
     ----------
@@ -71,6 +78,12 @@ class GazeConditioner:
         The smoothing time constant (s); 0 leaves poses as they come.
     nearest : bool
         Apply the nearest-target rule.
+    hold_s : float
+        How long (s) a face toward the robot is held back after the head pointed at another
+        person; 0: never.
+    cone_deg : float
+        How close (deg) to another person's direction the head must point to be at them (the
+        detector's yaw limit).
     """
 
     __slots__ = ("tau", "nearest", "hold", "cone", "state", "addressed")
@@ -83,48 +96,67 @@ class GazeConditioner:
         self.cone = float(cone_deg)
         # key -> (time of the last pose, smoothed yaw, smoothed pitch or None)
         self.state: dict[Hashable, tuple[float, float, float | None]] = {}
-        # key -> the last time the head pointed at another person
+        # key -> the last time the head pointed at another person (kept while it holds back)
         self.addressed: dict[Hashable, float] = {}
 
     @property
     def active(self) -> bool:
         return self.tau > 0 or self.nearest or self.hold > 0
 
+    @property
+    def uses_targets(self) -> bool:
+        """Whether the rules need the other people's directions (``targets``)."""
+        return self.nearest or self.hold > 0
+
     def to_data(self) -> dict[str, list[list[Any]]]:
         """The state as JSON-ready data (keys must be strings: person ids), for snapshots."""
         return {"poses": [[k, t, y, p] for k, (t, y, p) in self.state.items()],
                 "addressed": [[k, t] for k, t in self.addressed.items()]}
 
-    def restore(self, data: Any, where: str = "gaze") -> None:
+    def restore(self, data: Any, *, now: float, where: str = "gaze") -> None:
         """Put :meth:`to_data`'s output back, every value checked first (a ValueError naming
-        the entry leaves the state as it was)."""
-        def num(x: Any, at: str) -> float:
-            if isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(x):
-                raise ValueError(f"{at}: a finite number is expected, got {x!r}"[:200])
-            return float(x)
+        the entry leaves the state as it was); ``now`` is the restored front end's time, which
+        no time in the state may be after."""
+        def num(x: Any, at: str, lo: float, hi: float) -> float:
+            if isinstance(x, bool) or not isinstance(x, int | float):
+                raise ValueError(f"{at}: a number is expected, got {x!r}"[:200])
+            try:
+                v = float(x)
+            except OverflowError:
+                v = math.inf
+            if not lo <= v <= hi:
+                raise ValueError(f"{at}: a number in [{lo:g}, {hi:g}] is expected, got {x!r}"[:200])
+            return v
 
-        if not isinstance(data, dict) or set(data) != {"poses", "addressed"}:
-            raise ValueError(f"{where}: poses and addressed are expected")
+        if not isinstance(data, dict) or set(data) != {"poses", "addressed"} or \
+                not isinstance(data["poses"], list) or not isinstance(data["addressed"], list):
+            raise ValueError(f"{where}: lists of poses and addressed are expected")
         state: dict[Hashable, tuple[float, float, float | None]] = {}
         addressed: dict[Hashable, float] = {}
-        for k, item in enumerate(data["poses"] if isinstance(data["poses"], list) else [None]):
+        for k, item in enumerate(data["poses"]):
             at = f"{where}.poses[{k}]"
             if not isinstance(item, list) or len(item) != 4 or not isinstance(item[0], str):
                 raise ValueError(f"{at}: [person id, t, yaw, pitch] is expected")
-            pitch = None if item[3] is None else num(item[3], at)
-            state[item[0]] = (num(item[1], at), num(item[2], at), pitch)
-        for k, item in enumerate(data["addressed"] if isinstance(data["addressed"], list) else [None]):
+            if item[0] in state:
+                raise ValueError(f"{at}: person {item[0]!r} is given twice")
+            pitch = None if item[3] is None else num(item[3], at, -90.0, 90.0)
+            state[item[0]] = (num(item[1], at, -1.7e308, now), num(item[2], at, -180.0, 180.0), pitch)
+        for k, item in enumerate(data["addressed"]):
             at = f"{where}.addressed[{k}]"
             if not isinstance(item, list) or len(item) != 2 or not isinstance(item[0], str):
                 raise ValueError(f"{at}: [person id, t] is expected")
-            addressed[item[0]] = num(item[1], at)
+            if item[0] in addressed:
+                raise ValueError(f"{at}: person {item[0]!r} is given twice")
+            addressed[item[0]] = num(item[1], at, -1.7e308, now)
         self.state, self.addressed = state, addressed
 
     def smooth(self, key: Hashable, t: float, yaw: float, pitch: float | None) -> tuple[float, float | None]:
         """The smoothed (yaw, pitch) of track ``key`` after its pose (yaw, pitch) at time ``t``
-        (eqs. G1-G2; degrees, seconds); the pose itself when ``tau_s`` is 0."""
+        (eqs. G1-G2; degrees, seconds); the pose itself when ``tau_s`` is 0. A pose out of
+        range (not finite, |yaw| > 180, |pitch| > 90) is returned as it is and not kept: it
+        would stay in the average for good."""
         tau = self.tau
-        if tau <= 0:
+        if tau <= 0 or not -180.0 <= yaw <= 180.0 or not (pitch is None or -90.0 <= pitch <= 90.0):
             return yaw, pitch
         state = self.state
         prev = state.get(key)
@@ -139,45 +171,62 @@ class GazeConditioner:
         state[key] = (t, yaw, pitch)
         return yaw, pitch
 
-    def toward(self, i: int, yaw: float, positions: Sequence[Sequence[float]]) -> bool:
-        """Whether the head of person ``i`` (of ``positions``, m, robot frame) at ``yaw`` (deg)
-        points nearer the robot than any other person (always True without ``nearest``)."""
-        if not self.nearest:
-            return True
+    def targets(self, i: int, positions: Sequence[Sequence[float]]) -> list[float]:
+        """The yaws (deg) at which the head of person ``i`` would point at each other person of
+        ``positions`` (m, robot frame); none when ``i`` stands within ``MIN_TARGET_M`` of the
+        robot (their line of sight to it is undefined), and none for a person within
+        ``MIN_TARGET_M`` of ``i`` (a duplicate track, or the same place: no direction)."""
         me = positions[i]
-        for j, q in enumerate(positions):
-            if j != i and abs(_wrap(yaw - line_of_sight_yaw(me, q))) < abs(yaw):
-                return False
-        return True
-
-    def held_back(self, key: Hashable, t: float, i: int, yaw: float,
-                  positions: Sequence[Sequence[float]]) -> bool:
-        """Whether a pose toward the robot is held back (eq. G3): the head of person ``i`` (key
-        ``key``) pointed at another person, within ``cone_deg`` of them and nearer them than
-        the robot, less than ``hold_s`` ago (now included). Updates the track's record; call
-        it for every pose of the track (always False without ``hold_s``)."""
-        if self.hold <= 0:
-            return False
-        me, cone = positions[i], self.cone
+        mx, my = me[0], me[1]
+        if mx * mx + my * my < MIN_TARGET_M * MIN_TARGET_M:
+            return []
+        to_robot = math.atan2(-my, -mx)
+        out = []
         for j, q in enumerate(positions):
             if j != i:
-                off = abs(_wrap(yaw - line_of_sight_yaw(me, q)))
-                if off <= cone and off < abs(yaw):
-                    self.addressed[key] = t
-                    return True
-        last = self.addressed.get(key)
-        if last is None:
+                dx, dy = q[0] - mx, q[1] - my
+                if dx * dx + dy * dy >= MIN_TARGET_M * MIN_TARGET_M:
+                    out.append(_wrap(math.degrees(math.atan2(dy, dx) - to_robot)))
+        return out
+
+    def toward(self, yaw: float, targets: Sequence[float]) -> bool:
+        """Whether a head at ``yaw`` (deg) points nearer the robot than any of ``targets``
+        (always True without ``nearest``)."""
+        if self.nearest:
+            for yq in targets:
+                if abs(_wrap(yaw - yq)) < abs(yaw):
+                    return False
+        return True
+
+    def held_back(self, key: Hashable, t: float, yaw: float, targets: Sequence[float]) -> bool:
+        """Whether a face of track ``key`` toward the robot at time ``t`` is held back (eq. G3):
+        in an earlier frame less than ``hold_s`` ago, its head pointed at another person (within
+        ``cone_deg`` of their direction and nearer them than the robot). Then records whether
+        it does now; call it for every pose of the track (always False without ``hold_s``)."""
+        hold = self.hold
+        if hold <= 0:
             return False
-        if t - last < self.hold:
-            return True
-        del self.addressed[key]
-        return False
+        addressed = self.addressed
+        last = addressed.get(key)
+        held = last is not None and t - last < hold
+        cone = self.cone
+        for yq in targets:
+            off = abs(_wrap(yaw - yq))
+            if off <= cone and off < abs(yaw):
+                if last is None and len(addressed) >= 64:   # forget what holds nothing back
+                    for k in [k for k, v in addressed.items() if t - v >= hold]:
+                        del addressed[k]
+                addressed[key] = t
+                return held
+        if last is not None and not held:
+            del addressed[key]
+        return held
 
     def frame(self, t: float, keys: Sequence[Hashable], positions: Sequence[Sequence[float]],
               poses: Sequence[tuple[float, float | None] | None]
               ) -> list[tuple[float, float | None, bool] | None]:
-        """The conditioned pose of everyone in a frame at time ``t`` (s): :meth:`smooth`, then
-        :meth:`toward`, person by person.
+        """The conditioned pose of everyone in a frame at time ``t`` (s), person by person:
+        :meth:`smooth`, then :meth:`held_back` and :meth:`toward` against :meth:`targets`.
 
         Parameters
         ----------
@@ -191,14 +240,20 @@ class GazeConditioner:
         Returns
         -------
         list, length n
-            (yaw_deg, pitch_deg or None, toward) per person with a pose, else None.
+            (yaw_deg, pitch_deg or None, toward) per person with a pose, else None;
+            ``toward`` is False when the pose goes to another person or is held back.
         """
         out: list[tuple[float, float | None, bool] | None] = []
+        rules = self.uses_targets
         for i, pose in enumerate(poses):
             if pose is None:
                 out.append(None)
+                continue
+            yaw, pitch = self.smooth(keys[i], t, pose[0], pose[1])
+            if rules:
+                targets = self.targets(i, positions)
+                held = self.held_back(keys[i], t, yaw, targets)
+                out.append((yaw, pitch, self.toward(yaw, targets) and not held))
             else:
-                yaw, pitch = self.smooth(keys[i], t, pose[0], pose[1])
-                held = self.held_back(keys[i], t, i, yaw, positions)
-                out.append((yaw, pitch, self.toward(i, yaw, positions) and not held))
+                out.append((yaw, pitch, True))
         return out
