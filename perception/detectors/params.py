@@ -158,16 +158,16 @@ DEFAULT_PARAMS = FilterParams(
         "h": CueModel(dwell_on=157.50683776441036, dwell_off=16067.897503000751,
                       hit=0.9615989188147612, false_alarm=3.3149684083510682e-06),
         "f": CueModel(dwell_on=3.8516993289559602, dwell_off=36.5375402641062,
-                      hit=0.8269575357660912, false_alarm=0.035139468189762116),
+                      hit=0.8795661613432312, false_alarm=0.028957643588603744),
         "s": CueModel(dwell_on=2.062544929058645, dwell_off=25.127568947907633,
-                      hit=0.6682195616491262, false_alarm=0.032212212478737685),
+                      hit=0.7616225741044704, false_alarm=0.05511969875872126),
     },
     joint=JointModel(
         rates=((0.0, 0.1307, 0.0139), (2.6307, 0.0, 0.0033), (0.116, 0.116, 0.0)),
         emit={"s": (0.046, 0.1978, 0.1148), "f": (0.0001, 0.9993, 0.8455),
               "h": (0.9385, 0.9993, 0.9733)}),
-    on=0.5, off=0.1,
+    on=0.6, off=0.4,
     source="built in: cue models and decision from the home family's training seeds; joint model "
            "counted on seed 2",
-    hold={"h": (0.0, 2.0), "s": (0.0, 2.0), "f": (0.8, 1.0)},
+    hold={"h": (0.0, 2.0), "s": (0.1, 2.0), "f": (1.0, 1.0)},
 )

@@ -14,9 +14,10 @@ __all__ = ["FrontalFace", "is_frontal"]
 class FrontalFace:
     """``f``: the detector's ``frontal`` verdict when given, otherwise ``|yaw| <= yaw_max`` and
     ``|pitch| <= pitch_max`` (a missing pitch is not checked); no face fields at all means no
-    face was seen. With ``pose_tau_s`` or ``gaze_target = "nearest"`` set, the front end first
-    conditions the head poses of each frame (``gaze.GazeConditioner``: smoothed per track, and
-    given to the nearest target); ``__call__`` is the decision on one pose as it stands."""
+    face was seen. With ``pose_tau_s``, ``gaze_target = "nearest"`` or ``address_hold_s`` set,
+    the front end first conditions the head poses of each frame (``gaze.GazeConditioner``:
+    smoothed per track, given to the nearest target, held back after a look at someone else);
+    ``__call__`` is the decision on one pose as it stands."""
     kind: ClassVar[Literal["person"]] = "person"
     absent: ClassVar[Literal["off", "unobserved"]] = "unobserved"
     debounce: ClassVar[tuple[float, float]] = (0.0, 0.3)
