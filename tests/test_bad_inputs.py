@@ -75,8 +75,8 @@ def test_filter_parameters_are_checked(tmp_path: Path, trace: Path,
     path = tmp_path / "p.yaml"
     DEFAULT_PARAMS.save(path)
     text = path.read_text()
-    assert "\n  'on': 0.5\n" in text   # the thresholds' (the holds' are indented further)
-    path.write_text(text.replace("\n  'on': 0.5\n", "\n  on: 0.9\n"))  # YAML 1.1 reads an unquoted on as true
+    assert "\n  'on': 0.6\n" in text   # the thresholds' (the holds' are indented further)
+    path.write_text(text.replace("\n  'on': 0.6\n", "\n  on: 0.9\n"))  # YAML 1.1 reads an unquoted on as true
     assert FilterParams.load(path).on == 0.9
     import copy
 

@@ -17,7 +17,7 @@ FULL = builtin_spec("ioi")
 
 
 class Source:
-    """A made-up source: ann faces the robot for 5 s at 10 Hz (frame 20 is bad on request)."""
+    """A made-up source: ann faces the robot for 6 s at 10 Hz (frame 20 is bad on request)."""
 
     def __init__(self, bad_at: int | None = None) -> None:
         self.meta: dict = {}
@@ -26,10 +26,10 @@ class Source:
         self.bad_at = bad_at
 
     name = "made-up"
-    duration = 4.9
+    duration = 5.9
 
     def __iter__(self):
-        for k in range(50):
+        for k in range(60):
             persons = [Person(id="ann", position=(2.0, 0.0, 1.2), yaw_deg=0.0)]
             yield (k / 10 if k != self.bad_at else "not a time"), persons, []
 
@@ -40,7 +40,7 @@ def test_hooks_sinks_and_lockstep_detectors() -> None:
     runner = Runner(sinks=sinks, before_frame=lambda t, p, s: seen.append(t),
                     after_frame=lambda t, ev: after.append(len(ev)))
     result = runner.run(Source(), [Detector(FULL), filtered_detector(FULL), JointDetector(FULL)])
-    assert len(seen) == len(after) == result.frames == 50 and result.person_frames == 50
+    assert len(seen) == len(after) == result.frames == 60 and result.person_frames == 60
     # the vision path: 2 s + 2 s after the face counts (f_on = 0.3 s); k / 10 - 2.3 falls a
     # hair short of 2 s at 4.3, so the frame at 4.4 is the first with t2 >= delta_t2
     assert [d.t for d in result.detections[0]] == [4.4]
@@ -55,7 +55,7 @@ def test_an_error_in_a_frame_is_raised_or_skipped_as_the_hook_says() -> None:
         Runner().run(Source(bad_at=20), [Detector(FULL)])
     errors: list = []
     result = Runner(on_error=lambda exc, t: errors.append(t) or True).run(Source(bad_at=20), [Detector(FULL)])
-    assert errors == ["not a time"] and result.frames == 50 and len(result.detections[0]) == 1
+    assert errors == ["not a time"] and result.frames == 60 and len(result.detections[0]) == 1
 
 
 def test_the_event_log_names_each_kind_of_event() -> None:
