@@ -166,14 +166,19 @@ class FrontEnd:
                             pitch = p.pitch_deg
                             if smooth is not None:  # gaze.GazeConditioner, when set
                                 yaw, pitch = smooth(pid, t, yaw, pitch)
-                            if rules:
-                                targets = targets_of(k, positions) if positions else ()  # type: ignore[misc]
-                                # the hold first: it records this pose's target
-                                if (held_back is not None and held_back(pid, t, yaw, targets)) or (
-                                        targets and not toward(yaw, targets)):  # type: ignore[misc]
-                                    yaw = None
-                            if yaw is not None and -yaw_max <= yaw <= yaw_max and (
-                                    pitch is None or -pitch_max <= pitch <= pitch_max):
+                            frontal = -yaw_max <= yaw <= yaw_max and (
+                                pitch is None or -pitch_max <= pitch <= pitch_max)
+                            # the rules (gaze.GazeConditioner): the hold sees every pose (it
+                            # records where the head points), the nearest target only a frontal one
+                            if rules and positions and (frontal or held_back is not None):
+                                targets = targets_of(k, positions)  # type: ignore[misc]
+                                if held_back is not None and held_back(pid, t, yaw, targets):
+                                    frontal = False
+                                elif frontal and not toward(yaw, targets):  # type: ignore[misc]
+                                    frontal = False
+                            elif held_back is not None and held_back(pid, t, yaw, ()):
+                                frontal = False
+                            if frontal:
                                 bits |= pose_bit
                     elif fr:
                         bits |= pose_bit

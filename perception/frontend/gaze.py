@@ -86,7 +86,7 @@ class GazeConditioner:
         detector's yaw limit).
     """
 
-    __slots__ = ("tau", "nearest", "hold", "cone", "state", "addressed")
+    __slots__ = ("tau", "nearest", "hold", "cone", "state", "addressed", "_dt", "_a")
 
     def __init__(self, *, tau_s: float = 0.0, nearest: bool = False, hold_s: float = 0.0,
                  cone_deg: float = 10.0) -> None:
@@ -98,6 +98,7 @@ class GazeConditioner:
         self.state: dict[Hashable, tuple[float, float, float | None]] = {}
         # key -> the last time the head pointed at another person (kept while it holds back)
         self.addressed: dict[Hashable, float] = {}
+        self._dt, self._a = math.nan, 0.0     # the last elapsed time and its eq. G1 weight
 
     @property
     def active(self) -> bool:
@@ -161,7 +162,12 @@ class GazeConditioner:
         state = self.state
         prev = state.get(key)
         if prev is not None and t - prev[0] <= FORGET_TAUS * tau:
-            a = 1.0 - math.exp(-elapsed(t - prev[0]) / tau)                     # eq. G1
+            dt = elapsed(t - prev[0])
+            if dt == self._dt:              # frames at a steady rate: one exp()
+                a = self._a
+            else:
+                a = self._a = 1.0 - math.exp(-dt / tau)                         # eq. G1
+                self._dt = dt
             yaw = (prev[1] + a * ((yaw - prev[1] + 180.0) % 360.0 - 180.0) + 180.0) % 360.0 - 180.0  # G2
             if pitch is not None and prev[2] is not None:
                 pitch = prev[2] + a * (pitch - prev[2])
