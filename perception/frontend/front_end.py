@@ -172,10 +172,8 @@ class FrontEnd:
                             # records where the head points), the nearest target only a frontal one
                             if rules and positions and (frontal or held_back is not None):
                                 targets = targets_of(k, positions)  # type: ignore[misc]
-                                if held_back is not None and held_back(pid, t, yaw, targets):
-                                    frontal = False
-                                elif frontal and not toward(yaw, targets):  # type: ignore[misc]
-                                    frontal = False
+                                held = held_back is not None and held_back(pid, t, yaw, targets)
+                                frontal = frontal and not held and toward(yaw, targets)  # type: ignore[misc]
                             elif held_back is not None and held_back(pid, t, yaw, ()):
                                 frontal = False
                             if frontal:
