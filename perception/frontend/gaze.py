@@ -132,23 +132,26 @@ class GazeConditioner:
         if not isinstance(data, dict) or set(data) != {"poses", "addressed"} or \
                 not isinstance(data["poses"], list) or not isinstance(data["addressed"], list):
             raise ValueError(f"{where}: lists of poses and addressed are expected")
+        def entries(name: str, shape: str) -> list[tuple[str, str, list[Any]]]:
+            """(person id, where, the rest) of each entry of ``data[name]``, each id once."""
+            out, seen = [], set()
+            for k, item in enumerate(data[name]):
+                at = f"{where}.{name}[{k}]"
+                if not isinstance(item, list) or len(item) != shape.count(",") + 1 or \
+                        not isinstance(item[0], str):
+                    raise ValueError(f"{at}: [{shape}] is expected")
+                if item[0] in seen:
+                    raise ValueError(f"{at}: person {item[0]!r} is given twice")
+                seen.add(item[0])
+                out.append((item[0], at, item[1:]))
+            return out
+
         state: dict[Hashable, tuple[float, float, float | None]] = {}
-        addressed: dict[Hashable, float] = {}
-        for k, item in enumerate(data["poses"]):
-            at = f"{where}.poses[{k}]"
-            if not isinstance(item, list) or len(item) != 4 or not isinstance(item[0], str):
-                raise ValueError(f"{at}: [person id, t, yaw, pitch] is expected")
-            if item[0] in state:
-                raise ValueError(f"{at}: person {item[0]!r} is given twice")
-            pitch = None if item[3] is None else num(item[3], at, -90.0, 90.0)
-            state[item[0]] = (num(item[1], at, -1.7e308, now), num(item[2], at, -180.0, 180.0), pitch)
-        for k, item in enumerate(data["addressed"]):
-            at = f"{where}.addressed[{k}]"
-            if not isinstance(item, list) or len(item) != 2 or not isinstance(item[0], str):
-                raise ValueError(f"{at}: [person id, t] is expected")
-            if item[0] in addressed:
-                raise ValueError(f"{at}: person {item[0]!r} is given twice")
-            addressed[item[0]] = num(item[1], at, -1.7e308, now)
+        for pid, at, (t, yaw, pitch) in entries("poses", "person id, t, yaw, pitch"):
+            state[pid] = (num(t, at, -1.7e308, now), num(yaw, at, -180.0, 180.0),
+                          None if pitch is None else num(pitch, at, -90.0, 90.0))
+        addressed: dict[Hashable, float] = {pid: num(rest[0], at, -1.7e308, now)
+                                            for pid, at, rest in entries("addressed", "person id, t")}
         self.state, self.addressed = state, addressed
 
     def smooth(self, key: Hashable, t: float, yaw: float, pitch: float | None) -> tuple[float, float | None]:
