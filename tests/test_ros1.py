@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import signal
 import socket
@@ -216,8 +217,13 @@ def test_node_on_a_real_master_publishes_the_detectors_decisions(master: dict, t
         err = node.stderr.read() if node.stderr else ""
     assert code == 130, err
     assert "1 resets" in err and "time went back" in err, err
+    # sounds the node could not place (they came after their frame was handed on: a loaded
+    # machine) are in the bag but not in the node's frames: then a decision may move by a frame
+    lossy = sum(int(n) for n in re.findall(r"(\d+) (?:unplaced|late)", err)) > 0
+    slack = 0.25 if lossy else 0.15
     for bag, levels in zip(bags, heard):
         got = _bag_outputs(bag)
+        in_bag = got["engagement"]      # a second recorder of the same topics
         got["engagement"] = {}
         for line in levels.read_text().splitlines():
             rec = json.loads(line)
@@ -228,7 +234,11 @@ def test_node_on_a_real_master_publishes_the_detectors_decisions(master: dict, t
         # (read by the bag importer); against the trace itself, HARK's float32 fields can move
         # a decision by a frame
         offline = _detections(RosbagSource(bag, hark_elevation=False))
-        assert hits == offline, (hits, offline, err[-2000:])   # the node's counts (late, forced) say why
+        if lossy:
+            assert [h[1:] for h in hits] == [o[1:] for o in offline], (hits, offline, err[-2000:])
+            assert all(abs(a[0] - b[0]) <= slack for a, b in zip(hits, offline)), (hits, offline, err[-2000:])
+        else:
+            assert hits == offline, (hits, offline, err[-2000:])
         imported = bag.with_suffix(".jsonl")        # the same through `ioi import rosbag --hark-bearings`
         r = subprocess.run([IOI, "import", "rosbag", str(bag), "--hark-bearings", "-o", str(imported)],
                            capture_output=True, text=True, timeout=120)
@@ -236,14 +246,23 @@ def test_node_on_a_real_master_publishes_the_detectors_decisions(master: dict, t
         from ioi_fsm.perception.io.sources import open_source
         assert _detections(open_source(imported)) == offline
         assert [(p, path) for _t, p, path in hits] == [(p, path) for _t, p, path in expected]
-        assert all(abs(a[0] - b[0]) <= 0.15 for a, b in zip(hits, expected)), (hits, expected)
+        assert all(abs(a[0] - b[0]) <= slack for a, b in zip(hits, expected)), (hits, expected)
         assert len(got["intents"]) == len(expected)
         for intent, (_t, person, _path) in zip(got["intents"], hits):
             assert intent.intent == "__intent_engage_with__"
             assert json.loads(intent.data) == {"recipient": person}
         for t, person, _path in hits:
             levels = got["engagement"][person]
-            assert any(lv == 3 and abs(ts - t) < 1e-3 for ts, lv in levels)          # ENGAGED at the IoI
+            # ENGAGED at the IoI, heard by the listener or by rosbag record (either connection
+            # can miss a message published as it is being set up)
+            seen = sorted(levels + in_bag.get(person, []))
+            # a topic's first messages are lost while subscribers connect to it (ROS 1 sets a
+            # publisher up on its first message): if the person's topic began at the IoI, its
+            # first message heard must be ENGAGED, within 0.25 s
+            new_topic = not any(ts < t - 1e-3 for ts, _lv in seen)
+            assert any(lv == 3 and abs(ts - t) < 1e-3 for ts, lv in seen) or (
+                new_topic and seen and seen[0][1] == 3 and seen[0][0] - t <= 0.25), \
+                (t, person, [x for x in seen if abs(x[0] - t) < 1.0])
             first = min(h[0] for h in hits if h[1] == person)
             assert all(lv != 3 for ts, lv in levels if ts < first - 1e-3)
         assert "ioi" in got["state"]            # the robot-level state reached IoI
