@@ -63,7 +63,8 @@ class Packed:
     G_off: np.ndarray          # the application's e, per frame: track indices (-1: unknown id)
     G_tid: np.ndarray
     given_names: frozenset[str]
-    # (pose_tau_s, nearest) -> (P_face, P_yaw, P_pitch) conditioned as the front end does
+    # (pose_tau_s, nearest, address_hold_s, cone) -> (P_face, P_yaw, P_pitch), conditioned as
+    # the front end does; each setting's arrays are kept for the life of the packed trace
     conditioned: dict[tuple[float, bool, float, float], tuple[np.ndarray, np.ndarray, np.ndarray]] = \
         field(default_factory=dict, repr=False, compare=False)
 

@@ -52,9 +52,10 @@ from typing import Any
 
 from ..errors import SettingError
 
-__all__ = ["PerceptionConfig"]
+__all__ = ["PerceptionConfig", "WORDS"]
 
-_WORDS = ("metric", "gaze_target")   # the settings whose values are words, not numbers
+# the settings whose values are words, not numbers, and their words (``ioi tune --grid`` too)
+WORDS = {"metric": ("dot", "cosine"), "gaze_target": ("limits", "nearest")}
 
 
 @dataclass(frozen=True)
@@ -75,14 +76,13 @@ class PerceptionConfig:
     address_hold_s: float = 0.0    # a face toward the robot this soon after one toward a person is held back
 
     def __post_init__(self) -> None:
-        if self.metric not in ("dot", "cosine"):
-            raise SettingError(f"must be 'dot' or 'cosine', got {self.metric!r}", field="metric")
-        if self.gaze_target not in ("limits", "nearest"):
-            raise SettingError(f"must be 'limits' or 'nearest', got {self.gaze_target!r}",
-                               field="gaze_target")
+        for name, words in WORDS.items():
+            if getattr(self, name) not in words:
+                raise SettingError(f"must be {' or '.join(repr(w) for w in words)}, "
+                                   f"got {getattr(self, name)!r}", field=name)
         for f in fields(self):
             v = getattr(self, f.name)
-            if f.name in _WORDS or (f.name == "delta_l_deg" and v is None):
+            if f.name in WORDS or (f.name == "delta_l_deg" and v is None):
                 continue
             if not isinstance(v, int | float) or not v >= 0 or math.isinf(v):
                 raise SettingError(f"must be a finite number >= 0, got {v!r}", field=f.name)
@@ -108,7 +108,7 @@ class PerceptionConfig:
         for k, v in values.items():
             if k not in known:
                 raise SettingError(f"unknown perception setting; known: {', '.join(known)}", field=k)
-            if k in _WORDS:
+            if k in WORDS:
                 changes[k] = str(v)
             else:
                 try:

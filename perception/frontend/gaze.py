@@ -48,11 +48,10 @@ from typing import Any
 
 from ..frame import elapsed
 
-__all__ = ["GazeConditioner", "line_of_sight_yaw", "FORGET_TAUS", "MIN_TARGET_M", "TARGETS"]
+__all__ = ["GazeConditioner", "line_of_sight_yaw", "FORGET_TAUS", "MIN_TARGET_M"]
 
 FORGET_TAUS = 50.0                  # a smoothed pose older than this many tau is forgotten
 MIN_TARGET_M = 0.3                  # a person this close (horizontally) is no gaze target
-TARGETS = ("limits", "nearest")
 
 
 def _wrap(x: float) -> float:

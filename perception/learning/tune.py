@@ -26,7 +26,7 @@ from typing import Any
 
 from ..errors import FrameError, SettingError, in_source
 from ..evaluation.matching import match
-from ..frontend.config import PerceptionConfig
+from ..frontend.config import WORDS, PerceptionConfig
 from ..frontend.settings_file import Settings
 
 __all__ = ["Dimension", "DEFAULT_SPACE", "WORDS",
@@ -60,8 +60,6 @@ DEFAULT_SPACE: tuple[Dimension, ...] = (
     Dimension("gaze_target", ("limits", "nearest")),
     Dimension("address_hold_s", (0.0, 0.5, 1.0, 1.5, 2.0)),
 )
-# the settings whose values are words, and the words
-WORDS = {"metric": ("dot", "cosine"), "gaze_target": ("limits", "nearest")}
 PERCEPTION = frozenset(f.name for f in fields(PerceptionConfig))
 
 
