@@ -2,18 +2,24 @@
 the filters measure against the deterministic detector on held-out seeds.
 
 1. **Count** the per-cue models (``learning.fit.count_cue``) against the cue truths of the
-   home family's training traces (seeds 101-120, ``--train-episodes`` each, the four noise
-   levels pooled): one set of models for every level, as a built-in set must be.
+   training traces of both worlds (seeds 101-120, ``--train-episodes`` each): the home
+   family's four noise levels through the default front end, the paper's room at ``none``,
+   ``paper`` and ``high`` noise through ``--preset paper``'s, all pooled: one set of models
+   for every level and both front ends, as a built-in set must be.
 2. **Fit to the source**: ``ioi fit`` (``learning.fit.fit_traces``: counting, then
    calibration) on the training traces of each source: every family level, and the paper's
    room at its ``paper`` and ``high`` noise (``--preset paper`` settings there).
 3. **Choose** the built-in decision (belief thresholds, hold times: ``learning.calibrate``)
-   with the pooled models, by the tuner's coordinate descent on the pooled training
-   traces, maximizing the *worst* level's margin over the deterministic detector with its
-   defaults (F1 of the filtered minus F1 of the deterministic, ``reduce=min`` over the
-   levels), from four starts: the previous built-in decision, the same with the face held
-   0.8 s (the best face hold of a grid on the training traces), and the decisions fitted
-   to the family's ``none`` and ``high`` levels in step 2. The best start wins.
+   with the pooled models, by the tuner's coordinate descent on the training traces of both
+   worlds (the family's four levels with the defaults, the paper's room at ``none``,
+   ``paper`` and ``high`` noise with ``--preset paper``), maximizing the *worst slack* to
+   issue 11's targets: the filtered detector's F1 minus the deterministic detector's must be
+   >= +0.05 at the high levels (the family's ``high``, the paper room's ``high``) and >= -0.01
+   at the others; the score is ``min`` over the seven sources of (margin - required). Starts:
+   the built-in decision before part 5, the decision of the 2026-12-16 built-in set, the
+   2026-12-21 one (chosen on the family alone, which collapsed in the paper room at high
+   noise), and the decision fitted to the family's ``high`` level in step 2. The best start
+   wins.
 4. **Report** on held-out seeds 1-20 (``--test-episodes`` per seed and source): mean +- sd
    over the seeds of F1 for the deterministic detector, the filtered detector with the
    previous built-in parameters, with the chosen ones, and with those fitted to the
@@ -54,7 +60,9 @@ PRELOAD = ("detectors.detector", "detectors.joint", "learning.fit", "runner", "s
            "simulation.family_render", "simulation.simulator")
 
 FAMILY = ("none", "low", "mid", "high")
-PAPER_ROOM = ("paper", "high")
+PAPER_ROOM = ("none", "paper", "high")
+HIGH = ("home/high", "paper/high")        # where the filter must win by REQUIRED_HIGH
+REQUIRED_HIGH, REQUIRED_OTHER = 0.05, -0.01
 TRAIN_SEEDS = tuple(range(101, 121))
 TEST_SEEDS = tuple(range(1, 21))
 F1 = Objective.parse("f1")
@@ -66,6 +74,13 @@ PREVIOUS = FilterParams(
           "f": CueModel(dwell_on=3.0, dwell_off=8.0, hit=0.90, false_alarm=0.02),
           "s": CueModel(dwell_on=2.0, dwell_off=8.0, hit=0.85, false_alarm=0.01)},
     joint=DEFAULT_PARAMS.joint, source="previous built-in")
+
+# The decisions of the built-in sets of 2026-12-16 (cue models counted through the front end of
+# then) and of 2026-12-21 (chosen on the home family alone): starts of the search.
+DECISION_1216 = {"on": 0.5, "off": 0.1, "f_hold_on": 0.8, "f_hold_off": 1.0, "s_hold_on": 0.0,
+                 "s_hold_off": 2.0, "h_hold_off": 2.0}
+DECISION_1221 = {"on": 0.6, "off": 0.4, "f_hold_on": 1.0, "f_hold_off": 1.0, "s_hold_on": 0.1,
+                 "s_hold_off": 2.0, "h_hold_off": 2.0}
 
 
 def source_traces(source: str, seeds: tuple[int, ...], episodes: int) -> list[list[Trace]]:
@@ -102,16 +117,20 @@ def fitted(source: str, traces: list[Trace], calibrate: bool = True) -> FilterPa
     return fit_traces(traces, program=program, config=cfg, calibrate=calibrate)
 
 
-def f1_per_seed(params: FilterParams | None, groups: list[list[Trace]], source: str) -> list[float]:
-    """F1 per seed of the filtered detector with ``params`` (None: the deterministic one)."""
+def f1_counts(params: FilterParams | None, flat: list[Trace], source: str) -> list[Any]:
+    """Per-trace counts of the filtered detector with ``params`` (None: the deterministic one)
+    with the source's settings."""
     program, cfg = setup(source)
-    flat = [tr for g in groups for tr in g]
     if params is None:
         base = PRESETS["paper"] if source.startswith("paper/") else None
         ev: Any = Evaluator(flat, lambda p: builtin_spec("ioi", params=p), base=base, engine="online")
-        parts = ev.counts({})
-    else:
-        parts = FilterEvaluator(flat, program, params, config=cfg).counts({})
+        return list(ev.counts({}))
+    return list(FilterEvaluator(flat, program, params, config=cfg).counts({}))
+
+
+def f1_per_seed(params: FilterParams | None, groups: list[list[Trace]], source: str) -> list[float]:
+    """F1 per seed of the filtered detector with ``params`` (None: the deterministic one)."""
+    parts = f1_counts(params, [tr for g in groups for tr in g], source)
     out, k = [], 0
     for g in groups:
         out.append(F1(total(parts, range(k, k + len(g)))))
@@ -121,6 +140,29 @@ def f1_per_seed(params: FilterParams | None, groups: list[list[Trace]], source: 
 
 def _fit_source(source: str, episodes: int, seeds: tuple[int, ...]) -> FilterParams:
     return fitted(source, [t for g in source_traces(source, seeds, episodes) for t in g])
+
+
+def pooled_models(train: dict[str, list[Trace]]) -> FilterParams:
+    """The cue models counted over the traces of every source, each through its own front end
+    (``raw_cues`` with the source's settings and spec), pooled in one count."""
+    from ioi_fsm.perception.frontend.cues import cue_layout
+    from ioi_fsm.perception.learning.fit import count_cue, raw_cues
+    tracks: dict[str, Any] = {}
+    truths: list[Any] = []
+    layouts = []
+    for src, traces in train.items():
+        program, cfg = setup(src)
+        layouts.append(cue_layout(program.spec, program.input_names, cfg))
+        for i, trace in enumerate(traces):
+            for pid, tr in raw_cues(trace, config=cfg, spec=program.spec).items():
+                tracks[f"{src}:{i}:{pid}"] = tr
+            truths += [replace(c, person=f"{src}:{i}:{c.person}") for c in trace.cue_truths]
+    layout = layouts[0]
+    assert all(lay.decided == layout.decided for lay in layouts), "the worlds' front ends decide other cues"
+    cues = {cue: count_cue(tracks, truths, cue,
+                           unobserved=bool(layout.bits[cue] & layout.unobserved_absent))[0]
+            for cue in layout.decided}
+    return replace(DEFAULT_PARAMS, cues=cues, source="counted over both worlds' training traces", notes={})
 
 
 def decision_of(params: FilterParams) -> dict[str, Any]:
@@ -133,22 +175,50 @@ def decision_of(params: FilterParams) -> dict[str, Any]:
     return out
 
 
+class _Joined:
+    """Several FilterEvaluators (one per world: its program and settings) as one: the
+    per-trace counts of a decision, in the order of the evaluators."""
+
+    def __init__(self, parts: list[FilterEvaluator]) -> None:
+        self.parts = parts
+        self.cues = parts[0].cues
+
+    def knows(self, name: str) -> bool:
+        return all(p.knows(name) for p in self.parts)
+
+    def base_value(self, name: str) -> Any:
+        return self.parts[0].base_value(name)
+
+    def valid(self, decision: dict[str, Any]) -> bool:
+        return all(p.valid(decision) for p in self.parts)
+
+    def counts(self, decision: dict[str, Any]) -> list[Any]:
+        return [c for p in self.parts for c in p.counts(decision)]
+
+
+def training_sources() -> list[str]:
+    return [f"home/{lv}" for lv in FAMILY] + [f"paper/{lv}" for lv in PAPER_ROOM]
+
+
 def _search_from(args: tuple[dict[str, Any], int, tuple[int, ...]]) -> tuple[dict[str, Any], float]:
     start, episodes, seeds = args
-    train = [source_traces(f"home/{lv}", seeds, episodes) for lv in FAMILY]
-    flat = [t for lv in train for g in lv for t in g]
-    sizes = [sum(len(g) for g in lv) for lv in train]
-    groups, k = [], 0
-    for n in sizes:
+    sources = training_sources()
+    train = {src: [t for g in source_traces(src, seeds, episodes) for t in g] for src in sources}
+    models = pooled_models(train)
+    groups, base, required, parts, k = [], [], [], {}, 0
+    for src in sources:
+        n = len(train[src])
         groups.append(list(range(k, k + n)))
         k += n
-    program, cfg = setup("home/mid")
-    models = fitted("home/all", flat, calibrate=False)
-    det = Evaluator(flat, lambda p: builtin_spec("ioi", params=p), engine="online").counts({})
-    base = [F1(total(det, g)) for g in groups]
-    ev = FilterEvaluator(flat, program, models, config=cfg)
+        required.append(REQUIRED_HIGH if src in HIGH else REQUIRED_OTHER)
+        base.append(F1(total(f1_counts(None, train[src], src), range(n))))
+    for world in ("home", "paper"):
+        program, cfg = setup(f"{world}/mid")
+        parts[world] = FilterEvaluator([t for src in sources if src.startswith(world + "/")
+                                        for t in train[src]], program, models, config=cfg)
+    ev = _Joined([parts["home"], parts["paper"]])
     return search(ev, groups, F1, space=filter_space(ev.cues), start=start, rounds=2,
-                  reduce=lambda xs: min(x - b for x, b in zip(xs, base)))
+                  reduce=lambda xs: min(x - b - r for x, b, r in zip(xs, base, required)))
 
 
 def main() -> int:
@@ -170,26 +240,24 @@ def main() -> int:
         print(f"[{time.time() - t0:6.0f} s] {msg}", file=sys.stderr, flush=True)
 
     # 1: pooled models; 2 (in parallel): ioi fit on each source's training traces
-    pooled = [t for lv in FAMILY for g in source_traces(f"home/{lv}", TRAIN_SEEDS, args.train_episodes)
-              for t in g]
-    models = fitted("home/all", pooled, calibrate=False)
+    sources = training_sources()
+    models = pooled_models({src: [t for g in source_traces(src, TRAIN_SEEDS, args.train_episodes) for t in g]
+                            for src in sources})
     say("pooled models: " + json.dumps({k: asdict(v) for k, v in models.cues.items()}))
-    sources = [f"home/{lv}" for lv in FAMILY] + [f"paper/{lv}" for lv in PAPER_ROOM]
     with ProcessPoolExecutor(args.jobs) as pool:
         own = dict(zip(sources, pool.map(_fit_source, sources, [args.train_episodes] * len(sources),
                                          [TRAIN_SEEDS] * len(sources))))
         say("fitted to each source: " + json.dumps({k: decision_of(v) for k, v in own.items()}))
         # 3: the built-in decision, searched from several starts
-        starts = [decision_of(PREVIOUS), {**decision_of(PREVIOUS), "f_hold_on": 0.8},
-                  decision_of(own["home/none"]), decision_of(own["home/high"])]
+        starts = [decision_of(PREVIOUS), DECISION_1216, DECISION_1221, decision_of(own["home/high"])]
         found = list(pool.map(_search_from, [(s, args.train_episodes, TRAIN_SEEDS) for s in starts]))
-    say("worst-level margin from each start (previous, previous with f held 0.8 s, fitted to none, "
-        "fitted to high): " + ", ".join(f"{s:+.3f}" for _, s in found))
+    say("worst slack from each start (previous, 2026-12-16, 2026-12-21, fitted to the family's high): "
+        + ", ".join(f"{s:+.3f}" for _, s in found))
     decision, margin = max(found, key=lambda x: x[1])
     chosen = FilterEvaluator([], setup("home/mid")[0], models).params_for(decision)
     chosen = replace(chosen, joint=DEFAULT_PARAMS.joint, joint_on=DEFAULT_PARAMS.joint_on,
                      joint_off=DEFAULT_PARAMS.joint_off, notes={})
-    say(f"chosen: {decision} (worst-level training margin {margin:+.3f})")
+    say(f"chosen: {decision} (worst training slack {margin:+.3f})")
     # 4: everything on held-out seeds
     rows: dict[str, Any] = {}
     for source in sources:
@@ -208,7 +276,7 @@ def main() -> int:
         say(f"held out {source}: det {row['deterministic']['mean']:.3f}, previous "
             f"{row['previous']['mean']:.3f}, built-in {row['built_in']['mean']:.3f}, "
             f"fitted {row['fitted']['mean']:.3f}")
-    out = {"chosen": chosen.to_dict(), "decision": decision, "train_margin": margin, "rows": rows,
+    out = {"chosen": chosen.to_dict(), "decision": decision, "train_slack": margin, "rows": rows,
            "train_seeds": [TRAIN_SEEDS[0], TRAIN_SEEDS[-1]], "test_seeds": [TEST_SEEDS[0], TEST_SEEDS[-1]],
            "train_episodes": args.train_episodes, "test_episodes": args.test_episodes,
            "seconds": round(time.time() - t0, 1)}
