@@ -7,9 +7,11 @@ choice: the largest mean recall (speaker within 10 deg in its speech blocks) amo
 whose mean share of blocks with a source near a silent person only is at most 5 % (the
 issue's target), ties broken by precision. Prints the ten best and the choice. ``--grid
 wide`` scores a grid around and beyond the choice (the defaults sat at the first grids'
-edges): the check that a wider one would not have chosen otherwise.
+edges): the check that a wider one would not have chosen otherwise. ``--subspaces 2,3,4``
+adds the localizer's signal subspace dimension K (MUSIC's ``sources``, eq. S2-S3) to the
+grid: each block's pseudo-spectrum is computed once per K.
 
-    python bench/tune_ssl_detector.py [--seeds 101-120] [--grid default|wide] [--json]
+    python bench/tune_ssl_detector.py [--seeds 101-120] [--grid default|wide] [--subspaces 2] [--json]
 """
 
 from __future__ import annotations
@@ -35,25 +37,28 @@ from ioi_fsm.perception.simulation.room_family import active_blocks, draw_room, 
 GRID = {"e0_db": (-4.0, -3.0, -2.0, -1.0, 0.0, 1.0, 2.0), "slope": (1.0, 2.0, 4.0, 8.0), "miss": (0.3, 0.6),
         "candidates": (2, 3, 4, 5), "tau_up_s": (2.0, 8.0)}
 # the check that the choice is not at the grid's edge: around it, further out (``--grid wide``)
-WIDE = {"e0_db": (-1.0, 0.0, 1.0), "slope": (4.0, 8.0, 16.0), "miss": (0.3, 0.6, 0.8),
-        "candidates": (3, 4, 5), "tau_up_s": (8.0, 16.0)}
+# (around the 2026-12-22 choice, K=3: slope 4 and miss 0.3 sat at or near the edges before)
+WIDE = {"e0_db": (-1.0, 0.0, 1.0), "slope": (2.0, 4.0, 8.0, 16.0), "miss": (0.1, 0.3, 0.6, 0.8),
+        "candidates": (3, 4, 5), "tau_up_s": (4.0, 8.0, 16.0)}
 
 
-def rooms(seeds: list[int]):  # type: ignore[no-untyped-def]
-    """Per room: (scene, talking and audible speakers per block, block times, pseudo-spectra)."""
+def rooms(seeds: list[int], subspaces: tuple[int, ...] = (2,)):  # type: ignore[no-untyped-def]
+    """The localizer, and per K of ``subspaces`` and room: (scene, talking and audible
+    speakers per block, block times, pseudo-spectra)."""
     arr = PRESETS["kinect7"]
-    loc = Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=DEFAULT, sources=2)
+    locs = {k: Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=DEFAULT, sources=k) for k in subspaces}
     hop = NFFT // 2
     size = NFFT + (BLOCK - 1) * hop
-    out = []
+    out: dict[int, list] = {k: [] for k in subspaces}  # type: ignore[type-arg]
     for seed in seeds:
         scene = draw_room(seed)
         x, dry, _ = render_room(scene, arr.xyz, fs=FS)
         starts = list(range(0, x.shape[1] - size + 1, BLOCK * hop))
-        spectra = [loc.spectrum(x[:, s:s + size]) for s in starts]
-        out.append((scene, active_blocks(dry, starts, size), active_blocks(dry, starts, size, above=0.05),
-                    [(s + size / 2) / FS for s in starts], spectra))
-    return loc, out
+        active, audible = active_blocks(dry, starts, size), active_blocks(dry, starts, size, above=0.05)
+        for k, loc in locs.items():
+            spectra = [loc.spectrum(x[:, s:s + size]) for s in starts]
+            out[k].append((scene, active, audible, [(s + size / 2) / FS for s in starts], spectra))
+    return locs[subspaces[0]], out
 
 
 def evaluate(params: DetectorParams, loc: Localizer, data) -> dict[str, float]:  # type: ignore[no-untyped-def]
@@ -74,30 +79,41 @@ def main() -> int:
     ap.add_argument("--seeds", default="101-120")
     ap.add_argument("--grid", choices=("default", "wide"), default="default",
                     help="the grid the defaults were chosen on, or a wider one around the choice")
+    ap.add_argument("--subspaces", default="2",
+                    help="the localizer's signal subspace dimensions K to try, comma-separated (default 2)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     lo, hi = (int(v) for v in args.seeds.split("-"))
-    loc, data = rooms(list(range(lo, hi + 1)))
+    subspaces = tuple(int(v) for v in args.subspaces.split(","))
+    loc, data = rooms(list(range(lo, hi + 1)), subspaces)
     results = []
     grid = WIDE if args.grid == "wide" else GRID
     keys = list(grid)
-    for combo in itertools.product(*grid.values()):
-        params = replace(DetectorParams(), **dict(zip(keys, combo)))
-        results.append((params, evaluate(params, loc, data)))
-    ok = [r for r in results if r[1]["silent_false"] <= 0.05]
-    ok.sort(key=lambda r: (-r[1]["recall"], -r[1]["precision"]))
+    for k in subspaces:
+        for combo in itertools.product(*grid.values()):
+            params = replace(DetectorParams(), **dict(zip(keys, combo)))
+            results.append((k, params, evaluate(params, loc, data[k])))
+    ok = [r for r in results if r[2]["silent_false"] <= 0.05]
+    ok.sort(key=lambda r: (-r[2]["recall"], -r[2]["precision"]))
     best = ok[0] if ok else None
     if args.json:
-        chosen = None if best is None else {k: getattr(best[0], k) for k in keys} | best[1]
+        chosen = (None if best is None
+                  else {"subspace": best[0]} | {k: getattr(best[1], k) for k in keys} | best[2])
         print(json.dumps({"seeds": args.seeds, "tried": len(results), "best": chosen}))
     else:
         print(f"training rooms {args.seeds}: {len(results)} parameter sets, {len(ok)} with silent <= 5 %")
-        for params, m in ok[:10]:
-            print("  " + " ".join(f"{k}={getattr(params, k):g}" for k in keys)
+        for k, params, m in ok[:10]:
+            print(f"  K={k} " + " ".join(f"{n}={getattr(params, n):g}" for n in keys)
                   + f": recall {100 * m['recall']:.1f} %, radio/TV {100 * m['recall_interfered']:.1f} %, "
                   f"precision {100 * m['precision']:.1f} %, silent {100 * m['silent_false']:.1f} %")
+        for k in subspaces:   # the best of each K, for the trade-off
+            own = [r for r in ok if r[0] == k]
+            if own:
+                m = own[0][2]
+                print(f"best with K={k}: recall {100 * m['recall']:.1f} %, "
+                      f"precision {100 * m['precision']:.1f} %, silent {100 * m['silent_false']:.1f} %")
         if best is not None:
-            print("choice: " + ", ".join(f"{k}={getattr(best[0], k):g}" for k in keys))
+            print(f"choice: K={best[0]}, " + ", ".join(f"{n}={getattr(best[1], n):g}" for n in keys))
     return 0 if best is not None else 1
 
 

@@ -82,7 +82,7 @@ def family(n: int, first: int, json_out: bool) -> int:
     """The validation over rooms of the family (see the module's text)."""
     import pyroomacoustics as pra
 
-    from ioi_fsm.perception.audio.detection import SourceDetector
+    from ioi_fsm.perception.audio.detection import SUBSPACE, SourceDetector
     from ioi_fsm.perception.audio.tracker import DEFAULT_THRESHOLD_DB, SourceTracker
     from ioi_fsm.perception.audio.vad import make_vad, silero_available
     from ioi_fsm.perception.audio.wav import locate_signal
@@ -113,14 +113,16 @@ def family(n: int, first: int, json_out: bool) -> int:
         starts = list(range(0, x.shape[1] - size + 1, BLOCK * hop))
         active = active_blocks(dry, starts, size)
         audible = active_blocks(dry, starts, size, above=0.05)
-        loc = Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=DEFAULT, sources=2)
+        # the threshold detector with K = 2, as it was chosen; the adaptive one with its K
+        loc2 = Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=DEFAULT, sources=2)
         tracker = SourceTracker(threshold_db=DEFAULT_THRESHOLD_DB[DEFAULT])
-        ours = [[s["azimuth_deg"] for s in sounds] for _t, sounds in locate_signal(x, FS, loc, tracker)]
+        ours = [[s["azimuth_deg"] for s in sounds] for _t, sounds in locate_signal(x, FS, loc2, tracker)]
+        loc = Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=DEFAULT, sources=SUBSPACE)
         t0 = time.process_time()
         adaptive = [[s["azimuth_deg"] for s in sounds]
                     for _t, sounds in locate_signal(x, FS, loc, SourceDetector())]
         chain_cpu += time.process_time() - t0
-        flat = Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=DEFAULT, sources=2, weighting="none")
+        flat = Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=DEFAULT, sources=SUBSPACE, weighting="none")
         unweighted = [[s["azimuth_deg"] for s in sounds]
                       for _t, sounds in locate_signal(x, FS, flat, SourceDetector())]
         chain_blocks += len(adaptive)

@@ -11,7 +11,7 @@ from test_ssl import FS, err, plane_waves, write_wav
 
 from ioi_fsm.cli import main
 from ioi_fsm.perception.audio.arrays import PRESETS
-from ioi_fsm.perception.audio.detection import DetectorParams, SourceDetector, _posterior
+from ioi_fsm.perception.audio.detection import SUBSPACE, DetectorParams, SourceDetector, _posterior
 from ioi_fsm.perception.audio.localizer import Localizer
 from ioi_fsm.perception.audio.wav import locate_signal
 from ioi_fsm.perception.simulation.room_family import active_blocks, draw_room, music
@@ -71,7 +71,7 @@ def test_the_existence_update_matches_its_equations() -> None:
 
 def test_a_steady_source_is_one_track_reported_soon_and_forgotten_after() -> None:
     arr = PRESETS["kinect7"]
-    loc = Localizer(arr, fs=FS, nfft=512, band=(300.0, 3500.0), method="normmusic", sources=2)
+    loc = Localizer(arr, fs=FS, nfft=512, band=(300.0, 3500.0), method="normmusic", sources=SUBSPACE)
     rng = np.random.default_rng(5)
     quiet = rng.standard_normal((7, FS * 3)) * 0.01
     x = np.concatenate([quiet, plane_waves(arr, [(40.0, 1.0)], FS * 3, seed=1), quiet], axis=1)

@@ -3,7 +3,7 @@
 format: ioi-settings
 version: 1
 perception:
-  min_speech_prob: 0.3
+  min_speech_prob: 0.7
 spec:
   delta_t1: 2.0
 node:

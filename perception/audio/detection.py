@@ -25,7 +25,8 @@ candidates. Each source is a two-state hidden Markov model (exists or not) per b
 A candidate within ``min_interval_deg`` of a source updates it (its bearing follows); an
 unmatched one starts a source from ``p_birth``. A source is reported while ``p >= report``,
 and forgotten once ``p < forget``. The defaults were chosen on the training rooms of the room
-family (seeds 101-120, ``bench/tune_ssl_detector.py``), never on the rooms reported; the
+family (seeds 101-120, ``bench/tune_ssl_detector.py``), never on the rooms reported, with
+the localizer's signal subspace of ``SUBSPACE`` dimensions (MUSIC's K, eq. S2); the
 reasons are in docs/ssl.md. Same output as :class:`~.tracker.SourceTracker`.
 """
 
@@ -39,15 +40,20 @@ import numpy as np
 
 from .localizer import Localizer, peaks
 
-__all__ = ["SourceDetector", "DetectorParams"]
+__all__ = ["SourceDetector", "DetectorParams", "SUBSPACE"]
+
+# The localizer's K (``Localizer(sources=...)``) the constants below were chosen with: three,
+# not two, since a block often holds two or three talkers and a radio or TV, and a subspace
+# smaller than the sources present loses the weaker ones (docs/ssl.md).
+SUBSPACE = 3
 
 
 @dataclass(frozen=True)
 class DetectorParams:
     """The detector's constants (see the module's text for the equations)."""
     e0_db: float = 0.0            # evidence at which a candidate's likelihood ratio is 1
-    slope: float = 8.0            # per dB (nearly a step at e0: above it a peak counts, below it not)
-    miss: float = 0.6             # likelihood ratio of a source with no candidate near it
+    slope: float = 4.0            # per dB (a steep ramp at e0: 2 dB above it counts 3000 to 1)
+    miss: float = 0.3             # likelihood ratio of a source with no candidate near it
     p_stay: float = 0.85          # a source goes on to the next block (turns of ~1.7 s at 0.256 s)
     p_birth: float = 0.1          # a new source appears at a direction
     report: float = 0.5

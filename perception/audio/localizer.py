@@ -148,8 +148,8 @@ class Localizer:
             _w, v = np.linalg.eigh(r)                                    # ascending eigenvalues
             es = v[:, :, r.shape[1] - self.sources:]                     # signal subspace (F, M, K)
             # ||E_n^H a||^2 = ||a||^2 - ||E_s^H a||^2, and ||a||^2 = M: K columns, not M - K
-            proj = a_conj @ es                                           # (F, G, K)
-            denom = r.shape[1] - (proj.real ** 2 + proj.imag ** 2).sum(axis=2)
+            proj = (a_conj @ es).view(np.float64)                        # (F, G, 2K): re, im
+            denom = r.shape[1] - np.einsum("fgk,fgk->fg", proj, proj)    # |.|^2 summed (contiguous)
             pf = 1.0 / np.maximum(denom, 1e-9)                           # eq. S3, per bin
             if self.method == "normmusic":
                 pf = pf / pf.max(axis=1, keepdims=True)                  # eq. S4

@@ -56,7 +56,10 @@ def register(sub: Any) -> None:
                    help="the covariance's frames weighted toward power onsets (onset: the direct sound "
                    "before its reflections; the default for music and normmusic) or all alike (none; "
                    "srp takes only none)")
-    a.add_argument("--sources", type=whole(1), default=2, help="sources to look for per block (default 2)")
+    a.add_argument("--sources", type=whole(1), default=None,
+                   help="the signal subspace's dimension K: how many sources MUSIC resolves per block "
+                   "(default 3 with the adaptive detector, whose constants were chosen with it; 2 with "
+                   "the threshold detector, which reports up to K per block)")
     a.add_argument("--rate", type=whole(1), default=16000,
                    help="the file's sample rate, Hz (default 16000)")
     a.add_argument("--nfft", type=whole(8), default=512, help="STFT length (default 512)")
@@ -133,6 +136,9 @@ def _check_sources(args: argparse.Namespace) -> None:
 
 def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after another
     _check_sources(args)
+    if args.sources is None:
+        from ..audio.detection import SUBSPACE
+        args.sources = SUBSPACE if args.detector == "adaptive" else 2
     if args.list_devices:
         return _list_devices(args)
     from ..audio.arrays import PRESETS, MicArray

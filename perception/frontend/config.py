@@ -35,12 +35,13 @@ paper``) is the Table 1 reproduction instead.
   the gaze timers; ``s_on = 0.1`` drops a one-frame spurious sound, ``s_off = 1.2`` holds a
   speech through one turn's pauses and missed detections (a turn after a longer pause is a
   new onset). ``h_on = 0``: a tracked person counts at once.
-* ``min_speech_prob = 0.3``: eq. (1) gives a person only the sounds at least this likely
+* ``min_speech_prob = 0.5``: eq. (1) gives a person only the sounds at least this likely
   speech (``speech_prob``, from ``ioi ssl``'s voice-activity judge; a sound without one is
   taken as speech, so traces without it are read as before). Chosen by
   ``bench/e2e_audio.py`` on training seeds 101-120 of both worlds heard in rooms of the room
-  family (the best mean F1 of 0, 0.3, 0.5, 0.7 and 0.9): it keeps music and most of a radio
-  from someone's s; a TV that talks is speech and is left to eq. (1) and the face.
+  family (the best mean F1 of 0, 0.3, 0.5, 0.7 and 0.9; 0.5 and 0.7 tied, the lower taken;
+  0.3 until the localizer's subspace of three, docs/ssl.md): it keeps music and most of a
+  radio from someone's s; a TV that talks is speech and is left to eq. (1) and the face.
 """
 
 from __future__ import annotations
@@ -70,7 +71,7 @@ class PerceptionConfig:
     f_off: float = 0.8
     s_on: float = 0.1
     s_off: float = 1.2
-    min_speech_prob: float = 0.3   # eq. (1) takes only sounds this likely speech (0: every sound)
+    min_speech_prob: float = 0.5   # eq. (1) takes only sounds this likely speech (0: every sound)
     pose_tau_s: float = 0.1        # head poses smoothed with this time constant (0: as they come)
     gaze_target: str = "nearest"   # the robot must be the nearest target of the head ("limits": any)
     address_hold_s: float = 0.0    # a face toward the robot this soon after one toward a person is held back
