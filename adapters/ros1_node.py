@@ -166,7 +166,9 @@ class Ros1Transport:
 
     def release(self, person: str, t: float) -> None:
         self.engagement(person, t, ENGAGEMENT["DISENGAGED"])
-        topic = f"/humans/persons/{person}/engagement_status"
+        self.unadvertise(f"/humans/persons/{person}/engagement_status")
+
+    def unadvertise(self, topic: str) -> None:
         pub = self._pubs.pop(topic, None)
         if pub is None:
             return

@@ -148,6 +148,9 @@ class Ros2Transport(_Dds):
         self.engagement(person, t, 1)
         self.drop_writer(f"/humans/persons/{person}/engagement_status")
 
+    def unadvertise(self, topic: str) -> None:
+        self.drop_writer(topic)
+
     def intent(self, person: str, modality: str) -> None:
         import json
         msg = self.types["hri_actions_msgs/Intent"](intent="__intent_engage_with__",

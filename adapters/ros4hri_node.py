@@ -60,6 +60,7 @@ class Transport(Protocol):
     """What the node needs from a middleware."""
 
     def advertise(self, topic: str, ros_type: str, *, latched: bool) -> None: ...
+    def unadvertise(self, topic: str) -> None: ...
     def subscribe(self, topic: str, kind: str, *, latched: bool) -> None: ...
     def unsubscribe(self, topic: str) -> None: ...
     def engagement(self, person: str, t: float, level: int) -> None: ...
@@ -241,6 +242,10 @@ class Ros4hriNode:
                 if pid not in self._last_tracked:
                     for kind in ("face_id", "voice_id"):
                         self._follow(f"/humans/persons/{pid}/{kind}", kind)
+                    # the person's engagement topic appears with the person, so that subscribers
+                    # have connected by its first message (an IoI at once would otherwise be lost)
+                    self.transport.advertise(f"/humans/persons/{pid}/engagement_status",
+                                             "hri_msgs/EngagementLevel", latched=False)
                     self._first_tracked[pid] = t
                 self._last_tracked[pid] = t
         self._waiting.append((t, received, ids, arrived))
@@ -337,6 +342,8 @@ class Ros4hriNode:
             self._first_tracked.pop(pid, None)
             for kind in ("face_id", "voice_id"):
                 self._leave(f"/humans/persons/{pid}/{kind}")
+            if pid not in self._engaged:        # else its release, when the detector lets it go
+                self.transport.unadvertise(f"/humans/persons/{pid}/engagement_status")
             self.state.drop(person=pid)
         for vid in [v for v, last in self._last_voice.items() if abs(t - last) > o.forget_s]:
             del self._last_voice[vid]
@@ -367,7 +374,10 @@ class Ros4hriNode:
             self._engaged.discard(pid)
             if pid in left:                                          # lost while in IoI
                 tr.engagement(pid, t, ENGAGEMENT["DISENGAGING"])
-            tr.release(pid, t)
+            if pid in self._last_tracked:     # still tracked: its last word, the topic stays
+                tr.engagement(pid, t, ENGAGEMENT["DISENGAGED"])
+            else:
+                tr.release(pid, t)
         state = self.core.detector.robot.state
         if state != self._robot_state:
             self._robot_state = state

@@ -254,14 +254,10 @@ def test_node_on_a_real_master_publishes_the_detectors_decisions(master: dict, t
         for t, person, _path in hits:
             levels = got["engagement"][person]
             # ENGAGED at the IoI, heard by the listener or by rosbag record (either connection
-            # can miss a message published as it is being set up)
+            # can miss a message published as it is being set up; the node advertises a
+            # person's topic when the person is first tracked, so an IoI at once is heard)
             seen = sorted(levels + in_bag.get(person, []))
-            # a topic's first messages are lost while subscribers connect to it (ROS 1 sets a
-            # publisher up on its first message): if the person's topic began at the IoI, its
-            # first message heard must be ENGAGED, within 0.25 s
-            new_topic = not any(ts < t - 1e-3 for ts, _lv in seen)
-            assert any(lv == 3 and abs(ts - t) < 1e-3 for ts, lv in seen) or (
-                new_topic and seen and seen[0][1] == 3 and seen[0][0] - t <= 0.25), \
+            assert any(lv == 3 and abs(ts - t) < 1e-3 for ts, lv in seen), \
                 (t, person, [x for x in seen if abs(x[0] - t) < 1.0])
             first = min(h[0] for h in hits if h[1] == person)
             assert all(lv != 3 for ts, lv in levels if ts < first - 1e-3)

@@ -191,6 +191,9 @@ class _FakeTransport:
     def advertise(self, topic, ros_type, *, latched):
         self.advertised.add(topic)
 
+    def unadvertise(self, topic):
+        self.advertised.discard(topic)
+
     def subscribe(self, topic, kind, *, latched):
         assert topic not in self.subscribed
         self.subscribed.add(topic)
@@ -235,7 +238,7 @@ def test_the_node_over_two_thousand_people_keeps_flat_state() -> None:
     node = Ros4hriNode(lambda: Detector(program), tr)
     node.start()
     assert {"/humans/persons/tracked", "/tf"} <= tr.subscribed and "/ioi/events" in tr.advertised
-    fixed = len(tr.subscribed)
+    fixed, fixed_out = len(tr.subscribed), len(tr.advertised)
     q = face_quaternion((2.0, 0.0, 1.2), 0.0, 0.0, (0.0, 0.0, 1.2))
     t = 1.0
     sizes = []
@@ -254,12 +257,16 @@ def test_the_node_over_two_thousand_people_keeps_flat_state() -> None:
         node.handle("persons", "/humans/persons/tracked", _stamped(t + 1.0, ids=[]), t + 1.0, 0.0)
         if k in (500, 1999):
             sizes.append((len(tr.subscribed), node.state.size(), len(node.core.detector.robot.persons),
-                          len(node._last_tracked)))
+                          len(node._last_tracked), len(tr.advertised)))
     node.finish()
     assert len(tr.intents) == 2000 and {p for p, _m in tr.intents} == {f"p{k}" for k in range(2000)}
     assert sizes[0] == sizes[1], sizes                          # flat: the same at 500 and 2000
     assert sizes[1][0] - fixed <= 2 * 4 and sizes[1][1] < 200, sizes   # a few recent persons' topics
-    assert len(tr.released) >= 1990
+    assert sizes[1][4] - fixed_out <= 4, sizes                  # and a few engagement topics
+    last = {}
+    for p, _t, lv in tr.levels:
+        last[p] = lv
+    assert sum(lv == 1 for lv in last.values()) >= 1990         # each left DISENGAGED
 
 
 def _play(node, frames, *, offset: float = 100.0, wall: float = 1000.0, tf: bool = True,
@@ -340,7 +347,10 @@ def test_a_person_lost_in_ioi_is_disengaging_then_disengaged_and_idle_diagnostic
     gone = [(t, [p for p in ps if p.id != "p2"], ss) for t, ps, ss in frames[cut:cut + 80]]
     _play(node, gone)
     levels = [lv for p, _t, lv in tr.levels if p == "p2"]
-    assert levels[-1] == 4 and "p2" in tr.released          # DISENGAGING, then the release's DISENGAGED
+    topic = "/humans/persons/p2/engagement_status"
+    assert levels[-2:] == [4, 1] and topic in tr.advertised  # DISENGAGING, then DISENGAGED; the topic
+    _play(node, [(t + 12.0, ps, ss) for t, ps, ss in gone])  # stays while p2 may come back (forget_s),
+    assert topic not in tr.advertised and "p2" not in tr.released   # and goes once p2 is forgotten
     n = sum(1 for topic, _d in tr.texts if topic == "/ioi/diagnostics")
     import time
     node._last_frame_wall = time.perf_counter() - 5.0       # no frame for five seconds
