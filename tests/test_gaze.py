@@ -219,3 +219,22 @@ def test_the_hold_looks_only_at_earlier_frames_and_forgets() -> None:
     for k in range(200):                                  # fresh ids that look at someone once
         cond.frame(k * 2.0, [f"p{k}", "q"], [me, other], [(at_q, 0.0), None])
     assert len(cond.addressed) <= 65
+
+
+def test_the_annotated_frames_draw_the_detectors_verdict_not_the_raw_rule() -> None:
+    """``ioi perceive --annotate`` colours a face by what the detector took it for: a head that
+    points at a person standing between it and the robot, a few degrees off the robot's line,
+    is inside the yaw limit but nearer that person: not frontal under the default
+    nearest-target rule."""
+    from ioi_fsm.perception.commands.perceive import frontal_verdict
+    det = Detector(Program(builtin_spec("ioi")))
+    verdict = frontal_verdict(det)
+    b = Person("b", (1.0, 0.1, 1.2), yaw_deg=0.0, pitch_deg=0.0)
+    yaw = line_of_sight_yaw((2.0, 0.0, 1.2), b.position)      # a looks at b
+    a = Person("a", (2.0, 0.0, 1.2), yaw_deg=yaw, pitch_deg=0.0)
+    stranger = Person("c", (1.0, 1.0, 1.2), yaw_deg=0.0, pitch_deg=0.0)
+    assert 1.0 < abs(yaw) < det.config.yaw_max_deg / 2 and det.config.gaze_target == "nearest"
+    assert verdict(a)                            # before any frame: the plain pose rule
+    det.process(0.0, [a, b], [])
+    assert not verdict(a)                        # nearer b than the robot: not frontal
+    assert verdict(b) and verdict(stranger)      # b looks at the robot; c has no track: the rule

@@ -71,6 +71,23 @@ def vision_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--limit", type=whole(1), default=None, metavar="N", help="stop after N frames")
 
 
+def frontal_verdict(det: Any) -> Any:
+    """``person -> bool``: whether the detector ``det`` took the person's face as frontal in
+    the frame it processed last: the raw f bit its track decided on, after the head-pose
+    conditioning (smoothing, nearest target); the plain pose rule for a person it has no
+    track of. What the annotated frames draw, so that they show what the detector saw."""
+    from ..frontend.face import FrontalFace
+    rule = FrontalFace(yaw_max_deg=det.config.yaw_max_deg, pitch_max_deg=det.config.pitch_max_deg)
+    bit = det.layout.bits["f"]
+
+    def frontal(person: Any) -> bool:
+        track = det.front.tracks.get(person.id)
+        if track is None or track.raw < 0:
+            return bool(rule(person))
+        return bool(track.raw & bit)
+    return frontal
+
+
 def register(sub: Any) -> None:
     p = sub.add_parser("perceive", help="people, tracks and head pose from images or video",
                        description="Detect and track people in a video, an image, a folder or glob of "
@@ -217,7 +234,6 @@ def run(args: argparse.Namespace) -> int:
     from ioi_fsm import Program, builtin_spec
 
     from ..detectors.detector import Detector
-    from ..frontend.face import FrontalFace
     from ..io.trace import TraceWriter
 
     if args.json and args.output in (None, "-"):
@@ -231,7 +247,7 @@ def run(args: argparse.Namespace) -> int:
         from ..vision.annotate import Annotator
         annotator = Annotator(args.annotate, fps=images.video_fps or args.fps)
     det = Detector(Program(builtin_spec("ioi")))
-    face_rule = FrontalFace(yaw_max_deg=det.config.yaw_max_deg, pitch_max_deg=det.config.pitch_max_deg)
+    frontal = frontal_verdict(det)
     out = sys.stdout if args.output in (None, "-") else args.output
     show = progress(sys.stderr.isatty())
     frames = people = 0
@@ -248,7 +264,7 @@ def run(args: argparse.Namespace) -> int:
                     if out is sys.stdout:
                         sys.stdout.flush()
                     if annotator is not None:
-                        annotator.draw(image, seeing.last_seen, frontal=face_rule, state=det.robot.state, t=t)
+                        annotator.draw(image, seeing.last_seen, frontal=frontal, state=det.robot.state, t=t)
                     frames += 1
                     people += len(persons)
                     ids.update(p.id for p in persons)
