@@ -185,11 +185,28 @@ def check_frame(obj: Any, previous_t: float = -math.inf) -> tuple[float, list[Pe
     try:
         line = msgspec.convert(obj, Line)
     except msgspec.ValidationError as exc:
-        raise FrameError(str(exc)) from None
+        raise FrameError(_why(exc)) from None
     if line.t is None:
         raise FrameError("missing 't' (a frame needs its time in seconds)")
+    # msgspec passes Person and Sound instances through unchecked: their fields (a NaN
+    # position, a yaw of 500 deg) get the same checks as a trace line's, here
+    for field_name, items in (("persons", line.persons), ("sounds", line.sounds)):
+        for k, item in enumerate(items or ()):
+            if isinstance(item, Person | Sound):
+                try:
+                    msgspec.convert(msgspec.to_builtins(item), type(item))
+                except msgspec.ValidationError as exc:
+                    raise FrameError(f"{field_name}[{k}]: {_why(exc)}") from None
     check_rest(line, previous_t)
     return line.t, line.persons or [], line.sounds or []
+
+
+def _why(exc: Exception) -> str:
+    """msgspec's message, with the bounds of ``Fin`` said as what they mean."""
+    why = str(exc)
+    for bound in ("`float` >= -1.7e+308", "`float` <= 1.7e+308"):
+        why = why.replace(bound, "a finite number")
+    return why
 
 
 def frame_given(obj: Any) -> dict[str, list[str]] | None:

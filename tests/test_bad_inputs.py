@@ -133,3 +133,31 @@ def test_ssl_and_fit_say_which_option_or_input(tmp_path: Path, capsys: pytest.Ca
                      + '{"t": 1.0, "persons": [{"id": "a", "position": [1, 0, 0]}]}\n' * 5)
     assert main(["fit", str(still), "-o", str(tmp_path / "p.yaml")]) == 2
     assert "traces: the traces' frames come with no time between them" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("frame, why", [
+    ({"persons": ["nan"]}, r"persons\[0\]: Expected a finite number - at `\$.position\[0\]`"),
+    ({"persons": ["inf"]}, r"persons\[0\]: Expected a finite number - at `\$.position\[0\]`"),
+    ({"persons": ["yaw"]}, r"persons\[0\]: Expected `float` <= 180.0 - at `\$.yaw_deg`"),
+    ({"sounds": ["prob"]}, r"sounds\[0\]: Expected `float` <= 1.0 - at `\$.speech_prob`"),
+])
+def test_person_and_sound_objects_are_checked_as_trace_lines_are(frame: dict, why: str,
+                                                                tmp_path: Path) -> None:
+    """A frame of Person and Sound objects (the Python API, a ROS node) gets the checks of a
+    trace line: msgspec alone would pass the objects through; a writer refuses them too."""
+    import math
+
+    from ioi_fsm.perception.frame import Person, Sound, check_frame
+    made = {"nan": Person("p", (math.nan, 0.0, 1.0)), "inf": Person("p", (math.inf, 0.0, 1.0)),
+            "yaw": Person("p", (2.0, 0.0, 1.0), yaw_deg=500.0),
+            "prob": Sound(azimuth_deg=10.0, speech_prob=2.0)}
+    obj = {"t": 1.0, **{k: [made[v] for v in vs] for k, vs in frame.items()}}
+    with pytest.raises(FrameError, match=why):
+        check_frame(obj)
+    det = Detector(builtin_spec("ioi"))
+    with pytest.raises(FrameError, match=why):
+        det.step(1.0, obj.get("persons", []), obj.get("sounds", []))
+    out = tmp_path / "t.jsonl"
+    with pytest.raises(FrameError, match=why.split(" - at ")[0].split(": ", 1)[1]), TraceWriter(out) as w:
+        w.frame(1.0, obj.get("persons", []), obj.get("sounds", []))
+    assert not out.exists()
