@@ -229,8 +229,6 @@ def test_joint_detector_scores_every_tracked_person() -> None:
     assert set(scores) == {"a", "b"} and scores["a"] > scores["b"]
 
 
-@pytest.mark.xfail(strict=True, reason="the built-in filters chosen on the home family for the new front end "
-                   "collapse in the paper's room from 2 x 'paper' noise (docs/bayes.md); a known regression")
 def test_filtered_beats_deterministic_at_high_noise_and_not_worse_without_across_seeds() -> None:
     """In the paper's room under the paper preset, over the seeds 1-5 (10 sessions each): at the
     'high' setting (2.5 x 'paper') the filtered detector's mean F-measure exceeds the

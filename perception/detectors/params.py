@@ -147,27 +147,30 @@ def _holds(raw: Any) -> dict[str, tuple[float, float]]:
 
 
 # The per-cue models were counted (``learning.fit.count_cue``) against the cue truths of the
-# home family's training traces (seeds 101-120, two episodes each, the four noise levels
-# pooled), and the decision (thresholds, holds) chosen on the same traces to maximize the worst
-# level's margin over the deterministic detector: ``bench/choose_filter_params.py`` (its output,
-# to the last digit). The joint model was counted (``count_joint``, as ``ioi fit`` does) on a
-# training suite that the evaluations never use: ``ioi simulate --seed 2`` (10 sessions, 'paper'
-# noise), rounded to 4 decimals (a test recounts it), and its thresholds calibrated there too.
+# training traces of both worlds (seeds 101-120, two episodes each): the home family's four
+# noise levels through the default front end and the paper's room at none, paper and high
+# noise through ``--preset paper``'s, pooled; the decision (thresholds, holds) was chosen on the
+# same traces for the worst slack to issue 11's targets (the filter's F1 at least 0.05 above
+# the deterministic detector's at the high levels, at most 0.01 below elsewhere):
+# ``bench/choose_filter_params.py`` (its output, to the last digit). The joint model was
+# counted (``count_joint``, as ``ioi fit`` does) on a training suite that the evaluations never
+# use: ``ioi simulate --seed 2`` (10 sessions, 'paper' noise), rounded to 4 decimals (a test
+# recounts it), and its thresholds calibrated there too.
 DEFAULT_PARAMS = FilterParams(
     cues={
-        "h": CueModel(dwell_on=157.50683776441036, dwell_off=16067.897503000751,
-                      hit=0.9615989188147612, false_alarm=3.3149684083510682e-06),
-        "f": CueModel(dwell_on=3.8516993289559602, dwell_off=36.5375402641062,
-                      hit=0.8795661613432312, false_alarm=0.028957643588603744),
-        "s": CueModel(dwell_on=2.062544929058645, dwell_off=25.127568947907633,
-                      hit=0.7616225741044704, false_alarm=0.05511969875872126),
+        "h": CueModel(dwell_on=242.02405790216443, dwell_off=20564.39750294107,
+                      hit=0.9667728147343458, false_alarm=2.8844794812552103e-06),
+        "f": CueModel(dwell_on=3.2478272779224, dwell_off=33.94743229296001,
+                      hit=0.8592063865447381, false_alarm=0.023740712105969324),
+        "s": CueModel(dwell_on=2.137842419987598, dwell_off=24.558758515057946,
+                      hit=0.6853839732184267, false_alarm=0.041768586574472515),
     },
     joint=JointModel(
         rates=((0.0, 0.1307, 0.0139), (2.6307, 0.0, 0.0033), (0.116, 0.116, 0.0)),
         emit={"s": (0.046, 0.1978, 0.1148), "f": (0.0001, 0.9993, 0.8455),
               "h": (0.9385, 0.9993, 0.9733)}),
-    on=0.6, off=0.4,
-    source="built in: cue models and decision from the home family's training seeds; joint model "
+    on=0.9, off=0.1,
+    source="built in: cue models and decision from both worlds' training seeds; joint model "
            "counted on seed 2",
-    hold={"h": (0.0, 2.0), "s": (0.1, 2.0), "f": (1.0, 1.0)},
+    hold={"h": (0.0, 2.0), "s": (0.0, 2.0), "f": (0.8, 1.0)},
 )
