@@ -84,7 +84,14 @@ def main() -> int:
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     lo, hi = (int(v) for v in args.seeds.split("-"))
-    subspaces = tuple(int(v) for v in args.subspaces.split(","))
+    try:
+        subspaces = tuple(int(v) for v in args.subspaces.split(","))
+    except ValueError:
+        ap.error(f"--subspaces: whole numbers separated by commas, got {args.subspaces!r}")
+    m = len(PRESETS["kinect7"].positions)
+    if not all(1 <= k < m for k in subspaces):
+        ap.error(f"--subspaces: each between 1 and {m - 1} (the array has {m} microphones), "
+                 f"got {args.subspaces}")
     loc, data = rooms(list(range(lo, hi + 1)), subspaces)
     results = []
     grid = WIDE if args.grid == "wide" else GRID
