@@ -233,7 +233,7 @@ def test_filtered_beats_deterministic_at_high_noise_and_not_worse_without_across
     """In the paper's room under the paper preset, over the seeds 1-5 (10 sessions each): at the
     'high' setting (2.5 x 'paper') the filtered detector's mean F-measure exceeds the
     deterministic one's by more than 0.1; without noise it is at most 0.02 below. (Over the
-    seeds 1-20, docs/bayes.md: 0.697 against 0.414 on all 20, and 0.836 against 0.842.)"""
+    seeds 1-20, docs/bayes.md: 0.517 against 0.414, better on all 20, and 0.855 against 0.842.)"""
     from ioi_fsm.perception.evaluation.sweep_seeds import sweep_seeds
     rows = sweep_seeds(FULL, family="paper", levels=[0.0, 2.5], seeds=range(1, 6), cfg=PAPER)
     f = {(r["noise"], r["detector"]): r["f1"] for r in rows}
