@@ -75,14 +75,15 @@ def test_filter_parameters_are_checked(tmp_path: Path, trace: Path,
     path = tmp_path / "p.yaml"
     DEFAULT_PARAMS.save(path)
     text = path.read_text()
-    assert "\n  'on': 0.6\n" in text   # the thresholds' (the holds' are indented further)
-    path.write_text(text.replace("\n  'on': 0.6\n", "\n  on: 0.9\n"))  # YAML 1.1 reads an unquoted on as true
-    assert FilterParams.load(path).on == 0.9
+    on = f"\n  'on': {DEFAULT_PARAMS.on}\n"
+    assert on in text   # the thresholds' (the holds' are indented further)
+    path.write_text(text.replace(on, "\n  on: 0.85\n"))  # YAML 1.1 reads an unquoted on as true
+    assert FilterParams.load(path).on == 0.85
     import copy
 
     for edit, why in ((lambda d: d["joint"]["rates_per_s"][0].__setitem__(1, -1.0), "finite rate >= 0"),
                       (lambda d: d["joint"]["emit"]["s"].__setitem__(0, 1.5), "in (0, 1)"),
-                      (lambda d: d["thresholds"].__setitem__("off", 0.8), "0 < off < on < 1"),
+                      (lambda d: d["thresholds"].__setitem__("off", 0.95), "0 < off < on < 1"),
                       (lambda d: d["joint"].pop("rates_per_s"), "missing key 'rates_per_s'")):
         data = copy.deepcopy(good)
         edit(data)
