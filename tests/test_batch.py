@@ -105,3 +105,22 @@ def test_random_traces(raw: list, k: int, spec: str) -> None:
                       else (t, list(seen.values()), sounds, given))
     online, batch = _both(frames, Program(builtin_spec(spec)), CONFIGS[k])
     assert online == batch
+
+
+def test_conditioned_poses_are_kept_for_the_last_settings_only() -> None:
+    """``Packed.poses`` keeps the conditioned arrays of the CONDITIONED_KEPT settings used last
+    (a search's memory stays bounded), and a setting dropped and asked again gives the same
+    arrays as the first time."""
+    import numpy as np
+
+    from ioi_fsm.perception.evaluation.batch import CONDITIONED_KEPT
+    ep = make_family(3, episodes=1, level="mid")[0]
+    packed = pack(list(ep.frames()))
+    first = packed.poses(0.1, True)
+    for k in range(CONDITIONED_KEPT + 3):
+        packed.poses(0.2 + 0.05 * k, bool(k % 2))
+        assert len(packed.conditioned) <= CONDITIONED_KEPT
+    assert (0.1, True, 0.0, 0.0) not in packed.conditioned          # the oldest went first
+    again = packed.poses(0.1, True)
+    assert all(np.array_equal(a, b, equal_nan=True) for a, b in zip(first, again))
+    assert packed.poses(0.1, True)[0] is again[0]                   # and is now kept

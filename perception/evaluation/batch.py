@@ -37,6 +37,7 @@ except ImportError:  # pragma: no cover - depends on the environment
     numba = None
 
 RAD2DEG = 180.0 / math.pi   # as math.degrees multiplies
+CONDITIONED_KEPT = 32   # conditioned pose arrays kept per packed trace (``Packed.poses``)
 _OPS = {">=": 2, ">": 3, "<": 4, "<=": 5, "==": 6, "!=": 7}
 
 
@@ -64,7 +65,8 @@ class Packed:
     G_tid: np.ndarray
     given_names: frozenset[str]
     # (pose_tau_s, nearest, address_hold_s, cone) -> (P_face, P_yaw, P_pitch), conditioned as
-    # the front end does; each setting's arrays are kept for the life of the packed trace
+    # the front end does; the CONDITIONED_KEPT settings used last are kept (a search revisits
+    # its current setting while it varies the other dimensions)
     conditioned: dict[tuple[float, bool, float, float], tuple[np.ndarray, np.ndarray, np.ndarray]] = \
         field(default_factory=dict, repr=False, compare=False)
 
@@ -73,33 +75,38 @@ class Packed:
         """(P_face, P_yaw, P_pitch) after the front end's head-pose conditioning
         (``frontend.gaze``, run here on the same values in the same order, so the floats are
         the online detector's): a pose given to another target becomes a face that is not
-        frontal (code 2). Computed once per setting and kept."""
+        frontal (code 2). Computed once per setting; the last CONDITIONED_KEPT are kept."""
         key = (float(tau_s), bool(nearest), float(hold_s), float(cone_deg) if hold_s > 0 else 0.0)
-        if key not in self.conditioned:
-            from ..frontend.gaze import GazeConditioner
-            cond = GazeConditioner(tau_s=key[0], nearest=key[1], hold_s=key[2], cone_deg=key[3])
-            if not cond.active:
-                self.conditioned[key] = (self.P_face, self.P_yaw, self.P_pitch)
-                return self.conditioned[key]
-            face, yaw, pitch = self.P_face.copy(), self.P_yaw.copy(), self.P_pitch.copy()
-            tids, pos, codes = self.P_tid.tolist(), self.P_pos.tolist(), self.P_face.tolist()
-            yaws, pitches, off = self.P_yaw.tolist(), self.P_pitch.tolist(), self.P_off.tolist()
-            for k, t in enumerate(self.T.tolist()):
-                a, b = off[k], off[k + 1]
-                if a == b:
-                    continue
-                got = cond.frame(t, tids[a:b], pos[a:b],
-                                 [(yaws[j], None if math.isnan(pitches[j]) else pitches[j])
-                                  if codes[j] == 3 else None for j in range(a, b)])
-                for j, c in zip(range(a, b), got):
-                    if c is not None:
-                        if c[2]:
-                            yaw[j] = c[0]
-                            pitch[j] = math.nan if c[1] is None else c[1]
-                        else:
-                            face[j], yaw[j], pitch[j] = 2, math.nan, math.nan
-            self.conditioned[key] = (face, yaw, pitch)
-        return self.conditioned[key]
+        kept = self.conditioned.pop(key, None)
+        if kept is not None:
+            self.conditioned[key] = kept               # now the most recently used
+            return kept
+        while len(self.conditioned) >= CONDITIONED_KEPT:
+            del self.conditioned[next(iter(self.conditioned))]   # the least recently used
+        from ..frontend.gaze import GazeConditioner
+        cond = GazeConditioner(tau_s=key[0], nearest=key[1], hold_s=key[2], cone_deg=key[3])
+        if not cond.active:
+            self.conditioned[key] = (self.P_face, self.P_yaw, self.P_pitch)
+            return self.P_face, self.P_yaw, self.P_pitch
+        face, yaw, pitch = self.P_face.copy(), self.P_yaw.copy(), self.P_pitch.copy()
+        tids, pos, codes = self.P_tid.tolist(), self.P_pos.tolist(), self.P_face.tolist()
+        yaws, pitches, off = self.P_yaw.tolist(), self.P_pitch.tolist(), self.P_off.tolist()
+        for k, t in enumerate(self.T.tolist()):
+            a, b = off[k], off[k + 1]
+            if a == b:
+                continue
+            got = cond.frame(t, tids[a:b], pos[a:b],
+                             [(yaws[j], None if math.isnan(pitches[j]) else pitches[j])
+                              if codes[j] == 3 else None for j in range(a, b)])
+            for j, c in zip(range(a, b), got):
+                if c is not None:
+                    if c[2]:
+                        yaw[j] = c[0]
+                        pitch[j] = math.nan if c[1] is None else c[1]
+                    else:
+                        face[j], yaw[j], pitch[j] = 2, math.nan, math.nan
+        self.conditioned[key] = (face, yaw, pitch)
+        return face, yaw, pitch
 
     @property
     def person_frames(self) -> int:
