@@ -229,6 +229,9 @@ def main() -> int:
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--smoke", action="store_true", help="two seeds each way: a check that it runs")
     args = ap.parse_args()
+    for opt in ("train_episodes", "test_episodes", "jobs"):
+        if getattr(args, opt) < 1:
+            ap.error(f"--{opt.replace('_', '-')}: at least 1, got {getattr(args, opt)}")
     for name in PRELOAD:
         importlib.import_module(f"ioi_fsm.perception.{name}")
     if args.smoke:

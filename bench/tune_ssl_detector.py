@@ -9,9 +9,10 @@ issue's target), ties broken by precision. Prints the ten best and the choice. `
 wide`` scores a grid around and beyond the choice (the defaults sat at the first grids'
 edges): the check that a wider one would not have chosen otherwise. ``--subspaces 2,3,4``
 adds the localizer's signal subspace dimension K (MUSIC's ``sources``, eq. S2-S3) to the
-grid: each block's pseudo-spectrum is computed once per K.
+grid: each block's pseudo-spectrum is computed once per K (the default grid, 2,3,4, is the one
+the defaults were chosen on; ``--subspaces 2`` gives the choice of 2026-12-16).
 
-    python bench/tune_ssl_detector.py [--seeds 101-120] [--grid default|wide] [--subspaces 2] [--json]
+    python bench/tune_ssl_detector.py [--seeds 101-120] [--grid default|wide] [--subspaces 2,3,4] [--json]
 """
 
 from __future__ import annotations
@@ -76,16 +77,22 @@ def evaluate(params: DetectorParams, loc: Localizer, data) -> dict[str, float]: 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--seeds", default="101-120")
+    ap.add_argument("--seeds", default="101-120", help="the training rooms, FIRST-LAST (default 101-120)")
     ap.add_argument("--grid", choices=("default", "wide"), default="default",
                     help="the grid the defaults were chosen on, or a wider one around the choice")
-    ap.add_argument("--subspaces", default="2",
-                    help="the localizer's signal subspace dimensions K to try, comma-separated (default 2)")
+    ap.add_argument("--subspaces", default="2,3,4",
+                    help="the localizer's signal subspace dimensions K to try, comma-separated (default "
+                    "2,3,4: the grid the defaults were chosen on)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
-    lo, hi = (int(v) for v in args.seeds.split("-"))
     try:
-        subspaces = tuple(int(v) for v in args.subspaces.split(","))
+        lo, hi = (int(v) for v in args.seeds.split("-"))
+    except ValueError:
+        ap.error(f"--seeds: FIRST-LAST, two whole numbers, got {args.seeds!r}")
+    if hi < lo:
+        ap.error(f"--seeds: {args.seeds} holds no room (FIRST must not be above LAST)")
+    try:
+        subspaces = tuple(dict.fromkeys(int(v) for v in args.subspaces.split(",")))
     except ValueError:
         ap.error(f"--subspaces: whole numbers separated by commas, got {args.subspaces!r}")
     m = len(PRESETS["kinect7"].positions)

@@ -194,11 +194,22 @@ def check_frame(obj: Any, previous_t: float = -math.inf) -> tuple[float, list[Pe
         for k, item in enumerate(items or ()):
             if isinstance(item, Person | Sound):
                 try:
-                    msgspec.convert(msgspec.to_builtins(item), type(item))
+                    msgspec.convert(msgspec.to_builtins(item, enc_hook=_plain_number), type(item))
                 except msgspec.ValidationError as exc:
                     raise FrameError(f"{field_name}[{k}]: {_why(exc)}") from None
+                except TypeError as exc:     # a value that is no number, string or list at all
+                    raise FrameError(f"{field_name}[{k}]: {exc}") from None
     check_rest(line, previous_t)
     return line.t, line.persons or [], line.sounds or []
+
+
+def _plain_number(x: Any) -> Any:
+    """A numpy array or scalar as plain Python values (what msgspec checks); anything else is
+    refused, by type."""
+    tolist = getattr(x, "tolist", None)
+    if tolist is None:
+        raise TypeError(f"a value of type {type(x).__name__} is not a number, string or list")
+    return tolist()
 
 
 def _why(exc: Exception) -> str:

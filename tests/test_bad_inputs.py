@@ -124,8 +124,9 @@ def test_ssl_and_fit_say_which_option_or_input(tmp_path: Path, capsys: pytest.Ca
         w.setsampwidth(2)
         w.setframerate(16000)
         w.writeframes(x.T.tobytes())
-    assert main(["ssl", str(wav), "--array", str(pair)]) == 2
+    assert main(["ssl", str(wav), "--array", str(pair), "--sources", "2"]) == 2
     assert "--sources: sources must be between 1 and 1" in capsys.readouterr().err
+    assert main(["ssl", str(wav), "--array", str(pair), "-o", str(tmp_path / "pair.jsonl")]) == 0  # K = 1
     assert main(["ssl", str(wav), "--array", str(pair), "--sources", "1", "--nfft", "8",
                  "--band", "3000,3100"]) == 2
     assert "--band/--nfft: no STFT bin" in capsys.readouterr().err
@@ -162,3 +163,19 @@ def test_person_and_sound_objects_are_checked_as_trace_lines_are(frame: dict, wh
     with pytest.raises(FrameError, match=why.split(" - at ")[0].split(": ", 1)[1]), TraceWriter(out) as w:
         w.frame(1.0, obj.get("persons", []), obj.get("sounds", []))
     assert not out.exists()
+
+
+def test_numpy_values_in_person_and_sound_objects_are_taken_and_checked() -> None:
+    """numpy arrays and scalars (what a perception stack hands over) are numbers to the check;
+    a NaN among them is refused as any other, and a value that is no number by its type."""
+    import numpy as np
+
+    from ioi_fsm.perception.frame import Person, Sound
+    det = Detector(builtin_spec("ioi"))
+    ok = Person("p", np.array([1.5, 0.0, 1.2]), yaw_deg=np.float32(2.0), frontal=np.bool_(True))
+    assert det.step(0.0, [ok], [Sound(azimuth_deg=np.float64(1.0))]) == []
+    with pytest.raises(FrameError, match=r"persons\[0\]: Expected a finite number"):
+        det.step(0.1, [Person("p", np.array([np.nan, 0.0, 1.2]))], [])
+    with pytest.raises(FrameError, match=r"persons\[0\]: a value of type object is not a number"):
+        det.step(0.1, [Person("p", object())], [])   # type: ignore[arg-type]
+    assert det.step(0.1, [ok], []) == []            # the refused frames changed nothing

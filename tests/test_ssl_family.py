@@ -211,3 +211,39 @@ def test_ioi_ssl_reads_standard_input_as_a_stream(tmp_path) -> None:
     streamed = (b"".join(got) + rest).decode().splitlines()
     assert streamed[1:] == from_file.stdout.splitlines()[1:]          # same frames (header: source)
     assert '"source":"standard input"' in streamed[0]
+
+
+def test_the_default_subspace_fits_the_array_and_the_block(tmp_path, capsys) -> None:
+    """K is 3 where the array has room for it, at most the microphones less 2 (a 4-microphone
+    array at K = 3 reports phantom sources around one real one) and the block's frames; the
+    trace's header says which K was used."""
+    import json
+
+    from ioi_fsm.perception.audio.arrays import MicArray
+    from ioi_fsm.perception.audio.detection import default_subspace
+    assert [default_subspace(m) for m in (2, 3, 4, 5, 6, 7, 8)] == [1, 1, 2, 3, 3, 3, 3]
+    assert default_subspace(7, block_frames=2) == 2
+    rs4 = PRESETS["respeaker4"]
+    wav = tmp_path / "rs4.wav"
+    write_wav(wav, plane_waves(rs4, [(40.0, 1.0)], FS * 4, seed=3))
+    out = tmp_path / "rs4.jsonl"
+    assert main(["ssl", str(wav), "--array", "respeaker4", "--vad", "none", "-o", str(out)]) == 0
+    lines = [json.loads(x) for x in out.read_text().splitlines()]
+    assert lines[0]["meta"]["sources"] == 2 and lines[0]["meta"]["block_frames"] == 16
+    sounds = [s for rec in lines if "sounds" in rec for s in rec["sounds"]]
+    off = [s for s in sounds if err(s["azimuth_deg"], 40.0) > 10]
+    assert sounds and len(off) <= len(sounds) // 4, (len(off), len(sounds))
+    tri = tmp_path / "tri.json"
+    tri.write_text(json.dumps({"name": "tri", "mics": [[0.03, 0.0, 0.0], [-0.015, 0.026, 0.0],
+                                                        [-0.015, -0.026, 0.0]]}))
+    arr = MicArray.load(str(tri))
+    write_wav(tmp_path / "tri.wav", plane_waves(arr, [(-30.0, 1.0)], FS * 2, seed=4))
+    for extra in ([], ["--detector", "threshold"]):
+        assert main(["ssl", str(tmp_path / "tri.wav"), "--array", str(tri), "--vad", "none",
+                     "-o", str(tmp_path / "tri.jsonl"), *extra]) == 0, capsys.readouterr().err
+        meta = json.loads((tmp_path / "tri.jsonl").read_text().splitlines()[0])["meta"]
+        assert meta["sources"] == (1 if not extra else 2)
+    write_wav(tmp_path / "k7.wav", plane_waves(PRESETS["kinect7"], [(10.0, 1.0)], FS * 2, seed=5))
+    assert main(["ssl", str(tmp_path / "k7.wav"), "--block-frames", "2", "--vad", "none",
+                 "-o", str(tmp_path / "k7.jsonl")]) == 0
+    assert json.loads((tmp_path / "k7.jsonl").read_text().splitlines()[0])["meta"]["sources"] == 2

@@ -40,12 +40,23 @@ import numpy as np
 
 from .localizer import Localizer, peaks
 
-__all__ = ["SourceDetector", "DetectorParams", "SUBSPACE"]
+__all__ = ["SourceDetector", "DetectorParams", "SUBSPACE", "default_subspace"]
 
 # The localizer's K (``Localizer(sources=...)``) the constants below were chosen with: three,
 # not two, since a block often holds two or three talkers and a radio or TV, and a subspace
 # smaller than the sources present loses the weaker ones (docs/ssl.md).
 SUBSPACE = 3
+
+
+def default_subspace(mics: int, block_frames: int | None = None) -> int:
+    """K for an array of ``mics`` microphones: ``SUBSPACE``, but at most ``mics - 2`` (a noise
+    subspace of one dimension gives phantom peaks: a 4-microphone array at K = 3 reported
+    four sources in every block of one) and at most the block's STFT frames (the covariance's
+    rank); at least 1."""
+    k = min(SUBSPACE, mics - 2)
+    if block_frames is not None:
+        k = min(k, block_frames)
+    return max(1, k)
 
 
 @dataclass(frozen=True)

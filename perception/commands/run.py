@@ -122,7 +122,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
     from ioi_fsm import Event, Program
 
     from ..audio.arrays import PRESETS, MicArray
-    from ..audio.detection import SUBSPACE, SourceDetector
+    from ..audio.detection import SourceDetector, default_subspace
     from ..audio.localizer import Localizer
     from ..audio.vad import make_vad, silero_available
     from ..audio.wav import BlockLocator, locate_wav
@@ -145,7 +145,8 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
     sounds: Any = None
     if args.wav is not None or args.audio is not None:
         array = PRESETS[args.array] if args.array in PRESETS else MicArray.load(args.array)
-        localizer = Localizer(array, fs=16000, method="normmusic", sources=SUBSPACE)
+        localizer = Localizer(array, fs=16000, method="normmusic",
+                              sources=default_subspace(len(array.positions)))
         vad_name = args.vad if args.vad != "auto" else ("silero" if silero_available() else "spectral")
         vad = make_vad(vad_name, 16000)
         if args.wav is not None:

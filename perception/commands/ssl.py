@@ -58,8 +58,9 @@ def register(sub: Any) -> None:
                    "srp takes only none)")
     a.add_argument("--sources", type=whole(1), default=None,
                    help="the signal subspace's dimension K: how many sources MUSIC resolves per block "
-                   "(default 3 with the adaptive detector, whose constants were chosen with it; 2 with "
-                   "the threshold detector, which reports up to K per block)")
+                   "(default 3 with the adaptive detector, whose constants were chosen with it, at most "
+                   "the microphones less 2 and the block's frames; 2 with the threshold detector, "
+                   "which reports up to K per block)")
     a.add_argument("--rate", type=whole(1), default=16000,
                    help="the file's sample rate, Hz (default 16000)")
     a.add_argument("--nfft", type=whole(8), default=512, help="STFT length (default 512)")
@@ -136,9 +137,6 @@ def _check_sources(args: argparse.Namespace) -> None:
 
 def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after another
     _check_sources(args)
-    if args.sources is None:
-        from ..audio.detection import SUBSPACE
-        args.sources = SUBSPACE if args.detector == "adaptive" else 2
     if args.list_devices:
         return _list_devices(args)
     from ..audio.arrays import PRESETS, MicArray
@@ -151,6 +149,11 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
     from ..errors import AudioError, SettingError
     from ..io.trace import TraceWriter
     array = PRESETS[args.array] if args.array in PRESETS else MicArray.load(args.array)
+    if args.sources is None:      # the default K: the adaptive detector's, or 2, within the array's
+        from ..audio.detection import default_subspace
+        m = len(array.positions)
+        args.sources = (default_subspace(m, args.block_frames) if args.detector == "adaptive"
+                        else max(1, min(2, m - 1, args.block_frames)))
     lo, hi = args.band
     if hi > args.rate / 2:
         raise SettingError(f"{lo:g},{hi:g}: the band's top is above half the sample rate "
@@ -183,8 +186,10 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
     source = (f"device {args.device}" if args.device is not None
               else "standard input" if args.wav == "-" else str(args.wav))
     meta = {"source": source, "array": array.name,
-            "method": args.method, "weighting": localizer.weighting, "nfft": args.nfft,
-            "band_hz": [lo, hi], "detector": args.detector, "yaw_deg": args.yaw_deg}
+            "method": args.method, "weighting": localizer.weighting, "sources": localizer.sources,
+            "rate_hz": args.rate, "nfft": args.nfft, "block_frames": args.block_frames, "band_hz": [lo, hi],
+            "azimuth_step_deg": args.step, "detector": args.detector,
+            "min_interval_deg": args.min_interval, "yaw_deg": args.yaw_deg}
     if args.detector == "threshold":
         meta["threshold_db"] = threshold
     vad_name = args.vad
