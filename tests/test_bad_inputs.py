@@ -84,7 +84,15 @@ def test_filter_parameters_are_checked(tmp_path: Path, trace: Path,
     for edit, why in ((lambda d: d["joint"]["rates_per_s"][0].__setitem__(1, -1.0), "finite rate >= 0"),
                       (lambda d: d["joint"]["emit"]["s"].__setitem__(0, 1.5), "in (0, 1)"),
                       (lambda d: d["thresholds"].__setitem__("off", 0.95), "0 < off < on < 1"),
-                      (lambda d: d["joint"].pop("rates_per_s"), "missing key 'rates_per_s'")):
+                      (lambda d: d["joint"].pop("rates_per_s"), "missing key 'rates_per_s'"),
+                      (lambda d: d["cues"]["f"].__setitem__("dwell_on", float("inf")),
+                       "cues.f: dwell times must be finite and > 0"),
+                      (lambda d: d["cues"]["s"].pop("hit"), "cues.s: missing key 'hit'"),
+                      (lambda d: d["cues"]["h"].__setitem__("hit", "abc"), "cues.h.hit: a number expected"),
+                      (lambda d: d["thresholds"].__setitem__("on", "high"), "thresholds.on: a number expected"),
+                      (lambda d: d.__setitem__("notes", "hello"), "notes: a mapping expected"),
+                      (lambda d: d.__setitem__("cues", [1, 2]), "cues: a mapping of cue names"),
+                      (lambda d: d["joint"]["emit"].pop("s"), "emit: no emissions for cue 's'")):
         data = copy.deepcopy(good)
         edit(data)
         with pytest.raises(ParamsError, match=why.replace("(", r"\(").replace(")", r"\)")):

@@ -50,8 +50,8 @@ class CueModel:
     false_alarm: float
 
     def __post_init__(self) -> None:
-        if not (self.dwell_on > 0 and self.dwell_off > 0):
-            raise ParamsError(f"dwell times must be > 0, got {self.dwell_on}, {self.dwell_off}")
+        if not (0 < self.dwell_on < math.inf and 0 < self.dwell_off < math.inf):
+            raise ParamsError(f"dwell times must be finite and > 0, got {self.dwell_on}, {self.dwell_off}")
         if not (0 < self.hit < 1 and 0 < self.false_alarm < 1):
             raise ParamsError(f"hit and false_alarm must be in (0, 1), got {self.hit}, {self.false_alarm}")
 
@@ -164,7 +164,8 @@ class BayesFiltered:
         if missing:
             raise ParamsError(f"the filter parameters ({params.source}) have no cue model for {missing} "
                               f"(the spec's cues are {list(layout.decided)}): fit them with 'ioi fit "
-                              f"--spec SPEC' or add them to the parameters file", field="cues")
+                              f"--spec SPEC' or add them to the parameters file", field="cues",
+                              source=getattr(params, "path", None))
         models = tuple((layout.bits[n], params.cues[n]) for n in layout.decided)
         hold = getattr(params, "hold", {}) or {}
         unknown = sorted(n for n in hold if n not in layout.decided)

@@ -86,8 +86,21 @@ class FilterParams:
         if not isinstance(data, Mapping) or data.get("format") != "ioi-filter-params" \
                 or data.get("version") != 1:
             raise ParamsError("format must be ioi-filter-params, version 1")
-        cues = {k: CueModel(**{f: float(v[f]) for f in ("dwell_on", "dwell_off", "hit", "false_alarm")})
-                for k, v in data["cues"].items()}
+        raw = data["cues"]
+        if not isinstance(raw, Mapping):
+            raise ParamsError(f"a mapping of cue names to models expected, got {raw!r:.60}", field="cues")
+        cues = {}
+        for k, v in raw.items():
+            if not isinstance(v, Mapping):
+                raise ParamsError(f"a model (dwell_on, dwell_off, hit, false_alarm) expected, got {v!r:.60}",
+                                  field=f"cues.{k}")
+            gone = [f for f in _CUE_FIELDS if f not in v]
+            if gone:
+                raise ParamsError(f"missing key {gone[0]!r}", field=f"cues.{k}")
+            try:
+                cues[str(k)] = CueModel(**{f: _number(v[f], f"cues.{k}.{f}") for f in _CUE_FIELDS})
+            except ParamsError as exc:
+                raise ParamsError(exc.problem, field=exc.field or f"cues.{k}") from None
         if not cues:
             raise ParamsError("cues: a model for each cue is needed (s, f and h for the shipped specs)",
                               field="cues")
@@ -97,6 +110,10 @@ class FilterParams:
         if len(rates) != 3 or any(len(r) != 3 for r in rates) or not emit \
                 or any(len(v) != 3 for v in emit.values()):
             raise ParamsError("3x3 rates and, for each cue, one emission per intent expected", field="joint")
+        lacking = [c for c in cues if c not in emit]
+        if lacking:
+            raise ParamsError(f"emit: no emissions for cue {lacking[0]!r} (each cue with a model needs them)",
+                              field="joint")
         for i, row in enumerate(rates):
             for k, r in enumerate(row):
                 if i != k and not (math.isfinite(r) and r >= 0):
@@ -111,14 +128,28 @@ class FilterParams:
         for word, value in ((True, "on"), (False, "off")):
             if word in th:
                 th.setdefault(value, th.pop(word))
-        on, off = float(th.get("on", 0.7)), float(th.get("off", 0.3))
-        joint_on, joint_off = float(th.get("joint_on", 0.97)), float(th.get("joint_off", 0.3))
+        on, off = _number(th.get("on", 0.7), "thresholds.on"), _number(th.get("off", 0.3), "thresholds.off")
+        joint_on = _number(th.get("joint_on", 0.97), "thresholds.joint_on")
+        joint_off = _number(th.get("joint_off", 0.3), "thresholds.joint_off")
         for lo, hi, what in ((off, on, "off < on"), (joint_off, joint_on, "joint_off < joint_on")):
             if not 0 < lo < hi < 1:
                 raise ParamsError(f"must be 0 < {what} < 1, got {lo} and {hi}", field="thresholds")
         hold = _holds(data.get("hold"))
+        notes = data.get("notes") or {}
+        if not isinstance(notes, Mapping):
+            raise ParamsError(f"a mapping expected, got {notes!r:.60}", field="notes")
         return cls(cues, JointModel(rates, emit), on, off, joint_on, joint_off,  # type: ignore[arg-type]
-                   str(data.get("source", "")), dict(data.get("notes", {})), hold)
+                   str(data.get("source", "")), dict(notes), hold)
+
+
+_CUE_FIELDS = ("dwell_on", "dwell_off", "hit", "false_alarm")
+
+
+def _number(x: Any, where: str) -> float:
+    """A number of the file (not a bool, not a string), as a float; else a ParamsError there."""
+    if isinstance(x, bool) or not isinstance(x, int | float):
+        raise ParamsError(f"a number expected, got {x!r:.60}", field=where)
+    return float(x)
 
 
 def _holds(raw: Any) -> dict[str, tuple[float, float]]:
