@@ -85,12 +85,13 @@ class PerceptionConfig:
             v = getattr(self, f.name)
             if f.name in WORDS or (f.name == "delta_l_deg" and v is None):
                 continue
-            if not isinstance(v, int | float) or not v >= 0 or math.isinf(v):
+            if f.name == "min_speech_prob" and not (isinstance(v, int | float) and not isinstance(v, bool)
+                                                    and 0 <= v <= 1):
+                raise SettingError(f"a probability between 0 and 1, got {v!r}", field=f.name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not v >= 0 or math.isinf(v):
                 raise SettingError(f"must be a finite number >= 0, got {v!r}", field=f.name)
             if f.name.endswith("_deg") and v > 180:
                 raise SettingError(f"an angle of at most 180 deg, got {v!r}", field=f.name)
-            if f.name == "min_speech_prob" and v > 1:
-                raise SettingError(f"a probability of at most 1, got {v!r}", field=f.name)
 
     @classmethod
     def paper(cls) -> PerceptionConfig:
