@@ -59,8 +59,8 @@ def _check_wav(wf: Any, path: str | Path, localizer: Localizer) -> None:
     if rate != localizer.fs:
         raise AudioError(f"{_name(path)}: sample rate {rate} Hz, the localizer expects {localizer.fs} Hz")
     if ch != len(localizer.array.positions):
-        raise AudioError(f"{_name(path)}: {ch} channels, array {localizer.array.name} has "
-                         f"{len(localizer.array.positions)} microphones")
+        raise AudioError(f"{_name(path)}: {ch} channel{'s' if ch != 1 else ''}, array "
+                         f"{localizer.array.name} has {len(localizer.array.positions)} microphones")
 
 
 def read_wav_blocks(path: str | Path, *, block_samples: int, hop_samples: int
