@@ -237,17 +237,17 @@ class Ros4hriNode:
             self._last_tracked = {p: t for p in self._last_tracked}
             self._next_forget = t                   # the periodic jobs start again from t
             self._next_snapshot = self._next_diag = None
-        if follow:
-            for pid in ids:
-                if pid not in self._last_tracked:
+        for pid in ids:      # (faces only: the persons f<id>, whose links come with the list)
+            if pid not in self._last_tracked:
+                if follow:
                     for kind in ("face_id", "voice_id"):
                         self._follow(f"/humans/persons/{pid}/{kind}", kind)
-                    # the person's engagement topic appears with the person, so that subscribers
-                    # have connected by its first message (an IoI at once would otherwise be lost)
-                    self.transport.advertise(f"/humans/persons/{pid}/engagement_status",
-                                             "hri_msgs/EngagementLevel", latched=False)
-                    self._first_tracked[pid] = t
-                self._last_tracked[pid] = t
+                # the person's engagement topic appears with the person, so that subscribers
+                # have connected by its first message (an IoI at once would otherwise be lost)
+                self.transport.advertise(f"/humans/persons/{pid}/engagement_status",
+                                         "hri_msgs/EngagementLevel", latched=False)
+                self._first_tracked[pid] = t
+            self._last_tracked[pid] = t
         self._waiting.append((t, received, ids, arrived))
 
     def release(self, *, everything: bool = False) -> None:

@@ -356,3 +356,17 @@ def test_a_person_lost_in_ioi_is_disengaging_then_disengaged_and_idle_diagnostic
     node._last_frame_wall = time.perf_counter() - 5.0       # no frame for five seconds
     node.idle()
     assert sum(1 for topic, _d in tr.texts if topic == "/ioi/diagnostics") == n + 1
+
+
+def test_faces_only_persons_get_their_engagement_topic_when_first_seen_and_lose_it_when_forgotten() -> None:
+    """Without /humans/persons/tracked the node takes each tracked face as a person f<id>: its
+    engagement topic is advertised at the face's first list, before any decision about it,
+    and left once the face has been gone for forget_s."""
+    node, tr = _node()
+    topic = "/humans/persons/fa/engagement_status"
+    node.handle("faces", "/humans/faces/tracked", _stamped(1.0, ids=["a"]), 1.0, 0.0)
+    assert topic in tr.advertised
+    for k in range(1, 160):          # the face goes away; 16 s of empty lists follow
+        t = 1.0 + k / 10
+        node.handle("faces", "/humans/faces/tracked", _stamped(t, ids=[]), t, 0.0)
+    assert topic not in tr.advertised
