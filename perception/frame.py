@@ -13,6 +13,7 @@ The values are msgspec structs, so a trace line is decoded and validated into th
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from typing import Annotated, Any, Literal, NamedTuple
 
@@ -185,7 +186,7 @@ def check_frame(obj: Any, previous_t: float = -math.inf) -> tuple[float, list[Pe
     try:
         line = msgspec.convert(obj, Line)
     except msgspec.ValidationError as exc:
-        raise FrameError(_why(exc)) from None
+        raise FrameError(_why(exc, obj)) from None
     if line.t is None:
         raise FrameError("missing 't' (a frame needs its time in seconds)")
     # msgspec passes Person and Sound instances through unchecked: their fields (a NaN
@@ -196,7 +197,7 @@ def check_frame(obj: Any, previous_t: float = -math.inf) -> tuple[float, list[Pe
                 try:
                     msgspec.convert(msgspec.to_builtins(item, enc_hook=_plain_number), type(item))
                 except msgspec.ValidationError as exc:
-                    raise FrameError(f"{field_name}[{k}]: {_why(exc)}") from None
+                    raise FrameError(f"{field_name}[{k}]: {_why(exc, item)}") from None
                 except TypeError as exc:     # a value that is no number, string or list at all
                     raise FrameError(f"{field_name}[{k}]: {exc}") from None
     check_rest(line, previous_t)
@@ -212,9 +213,27 @@ def _plain_number(x: Any) -> Any:
     return tolist()
 
 
-def _why(exc: Exception) -> str:
-    """msgspec's message, with the bounds of ``Fin`` said as what they mean."""
+_AT = re.compile(r" - at `\$((?:\.\w+|\[\d+\])+)`$")
+_STEP = re.compile(r"\.(\w+)|\[(\d+)\]")
+
+
+def _why(exc: Exception, item: Any = None) -> str:
+    """msgspec's message, with the bounds of ``Fin`` said as what they mean, and a NaN in
+    ``item`` (what was checked: a frame's dict, or an object) said as a NaN rather than as the
+    bound it fails."""
     why = str(exc)
+    at = _AT.search(why) if item is not None else None
+    if at is not None:
+        value = item
+        for name, index in _STEP.findall(at.group(1)):
+            if name:
+                value = value.get(name) if isinstance(value, dict) else getattr(value, name, None)
+            elif not isinstance(value, str) and hasattr(value, "__len__") and int(index) < len(value):
+                value = value[int(index)]
+            else:
+                value = None
+        if not isinstance(value, str) and value is not None and value != value:   # NaN, of any kind
+            return f"Expected a number, got NaN{at.group(0)}"
     for bound in ("`float` >= -1.7e+308", "`float` <= 1.7e+308"):
         why = why.replace(bound, "a finite number")
     return why

@@ -147,7 +147,7 @@ def test_ssl_and_fit_say_which_option_or_input(tmp_path: Path, capsys: pytest.Ca
 
 
 @pytest.mark.parametrize("frame, why", [
-    ({"persons": ["nan"]}, r"persons\[0\]: Expected a finite number - at `\$.position\[0\]`"),
+    ({"persons": ["nan"]}, r"persons\[0\]: Expected a number, got NaN - at `\$.position\[0\]`"),
     ({"persons": ["inf"]}, r"persons\[0\]: Expected a finite number - at `\$.position\[0\]`"),
     ({"persons": ["yaw"]}, r"persons\[0\]: Expected `float` <= 180.0 - at `\$.yaw_deg`"),
     ({"sounds": ["prob"]}, r"sounds\[0\]: Expected `float` <= 1.0 - at `\$.speech_prob`"),
@@ -183,7 +183,7 @@ def test_numpy_values_in_person_and_sound_objects_are_taken_and_checked() -> Non
     det = Detector(builtin_spec("ioi"))
     ok = Person("p", np.array([1.5, 0.0, 1.2]), yaw_deg=np.float32(2.0), frontal=np.bool_(True))
     assert det.step(0.0, [ok], [Sound(azimuth_deg=np.float64(1.0))]) == []
-    with pytest.raises(FrameError, match=r"persons\[0\]: Expected a finite number"):
+    with pytest.raises(FrameError, match=r"persons\[0\]: Expected a number, got NaN"):
         det.step(0.1, [Person("p", np.array([np.nan, 0.0, 1.2]))], [])
     with pytest.raises(FrameError, match=r"persons\[0\]: a value of type object is not a number"):
         det.step(0.1, [Person("p", object())], [])   # type: ignore[arg-type]
