@@ -291,7 +291,8 @@ def test_ssl_refuses_what_makes_no_sense(tmp_path: Path, capsys) -> None:
         (["ssl", "-", "--robot-speech", "/dev/stdin"], "standard input is the WAV stream"),
         (["ssl", "--device", " "], "an empty device name"),
         (["ssl", str(wav), "--method", "srp", "--weighting", "onset"], "--weighting: the onset weighting"),
-        (["ssl", str(wav), "--block-frames", "1"], "--block-frames: 1: a block of so few STFT frames"),
+        (["ssl", str(wav), "--block-frames", "1", "--sources", "2"],
+         "--block-frames: 1: a block of so few STFT frames"),
     ]:
         assert main(argv) == 2, argv
         err = capsys.readouterr().err
