@@ -48,12 +48,13 @@ __all__ = ["SourceDetector", "DetectorParams", "SUBSPACE", "default_subspace"]
 SUBSPACE = 3
 
 
-def default_subspace(mics: int, block_frames: int | None = None) -> int:
-    """K for an array of ``mics`` microphones: ``SUBSPACE``, but at most ``mics - 2`` (a noise
-    subspace of one dimension gives phantom peaks: a 4-microphone array at K = 3 reported
-    four sources in every block of one) and at most the block's STFT frames (the covariance's
-    rank); at least 1."""
-    k = min(SUBSPACE, mics - 2)
+def default_subspace(mics: int, block_frames: int | None = None, *, k: int = SUBSPACE,
+                     spare: int = 2) -> int:
+    """K for an array of ``mics`` microphones: ``k`` (this detector's ``SUBSPACE``), but at
+    most ``mics - spare`` (a noise subspace of one dimension gives phantom peaks: a
+    4-microphone array at K = 3 reported four sources in every block of one) and at most the
+    block's STFT frames (the covariance's rank); at least 1."""
+    k = min(k, mics - spare)
     if block_frames is not None:
         k = min(k, block_frames)
     return max(1, k)

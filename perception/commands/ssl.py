@@ -153,7 +153,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
         from ..audio.detection import default_subspace
         m = len(array.positions)
         args.sources = (default_subspace(m, args.block_frames) if args.detector == "adaptive"
-                        else max(1, min(2, m - 1, args.block_frames)))
+                        else default_subspace(m, args.block_frames, k=2, spare=1))  # as it was chosen
     lo, hi = args.band
     if hi > args.rate / 2:
         raise SettingError(f"{lo:g},{hi:g}: the band's top is above half the sample rate "
