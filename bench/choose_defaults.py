@@ -30,6 +30,7 @@ import json
 import statistics
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -92,6 +93,9 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--train-episodes", type=int, default=2)
     ap.add_argument("--test-episodes", type=int, default=3)
+    ap.add_argument("--latency-budget", type=float, default=None, metavar="S",
+                    help="search the on-delays f_on and s_on only up to S seconds: the audio path "
+                         "cannot detect before both its cues have switched on")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     f1 = Objective.parse("f1")
@@ -110,6 +114,9 @@ def main() -> int:
     # eq. (1)'s metric is not searched: the raw dot product drops the speech of a speaker
     # with someone farther away near their bearing (see the module's text); cosine throughout
     space = [d for d in DEFAULT_SPACE if d.name != "metric"]
+    if args.latency_budget is not None:
+        space = [replace(d, values=tuple(v for v in d.values if float(v) <= args.latency_budget))
+                 if d.name in ("f_on", "s_on") else d for d in space]
     cos = {"metric": "cosine"}
     low, _ = search(ev, groups[1:2], f1, space=space, start=cos, progress=say)
     high, _ = search(ev, groups[3:4], f1, space=space, start=cos, progress=say)
@@ -144,7 +151,8 @@ def main() -> int:
         say(f"held out: {name} " + ", ".join(f"{lv} {row[lv]['f1']['mean']:.3f}" for lv in LEVELS))
     out = {"train_seeds": [TRAIN_SEEDS[0], TRAIN_SEEDS[-1]], "train_episodes": args.train_episodes,
            "test_seeds": [TEST_SEEDS[0], TEST_SEEDS[-1]], "test_episodes": args.test_episodes,
-           "levels": list(LEVELS), "rows": rows, "runs": ev.runs + tev.runs,
+           "latency_budget_s": args.latency_budget, "levels": list(LEVELS), "rows": rows,
+           "runs": ev.runs + tev.runs,
            "seconds": round(time.time() - t0, 1)}
     if args.json:
         print(json.dumps(out, indent=1))

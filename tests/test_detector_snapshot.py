@@ -23,8 +23,9 @@ def _events(det, frames) -> list:
     return [(f[0], e.to_json()) for f in frames for e in det.process(*f)]
 
 
-@pytest.mark.parametrize("make", [lambda: Detector(PROGRAM), lambda: filtered_detector(PROGRAM)],
-                         ids=["deterministic", "filtered"])
+@pytest.mark.parametrize("make", [lambda: Detector(PROGRAM), lambda: filtered_detector(PROGRAM),
+                                  lambda: Detector(PROGRAM, config=PerceptionConfig(f_gap=0.3, s_gap=0.2))],
+                         ids=["deterministic", "filtered", "with-gaps"])
 @pytest.mark.parametrize("seed", [3, 8])
 def test_a_restored_detector_goes_on_exactly(make, seed: int) -> None:
     frames = list(make_session(seed).frames())

@@ -158,6 +158,55 @@ def test_debounce_matches_its_definition(steps, on: float, off: float) -> None:
         assert out == o
 
 
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.tuples(st.floats(0, 0.3), st.booleans()), max_size=60),
+       st.floats(0, 1), st.floats(0, 1), st.floats(0, 0.5))
+def test_debounce_with_a_gap_matches_its_definition(steps, on: float, off: float, gap: float) -> None:
+    """With a gap, the on-delay runs from the first frame of a run of raw detections, where runs
+    apart by an absence of at most ``gap`` (first frame without to next frame with) are one run;
+    switching off is the plain hysteresis."""
+    from ioi_fsm.perception.decisions.debounce import _DebouncedTrack
+    tr = _DebouncedTrack(((1, on, off),), 1, 0, (gap,))
+    t, hist = 0.0, []
+    for dt, raw in steps:
+        t += dt
+        hist.append((t, raw))
+        out = bool(tr.decide(None, int(raw), t, True))
+        o, since, absent = False, None, None   # the definition, replayed from scratch
+        for tt, rr in hist:
+            if not o:
+                if rr:
+                    if since is None or (absent is not None and tt - absent > gap):
+                        since = tt
+                    absent = None
+                    if tt - since >= on:
+                        o, since = True, None
+                elif since is not None and absent is None:
+                    absent = tt
+            elif rr:
+                since = None
+            else:
+                since = tt if since is None else since
+                if tt - since >= off:
+                    o, since, absent = False, None, None
+        assert out == o
+    plain = _DebouncedTrack(((1, on, off),), 1, 0)          # no gap at all: the plain hysteresis
+    zero = _DebouncedTrack(((1, on, off),), 1, 0, (0.0,))   # a gap of 0 goes the same way
+    assert [bool(plain.decide(None, int(r), tt, True)) for tt, r in hist] == \
+           [bool(zero.decide(None, int(r), tt, True)) for tt, r in hist]
+
+
+def test_a_gap_bridges_a_broken_face() -> None:
+    """A face broken for one frame in two switches on after f_on with a gap, never without."""
+    from ioi_fsm.perception.decisions.debounce import _DebouncedTrack
+    seq = [(k * 0.1, k % 3 != 2) for k in range(12)]      # two frames with, one without
+    plain = _DebouncedTrack(((1, 0.5, 0.3),), 1, 0)
+    gapped = _DebouncedTrack(((1, 0.5, 0.3),), 1, 0, (0.15,))
+    assert not any(plain.decide(None, int(r), t, True) for t, r in seq)
+    got = [bool(gapped.decide(None, int(r), t, True)) for t, r in seq]
+    assert got.index(True) == 6                            # at 0.6 s, the first frame with it after 0.5 s
+
+
 # ----------------------------------------------------------------------------- detector
 
 def test_online_equals_offline(tmp_path: Path) -> None:

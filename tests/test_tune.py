@@ -191,3 +191,36 @@ def test_an_unknown_given_input_names_the_file(tmp_path: Path, capsys: pytest.Ca
     for argv in (["eval", str(bad)], ["tune", str(bad), "-o", str(tmp_path / "x.yaml"), "--folds", "0"]):
         code, _, err = _cli(capsys, *argv)
         assert code == 2 and str(bad) in err and "'zz'" in err and "Traceback" not in err, err
+
+
+class _Landscape:
+    """A fake evaluator whose one trace scores a setting by a table: only the pair
+    (f_on 0.8, f_gap 0.2) beats the start, and each of its two moves alone scores worse."""
+
+    def __init__(self) -> None:
+        self.tried: list[dict] = []
+
+    def knows(self, name: str) -> bool:
+        return name in ("f_on", "f_gap", "s_on")
+
+    def base_value(self, name: str) -> float:
+        return 0.0 if name != "f_on" else 0.3
+
+    def valid(self, cand) -> bool:
+        return True
+
+    def counts(self, cfg) -> list[Counts]:
+        self.tried.append(dict(cfg))
+        tp = {(0.3, 0.0): 6, (0.8, 0.0): 4, (0.3, 0.2): 5, (0.8, 0.2): 9}.get((cfg["f_on"], cfg["f_gap"]), 0)
+        return [Counts(tp=tp, fn=10 - tp)]
+
+
+def test_a_gap_is_searched_jointly_with_its_on_delay() -> None:
+    space = (Dimension("f_on", (0.3, 0.8)), Dimension("f_gap", (0.0, 0.2)), Dimension("s_on", (0.0, 0.1)))
+    ev = _Landscape()
+    cfg, best = search(ev, [[0]], Objective.parse("recall@1000"), space=space)
+    assert (cfg["f_on"], cfg["f_gap"]) == (0.8, 0.2) and best == pytest.approx(0.9)
+    # without the pairing (no f_on in the space to pair with) the descent stays where it began
+    ev2 = _Landscape()
+    cfg2, _ = search(ev2, [[0]], Objective.parse("recall@1000"), space=space[1:], start={"f_on": 0.3})
+    assert cfg2["f_gap"] == 0.0

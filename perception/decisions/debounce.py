@@ -1,7 +1,11 @@
 """Hysteresis debouncing: the deterministic per-cue decision.
 
 A debounced cue switches on after its raw detection has held ``on`` seconds and off after
-it has been absent ``off`` seconds (docs/perception.md gives the defaults and why).
+it has been absent ``off`` seconds (docs/perception.md gives the defaults and why). With a
+``gap`` (``<cue>_gap``), the on-delay counts through absences of the raw detection up to
+``gap`` seconds long (from the first frame without it to the next frame with it): a face that
+a noisy head pose breaks up for a frame or two still switches on after ``on`` seconds, where
+the plain hysteresis restarts its delay at every broken frame.
 """
 
 from __future__ import annotations
@@ -48,11 +52,11 @@ class Debounce:
 class Debounced:
     """The debounce strategy: each decided cue through :func:`debounce` with its own times.
 
-    Times come from the settings (``PerceptionConfig`` fields ``<cue>_on`` and ``<cue>_off``,
-    e.g. ``s_on``) and, for a cue the settings do not name, from its extractor's
-    ``debounce`` default. The presence cue is decided first; while it is off, the other cues
-    wait (their debouncers do not step). A cue with no observation (a face while out of
-    view) holds."""
+    Times come from the settings (``PerceptionConfig`` fields ``<cue>_on``, ``<cue>_off`` and
+    ``<cue>_gap``, e.g. ``s_on``; a cue without a ``_gap`` field has no gap) and, for a cue
+    the settings do not name, from its extractor's ``debounce`` default. The presence cue is
+    decided first; while it is off, the other cues wait (their debouncers do not step). A cue
+    with no observation (a face while out of view) holds."""
 
     needs_dt = False
     counts = False
@@ -63,24 +67,32 @@ class Debounced:
             on_d, off_d = layout.extractors[name].debounce
             cues.append((layout.bits[name], getattr(config, f"{name}_on", on_d),
                          getattr(config, f"{name}_off", off_d)))
-        spec = (tuple(cues), layout.presence_bit, layout.unobserved_absent)
+        gaps = tuple(float(getattr(config, f"{name}_gap", 0.0)) for name in layout.decided)
+        spec = (tuple(cues), layout.presence_bit, layout.unobserved_absent, gaps if any(gaps) else None)
         return lambda _pid: _DebouncedTrack(*spec)
 
 
 class _DebouncedTrack(Track):
     """The debouncers of one track, on bit masks: ``out`` the decided bits, ``pending`` the cues
-    whose raw value differs from their output (since ``since[i]``)."""
+    whose raw value differs from their output (since ``since[i]``); with gaps, ``absent[i]``
+    the first frame of the current absence in a pending switch-on (None: none)."""
 
-    __slots__ = TRACK_SLOTS + ("cues", "presence", "unobserved", "out", "pending", "since", "settled")
+    __slots__ = TRACK_SLOTS + ("cues", "presence", "unobserved", "out", "pending", "since", "settled",
+                               "gaps", "absent")
 
-    def __init__(self, cues: tuple[tuple[int, float, float], ...], presence: int, unobserved: int) -> None:
+    def __init__(self, cues: tuple[tuple[int, float, float], ...], presence: int, unobserved: int,
+                 gaps: tuple[float, ...] | None = None) -> None:
         super().__init__()
         self.cues, self.presence, self.unobserved = cues, presence, unobserved
         self.out = self.pending = 0
         self.since: list[float | None] = [None] * len(cues)
         self.settled = False  # nothing pending: the same raw cues again give the same output
+        self.gaps = gaps      # None: no cue has a gap (the plain hysteresis, the fast path)
+        self.absent: list[float | None] = [None] * len(cues)
 
     def decide(self, dt: float | None, obs: int, t: float, seen: bool) -> int:
+        if self.gaps is not None:
+            return self._decide_gaps(obs, t, seen)
         out, pending = self.out, self.pending
         todo = (obs ^ out) | pending  # the cues whose obs value differs, or did until now
         if not seen:
@@ -95,6 +107,54 @@ class _DebouncedTrack(Track):
                         pending &= ~bit
                     else:
                         s0 = since[i]
+                        if s0 is None:
+                            s0 = since[i] = t
+                            pending |= bit
+                        if t - s0 >= (on if r else off):      # the hysteresis of debounce()
+                            out ^= bit
+                            since[i] = None
+                            pending &= ~bit
+                if not i and not out & bit:
+                    break  # not present: the other cues wait
+            self.out, self.pending = out, pending
+        self.settled = not pending
+        return out if out & self.presence else 0
+
+    def _decide_gaps(self, obs: int, t: float, seen: bool) -> int:
+        """:meth:`decide` with gaps: a pending switch-on survives an absence of the raw
+        detection that ends (the raw detection back) within ``gap`` seconds of its first frame;
+        the on-delay still counts from the first frame of the detection."""
+        out, pending = self.out, self.pending
+        todo = (obs ^ out) | pending
+        if not seen:
+            todo &= ~self.unobserved
+        if todo:
+            since, absent, gaps = self.since, self.absent, self.gaps
+            assert gaps is not None
+            for i, (bit, on, off) in enumerate(self.cues):
+                if bit & todo:
+                    r = obs & bit
+                    gap = gaps[i]
+                    if (out & bit) == r:
+                        s0 = since[i]
+                        if r or gap <= 0 or s0 is None:        # nothing pending to bridge
+                            since[i] = absent[i] = None
+                            pending &= ~bit
+                        else:                                  # an absence in a pending switch-on
+                            a0 = absent[i]
+                            if a0 is None:
+                                absent[i] = t
+                            elif t - a0 > gap:                 # too long: the delay restarts
+                                since[i] = absent[i] = None
+                                pending &= ~bit
+                    else:
+                        s0 = since[i]
+                        if not r:                              # a pending switch-off
+                            absent[i] = None
+                        elif absent[i] is not None:            # back from an absence
+                            if t - absent[i] > gap:   # type: ignore[operator]
+                                s0 = None
+                            absent[i] = None
                         if s0 is None:
                             s0 = since[i] = t
                             pending |= bit

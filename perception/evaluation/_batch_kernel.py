@@ -28,7 +28,7 @@ RAD2DEG = 180.0 / math.pi
 @njit(cache=True, nogil=True)
 def kernel(T, P_off, P_tid, P_pos, P_face, P_yaw, P_pitch, S_off, S_vec, S_planar,  # noqa: C901
            G_off, G_tid, n_tracks, delta_l, cosine, yaw_max, pitch_max, cue_bit, cue_on, cue_off,
-           presence, unobserved, f_bit, s_bit, e_bit, n_timers, run_mask, absent_bits, initial, goal,
+           cue_gap, presence, unobserved, f_bit, s_bit, e_bit, n_timers, run_mask, absent_bits, initial, goal,
            entry, cand_start, cand_end, cand_tr, code_start, code_end, code_op, code_i, code_c,
            tr_target, tr_path, resets):
     n_frames = T.shape[0]
@@ -41,6 +41,11 @@ def kernel(T, P_off, P_tid, P_pos, P_face, P_yaw, P_pitch, S_off, S_vec, S_plana
     out_b = np.zeros(n_tracks, np.int64)      # the debouncers' outputs
     pend = np.zeros(n_tracks, np.int64)
     since = np.full((n_tracks, max(n_cues, 1)), nan)
+    absent = np.full((n_tracks, max(n_cues, 1)), nan)   # with gaps: the absence in a pending switch-on
+    gaps = False
+    for i in range(n_cues):
+        if cue_gap[i] > 0:
+            gaps = True
     # the machines
     has_m = np.zeros(n_tracks, np.bool_)
     mode = np.zeros(n_tracks, np.int64)
@@ -125,6 +130,7 @@ def kernel(T, P_off, P_tid, P_pos, P_face, P_yaw, P_pitch, S_off, S_vec, S_plana
                 pend[tid] = 0
                 for i in range(n_cues):
                     since[tid, i] = nan
+                    absent[tid, i] = nan
             pos[tid, 0] = P_pos[j, 0]
             pos[tid, 1] = P_pos[j, 1]
             pos[tid, 2] = P_pos[j, 2]
@@ -140,7 +146,7 @@ def kernel(T, P_off, P_tid, P_pos, P_face, P_yaw, P_pitch, S_off, S_vec, S_plana
             if speak[tid]:
                 bits |= s_bit
             d = _decide(tid, bits, t, True, out_b, pend, since, cue_bit, cue_on, cue_off, n_cues,
-                        presence, unobserved)
+                        presence, unobserved, gaps, cue_gap, absent)
             if d != 0:
                 out_bits[tid] = d
                 in_out[tid] = True
@@ -149,7 +155,7 @@ def kernel(T, P_off, P_tid, P_pos, P_face, P_yaw, P_pitch, S_off, S_vec, S_plana
             if active[tid] and not inview[tid]:
                 bits = s_bit if speak[tid] else 0
                 d = _decide(tid, bits, t, False, out_b, pend, since, cue_bit, cue_on, cue_off, n_cues,
-                            presence, unobserved)
+                            presence, unobserved, gaps, cue_gap, absent)
                 if d != 0:
                     out_bits[tid] = d
                     in_out[tid] = True
@@ -220,7 +226,7 @@ def kernel(T, P_off, P_tid, P_pos, P_face, P_yaw, P_pitch, S_off, S_vec, S_plana
 
 @njit(cache=True, nogil=True)
 def _decide(tid, obs, t, seen, out_b, pend, since, cue_bit, cue_on, cue_off, n_cues, presence,
-            unobserved):
+            unobserved, gaps, cue_gap, absent):
     out = out_b[tid]
     pending = pend[tid]
     todo = (obs ^ out) | pending
@@ -231,19 +237,52 @@ def _decide(tid, obs, t, seen, out_b, pend, since, cue_bit, cue_on, cue_off, n_c
             bit = cue_bit[i]
             if bit & todo:
                 r = obs & bit
-                if (out & bit) == r:
-                    since[tid, i] = np.nan
-                    pending &= ~bit
-                else:
-                    s0 = since[tid, i]
-                    if math.isnan(s0):
-                        s0 = t
-                        since[tid, i] = t
-                        pending |= bit
-                    if t - s0 >= (cue_on[i] if r else cue_off[i]):
-                        out ^= bit
+                if not gaps:                          # _DebouncedTrack.decide
+                    if (out & bit) == r:
                         since[tid, i] = np.nan
                         pending &= ~bit
+                    else:
+                        s0 = since[tid, i]
+                        if math.isnan(s0):
+                            s0 = t
+                            since[tid, i] = t
+                            pending |= bit
+                        if t - s0 >= (cue_on[i] if r else cue_off[i]):
+                            out ^= bit
+                            since[tid, i] = np.nan
+                            pending &= ~bit
+                else:                                 # _DebouncedTrack._decide_gaps
+                    gap = cue_gap[i]
+                    if (out & bit) == r:
+                        s0 = since[tid, i]
+                        if r or gap <= 0 or math.isnan(s0):
+                            since[tid, i] = np.nan
+                            absent[tid, i] = np.nan
+                            pending &= ~bit
+                        else:
+                            a0 = absent[tid, i]
+                            if math.isnan(a0):
+                                absent[tid, i] = t
+                            elif t - a0 > gap:
+                                since[tid, i] = np.nan
+                                absent[tid, i] = np.nan
+                                pending &= ~bit
+                    else:
+                        s0 = since[tid, i]
+                        if not r:
+                            absent[tid, i] = np.nan
+                        elif not math.isnan(absent[tid, i]):
+                            if t - absent[tid, i] > gap:
+                                s0 = np.nan
+                            absent[tid, i] = np.nan
+                        if math.isnan(s0):
+                            s0 = t
+                            since[tid, i] = t
+                            pending |= bit
+                        if t - s0 >= (cue_on[i] if r else cue_off[i]):
+                            out ^= bit
+                            since[tid, i] = np.nan
+                            pending &= ~bit
             if i == 0 and not (out & bit):
                 break
         out_b[tid] = out

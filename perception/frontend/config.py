@@ -71,6 +71,8 @@ class PerceptionConfig:
     f_off: float = 0.8
     s_on: float = 0.1
     s_off: float = 1.2
+    f_gap: float = 0.0             # gaps up to this long in the raw face do not restart f's on-delay
+    s_gap: float = 0.0             # the same for the speech
     min_speech_prob: float = 0.5   # eq. (1) takes only sounds this likely speech (0: every sound)
     pose_tau_s: float = 0.1        # head poses smoothed with this time constant (0: as they come)
     gaze_target: str = "nearest"   # the robot must be the nearest target of the head ("limits": any)
@@ -100,7 +102,8 @@ class PerceptionConfig:
         pitch, the debounce times this reproduction has always used with them, and every sound
         heard as speech (the paper has no voice-activity judge)."""
         return cls(delta_l_deg=15.0, metric="dot", yaw_max_deg=20.0, pitch_max_deg=25.0, h_on=0.0,
-                   h_off=0.5, f_on=0.0, f_off=0.3, s_on=0.15, s_off=0.5, min_speech_prob=0.0,
+                   h_off=0.5, f_on=0.0, f_off=0.3, s_on=0.15, s_off=0.5, f_gap=0.0, s_gap=0.0,
+                   min_speech_prob=0.0,
                    pose_tau_s=0.0, gaze_target="limits", address_hold_s=0.0)
 
     def with_values(self, values: Mapping[str, str | float]) -> PerceptionConfig:

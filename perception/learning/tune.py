@@ -7,7 +7,8 @@ of traces: the search on each fold's training traces and the held-out fold's sco
 from the same cached runs. The search is coordinate descent over a grid
 (:data:`DEFAULT_SPACE`, documented in docs/perception.md): from the start setting, each
 dimension in turn takes the value that scores best with the others fixed (ties keep the
-current value), until a whole round changes nothing (at most ``rounds`` rounds). Nothing
+current value; a cue's gap goes jointly with its on-delay, over their product grid), until a
+whole round changes nothing (at most ``rounds`` rounds). Nothing
 is random: the same traces give the same settings.
 
 ``score`` may combine groups of traces: ``reduce=min`` over several groups (noise levels,
@@ -16,6 +17,7 @@ say) picks the setting whose worst group is best, as the shipped defaults were c
 
 from __future__ import annotations
 
+import itertools
 import math
 import random
 import statistics
@@ -49,10 +51,12 @@ DEFAULT_SPACE: tuple[Dimension, ...] = (
     Dimension("delta_l_deg", (8.0, 10.0, 12.0, 15.0, 20.0, 25.0)),
     Dimension("yaw_max_deg", (10.0, 15.0, 20.0, 25.0, 30.0, 35.0)),
     Dimension("pitch_max_deg", (15.0, 20.0, 25.0, 30.0, 40.0)),
-    Dimension("f_on", (0.0, 0.1, 0.2, 0.3, 0.4, 0.6)),
+    Dimension("f_on", (0.0, 0.1, 0.2, 0.3, 0.4, 0.6, 0.8, 1.0)),
     Dimension("f_off", (0.0, 0.15, 0.3, 0.5, 0.8)),
     Dimension("s_on", (0.0, 0.1, 0.15, 0.2, 0.3, 0.5)),
     Dimension("s_off", (0.2, 0.35, 0.5, 0.8, 1.2)),
+    Dimension("f_gap", (0.0, 0.1, 0.2, 0.3)),
+    Dimension("s_gap", (0.0, 0.1, 0.2, 0.3)),
     Dimension("h_off", (0.0, 0.25, 0.5, 1.0, 1.5)),
     Dimension("delta_v", (0.0, 0.25, 0.5, 1.0)),
     Dimension("delta_away", (0.5, 1.0, 1.5, 2.0, 3.0, 4.0)),
@@ -296,21 +300,33 @@ def search(ev: Any, groups: Sequence[Sequence[int]], objective: Objective, *,
     best = score(current)
     for r in range(rounds):
         changed = False
-        for d in dims:
-            for v in d.values:
-                if v == current[d.name]:
-                    continue
-                cand = {**current, d.name: v}
-                if not ev.valid(cand):
+        for coord in _coordinates(dims):
+            for values in itertools.product(*(d.values for d in coord)):
+                cand = {**current, **{d.name: v for d, v in zip(coord, values)}}
+                if cand == current or not ev.valid(cand):
                     continue
                 s = score(cand)
                 if s > best + 1e-12:
                     best, current, changed = s, cand, True
             if progress is not None:
-                progress(f"round {r + 1}: {d.name} = {current[d.name]} ({objective.label} {best:.3f})")
+                progress(f"round {r + 1}: {', '.join(d.name for d in coord)} = "
+                         f"{', '.join(str(current[d.name]) for d in coord)} ({objective.label} {best:.3f})")
         if not changed:
             break
     return current, best
+
+
+def _coordinates(dims: Sequence[Dimension]) -> list[tuple[Dimension, ...]]:
+    """The coordinates of the descent: each dimension alone, except that a cue's gap
+    (``<cue>_gap``) is searched jointly with its on-delay (``<cue>_on``) when both are in the
+    space: a gap only matters with an on-delay long enough to bridge, so neither pays off
+    alone where the two together can (one coordinate over their product grid)."""
+    by_name = {d.name: d for d in dims}
+    out: list[tuple[Dimension, ...]] = []
+    for d in dims:
+        partner = by_name.get(d.name[:-len("_gap")] + "_on") if d.name.endswith("_gap") else None
+        out.append((partner, d) if partner is not None else (d,))
+    return out
 
 
 def _base_value(ev: Evaluator, name: str) -> Any:
