@@ -196,7 +196,7 @@ def _cmd_diagram(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="ioi", description="Initiation-of-interaction detection: "
-                                 "a formally specified state machine and its tools.")
+                                 "a formally specified state machine and its tools.", allow_abbrev=False)
     sub = ap.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
 
@@ -234,6 +234,8 @@ def build_parser() -> argparse.ArgumentParser:
     for module in COMMAND_MODULES:  # by name: the core never depends on what they need
         importlib.import_module(module).register(sub)
     for parser in sub.choices.values():   # one check for every file argument of every command
+        # no abbreviated options: a command without --set would otherwise read it as --settings
+        parser.allow_abbrev = False
         for action in parser._actions:
             if action.dest in PATH_ARGS and action.type is None:
                 action.type = path_arg

@@ -60,7 +60,10 @@ def test_a_snapshot_of_other_settings_or_tampered_with_is_refused() -> None:
     for key, value, why in (("since", [1.0], r"since: a list of \d values"),
                             ("out", "all", "out: a whole number"), ("out", 10**400, "out: a whole number"),
                             ("__class__", 1, "no field '__class__'"),
-                            ("last_seen", {"float": "nan"}, "nan where a finite number belongs")):
+                            ("last_seen", {"float": "nan"}, "nan where a finite number belongs"),
+                            ("since", ["x", None, None], "times .numbers. or null"),
+                            ("gaps", [9.0, 9.0, 9.0], "gaps: made with other settings"),
+                            ("cues", [[1, 9.0, 9.0]], "cues: made with other settings")):
         bad = json.loads(json.dumps(snap))
         bad["front"]["tracks"][0][2][key] = value
         bad["sha256"] = _digest(bad)
@@ -71,3 +74,26 @@ def test_a_snapshot_of_other_settings_or_tampered_with_is_refused() -> None:
             restore_detector(fresh, broken)
     # nothing changed: the refused restores left a fresh detector
     assert not fresh.front.tracks and _events(fresh, frames) == _events(Detector(PROGRAM), frames)
+
+
+def test_a_snapshot_from_before_the_gaps_restores_as_gap_zero() -> None:
+    """A snapshot written before ``f_gap``/``s_gap`` existed was taken with no gaps: it fits a
+    detector whose gaps are 0 and goes on exactly; one with a gap refuses it and says which."""
+    from ioi_fsm.perception.detectors.snapshot import _digest
+    frames = list(make_session(3).frames())
+    cut, none = 400, PerceptionConfig(f_gap=0.0, s_gap=0.0)
+    a = Detector(PROGRAM, config=none)
+    whole = _events(Detector(PROGRAM, config=none), frames)
+    before = _events(a, frames[:cut])
+    old = json.loads(json.dumps(detector_snapshot(a)))
+    for name in ("f_gap", "s_gap"):
+        del old["config"][name]
+    for _pid, _kind, slots in old["front"]["tracks"]:
+        slots.pop("gaps", None)
+        slots.pop("absent", None)
+    old["sha256"] = _digest(old)
+    b = Detector(PROGRAM, config=none)
+    restore_detector(b, old)
+    assert before + _events(b, frames[cut:]) == whole
+    with pytest.raises(SnapshotError, match=r"f_gap 0.0, this detector's 0.2"):
+        restore_detector(Detector(PROGRAM, config=PerceptionConfig(f_gap=0.2)), old)

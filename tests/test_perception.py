@@ -176,7 +176,7 @@ def test_debounce_with_a_gap_matches_its_definition(steps, on: float, off: float
         for tt, rr in hist:
             if not o:
                 if rr:
-                    if since is None or (absent is not None and tt - absent > gap):
+                    if since is None or (absent is not None and (gap <= 0 or tt - absent > gap + 1e-9)):
                         since = tt
                     absent = None
                     if tt - since >= on:
@@ -205,6 +205,20 @@ def test_a_gap_bridges_a_broken_face() -> None:
     assert not any(plain.decide(None, int(r), t, True) for t, r in seq)
     got = [bool(gapped.decide(None, int(r), t, True)) for t, r in seq]
     assert got.index(True) == 6                            # at 0.6 s, the first frame with it after 0.5 s
+
+
+def test_a_gap_of_exactly_the_absence_bridges_it_wherever_it_falls() -> None:
+    """At 10 Hz one missed frame is an absence of 0.1 s: ``f_gap = 0.1`` bridges it at every
+    position of the trace, whatever the rounding of t - t' (the engines' GAP_SLACK)."""
+    from ioi_fsm.perception.decisions import debounce
+    from ioi_fsm.perception.decisions.debounce import _DebouncedTrack
+    from ioi_fsm.perception.evaluation import _batch_kernel
+    assert _batch_kernel.GAP_SLACK == debounce.GAP_SLACK
+    for start in range(600):
+        ts = [round((start + k) / 10, 6) for k in range(8)]
+        tr = _DebouncedTrack(((1, 0.55, 0.3),), 1, 0, (0.1,))
+        got = [bool(tr.decide(None, int(k != 3), t, True)) for k, t in enumerate(ts)]
+        assert got == [False] * 6 + [True] * 2, start   # on at the first frame 0.55 s after the run began
 
 
 # ----------------------------------------------------------------------------- detector

@@ -18,6 +18,11 @@ from ..frontend.tracks import TRACK_SLOTS, Track
 
 __all__ = ["debounce", "Debounce", "Debounced"]
 
+# an absence of exactly ``gap`` seconds is bridged whatever the rounding of the frame times
+# (at 10 Hz, 0.3 - 0.2 is 0.09999999999999998 and 0.7 - 0.6 is 0.09999999999999998, but
+# 1.3 - 1.2 is 0.10000000000000009); the batch kernel uses the same value
+GAP_SLACK = 1e-9
+
 
 def debounce(out: bool, since: float | None, raw: bool, t: float, on: float, off: float
              ) -> tuple[bool, float | None]:
@@ -79,6 +84,8 @@ class _DebouncedTrack(Track):
 
     __slots__ = TRACK_SLOTS + ("cues", "presence", "unobserved", "out", "pending", "since", "settled",
                                "gaps", "absent")
+    SETTINGS_SLOTS = ("cues", "presence", "unobserved", "gaps")   # made by the settings, not state
+    TIME_SLOTS = ("since", "absent")                               # snapshots: times or None
 
     def __init__(self, cues: tuple[tuple[int, float, float], ...], presence: int, unobserved: int,
                  gaps: tuple[float, ...] | None = None) -> None:
@@ -144,7 +151,7 @@ class _DebouncedTrack(Track):
                             a0 = absent[i]
                             if a0 is None:
                                 absent[i] = t
-                            elif t - a0 > gap:                 # too long: the delay restarts
+                            elif t - a0 > gap + GAP_SLACK:               # too long: the delay restarts
                                 since[i] = absent[i] = None
                                 pending &= ~bit
                     else:
@@ -152,7 +159,7 @@ class _DebouncedTrack(Track):
                         if not r:                              # a pending switch-off
                             absent[i] = None
                         elif absent[i] is not None:            # back from an absence
-                            if t - absent[i] > gap:   # type: ignore[operator]
+                            if t - absent[i] > gap + GAP_SLACK:   # type: ignore[operator]
                                 s0 = None
                             absent[i] = None
                         if s0 is None:

@@ -71,8 +71,16 @@ def _decode(data: Any, fresh: Any, where: str) -> Any:
     if _slots(fresh) and not isinstance(fresh, (*_SCALARS, list, tuple)):
         if not isinstance(data, dict) or set(data) != {"slots"} or not isinstance(data["slots"], dict):
             raise SnapshotError(f"{where}: the state of a {type(fresh).__name__} is expected")
+        fixed = getattr(type(fresh), "SETTINGS_SLOTS", ())   # what the settings make: must agree
+        for n in fixed:
+            if n in data["slots"] and _plain(data["slots"][n]) != _plain(_encode(getattr(fresh, n, None))):
+                raise SnapshotError(f"{where}.{n}: made with other settings than this detector's")
+        for n in getattr(type(fresh), "TIME_SLOTS", ()):     # lists of times (or None: not running)
+            v = data["slots"].get(n)
+            if isinstance(v, list) and not all(_is_time(x) for x in v):
+                raise SnapshotError(f"{where}.{n}: times (numbers) or null are expected, got {v!r}"[:200])
         return _State({n: _decode(v, getattr(fresh, n, None), f"{where}.{n}")
-                       for n, v in data["slots"].items() if _known(fresh, n, where)})
+                       for n, v in data["slots"].items() if _known(fresh, n, where) and n not in fixed})
     if isinstance(fresh, list | tuple):
         if not isinstance(data, list) or len(data) != len(fresh):
             raise SnapshotError(f"{where}: a list of {len(fresh)} values is expected, got {data!r}"[:200])
@@ -95,6 +103,10 @@ def _decode(data: Any, fresh: Any, where: str) -> Any:
             raise SnapshotError(f"{where}: a whole number is expected, got {data!r}"[:200])
         return data
     raise SnapshotError(f"{where}: cannot be restored")
+
+
+def _is_time(x: Any) -> bool:
+    return x is None or (isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x))
 
 
 def _known(fresh: Any, name: str, where: str) -> bool:
@@ -171,9 +183,13 @@ def restore_detector(det: Any, data: Mapping[str, Any]) -> None:
                                 "written")
         mine = _identity(det)
         for key in ("decision", "config", "params"):
-            if _plain(data.get(key)) != _plain(mine[key]):
-                raise SnapshotError(f"the snapshot was taken with other {key} (this detector's "
-                                    f"differ): make the detector with the same settings")
+            theirs = data.get(key)
+            if key == "config" and isinstance(theirs, Mapping):   # one written before a setting existed
+                theirs = {**{k: v for k, v in ADDED_SETTINGS.items() if k in mine[key]}, **theirs}
+            if _plain(theirs) != _plain(mine[key]):
+                raise SnapshotError(f"the snapshot was taken with other {key} "
+                                    f"({_difference(theirs, mine[key])}): make the detector with the "
+                                    "same settings")
         robot = Robot.restore(det.program, data["robot"])
         front = data["front"]
         t = _decode(front["t"], det.front.t, "front.t")             # -inf in a fresh detector
@@ -213,6 +229,20 @@ def restore_detector(det: Any, data: Mapping[str, Any]) -> None:
         det.front.gaze.state, det.front.gaze.addressed = gaze.state, gaze.addressed
     det.robot = robot
     det.process = det.front.pipeline(robot.step, timed=det.decision.needs_dt, counts=det.decision.counts)
+
+
+# perception settings added after snapshots were first written, with the value that gives
+# the behaviour from before they existed (a snapshot without them was taken with that)
+ADDED_SETTINGS: dict[str, Any] = {"f_gap": 0.0, "s_gap": 0.0}
+
+
+def _difference(theirs: Any, mine: Any) -> str:
+    """Which values differ, in words (at most three named)."""
+    if not (isinstance(theirs, Mapping) and isinstance(mine, Mapping)):
+        return f"{str(_plain(theirs))[:60]}, this detector's {str(_plain(mine))[:60]}"
+    diff = [f"{k} {_plain(theirs.get(k, '(none)'))!r}, this detector's {_plain(mine.get(k, '(none)'))!r}"
+            for k in sorted(set(theirs) | set(mine), key=str) if _plain(theirs.get(k)) != _plain(mine.get(k))]
+    return "; ".join(diff[:3]) + (f"; {len(diff) - 3} more" if len(diff) > 3 else "")
 
 
 def _plain(x: Any) -> Any:

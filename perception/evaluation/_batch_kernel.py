@@ -23,6 +23,7 @@ except ImportError:  # pragma: no cover - the batch path refuses to run without 
         return lambda f: f
 
 RAD2DEG = 180.0 / math.pi
+GAP_SLACK = 1e-9   # decisions.debounce.GAP_SLACK (a constant here: numba's cache does not see imports)
 
 
 @njit(cache=True, nogil=True)
@@ -263,7 +264,7 @@ def _decide(tid, obs, t, seen, out_b, pend, since, cue_bit, cue_on, cue_off, n_c
                             a0 = absent[tid, i]
                             if math.isnan(a0):
                                 absent[tid, i] = t
-                            elif t - a0 > gap:
+                            elif t - a0 > gap + GAP_SLACK:
                                 since[tid, i] = np.nan
                                 absent[tid, i] = np.nan
                                 pending &= ~bit
@@ -272,7 +273,7 @@ def _decide(tid, obs, t, seen, out_b, pend, since, cue_bit, cue_on, cue_off, n_c
                         if not r:
                             absent[tid, i] = np.nan
                         elif not math.isnan(absent[tid, i]):
-                            if t - absent[tid, i] > gap:
+                            if t - absent[tid, i] > gap + GAP_SLACK:
                                 s0 = np.nan
                             absent[tid, i] = np.nan
                         if math.isnan(s0):
