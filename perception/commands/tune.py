@@ -78,7 +78,10 @@ def _space(args: argparse.Namespace) -> tuple[Any, ...]:
             raise UsageError("--grid delta_l: eq. (1)'s angle is tuned as the perception setting "
                              "delta_l_deg (which takes precedence over the spec's delta_l)")
         dims[name] = Dimension(name, nums)
+    gridded = {item.partition("=")[0].strip() for item in args.grid}
     for name in dict.fromkeys(args.skip):
+        if name in gridded:
+            raise UsageError(f"--skip {name}: it also has a --grid; give one or the other")
         if name not in dims:
             raise UsageError(f"--skip {name}: not a tuned name; tuned: {', '.join(dims)}")
         del dims[name]
