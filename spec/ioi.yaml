@@ -32,14 +32,13 @@ parameters:
     unit: s
     doc: further frontal-face time in visual attention to reach IoI (eq. 4; paper range 2-3 s)
   delta_l:
-    value: 25.0
+    value: 15.0
     unit: deg
     doc: >
       largest angle between a sound's direction and the speaker (eq. 1; used by
-      localization). 25 deg was chosen with the perception defaults on the home
-      family's training seeds (docs/perception.md): the sound goes to the person
-      nearest its direction in angle; the paper's typical value, 15, is the paper
-      preset's
+      localization): the paper's typical value, which the perception defaults'
+      search on the home family's training seeds also chose (docs/perception.md;
+      with the cosine metric the sound goes to the person nearest its direction)
   delta_v:
     value: 0.0
     unit: s
@@ -47,14 +46,14 @@ parameters:
       how long vocal attention waits for the speaker's frontal face (extension; 0 is
       the paper's immediate check)
   delta_away:
-    value: 1.5
+    value: 2.0
     unit: s
     doc: >
       how long a person in IoI may face away before the IoI ends (extension: the
-      paper does not say how IoI ends). 1.5 s was chosen on the home family's training
-      seeds: it keeps an interaction through short look-aways and lets a person who
-      looked away initiate again a few seconds later (docs/model.md); the paper preset
-      uses 3 s
+      paper does not say how IoI ends). 2 s was chosen with the perception defaults
+      on the home family's training seeds: it keeps an interaction through short
+      look-aways and lets a person who looked away initiate again a few seconds
+      later (docs/model.md); the paper preset uses 3 s
 
 timers:
   t1:

@@ -70,7 +70,7 @@ def test_param_override_and_bad_param(capsys) -> None:
 def test_paths_listing(capsys) -> None:
     code, out, _ = run("verify", "av_ioi", "--paths", capsys=capsys)
     assert code == 0 and "shortest frame sequence firing each transition:" in out
-    assert "looked_away (17 frames)" in out  # delta_away = 1.5 s at 10 Hz
+    assert "looked_away (22 frames)" in out  # delta_away = 2 s at 10 Hz
 
 
 def test_scripted_demo_prints_transitions_and_detections(capsys) -> None:

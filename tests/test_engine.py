@@ -104,7 +104,7 @@ def test_vocal_wait_extension(ioi_spec) -> None:
 
 def test_ioi_ends_when_looking_away_lost_or_ended(ioi_program: Program) -> None:
     got = run(ioi_program, [(0, "sfh"), (1.0, "h")], until=6)
-    assert got[-1] == (2.5, "looked_away", "monitoring")  # delta_away = 1.5 s
+    assert got[-1] == (3.0, "looked_away", "monitoring")  # delta_away = 2 s
     got = run(ioi_program, [(0, "sfh"), (1.0, "")], until=2)
     assert got[-1] == (1.0, "person_lost", "monitoring")
     got = run(ioi_program, [(0, "sfh"), (1.0, "fhe"), (1.125, "fh")], until=2)

@@ -67,7 +67,7 @@ def test_eq1_takes_only_speech(prob: float | None, heard: bool) -> None:
 def test_detector_takes_delta_l_from_the_spec() -> None:
     from conftest import spec_text
     from ioi_fsm import parse_spec
-    assert Detector(FULL).config.delta_l_deg == 25.0
+    assert Detector(FULL).config.delta_l_deg == FULL.param("delta_l") == 15.0
     wide = parse_spec(spec_text(), params={"delta_l": 40.0})
     assert Detector(wide).config.delta_l_deg == 40.0
     assert Detector(wide, config=PerceptionConfig(delta_l_deg=10.0)).config.delta_l_deg == 10.0
@@ -258,8 +258,9 @@ def test_track_dropouts_are_bridged_and_lost_people_released() -> None:
         seen = [] if 20 <= k < 24 else [p]  # a 0.4 s dropout in the middle of a 6 s gaze
         events += [e for e in det.process(t, seen, []) if isinstance(e, Event)]
     assert [e.transition for e in events] == ["gaze_held", "gaze_ioi"]
-    assert events[-1].t == pytest.approx(4.4)  # 4 s of gaze after the face counts (f_on 0.3 s), and a frame
-    # later: k / 10 - 0.3 falls a hair short of a whole tenth
+    # 4 s of gaze after the face counts (f_on), or a frame later where k / 10 - f_on falls a
+    # hair short of a whole tenth
+    assert 4.0 + det.config.f_on - 1e-9 <= events[-1].t <= 4.1 + det.config.f_on + 1e-9
     gone = 60 + round(det.config.h_off / 0.1)   # forgotten h_off after the last frame in view
     for k in range(60, gone - 1):
         det.process(k * 0.1, [], [])
@@ -272,10 +273,10 @@ def test_track_dropouts_are_bridged_and_lost_people_released() -> None:
 def test_end_of_interaction_input() -> None:
     det = Detector(FULL)
     p = [Person("a", (2.0, 0.0, 1.2), frontal=True)]
-    for k in range(45):
+    for k in range(55):
         det.process(k * 0.1, p, [])
     assert det.robot.persons == {"a": "ioi"}
-    ev = det.process(4.5, p, [], end={"a"})
+    ev = det.process(5.5, p, [], end={"a"})
     assert [e.transition for e in ev if isinstance(e, Event)] == ["interaction_ended"]
 
 

@@ -41,9 +41,8 @@ def test_hooks_sinks_and_lockstep_detectors() -> None:
                     after_frame=lambda t, ev: after.append(len(ev)))
     result = runner.run(Source(), [Detector(FULL), filtered_detector(FULL), JointDetector(FULL)])
     assert len(seen) == len(after) == result.frames == 60 and result.person_frames == 60
-    # the vision path: 2 s + 2 s after the face counts (f_on = 0.3 s); k / 10 - 2.3 falls a
-    # hair short of 2 s at 4.3, so the frame at 4.4 is the first with t2 >= delta_t2
-    assert [d.t for d in result.detections[0]] == [4.4]
+    # the vision path: 2 s + 2 s after the face counts (f_on = 1 s)
+    assert [d.t for d in result.detections[0]] == [pytest.approx(4.0 + Detector(FULL).config.f_on)]
     assert [d.path for d in result.detections[1]] == ["vision"]    # the filtered one too
     assert result.scored[2] and result.scored[0] is None           # the joint detector scores frames
     assert "IoI  person ann (vision path)" in console.getvalue()
@@ -64,7 +63,7 @@ def test_the_event_log_names_each_kind_of_event() -> None:
 
     log = io.StringIO()
     det, events = Detector(FULL), []
-    for k in range(5):  # ann speaks, then her face counts: five transitions and a focus change
+    for k in range(11):  # ann speaks, then her face counts: five transitions and a focus change
         events += det.step(k / 10, [{"id": "ann", "position": [2.0, 0.0, 1.2], "yaw_deg": 0.0}],
                            [{"azimuth_deg": 0.0}])
     EventLog(log, spec="ioi").write([*events, IntentDetection("ann", 0.2, "vision", 0.98, "attending")])

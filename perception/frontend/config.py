@@ -7,34 +7,38 @@ level, the setting of ``ioi tune``'s grid whose *worst* level scores best (F1); 
 seeds 1-20 give the figures in docs/perception.md. ``PerceptionConfig.paper()`` (``--preset
 paper``) is the Table 1 reproduction instead.
 
-* ``delta_l_deg``: unset by default, so the detector takes the spec's ``delta_l`` (25 deg in
-  the shipped specs; 15 when a spec has none; the paper preset uses 15, the paper's
-  typical value). With the cosine metric the sound goes to the person nearest its
-  direction; delta_l only rejects sounds far from everyone.
+* ``delta_l_deg``: unset by default, so the detector takes the spec's ``delta_l`` (15 deg in
+  the shipped specs, the paper's typical value, which the search also chose; 15 when a spec
+  has none). With the cosine metric the sound goes to the person nearest its direction;
+  delta_l only rejects sounds far from everyone.
 * ``metric = "cosine"``: the argmax of the cosine (the smallest angle) rather than of eq. (1)'s
   raw dot product <X_i, S>, which grows with distance and so gives a near speaker's speech
   to a farther person a few degrees off the sound, whom the delta_l check then rejects
   (``"dot"``, the paper preset): on the home family at no noise, s then hits 15 % of the true
   speech frames, against more than 95 % with cosine.
-* ``yaw_max_deg = 20``, ``pitch_max_deg = 40``: a face counts as frontal when the (smoothed)
+* ``yaw_max_deg = 20``, ``pitch_max_deg = 30``: a face counts as frontal when the (smoothed)
   head is turned at most this far from the line of sight to the robot. The yaw keeps out
   most heads that sweep past the robot while their owner talks to someone else (the
-  ``f_on`` delay drops the rest); pitch is loose because its estimate carries a
+  ``f_on`` delay drops the rest); pitch is looser because its estimate carries a
   model-dependent bias and seated or standing people look up or down at the robot. A
   detector's own ``frontal`` verdict, when given, is used as is.
-* ``pose_tau_s = 0.1``, ``gaze_target = "nearest"``, ``address_hold_s = 0`` (``gaze``): head
-  poses are smoothed per track with a 0.1 s time constant before that check (a head-pose
+* ``pose_tau_s = 0.3``, ``gaze_target = "nearest"``, ``address_hold_s = 0`` (``gaze``): head
+  poses are smoothed per track with a 0.3 s time constant before that check (a head-pose
   estimator's noise of several degrees per frame breaks up a held face), and a head counts
   as toward the robot only when it points nearer the robot than any other person in the
   frame (someone who looks at a person standing near the robot's direction is talking to
   them); no face is held back after a look at someone else (the search did not take it).
 * debouncing (seconds; a cue switches on after its raw detection has held ``*_on`` and off
-  after it has been absent ``*_off``): ``h_off = 1.5`` bridges track dropouts and
-  occlusions of up to 1.5 s; ``f_on = 0.3`` drops a face that only sweeps through frontal
-  and most glances, ``f_off = 0.8`` bridges missed faces and pose noise without resetting
-  the gaze timers; ``s_on = 0.1`` drops a one-frame spurious sound, ``s_off = 1.2`` holds a
-  speech through one turn's pauses and missed detections (a turn after a longer pause is a
-  new onset). ``h_on = 0``: a tracked person counts at once.
+  after it has been absent ``*_off``; with a gap ``*_gap``, absences up to that long do not
+  restart the on-delay): ``h_off = 1.5`` bridges track dropouts and occlusions of up to
+  1.5 s; ``f_on = 1.0`` with ``f_gap = 0.2``: a face must be held for a second, through
+  breaks of up to 0.2 s that pose noise makes, which drops the glances at the robot of a
+  speaker in a conversation (0.3-1 s in the family) and heads that sweep through frontal;
+  ``f_off = 0.5`` bridges missed faces without resetting the gaze timers; ``s_on = 0.15``
+  with ``s_gap = 0.2`` drops a one- or two-frame spurious sound but keeps a speech whose
+  detections break up; ``s_off = 1.2`` holds a speech through one turn's pauses and missed
+  detections (a turn after a longer pause is a new onset). ``h_on = 0``: a tracked person
+  counts at once. The price of ``f_on = 1.0`` is the audio path's latency (docs/perception.md).
 * ``min_speech_prob = 0.5``: eq. (1) gives a person only the sounds at least this likely
   speech (``speech_prob``, from ``ioi ssl``'s voice-activity judge; a sound without one is
   taken as speech, so traces without it are read as before). Chosen by
@@ -64,17 +68,17 @@ class PerceptionConfig:
     delta_l_deg: float | None = None  # None: the spec's delta_l (else 15)
     metric: str = "cosine"         # "cosine", or "dot" (eq. 1 as written)
     yaw_max_deg: float = 20.0
-    pitch_max_deg: float = 40.0
+    pitch_max_deg: float = 30.0
     h_on: float = 0.0
     h_off: float = 1.5
-    f_on: float = 0.3
-    f_off: float = 0.8
-    s_on: float = 0.1
+    f_on: float = 1.0
+    f_off: float = 0.5
+    s_on: float = 0.15
     s_off: float = 1.2
-    f_gap: float = 0.0             # gaps up to this long in the raw face do not restart f's on-delay
-    s_gap: float = 0.0             # the same for the speech
+    f_gap: float = 0.2             # gaps up to this long in the raw face do not restart f's on-delay
+    s_gap: float = 0.2             # the same for the speech
     min_speech_prob: float = 0.5   # eq. (1) takes only sounds this likely speech (0: every sound)
-    pose_tau_s: float = 0.1        # head poses smoothed with this time constant (0: as they come)
+    pose_tau_s: float = 0.3        # head poses smoothed with this time constant (0: as they come)
     gaze_target: str = "nearest"   # the robot must be the nearest target of the head ("limits": any)
     address_hold_s: float = 0.0    # a face toward the robot this soon after one toward a person is held back
 
