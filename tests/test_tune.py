@@ -224,3 +224,13 @@ def test_a_gap_is_searched_jointly_with_its_on_delay() -> None:
     ev2 = _Landscape()
     cfg2, _ = search(ev2, [[0]], Objective.parse("recall@1000"), space=space[1:], start={"f_on": 0.3})
     assert cfg2["f_gap"] == 0.0
+
+
+def test_the_responsive_example_is_the_latency_budget_row() -> None:
+    """docs/examples/responsive.yaml loads, and keeps the on-delays within the 0.4 s budget it
+    was chosen under (bench/choose_defaults.py --latency-budget 0.4)."""
+    root = Path(__file__).resolve().parents[1]
+    s = Settings.load(root / "docs" / "examples" / "responsive.yaml")
+    p = s.perception
+    assert p.f_on <= 0.4 and p.s_on <= 0.4 and (p.f_on, p.f_gap, p.s_off) == (0.4, 0.1, 0.35)
+    assert s.spec_params == {"delta_v": 0.0, "delta_away": 2.0}
