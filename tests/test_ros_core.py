@@ -308,6 +308,16 @@ def _session40() -> list:
     return [f for f in make_session(3).frames() if f[0] <= 40]
 
 
+def _frames_to_ioi(frames: list, pid: str) -> int:
+    """How many of ``frames`` a fresh node needs to put ``pid`` in IoI (the defaults decide when)."""
+    node, _tr = _node()
+    for i, f in enumerate(frames):
+        _play(node, [f])
+        if node.core.detector.robot.persons.get(pid) == "ioi":
+            return i + 1
+    raise AssertionError(f"{pid} never reaches IoI")
+
+
 def test_the_node_on_faults_a_robot_has() -> None:
     """A bad transform costs only itself; a loop back in time resets the perception history too;
     the application's end of an interaction applies to the next frame whatever its clock."""
@@ -326,7 +336,7 @@ def test_the_node_on_faults_a_robot_has() -> None:
     assert node.state.unplaced - before == sum(len(f[1]) for f in frames)     # no stale transform used
     # /ioi/end_interaction, stamped by a wall clock far from the frames' stamps
     node, tr = _node()
-    first_ioi = next(i for i, f in enumerate(frames) if f[0] >= 5.7) + 1
+    first_ioi = _frames_to_ioi(frames, "p2")
     _play(node, frames[:first_ioi])
     assert node.core.detector.robot.persons["p2"] == "ioi"
     node.handle("end", "/ioi/end_interaction", _msg(data="p2"), 1e9, 0.0)
@@ -341,7 +351,7 @@ def test_the_node_on_faults_a_robot_has() -> None:
 def test_a_person_lost_in_ioi_is_disengaging_then_disengaged_and_idle_diagnostics() -> None:
     frames = _session40()
     node, tr = _node()
-    cut = next(i for i, f in enumerate(frames) if f[0] >= 6.0)
+    cut = _frames_to_ioi(frames, "p2") + 3
     _play(node, frames[:cut])
     assert node.core.detector.robot.persons["p2"] == "ioi"
     gone = [(t, [p for p in ps if p.id != "p2"], ss) for t, ps, ss in frames[cut:cut + 80]]

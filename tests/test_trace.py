@@ -50,7 +50,8 @@ def test_hand_written_trace_is_read(tmp_path: Path) -> None:
 
 def test_hand_written_trace_is_evaluated(tmp_path: Path, capsys) -> None:
     path = write(tmp_path, HAND_WRITTEN)
-    assert main(["eval", str(path), "--json"]) == 0
+    # (the face is held 0.5 s: shorter than the default f_on of 1 s, so a shorter one here)
+    assert main(["eval", str(path), "--json", "--set", "f_on=0.3"]) == 0
     out = json.loads(capsys.readouterr().out)
     for key in ("precision", "recall", "f1", "tp", "fp", "fn", "latency_median_s",
                 "latency_p90_s", "false_alarms_per_hour"):

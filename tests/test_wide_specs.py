@@ -94,7 +94,7 @@ def test_an_overlap_in_a_sixteen_input_spec_names_the_first_valuation() -> None:
     msg = str(err.value)
     # the first valuation (in bit order) where both hold: h, e and x11 set, all else 0
     assert "'interaction_ended'" in msg and "'looked_away'" in msg
-    assert "s=0 f=0 h=1 e=1 x0=0" in msg and "x11=1" in msg and "ta=1.5" in msg
+    assert "s=0 f=0 h=1 e=1 x0=0" in msg and "x11=1" in msg and "ta=2" in msg
 
 
 def _qm(minterms: set[int]) -> set[tuple[int, int]]:
@@ -145,7 +145,7 @@ def test_the_shipped_specs_analyse_as_before(ioi_spec) -> None:
     assert a.max_chain == 4
     assert a.stay_counts == {"monitoring": (18, 38), "vocal_attention": (0, 20),
                              "visual_attention": (28, 110), "ioi": (6, 28)}
-    assert a.stay_put["ioi"] == ["f=0 h=1 e=0 and ta < 1.5", "f=1 h=1 e=0"]
+    assert a.stay_put["ioi"] == ["f=0 h=1 e=0 and ta < 2", "f=1 h=1 e=0"]
 
 
 def test_a_spec_whose_proofs_would_take_long_is_refused_with_the_limit() -> None:
