@@ -151,7 +151,7 @@ class _DebouncedTrack(Track):
                             a0 = absent[i]
                             if a0 is None:
                                 absent[i] = t
-                            elif t - a0 > gap + GAP_SLACK:               # too long: the delay restarts
+                            elif t - a0 > gap + GAP_SLACK:  # too long: the delay restarts
                                 since[i] = absent[i] = None
                                 pending &= ~bit
                     else:
