@@ -18,7 +18,11 @@
    settings best at the lowest and at the highest level alone (the trade-off the docs'
    table shows).
 
-    python bench/choose_defaults.py [--json] [--train-episodes 2] [--test-episodes 3]
+    python bench/choose_defaults.py [--json] [--train-episodes 2] [--test-episodes 3] [--latency-budget S]
+
+``--latency-budget S`` searches the on-delays ``f_on`` and ``s_on`` only up to S seconds (the
+audio path cannot detect before both its cues have switched on): the trade-off row of
+docs/perception.md and ``docs/examples/responsive.yaml``.
 
 Nothing here reads the held-out seeds before step 2.
 """
