@@ -98,6 +98,8 @@ class _DebouncedTrack(Track):
         self.absent: list[float | None] = [None] * len(cues)
 
     def decide(self, dt: float | None, obs: int, t: float, seen: bool) -> int:
+        # the plain hysteresis, kept beside _decide_gaps (which gives the same with every gap 0,
+        # tested) as the per-frame path of gap-free settings such as the paper preset's
         if self.gaps is not None:
             return self._decide_gaps(obs, t, seen)
         out, pending = self.out, self.pending

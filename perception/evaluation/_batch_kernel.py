@@ -43,10 +43,6 @@ def kernel(T, P_off, P_tid, P_pos, P_face, P_yaw, P_pitch, S_off, S_vec, S_plana
     pend = np.zeros(n_tracks, np.int64)
     since = np.full((n_tracks, max(n_cues, 1)), nan)
     absent = np.full((n_tracks, max(n_cues, 1)), nan)   # with gaps: the absence in a pending switch-on
-    gaps = False
-    for i in range(n_cues):
-        if cue_gap[i] > 0:
-            gaps = True
     # the machines
     has_m = np.zeros(n_tracks, np.bool_)
     mode = np.zeros(n_tracks, np.int64)
@@ -147,7 +143,7 @@ def kernel(T, P_off, P_tid, P_pos, P_face, P_yaw, P_pitch, S_off, S_vec, S_plana
             if speak[tid]:
                 bits |= s_bit
             d = _decide(tid, bits, t, True, out_b, pend, since, cue_bit, cue_on, cue_off, n_cues,
-                        presence, unobserved, gaps, cue_gap, absent)
+                        presence, unobserved, cue_gap, absent)
             if d != 0:
                 out_bits[tid] = d
                 in_out[tid] = True
@@ -156,7 +152,7 @@ def kernel(T, P_off, P_tid, P_pos, P_face, P_yaw, P_pitch, S_off, S_vec, S_plana
             if active[tid] and not inview[tid]:
                 bits = s_bit if speak[tid] else 0
                 d = _decide(tid, bits, t, False, out_b, pend, since, cue_bit, cue_on, cue_off, n_cues,
-                            presence, unobserved, gaps, cue_gap, absent)
+                            presence, unobserved, cue_gap, absent)
                 if d != 0:
                     out_bits[tid] = d
                     in_out[tid] = True
@@ -227,7 +223,9 @@ def kernel(T, P_off, P_tid, P_pos, P_face, P_yaw, P_pitch, S_off, S_vec, S_plana
 
 @njit(cache=True, nogil=True)
 def _decide(tid, obs, t, seen, out_b, pend, since, cue_bit, cue_on, cue_off, n_cues, presence,
-            unobserved, gaps, cue_gap, absent):
+            unobserved, cue_gap, absent):
+    """``_DebouncedTrack._decide_gaps`` (with every gap 0 it is ``_DebouncedTrack.decide``: an
+    absence is only ever recorded for a gap > 0)."""
     out = out_b[tid]
     pending = pend[tid]
     todo = (obs ^ out) | pending
@@ -238,52 +236,37 @@ def _decide(tid, obs, t, seen, out_b, pend, since, cue_bit, cue_on, cue_off, n_c
             bit = cue_bit[i]
             if bit & todo:
                 r = obs & bit
-                if not gaps:                          # _DebouncedTrack.decide
-                    if (out & bit) == r:
+                gap = cue_gap[i]
+                if (out & bit) == r:
+                    s0 = since[tid, i]
+                    if r or gap <= 0 or math.isnan(s0):
                         since[tid, i] = np.nan
+                        absent[tid, i] = np.nan
                         pending &= ~bit
                     else:
-                        s0 = since[tid, i]
-                        if math.isnan(s0):
-                            s0 = t
-                            since[tid, i] = t
-                            pending |= bit
-                        if t - s0 >= (cue_on[i] if r else cue_off[i]):
-                            out ^= bit
-                            since[tid, i] = np.nan
-                            pending &= ~bit
-                else:                                 # _DebouncedTrack._decide_gaps
-                    gap = cue_gap[i]
-                    if (out & bit) == r:
-                        s0 = since[tid, i]
-                        if r or gap <= 0 or math.isnan(s0):
+                        a0 = absent[tid, i]
+                        if math.isnan(a0):
+                            absent[tid, i] = t
+                        elif t - a0 > gap + GAP_SLACK:
                             since[tid, i] = np.nan
                             absent[tid, i] = np.nan
                             pending &= ~bit
-                        else:
-                            a0 = absent[tid, i]
-                            if math.isnan(a0):
-                                absent[tid, i] = t
-                            elif t - a0 > gap + GAP_SLACK:
-                                since[tid, i] = np.nan
-                                absent[tid, i] = np.nan
-                                pending &= ~bit
-                    else:
-                        s0 = since[tid, i]
-                        if not r:
-                            absent[tid, i] = np.nan
-                        elif not math.isnan(absent[tid, i]):
-                            if t - absent[tid, i] > gap + GAP_SLACK:
-                                s0 = np.nan
-                            absent[tid, i] = np.nan
-                        if math.isnan(s0):
-                            s0 = t
-                            since[tid, i] = t
-                            pending |= bit
-                        if t - s0 >= (cue_on[i] if r else cue_off[i]):
-                            out ^= bit
-                            since[tid, i] = np.nan
-                            pending &= ~bit
+                else:
+                    s0 = since[tid, i]
+                    if not r:
+                        absent[tid, i] = np.nan
+                    elif not math.isnan(absent[tid, i]):
+                        if t - absent[tid, i] > gap + GAP_SLACK:
+                            s0 = np.nan
+                        absent[tid, i] = np.nan
+                    if math.isnan(s0):
+                        s0 = t
+                        since[tid, i] = t
+                        pending |= bit
+                    if t - s0 >= (cue_on[i] if r else cue_off[i]):
+                        out ^= bit
+                        since[tid, i] = np.nan
+                        pending &= ~bit
             if i == 0 and not (out & bit):
                 break
         out_b[tid] = out
