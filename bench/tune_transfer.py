@@ -10,7 +10,14 @@ the family the defaults were chosen on) and the home family at 'mid' (like it).
     python bench/tune_transfer.py [--seeds 1-20] [--traces 8] [--json]
 
 Printed: mean +- sd over the seeds of the held-out F1, tuned and default, and their
-difference; the seeds on which tuning did at least as well.
+difference; the seeds on which tuning did at least as well; for each guard of ``--guards``
+(``learning.tune.adopts``: the tuner keeps the defaults unless its own cross-validation's
+held-out gain exceeds that many standard errors; ``off``: no guard) from the same runs. The
+shipped guard (``GUARD_SE``) was chosen with ``--seeds 101-120`` (training seeds; the traces
+are the simulators' seeds + 500, apart from the family seeds the defaults were chosen on) and
+is reported on 1-20.
+
+    python bench/tune_transfer.py --seeds 101-120 --traces 20 --guards off,0,0.5,1
 """
 
 from __future__ import annotations
@@ -25,7 +32,7 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from ioi_fsm.perception.learning.tune import Evaluator, Objective, Trace, total, tune  # noqa: E402
+from ioi_fsm.perception.learning.tune import GUARD_SE, Evaluator, Objective, Trace, adopts, total, tune  # noqa: E402
 from ioi_fsm.perception.simulation.family import make_family  # noqa: E402
 from ioi_fsm.perception.simulation.simulator import NOISE_LEVELS, make_suite  # noqa: E402
 from ioi_fsm.spec.loader import builtin_spec  # noqa: E402
@@ -52,39 +59,65 @@ def main() -> int:
     ap.add_argument("--seeds", default="1-20")
     ap.add_argument("--traces", type=int, default=8, help="traces per seed and source (half for tuning)")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--guards", default=None,
+                    help=f"comma-separated guards to report (numbers of standard errors, or off; "
+                         f"default: the shipped {GUARD_SE:g})")
     args = ap.parse_args()
     lo, hi = (int(x) for x in args.seeds.split("-"))
+    guards: list[float | None] = ([None if g.strip() == "off" else float(g) for g in args.guards.split(",")]
+                                  if args.guards else [GUARD_SE])
     f1 = Objective.parse("f1")
     make = lambda p: builtin_spec("ioi", params=p)  # noqa: E731
     t0 = time.time()
     out: dict[str, Any] = {}
     for source in SOURCES:
-        tuned, default = [], []
+        found, default, per_seed = [], [], []
+        kept: dict[str, list[bool]] = {_label(g): [] for g in guards}
         for seed in range(lo, hi + 1):
             traces = _traces(source, seed, args.traces)
             half = len(traces) // 2
             train, test = traces[:half], traces[half:]
-            rep = tune(Evaluator(train, make), f1, folds=min(5, half))
+            rep = tune(Evaluator(train, make), f1, folds=min(5, half), guard=None)
             ev = Evaluator(test, make)
             idx = range(len(test))
-            tuned.append(f1(total(ev.counts(rep.chosen), idx)))
+            found.append(f1(total(ev.counts(rep.found), idx)))
             default.append(f1(total(ev.counts({}), idx)))
-            print(f"[{time.time() - t0:5.0f} s] {source} seed {seed}: tuned {tuned[-1]:.3f}, "
-                  f"defaults {default[-1]:.3f}", file=sys.stderr, flush=True)
-        diff = [a - b for a, b in zip(tuned, default)]
-        out[source] = {"tuned": {"mean": statistics.fmean(tuned), "sd": statistics.stdev(tuned)},
-                       "defaults": {"mean": statistics.fmean(default), "sd": statistics.stdev(default)},
-                       "difference": {"mean": statistics.fmean(diff), "sd": statistics.stdev(diff)},
-                       "seeds_at_least_as_good": sum(d >= 0 for d in diff), "seeds": len(diff)}
+            for g in guards:
+                kept[_label(g)].append(adopts(rep.folds, g)[0])
+            per_seed.append({"seed": seed, "found": found[-1], "defaults": default[-1],
+                             "fold_gains": [f["tuned"]["objective"] - f["start"]["objective"]
+                                            for f in rep.folds if f["tuned"]["objective"] is not None
+                                            and f["start"]["objective"] is not None]})
+            print(f"[{time.time() - t0:5.0f} s] {source} seed {seed}: found {found[-1]:.3f}, "
+                  f"defaults {default[-1]:.3f}, adopted by guard "
+                  + ", ".join(f"{k}: {'yes' if v[-1] else 'no'}" for k, v in kept.items()),
+                  file=sys.stderr, flush=True)
+        out[source] = {"defaults": _ms(default), "guards": {}, "per_seed": per_seed}
+        for label, adopted in kept.items():
+            tuned = [a if k else d for a, d, k in zip(found, default, adopted)]
+            diff = [a - b for a, b in zip(tuned, default)]
+            out[source]["guards"][label] = {
+                "tuned": _ms(tuned), "difference": _ms(diff), "adopted": sum(adopted),
+                "seeds_at_least_as_good": sum(d >= 0 for d in diff), "seeds": len(diff)}
     if args.json:
         print(json.dumps(out))
     else:
         for source, r in out.items():
-            print(f"{source}: held-out F1 tuned {r['tuned']['mean']:.3f} +- {r['tuned']['sd']:.3f}, defaults "
-                  f"{r['defaults']['mean']:.3f} +- {r['defaults']['sd']:.3f}; difference "
-                  f"{r['difference']['mean']:+.3f} +- {r['difference']['sd']:.3f}; tuned at least as good on "
-                  f"{r['seeds_at_least_as_good']}/{r['seeds']} seeds")
+            for label, g in r["guards"].items():
+                t, d, df = g["tuned"], r["defaults"], g["difference"]
+                print(f"{source}, guard {label}: held-out F1 tuned {t['mean']:.3f} +- {t['sd']:.3f}, "
+                      f"defaults {d['mean']:.3f} +- {d['sd']:.3f}; difference {df['mean']:+.3f} +- "
+                      f"{df['sd']:.3f}; tuned settings adopted on {g['adopted']}/{g['seeds']} seeds; "
+                      f"at least as good on {g['seeds_at_least_as_good']}/{g['seeds']}")
     return 0
+
+
+def _label(g: float | None) -> str:
+    return "off" if g is None else f"{g:g}"
+
+
+def _ms(xs: list[float]) -> dict[str, float]:
+    return {"mean": statistics.fmean(xs), "sd": statistics.stdev(xs) if len(xs) > 1 else 0.0}
 
 
 if __name__ == "__main__":

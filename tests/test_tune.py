@@ -234,3 +234,58 @@ def test_the_responsive_example_is_the_latency_budget_row() -> None:
     p = s.perception
     assert p.f_on <= 0.4 and p.s_on <= 0.4 and (p.f_on, p.f_gap, p.s_off) == (0.4, 0.1, 0.35)
     assert s.spec_params == {"delta_v": 0.0, "delta_away": 2.0}
+
+
+def _fold(tuned: float | None, start: float | None) -> dict[str, dict[str, float | None]]:
+    return {"tuned": {"objective": tuned}, "start": {"objective": start}}
+
+
+def test_the_guard_adopts_only_a_held_out_gain() -> None:
+    from ioi_fsm.perception.learning.tune import adopts
+    gain = [_fold(0.9, 0.8), _fold(0.85, 0.8), _fold(0.8, 0.8)]           # +0.1, +0.05, 0
+    loss = [_fold(0.7, 0.8), _fold(0.85, 0.8), _fold(0.8, 0.8)]           # -0.1, +0.05, 0
+    assert adopts(gain, 0.0)[0] and not adopts(loss, 0.0)[0]
+    assert adopts(loss, None) == (True, "no guard")
+    assert adopts([], 1.0)[0]                                              # --folds 0: nothing to judge by
+    assert not adopts([_fold(0.8, 0.8)] * 3, 0.0)[0]                       # no gain at all
+    assert not adopts([_fold(None, None)] * 2, 0.0)[0]                     # nothing scored
+    # mean +0.05, se 0.0289: above 1 se, below 2
+    ok, why = adopts(gain, 1.0)
+    assert ok and "+0.050" in why and "exceeds 1 se" in why
+    assert not adopts(gain, 2.0)[0]
+    noisy = [_fold(0.9, 0.8), _fold(0.75, 0.8), _fold(0.82, 0.8)]          # mean +0.023, se 0.043
+    assert adopts(noisy, 0.5)[0] and not adopts(noisy, 1.0)[0]
+    assert not adopts([_fold(0.9, 0.8), _fold(None, None)], 0.5)[0]        # one fold: no standard error
+
+
+def test_tune_keeps_the_start_settings_when_the_guard_says_so(folder: Path) -> None:
+    traces = load_traces(sorted(folder.glob("*.jsonl")))
+    f1 = Objective.parse("f1")
+    free = tune(Evaluator(traces, make_spec), f1, folds=2, space=SMALL, guard=None)
+    assert free.adopted and free.chosen == free.found
+    for guard in (0.0, 1.0, 50.0):
+        rep = tune(Evaluator(traces, make_spec), f1, folds=2, space=SMALL, guard=guard)
+        assert rep.found == free.found and rep.folds == free.folds
+        if guard == 50.0:
+            assert not rep.adopted
+        base = {d.name: Evaluator(traces, make_spec).base_value(d.name) for d in SMALL}
+        assert rep.chosen == (rep.found if rep.adopted else base)
+        ev = Evaluator(traces, make_spec)
+        assert rep.score == pytest.approx(f1(total(ev.counts(rep.chosen), range(len(traces)))))
+    with pytest.raises(SettingError, match="--guard"):
+        tune(Evaluator(traces, make_spec), f1, folds=2, space=SMALL, guard=-1.0)
+
+
+def test_the_command_reports_and_obeys_its_guard(folder: Path, tmp_path: Path,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    common = [str(folder), "--folds", "2", "--grid", "f_on=0,0.3", "--skip", "delta_l_deg", "--rounds", "1"]
+    out = tmp_path / "g.yaml"
+    code, text, err = _cli(capsys, "tune", *common, "-o", str(out), "--guard", "50")
+    assert code == 0, err
+    assert "kept the starting settings" in text and "does not exceed 50 se" in text
+    code, text, err = _cli(capsys, "tune", *common, "-o", str(out), "--guard", "off", "--json")
+    rep = json.loads(text)
+    assert code == 0 and rep["adopted"] and rep["chosen"] == rep["found"] and rep["guard"]["se"] is None
+    for bad in ("-1", "nan", "inf", "some"):
+        code, _, err = _cli(capsys, "tune", *common, "-o", str(tmp_path / "n.yaml"), "--guard", bad)
+        assert code == 2 and "--guard" in err and not (tmp_path / "n.yaml").exists(), (bad, err)

@@ -30,7 +30,8 @@ def register(sub: Any) -> None:
                        "and the spec's extension parameters that score best on labelled traces, by "
                        "k-fold cross-validation over whole traces; print the held-out folds' scores "
                        "beside the starting settings' and write the settings found on all traces as a "
-                       "settings file (for --settings). docs/perception.md, 'Tuning'.")
+                       "settings file (for --settings), unless the held-out folds say they do no better "
+                       "than the starting ones (--guard). docs/perception.md, 'Tuning'.")
     t.add_argument("traces", nargs="+", metavar="TRACE", help="labelled traces (files or folders)")
     t.add_argument("-o", "--output", required=True, metavar="FILE", help="the settings file to write")
     evaluation_options(t)
@@ -47,6 +48,10 @@ def register(sub: Any) -> None:
                         "instead of its default grid, or add it")
     t.add_argument("--skip", action="append", default=[], metavar="NAME",
                    help="do not tune NAME (keep its starting value)")
+    t.add_argument("--guard", default=None, metavar="SE",
+                   help="keep the starting settings unless the held-out folds' mean gain over them "
+                        "exceeds SE standard errors (default: the shipped guard, a positive gain); "
+                        "off: write the settings found whatever the folds say")
     t.add_argument("--engine", choices=("auto", "batch", "online"), default="auto",
                    help="batch: the compiled evaluation (needs numba; the same detections as online), "
                         "online: the Runner; auto (default): batch where it can")
@@ -92,9 +97,10 @@ def run(args: argparse.Namespace) -> int:
     from ioi_fsm.cli import resolve_spec
 
     from ..io.atomic import write_text_atomic
-    from ..learning.tune import Evaluator, Objective, load_traces, total, tune
+    from ..learning.tune import GUARD_SE, Evaluator, Objective, load_traces, total, tune
 
     objective = Objective.parse(args.objective)
+    guard = _guard(args.guard, GUARD_SE)
     if args.folds is not None and args.folds < 0:
         raise UsageError(f"--folds {args.folds}: 0 (no cross-validation) or 2 or more")
     if args.rounds < 1:
@@ -129,7 +135,7 @@ def run(args: argparse.Namespace) -> int:
 
     ev = Evaluator(traces, make_spec, base=base, tolerance=args.tolerance, engine=args.engine)
     rep = tune(ev, objective, folds=args.folds, seed=args.seed, space=space, rounds=args.rounds,
-               progress=lambda m: show(f"[{ev.runs} runs] {m}"))
+               guard=guard, progress=lambda m: show(f"[{ev.runs} runs] {m}"))
     show("")
     comment = (f"written by ioi tune ({objective.label}, {args.folds}-fold cross-validation) on "
                f"{len(traces)} trace(s) with spec {spec.name}")
@@ -139,7 +145,9 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"-o {args.output}: cannot write: {getattr(exc, 'strerror', None) or exc}") from None
     everything = total(ev.counts(rep.chosen), range(len(traces))).metrics()
     out = {"objective": objective.label, "folds": rep.folds, "held_out": rep.summary(),
-           "chosen": rep.chosen, "all_traces": everything, "output": str(args.output),
+           "chosen": rep.chosen, "found": rep.found, "adopted": rep.adopted,
+           "guard": {"se": guard, "reason": rep.reason},
+           "all_traces": everything, "output": str(args.output),
            "runs": rep.evaluations, "person_frames": rep.person_frames,
            "cpu_seconds": round(rep.seconds, 2), "traces": len(traces), "spec": spec.name,
            "engine": "batch" if ev.uses_batch else "online"}
@@ -158,13 +166,35 @@ def run(args: argparse.Namespace) -> int:
             print(f"  {key:>9}: tuned {_ms(s['tuned'][key])}, start {_ms(s['start'][key])}")
     else:
         print("no cross-validation (--folds 0): the scores below are on the traces tuned on")
+    if rep.adopted:
+        print(f"adopted the settings found ({rep.reason})")
+    else:
+        moved = ", ".join(f"{k}={v}" for k, v in rep.found.items() if rep.chosen.get(k) != v)
+        print(f"kept the starting settings: {rep.reason} ("
+              + (f"--guard off writes the settings found: {moved})" if moved
+                 else "the search on all traces found no change either)"))
     m = everything
-    print(f"on all traces with the settings found: F1 {_v(m['f1'])}, precision {_v(m['precision'])}, "
+    print(f"on all traces with the settings written: F1 {_v(m['f1'])}, precision {_v(m['precision'])}, "
           f"recall {_v(m['recall'])}")
     print(f"wrote {Path(args.output)}: " + ", ".join(f"{k}={v}" for k, v in rep.chosen.items()))
     print(f"({rep.evaluations} settings run, {rep.person_frames:,} person-frames in "
           f"{rep.seconds:.1f} CPU s, {'batch' if ev.uses_batch else 'online'} engine)")
     return 0
+
+
+def _guard(text: str | None, default: float) -> float | None:
+    """--guard: a number of standard errors (0 or more), or off."""
+    if text is None:
+        return default
+    if text.strip().lower() == "off":
+        return None
+    try:
+        g = float(text)
+    except ValueError:
+        raise UsageError(f"--guard {text!r}: a number of standard errors (0 or more), or off") from None
+    if not (g >= 0 and g != float("inf")):
+        raise UsageError(f"--guard {text!r}: a number of standard errors, 0 or more (or off)")
+    return g
 
 
 def _v(x: Any) -> str:

@@ -13,6 +13,13 @@ is random: the same traces give the same settings.
 
 ``score`` may combine groups of traces: ``reduce=min`` over several groups (noise levels,
 say) picks the setting whose worst group is best, as the shipped defaults were chosen.
+
+**The guard.** A search on a few traces fits their noise: its score on them only rises, so
+it cannot say whether the move from the start settings will hold on new traces. The
+cross-validation can: each fold's search never saw the fold it is scored on. :func:`tune`
+keeps the start settings unless the held-out folds' mean gain over them exceeds
+``guard`` standard errors (:func:`adopts`; :data:`GUARD_SE`, chosen on training seeds by
+``bench/tune_transfer.py``, docs/perception.md).
 """
 
 from __future__ import annotations
@@ -33,7 +40,7 @@ from ..frontend.settings_file import Settings
 
 __all__ = ["Dimension", "DEFAULT_SPACE", "WORDS",
            "Objective", "Counts", "total", "Trace", "load_traces", "Evaluator",
-           "search", "tune", "TuneReport", "fold_of"]
+           "search", "tune", "TuneReport", "fold_of", "GUARD_SE", "adopts"]
 
 
 @dataclass(frozen=True)
@@ -351,8 +358,43 @@ def fold_of(n: int, k: int, seed: int = 0) -> list[int]:
     return folds
 
 
+GUARD_SE = 0.0
+"""The default guard of :func:`tune`: adopt the settings found only if the held-out folds'
+mean gain over the start settings exceeds this many standard errors of it (0: a positive
+mean gain). Chosen on training seeds by ``bench/tune_transfer.py``."""
+
+
+def adopts(folds: Sequence[Mapping[str, Any]], guard: float | None) -> tuple[bool, str]:
+    """Whether :func:`tune` returns the settings found (True) or the start settings, by the
+    held-out folds (``TuneReport.folds``): the gain of a fold is its tuned objective minus its
+    start objective (folds with nothing to score left out); adopted when ``guard`` is None, or
+    when there are no folds to judge by, or when the mean gain exceeds ``guard`` standard
+    errors of the mean (sd / sqrt(n)). Returns (adopted, the reason in words)."""
+    if guard is None:
+        return True, "no guard"
+    gains = [f["tuned"]["objective"] - f["start"]["objective"] for f in folds
+             if f["tuned"]["objective"] is not None and f["start"]["objective"] is not None]
+    if not folds:
+        return True, "no cross-validation to judge by"
+    if not gains:
+        return False, "no held-out fold had anything to score"
+    mean = statistics.fmean(gains)
+    se = statistics.stdev(gains) / math.sqrt(len(gains)) if len(gains) > 1 else math.inf
+    if math.isinf(se) and guard > 0:
+        return False, f"one scored fold (gain {mean:+.3f}) cannot give a standard error"
+    bar = 0.0 if guard == 0 else guard * se
+    ok = mean > bar + 1e-12
+    words = (f"held-out gain over the start settings {mean:+.3f} (se {se:.3f}, {len(gains)} folds) "
+             f"{'exceeds' if ok else 'does not exceed'} {guard:g} se")
+    return ok, words
+
+
 @dataclass
 class TuneReport:
+    """What :func:`tune` found: ``settings`` (returned: the found ones if ``adopted``, else the
+    start ones), ``chosen`` (the values of the searched names in ``settings``), ``found`` (the
+    search's on all traces, whether adopted or not), the held-out ``folds`` and the guard's
+    ``reason``."""
     settings: Settings
     chosen: dict[str, Any]
     score: float
@@ -361,6 +403,9 @@ class TuneReport:
     evaluations: int
     person_frames: int
     seconds: float
+    found: dict[str, Any] = field(default_factory=dict)
+    adopted: bool = True
+    reason: str = "no guard"
 
     def summary(self) -> dict[str, Any]:
         """Mean and sd over the held-out folds, tuned beside the start settings."""
@@ -376,11 +421,15 @@ class TuneReport:
 
 
 def tune(ev: Evaluator, objective: Objective, *, folds: int = 5, seed: int = 0,
-         space: Sequence[Dimension] = DEFAULT_SPACE, rounds: int = 3,
+         space: Sequence[Dimension] = DEFAULT_SPACE, rounds: int = 3, guard: float | None = GUARD_SE,
          progress: Callable[[str], None] | None = None) -> TuneReport:
     """Cross-validated tuning: for each of ``folds`` folds, search on the other folds' traces
     and score the held-out one (beside the base settings on the same fold); then the search
-    on every trace gives the settings returned. ``folds`` 0: no cross-validation."""
+    on every trace gives the settings returned, if the guard (:func:`adopts`: the held-out
+    gain over the start settings, in standard errors; None: always) lets them; else the
+    start settings are returned. ``folds`` 0: no cross-validation (and no guard)."""
+    if guard is not None and not (math.isfinite(guard) and guard >= 0):
+        raise SettingError(f"--guard {guard}: a number of standard errors, 0 or more", field="--guard")
     n = len(ev.traces)
     if folds == 1 or folds > n:
         allowed = f"2 to {n} folds" if n >= 2 else "at least 2 traces"
@@ -401,12 +450,17 @@ def tune(ev: Evaluator, objective: Objective, *, folds: int = 5, seed: int = 0,
             scored = held.tp + held.fp + held.fn > 0
             row[who] = {"objective": objective(held) if scored else None, **held.metrics()}
         report.append(row)
-    cfg, best = search(ev, [list(range(n))], objective, space=space, rounds=rounds,
-                       progress=_prefixed(progress, "all traces: "))
+    found, best = search(ev, [list(range(n))], objective, space=space, rounds=rounds,
+                         progress=_prefixed(progress, "all traces: "))
+    adopted, reason = adopts(report, guard)
+    cfg = found if adopted else base_cfg
+    if not adopted:
+        best = objective(total(ev.counts(cfg), range(n)))
     settings = ev.settings(cfg)
     kept = {k: v for k, v in settings.spec_params.items() if k in cfg or k in ev.base.spec_params}
     settings = replace(settings, spec_params=kept, source=None)
-    return TuneReport(settings, cfg, best, objective, report, ev.runs, ev.person_frames, ev.seconds)
+    return TuneReport(settings, cfg, best, objective, report, ev.runs, ev.person_frames, ev.seconds,
+                      found=found, adopted=adopted, reason=reason)
 
 
 def _prefixed(progress: Callable[[str], None] | None, prefix: str) -> Callable[[str], None] | None:
