@@ -1,20 +1,18 @@
-"""Benchmark: what the online debouncer's plain fast path saves (docs/performance.md).
+"""Benchmark: what the online debouncer's rules cost per person-frame (docs/performance.md).
 
-``decisions.debounce._DebouncedTrack`` has two per-frame paths: the plain hysteresis, taken
-when no cue has a gap (the paper preset), and ``_decide_gaps`` (the shipped defaults, with
-``f_gap`` and ``s_gap``), which gives the same decisions with every gap 0 (tested). This
-times the deterministic detector on the same frames, read beforehand, alternately and side
-by side, with:
+Times the deterministic detector on the same frames, read beforehand, alternately and side
+by side, with the shipped settings and with each debounce rule taken out or put in:
 
-- ``defaults``: the shipped settings (the gap path);
-- ``no gaps, plain path``: the same with ``f_gap = s_gap = 0`` (the fast path);
-- ``no gaps, gap path``: the same settings forced through ``_decide_gaps`` (what deleting
-  the fast path would cost them).
+- ``defaults``: the shipped settings;
+- ``no gaps``: the same with ``f_gap = s_gap = 0``;
+- ``face-leads-speech``: the same with ``f_lead_on`` 0.4 s (or off, if the defaults have it).
 
     python bench/bench_debounce.py [--sessions 10] [--rounds 5] [--json]
 
-Printed: the median over rounds of microseconds of CPU per person-frame, and the ratio of
-the last two. The frames: ``ioi simulate``'s paper room, seed 1, noise 'paper'.
+Printed: the median over rounds of microseconds of CPU per person-frame, and each variant's
+ratio to the defaults. The frames: ``ioi simulate``'s paper room, seed 1, noise 'paper'.
+(Until 2317b8f the debouncer had a separate path for gap-free settings; this script at that
+commit measured what it saved: docs/performance.md.)
 """
 
 from __future__ import annotations
@@ -26,32 +24,15 @@ import statistics
 import sys
 import time
 from pathlib import Path
-from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from ioi_fsm import Program, load_spec  # noqa: E402
-from ioi_fsm.perception.decisions.debounce import Debounced  # noqa: E402
 from ioi_fsm.perception.detectors.detector import Detector  # noqa: E402
 from ioi_fsm.perception.frontend.config import PerceptionConfig  # noqa: E402
 from ioi_fsm.perception.simulation.simulator import make_suite  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-class ForcedGaps(Debounced):
-    """The debounce strategy with the gap path even when every gap is 0."""
-
-    def bind(self, layout: Any, config: PerceptionConfig) -> Any:
-        make = super().bind(layout, config)
-        zeros = tuple(0.0 for _ in layout.decided)
-
-        def track(pid: str) -> Any:
-            tr = make(pid)
-            if tr.gaps is None:
-                tr.gaps = zeros
-            return tr
-        return track
 
 
 def main() -> int:
@@ -64,36 +45,29 @@ def main() -> int:
     sessions = [list(s.frames()) for s in make_suite(1, sessions=args.sessions)]
     pf = sum(len(persons) for frames in sessions for _, persons, _ in frames)
     base = PerceptionConfig()
-    plain = base.with_values({"f_gap": 0.0, "s_gap": 0.0})
-    variants = {"defaults": (base, None), "no gaps, plain path": (plain, None),
-                "no gaps, gap path": (plain, ForcedGaps)}
+    variants = {"defaults": base, "no gaps": base.with_values({"f_gap": 0.0, "s_gap": 0.0}),
+                "face-leads-speech": base.with_values({"f_lead_on": "off" if base.f_lead_on is not None
+                                                       else 0.4})}
     cpu: dict[str, list[float]] = {k: [] for k in variants}
-    events: dict[str, int] = {}
     for _ in range(args.rounds):
-        for name, (cfg, strategy) in variants.items():
+        for name, cfg in variants.items():
             t0 = time.process_time()
-            n = 0
             for frames in sessions:
-                det = Detector(program, config=cfg, decision=strategy() if strategy else None)
+                det = Detector(program, config=cfg)
                 for t, persons, sounds in frames:
-                    n += len(det.process(t, persons, sounds))
+                    det.process(t, persons, sounds)
             cpu[name].append(time.process_time() - t0)
-            events[name] = n
     us = {k: statistics.median(v) / pf * 1e6 for k, v in cpu.items()}
-    ratio = us["no gaps, gap path"] / us["no gaps, plain path"]
     out = {"machine": platform.processor() or platform.machine(), "python": platform.python_version(),
            "person_frames": pf, "rounds": args.rounds, "us_per_person_frame": us,
-           "gap_over_plain": ratio, "events": events}
-    if events["no gaps, gap path"] != events["no gaps, plain path"]:
-        print("the two paths gave different outputs", file=sys.stderr)
-        return 1
+           "ratio_to_defaults": {k: v / us["defaults"] for k, v in us.items()},
+           "f_lead_on": {k: v.f_lead_on for k, v in variants.items()}}
     if args.json:
         print(json.dumps(out))
     else:
         print(f"{pf:,} person-frames, {args.rounds} rounds, medians:")
         for k, v in us.items():
-            print(f"  {k:>22}: {v:.3f} us per person-frame")
-        print(f"  the gap path over the plain one at the same settings: {ratio:.3f}x")
+            print(f"  {k:>18}: {v:.3f} us per person-frame ({v / us['defaults']:.3f}x the defaults)")
     return 0
 
 

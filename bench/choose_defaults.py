@@ -18,11 +18,17 @@
    settings best at the lowest and at the highest level alone (the trade-off the docs'
    table shows).
 
-    python bench/choose_defaults.py [--json] [--train-episodes 2] [--test-episodes 3] [--latency-budget S]
+    python bench/choose_defaults.py [--json] [--train-episodes 2] [--test-episodes 3]
+        [--latency-budget S] [--lead]
 
 ``--latency-budget S`` searches the on-delays ``f_on`` and ``s_on`` only up to S seconds (the
 audio path cannot detect before both its cues have switched on): the trade-off row of
-docs/perception.md and ``docs/examples/responsive.yaml``.
+docs/perception.md and ``docs/examples/responsive.yaml``. ``--lead`` requires the
+face-leads-speech rule (``f_lead_on``, docs/perception.md); with a budget it holds
+``f_lead_on`` and ``s_on`` to it and leaves ``f_on`` free.
+
+The audio-path latency is printed for the training seeds too (step 1's traces): a choice
+between rows by latency is made on those, not on the held-out ones.
 
 Nothing here reads the held-out seeds before step 2.
 """
@@ -79,11 +85,16 @@ def audio_latency(ev: Evaluator, cfg: dict[str, Any], idx: list[int]) -> tuple[f
     from ioi_fsm.perception.runner import Runner
     s = ev.settings(cfg)
     program = Program(ev.make_spec(dict(s.spec_params)))
+    batch = ev._batch(program, s.perception)    # the online detector's detections, faster
     lat, ev_lat = [], []
     for i in idx:
         tr = ev.traces[i]
-        res = Runner().run(tr, [Detector(program, config=s.perception)])  # type: ignore[arg-type]
-        m = match(res.detections[0], tr.truths)
+        if batch is not None:
+            packed, detect, layout, tabs = batch
+            found = detect(packed[i], program, layout, tabs)
+        else:
+            found = Runner().run(tr, [Detector(program, config=s.perception)]).detections[0]  # type: ignore[arg-type]
+        m = match(found, tr.truths)
         for d, t in m.tp:
             if d.path == "audio":
                 lat.append(d.t - t.start)
@@ -100,6 +111,10 @@ def main() -> int:
     ap.add_argument("--latency-budget", type=float, default=None, metavar="S",
                     help="search the on-delays f_on and s_on only up to S seconds: the audio path "
                          "cannot detect before both its cues have switched on")
+    ap.add_argument("--lead", action="store_true",
+                    help="require the face-leads-speech rule (f_lead_on searched without 'off'); with "
+                         "--latency-budget, f_lead_on and s_on are the on-delays held to the budget "
+                         "(f_on is free: the rule answers a person who turns and then speaks)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     f1 = Objective.parse("f1")
@@ -118,10 +133,16 @@ def main() -> int:
     # eq. (1)'s metric is not searched: the raw dot product drops the speech of a speaker
     # with someone farther away near their bearing (see the module's text); cosine throughout
     space = [d for d in DEFAULT_SPACE if d.name != "metric"]
+    cos: dict[str, Any] = {"metric": "cosine"}
+    if args.lead:
+        space = [replace(d, values=tuple(v for v in d.values if v is not None)) if d.name == "f_lead_on"
+                 else d for d in space]
+    held = ("f_lead_on", "s_on") if args.lead else ("f_on", "s_on")
     if args.latency_budget is not None:
         space = [replace(d, values=tuple(v for v in d.values if float(v) <= args.latency_budget))
-                 if d.name in ("f_on", "s_on") else d for d in space]
-    cos = {"metric": "cosine"}
+                 if d.name in held else d for d in space]
+    if args.lead:
+        cos["f_lead_on"] = max(next(d for d in space if d.name == "f_lead_on").values)
     low, _ = search(ev, groups[1:2], f1, space=space, start=cos, progress=say)
     high, _ = search(ev, groups[3:4], f1, space=space, start=cos, progress=say)
     found = [search(ev, groups, f1, space=space, reduce=min, start=s, progress=say) for s in (cos, low, high)]
@@ -133,6 +154,12 @@ def main() -> int:
                                     ("best_high", high))}
     say(f"chosen on training seeds: {robust} (worst-level F1 {score:.3f}); {ev.runs} runs, "
         f"{ev.person_frames / max(ev.seconds, 1e-9):,.0f} person-frames per CPU second")
+    train_latency = {name: [audio_latency(ev, c, g)[1] for g in groups]
+                     for name, c in (("paper", start), ("robust", robust), ("best_low", low),
+                                     ("best_high", high))}
+    say("audio latency from the evidence on the training seeds (median, per level): "
+        + "; ".join(f"{n} " + "/".join("-" if v is None else f"{v:.2f}" for v in xs)
+                    for n, xs in train_latency.items()))
     # ---- held out: seeds 1-20, per seed and level
     rows: dict[str, dict[str, Any]] = {}
     test = [tr for level in LEVELS for tr in traces(TEST_SEEDS, level, args.test_episodes)]
@@ -140,7 +167,8 @@ def main() -> int:
     per_t = len(test) // len(LEVELS)
     for name, cfg in (("paper", start), ("robust", robust), ("best_low", low), ("best_high", high)):
         parts = tev.counts(cfg)
-        row: dict[str, Any] = {"config": cfg, "train_f1": train_scores[name]}
+        row: dict[str, Any] = {"config": cfg, "train_f1": train_scores[name],
+                               "train_audio_latency_from_evidence_median_s": train_latency[name]}
         for k, level in enumerate(LEVELS):
             idx = list(range(k * per_t, (k + 1) * per_t))
             by_seed = [idx[j:j + args.test_episodes] for j in range(0, per_t, args.test_episodes)]
@@ -155,7 +183,7 @@ def main() -> int:
         say(f"held out: {name} " + ", ".join(f"{lv} {row[lv]['f1']['mean']:.3f}" for lv in LEVELS))
     out = {"train_seeds": [TRAIN_SEEDS[0], TRAIN_SEEDS[-1]], "train_episodes": args.train_episodes,
            "test_seeds": [TEST_SEEDS[0], TEST_SEEDS[-1]], "test_episodes": args.test_episodes,
-           "latency_budget_s": args.latency_budget, "levels": list(LEVELS), "rows": rows,
+           "latency_budget_s": args.latency_budget, "lead": args.lead, "levels": list(LEVELS), "rows": rows,
            "runs": ev.runs + tev.runs,
            "seconds": round(time.time() - t0, 1)}
     if args.json:

@@ -33,7 +33,9 @@ CONFIGS = [PerceptionConfig(), PerceptionConfig.paper(),
            PerceptionConfig(gaze_target="nearest", yaw_max_deg=30.0, address_hold_s=0.0),
            PerceptionConfig(address_hold_s=1.0, gaze_target="limits", pose_tau_s=0.0),
            PerceptionConfig(f_on=0.8, f_gap=0.2, s_gap=0.1),
-           PerceptionConfig(f_on=0.3, f_gap=0.3, s_on=0.2, s_gap=0.2, f_off=0.0, h_on=0.2)]
+           PerceptionConfig(f_on=0.3, f_gap=0.3, s_on=0.2, s_gap=0.2, f_off=0.0, h_on=0.2),
+           PerceptionConfig(f_lead_on=0.3),
+           PerceptionConfig(f_lead_on=0.0, f_gap=0.0, s_gap=0.0, s_on=0.0, f_on=0.6)]
 
 
 class _Frames:

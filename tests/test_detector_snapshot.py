@@ -86,14 +86,32 @@ def test_a_snapshot_from_before_the_gaps_restores_as_gap_zero() -> None:
     whole = _events(Detector(PROGRAM, config=none), frames)
     before = _events(a, frames[:cut])
     old = json.loads(json.dumps(detector_snapshot(a)))
-    for name in ("f_gap", "s_gap"):
+    for name in ("f_gap", "s_gap", "f_lead_on"):
         del old["config"][name]
     for _pid, _kind, slots in old["front"]["tracks"]:
-        slots.pop("gaps", None)
-        slots.pop("absent", None)
+        for slot in ("gaps", "absent", "lead", "lead_run"):
+            slots.pop(slot, None)
     old["sha256"] = _digest(old)
     b = Detector(PROGRAM, config=none)
     restore_detector(b, old)
     assert before + _events(b, frames[cut:]) == whole
     with pytest.raises(SnapshotError, match=r"f_gap 0.0, this detector's 0.2"):
         restore_detector(Detector(PROGRAM, config=PerceptionConfig(f_gap=0.2)), old)
+
+
+def test_a_snapshot_with_the_lead_rule_refuses_other_settings_and_bad_times() -> None:
+    from ioi_fsm.perception.detectors.snapshot import _digest
+    frames = list(make_session(3).frames())
+    lead = PerceptionConfig(f_lead_on=0.4)
+    a = Detector(PROGRAM, config=lead)
+    _events(a, frames[:300])
+    snap = json.loads(json.dumps(detector_snapshot(a)))
+    for other in (PerceptionConfig(), PerceptionConfig(f_lead_on=0.3)):
+        with pytest.raises(SnapshotError, match="f_lead_on"):
+            restore_detector(Detector(PROGRAM, config=other), snap)
+    bad = json.loads(json.dumps(snap))
+    bad["front"]["tracks"][0][2]["lead_run"] = "x"
+    bad["sha256"] = _digest(bad)
+    with pytest.raises(SnapshotError, match="lead_run: a time"):
+        restore_detector(Detector(PROGRAM, config=lead), bad)
+    restore_detector(Detector(PROGRAM, config=lead), snap)

@@ -190,10 +190,10 @@ def test_debounce_with_a_gap_matches_its_definition(steps, on: float, off: float
                 if tt - since >= off:
                     o, since, absent = False, None, None
         assert out == o
-    plain = _DebouncedTrack(((1, on, off),), 1, 0)          # no gap at all: the plain hysteresis
-    zero = _DebouncedTrack(((1, on, off),), 1, 0, (0.0,))   # a gap of 0 goes the same way
-    assert [bool(plain.decide(None, int(r), tt, True)) for tt, r in hist] == \
-           [bool(zero.decide(None, int(r), tt, True)) for tt, r in hist]
+    for gaps in (None, (0.0,)):        # no gap, or a gap of 0: debounce()'s plain hysteresis
+        zero = _DebouncedTrack(((1, on, off),), 1, 0, gaps)
+        assert [bool(zero.decide(None, int(r), tt, True)) for tt, r in hist] == \
+               [plain.update(tt, r) for plain in [Debounce(on, off)] for tt, r in hist]
 
 
 def test_a_gap_bridges_a_broken_face() -> None:
@@ -465,3 +465,34 @@ def test_f_measure_of_a_detector_that_found_nothing_is_zero() -> None:
     assert Scores(tp=0, fp=0, fn=0).f1 is None         # nothing to count
     assert Scores(tp=0, fp=2, fn=0).f1 is None         # no truth: recall n/a
     assert Scores(tp=3, fp=1, fn=1).f1 == pytest.approx(0.75)
+
+
+def _lead_track(lead_on: float | None, f_on: float = 1.0):
+    from ioi_fsm.perception.decisions.debounce import _DebouncedTrack, lead_rule
+    cues = [(1, 0.0, 0.5), (2, f_on, 0.5), (4, 0.15, 1.2)]          # h, f, s
+    return _DebouncedTrack(tuple(cues), 1, 0, None, lead_rule(("h", "f", "s"), cues, lead_on))
+
+
+def _run(tr, frames) -> list[int]:
+    return [tr.decide(None, 1 | (2 if f else 0) | (4 if s else 0), t, True) & 2 for t, f, s in frames]
+
+
+def test_a_face_that_leads_the_speech_switches_on_sooner() -> None:
+    """f_lead_on: a face held before the person speaks switches on once the speech does and the
+    face has lasted f_lead_on; a face that comes during an ongoing speech (a glance mid-
+    sentence) still needs f_on; without the setting the rule is off."""
+    dt = 0.125                                                       # exact in binary
+    lead = [(k * dt, k >= 2, k >= 5) for k in range(25)]             # face from 0.25, speech from 0.625
+    first_on = lambda out: next(i for i, v in enumerate(out) if v) * dt  # noqa: E731
+    # the speech switches on at 0.875 (0.25 >= s_on); the face has lasted 0.625 >= 0.3 then
+    assert first_on(_run(_lead_track(0.3), lead)) == 0.875
+    assert first_on(_run(_lead_track(None), lead)) == 1.25                # f_on from 0.25
+    assert first_on(_run(_lead_track(0.7), lead)) == 1.0                  # 0.7 of face, at 0.95
+    glance = [(k * dt, k >= 5, True) for k in range(25)]                  # the speech first
+    assert first_on(_run(_lead_track(0.3), glance)) == 1.625              # f_on from 0.625
+    assert _run(_lead_track(0.3), glance) == _run(_lead_track(None), glance)
+    # a face run that breaks after the speech began is a new run: the rule no longer applies
+    broken = [(k * dt, k >= 2 and k != 8, k >= 5) for k in range(25)]
+    assert first_on(_run(_lead_track(0.8), broken)) == 2.125              # f_on from 1.125
+    # a delay at least f_on's: no rule at all
+    assert _lead_track(1.0).lead is None and _lead_track(2.0).lead is None

@@ -134,7 +134,10 @@ def test_the_command_refuses_bad_requests(folder: Path, tmp_path: Path,
     assert code == 2 and "overwrites an input" in err and trace.read_bytes() == before
     for args, says in ((["--grid", "zz=1,2"], "neither a perception setting"),
                        (["--grid", "f_on=a,b"], "must be numbers"), (["--skip", "zz"], "not a tuned name"),
-                       (["--objective", "auc"], "objective"), (["--folds", "99"], "--folds 99")):
+                       (["--objective", "auc"], "objective"), (["--folds", "99"], "--folds: 99 folds"),
+                       (["--grid", "f_lead_on=-1"], "--grid f_lead_on=-1.0: must be"),
+                       (["--grid", "f_lead_on=x"], "numbers (or off)"),
+                       (["--guard", "1", "--folds", "0"], "none with --folds 0")):
         code, _, err = _cli(capsys, "tune", str(folder), "-o", str(tmp_path / "x.yaml"), *args)
         assert code == 2 and says in err, (args, err)
         assert not (tmp_path / "x.yaml").exists()
@@ -289,3 +292,42 @@ def test_the_command_reports_and_obeys_its_guard(folder: Path, tmp_path: Path,
     for bad in ("-1", "nan", "inf", "some"):
         code, _, err = _cli(capsys, "tune", *common, "-o", str(tmp_path / "n.yaml"), "--guard", bad)
         assert code == 2 and "--guard" in err and not (tmp_path / "n.yaml").exists(), (bad, err)
+
+
+def test_a_fold_without_truth_counts_the_false_alarms_of_either_side() -> None:
+    """A held-out fold with no truth: where one setting makes false alarms and the other makes
+    none, the one without scores a perfect 1 (the guard sees the loss); where neither detects
+    anything the fold is left out for both."""
+    from ioi_fsm.perception.learning import tune as T
+
+    class Fake:
+        traces = [T.Trace(f"t{i}", [], [], 60.0) for i in range(4)]
+        base = Settings()
+        runs = person_frames = 0
+        seconds = 0.0
+
+        def counts(self, cfg):
+            noisy = cfg.get("f_on") == 0.0
+            # traces 0-1 labelled; 2-3 without truth, where f_on 0 makes false alarms
+            hit = Counts(tp=1, duration_s=60.0) if noisy else Counts(fn=1, duration_s=60.0)
+            return [hit, hit, Counts(fp=3 if noisy else 0, duration_s=60.0), Counts(duration_s=60.0)]
+
+        def knows(self, name):
+            return name == "f_on"
+
+        def base_value(self, name):
+            return 1.0
+
+        def valid(self, cfg):
+            return True
+
+        def settings(self, cfg):
+            return Settings()
+
+    rep = T.tune(Fake(), Objective.parse("f1"), folds=4, space=(Dimension("f_on", (0.0, 1.0)),), guard=0.0)
+    by = {tuple(f["traces"]): f for f in rep.folds}
+    assert rep.found == {"f_on": 0.0}
+    assert (by[("t2",)]["tuned"]["objective"], by[("t2",)]["start"]["objective"]) == (0.0, 1.0)
+    assert by[("t3",)]["tuned"]["objective"] is None and by[("t3",)]["start"]["objective"] is None
+    assert "+0.333" in rep.reason and "3 folds" in rep.reason           # gains +1, +1, -1
+    assert rep.adopted and not T.adopts(rep.folds, 0.5)[0]

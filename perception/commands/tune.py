@@ -50,7 +50,7 @@ def register(sub: Any) -> None:
                    help="do not tune NAME (keep its starting value)")
     t.add_argument("--guard", default=None, metavar="SE",
                    help="keep the starting settings unless the held-out folds' mean gain over them "
-                        "exceeds SE standard errors (default: the shipped guard, a positive gain); "
+                        "exceeds SE standard errors (default 0.5; 0: any positive gain); "
                         "off: write the settings found whatever the folds say")
     t.add_argument("--engine", choices=("auto", "batch", "online"), default="auto",
                    help="batch: the compiled evaluation (needs numba; the same detections as online), "
@@ -59,6 +59,7 @@ def register(sub: Any) -> None:
 
 
 def _space(args: argparse.Namespace) -> tuple[Any, ...]:
+    from ..frontend.config import OFF, OPTIONAL
     from ..learning.tune import DEFAULT_SPACE, PERCEPTION, WORDS, Dimension
     dims = {d.name: d for d in DEFAULT_SPACE}
     for item in args.grid:
@@ -74,9 +75,10 @@ def _space(args: argparse.Namespace) -> tuple[Any, ...]:
             dims[name] = Dimension(name, tuple(parts))
             continue
         try:
-            nums = tuple(float(v) for v in parts)
+            nums = tuple(None if name in OPTIONAL and v.lower() in OFF else float(v) for v in parts)
         except ValueError:
-            raise UsageError(f"--grid {item!r}: the values must be numbers") from None
+            raise UsageError(f"--grid {item!r}: the values must be numbers"
+                             + (" (or off)" if name in OPTIONAL else "")) from None
         if name not in PERCEPTION and not name.isidentifier():
             raise UsageError(f"--grid {item!r}: {name!r} is not a setting or parameter name")
         if name == "delta_l":
@@ -117,11 +119,17 @@ def run(args: argparse.Namespace) -> int:
         if name not in declared and not hasattr(cfg, name):
             raise UsageError(f"--grid {name}: neither a perception setting nor a parameter of spec "
                              f"{spec.name} (its parameters: {', '.join(sorted(declared))})")
+    _check_values(space, cfg, spec, args.spec)   # every grid value, before the traces are read
     show = progress(sys.stderr.isatty() and not args.json)
     show(f"reading {len(paths)} trace(s)")
     traces = load_traces(paths, format=args.format, skip_bad_lines=args.skip_bad_lines)
+    implied = args.folds is None
     if args.folds is None:   # the default: 5, or fewer for fewer traces (none for one)
         args.folds = min(5, len(traces)) if len(traces) >= 2 else 0
+    if args.folds == 0 and args.guard is not None and guard is not None:
+        raise UsageError(f"--guard {args.guard}: the guard judges by the cross-validation, and there is "
+                         + ("none over one trace" if implied else "none with --folds 0")
+                         + " (--guard off, or more traces)")
     if not any(tr.truths for tr in traces):
         raise UsageError("no trace has ground truth: ioi tune learns from labelled traces "
                          "(truth lines, docs/trace-format.md)")
@@ -165,21 +173,51 @@ def run(args: argparse.Namespace) -> int:
         for key in ("objective", "f1", "precision", "recall"):
             print(f"  {key:>9}: tuned {_ms(s['tuned'][key])}, start {_ms(s['start'][key])}")
     else:
-        print("no cross-validation (--folds 0): the scores below are on the traces tuned on")
+        print(f"no cross-validation ({'one trace' if implied else '--folds 0'}): the settings found are "
+              "written unjudged, and the scores below are on the traces tuned on")
     if rep.adopted:
         print(f"adopted the settings found ({rep.reason})")
     else:
-        moved = ", ".join(f"{k}={v}" for k, v in rep.found.items() if rep.chosen.get(k) != v)
+        moved = ", ".join(f"{k}={_word(v)}" for k, v in rep.found.items() if rep.chosen.get(k) != v)
         print(f"kept the starting settings: {rep.reason} ("
               + (f"--guard off writes the settings found: {moved})" if moved
                  else "the search on all traces found no change either)"))
     m = everything
     print(f"on all traces with the settings written: F1 {_v(m['f1'])}, precision {_v(m['precision'])}, "
           f"recall {_v(m['recall'])}")
-    print(f"wrote {Path(args.output)}: " + ", ".join(f"{k}={v}" for k, v in rep.chosen.items()))
+    print(f"wrote {Path(args.output)}; the searched values: "
+          + ", ".join(f"{k}={_word(v)}" for k, v in rep.chosen.items()))
     print(f"({rep.evaluations} settings run, {rep.person_frames:,} person-frames in "
           f"{rep.seconds:.1f} CPU s, {'batch' if ev.uses_batch else 'online'} engine)")
     return 0
+
+
+def _word(v: Any) -> str:
+    """A value as a settings file or --set writes it (None: off)."""
+    return "off" if v is None else str(v)
+
+
+def _check_values(space: Any, cfg: Any, spec: Any, source_spec: Any) -> None:
+    """Every value of the search space as a setting or a parameter (a UsageError naming --grid
+    and the value, before any trace is read)."""
+    from ioi_fsm.cli import resolve_spec
+
+    from ioi_fsm.errors import SpecError
+
+    from ..errors import SettingError
+    from ..learning.tune import PERCEPTION
+    fixed = {q.name: q.value for q in spec.parameters}
+    for d in space:
+        if d.name not in PERCEPTION and d.name not in fixed:
+            continue   # a parameter this spec does not have: not searched
+        for v in d.values:
+            try:
+                if d.name in PERCEPTION:
+                    cfg.with_values({d.name: "off" if v is None else v})
+                else:
+                    resolve_spec(source_spec, {**fixed, d.name: float(v)})
+            except (SettingError, SpecError, UsageError, ValueError) as exc:
+                raise UsageError(f"--grid {d.name}={_word(v)}: {getattr(exc, 'problem', None) or exc}") from None
 
 
 def _guard(text: str | None, default: float) -> float | None:

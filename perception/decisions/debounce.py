@@ -73,77 +73,73 @@ class Debounced:
             cues.append((layout.bits[name], getattr(config, f"{name}_on", on_d),
                          getattr(config, f"{name}_off", off_d)))
         gaps = tuple(float(getattr(config, f"{name}_gap", 0.0)) for name in layout.decided)
-        spec = (tuple(cues), layout.presence_bit, layout.unobserved_absent, gaps if any(gaps) else None)
+        # every gap 0: None (as in the snapshots of detectors from before the gaps existed)
+        spec = (tuple(cues), layout.presence_bit, layout.unobserved_absent, gaps if any(gaps) else None,
+                lead_rule(layout.decided, cues, getattr(config, "f_lead_on", None)))
         return lambda _pid: _DebouncedTrack(*spec)
+
+
+def lead_rule(decided: tuple[str, ...], cues: list[tuple[int, float, float]], lead_on: float | None
+              ) -> tuple[int, int, int, int, float] | None:
+    """The face-leads-speech rule of the settings (``f_lead_on``) as (index of f, its bit, index
+    of s, its bit, the shortened on-delay), or None when it cannot shorten anything (no
+    setting, no f or s cue, or a delay not below f's)."""
+    if lead_on is None or "f" not in decided or "s" not in decided:
+        return None
+    i_f, i_s = decided.index("f"), decided.index("s")
+    if lead_on >= cues[i_f][1]:
+        return None
+    return (i_f, cues[i_f][0], i_s, cues[i_s][0], float(lead_on))
 
 
 class _DebouncedTrack(Track):
     """The debouncers of one track, on bit masks: ``out`` the decided bits, ``pending`` the cues
     whose raw value differs from their output (since ``since[i]``); with gaps, ``absent[i]``
-    the first frame of the current absence in a pending switch-on (None: none)."""
+    the first frame of the current absence in a pending switch-on (None: none); with the
+    face-leads-speech rule (``lead``), ``lead_run`` the start of the pending face run the
+    speech began in (None: none)."""
 
     __slots__ = TRACK_SLOTS + ("cues", "presence", "unobserved", "out", "pending", "since", "settled",
-                               "gaps", "absent")
-    SETTINGS_SLOTS = ("cues", "presence", "unobserved", "gaps")   # made by the settings, not state
+                               "gaps", "absent", "lead", "lead_run")
+    SETTINGS_SLOTS = ("cues", "presence", "unobserved", "gaps", "lead")   # made by the settings
     TIME_SLOTS = ("since", "absent")                               # snapshots: times or None
+    TIME_SCALAR_SLOTS = ("lead_run",)
 
     def __init__(self, cues: tuple[tuple[int, float, float], ...], presence: int, unobserved: int,
-                 gaps: tuple[float, ...] | None = None) -> None:
+                 gaps: tuple[float, ...] | None = None,
+                 lead: tuple[int, int, int, int, float] | None = None) -> None:
         super().__init__()
         self.cues, self.presence, self.unobserved = cues, presence, unobserved
         self.out = self.pending = 0
         self.since: list[float | None] = [None] * len(cues)
         self.settled = False  # nothing pending: the same raw cues again give the same output
-        self.gaps = gaps      # None: no cue has a gap (the plain hysteresis, the fast path)
+        self.gaps = gaps      # None: every cue's gap is 0
         self.absent: list[float | None] = [None] * len(cues)
+        self.lead = lead      # lead_rule(): None, or (i_f, f bit, i_s, s bit, f_lead_on)
+        self.lead_run: float | None = None
 
     def decide(self, dt: float | None, obs: int, t: float, seen: bool) -> int:
-        # the plain hysteresis, kept beside _decide_gaps (which gives the same with every gap 0,
-        # tested) as the per-frame path of gap-free settings such as the paper preset's
-        if self.gaps is not None:
-            return self._decide_gaps(obs, t, seen)
-        out, pending = self.out, self.pending
-        todo = (obs ^ out) | pending  # the cues whose obs value differs, or did until now
-        if not seen:
-            todo &= ~self.unobserved  # no observation: the cue holds, a pending change waits
-        if todo:
-            since = self.since
-            for i, (bit, on, off) in enumerate(self.cues):
-                if bit & todo:
-                    r = obs & bit
-                    if (out & bit) == r:
-                        since[i] = None
-                        pending &= ~bit
-                    else:
-                        s0 = since[i]
-                        if s0 is None:
-                            s0 = since[i] = t
-                            pending |= bit
-                        if t - s0 >= (on if r else off):      # the hysteresis of debounce()
-                            out ^= bit
-                            since[i] = None
-                            pending &= ~bit
-                if not i and not out & bit:
-                    break  # not present: the other cues wait
-            self.out, self.pending = out, pending
-        self.settled = not pending
-        return out if out & self.presence else 0
+        """The hysteresis of :func:`debounce` per cue, with gaps: a pending switch-on survives
+        an absence of the raw detection that ends (the raw detection back) within ``gap``
+        seconds of its first frame; the on-delay still counts from the first frame of the
+        detection. With every gap 0 this is the plain hysteresis (tested against it).
 
-    def _decide_gaps(self, obs: int, t: float, seen: bool) -> int:
-        """:meth:`decide` with gaps: a pending switch-on survives an absence of the raw
-        detection that ends (the raw detection back) within ``gap`` seconds of its first frame;
-        the on-delay still counts from the first frame of the detection."""
+        The face-leads-speech rule (``lead``, setting ``f_lead_on``): when the speech cue
+        switches on while a face switch-on is pending whose run began before the speech's, the
+        face needs only ``f_lead_on`` seconds of that run (a person who turns to the robot and
+        then speaks addresses it; a glance in the middle of a sentence does not lead it)."""
         out, pending = self.out, self.pending
         todo = (obs ^ out) | pending
         if not seen:
             todo &= ~self.unobserved
         if todo:
             since, absent, gaps = self.since, self.absent, self.gaps
-            assert gaps is not None
+            out0, lead = out, self.lead
+            s_run = since[lead[2]] if lead is not None else None
             for i, (bit, on, off) in enumerate(self.cues):
                 if bit & todo:
                     r = obs & bit
-                    gap = gaps[i]
+                    gap = gaps[i] if gaps is not None else 0.0
                     if (out & bit) == r:
                         s0 = since[i]
                         if r or gap <= 0 or s0 is None:        # nothing pending to bridge
@@ -173,6 +169,18 @@ class _DebouncedTrack(Track):
                             pending &= ~bit
                 if not i and not out & bit:
                     break  # not present: the other cues wait
+            if lead is not None and out & self.presence:
+                i_f, fbit, _i_s, sbit, lead_on = lead
+                f0 = since[i_f]
+                if out & fbit or f0 is None or (self.lead_run is not None and self.lead_run != f0):
+                    self.lead_run = None                       # no pending face run, or another one
+                elif (self.lead_run is None and out & sbit and not out0 & sbit
+                      and f0 < (s_run if s_run is not None else t)):
+                    self.lead_run = f0                         # the speech began in this face run
+                if self.lead_run is not None and todo & obs & fbit and t - f0 >= lead_on:  # type: ignore[operator]
+                    out |= fbit
+                    since[i_f] = absent[i_f] = self.lead_run = None
+                    pending &= ~fbit
             self.out, self.pending = out, pending
         self.settled = not pending
         return out if out & self.presence else 0

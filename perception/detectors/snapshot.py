@@ -79,6 +79,10 @@ def _decode(data: Any, fresh: Any, where: str) -> Any:
             v = data["slots"].get(n)
             if isinstance(v, list) and not all(_is_time(x) for x in v):
                 raise SnapshotError(f"{where}.{n}: times (numbers) or null are expected, got {v!r}"[:200])
+        for n in getattr(type(fresh), "TIME_SCALAR_SLOTS", ()):   # one time, or None
+            if n in data["slots"] and not _is_time(data["slots"][n]):
+                raise SnapshotError(f"{where}.{n}: a time (a number) or null is expected, "
+                                    f"got {data['slots'][n]!r}"[:200])
         return _State({n: _decode(v, getattr(fresh, n, None), f"{where}.{n}")
                        for n, v in data["slots"].items() if _known(fresh, n, where) and n not in fixed})
     if isinstance(fresh, list | tuple):
@@ -233,7 +237,7 @@ def restore_detector(det: Any, data: Mapping[str, Any]) -> None:
 
 # perception settings added after snapshots were first written, with the value that gives
 # the behaviour from before they existed (a snapshot without them was taken with that)
-ADDED_SETTINGS: dict[str, Any] = {"f_gap": 0.0, "s_gap": 0.0}
+ADDED_SETTINGS: dict[str, Any] = {"f_gap": 0.0, "s_gap": 0.0, "f_lead_on": None}
 
 
 def _difference(theirs: Any, mine: Any) -> str:

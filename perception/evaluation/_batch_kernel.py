@@ -29,8 +29,8 @@ GAP_SLACK = 1e-9   # decisions.debounce.GAP_SLACK (a constant here: numba's cach
 @njit(cache=True, nogil=True)
 def kernel(T, P_off, P_tid, P_pos, P_face, P_yaw, P_pitch, S_off, S_vec, S_planar,  # noqa: C901
            G_off, G_tid, n_tracks, delta_l, cosine, yaw_max, pitch_max, cue_bit, cue_on, cue_off,
-           cue_gap, presence, unobserved, f_bit, s_bit, e_bit, n_timers, run_mask, absent_bits, initial, goal,
-           entry, cand_start, cand_end, cand_tr, code_start, code_end, code_op, code_i, code_c,
+           cue_gap, lead, presence, unobserved, f_bit, s_bit, e_bit, n_timers, run_mask, absent_bits,
+           initial, goal, entry, cand_start, cand_end, cand_tr, code_start, code_end, code_op, code_i, code_c,
            tr_target, tr_path, resets):
     n_frames = T.shape[0]
     n_cues = cue_bit.shape[0]
@@ -43,6 +43,7 @@ def kernel(T, P_off, P_tid, P_pos, P_face, P_yaw, P_pitch, S_off, S_vec, S_plana
     pend = np.zeros(n_tracks, np.int64)
     since = np.full((n_tracks, max(n_cues, 1)), nan)
     absent = np.full((n_tracks, max(n_cues, 1)), nan)   # with gaps: the absence in a pending switch-on
+    lead_run = np.full(n_tracks, nan)   # the face-leads-speech rule: the pending face run speech began in
     # the machines
     has_m = np.zeros(n_tracks, np.bool_)
     mode = np.zeros(n_tracks, np.int64)
@@ -128,6 +129,7 @@ def kernel(T, P_off, P_tid, P_pos, P_face, P_yaw, P_pitch, S_off, S_vec, S_plana
                 for i in range(n_cues):
                     since[tid, i] = nan
                     absent[tid, i] = nan
+                lead_run[tid] = nan
             pos[tid, 0] = P_pos[j, 0]
             pos[tid, 1] = P_pos[j, 1]
             pos[tid, 2] = P_pos[j, 2]
@@ -143,7 +145,7 @@ def kernel(T, P_off, P_tid, P_pos, P_face, P_yaw, P_pitch, S_off, S_vec, S_plana
             if speak[tid]:
                 bits |= s_bit
             d = _decide(tid, bits, t, True, out_b, pend, since, cue_bit, cue_on, cue_off, n_cues,
-                        presence, unobserved, cue_gap, absent)
+                        presence, unobserved, cue_gap, absent, lead, lead_run)
             if d != 0:
                 out_bits[tid] = d
                 in_out[tid] = True
@@ -152,7 +154,7 @@ def kernel(T, P_off, P_tid, P_pos, P_face, P_yaw, P_pitch, S_off, S_vec, S_plana
             if active[tid] and not inview[tid]:
                 bits = s_bit if speak[tid] else 0
                 d = _decide(tid, bits, t, False, out_b, pend, since, cue_bit, cue_on, cue_off, n_cues,
-                            presence, unobserved, cue_gap, absent)
+                            presence, unobserved, cue_gap, absent, lead, lead_run)
                 if d != 0:
                     out_bits[tid] = d
                     in_out[tid] = True
@@ -223,15 +225,18 @@ def kernel(T, P_off, P_tid, P_pos, P_face, P_yaw, P_pitch, S_off, S_vec, S_plana
 
 @njit(cache=True, nogil=True)
 def _decide(tid, obs, t, seen, out_b, pend, since, cue_bit, cue_on, cue_off, n_cues, presence,
-            unobserved, cue_gap, absent):
-    """``_DebouncedTrack._decide_gaps`` (with every gap 0 it is ``_DebouncedTrack.decide``: an
-    absence is only ever recorded for a gap > 0)."""
+            unobserved, cue_gap, absent, lead, lead_run):
+    """``_DebouncedTrack.decide`` (an absence is only ever recorded for a gap > 0); ``lead``
+    its ``lead`` as floats (i_f, f bit, i_s, s bit, f_lead_on; i_f -1: no rule)."""
     out = out_b[tid]
     pending = pend[tid]
     todo = (obs ^ out) | pending
     if not seen:
         todo &= ~unobserved
     if todo:
+        out0 = out
+        i_f = int(lead[0])
+        s_run = since[tid, int(lead[2])] if i_f >= 0 else np.nan
         for i in range(n_cues):
             bit = cue_bit[i]
             if bit & todo:
@@ -269,6 +274,22 @@ def _decide(tid, obs, t, seen, out_b, pend, since, cue_bit, cue_on, cue_off, n_c
                         pending &= ~bit
             if i == 0 and not (out & bit):
                 break
+        if i_f >= 0 and out & presence:
+            fbit = int(lead[1])
+            sbit = int(lead[3])
+            f0 = since[tid, i_f]
+            lr = lead_run[tid]
+            if out & fbit or math.isnan(f0) or (not math.isnan(lr) and lr != f0):
+                lead_run[tid] = np.nan
+            elif (math.isnan(lr) and out & sbit and not out0 & sbit
+                  and f0 < (t if math.isnan(s_run) else s_run)):
+                lead_run[tid] = f0
+            if not math.isnan(lead_run[tid]) and todo & obs & fbit and t - f0 >= lead[4]:
+                out |= fbit
+                since[tid, i_f] = np.nan
+                absent[tid, i_f] = np.nan
+                lead_run[tid] = np.nan
+                pending &= ~fbit
         out_b[tid] = out
         pend[tid] = pending
     return out if out & presence else 0

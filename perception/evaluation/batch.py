@@ -304,6 +304,9 @@ def detect(packed: Packed, program: Any, layout: Any, tabs: Tables | None = None
         cue_on.append(float(getattr(cfg, f"{name}_on", on_d)))
         cue_off.append(float(getattr(cfg, f"{name}_off", off_d)))
         cue_gap.append(float(getattr(cfg, f"{name}_gap", 0.0)))
+    from ..decisions.debounce import lead_rule
+    rule = lead_rule(layout.decided, list(zip(cue_bit, cue_on, cue_off)), getattr(cfg, "f_lead_on", None))
+    lead = np.asarray(rule if rule is not None else (-1, 0, 0, 0, 0.0), float)
     unknown = packed.given_names - {n for n, _ in layout.given}
     if unknown:
         raise FrameError(f"the spec has no application-given input {sorted(unknown)[0]!r} (it has "
@@ -320,7 +323,7 @@ def detect(packed: Packed, program: Any, layout: Any, tabs: Tables | None = None
                       p_pitch, s_off, s_vec, s_planar, packed.G_off, packed.G_tid,
                       len(packed.ids), float(cfg.delta_l_deg), cfg.metric == "cosine", float(cfg.yaw_max_deg),
                       float(cfg.pitch_max_deg), np.asarray(cue_bit, np.int64), np.asarray(cue_on, float),
-                      np.asarray(cue_off, float), np.asarray(cue_gap, float), int(bits["h"]),
+                      np.asarray(cue_off, float), np.asarray(cue_gap, float), lead, int(bits["h"]),
                       int(layout.unobserved_absent),
                       int(bits.get("f", 0)), int(bits.get("s", 0)), int(bits.get("e", 0)),
                       tabs.n_timers, tabs.run_mask, tabs.absent_bits, tabs.initial, tabs.goal, tabs.entry,

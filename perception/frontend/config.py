@@ -57,10 +57,13 @@ from typing import Any
 
 from ..errors import SettingError
 
-__all__ = ["PerceptionConfig", "WORDS"]
+__all__ = ["PerceptionConfig", "WORDS", "OPTIONAL", "OFF"]
 
 # the settings whose values are words, not numbers, and their words (``ioi tune --grid`` too)
 WORDS = {"metric": ("dot", "cosine"), "gaze_target": ("limits", "nearest")}
+# the settings that may be None (a word on a command line or in a file: off)
+OPTIONAL = frozenset({"delta_l_deg", "f_lead_on"})
+OFF = ("off", "none", "null", "~", "")
 
 
 @dataclass(frozen=True)
@@ -77,6 +80,7 @@ class PerceptionConfig:
     s_off: float = 1.2
     f_gap: float = 0.2             # gaps up to this long in the raw face do not restart f's on-delay
     s_gap: float = 0.2             # the same for the speech
+    f_lead_on: float | None = None  # f's on-delay when the face leads the speech (None: f_on always)
     min_speech_prob: float = 0.5   # eq. (1) takes only sounds this likely speech (0: every sound)
     pose_tau_s: float = 0.3        # head poses smoothed with this time constant (0: as they come)
     gaze_target: str = "nearest"   # the robot must be the nearest target of the head ("limits": any)
@@ -89,7 +93,7 @@ class PerceptionConfig:
                                    f"got {getattr(self, name)!r}", field=name)
         for f in fields(self):
             v = getattr(self, f.name)
-            if f.name in WORDS or (f.name == "delta_l_deg" and v is None):
+            if f.name in WORDS or (f.name in OPTIONAL and v is None):
                 continue
             if f.name == "min_speech_prob" and not (isinstance(v, int | float) and not isinstance(v, bool)
                                                     and 0 <= v <= 1):
@@ -119,9 +123,12 @@ class PerceptionConfig:
                 raise SettingError(f"unknown perception setting; known: {', '.join(known)}", field=k)
             if k in WORDS:
                 changes[k] = str(v)
+            elif k in OPTIONAL and (v is None or str(v).strip().lower() in OFF):
+                changes[k] = None
             else:
                 try:
                     changes[k] = float(v)
                 except (TypeError, ValueError):
-                    raise SettingError(f"{v!r} is not a number", field=k) from None
+                    raise SettingError(f"{v!r} is not a number" + (" (or off)" if k in OPTIONAL else ""),
+                                       field=k) from None
         return replace(self, **changes)

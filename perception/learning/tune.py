@@ -64,6 +64,7 @@ DEFAULT_SPACE: tuple[Dimension, ...] = (
     Dimension("s_off", (0.2, 0.35, 0.5, 0.8, 1.2)),
     Dimension("f_gap", (0.0, 0.1, 0.2, 0.3)),
     Dimension("s_gap", (0.0, 0.1, 0.2, 0.3)),
+    Dimension("f_lead_on", (None, 0.2, 0.3, 0.4, 0.5, 0.6)),
     Dimension("h_off", (0.0, 0.25, 0.5, 1.0, 1.5)),
     Dimension("delta_v", (0.0, 0.25, 0.5, 1.0)),
     Dimension("delta_away", (0.5, 1.0, 1.5, 2.0, 3.0, 4.0)),
@@ -358,7 +359,7 @@ def fold_of(n: int, k: int, seed: int = 0) -> list[int]:
     return folds
 
 
-GUARD_SE = 0.0
+GUARD_SE = 0.5
 """The default guard of :func:`tune`: adopt the settings found only if the held-out folds'
 mean gain over the start settings exceeds this many standard errors of it (0: a positive
 mean gain). Chosen on training seeds by ``bench/tune_transfer.py``."""
@@ -432,8 +433,8 @@ def tune(ev: Evaluator, objective: Objective, *, folds: int = 5, seed: int = 0,
         raise SettingError(f"--guard {guard}: a number of standard errors, 0 or more", field="--guard")
     n = len(ev.traces)
     if folds == 1 or folds > n:
-        allowed = f"2 to {n} folds" if n >= 2 else "at least 2 traces"
-        raise SettingError(f"--folds {folds}: cross-validation over {n} trace(s) needs {allowed} "
+        allowed = ("2 folds" if n == 2 else f"2 to {n} folds") if n >= 2 else "at least 2 traces"
+        raise SettingError(f"{folds} folds: cross-validation over {n} trace(s) needs {allowed} "
                            "(--folds 0: none)", field="--folds")
     report: list[dict[str, Any]] = []
     assign = fold_of(n, folds, seed) if folds else []
@@ -444,11 +445,14 @@ def tune(ev: Evaluator, objective: Objective, *, folds: int = 5, seed: int = 0,
         cfg, _ = search(ev, [train], objective, space=space, rounds=rounds,
                         progress=_prefixed(progress, f"fold {k + 1}/{folds}: "))
         row: dict[str, Any] = {"fold": k + 1, "traces": [ev.traces[i].name for i in test], "chosen": cfg}
-        for who, c in (("tuned", cfg), ("start", base_cfg)):
-            held = total(ev.counts(c), test)
-            # a fold with no truth and no detection has nothing to score (left out of the means)
-            scored = held.tp + held.fp + held.fn > 0
-            row[who] = {"objective": objective(held) if scored else None, **held.metrics()}
+        held = {who: total(ev.counts(c), test) for who, c in (("tuned", cfg), ("start", base_cfg))}
+        # a fold with no truth where neither detects anything has nothing to score (left out of
+        # the means, tuned and start alike); where one of them detects something there, the
+        # other, which detects nothing where there is nothing, scores a perfect 1
+        scored = any(h.tp + h.fp + h.fn > 0 for h in held.values())
+        for who, h in held.items():
+            value = (None if not scored else 1.0 if h.tp + h.fp + h.fn == 0 else objective(h))
+            row[who] = {"objective": value, **h.metrics()}
         report.append(row)
     found, best = search(ev, [list(range(n))], objective, space=space, rounds=rounds,
                          progress=_prefixed(progress, "all traces: "))
