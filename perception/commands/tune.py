@@ -201,7 +201,6 @@ def _check_values(space: Any, cfg: Any, spec: Any, source_spec: Any) -> None:
     """Every value of the search space as a setting or a parameter (a UsageError naming --grid
     and the value, before any trace is read)."""
     from ioi_fsm.cli import resolve_spec
-
     from ioi_fsm.errors import SpecError
 
     from ..errors import SettingError
@@ -217,7 +216,8 @@ def _check_values(space: Any, cfg: Any, spec: Any, source_spec: Any) -> None:
                 else:
                     resolve_spec(source_spec, {**fixed, d.name: float(v)})
             except (SettingError, SpecError, UsageError, ValueError) as exc:
-                raise UsageError(f"--grid {d.name}={_word(v)}: {getattr(exc, 'problem', None) or exc}") from None
+                why = getattr(exc, "problem", None) or exc
+                raise UsageError(f"--grid {d.name}={_word(v)}: {why}") from None
 
 
 def _guard(text: str | None, default: float) -> float | None:
