@@ -5,7 +5,8 @@ by side, with the shipped settings and with each debounce rule taken out or put 
 
 - ``defaults``: the shipped settings;
 - ``no gaps``: the same with ``f_gap = s_gap = 0``;
-- ``face-leads-speech``: the same with ``f_lead_on`` 0.4 s (or off, if the defaults have it).
+- ``without face-leads-speech``: the same with ``f_lead_on`` off (or with 0.4 s, if the
+  defaults have it off).
 
     python bench/bench_debounce.py [--sessions 10] [--rounds 5] [--json]
 
@@ -45,9 +46,10 @@ def main() -> int:
     sessions = [list(s.frames()) for s in make_suite(1, sessions=args.sessions)]
     pf = sum(len(persons) for frames in sessions for _, persons, _ in frames)
     base = PerceptionConfig()
+    lead = (("without face-leads-speech", "off") if base.f_lead_on is not None
+            else ("face-leads-speech 0.4 s", 0.4))
     variants = {"defaults": base, "no gaps": base.with_values({"f_gap": 0.0, "s_gap": 0.0}),
-                "face-leads-speech": base.with_values({"f_lead_on": "off" if base.f_lead_on is not None
-                                                       else 0.4})}
+                lead[0]: base.with_values({"f_lead_on": lead[1]})}
     cpu: dict[str, list[float]] = {k: [] for k in variants}
     for _ in range(args.rounds):
         for name, cfg in variants.items():
@@ -67,7 +69,7 @@ def main() -> int:
     else:
         print(f"{pf:,} person-frames, {args.rounds} rounds, medians:")
         for k, v in us.items():
-            print(f"  {k:>18}: {v:.3f} us per person-frame ({v / us['defaults']:.3f}x the defaults)")
+            print(f"  {k:>25}: {v:.3f} us per person-frame ({v / us['defaults']:.3f}x the defaults)")
     return 0
 
 

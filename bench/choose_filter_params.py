@@ -27,6 +27,11 @@ the filters measure against the deterministic detector on held-out seeds.
    within 0.01 of it or better.
 
     python bench/choose_filter_params.py [--json] [--train-episodes 2] [--test-episodes 3] [--jobs 2]
+    python bench/choose_filter_params.py --report-only [--json]
+
+``--report-only``: step 4 alone, for the shipped built-in parameters (``DEFAULT_PARAMS``)
+against the deterministic detector with the current defaults (after the defaults change,
+say); nothing is chosen or fitted.
 
 Nothing here reads the held-out seeds before step 4.
 """
@@ -228,6 +233,8 @@ def main() -> int:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--smoke", action="store_true", help="two seeds each way: a check that it runs")
+    ap.add_argument("--report-only", action="store_true",
+                    help="step 4 alone, for the shipped built-in parameters: nothing chosen or fitted")
     args = ap.parse_args()
     for opt in ("train_episodes", "test_episodes", "jobs"):
         if getattr(args, opt) < 1:
@@ -242,8 +249,10 @@ def main() -> int:
     def say(msg: str) -> None:
         print(f"[{time.time() - t0:6.0f} s] {msg}", file=sys.stderr, flush=True)
 
-    # 1: pooled models; 2 (in parallel): ioi fit on each source's training traces
     sources = training_sources()
+    if args.report_only:
+        return _report_only(sources, args, say)
+    # 1: pooled models; 2 (in parallel): ioi fit on each source's training traces
     models = pooled_models({src: [t for g in source_traces(src, TRAIN_SEEDS, args.train_episodes) for t in g]
                             for src in sources})
     say("pooled models: " + json.dumps({k: asdict(v) for k, v in models.cues.items()}))
@@ -297,6 +306,30 @@ def main() -> int:
                              f"{r['seeds_within_0.01']}/{r['seeds']})")
             print(f"| {source} | " + " | ".join(cells) + " |")
         print("chosen:", json.dumps(out["chosen"]))
+    return 0
+
+
+def _report_only(sources: list[str], args: argparse.Namespace, say: Any) -> int:
+    """Step 4 for DEFAULT_PARAMS alone."""
+    rows: dict[str, Any] = {}
+    for source in sources:
+        test = source_traces(source, TEST_SEEDS, args.test_episodes)
+        det = f1_per_seed(None, test, source)
+        f = f1_per_seed(DEFAULT_PARAMS, test, source)
+        d = [a - b for a, b in zip(f, det)]
+        rows[source] = {"deterministic": _ms(det), "built_in": {
+            **_ms(f), "margin": _ms(d), "seeds_within_0.01": sum(x >= -0.01 for x in d), "seeds": len(d)}}
+        say(f"held out {source}: det {_ms(det)['mean']:.3f}, built-in {_ms(f)['mean']:.3f}")
+    if args.json:
+        print(json.dumps({"rows": rows, "test_seeds": [TEST_SEEDS[0], TEST_SEEDS[-1]],
+                          "test_episodes": args.test_episodes}, indent=1))
+    else:
+        print("| source | deterministic | filtered, built in (margin, seeds within 0.01) |")
+        print("|---|---|---|")
+        for source, row in rows.items():
+            r, dd = row["built_in"], row["deterministic"]
+            print(f"| {source} | {dd['mean']:.3f} +- {dd['sd']:.3f} | {r['mean']:.3f} +- {r['sd']:.3f} "
+                  f"({r['margin']['mean']:+.3f}, {r['seeds_within_0.01']}/{r['seeds']}) |")
     return 0
 
 

@@ -32,13 +32,14 @@ parameters:
     unit: s
     doc: further frontal-face time in visual attention to reach IoI (eq. 4; paper range 2-3 s)
   delta_l:
-    value: 15.0
+    value: 25.0
     unit: deg
     doc: >
       largest angle between a sound's direction and the speaker (eq. 1; used by
-      localization): the paper's typical value, which the perception defaults'
-      search on the home family's training seeds also chose (docs/perception.md;
-      with the cosine metric the sound goes to the person nearest its direction)
+      localization): chosen with the perception defaults on the home family's
+      training seeds (docs/perception.md; with the cosine metric the sound goes to
+      the person nearest its direction, so a wider angle only admits sounds that
+      nobody nearer could have made); the paper's typical 15 deg is the paper preset's
   delta_v:
     value: 0.0
     unit: s

@@ -236,6 +236,7 @@ def test_the_responsive_example_is_the_latency_budget_row() -> None:
     s = Settings.load(root / "docs" / "examples" / "responsive.yaml")
     p = s.perception
     assert p.f_on <= 0.4 and p.s_on <= 0.4 and (p.f_on, p.f_gap, p.s_off) == (0.4, 0.1, 0.35)
+    assert p.f_lead_on is None and p.delta_l_deg == 12.0
     assert s.spec_params == {"delta_v": 0.0, "delta_away": 2.0}
 
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from ..frontend.config import PerceptionConfig
-from ..frontend.cues import CueLayout
+from ..frontend.cues import CueLayout, lead_rule
 from ..frontend.tracks import TRACK_SLOTS, Track
 
 __all__ = ["debounce", "Debounce", "Debounced"]
@@ -77,19 +77,6 @@ class Debounced:
         spec = (tuple(cues), layout.presence_bit, layout.unobserved_absent, gaps if any(gaps) else None,
                 lead_rule(layout.decided, cues, getattr(config, "f_lead_on", None)))
         return lambda _pid: _DebouncedTrack(*spec)
-
-
-def lead_rule(decided: tuple[str, ...], cues: list[tuple[int, float, float]], lead_on: float | None
-              ) -> tuple[int, int, int, int, float] | None:
-    """The face-leads-speech rule of the settings (``f_lead_on``) as (index of f, its bit, index
-    of s, its bit, the shortened on-delay), or None when it cannot shorten anything (no
-    setting, no f or s cue, or a delay not below f's)."""
-    if lead_on is None or "f" not in decided or "s" not in decided:
-        return None
-    i_f, i_s = decided.index("f"), decided.index("s")
-    if lead_on >= cues[i_f][1]:
-        return None
-    return (i_f, cues[i_f][0], i_s, cues[i_s][0], float(lead_on))
 
 
 class _DebouncedTrack(Track):

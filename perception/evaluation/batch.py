@@ -304,7 +304,7 @@ def detect(packed: Packed, program: Any, layout: Any, tabs: Tables | None = None
         cue_on.append(float(getattr(cfg, f"{name}_on", on_d)))
         cue_off.append(float(getattr(cfg, f"{name}_off", off_d)))
         cue_gap.append(float(getattr(cfg, f"{name}_gap", 0.0)))
-    from ..decisions.debounce import lead_rule
+    from ..frontend.cues import lead_rule
     rule = lead_rule(layout.decided, list(zip(cue_bit, cue_on, cue_off)), getattr(cfg, "f_lead_on", None))
     lead = np.asarray(rule if rule is not None else (-1, 0, 0, 0, 0.0), float)
     unknown = packed.given_names - {n for n, _ in layout.given}

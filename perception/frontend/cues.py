@@ -33,8 +33,8 @@ from .association import Association, Hearing
 from .config import PerceptionConfig
 from .face import FrontalFace
 
-__all__ = ["CueExtractor", "CueLayout", "CUES", "register_cue", "cue_layout", "Tracked", "FrontalFace",
-           "Speech", "EndOfInteraction", "Kind"]
+__all__ = ["CueExtractor", "CueLayout", "CUES", "register_cue", "cue_layout", "lead_rule", "Tracked",
+           "FrontalFace", "Speech", "EndOfInteraction", "Kind"]
 
 Kind = Literal["presence", "person", "frame", "given"]
 KINDS = ("presence", "person", "frame", "given")
@@ -214,3 +214,16 @@ def cue_layout(spec: Any, input_names: Sequence[str], config: PerceptionConfig |
         decided=tuple(order),
         unobserved_absent=sum(bits[n] for n in order if extractors[n].absent == "unobserved"),
         config=cfg)
+
+
+def lead_rule(decided: tuple[str, ...], cues: list[tuple[int, float, float]], lead_on: float | None
+              ) -> tuple[int, int, int, int, float] | None:
+    """The face-leads-speech rule of the settings (``f_lead_on``) as (index of f, its bit, index
+    of s, its bit, the shortened on-delay), or None when it cannot shorten anything (no
+    setting, no f or s cue, or a delay not below f's)."""
+    if lead_on is None or "f" not in decided or "s" not in decided:
+        return None
+    i_f, i_s = decided.index("f"), decided.index("s")
+    if lead_on >= cues[i_f][1]:
+        return None
+    return (i_f, cues[i_f][0], i_s, cues[i_s][0], float(lead_on))
