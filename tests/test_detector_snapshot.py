@@ -81,7 +81,7 @@ def test_a_snapshot_from_before_the_gaps_restores_as_gap_zero() -> None:
     detector whose gaps are 0 and goes on exactly; one with a gap refuses it and says which."""
     from ioi_fsm.perception.detectors.snapshot import _digest
     frames = list(make_session(3).frames())
-    cut, none = 400, PerceptionConfig(f_gap=0.0, s_gap=0.0)
+    cut, none = 400, PerceptionConfig(f_gap=0.0, s_gap=0.0, f_lead_on=None)
     a = Detector(PROGRAM, config=none)
     whole = _events(Detector(PROGRAM, config=none), frames)
     before = _events(a, frames[:cut])
