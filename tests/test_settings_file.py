@@ -86,3 +86,16 @@ def test_a_spec_parameter_the_spec_does_not_have_is_refused(tmp_path: Path, suit
     assert "delta_nope" in capsys.readouterr().err
     assert main(["eval", str(suite), "--settings", str(tmp_path / "missing.yaml")]) == 2
     assert "cannot read" in capsys.readouterr().err
+
+
+def test_a_setting_that_is_off_is_written_as_off_and_read_back(tmp_path: Path) -> None:
+    """f_lead_on off (None) differs from its default (0.6): the file must say so, or reading it
+    back would give the default; delta_l_deg None is its default (the spec's) and is left out."""
+    s = Settings(PerceptionConfig(f_lead_on=None), {}, None)
+    for full in (False, True):
+        text = s.to_text(full=full)
+        assert "  f_lead_on: off" in text and "delta_l_deg" not in text
+        (tmp_path / "s.yaml").write_text(text)
+        assert Settings.load(tmp_path / "s.yaml").perception == s.perception
+    assert "f_lead_on" not in Settings(PerceptionConfig(), {}, None).to_text()
+    assert PerceptionConfig.paper().f_lead_on is None

@@ -2,7 +2,7 @@
 format: ioi-settings
 version: 1
 perception:        # perception settings (PerceptionConfig fields)
-  metric: cosine
-  s_on: 0.2
+  s_on: 0.3
+  f_lead_on: off
 spec:              # the spec's parameters
   delta_t1: 2.5

@@ -231,7 +231,7 @@ def evaluation_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--skip-bad-lines", action="store_true",
                    help="skip malformed lines (the count is reported) instead of stopping")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
-                   help="perception setting, e.g. metric=cosine, s_on=0.2 (docs/perception.md)")
+                   help="perception setting, e.g. s_on=0.3, f_lead_on=off (docs/perception.md)")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="override a spec parameter")
     settings_option(p)

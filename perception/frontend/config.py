@@ -40,8 +40,9 @@ paper``) is the Table 1 reproduction instead.
   detections (a turn after a longer pause is a new onset). ``h_on = 0``: a tracked person
   counts at once. ``f_lead_on = 0.6``: a face held before the person starts to speak needs
   0.6 s of it, not 1 s, once the speech switches on (a person who turns to the robot and
-  then speaks addresses it; a glance mid-sentence has no speech onset inside it), which
-  halves the audio path's latency for those who turn first (docs/perception.md).
+  then speaks addresses it; a glance mid-sentence has no speech onset inside it): the audio
+  path's median latency fell from 0.61-0.84 s to 0.30-0.59 s across the noise levels
+  (docs/perception.md).
 * ``min_speech_prob = 0.5``: eq. (1) gives a person only the sounds at least this likely
   speech (``speech_prob``, from ``ioi ssl``'s voice-activity judge; a sound without one is
   taken as speech, so traces without it are read as before). Chosen by
@@ -114,7 +115,7 @@ class PerceptionConfig:
         heard as speech (the paper has no voice-activity judge)."""
         return cls(delta_l_deg=15.0, metric="dot", yaw_max_deg=20.0, pitch_max_deg=25.0, h_on=0.0,
                    h_off=0.5, f_on=0.0, f_off=0.3, s_on=0.15, s_off=0.5, f_gap=0.0, s_gap=0.0,
-                   min_speech_prob=0.0,
+                   f_lead_on=None, min_speech_prob=0.0,
                    pose_tau_s=0.0, gaze_target="limits", address_hold_s=0.0)
 
     def with_values(self, values: Mapping[str, str | float]) -> PerceptionConfig:

@@ -110,12 +110,14 @@ class Settings:
         preset), and every spec parameter (``comment``: lines put first, after '# ')."""
         default = PerceptionConfig()
         lines = [f"# {c}" for c in comment.splitlines()] + [f"format: {FORMAT}", f"version: {VERSION}"]
+        # a None is written (as off) where the default is not None (f_lead_on): a file without
+        # it would mean the default; where the default is None (delta_l_deg) it is the default
         changed = [(f.name, getattr(self.perception, f.name)) for f in fields(PerceptionConfig)
-                   if getattr(self.perception, f.name) is not None
+                   if (getattr(self.perception, f.name) is not None or getattr(default, f.name) is not None)
                    and (full or getattr(self.perception, f.name) != getattr(default, f.name))]
         if changed:
             lines.append("perception:")
-            lines += [f"  {name}: {_text(value)}" for name, value in changed]
+            lines += [f"  {name}: {'off' if value is None else _text(value)}" for name, value in changed]
         if self.spec_params:
             lines.append("spec:")
             lines += [f"  {name}: {_text(value)}" for name, value in self.spec_params.items()]
