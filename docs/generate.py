@@ -87,7 +87,8 @@ def paper_table() -> str:
                         f"spec/{name}.yaml:{t.line} |")
         for t in spec.transitions:
             if not t.paper:
-                rows.append(f"| (extension: {t.doc}) | `{t.name}` | `{t.guard_text}` | "
+                doc = " ".join(t.doc.split()).replace("|", "/")   # one table row, whatever the YAML's folding
+                rows.append(f"| (extension: {doc}) | `{t.name}` | `{t.guard_text}` | "
                             f"spec/{name}.yaml:{t.line} |")
     return "\n".join(rows)
 
