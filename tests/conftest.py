@@ -14,6 +14,19 @@ settings.register_profile("ci", derandomize=True, print_blob=True)
 if os.environ.get("CI") == "true":
     settings.load_profile("ci")
 
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """The tests that press Ctrl-C on a command (SIGINT to a child process) need the children
+    to take SIGINT. A suite started as a background job of a non-interactive shell (``cmd &``
+    in a script) inherits SIGINT ignored, and an ignored signal stays ignored across exec, so
+    every such child would ignore it (and Python would not make it a KeyboardInterrupt): give
+    this process its default handler, which exec resets to the default action."""
+    import signal
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
 ROOT = Path(__file__).resolve().parent.parent
 # tests/plugins/ holds example extensions that register themselves when imported: only the
 # tests that use them import them (and undo it), never the collection of doctests
