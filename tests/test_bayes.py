@@ -241,6 +241,16 @@ def test_filtered_beats_deterministic_at_high_noise_and_not_worse_without_across
     assert f[(0.0, "filtered")] >= f[(0.0, "deterministic")] - 0.02
 
 
+def test_compare_says_which_debounce_settings_the_filter_does_not_use(tmp_path: Path, capsys) -> None:
+    write_suite(tmp_path / "suite", make_suite(1, sessions=1))
+    assert main(["compare", str(tmp_path / "suite")]) == 0
+    assert "apply to the deterministic detector only" not in capsys.readouterr().out
+    assert main(["compare", str(tmp_path / "suite"), "--set", "f_on=0.5", "--set", "f_lead_on=off",
+                 "--set", "yaw_max_deg=30"]) == 0
+    out = capsys.readouterr().out
+    assert "(filtered: its belief thresholds and holds decide the cues, so f_on, f_lead_on apply" in out
+
+
 def test_compare_json_and_plots(tmp_path: Path, capsys) -> None:
     write_suite(tmp_path / "suite", make_suite(1, sessions=2))
     assert main(["compare", str(tmp_path / "suite"), "--json"]) == 0

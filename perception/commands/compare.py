@@ -113,9 +113,27 @@ def run(args: argparse.Namespace) -> int:
         print_json({"detectors": rows})
     else:
         print(_table(rows))
+        note = _debounce_note(cfg, rows)
+        if note:
+            print(note)
         if rows and rows[0].get("skipped_lines"):
             print(f"skipped {rows[0]['skipped_lines']} bad line(s)")
     return 0
+
+
+def _debounce_note(cfg: Any, rows: Sequence[dict[str, Any]]) -> str:
+    """A line saying which of the given debounce settings the filtered detector does not use
+    (its belief thresholds and holds decide instead), or "" when none differs from the defaults."""
+    from dataclasses import fields
+
+    from ..frontend.config import PerceptionConfig
+    default = PerceptionConfig()
+    names = [f.name for f in fields(PerceptionConfig)
+             if f.name.endswith(("_on", "_off", "_gap")) and getattr(cfg, f.name) != getattr(default, f.name)]
+    if not names or not any(r["detector"] == "filtered" for r in rows):
+        return ""
+    return (f"(filtered: its belief thresholds and holds decide the cues, so {', '.join(names)} "
+            "apply to the deterministic detector only: docs/bayes.md)")
 
 
 def _sweep_seeds(args: argparse.Namespace, spec: Any, cfg: Any, params: Any) -> int:
