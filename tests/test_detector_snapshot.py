@@ -106,8 +106,9 @@ def test_a_snapshot_with_the_lead_rule_refuses_other_settings_and_bad_times() ->
     a = Detector(PROGRAM, config=lead)
     _events(a, frames[:300])
     snap = json.loads(json.dumps(detector_snapshot(a)))
-    for other in (PerceptionConfig(), PerceptionConfig(f_lead_on=0.3)):
-        with pytest.raises(SnapshotError, match="f_lead_on"):
+    for other, says in ((PerceptionConfig(), "f_lead_on 0.4, this detector's 0.6"),
+                        (PerceptionConfig(f_lead_on=None), "f_lead_on 0.4, this detector's off")):
+        with pytest.raises(SnapshotError, match=says):
             restore_detector(Detector(PROGRAM, config=other), snap)
     bad = json.loads(json.dumps(snap))
     bad["front"]["tracks"][0][2]["lead_run"] = "x"

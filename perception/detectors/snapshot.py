@@ -244,9 +244,14 @@ def _difference(theirs: Any, mine: Any) -> str:
     """Which values differ, in words (at most three named)."""
     if not (isinstance(theirs, Mapping) and isinstance(mine, Mapping)):
         return f"{str(_plain(theirs))[:60]}, this detector's {str(_plain(mine))[:60]}"
-    diff = [f"{k} {_plain(theirs.get(k, '(none)'))!r}, this detector's {_plain(mine.get(k, '(none)'))!r}"
+    diff = [f"{k} {_shown(theirs.get(k, '(none)'))}, this detector's {_shown(mine.get(k, '(none)'))}"
             for k in sorted(set(theirs) | set(mine), key=str) if _plain(theirs.get(k)) != _plain(mine.get(k))]
     return "; ".join(diff[:3]) + (f"; {len(diff) - 3} more" if len(diff) > 3 else "")
+
+
+def _shown(x: Any) -> str:
+    """A setting's value as a settings file writes it (None, an unset or off setting: off)."""
+    return "off" if x is None else repr(_plain(x))
 
 
 def _plain(x: Any) -> Any:
