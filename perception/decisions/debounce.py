@@ -5,7 +5,9 @@ it has been absent ``off`` seconds (docs/perception.md gives the defaults and wh
 ``gap`` (``<cue>_gap``), the on-delay counts through absences of the raw detection up to
 ``gap`` seconds long (from the first frame without it to the next frame with it): a face that
 a noisy head pose breaks up for a frame or two still switches on after ``on`` seconds, where
-the plain hysteresis restarts its delay at every broken frame.
+the plain hysteresis restarts its delay at every broken frame. With the face-leads-speech
+rule (``f_lead_on``), a face held since before the person began to speak needs only
+``f_lead_on`` once the speech switches on (docs/perception.md).
 """
 
 from __future__ import annotations
