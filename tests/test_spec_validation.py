@@ -210,6 +210,13 @@ def test_param_overrides(ioi_spec) -> None:
     assert spec.param("delta_t1") == 3.0 and spec.digest != ioi_spec.digest
     with pytest.raises(SpecFormatError, match="unknown parameter"):
         parse_spec(spec_text(), params={"delta_q": 1.0})
+    with pytest.raises(SpecFormatError, match=r"override delta_away=-1\.0: a duration \(unit s\) cannot be neg"):
+        parse_spec(spec_text(), params={"delta_away": -1.0})
+    text = spec_text().replace("value: 2.0\n    unit: s", "value: -2.0\n    unit: s", 1)
+    assert text != spec_text()
+    with pytest.raises(SpecFormatError, match=r"value -2\.0: a duration \(unit s\) cannot be negative"):
+        parse_spec(text, source="ioi.yaml")
+    assert parse_spec(spec_text(), params={"delta_v": 0.0}).param("delta_v") == 0.0
 
 
 def test_missing_file_is_a_spec_error(tmp_path: Path) -> None:

@@ -101,7 +101,8 @@ def parse_spec(text: str, *, source: str = "<string>",
     parameters: list[Parameter] = []
     for _i, n, line, m, where in entries("parameters", "parameter", ("value", "unit", "doc"), "value"):
         value = float(r.get(m, "value", (int, float), where, line))
-        if n in overrides:
+        overridden = n in overrides
+        if overridden:
             given = overrides.pop(n)
             try:
                 value = float(given)
@@ -110,8 +111,11 @@ def parse_spec(text: str, *, source: str = "<string>",
                              line, where) from None
         if not math.isfinite(value):
             raise r.fail(SpecFormatError, f"value {excerpt(value)} is not finite", line, where)
-        parameters.append(Parameter(n, value, r.get(m, "unit", str, where, line, ""),
-                                    r.get(m, "doc", str, where, line, ""), line))
+        unit = r.get(m, "unit", str, where, line, "")
+        if unit == "s" and value < 0:   # a duration, compared with timers that start at 0
+            what = f"override {n}={excerpt(value)}" if overridden else f"value {excerpt(value)}"
+            raise r.fail(SpecFormatError, f"{what}: a duration (unit s) cannot be negative", line, where)
+        parameters.append(Parameter(n, value, unit, r.get(m, "doc", str, where, line, ""), line))
     if overrides:
         known = ", ".join(p.name for p in parameters) or "none"
         raise SpecFormatError(f"unknown parameter(s) {', '.join(sorted(overrides))} given as "
