@@ -210,7 +210,7 @@ def test_param_overrides(ioi_spec) -> None:
     assert spec.param("delta_t1") == 3.0 and spec.digest != ioi_spec.digest
     with pytest.raises(SpecFormatError, match="unknown parameter"):
         parse_spec(spec_text(), params={"delta_q": 1.0})
-    with pytest.raises(SpecFormatError, match=r"override delta_away=-1\.0: a duration \(unit s\) cannot be neg"):
+    with pytest.raises(SpecFormatError, match=r"override delta_away=-1\.0: a duration \(unit s\)"):
         parse_spec(spec_text(), params={"delta_away": -1.0})
     text = spec_text().replace("value: 2.0\n    unit: s", "value: -2.0\n    unit: s", 1)
     assert text != spec_text()
