@@ -99,10 +99,10 @@ def run(args: argparse.Namespace) -> int:
     from ioi_fsm.cli import resolve_spec
 
     from ..io.atomic import write_text_atomic
-    from ..learning.tune import GUARD_SE, Evaluator, Objective, load_traces, total, tune
+    from ..learning.tune import GUARD_SE, Evaluator, Objective, check_guard, load_traces, total, tune
 
     objective = Objective.parse(args.objective)
-    guard = _guard(args.guard, GUARD_SE)
+    guard = check_guard(_guard(args.guard, GUARD_SE))
     if args.folds is not None and args.folds < 0:
         raise UsageError(f"--folds {args.folds}: 0 (no cross-validation) or 2 or more")
     if args.rounds < 1:
@@ -221,18 +221,15 @@ def _check_values(space: Any, cfg: Any, spec: Any, source_spec: Any) -> None:
 
 
 def _guard(text: str | None, default: float) -> float | None:
-    """--guard: a number of standard errors (0 or more), or off."""
+    """--guard as given: a number (its range checked by ``learning.tune.check_guard``), or off."""
     if text is None:
         return default
     if text.strip().lower() == "off":
         return None
     try:
-        g = float(text)
+        return float(text)
     except ValueError:
         raise UsageError(f"--guard {text!r}: a number of standard errors (0 or more), or off") from None
-    if not (g >= 0 and g != float("inf")):
-        raise UsageError(f"--guard {text!r}: a number of standard errors, 0 or more (or off)")
-    return g
 
 
 def _v(x: Any) -> str:

@@ -40,7 +40,7 @@ from ..frontend.settings_file import Settings
 
 __all__ = ["Dimension", "DEFAULT_SPACE", "WORDS",
            "Objective", "Counts", "total", "Trace", "load_traces", "Evaluator",
-           "search", "tune", "TuneReport", "fold_of", "GUARD_SE", "adopts"]
+           "search", "tune", "TuneReport", "fold_of", "GUARD_SE", "adopts", "check_guard"]
 
 
 @dataclass(frozen=True)
@@ -365,6 +365,14 @@ mean gain over the start settings exceeds this many standard errors of it (0: a 
 mean gain). Chosen on training seeds by ``bench/tune_transfer.py``."""
 
 
+def check_guard(guard: float | None) -> float | None:
+    """``guard`` if it is a guard (None, or a finite number of standard errors >= 0), else a
+    SettingError naming --guard."""
+    if guard is not None and not (isinstance(guard, int | float) and math.isfinite(guard) and guard >= 0):
+        raise SettingError(f"{guard!r}: a number of standard errors, 0 or more (or off)", field="--guard")
+    return guard
+
+
 def adopts(folds: Sequence[Mapping[str, Any]], guard: float | None) -> tuple[bool, str]:
     """Whether :func:`tune` returns the settings found (True) or the start settings, by the
     held-out folds (``TuneReport.folds``): the gain of a fold is its tuned objective minus its
@@ -373,10 +381,10 @@ def adopts(folds: Sequence[Mapping[str, Any]], guard: float | None) -> tuple[boo
     errors of the mean (sd / sqrt(n)). Returns (adopted, the reason in words)."""
     if guard is None:
         return True, "no guard"
-    gains = [f["tuned"]["objective"] - f["start"]["objective"] for f in folds
-             if f["tuned"]["objective"] is not None and f["start"]["objective"] is not None]
     if not folds:
         return True, "no cross-validation to judge by"
+    gains = [f["tuned"]["objective"] - f["start"]["objective"] for f in folds
+             if f["tuned"]["objective"] is not None and f["start"]["objective"] is not None]
     if not gains:
         return False, "no held-out fold had anything to score"
     mean = statistics.fmean(gains)
@@ -429,8 +437,7 @@ def tune(ev: Evaluator, objective: Objective, *, folds: int = 5, seed: int = 0,
     on every trace gives the settings returned, if the guard (:func:`adopts`: the held-out
     gain over the start settings, in standard errors; None: always) lets them; else the
     start settings are returned. ``folds`` 0: no cross-validation (and no guard)."""
-    if guard is not None and not (math.isfinite(guard) and guard >= 0):
-        raise SettingError(f"--guard {guard}: a number of standard errors, 0 or more", field="--guard")
+    check_guard(guard)
     n = len(ev.traces)
     if folds == 1 or folds > n:
         allowed = ("2 folds" if n == 2 else f"2 to {n} folds") if n >= 2 else "at least 2 traces"
