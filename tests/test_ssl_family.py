@@ -101,7 +101,7 @@ def test_ioi_ssl_detectors_and_the_threshold_option(tmp_path, capsys) -> None:
 
 
 def test_steering_favours_the_source_direction() -> None:
-    from ioi_fsm.perception.audio.vad import steer
+    from ioi_fsm.perception.audio.vad import Phases, steer
     arr = PRESETS["kinect7"]
     x = plane_waves(arr, [(30.0, 1.0)], 4352, seed=2, snr_db=40.0)
     on = steer(x, arr, 30.0, 0.0, FS)
@@ -110,6 +110,11 @@ def test_steering_favours_the_source_direction() -> None:
     assert np.mean(on ** 2) > 1.5 * np.mean(off ** 2)      # the delays add up only toward it
     # steered at its own direction, the sum is (nearly) each microphone's signal aligned
     assert np.mean(on ** 2) > 0.8 * np.mean(x ** 2)
+    # the kept factors give the same numbers, and only the last `size` directions are kept
+    kept = Phases(arr, size=2)
+    for az in (30.0, -150.0, 30.0, 10.0, 20.0, 30.0):
+        assert np.array_equal(steer(x, arr, az, 0.0, FS, phases=kept), steer(x, arr, az, 0.0, FS))
+    assert len(kept._kept) == 2 and (30.0, 0.0, 4352, FS) in kept._kept
 
 
 def _speech_or_skip() -> np.ndarray:
@@ -141,24 +146,50 @@ def test_the_voice_activity_judges_tell_speech_from_music_and_a_fan() -> None:
             assert p_talk > 2 * mean_prob(judge, sig), (type(judge).__name__, name)
 
 
-def test_silero_judges_a_blocks_sources_together_as_one_at_a_time() -> None:
-    """``probs`` (a block's sources in one batch per chunk) gives each stream what ``prob``
-    gives it alone, block after block, with streams that start and stop and blocks that are
-    not whole chunks."""
+def test_silero_sequence_judge_gives_the_streaming_models_numbers() -> None:
+    """``probs`` (a block's chunks of a source through the wheel's sequence model in one call)
+    gives each stream what a naive loop over the wheel's streaming model (``silero_vad.onnx``,
+    one call per 32 ms chunk, its state and context carried by hand) gives it, block after
+    block, with streams that start late and blocks that are not whole chunks; the samples
+    left over wait for the next block."""
+    import importlib.util
+    from pathlib import Path
+
     from ioi_fsm.perception.audio.vad import SileroVad, silero_available
     if not silero_available():
-        pytest.skip("silero-vad and onnxruntime are not installed")
+        pytest.skip("silero-vad (>= 6.3) and onnxruntime are not installed")
+    import onnxruntime
     vad = SileroVad(FS)
+    spec = importlib.util.find_spec("silero_vad")
+    stock = onnxruntime.InferenceSession(
+        str(Path(next(iter(spec.submodule_search_locations))) / "data" / "silero_vad.onnx"),
+        providers=["CPUExecutionProvider"])
     rng = np.random.default_rng(3)
-    sigs = [music(3.0, FS, seed=5), rng.standard_normal(3 * FS), 0.1 * music(3.0, FS, seed=6)]
-    together, alone = [vad.stream() for _ in sigs], [vad.stream() for _ in sigs]
-    start = 0
-    for block, size in enumerate((4096, 4096, 3000, 5000, 4096)):
+    sigs = [_speech_or_skip()[:3 * FS], music(3.0, FS, seed=5), rng.standard_normal(3 * FS)]
+    ref = [{"state": np.zeros((2, 1, 128), np.float32), "ctx": np.zeros((1, 64), np.float32),
+            "left": np.zeros(0, np.float32)} for _ in sigs]
+    streams = [vad.stream() for _ in sigs]
+    start, seen = 0, 0
+    for block, size in enumerate((4096, 4096, 3000, 5000, 300, 4096)):
         live = [k for k in range(3) if not (k == 2 and block < 2)]      # the third starts late
-        got = vad.probs([together[k] for k in live], [sigs[k][start:start + size] for k in live])
-        want = [alone[k].prob(sigs[k][start:start + size]) for k in live]
-        assert np.allclose(got, want, atol=1e-5), (block, got, want)
+        got = vad.probs([streams[k] for k in live], [sigs[k][start:start + size] for k in live])
+        for k, g in zip(live, got):
+            y = sigs[k][start:start + size]
+            r = ref[k]
+            x = np.concatenate([r["left"], (y / np.abs(y).max()).astype(np.float32)])
+            ps = []
+            while len(x) >= 512:
+                chunk = np.concatenate([r["ctx"], x[None, :512]], axis=1)
+                out, r["state"] = stock.run(None, {"input": chunk, "state": r["state"],
+                                                   "sr": np.array(16000, np.int64)})
+                r["ctx"], x = chunk[:, -64:], x[512:]
+                ps.append(float(out[0, 0]))
+            r["left"] = x
+            want = float(np.mean(ps)) if ps else 0.0
+            assert abs(g - want) < 1e-5, (block, k, g, want)
+            seen += len(ps)
         start += size
+    assert seen > 60
 
 
 def test_ioi_ssl_writes_a_speech_probability_per_source(tmp_path, capsys) -> None:

@@ -10,10 +10,12 @@ direction by up to 10 log10 M dB (8.5 dB for 7 microphones). Two judges of it:
 * :class:`SileroVad`: the pretrained silero-vad network (its ONNX model, shipped in the
   ``silero-vad`` wheel, run with onnxruntime on the CPU; nothing is downloaded). Each source
   has its own stream (the network's state), fed the block's new samples in 32 ms chunks; the
-  block's probability is the mean of its chunks'. The sources of one block go through the
-  network together (``probs``: one call per chunk for all of them, a batch; the same
-  numbers as one at a time, in a third less time for two). Install: ``pip install onnxruntime`` and
-  ``pip install --no-deps silero-vad`` (its declared torch is not needed for the ONNX model).
+  block's probability is the mean of its chunks'. A block's chunks of one source go through
+  the network in one call (the wheel's sequence model, ``silero_vad_16k_sequence.onnx``: the
+  streaming model's numbers, within 1e-7, without a call per 32 ms chunk; onnxruntime's
+  cost per call, about 0.2 ms, was most of the judge's time). Install: ``pip install
+  onnxruntime`` and ``pip install --no-deps 'silero-vad>=6.3'`` (6.3 ships the sequence
+  model; its declared torch is not needed for the ONNX model).
 * :class:`SpectralVad`: a cheap fallback with no model: speech has most of its energy in
   300-3400 Hz and a spectrum that is neither flat (noise, a fan) nor made of steady lines
   (music); ``p = sigmoid(8 (band share - 0.6)) * sigmoid(10 (flatness - 0.1)) * (1 - sigmoid(
@@ -26,6 +28,7 @@ from __future__ import annotations
 
 import importlib.util
 import math
+from collections import OrderedDict
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -34,25 +37,50 @@ import numpy as np
 from ..errors import AudioError
 from .arrays import SPEED_OF_SOUND, MicArray
 
-__all__ = ["steer", "VoiceActivity", "SileroVad", "SpectralVad", "make_vad", "silero_available", "VADS"]
+__all__ = ["steer", "Phases", "VoiceActivity", "SileroVad", "SpectralVad", "make_vad", "silero_available",
+           "VADS"]
 
 VADS = ("silero", "spectral", "none")
 
 
 def steer(x: np.ndarray, array: MicArray, azimuth_deg: float, elevation_deg: float | None, fs: int,
-          *, spectrum: np.ndarray | None = None) -> np.ndarray:
+          *, spectrum: np.ndarray | None = None, phases: Phases | None = None) -> np.ndarray:
     """The block ``x`` (channels x samples) steered at a direction: delay-and-sum (module text).
     ``spectrum``: ``np.fft.rfft(x, axis=1)`` when the caller already has it (several sources
-    of one block share it)."""
-    az, el = math.radians(azimuth_deg), math.radians(elevation_deg or 0.0)
-    u = np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
-    tau = -(array.xyz @ u) / SPEED_OF_SOUND                          # (M,) seconds
+    of one block share it); ``phases``: a :class:`Phases` that keeps the factors of recent
+    directions (the same numbers, computed once)."""
     n = x.shape[1]
-    f = np.fft.rfftfreq(n, 1.0 / fs)
     spec = np.fft.rfft(x, axis=1) if spectrum is None else spectrum
-    shifted = spec * np.exp(2j * np.pi * f[None, :] * tau[:, None])
-    y: np.ndarray = np.fft.irfft(shifted.mean(axis=0), n=n)
+    shift = (phases or Phases(array, size=0)).get(azimuth_deg, elevation_deg, n, fs)
+    y: np.ndarray = np.fft.irfft((spec * shift).mean(axis=0), n=n)
     return y
+
+
+class Phases:
+    """delay-and-sum's factors exp(+j 2 pi f tau_m) for a direction (channels x bins), the last
+    ``size`` directions kept: a tracked source is judged block after block from the same grid
+    direction, and the exponentials are two thirds of :func:`steer`'s time."""
+
+    def __init__(self, array: MicArray, *, size: int = 64) -> None:
+        self.array, self.size = array, size
+        self._kept: OrderedDict[tuple[float, float, int, int], np.ndarray] = OrderedDict()
+
+    def get(self, azimuth_deg: float, elevation_deg: float | None, n: int, fs: int) -> np.ndarray:
+        key = (float(azimuth_deg), float(elevation_deg or 0.0), n, fs)
+        got = self._kept.get(key)
+        if got is not None:
+            self._kept.move_to_end(key)
+            return got
+        az, el = math.radians(key[0]), math.radians(key[1])
+        u = np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
+        tau = -(self.array.xyz @ u) / SPEED_OF_SOUND                    # (M,) seconds
+        f = np.fft.rfftfreq(n, 1.0 / fs)
+        new: np.ndarray = np.exp(2j * np.pi * f[None, :] * tau[:, None])   # (M, n // 2 + 1)
+        if self.size > 0:
+            self._kept[key] = new
+            if len(self._kept) > self.size:
+                self._kept.popitem(last=False)
+        return new
 
 
 class VoiceActivity(Protocol):
@@ -68,6 +96,7 @@ class SileroVad:
     """silero-vad's ONNX model (module text)."""
 
     CHUNK, CONTEXT = 512, 64     # at 16 kHz: the model's input, and the context it is given
+    MODEL = "silero_vad_16k_sequence.onnx"
 
     def __init__(self, fs: int = 16000) -> None:
         if fs != 16000:
@@ -80,11 +109,12 @@ class SileroVad:
             onnxruntime = None
         if spec is None or not spec.submodule_search_locations or onnxruntime is None:
             raise AudioError("the silero voice-activity model needs onnxruntime and silero-vad "
-                             "(pip install onnxruntime; pip install --no-deps silero-vad); "
+                             "(pip install onnxruntime; pip install --no-deps 'silero-vad>=6.3'); "
                              "--vad spectral needs nothing")
-        path = Path(next(iter(spec.submodule_search_locations))) / "data" / "silero_vad.onnx"
+        path = Path(next(iter(spec.submodule_search_locations))) / "data" / self.MODEL
         if not path.is_file():
-            raise AudioError(f"{path}: the silero-vad package has no ONNX model")
+            raise AudioError(f"{path}: this silero-vad has no sequence model (silero-vad 6.3 "
+                             "ships it: pip install --no-deps 'silero-vad>=6.3,<7')")
         opts = onnxruntime.SessionOptions()
         opts.inter_op_num_threads = opts.intra_op_num_threads = 1
         self.session = onnxruntime.InferenceSession(str(path), sess_options=opts,
@@ -94,33 +124,33 @@ class SileroVad:
         return _SileroStream(self)
 
     def probs(self, streams: list[_SileroStream], signals: list[np.ndarray]) -> list[float]:
-        """Each stream's probability for its new samples: the chunks of all of them, chunk by
-        chunk, through the network as one batch."""
-        n = self.CHUNK
-        xs = [st.take(y) for st, y in zip(streams, signals)]
-        counts = [len(x) // n for x in xs]
-        out_p: list[list[float]] = [[] for _ in streams]
-        sr = np.array(16000, dtype=np.int64)
-        for i in range(max(counts, default=0)):
-            idx = [k for k, c in enumerate(counts) if c > i]
-            chunk = np.concatenate([np.concatenate([streams[k].context, xs[k][None, i * n:(i + 1) * n]],
-                                                   axis=1) for k in idx])
-            state = np.concatenate([streams[k].state for k in idx], axis=1)
-            out, state = self.session.run(None, {"input": chunk, "state": state, "sr": sr})
-            for j, k in enumerate(idx):
-                streams[k].state = state[:, j:j + 1]
-                streams[k].context = chunk[j:j + 1, -self.CONTEXT:]
-                out_p[k].append(float(out[j, 0]))
-        for st, x, c in zip(streams, xs, counts):
-            st.pending = x[c * n:]
-        return [float(np.mean(p)) if p else 0.0 for p in out_p]
+        """Each stream's probability for its new samples: its whole chunks through the network
+        in one call (the sequence model: the streaming model's numbers, chunk after chunk,
+        without a call per chunk)."""
+        n, ctx = self.CHUNK, self.CONTEXT
+        out = []
+        for st, y in zip(streams, signals):
+            x = st.take(y)
+            k = len(x) // n
+            st.pending = x[k * n:]
+            if k == 0:
+                out.append(0.0)
+                continue
+            frames = x[:k * n].reshape(k, n)
+            before = np.concatenate([st.context[None, :], frames[:-1, -ctx:]])    # (k, ctx)
+            p, st.h, st.c = self.session.run(None, {"input": np.concatenate([before, frames], axis=1),
+                                                    "h": st.h, "c": st.c})
+            st.context = frames[-1, -ctx:].copy()
+            out.append(float(np.mean(p)))
+        return out
 
 
 class _SileroStream:
     def __init__(self, vad: SileroVad) -> None:
         self.vad = vad
-        self.state = np.zeros((2, 1, 128), dtype=np.float32)
-        self.context = np.zeros((1, SileroVad.CONTEXT), dtype=np.float32)
+        self.h = np.zeros((1, 1, 128), dtype=np.float32)     # the network's LSTM state
+        self.c = np.zeros((1, 1, 128), dtype=np.float32)
+        self.context = np.zeros(SileroVad.CONTEXT, dtype=np.float32)
         self.pending = np.zeros(0, dtype=np.float32)
 
     def take(self, samples: np.ndarray) -> np.ndarray:
@@ -161,9 +191,12 @@ def _sig(z: float) -> float:
 
 
 def silero_available() -> bool:
-    """Whether :class:`SileroVad` can load (onnxruntime and the silero-vad package present)."""
-    find = importlib.util.find_spec
-    return find("onnxruntime") is not None and find("silero_vad") is not None
+    """Whether :class:`SileroVad` can load (onnxruntime, and a silero-vad with its sequence
+    model)."""
+    spec = importlib.util.find_spec("silero_vad")
+    if importlib.util.find_spec("onnxruntime") is None or spec is None or not spec.submodule_search_locations:
+        return False
+    return (Path(next(iter(spec.submodule_search_locations))) / "data" / SileroVad.MODEL).is_file()
 
 
 def make_vad(name: str, fs: int) -> VoiceActivity | None:

@@ -13,7 +13,7 @@ from ..errors import AudioError
 from .detection import SourceDetector
 from .localizer import Localizer
 from .tracker import SourceTracker
-from .vad import VoiceActivity, steer
+from .vad import Phases, VoiceActivity, steer
 from .wav_format import WavFormatError, WavReader, decode
 
 __all__ = ["read_wav_blocks", "locate_wav", "locate_signal", "locate_blocks", "BlockLocator", "Muted"]
@@ -179,6 +179,7 @@ class BlockLocator:
         self.block = localizer.nfft + (block_frames - 1) * hop
         self.step = block_frames * hop
         self._streams: dict[Any, Any] = {}
+        self._phases = Phases(localizer.array)
 
     def __call__(self, start: int, x: np.ndarray, rate: int) -> tuple[float, list[dict[str, Any]]]:
         localizer, block, step = self.localizer, self.block, self.step
@@ -206,7 +207,7 @@ class BlockLocator:
                 if judged_spec is None:
                     judged_spec = np.fft.rfft(judged, axis=1)
                 y = steer(judged, localizer.array, src["azimuth_deg"], src["elevation_deg"], rate,
-                          spectrum=judged_spec)
+                          spectrum=judged_spec, phases=self._phases)
                 to_judge.append((sound, stream, y))
             sounds.append(sound)
         if to_judge and self.vad is not None:     # the block's sources judged together
