@@ -19,7 +19,7 @@
    table shows).
 
     python bench/choose_defaults.py [--json] [--train-episodes 2] [--test-episodes 3]
-        [--latency-budget S] [--lead]
+        [--latency-budget S] [--lead] [--criterion worst|targets]
 
 ``--latency-budget S`` searches the on-delays ``f_on`` and ``s_on`` only up to S seconds (the
 audio path cannot detect before both its cues have switched on): the trade-off row of
@@ -55,6 +55,7 @@ from ioi_fsm.spec.loader import builtin_spec  # noqa: E402
 LEVELS = tuple(NOISE)
 TRAIN_SEEDS = tuple(range(101, 201))
 TEST_SEEDS = tuple(range(1, 21))
+TARGETS = (0.90, 0.90, 0.85, 0.80)   # --criterion targets: F1 per level (issue 11: low 0.90, high 0.80)
 
 
 def traces(seeds: tuple[int, ...], level: str, episodes: int) -> list[Trace]:
@@ -115,6 +116,10 @@ def main() -> int:
                     help="require the face-leads-speech rule (f_lead_on searched without 'off'); with "
                          "--latency-budget, f_lead_on and s_on are the on-delays held to the budget "
                          "(f_on is free: the rule answers a person who turns and then speaks)")
+    ap.add_argument("--criterion", choices=("worst", "targets"), default="worst",
+                    help="worst: maximize the worst level's F1 (the default); targets: maximize the "
+                         "worst margin over issue 11's F1 targets (none and low 0.90, mid 0.85, high "
+                         "0.80), so that a level above its target by more gives way to one below")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     f1 = Objective.parse("f1")
@@ -145,14 +150,20 @@ def main() -> int:
         cos["f_lead_on"] = max(next(d for d in space if d.name == "f_lead_on").values)
     low, _ = search(ev, groups[1:2], f1, space=space, start=cos, progress=say)
     high, _ = search(ev, groups[3:4], f1, space=space, start=cos, progress=say)
-    found = [search(ev, groups, f1, space=space, reduce=min, start=s, progress=say) for s in (cos, low, high)]
+    if args.criterion == "targets":
+        reduce = lambda xs: min(x - t for x, t in zip(xs, TARGETS))  # noqa: E731
+    else:
+        reduce = min
+    found = [search(ev, groups, f1, space=space, reduce=reduce, start=s, progress=say)
+             for s in (cos, low, high)]
     robust, score = max(found, key=lambda cs: cs[1])
-    say("worst-level F1 from each start (paper, best-low, best-high): "
+    say(f"worst-level {'margin over the targets' if args.criterion == 'targets' else 'F1'} from each "
+        "start (paper, best-low, best-high): "
         + ", ".join(f"{s:.3f}" for _, s in found))
     train_scores = {name: [f1(total(ev.counts(c), g)) for g in groups]
                     for name, c in (("paper", start), ("robust", robust), ("best_low", low),
                                     ("best_high", high))}
-    say(f"chosen on training seeds: {robust} (worst-level F1 {score:.3f}); {ev.runs} runs, "
+    say(f"chosen on training seeds: {robust} (criterion {args.criterion}: {score:.3f}); {ev.runs} runs, "
         f"{ev.person_frames / max(ev.seconds, 1e-9):,.0f} person-frames per CPU second")
     train_latency = {name: [audio_latency(ev, c, g)[1] for g in groups]
                      for name, c in (("paper", start), ("robust", robust), ("best_low", low),
@@ -183,7 +194,8 @@ def main() -> int:
         say(f"held out: {name} " + ", ".join(f"{lv} {row[lv]['f1']['mean']:.3f}" for lv in LEVELS))
     out = {"train_seeds": [TRAIN_SEEDS[0], TRAIN_SEEDS[-1]], "train_episodes": args.train_episodes,
            "test_seeds": [TEST_SEEDS[0], TEST_SEEDS[-1]], "test_episodes": args.test_episodes,
-           "latency_budget_s": args.latency_budget, "lead": args.lead, "levels": list(LEVELS), "rows": rows,
+           "latency_budget_s": args.latency_budget, "lead": args.lead, "criterion": args.criterion,
+           "levels": list(LEVELS), "rows": rows,
            "runs": ev.runs + tev.runs,
            "seconds": round(time.time() - t0, 1)}
     if args.json:
