@@ -24,7 +24,7 @@ inputs:
 
 parameters:
   delta_l:
-    value: 25.0
+    value: 20.0
     unit: deg
     doc: >
       largest angle between a sound's direction and the speaker (eq. 1; used by

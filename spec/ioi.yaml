@@ -32,7 +32,7 @@ parameters:
     unit: s
     doc: further frontal-face time in visual attention to reach IoI (eq. 4; paper range 2-3 s)
   delta_l:
-    value: 25.0
+    value: 20.0
     unit: deg
     doc: >
       largest angle between a sound's direction and the speaker (eq. 1; used by

@@ -67,7 +67,7 @@ def test_eq1_takes_only_speech(prob: float | None, heard: bool) -> None:
 def test_detector_takes_delta_l_from_the_spec() -> None:
     from conftest import spec_text
     from ioi_fsm import parse_spec
-    assert Detector(FULL).config.delta_l_deg == FULL.param("delta_l") == 25.0
+    assert Detector(FULL).config.delta_l_deg == FULL.param("delta_l") == 20.0
     wide = parse_spec(spec_text(), params={"delta_l": 40.0})
     assert Detector(wide).config.delta_l_deg == 40.0
     assert Detector(wide, config=PerceptionConfig(delta_l_deg=10.0)).config.delta_l_deg == 10.0

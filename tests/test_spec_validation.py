@@ -29,7 +29,7 @@ def test_shipped_specs_load(ioi_spec, av_spec) -> None:
                                                  "visual_attention", "ioi"]
     assert [s.name for s in av_spec.states] == ["monitoring", "vocal_attention", "visual_attention", "ioi"]
     assert ioi_spec.param("delta_t1") == ioi_spec.param("delta_t2") == 2.0
-    assert ioi_spec.param("delta_l") == 25.0
+    assert ioi_spec.param("delta_l") == 20.0
     assert ioi_spec.initial.name == "monitoring" and ioi_spec.goal.name == "ioi"
     assert {t.path for t in ioi_spec.transitions if t.target == "ioi"} == {"audio", "vision"}
     assert {t.path for t in av_spec.transitions if t.target == "ioi"} == {"audio"}

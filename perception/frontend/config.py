@@ -7,7 +7,7 @@ level, the setting of ``ioi tune``'s grid whose *worst* level scores best (F1); 
 seeds 1-20 give the figures in docs/perception.md. ``PerceptionConfig.paper()`` (``--preset
 paper``) is the Table 1 reproduction instead.
 
-* ``delta_l_deg``: unset by default, so the detector takes the spec's ``delta_l`` (25 deg in
+* ``delta_l_deg``: unset by default, so the detector takes the spec's ``delta_l`` (20 deg in
   the shipped specs, which the search chose; the paper's typical 15 deg is the paper
   preset's; 15 when a spec has none). With the cosine metric the sound goes to the person
   nearest its direction; delta_l only rejects sounds far from everyone.
@@ -16,7 +16,7 @@ paper``) is the Table 1 reproduction instead.
   to a farther person a few degrees off the sound, whom the delta_l check then rejects
   (``"dot"``, the paper preset): on the home family at no noise, s then hits 15 % of the true
   speech frames, against more than 95 % with cosine.
-* ``yaw_max_deg = 25``, ``pitch_max_deg = 40``: a face counts as frontal when the (smoothed)
+* ``yaw_max_deg = 15``, ``pitch_max_deg = 25``: a face counts as frontal when the (smoothed)
   head is turned at most this far from the line of sight to the robot. The yaw keeps out
   most heads that sweep past the robot while their owner talks to someone else (the
   ``f_on`` delay drops the rest); pitch is looser because its estimate carries a
@@ -34,14 +34,15 @@ paper``) is the Table 1 reproduction instead.
   1.5 s; ``f_on = 1.0`` with ``f_gap = 0.2``: a face must be held for a second, through
   breaks of up to 0.2 s that pose noise makes, which drops the glances at the robot of a
   speaker in a conversation (0.3-1 s in the family) and heads that sweep through frontal;
-  ``f_off = 0.5`` bridges missed faces without resetting the gaze timers; ``s_on = 0.2``
-  with ``s_gap = 0.2`` drops a one- or two-frame spurious sound but keeps a speech whose
-  detections break up; ``s_off = 1.2`` holds a speech through one turn's pauses and missed
+  ``f_off = 0.5`` bridges missed faces without resetting the gaze timers; ``s_on = 0.15``
+  with ``s_gap = 0.4`` drops a one- or two-frame spurious sound but keeps a speech whose
+  detections break up (at the high noise level a distant speaker's sound is missed in up to
+  half the frames); ``s_off = 1.2`` holds a speech through one turn's pauses and missed
   detections (a turn after a longer pause is a new onset). ``h_on = 0``: a tracked person
   counts at once. ``f_lead_on = 0.6``: a face held before the person starts to speak needs
   0.6 s of it, not 1 s, once the speech switches on (a person who turns to the robot and
   then speaks addresses it; a glance mid-sentence has no speech onset inside it): the audio
-  path's median latency fell from 0.61-0.84 s to 0.30-0.59 s across the noise levels
+  path's median latency fell from 0.61-0.84 s to 0.30-0.58 s across the noise levels
   (docs/perception.md).
 * ``min_speech_prob = 0.5``: eq. (1) gives a person only the sounds at least this likely
   speech (``speech_prob``, from ``ioi ssl``'s voice-activity judge; a sound without one is
@@ -74,16 +75,16 @@ OFF = ("off", "none", "null", "~", "")
 class PerceptionConfig:
     delta_l_deg: float | None = None  # None: the spec's delta_l (else 15)
     metric: str = "cosine"         # "cosine", or "dot" (eq. 1 as written)
-    yaw_max_deg: float = 25.0
-    pitch_max_deg: float = 40.0
+    yaw_max_deg: float = 15.0
+    pitch_max_deg: float = 25.0
     h_on: float = 0.0
     h_off: float = 1.5
     f_on: float = 1.0
     f_off: float = 0.5
-    s_on: float = 0.2
+    s_on: float = 0.15
     s_off: float = 1.2
     f_gap: float = 0.2             # gaps up to this long in the raw face do not restart f's on-delay
-    s_gap: float = 0.2             # the same for the speech
+    s_gap: float = 0.4             # the same for the speech
     f_lead_on: float | None = 0.6   # f's on-delay when the face leads the speech (None: f_on always)
     min_speech_prob: float = 0.5   # eq. (1) takes only sounds this likely speech (0: every sound)
     pose_tau_s: float = 0.3        # head poses smoothed with this time constant (0: as they come)
