@@ -81,20 +81,9 @@ def audio_latency(ev: Evaluator, cfg: dict[str, Any], idx: list[int]) -> tuple[f
     """Median latency of the audio path's true detections on the traces ``idx``: from the
     truth's start (the turn to the robot, or the first word of a person who speaks and then
     turns), and from the evidence (the first moment the person both speaks and faces it)."""
-    from ioi_fsm import Program
-    from ioi_fsm.perception.detectors.detector import Detector
-    from ioi_fsm.perception.runner import Runner
-    s = ev.settings(cfg)
-    program = Program(ev.make_spec(dict(s.spec_params)))
-    batch = ev._batch(program, s.perception)    # the online detector's detections, faster
     lat, ev_lat = [], []
-    for i in idx:
+    for i, found in zip(idx, ev.detections(cfg, idx)):   # the batch path when it can
         tr = ev.traces[i]
-        if batch is not None:
-            packed, detect, layout, tabs = batch
-            found = detect(packed[i], program, layout, tabs)
-        else:
-            found = Runner().run(tr, [Detector(program, config=s.perception)]).detections[0]  # type: ignore[arg-type]
         m = match(found, tr.truths)
         for d, t in m.tp:
             if d.path == "audio":

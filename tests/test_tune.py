@@ -91,6 +91,11 @@ def test_batch_and_online_engines_tune_alike(folder: Path) -> None:
             for e in ("batch", "online")]
     assert reps[0].chosen == reps[1].chosen and reps[0].folds == reps[1].folds
     assert reps[0].score == reps[1].score
+    # the detections themselves (``Evaluator.detections``), on a subset of the traces
+    cfg = {"s_gap": 0.6, "f_lead_on": 0.3}
+    idx = [len(traces) - 1, 0]
+    got = [Evaluator(traces, make_spec, engine=e).detections(cfg, idx) for e in ("batch", "online")]
+    assert got[0] == got[1] and len(got[0]) == 2 and any(got[0])
 
 
 def test_a_preset_and_a_file_over_it(tmp_path: Path) -> None:

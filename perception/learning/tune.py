@@ -217,6 +217,17 @@ class Evaluator:
         got = self._cache.get(key)
         if got is not None:
             return got
+        started = time.process_time()
+        out = [Counts.of(match(found, tr.truths, tolerance=self.tolerance), tr.duration)
+               for tr, found in zip(self.traces, self.detections(config))]
+        self.seconds += time.process_time() - started
+        self.runs += 1
+        self._cache[key] = out
+        return out
+
+    def detections(self, config: Mapping[str, Any], indices: Sequence[int] | None = None) -> list[list[Any]]:
+        """The detections of the setting ``config`` on each trace (those of ``indices``, default
+        all), by this evaluator's engine (the batch path's are the online detector's)."""
         from ioi_fsm import Program
 
         from ..detectors.detector import Detector
@@ -226,11 +237,11 @@ class Evaluator:
         program = self._programs.get(pkey)
         if program is None:
             program = self._programs[pkey] = Program(self.make_spec(dict(s.spec_params)))
-        started = time.process_time()
         runner = Runner()
-        out = []
         batch = self._batch(program, s.perception)
-        for k, tr in enumerate(self.traces):
+        out = []
+        for k in range(len(self.traces)) if indices is None else indices:
+            tr = self.traces[k]
             try:
                 if batch is not None:
                     packed, detect, layout, tabs = batch
@@ -242,12 +253,8 @@ class Evaluator:
                     self.person_frames += result.person_frames
             except FrameError as exc:
                 raise in_source(exc, tr.name) from None
-            out.append(Counts.of(match(found, tr.truths, tolerance=self.tolerance), tr.duration))
-        self.seconds += time.process_time() - started
-        self.runs += 1
-        self._cache[key] = out
+            out.append(found)
         return out
-
 
     def _batch(self, program: Any, config: PerceptionConfig) -> Any:
         """(packed traces, detect, layout, tables) for the batch path, or None for online."""
