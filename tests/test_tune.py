@@ -337,3 +337,16 @@ def test_a_fold_without_truth_counts_the_false_alarms_of_either_side() -> None:
     assert by[("t3",)]["tuned"]["objective"] is None and by[("t3",)]["start"]["objective"] is None
     assert "+0.333" in rep.reason and "3 folds" in rep.reason           # gains +1, +1, -1
     assert rep.adopted and not T.adopts(rep.folds, 0.5)[0]
+
+
+def test_a_fold_over_the_false_alarm_budget_prints_its_rate(folder: Path, tmp_path: Path,
+                                                            capsys: pytest.CaptureFixture[str]) -> None:
+    """recall@N: a held-out fold over the budget shows N/h (its false alarms per hour) and a
+    note, never a negative objective in the fold table."""
+    code, text, err = _cli(capsys, "tune", str(folder), "-o", str(tmp_path / "r.yaml"),
+                           "--objective", "recall@0", "--folds", "2", "--rounds", "1")
+    assert code == 0, err
+    rows = [line.split() for line in text.splitlines() if line.strip()[:1].isdigit()]
+    assert len(rows) == 2 and all(not c.startswith("-") for r in rows for c in r[2:])
+    assert any(c.endswith("/h") for r in rows for c in r[2:])      # this suite makes false alarms
+    assert "over the budget of 0 false alarms per hour" in text

@@ -166,9 +166,20 @@ def run(args: argparse.Namespace) -> int:
     if rep.folds:
         print(f"held-out folds ({args.folds}-fold cross-validation over whole traces):")
         print(f"  {'fold':>4}  {'traces':>6}  {'tuned':>8}  {'start':>8}")
+        over = False
         for f in rep.folds:
-            print(f"  {f['fold']:>4}  {len(f['traces']):>6}  {_v(f['tuned']['objective'])}  "
-                  f"{_v(f['start']['objective'])}")
+            cells = []
+            for side in ("tuned", "start"):
+                x = f[side]["objective"]
+                if objective.kind == "recall" and x is not None and x < 0:   # over the budget
+                    over = True
+                    cells.append(f"{-x:6.1f}/h")
+                else:
+                    cells.append(_v(x))
+            print(f"  {f['fold']:>4}  {len(f['traces']):>6}  {cells[0]}  {cells[1]}")
+        if over:
+            print(f"  (N/h: over the budget of {objective.budget:g} false alarms per hour, with N of them;"
+                  " the objective's mean counts such a fold as -N)")
         s = rep.summary()
         for key in ("objective", "f1", "precision", "recall"):
             print(f"  {key:>9}: tuned {_ms(s['tuned'][key])}, start {_ms(s['start'][key])}")
