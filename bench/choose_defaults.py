@@ -111,6 +111,10 @@ def main() -> int:
                          "0.80), so that a level above its target by more gives way to one below")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
+    if args.train_episodes < 1 or args.test_episodes < 1:
+        ap.error("--train-episodes and --test-episodes: at least 1")
+    if args.latency_budget is not None and not args.latency_budget >= 0:
+        ap.error("--latency-budget: a number of seconds >= 0")
     f1 = Objective.parse("f1")
     make_spec = lambda p: builtin_spec("ioi", params=p)  # noqa: E731
     t0 = time.time()

@@ -115,6 +115,11 @@ def test_steering_favours_the_source_direction() -> None:
     for az in (30.0, -150.0, 30.0, 10.0, 20.0, 30.0):
         assert np.array_equal(steer(x, arr, az, 0.0, FS, phases=kept), steer(x, arr, az, 0.0, FS))
     assert len(kept._kept) == 2 and (30.0, 0.0, 4352, FS) in kept._kept
+    small = Phases(arr)
+    small.MAX_BYTES = 3 * kept._kept[(30.0, 0.0, 4352, FS)].nbytes      # room for three
+    for az in range(10):
+        steer(x, arr, float(az), 0.0, FS, phases=small)
+    assert len(small._kept) == 3 and small._bytes <= small.MAX_BYTES
 
 
 def _speech_or_skip() -> np.ndarray:
@@ -278,3 +283,52 @@ def test_the_default_subspace_fits_the_array_and_the_block(tmp_path, capsys) -> 
     assert main(["ssl", str(tmp_path / "k7.wav"), "--block-frames", "2", "--vad", "none",
                  "-o", str(tmp_path / "k7.jsonl")]) == 0
     assert json.loads((tmp_path / "k7.jsonl").read_text().splitlines()[0])["meta"]["sources"] == 2
+
+
+def test_a_silero_vad_without_a_usable_sequence_model(tmp_path, monkeypatch, capsys) -> None:
+    """An older wheel (no sequence model), a damaged file and a model with another interface:
+    ``--vad silero`` refuses in one line naming the file, ``--vad auto`` takes the spectral
+    judge and says why."""
+    import importlib.machinery
+    import importlib.util
+    import shutil
+    from pathlib import Path
+
+    from ioi_fsm.perception.audio import vad as vad_mod
+    from ioi_fsm.perception.errors import AudioError
+    pytest.importorskip("onnxruntime")
+    real_spec = importlib.util.find_spec("silero_vad")
+    if real_spec is None:
+        pytest.skip("silero-vad is not installed")
+    real_data = Path(next(iter(real_spec.submodule_search_locations))) / "data"
+    fake = tmp_path / "silero_vad"
+    (fake / "data").mkdir(parents=True)
+    find = importlib.util.find_spec
+
+    def fake_find(name, *a, **k):  # type: ignore[no-untyped-def]
+        if name == "silero_vad":
+            spec = importlib.machinery.ModuleSpec("silero_vad", None, is_package=True)
+            spec.submodule_search_locations = [str(fake)]
+            return spec
+        return find(name, *a, **k)
+    monkeypatch.setattr(importlib.util, "find_spec", fake_find)
+    model = fake / "data" / vad_mod.SileroVad.MODEL
+    wav = tmp_path / "a.wav"
+    write_wav(wav, plane_waves(PRESETS["kinect7"], [(-60.0, 1.0)], FS, seed=3))
+    for content, says in ((None, "has no sequence model"), (b"not a model", "onnxruntime cannot load it"),
+                          (real_data / "silero_vad.onnx", "not the sequence model this judge runs")):
+        if isinstance(content, bytes):
+            model.write_bytes(content)
+        elif content is not None:
+            shutil.copy(content, model)
+        with pytest.raises(AudioError, match=says):
+            vad_mod.SileroVad(FS)
+        name, judge, note = vad_mod.auto_vad(FS)
+        assert name == "spectral" and isinstance(judge, vad_mod.SpectralVad) and says in (note or "")
+        capsys.readouterr()
+        assert main(["ssl", str(wav), "--vad", "silero", "-o", str(tmp_path / "s.jsonl")]) == 2
+        err_text = capsys.readouterr().err
+        assert says in err_text and "Traceback" not in err_text and str(model) in err_text
+        assert main(["ssl", str(wav), "-o", str(tmp_path / "a.jsonl")]) == 0
+        assert "--vad auto: the spectral judge, since" in capsys.readouterr().err
+        assert '"vad":"spectral"' in (tmp_path / "a.jsonl").read_text()

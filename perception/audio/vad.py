@@ -12,9 +12,9 @@ direction by up to 10 log10 M dB (8.5 dB for 7 microphones). Two judges of it:
   has its own stream (the network's state), fed the block's new samples in 32 ms chunks; the
   block's probability is the mean of its chunks'. A block's chunks of one source go through
   the network in one call (the wheel's sequence model, ``silero_vad_16k_sequence.onnx``: the
-  streaming model's numbers, within 1e-7, without a call per 32 ms chunk; onnxruntime's
+  streaming model's numbers within float32 rounding, 2e-6, without a call per 32 ms chunk; onnxruntime's
   cost per call, about 0.2 ms, was most of the judge's time). Install: ``pip install
-  onnxruntime`` and ``pip install --no-deps 'silero-vad>=6.3'`` (6.3 ships the sequence
+  onnxruntime`` and ``pip install --no-deps 'silero-vad>=6.3,<7'`` (6.3 ships the sequence
   model; its declared torch is not needed for the ONNX model).
 * :class:`SpectralVad`: a cheap fallback with no model: speech has most of its energy in
   300-3400 Hz and a spectrum that is neither flat (noise, a fan) nor made of steady lines
@@ -37,10 +37,11 @@ import numpy as np
 from ..errors import AudioError
 from .arrays import SPEED_OF_SOUND, MicArray
 
-__all__ = ["steer", "Phases", "VoiceActivity", "SileroVad", "SpectralVad", "make_vad", "silero_available",
-           "VADS"]
+__all__ = ["steer", "Phases", "VoiceActivity", "SileroVad", "SpectralVad", "make_vad", "auto_vad",
+           "silero_available", "VADS"]
 
 VADS = ("silero", "spectral", "none")
+INSTALL = "'silero-vad>=6.3,<7'"    # the wheels whose sequence model this judge runs
 
 
 def steer(x: np.ndarray, array: MicArray, azimuth_deg: float, elevation_deg: float | None, fs: int,
@@ -58,12 +59,16 @@ def steer(x: np.ndarray, array: MicArray, azimuth_deg: float, elevation_deg: flo
 
 class Phases:
     """delay-and-sum's factors exp(+j 2 pi f tau_m) for a direction (channels x bins), the last
-    ``size`` directions kept: a tracked source is judged block after block from the same grid
-    direction, and the exponentials are two thirds of :func:`steer`'s time."""
+    ``size`` directions kept (within ``MAX_BYTES``): a tracked source is judged block after
+    block from the same grid direction, and the exponentials are two thirds of
+    :func:`steer`'s time."""
+
+    MAX_BYTES = 64 << 20     # and at most this much (long blocks make large factors)
 
     def __init__(self, array: MicArray, *, size: int = 64) -> None:
         self.array, self.size = array, size
         self._kept: OrderedDict[tuple[float, float, int, int], np.ndarray] = OrderedDict()
+        self._bytes = 0
 
     def get(self, azimuth_deg: float, elevation_deg: float | None, n: int, fs: int) -> np.ndarray:
         key = (float(azimuth_deg), float(elevation_deg or 0.0), n, fs)
@@ -76,10 +81,11 @@ class Phases:
         tau = -(self.array.xyz @ u) / SPEED_OF_SOUND                    # (M,) seconds
         f = np.fft.rfftfreq(n, 1.0 / fs)
         new: np.ndarray = np.exp(2j * np.pi * f[None, :] * tau[:, None])   # (M, n // 2 + 1)
-        if self.size > 0:
+        if self.size > 0 and new.nbytes <= self.MAX_BYTES:
             self._kept[key] = new
-            if len(self._kept) > self.size:
-                self._kept.popitem(last=False)
+            self._bytes += new.nbytes
+            while len(self._kept) > self.size or self._bytes > self.MAX_BYTES:
+                self._bytes -= self._kept.popitem(last=False)[1].nbytes
         return new
 
 
@@ -105,20 +111,33 @@ class SileroVad:
         spec = importlib.util.find_spec("silero_vad")   # finds the package without importing it
         try:
             import onnxruntime
-        except ImportError:
+        except ImportError as exc:
+            if importlib.util.find_spec("onnxruntime") is not None:
+                raise AudioError(f"onnxruntime is installed but does not import ({exc}); "
+                                 "--vad spectral needs nothing") from None
             onnxruntime = None
         if spec is None or not spec.submodule_search_locations or onnxruntime is None:
             raise AudioError("the silero voice-activity model needs onnxruntime and silero-vad "
-                             "(pip install onnxruntime; pip install --no-deps 'silero-vad>=6.3'); "
+                             f"(pip install onnxruntime; pip install --no-deps {INSTALL}); "
                              "--vad spectral needs nothing")
         path = Path(next(iter(spec.submodule_search_locations))) / "data" / self.MODEL
         if not path.is_file():
             raise AudioError(f"{path}: this silero-vad has no sequence model (silero-vad 6.3 "
-                             "ships it: pip install --no-deps 'silero-vad>=6.3,<7')")
+                             f"ships it: pip install --no-deps {INSTALL})")
         opts = onnxruntime.SessionOptions()
         opts.inter_op_num_threads = opts.intra_op_num_threads = 1
-        self.session = onnxruntime.InferenceSession(str(path), sess_options=opts,
-                                                    providers=["CPUExecutionProvider"])
+        try:
+            self.session = onnxruntime.InferenceSession(str(path), sess_options=opts,
+                                                        providers=["CPUExecutionProvider"])
+        except Exception as exc:   # onnxruntime's own errors (a damaged file, an unknown operator)
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise AudioError(f"{path}: onnxruntime cannot load it ({first}); reinstall with pip "
+                             f"install --no-deps --force-reinstall {INSTALL}") from None
+        names = ([i.name for i in self.session.get_inputs()], [o.name for o in self.session.get_outputs()])
+        if names[0] != ["input", "h", "c"] or len(names[1]) != 3:
+            raise AudioError(f"{path}: not the sequence model this judge runs (inputs input, h, c and "
+                             f"three outputs; it has inputs {', '.join(names[0])} and {len(names[1])} "
+                             f"outputs): pip install --no-deps {INSTALL}")
 
     def stream(self) -> _SileroStream:
         return _SileroStream(self)
@@ -197,6 +216,19 @@ def silero_available() -> bool:
     if importlib.util.find_spec("onnxruntime") is None or spec is None or not spec.submodule_search_locations:
         return False
     return (Path(next(iter(spec.submodule_search_locations))) / "data" / SileroVad.MODEL).is_file()
+
+
+def auto_vad(fs: int) -> tuple[str, VoiceActivity | None, str | None]:
+    """``--vad auto``: silero where it is installed and the rate is 16 kHz, else the spectral
+    judge. Returns (name, judge, note): the note says why silero, installed, was not used."""
+    if fs == 16000 and (importlib.util.find_spec("silero_vad") is not None
+                        or importlib.util.find_spec("onnxruntime") is not None):
+        try:
+            return "silero", SileroVad(fs), None
+        except AudioError as exc:
+            if importlib.util.find_spec("silero_vad") is not None:
+                return "spectral", SpectralVad(fs), f"--vad auto: the spectral judge, since {exc}"
+    return "spectral", SpectralVad(fs), None
 
 
 def make_vad(name: str, fs: int) -> VoiceActivity | None:

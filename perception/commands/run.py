@@ -124,7 +124,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
     from ..audio.arrays import PRESETS, MicArray
     from ..audio.detection import SourceDetector, default_subspace
     from ..audio.localizer import Localizer
-    from ..audio.vad import make_vad, silero_available
+    from ..audio.vad import auto_vad, make_vad
     from ..audio.wav import BlockLocator, locate_wav
     from ..detectors.detector import Detector
     from ..io.events import EventLog
@@ -147,8 +147,12 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
         array = PRESETS[args.array] if args.array in PRESETS else MicArray.load(args.array)
         localizer = Localizer(array, fs=16000, method="normmusic",
                               sources=default_subspace(len(array.positions)))
-        vad_name = args.vad if args.vad != "auto" else ("silero" if silero_available() else "spectral")
-        vad = make_vad(vad_name, 16000)
+        if args.vad == "auto":
+            vad_name, vad, note = auto_vad(16000)
+            if note:
+                print(f"ioi run: {note}", file=sys.stderr)
+        else:
+            vad_name, vad = args.vad, make_vad(args.vad, 16000)
         if args.wav is not None:
             sounds = _WavSounds(locate_wav(args.wav, localizer, SourceDetector(), yaw_deg=args.array_yaw_deg,
                                            vad=vad))

@@ -144,7 +144,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
     from ..audio.localizer import Localizer
     from ..audio.self_speech import SpeechIntervals
     from ..audio.tracker import DEFAULT_THRESHOLD_DB, SourceTracker
-    from ..audio.vad import make_vad, silero_available
+    from ..audio.vad import auto_vad, make_vad
     from ..audio.wav import locate_blocks, locate_wav
     from ..errors import AudioError, SettingError
     from ..io.trace import TraceWriter
@@ -194,8 +194,11 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
         meta["threshold_db"] = threshold
     vad_name = args.vad
     if vad_name == "auto":
-        vad_name = "silero" if silero_available() and args.rate == 16000 else "spectral"
-    vad = make_vad(vad_name, args.rate)
+        vad_name, vad, note = auto_vad(args.rate)
+        if note:
+            print(f"ioi ssl: {note}", file=sys.stderr)
+    else:
+        vad = make_vad(vad_name, args.rate)
     meta["vad"] = vad_name
     robot = None
     if args.robot_speech is not None:
@@ -245,8 +248,8 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
             interrupted = True      # live input: Ctrl-C is how it stops; the blocks done are kept
             _ignore_interrupts()    # a second Ctrl-C must not cut the trace's end short
         except AudioError as exc:
-            if device is None:
-                raise
+            if device is None:      # a file or standard input: named, then raised
+                raise exc if str(exc).startswith(f"{source}:") else AudioError(f"{source}: {exc}") from None
             failed = exc            # the device failed: the blocks done are kept, then the error
         finally:
             if device is not None:
