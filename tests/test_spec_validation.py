@@ -217,6 +217,12 @@ def test_param_overrides(ioi_spec) -> None:
     with pytest.raises(SpecFormatError, match=r"value -2\.0: a duration \(unit s\) cannot be negative"):
         parse_spec(text, source="ioi.yaml")
     assert parse_spec(spec_text(), params={"delta_v": 0.0}).param("delta_v") == 0.0
+    for bad in (-5.0, 200.0):      # an angle (unit deg) lies in 0..180
+        with pytest.raises(SpecFormatError, match=rf"override delta_l={bad}: an angle \(unit deg\)"):
+            parse_spec(spec_text(), params={"delta_l": bad})
+    assert parse_spec(spec_text(), params={"delta_l": 180.0}).param("delta_l") == 180.0
+    with pytest.raises(SpecFormatError, match=r"override delta_l=nan is not finite"):
+        parse_spec(spec_text(), params={"delta_l": float("nan")})
 
 
 def test_missing_file_is_a_spec_error(tmp_path: Path) -> None:

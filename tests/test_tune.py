@@ -350,3 +350,19 @@ def test_a_fold_over_the_false_alarm_budget_prints_its_rate(folder: Path, tmp_pa
     assert len(rows) == 2 and all(not c.startswith("-") for r in rows for c in r[2:])
     assert any(c.endswith("/h") for r in rows for c in r[2:])      # this suite makes false alarms
     assert "over the budget of 0 false alarms per hour" in text
+
+
+def test_a_files_spec_parameter_errors_name_its_line(folder: Path, tmp_path: Path,
+                                                     capsys: pytest.CaptureFixture[str]) -> None:
+    """A spec parameter of a settings file that the spec does not declare, or that its loader
+    refuses, is reported at the file's line (not the spec's), by every command that reads it."""
+    for body, says in (("spec:\n  s_gap: 0.6\n", "spec.s_gap: not a parameter of this spec"),
+                       ("spec:\n  delta_l: 200\n", "spec.delta_l: override delta_l=200.0: an angle"),
+                       ("spec:\n  delta_away: -1\n",
+                        "spec.delta_away: override delta_away=-1.0: a duration")):
+        f = tmp_path / "bad.yaml"
+        f.write_text("format: ioi-settings\nversion: 1\n" + body)
+        for cmd in (["eval", str(folder)], ["tune", str(folder), "-o", str(tmp_path / "o.yaml")]):
+            code, _, err = _cli(capsys, *cmd, "--settings", str(f))
+            assert code == 2 and f"{f}:4 {says}" in err, (cmd, err)
+            assert not (tmp_path / "o.yaml").exists()

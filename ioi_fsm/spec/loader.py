@@ -109,12 +109,14 @@ def parse_spec(text: str, *, source: str = "<string>",
             except (TypeError, ValueError):
                 raise r.fail(SpecFormatError, f"override {n}={excerpt(given)} is not a number",
                              line, where) from None
+        what = f"override {n}={excerpt(value)}" if overridden else f"value {excerpt(value)}"
         if not math.isfinite(value):
-            raise r.fail(SpecFormatError, f"value {excerpt(value)} is not finite", line, where)
+            raise r.fail(SpecFormatError, f"{what} is not finite", line, where)
         unit = r.get(m, "unit", str, where, line, "")
         if unit == "s" and value < 0:   # a duration, compared with timers that start at 0
-            what = f"override {n}={excerpt(value)}" if overridden else f"value {excerpt(value)}"
             raise r.fail(SpecFormatError, f"{what}: a duration (unit s) cannot be negative", line, where)
+        if unit == "deg" and not 0 <= value <= 180:   # an angle between two directions
+            raise r.fail(SpecFormatError, f"{what}: an angle (unit deg) lies between 0 and 180", line, where)
         parameters.append(Parameter(n, value, unit, r.get(m, "doc", str, where, line, ""), line))
     if overrides:
         known = ", ".join(p.name for p in parameters) or "none"

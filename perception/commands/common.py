@@ -64,9 +64,33 @@ def spec_of(args: argparse.Namespace) -> Any:
         params.update({k: v for k, v in PRESETS[preset].spec_params.items() if k in declared})
     path = getattr(args, "settings", None)
     if path is not None:
-        params.update(Settings.load(path).spec_params)
+        loaded = Settings.load(path)
+        _check_file_params(loaded, args.spec)
+        params.update(loaded.spec_params)
     params.update(spec_params(getattr(args, "param", [])))
     return resolve_spec(args.spec, params)
+
+
+def _check_file_params(settings: Any, spec_arg: Any) -> None:
+    """The spec parameters of a settings file, each tried on the spec it will override (the
+    spec loader's own checks), so that an error names the file's line, not the spec's."""
+    from ioi_fsm.errors import SpecError
+
+    from ..errors import SettingError
+    declared = [p.name for p in resolve_spec(spec_arg).parameters]
+    for name, value in settings.spec_params.items():
+        line = settings.param_lines.get(name)
+        if line is None:      # from the preset under the file, not the file
+            continue
+        if name not in declared:
+            known = ", ".join(declared) or "none"
+            raise SettingError(f"not a parameter of this spec (its parameters: {known}); perception "
+                               "settings go under perception:",
+                               source=settings.source, line=line, field=f"spec.{name}")
+        try:
+            resolve_spec(spec_arg, {name: value})
+        except SpecError as exc:
+            raise SettingError(exc.problem, source=settings.source, line=line, field=f"spec.{name}") from None
 
 
 def output_path(option: str, path: str, *, folder: bool = False) -> None:

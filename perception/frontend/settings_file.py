@@ -41,6 +41,7 @@ class Settings:
     spec_params: dict[str, float] = field(default_factory=dict)
     source: str | None = None
     node: dict[str, tuple[str, int]] = field(default_factory=dict)   # name -> (text, line)
+    param_lines: dict[str, int] = field(default_factory=dict)       # spec parameter -> its line
 
     @classmethod
     def load(cls, path: str | Path, *, base: Settings | None = None) -> Settings:
@@ -81,6 +82,7 @@ class Settings:
                                        source=where, line=line, field=f"perception.{name}")
                 values[name] = _scalar(node, where, line, f"perception.{name}")
         params: dict[str, float] = {}
+        lines: dict[str, int] = {}
         if "spec" in top:
             for name, (node, line) in _mapping(top["spec"][0], where, "spec").items():
                 text_value = _scalar(node, where, line, f"spec.{name}")
@@ -92,6 +94,7 @@ class Settings:
                     raise SettingError(f"a spec parameter is a finite number, got {text_value!r}",
                                        source=where, line=line, field=f"spec.{name}")
                 params[name] = number
+                lines[name] = line
         node = dict(base.node) if base is not None else {}
         if "node" in top:
             for name, (n, line) in _mapping(top["node"][0], where, "node").items():
@@ -102,7 +105,7 @@ class Settings:
             at = _line_of(top["perception"][0], exc.field) if "perception" in top else None
             raise SettingError(exc.problem, source=where, line=at,
                                field=f"perception.{exc.field}") from None
-        return cls(config, {**(base.spec_params if base is not None else {}), **params}, where, node)
+        return cls(config, {**(base.spec_params if base is not None else {}), **params}, where, node, lines)
 
     def to_text(self, *, comment: str = "", full: bool = False) -> str:
         """The settings as a settings file: every perception setting that differs from the
