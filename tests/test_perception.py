@@ -62,6 +62,10 @@ def test_eq1_takes_only_speech(prob: float | None, heard: bool) -> None:
     assert PerceptionConfig.paper().min_speech_prob == 0.0
     with pytest.raises(SettingError, match="min_speech_prob"):
         PerceptionConfig(min_speech_prob=1.5)
+    for name in ("s_gap", "f_lead_on", "pose_tau_s", "h_off"):   # a time: at most an hour
+        with pytest.raises(SettingError, match="at most 3600 s"):
+            PerceptionConfig().with_values({name: "1e9"})
+        assert getattr(PerceptionConfig().with_values({name: "3600"}), name) == 3600.0
 
 
 def test_detector_takes_delta_l_from_the_spec() -> None:

@@ -69,6 +69,7 @@ WORDS = {"metric": ("dot", "cosine"), "gaze_target": ("limits", "nearest")}
 # the settings that may be None (a word on a command line or in a file: off)
 OPTIONAL = frozenset({"delta_l_deg", "f_lead_on"})
 OFF = ("off", "none", "null", "~", "")
+MAX_TIME_S = 3600.0   # a debounce or smoothing time longer than an hour is a typing mistake
 
 
 @dataclass(frozen=True)
@@ -107,6 +108,8 @@ class PerceptionConfig:
                 raise SettingError(f"must be a finite number >= 0, got {v!r}", field=f.name)
             if f.name.endswith("_deg") and v > 180:
                 raise SettingError(f"an angle of at most 180 deg, got {v!r}", field=f.name)
+            if f.name.endswith(("_on", "_off", "_gap", "_s")) and v > MAX_TIME_S:
+                raise SettingError(f"a time of at most {MAX_TIME_S:g} s (an hour), got {v!r}", field=f.name)
 
     @classmethod
     def paper(cls) -> PerceptionConfig:
