@@ -153,3 +153,19 @@ def test_reading_streams_in_bounded_memory(tmp_path: Path) -> None:
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
     assert n == 100_000 and peak < 1_000_000, peak
+
+
+def test_a_stream_whose_reader_has_gone_raises_broken_pipe() -> None:
+    """Written to a pipe whose reader has closed (``ioi ssl ... | head``), the writer lets
+    BrokenPipeError through, which the command line ends quietly on, rather than an output
+    error (exit 4)."""
+    import contextlib
+    import os
+    r, w = os.pipe()
+    os.close(r)
+    fh = os.fdopen(w, "w")
+    with pytest.raises(BrokenPipeError), TraceWriter(fh, meta={}) as tw:
+        for i in range(20000):
+            tw.frame(i * 0.1, [], [])
+    with contextlib.suppress(BrokenPipeError):
+        fh.close()

@@ -220,6 +220,8 @@ class LineWriter:
             self._fh.write(_dumps(obj) + "\n")
         except OSError as exc:
             self.abort()
+            if isinstance(exc, BrokenPipeError) and self._out is None:
+                raise       # a stream's reader has gone (piped into head): the command ends quietly
             raise OutputError(f"cannot write: {exc.strerror or exc}", source=self._name) from None
 
     def _start(self, header: Any) -> None:
@@ -244,6 +246,8 @@ class LineWriter:
             else:
                 self._fh.flush()
         except OSError as exc:
+            if isinstance(exc, BrokenPipeError) and self._out is None:
+                raise
             raise OutputError(f"cannot write: {exc.strerror or exc}", source=self._name) from None
 
     def abort(self) -> None:
