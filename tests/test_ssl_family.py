@@ -332,3 +332,10 @@ def test_a_silero_vad_without_a_usable_sequence_model(tmp_path, monkeypatch, cap
         assert main(["ssl", str(wav), "-o", str(tmp_path / "a.jsonl")]) == 0
         assert "--vad auto: the spectral judge, since" in capsys.readouterr().err
         assert '"vad":"spectral"' in (tmp_path / "a.jsonl").read_text()
+
+
+def test_a_file_shorter_than_a_block_is_said_so(tmp_path, capsys) -> None:
+    wav = tmp_path / "short.wav"
+    write_wav(wav, plane_waves(PRESETS["kinect7"], [(10.0, 1.0)], 100, seed=1))
+    assert main(["ssl", str(wav), "-o", str(tmp_path / "s.jsonl")]) == 0
+    assert "0 blocks" in (err := capsys.readouterr().err) and "shorter than one block (4352 samples" in err

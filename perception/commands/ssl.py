@@ -268,6 +268,9 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
         notes.append(f"{muted_blocks} muted while the robot spoke")
     if device is not None and device.overflows:
         notes.append(f"{device.overflows} reads lost samples (processing fell behind)")
+    if blocks == 0 and device is None and not interrupted:
+        size = args.nfft + (args.block_frames - 1) * (args.nfft // 2)
+        notes.append(f"the input is shorter than one block ({size} samples, {size / args.rate:.3f} s)")
     if args.json:
         print_json(summary)
     if args.output not in (None, "-") or notes or interrupted:
