@@ -190,8 +190,9 @@ def test_silero_sequence_judge_gives_the_streaming_models_numbers() -> None:
                 r["ctx"], x = chunk[:, -64:], x[512:]
                 ps.append(float(out[0, 0]))
             r["left"] = x
-            want = float(np.mean(ps)) if ps else 0.0
-            assert abs(g - want) < 1e-5, (block, k, g, want)
+            want = float(np.mean(ps)) if ps else r.get("last")    # no whole chunk: the last one
+            r["last"] = want
+            assert (g is None and want is None) or abs(g - want) < 1e-5, (block, k, g, want)
             seen += len(ps)
         start += size
     assert seen > 60

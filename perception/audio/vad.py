@@ -93,8 +93,9 @@ class VoiceActivity(Protocol):
     def stream(self) -> Any:
         """A new per-source stream: ``stream.prob(samples) -> float`` in [0, 1]."""
 
-    def probs(self, streams: list[Any], signals: list[np.ndarray]) -> list[float]:
-        """``stream.prob(signal)`` for each pair, all at once (a block's sources)."""
+    def probs(self, streams: list[Any], signals: list[np.ndarray]) -> list[float | None]:
+        """``stream.prob(signal)`` for each pair, all at once (a block's sources); None: no
+        judgement yet (a stream's first block too short to judge)."""
         ...
 
 
@@ -142,25 +143,27 @@ class SileroVad:
     def stream(self) -> _SileroStream:
         return _SileroStream(self)
 
-    def probs(self, streams: list[_SileroStream], signals: list[np.ndarray]) -> list[float]:
+    def probs(self, streams: list[_SileroStream], signals: list[np.ndarray]) -> list[float | None]:
         """Each stream's probability for its new samples: its whole chunks through the network
         in one call (the sequence model: the streaming model's numbers, chunk after chunk,
-        without a call per chunk)."""
+        without a call per chunk). A block without a whole chunk (blocks shorter than 32 ms)
+        keeps the stream's last probability; None before its first."""
         n, ctx = self.CHUNK, self.CONTEXT
-        out = []
+        out: list[float | None] = []
         for st, y in zip(streams, signals):
             x = st.take(y)
             k = len(x) // n
             st.pending = x[k * n:]
             if k == 0:
-                out.append(0.0)
+                out.append(st.last)
                 continue
             frames = x[:k * n].reshape(k, n)
             before = np.concatenate([st.context[None, :], frames[:-1, -ctx:]])    # (k, ctx)
             p, st.h, st.c = self.session.run(None, {"input": np.concatenate([before, frames], axis=1),
                                                     "h": st.h, "c": st.c})
             st.context = frames[-1, -ctx:].copy()
-            out.append(float(np.mean(p)))
+            st.last = float(np.mean(p))
+            out.append(st.last)
         return out
 
 
@@ -171,13 +174,14 @@ class _SileroStream:
         self.c = np.zeros((1, 1, 128), dtype=np.float32)
         self.context = np.zeros(SileroVad.CONTEXT, dtype=np.float32)
         self.pending = np.zeros(0, dtype=np.float32)
+        self.last: float | None = None                       # the last block's probability
 
     def take(self, samples: np.ndarray) -> np.ndarray:
         """The samples to judge: the block's, peak-normalized, after what was left over."""
         peak = float(np.abs(samples).max()) if samples.size else 0.0
         return np.concatenate([self.pending, (samples / peak if peak > 0 else samples).astype(np.float32)])
 
-    def prob(self, samples: np.ndarray) -> float:
+    def prob(self, samples: np.ndarray) -> float | None:
         return self.vad.probs([self], [samples])[0]
 
 
@@ -190,7 +194,7 @@ class SpectralVad:
     def stream(self) -> SpectralVad:
         return self     # no state: each block is judged alone
 
-    def probs(self, streams: list[SpectralVad], signals: list[np.ndarray]) -> list[float]:
+    def probs(self, streams: list[SpectralVad], signals: list[np.ndarray]) -> list[float | None]:
         return [self.prob(y) for y in signals]
 
     def prob(self, samples: np.ndarray) -> float:

@@ -214,5 +214,6 @@ class BlockLocator:
         if to_judge and self.vad is not None:     # the block's sources judged together
             probs = self.vad.probs([s for _o, s, _y in to_judge], [y for _o, _s, y in to_judge])
             for (sound, _s, _y), p in zip(to_judge, probs):
-                sound["speech_prob"] = round(p, 3)
+                if p is not None:       # None: not judged yet (a block shorter than silero's chunk)
+                    sound["speech_prob"] = round(p, 3)
         return round(t, 6), sounds
