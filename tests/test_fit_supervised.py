@@ -328,9 +328,9 @@ def test_a_frame_line_with_a_cue_is_refused(tmp_path: Path) -> None:
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "with the deterministic defaults of 2026-12-22 (the gaps and f_lead_on, F1 0.902 at 'none') the "
-    "built-in filter loses there: -0.011 +- 0.054 over held-out seeds 1-20 "
-    "(bench/choose_filter_params.py --report-only, docs/bayes.md)"))
+    "with the deterministic defaults of the wider gaps (2026-12-22) the built-in filter is level "
+    "with them at 'none' over held-out seeds 1-20 (-0.000 +- 0.048, bench/choose_filter_params.py "
+    "--report-only, docs/bayes.md) but loses on this test's sample, seeds 1-6 (-0.034)"))
 def test_the_built_in_filter_does_not_lose_to_the_deterministic_detector_on_the_family() -> None:
     """Issue 11's target for the filters, on a sample of held-out seeds (1-6, two episodes each;
     the built-in parameters were chosen on seeds 101-120): at the family's 'none' and 'high'
