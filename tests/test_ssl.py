@@ -154,7 +154,8 @@ def write_wav(path: Path, x: np.ndarray, *, width: int = 2) -> None:
 
 
 @pytest.mark.parametrize("width", [2, 4])
-def test_ioi_ssl_writes_a_sounds_only_trace(tmp_path: Path, width: int) -> None:
+def test_ioi_ssl_writes_a_sounds_only_trace(tmp_path: Path, width: int,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
     arr = PRESETS["kinect7"]
     x = np.concatenate([plane_waves(arr, [(40.0, 1.0)], FS * 2, seed=1),
                         plane_waves(arr, [(-100.0, 1.0)], FS * 2, seed=2)], axis=1)
@@ -187,6 +188,18 @@ def test_ioi_ssl_writes_a_sounds_only_trace(tmp_path: Path, width: int) -> None:
     twice = [s for _t, _p, ss in TraceReader(merged) for s in ss]
     assert len(twice) == 2 * len([s for _t, _p, ss in frames for s in ss])
     assert sum(bool(s.onset) for s in twice) == sum(bool(s.onset) for _t, _p, ss in frames for s in ss)
+    # -o - is standard output, as for ioi ssl (not a file named '-')
+    import os
+    here = os.getcwd()
+    os.chdir(tmp_path)
+    try:
+        capsys.readouterr()
+        assert main(["merge", str(vision), str(out), "-o", "-"]) == 0
+        text = capsys.readouterr().out
+        assert text.startswith('{"format":"ioi-trace"') and not (tmp_path / "-").exists()
+        assert text.count("\n") == merged.read_text().count("\n")
+    finally:
+        os.chdir(here)
 
 
 def test_ioi_ssl_refuses_a_wrong_file(tmp_path: Path, capsys) -> None:

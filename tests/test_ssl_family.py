@@ -316,8 +316,19 @@ def test_a_silero_vad_without_a_usable_sequence_model(tmp_path, monkeypatch, cap
     model = fake / "data" / vad_mod.SileroVad.MODEL
     wav = tmp_path / "a.wav"
     write_wav(wav, plane_waves(PRESETS["kinect7"], [(-60.0, 1.0)], FS, seed=3))
+    onnx = pytest.importorskip("onnx")
+    h = onnx.helper
+    io = [h.make_tensor_value_info(n, onnx.TensorProto.FLOAT, shape)
+          for n, shape in (("input", [None, 576]), ("h", [1, 1, 128]), ("c", [1, 1, 128]))]
+    echo = h.make_model(h.make_graph([h.make_node("Identity", [a], [b]) for a, b in
+                                      (("input", "p"), ("h", "hn"), ("c", "cn"))], "echo", io,
+                                     [h.make_tensor_value_info(n, onnx.TensorProto.FLOAT, None)
+                                      for n in ("p", "hn", "cn")]),
+                        opset_imports=[h.make_opsetid("", 13)])
+    echo.ir_version = 8     # the right names, but it echoes its input: not a probability per chunk
     for content, says in ((None, "has no sequence model"), (b"not a model", "onnxruntime cannot load it"),
-                          (real_data / "silero_vad.onnx", "not the sequence model this judge runs")):
+                          (real_data / "silero_vad.onnx", "not the sequence model this judge runs"),
+                          (echo.SerializeToString(), "not the sequence model this judge runs")):
         if isinstance(content, bytes):
             model.write_bytes(content)
         elif content is not None:
@@ -340,3 +351,17 @@ def test_a_file_shorter_than_a_block_is_said_so(tmp_path, capsys) -> None:
     write_wav(wav, plane_waves(PRESETS["kinect7"], [(10.0, 1.0)], 100, seed=1))
     assert main(["ssl", str(wav), "-o", str(tmp_path / "s.jsonl")]) == 0
     assert "0 blocks" in (err := capsys.readouterr().err) and "shorter than one block (4352 samples" in err
+
+
+def test_silero_judges_a_streams_first_short_block() -> None:
+    """Blocks shorter than silero's 32 ms chunk (``--block-frames 1``): a stream's first block
+    is judged with silence before it, a later block without a whole chunk keeps the last
+    probability, and a whole chunk is judged again."""
+    from ioi_fsm.perception.audio.vad import SileroVad, silero_available
+    if not silero_available():
+        pytest.skip("silero-vad (>= 6.3) and onnxruntime are not installed")
+    st = SileroVad(FS).stream()
+    sig = music(1.0, FS, seed=7)
+    got = [st.prob(sig[i:i + 256]) for i in range(0, 1024, 256)]
+    assert all(p is not None and 0.0 <= p <= 1.0 for p in got)
+    assert got[1] == got[0] and got[3] == got[2]        # carried: no whole chunk in those blocks

@@ -142,7 +142,8 @@ def test_the_command_refuses_bad_requests(folder: Path, tmp_path: Path,
                        (["--objective", "auc"], "objective"), (["--folds", "99"], "--folds: 99 folds"),
                        (["--grid", "f_lead_on=-1"], "--grid f_lead_on=-1.0: must be"),
                        (["--grid", "f_lead_on=x"], "numbers (or off)"),
-                       (["--guard", "1", "--folds", "0"], "none with --folds 0")):
+                       (["--guard", "1", "--folds", "0"], "none with --folds 0"),
+                       (["-o", "-"], "-o -: this command writes a file, not standard output")):
         code, _, err = _cli(capsys, "tune", str(folder), "-o", str(tmp_path / "x.yaml"), *args)
         assert code == 2 and says in err, (args, err)
         assert not (tmp_path / "x.yaml").exists()

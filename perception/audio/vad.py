@@ -112,15 +112,18 @@ class SileroVad:
         spec = importlib.util.find_spec("silero_vad")   # finds the package without importing it
         try:
             import onnxruntime
-        except ImportError as exc:
+        except Exception as exc:    # ImportError, or a library it loads failing (OSError, ...)
             if importlib.util.find_spec("onnxruntime") is not None:
-                raise AudioError(f"onnxruntime is installed but does not import ({exc}); "
+                raise AudioError(f"onnxruntime is installed but does not import ({_first_line(exc)}); "
                                  "--vad spectral needs nothing") from None
             onnxruntime = None
-        if spec is None or not spec.submodule_search_locations or onnxruntime is None:
-            raise AudioError("the silero voice-activity model needs onnxruntime and silero-vad "
-                             f"(pip install onnxruntime; pip install --no-deps {INSTALL}); "
-                             "--vad spectral needs nothing")
+        missing = [what for what, absent in (("pip install onnxruntime", onnxruntime is None),
+                                             (f"pip install --no-deps {INSTALL}",
+                                              spec is None or not spec.submodule_search_locations))
+                   if absent]
+        if missing or spec is None or not spec.submodule_search_locations:
+            raise AudioError(f"the silero voice-activity model needs onnxruntime and silero-vad "
+                             f"({'; '.join(missing)}); --vad spectral needs nothing")
         path = Path(next(iter(spec.submodule_search_locations))) / "data" / self.MODEL
         if not path.is_file():
             raise AudioError(f"{path}: this silero-vad has no sequence model (silero-vad 6.3 "
@@ -131,14 +134,23 @@ class SileroVad:
             self.session = onnxruntime.InferenceSession(str(path), sess_options=opts,
                                                         providers=["CPUExecutionProvider"])
         except Exception as exc:   # onnxruntime's own errors (a damaged file, an unknown operator)
-            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-            raise AudioError(f"{path}: onnxruntime cannot load it ({first}); reinstall with pip "
-                             f"install --no-deps --force-reinstall {INSTALL}") from None
+            raise AudioError(f"{path}: onnxruntime cannot load it ({_first_line(exc)}); reinstall with "
+                             f"pip install --no-deps --force-reinstall {INSTALL}") from None
         names = ([i.name for i in self.session.get_inputs()], [o.name for o in self.session.get_outputs()])
+        foreign = (f"{path}: not the sequence model this judge runs (inputs input, h, c; three outputs, "
+                   f"the first one probability per chunk): pip install --no-deps {INSTALL}")
         if names[0] != ["input", "h", "c"] or len(names[1]) != 3:
-            raise AudioError(f"{path}: not the sequence model this judge runs (inputs input, h, c and "
-                             f"three outputs; it has inputs {', '.join(names[0])} and {len(names[1])} "
-                             f"outputs): pip install --no-deps {INSTALL}")
+            raise AudioError(foreign + f" (it has inputs {', '.join(names[0])} and {len(names[1])} outputs)")
+        try:   # one silent chunk: shapes, types and a probability, before any audio is judged
+            st = _SileroStream(self)
+            p, h, c = self.session.run(None, {"input": np.zeros((2, self.CONTEXT + self.CHUNK), np.float32),
+                                              "h": st.h, "c": st.c})
+            ok = (np.shape(p) == (2,) and np.shape(h) == st.h.shape and np.shape(c) == st.c.shape
+                  and bool(np.all((np.asarray(p) >= 0) & (np.asarray(p) <= 1))))
+        except Exception as exc:
+            raise AudioError(foreign + f" ({_first_line(exc)})") from None
+        if not ok:
+            raise AudioError(foreign + " (a silent chunk gave outputs of other shapes, or not a probability)")
 
     def stream(self) -> _SileroStream:
         return _SileroStream(self)
@@ -147,11 +159,14 @@ class SileroVad:
         """Each stream's probability for its new samples: its whole chunks through the network
         in one call (the sequence model: the streaming model's numbers, chunk after chunk,
         without a call per chunk). A block without a whole chunk (blocks shorter than 32 ms)
-        keeps the stream's last probability; None before its first."""
+        keeps the stream's last probability; a stream's first such block is judged with
+        silence before it."""
         n, ctx = self.CHUNK, self.CONTEXT
         out: list[float | None] = []
         for st, y in zip(streams, signals):
             x = st.take(y)
+            if len(x) < n and st.last is None and len(x):   # a stream's first block, short of a chunk:
+                x = np.concatenate([np.zeros(n - len(x), np.float32), x])   # silence before it
             k = len(x) // n
             st.pending = x[k * n:]
             if k == 0:
@@ -207,6 +222,11 @@ class SpectralVad:
         share = float(band.sum()) / total
         flat = float(np.exp(np.mean(np.log(band + 1e-30))) / (band.mean() + 1e-30))
         return float(_sig(8 * (share - 0.6)) * _sig(10 * (flat - 0.1)) * (1 - _sig(10 * (flat - 0.5))))
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
 
 
 def _sig(z: float) -> float:

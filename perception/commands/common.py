@@ -98,6 +98,9 @@ def output_path(option: str, path: str, *, folder: bool = False) -> None:
     is wanted (or a file where a folder is), or a file in a folder that does not exist."""
     from pathlib import Path
 
+    if path == "-":
+        raise UsageError(f"{option} -: this command writes a {'folder' if folder else 'file'}, not "
+                         "standard output; give a name")
     p = Path(path)
     if folder and p.exists() and not p.is_dir():
         raise UsageError(f"{option} {path}: exists and is not a folder")

@@ -141,6 +141,9 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
     images, seeing, meta = build_vision(args, command="run")
     inputs = vision_inputs(args, images) + [Path(x) for x in (args.wav, args.array) if x is not None
                                             and Path(x).is_file()]
+    for opt, path in (("-o", args.output), ("--events", args.events)):
+        if path == "-":     # standard output carries the events as they happen
+            raise UsageError(f"{opt} -: ioi run prints its IoI events on standard output; give a file name")
     check_outputs([("-o", args.output), ("--events", args.events)], inputs)
     sounds: Any = None
     if args.wav is not None or args.audio is not None:

@@ -25,6 +25,7 @@ from __future__ import annotations
 import functools
 import json
 import math
+import sys
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -202,6 +203,8 @@ class LineWriter:
     def __init__(self, target: str | Path | IO[str], header: Any = None) -> None:
         from .atomic import AtomicOutput
         self._out: AtomicOutput | None = None
+        if isinstance(target, str) and target == "-":    # the convention: standard output
+            target = sys.stdout
         if isinstance(target, str | Path):
             self._name = str(target)
             try:
@@ -211,7 +214,8 @@ class LineWriter:
             self._fh: IO[str] = self._out.fh
         else:
             self._fh = target
-            self._name = str(getattr(target, "name", "the output stream"))
+            self._name = ("standard output" if target is sys.stdout
+                          else str(getattr(target, "name", "the output stream")))
         if header is not None:
             self._start(header)
 
