@@ -221,6 +221,9 @@ def test_param_overrides(ioi_spec) -> None:
         with pytest.raises(SpecFormatError, match=rf"override delta_l={bad}: an angle \(unit deg\)"):
             parse_spec(spec_text(), params={"delta_l": bad})
     assert parse_spec(spec_text(), params={"delta_l": 180.0}).param("delta_l") == 180.0
+    with pytest.raises(SpecFormatError, match=r"delta_t1=1e\+308: a duration \(unit s\) of at most 3600"):
+        parse_spec(spec_text(), params={"delta_t1": 1e308})
+    assert parse_spec(spec_text(), params={"delta_t1": 3600.0}).param("delta_t1") == 3600.0
     with pytest.raises(SpecFormatError, match=r"override delta_l=nan is not finite"):
         parse_spec(spec_text(), params={"delta_l": float("nan")})
 

@@ -27,6 +27,8 @@ from .yaml_source import _Y, _read_yaml, _Reader
 
 __all__ = ["parse_spec", "load_spec", "builtin_spec", "BUILTIN_SPECS"]
 
+MAX_DURATION_S = 3600.0   # a parameter with unit s longer than an hour is a typing mistake
+
 
 def parse_spec(text: str, *, source: str = "<string>",
                params: Mapping[str, float] | None = None) -> Spec:
@@ -115,6 +117,9 @@ def parse_spec(text: str, *, source: str = "<string>",
         unit = r.get(m, "unit", str, where, line, "")
         if unit == "s" and value < 0:   # a duration, compared with timers that start at 0
             raise r.fail(SpecFormatError, f"{what}: a duration (unit s) cannot be negative", line, where)
+        if unit == "s" and value > MAX_DURATION_S:
+            raise r.fail(SpecFormatError, f"{what}: a duration (unit s) of at most {MAX_DURATION_S:g} s "
+                         "(an hour)", line, where)
         if unit == "deg" and not 0 <= value <= 180:   # an angle between two directions
             raise r.fail(SpecFormatError, f"{what}: an angle (unit deg) lies between 0 and 180", line, where)
         parameters.append(Parameter(n, value, unit, r.get(m, "doc", str, where, line, ""), line))
