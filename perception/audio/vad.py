@@ -91,7 +91,7 @@ class Phases:
 
 class VoiceActivity(Protocol):
     def stream(self) -> Any:
-        """A new per-source stream: ``stream.prob(samples) -> float`` in [0, 1]."""
+        """A new per-source stream: ``stream.prob(samples)``, a float in [0, 1] (None: not judged yet)."""
 
     def probs(self, streams: list[Any], signals: list[np.ndarray]) -> list[float | None]:
         """``stream.prob(signal)`` for each pair, all at once (a block's sources); None: no
