@@ -367,3 +367,8 @@ def test_a_files_spec_parameter_errors_name_its_line(folder: Path, tmp_path: Pat
             code, _, err = _cli(capsys, *cmd, "--settings", str(f))
             assert code == 2 and f"{f}:4 {says}" in err, (cmd, err)
             assert not (tmp_path / "o.yaml").exists()
+
+
+def test_eval_refuses_events_on_its_report_stream(folder: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    code, _, err = _cli(capsys, "eval", str(folder), "--events", "-")
+    assert code == 2 and "--events -: ioi eval prints its report on standard output" in err

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ioi_fsm.cli import print_json
+from ioi_fsm.cli import UsageError, print_json
 
 from .common import (
     evaluation_options,
@@ -47,6 +47,8 @@ def run(args: argparse.Namespace) -> int:
     program = Program(spec)
     paths = source_paths(args.traces, args.format)
     show = progress(sys.stderr.isatty() and not args.json and len(paths) > 1)
+    if args.events == "-":      # standard output carries the report
+        raise UsageError("--events -: ioi eval prints its report on standard output; give a file name")
     if args.events:
         refuse_inputs("--events", args.events, [*paths, *option_files(args)])
     sinks = [EventLogSink(args.events, spec=spec.name)] if args.events else []
