@@ -232,8 +232,11 @@ def test_ssl_refuses_a_grid_it_could_not_hold_before_allocating() -> None:
 
 
 def test_verify_refuses_an_exploration_past_its_limit(capsys) -> None:
-    assert main(["verify", "ioi", "--param", "delta_t1=1e308"]) == 2
-    assert "about 10^309 frames" in capsys.readouterr().err
+    assert main(["verify", "ioi", "--param", "delta_t1=1e308"]) == 2    # refused as a duration
+    assert "a duration (unit s) of at most 3600 s" in capsys.readouterr().err
+    assert main(["verify", "ioi", "--param", "delta_t1=3600", "--dt", "0.001"]) == 2
+    assert "a time of 3,602,000 frames at dt=0.001 s: the exploration would pass 200,000 states" in \
+        capsys.readouterr().err
     assert main(["verify", "ioi", "--dt", "0.01", "--max-states", "3000"]) == 2
     assert "the exploration passed 3,000 states at dt=0.01 s (--max-states raises" in capsys.readouterr().err
     assert main(["verify", "av_ioi"]) == 0
