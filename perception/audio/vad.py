@@ -117,14 +117,13 @@ class SileroVad:
                 raise AudioError(f"onnxruntime is installed but does not import ({_first_line(exc)}); "
                                  "--vad spectral needs nothing") from None
             onnxruntime = None
+        where = spec.submodule_search_locations if spec is not None else None
         missing = [what for what, absent in (("pip install onnxruntime", onnxruntime is None),
-                                             (f"pip install --no-deps {INSTALL}",
-                                              spec is None or not spec.submodule_search_locations))
-                   if absent]
-        if missing or spec is None or not spec.submodule_search_locations:
+                                             (f"pip install --no-deps {INSTALL}", not where)) if absent]
+        if missing or not where:
             raise AudioError(f"the silero voice-activity model needs onnxruntime and silero-vad "
                              f"({'; '.join(missing)}); --vad spectral needs nothing")
-        path = Path(next(iter(spec.submodule_search_locations))) / "data" / self.MODEL
+        path = Path(next(iter(where))) / "data" / self.MODEL
         if not path.is_file():
             raise AudioError(f"{path}: this silero-vad has no sequence model (silero-vad 6.3 "
                              f"ships it: pip install --no-deps {INSTALL})")

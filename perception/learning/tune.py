@@ -217,9 +217,10 @@ class Evaluator:
         got = self._cache.get(key)
         if got is not None:
             return got
+        found_all = self.detections(config)          # its CPU time counted there
         started = time.process_time()
         out = [Counts.of(match(found, tr.truths, tolerance=self.tolerance), tr.duration)
-               for tr, found in zip(self.traces, self.detections(config))]
+               for tr, found in zip(self.traces, found_all)]
         self.seconds += time.process_time() - started
         self.runs += 1
         self._cache[key] = out
@@ -237,6 +238,7 @@ class Evaluator:
         program = self._programs.get(pkey)
         if program is None:
             program = self._programs[pkey] = Program(self.make_spec(dict(s.spec_params)))
+        started = time.process_time()
         runner = Runner()
         batch = self._batch(program, s.perception)
         out = []
@@ -254,6 +256,7 @@ class Evaluator:
             except FrameError as exc:
                 raise in_source(exc, tr.name) from None
             out.append(found)
+        self.seconds += time.process_time() - started   # person_frames and seconds go together
         return out
 
     def _batch(self, program: Any, config: PerceptionConfig) -> Any:
