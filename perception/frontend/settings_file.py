@@ -133,7 +133,8 @@ class Settings:
                     spec_params: Mapping[str, float] | None = None) -> Settings:
         """A copy with some values overridden (as ``--set`` and ``--param`` do)."""
         return Settings(self.perception.with_values(perception or {}),
-                        {**self.spec_params, **(spec_params or {})}, self.source, self.node)
+                        {**self.spec_params, **(spec_params or {})}, self.source, self.node,
+                        {k: v for k, v in self.param_lines.items() if k not in (spec_params or {})})
 
 
 def _text(value: Any) -> str:
