@@ -94,6 +94,7 @@ def family(n: int, first: int, json_out: bool) -> int:
     hop = NFFT // 2
     size = NFFT + (BLOCK - 1) * hop
     per_room: dict[str, list[dict[str, float]]] = {"ioi ssl (adaptive)": [], "ioi ssl unweighted": [],
+                                                   "ioi ssl bins flat": [],
                                                    "ioi ssl (threshold)": [],
                                                    "ioi ssl peaks (oracle k)": [],
                                                    "pra normmusic (oracle k)": [],
@@ -114,7 +115,7 @@ def family(n: int, first: int, json_out: bool) -> int:
         active = active_blocks(dry, starts, size)
         audible = active_blocks(dry, starts, size, above=0.05)
         # the threshold detector with K = 2, as it was chosen; the adaptive one with its K
-        loc2 = Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=DEFAULT, sources=2)
+        loc2 = Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=DEFAULT, sources=2, bin_weighting="flat")
         tracker = SourceTracker(threshold_db=DEFAULT_THRESHOLD_DB[DEFAULT])
         ours = [[s["azimuth_deg"] for s in sounds] for _t, sounds in locate_signal(x, FS, loc2, tracker)]
         loc = Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=DEFAULT, sources=SUBSPACE)
@@ -125,6 +126,10 @@ def family(n: int, first: int, json_out: bool) -> int:
         flat = Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=DEFAULT, sources=SUBSPACE, weighting="none")
         unweighted = [[s["azimuth_deg"] for s in sounds]
                       for _t, sounds in locate_signal(x, FS, flat, SourceDetector())]
+        flat_bins = Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=DEFAULT, sources=SUBSPACE,
+                              bin_weighting="flat")
+        bins_flat = [[s["azimuth_deg"] for s in sounds]
+                     for _t, sounds in locate_signal(x, FS, flat_bins, SourceDetector())]
         chain_blocks += len(adaptive)
         audio_s += x.shape[1] / FS
         for name in vads:
@@ -155,6 +160,7 @@ def family(n: int, first: int, json_out: bool) -> int:
                 other.locate_sources(spec.transpose(1, 2, 0), num_src=k, freq_range=list(BAND))
                 out.append([math.degrees(a) for a in np.atleast_1d(other.azimuth_recon)])
         for name, found in (("ioi ssl (adaptive)", adaptive), ("ioi ssl unweighted", unweighted),
+                            ("ioi ssl bins flat", bins_flat),
                             ("ioi ssl (threshold)", ours),
                             ("ioi ssl peaks (oracle k)", peaks_k),
                             ("pra normmusic (oracle k)", theirs), ("pra srp-phat (oracle k)", srp),
@@ -180,6 +186,7 @@ def family(n: int, first: int, json_out: bool) -> int:
     paired = {}
     for a_name, b_name in (("ioi ssl peaks (oracle k)", "pra normmusic (oracle k)"),
                            ("ioi ssl (adaptive)", "ioi ssl unweighted"),
+                           ("ioi ssl (adaptive)", "ioi ssl bins flat"),
                            ("ioi ssl (adaptive)", "pra normmusic (oracle k)")):
         d = [ra["recall"] - rb["recall"] for ra, rb in zip(per_room[a_name], per_room[b_name])
              if not (math.isnan(ra["recall"]) or math.isnan(rb["recall"]))]
@@ -305,12 +312,13 @@ def main() -> int:
     arr = PRESETS["kinect7"]
     rng = np.random.default_rng(1)
     kinds = set()
-    # eq. S1 (unweighted) for the side-by-side with pyroomacoustics, which has no weighting;
-    # and the default of ioi ssl, NormMUSIC with the onset weighting (eq. S1')
-    ours = {m: Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=m, sources=1, weighting="none")
-            for m in ("music", "normmusic", "srp")}
-    ours2 = {m: Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=m, sources=2, weighting="none")
-             for m in ("music", "normmusic", "srp")}
+    # eq. S1 and S4 (unweighted frames and bins) for the side-by-side with pyroomacoustics, which
+    # weighs neither; and the default of ioi ssl, NormMUSIC with the onset weighting (eq. S1')
+    # and the bins' SNR weighting (eq. S4')
+    ours = {m: Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=m, sources=1, weighting="none",
+                         bin_weighting="flat") for m in ("music", "normmusic", "srp")}
+    ours2 = {m: Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=m, sources=2, weighting="none",
+                          bin_weighting="flat") for m in ("music", "normmusic", "srp")}
     ours[ONSET] = Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method="normmusic", sources=1)
     ours2[ONSET] = Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method="normmusic", sources=2)
     grid = np.radians(np.arange(360.0))

@@ -105,6 +105,49 @@ def test_vectorised_music_equals_a_naive_loop(weighting: str) -> None:
     assert np.allclose(fast, naive, rtol=1e-6)
 
 
+@pytest.mark.parametrize("bins", ["flat", "snr"])
+def test_normmusic_bins_equal_a_naive_loop(bins: str) -> None:
+    """NormMUSIC (eq. S4) and its bins weighted by their eigenvalue SNR (eq. S4') against a
+    per-frequency, per-direction loop, on two sources in white noise (K = 2 of 6 microphones)."""
+    arr = PRESETS["respeaker6"]
+    loc = Localizer(arr, method="normmusic", azimuth_step_deg=10.0, sources=2, weighting="none",
+                    bin_weighting=bins)
+    rng = np.random.default_rng(7)
+    x = plane_waves(arr, [(40.0, 1.0), (200.0, 0.5)], 4096) + 0.5 * rng.standard_normal((6, 4096))
+    from ioi_fsm.perception.audio.localizer import stft_block
+    spec = stft_block(x, loc.nfft)[:, :, loc.bins]
+    fast = loc.spectrum_stft(spec)[0]
+    freqs = np.fft.rfftfreq(loc.nfft, 1 / FS)[loc.bins]
+    naive = np.zeros(len(loc.azimuths))
+    weights = []
+    for fi, f in enumerate(freqs):
+        xs = spec[:, :, fi].T
+        r = xs @ xs.conj().T / xs.shape[1]                 # S1
+        lam, v = np.linalg.eigh(r)
+        en = v[:, : r.shape[0] - 2]
+        pf = np.zeros(len(loc.azimuths))
+        for gi, az in enumerate(loc.azimuths):
+            u = np.array([math.cos(math.radians(az)), math.sin(math.radians(az)), 0.0])
+            a = np.exp(-2j * np.pi * f * (-(arr.xyz @ u) / 343.0))   # S2
+            pf[gi] = 1.0 / np.linalg.norm(en.conj().T @ a) ** 2      # S3
+        w = 1.0
+        if bins == "snr":                                  # S4': l_1 over the noise eigenvalues' mean
+            w = min(30.0, max(0.0, 10 * math.log10(lam[-1] / np.mean(lam[: len(lam) - 2]))))
+        weights.append(w)
+        naive += w * pf / pf.max()                         # S4
+    assert np.allclose(fast, naive, rtol=1e-6)
+    if bins == "snr":   # the noise weighs the bins unequally; with almost none, all at the cap
+        assert 0.0 <= min(weights) < max(weights) < 30.0
+        clean = plane_waves(arr, [(40.0, 1.0), (200.0, 0.5)], 4096, snr_db=80.0)
+        flat = Localizer(arr, method="normmusic", azimuth_step_deg=10.0, sources=2, weighting="none",
+                         bin_weighting="flat")
+        assert np.allclose(loc.spectrum(clean), 30.0 * flat.spectrum(clean), rtol=1e-9)
+    with pytest.raises(ValueError, match="NormMUSIC"):
+        Localizer(arr, method="music", bin_weighting="snr")
+    with pytest.raises(ValueError, match="bin weighting"):
+        Localizer(arr, method="normmusic", bin_weighting="loud")
+
+
 def test_elevation_grid_and_arguments() -> None:
     tetra = MicArray("tetra", ((0.03, 0, 0), (-0.03, 0, 0), (0, 0.03, 0), (0, 0, 0.03)))
     assert not tetra.planar

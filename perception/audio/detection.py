@@ -72,7 +72,7 @@ class DetectorParams:
     forget: float = 0.02
     tau_up_s: float = 8.0         # the floor's rise time constant
     a_down: float = 0.5
-    candidates: int = 4
+    candidates: int = 3
     min_interval_deg: float = 20.0
 
 
@@ -121,13 +121,12 @@ class SourceDetector:
         down = prof < self.floor
         self.floor = np.where(down, q.a_down * self.floor + (1 - q.a_down) * prof,
                               a_up * self.floor + (1 - a_up) * prof)
-        index = {float(a): i for i, a in enumerate(localizer.azimuths)}
         for tr in self._tracks:                                  # predict
             tr.p = q.p_stay * tr.p + q.p_birth * (1 - tr.p)
         matched: set[int] = set()
         out: list[dict[str, Any]] = []
         for az, el, _value in found:
-            e = float(evidence[index[az]])
+            e = float(evidence[np.searchsorted(localizer.azimuths, az)])   # az is a grid value
             lr = math.exp(min(q.slope * (e - q.e0_db), 700.0))
             near = [tr for tr in self._tracks
                     if tr.id not in matched and _angle(az, tr.azimuth) < q.min_interval_deg]

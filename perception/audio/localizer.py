@@ -21,6 +21,13 @@ y left, z up), on STFT frames grouped in blocks:
   broadband one their sum over the band (incoherent)                               (S3)
 * NormMUSIC: each P_f is divided by its maximum over the grid before the sum, so that
   no frequency dominates                                                           (S4)
+  or, with ``bin_weighting="snr"`` (the default for NormMUSIC), each bin's normalized spectrum is
+  weighted by its signal-to-noise ratio in dB, read from its eigenvalues (descending
+  l_1 >= ... >= l_M), so that a bin where only the sensor noise or a diffuse field is heard
+  votes less:
+      P(theta) = sum_f w_f P_f(theta) / max P_f,
+      w_f = min(30, max(0, 10 log10(l_1(f) / mean(l_{K+1..M}(f)))))               (S4')
+  (the cap 30 dB was compared with 20 and 50 dB on the training rooms: docs/ssl.md)
 * SRP-PHAT: the steered response power of the PHAT-weighted cross-spectra,
       P(theta) = sum_f sum_{i<j} Re(C_ij(f) conj(a_f(theta)_i) a_f(theta)_j),
       C_ij(f) = 1/B sum_b X_i X_j^* / |X_i X_j^*|                                    (S5)
@@ -40,10 +47,12 @@ import numpy as np
 from ..errors import SettingError
 from .arrays import SPEED_OF_SOUND, MicArray
 
-__all__ = ["Localizer", "METHODS", "WEIGHTINGS", "onset_weights", "peaks", "stft_block"]
+__all__ = ["Localizer", "METHODS", "WEIGHTINGS", "BIN_WEIGHTINGS", "onset_weights", "peaks", "stft_block"]
 
 METHODS = ("music", "normmusic", "srp")
 WEIGHTINGS = ("onset", "none")
+BIN_WEIGHTINGS = ("snr", "flat")
+SNR_CAP_DB = 30.0     # eq. S4' caps a bin's weight here
 
 
 # The steering vectors' memory limit (the default grid and band take about 10 MB).
@@ -76,6 +85,7 @@ class Localizer:
     sources: int = 1             # K, the signal subspace's dimension (MUSIC)
     c: float = SPEED_OF_SOUND
     weighting: str | None = None  # "onset" (eq. S1') or "none" (eq. S1); None: onset, none for SRP
+    bin_weighting: str | None = None  # NormMUSIC's bins by SNR "snr" (eq. S4') or "flat" (S4); None: snr
     _a: np.ndarray = field(init=False, repr=False)
     _a_conj: np.ndarray = field(init=False, repr=False)
 
@@ -89,6 +99,14 @@ class Localizer:
         if self.method == "srp" and self.weighting != "none":
             raise SettingError("the onset weighting is for MUSIC and NormMUSIC: SRP-PHAT's PHAT "
                                "already weighs every frame alike (weighting none)")
+        if self.bin_weighting is None:
+            self.bin_weighting = "snr" if self.method == "normmusic" else "flat"
+        if self.bin_weighting not in BIN_WEIGHTINGS:
+            raise SettingError(f"bin weighting must be one of {', '.join(BIN_WEIGHTINGS)}, "
+                               f"got {self.bin_weighting!r}")
+        if self.method != "normmusic" and self.bin_weighting != "flat":
+            raise SettingError("the bins' SNR weighting is NormMUSIC's (eq. S4'): MUSIC and SRP-PHAT "
+                               "take bin weighting flat")
         m = len(self.array.positions)
         if not 1 <= self.sources < m:
             raise SettingError(f"sources must be between 1 and {m - 1} for {m} microphones")
@@ -153,6 +171,11 @@ class Localizer:
             pf = 1.0 / np.maximum(denom, 1e-9)                           # eq. S3, per bin
             if self.method == "normmusic":
                 pf = pf / pf.max(axis=1, keepdims=True)                  # eq. S4
+                if self.bin_weighting == "snr":                          # eq. S4'
+                    m = r.shape[1]
+                    noise = np.maximum(_w[:, : m - self.sources].mean(axis=1), 1e-300)
+                    snr_db = 10.0 * np.log10(np.maximum(_w[:, -1], 1e-300) / noise)
+                    pf = pf * np.clip(snr_db, 0.0, SNR_CAP_DB)[:, None]
             p = pf.sum(axis=0)
         out: np.ndarray = p.reshape(self._shape)
         return out

@@ -56,6 +56,11 @@ def register(sub: Any) -> None:
                    help="the covariance's frames weighted toward power onsets (onset: the direct sound "
                    "before its reflections; the default for music and normmusic) or all alike (none; "
                    "srp takes only none)")
+    a.add_argument("--bin-weighting", default=None, choices=("snr", "flat"),
+                   help="normmusic's frequency bins weighted by their SNR, from the covariance's "
+                   "eigenvalues (snr: the default with the adaptive detector) or all alike (flat: "
+                   "pyroomacoustics' NormMUSIC; the default with the threshold detector, which was "
+                   "chosen with it; music and srp take only flat)")
     a.add_argument("--sources", type=whole(1), default=None,
                    help="the signal subspace's dimension K: how many sources MUSIC resolves per block "
                    "(default 3 with the adaptive detector, whose constants were chosen with it, at most "
@@ -162,13 +167,17 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
         raise SettingError(f"{args.block_frames}: a block of so few STFT frames gives a covariance of rank "
                            f"{args.block_frames}, in which MUSIC cannot tell {args.sources} sources apart: "
                            "take --block-frames >= --sources", field="--block-frames")
+    bin_weighting = args.bin_weighting
+    if bin_weighting is None:   # as each detector's constants were chosen
+        bin_weighting = "snr" if args.method == "normmusic" and args.detector == "adaptive" else "flat"
     try:
         localizer = Localizer(array, fs=args.rate, nfft=args.nfft, band=(lo, hi),
                               azimuth_step_deg=args.step, method=args.method, sources=args.sources,
-                              weighting=args.weighting)
+                              weighting=args.weighting, bin_weighting=bin_weighting)
     except SettingError as exc:  # say which options (the localizer's own words name its fields)
         options = {"sources": "--sources", "steering": "--nfft/--band/--step", "azimuth_step": "--step",
-                   "band": "--band/--nfft", "onset weighting": "--weighting", "weighting": "--weighting",
+                   "band": "--band/--nfft", "onset weighting": "--weighting", "bin weighting": "--bin-weighting",
+                   "bins' SNR": "--bin-weighting", "weighting": "--weighting",
                    "method": "--method"}
         option = next((o for k, o in options.items() if k in exc.problem), None)
         raise SettingError(exc.problem, field=option) from None
@@ -186,7 +195,8 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
     source = (f"device {args.device}" if args.device is not None
               else "standard input" if args.wav == "-" else str(args.wav))
     meta = {"source": source, "array": array.name,
-            "method": args.method, "weighting": localizer.weighting, "sources": localizer.sources,
+            "method": args.method, "weighting": localizer.weighting,
+            "bin_weighting": localizer.bin_weighting, "sources": localizer.sources,
             "rate_hz": args.rate, "nfft": args.nfft, "block_frames": args.block_frames, "band_hz": [lo, hi],
             "azimuth_step_deg": args.step, "detector": args.detector,
             "min_interval_deg": args.min_interval, "yaw_deg": args.yaw_deg}
