@@ -148,6 +148,22 @@ def test_normmusic_bins_equal_a_naive_loop(bins: str) -> None:
         Localizer(arr, method="normmusic", bin_weighting="loud")
 
 
+@pytest.mark.parametrize("bins", ["flat", "snr"])
+def test_a_source_after_digital_silence_is_found(bins: str) -> None:
+    """Blocks of zeros have no direction (no bin has energy): the detector's floors must not
+    learn a level from them that hides the source that follows (flat NormMUSIC once gave
+    silence the top level in every direction)."""
+    from ioi_fsm.perception.audio.detection import SourceDetector
+    from ioi_fsm.perception.audio.wav import locate_signal
+    arr = PRESETS["kinect7"]
+    loc = Localizer(arr, method="normmusic", sources=3, bin_weighting=bins)
+    assert not loc.spectrum(np.zeros((7, 4352))).any()
+    x = np.concatenate([np.zeros((7, 3 * FS)), plane_waves(arr, [(60.0, 1.0)], 4 * FS, seed=3)], axis=1)
+    found = [[s["azimuth_deg"] for s in sounds] for t, sounds in locate_signal(x, FS, loc, SourceDetector())
+             if t > 3.3]
+    assert sum(any(err(a, 60.0) <= 3 for a in got) for got in found) >= len(found) - 1
+
+
 def test_elevation_grid_and_arguments() -> None:
     tetra = MicArray("tetra", ((0.03, 0, 0), (-0.03, 0, 0), (0, 0.03, 0), (0, 0, 0.03)))
     assert not tetra.planar

@@ -115,6 +115,12 @@ def test_steering_favours_the_source_direction() -> None:
     for az in (30.0, -150.0, 30.0, 10.0, 20.0, 30.0):
         assert np.array_equal(steer(x, arr, az, 0.0, FS, phases=kept), steer(x, arr, az, 0.0, FS))
     assert len(kept._kept) == 2 and (30.0, 0.0, 4352, FS) in kept._kept
+    from ioi_fsm.perception.audio.vad import factors
+    tau = np.array([-1.2e-4, 0.0, 3.3e-5, 1.17e-4])
+    for n in (4352, 512, 33, 2):      # whole and partial tables of 64 bins
+        direct = np.exp(2j * np.pi * np.fft.rfftfreq(n, 1.0 / FS)[None, :] * tau[:, None])
+        assert factors(tau, n, FS).shape == direct.shape
+        assert np.max(np.abs(factors(tau, n, FS) - direct)) < 1e-13
     small = Phases(arr)
     small.MAX_BYTES = 3 * kept._kept[(30.0, 0.0, 4352, FS)].nbytes      # room for three
     for az in range(10):

@@ -85,7 +85,7 @@ class Localizer:
     sources: int = 1             # K, the signal subspace's dimension (MUSIC)
     c: float = SPEED_OF_SOUND
     weighting: str | None = None  # "onset" (eq. S1') or "none" (eq. S1); None: onset, none for SRP
-    bin_weighting: str | None = None  # NormMUSIC's bins by SNR "snr" (eq. S4') or "flat" (S4); None: snr
+    bin_weighting: str | None = None  # "snr" (eq. S4') or "flat" (S4); None: snr for NormMUSIC, else flat
     _a: np.ndarray = field(init=False, repr=False)
     _a_conj: np.ndarray = field(init=False, repr=False)
 
@@ -176,6 +176,10 @@ class Localizer:
                     noise = np.maximum(_w[:, : m - self.sources].mean(axis=1), 1e-300)
                     snr_db = 10.0 * np.log10(np.maximum(_w[:, -1], 1e-300) / noise)
                     pf = pf * np.clip(snr_db, 0.0, SNR_CAP_DB)[:, None]
+            # a bin without energy (digital silence) has no direction: without this, its
+            # eigenvectors are arbitrary and flat NormMUSIC gave it the top level everywhere,
+            # which the detector's floors then learnt
+            pf = np.where((_w[:, -1] > 0.0)[:, None], pf, 0.0)
             p = pf.sum(axis=0)
         out: np.ndarray = p.reshape(self._shape)
         return out

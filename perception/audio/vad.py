@@ -79,14 +79,26 @@ class Phases:
         az, el = math.radians(key[0]), math.radians(key[1])
         u = np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
         tau = -(self.array.xyz @ u) / SPEED_OF_SOUND                    # (M,) seconds
-        f = np.fft.rfftfreq(n, 1.0 / fs)
-        new: np.ndarray = np.exp(2j * np.pi * f[None, :] * tau[:, None])   # (M, n // 2 + 1)
+        new = factors(tau, n, fs)
         if self.size > 0 and new.nbytes <= self.MAX_BYTES:
             self._kept[key] = new
             self._bytes += new.nbytes
             while len(self._kept) > self.size or self._bytes > self.MAX_BYTES:
                 self._bytes -= self._kept.popitem(last=False)[1].nbytes
         return new
+
+
+def factors(tau: np.ndarray, n: int, fs: int, *, split: int = 64) -> np.ndarray:
+    """exp(+j 2 pi f_k tau_m) for the bins f_k = k fs / n of an n-point rfft (channels x bins):
+    with k = split a + b, the product of exp(+j 2 pi split a df tau) and exp(+j 2 pi b df tau),
+    two small tables of exponentials instead of one per bin (the same numbers to a few units
+    of float64 rounding; a test compares them with the direct formula)."""
+    bins = n // 2 + 1
+    step = 2.0 * np.pi * (fs / n) * np.asarray(tau, dtype=float)[:, None]     # (M, 1) rad per bin
+    coarse = np.exp(1j * step * (split * np.arange(-(-bins // split))))     # (M, A)
+    fine = np.exp(1j * step * np.arange(split))                            # (M, split)
+    out: np.ndarray = (coarse[:, :, None] * fine[:, None, :]).reshape(len(step), -1)[:, :bins]
+    return out
 
 
 class VoiceActivity(Protocol):

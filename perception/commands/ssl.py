@@ -57,10 +57,10 @@ def register(sub: Any) -> None:
                    "before its reflections; the default for music and normmusic) or all alike (none; "
                    "srp takes only none)")
     a.add_argument("--bin-weighting", default=None, choices=("snr", "flat"),
-                   help="normmusic's frequency bins weighted by their SNR, from the covariance's "
-                   "eigenvalues (snr: the default with the adaptive detector) or all alike (flat: "
-                   "pyroomacoustics' NormMUSIC; the default with the threshold detector, which was "
-                   "chosen with it; music and srp take only flat)")
+                   help="normmusic's frequency bins weighted by their SNR in dB, from the covariance's "
+                   "eigenvalues, capped at 30 dB (snr: the default with the adaptive detector) or all "
+                   "alike (flat: pyroomacoustics' NormMUSIC; the default with --detector threshold, "
+                   "whose threshold was chosen with flat bins; music and srp take only flat)")
     a.add_argument("--sources", type=whole(1), default=None,
                    help="the signal subspace's dimension K: how many sources MUSIC resolves per block "
                    "(default 3 with the adaptive detector, whose constants were chosen with it, at most "
@@ -176,9 +176,9 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
                               weighting=args.weighting, bin_weighting=bin_weighting)
     except SettingError as exc:  # say which options (the localizer's own words name its fields)
         options = {"sources": "--sources", "steering": "--nfft/--band/--step", "azimuth_step": "--step",
-                   "band": "--band/--nfft", "onset weighting": "--weighting", "bin weighting": "--bin-weighting",
-                   "bins' SNR": "--bin-weighting", "weighting": "--weighting",
-                   "method": "--method"}
+                   "band": "--band/--nfft", "onset weighting": "--weighting",
+                   "bin weighting": "--bin-weighting", "bins' SNR": "--bin-weighting",
+                   "weighting": "--weighting", "method": "--method"}
         option = next((o for k, o in options.items() if k in exc.problem), None)
         raise SettingError(exc.problem, field=option) from None
     if args.detector == "adaptive" and args.threshold_db is not None:
