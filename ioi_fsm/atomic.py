@@ -81,6 +81,11 @@ class AtomicOutput:
             self._remove()
             raise
 
+    @property
+    def direct(self) -> bool:
+        """Written as it is (a device or a named pipe), not through a temporary file."""
+        return self._tmp is None
+
     def commit(self) -> None:
         """Flush, sync and rename into place (the file appears whole)."""
         try:

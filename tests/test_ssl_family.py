@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -357,6 +358,9 @@ def test_a_file_shorter_than_a_block_is_said_so(tmp_path, capsys) -> None:
     write_wav(wav, plane_waves(PRESETS["kinect7"], [(10.0, 1.0)], 100, seed=1))
     assert main(["ssl", str(wav), "-o", str(tmp_path / "s.jsonl")]) == 0
     assert "0 blocks" in (err := capsys.readouterr().err) and "shorter than one block (4352 samples" in err
+    assert main(["ssl", str(wav), "-o", str(tmp_path / "j.jsonl"), "--json", "--vad", "none"]) == 0
+    summary = json.loads(capsys.readouterr().out)      # --json carries the same note
+    assert summary["blocks"] == 0 and any("shorter than one block" in n for n in summary["notes"])
 
 
 def test_silero_judges_a_streams_first_short_block() -> None:

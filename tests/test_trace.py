@@ -169,3 +169,12 @@ def test_a_stream_whose_reader_has_gone_raises_broken_pipe() -> None:
             tw.frame(i * 0.1, [], [])
     with contextlib.suppress(BrokenPipeError):
         fh.close()
+    # the same through a path that names the pipe (``-o /dev/stdout | head``)
+    r, w = os.pipe()
+    os.close(r)
+    try:
+        with pytest.raises(BrokenPipeError), TraceWriter(f"/dev/fd/{w}", meta={}) as tw:
+            for i in range(20000):
+                tw.frame(i * 0.1, [], [])
+    finally:
+        os.close(w)

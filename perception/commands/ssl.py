@@ -282,7 +282,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
         size = args.nfft + (args.block_frames - 1) * (args.nfft // 2)
         notes.append(f"the input is shorter than one block ({size} samples, {size / args.rate:.3f} s)")
     if args.json:
-        print_json(summary)
+        print_json(summary | {"notes": notes})
     if args.output not in (None, "-") or notes or interrupted:
         where = f"wrote {args.output}: " if args.output not in (None, "-") else ""
         print(f"{where}{blocks} blocks, {detected} source detections ({args.method}, array {array.name})"

@@ -219,12 +219,17 @@ class LineWriter:
         if header is not None:
             self._start(header)
 
+    @property
+    def _streamed(self) -> bool:
+        """A stream, or a path written as it is (``-o /dev/stdout``, a named pipe)."""
+        return self._out is None or self._out.direct
+
     def _line(self, obj: Any) -> None:
         try:
             self._fh.write(_dumps(obj) + "\n")
         except OSError as exc:
             self.abort()
-            if isinstance(exc, BrokenPipeError) and self._out is None:
+            if isinstance(exc, BrokenPipeError) and self._streamed:
                 raise       # a stream's reader has gone (piped into head): the command ends quietly
             raise OutputError(f"cannot write: {exc.strerror or exc}", source=self._name) from None
 
@@ -250,7 +255,7 @@ class LineWriter:
             else:
                 self._fh.flush()
         except OSError as exc:
-            if isinstance(exc, BrokenPipeError) and self._out is None:
+            if isinstance(exc, BrokenPipeError) and self._streamed:
                 raise
             raise OutputError(f"cannot write: {exc.strerror or exc}", source=self._name) from None
 
