@@ -132,20 +132,28 @@ def test_normmusic_bins_equal_a_naive_loop(bins: str) -> None:
             pf[gi] = 1.0 / np.linalg.norm(en.conj().T @ a) ** 2      # S3
         w = 1.0
         if bins == "snr":                                  # S4': l_1 over the noise eigenvalues' mean
-            w = min(30.0, max(0.0, 10 * math.log10(lam[-1] / np.mean(lam[: len(lam) - 2]))))
+            w = min(20.0, max(0.0, 10 * math.log10(lam[-1] / np.mean(lam[: len(lam) - 2]))))
         weights.append(w)
         naive += w * pf / pf.max()                         # S4
     assert np.allclose(fast, naive, rtol=1e-6)
     if bins == "snr":   # the noise weighs the bins unequally; with almost none, all at the cap
-        assert 0.0 <= min(weights) < max(weights) < 30.0
+        assert 0.0 <= min(weights) < max(weights) < 20.0
         clean = plane_waves(arr, [(40.0, 1.0), (200.0, 0.5)], 4096, snr_db=80.0)
         flat = Localizer(arr, method="normmusic", azimuth_step_deg=10.0, sources=2, weighting="none",
                          bin_weighting="flat")
-        assert np.allclose(loc.spectrum(clean), 30.0 * flat.spectrum(clean), rtol=1e-9)
+        assert np.allclose(loc.spectrum(clean), 20.0 * flat.spectrum(clean), rtol=1e-9)
     with pytest.raises(ValueError, match="NormMUSIC"):
         Localizer(arr, method="music", bin_weighting="snr")
     with pytest.raises(ValueError, match="bin weighting"):
         Localizer(arr, method="normmusic", bin_weighting="loud")
+    for cap in (0.0, -3.0, math.nan, math.inf, True, "30"):
+        with pytest.raises(ValueError, match="snr_cap_db"):
+            Localizer(arr, method="normmusic", snr_cap_db=cap)  # type: ignore[arg-type]
+    capped = Localizer(arr, method="normmusic", azimuth_step_deg=10.0, sources=2, weighting="none",
+                       snr_cap_db=5.0)
+    assert np.allclose(capped.spectrum(clean := plane_waves(arr, [(40.0, 1.0)], 4096, snr_db=80.0)),
+                       5.0 * Localizer(arr, method="normmusic", azimuth_step_deg=10.0, sources=2,
+                                       weighting="none", bin_weighting="flat").spectrum(clean), rtol=1e-9)
 
 
 @pytest.mark.parametrize("bins", ["flat", "snr"])

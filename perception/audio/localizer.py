@@ -26,8 +26,9 @@ y left, z up), on STFT frames grouped in blocks:
   l_1 >= ... >= l_M), so that a bin where only the sensor noise or a diffuse field is heard
   votes less:
       P(theta) = sum_f w_f P_f(theta) / max P_f,
-      w_f = min(30, max(0, 10 log10(l_1(f) / mean(l_{K+1..M}(f)))))               (S4')
-  (the cap 30 dB was compared with 20 and 50 dB on the training rooms: docs/ssl.md)
+      w_f = min(20, max(0, 10 log10(l_1(f) / mean(l_{K+1..M}(f)))))               (S4')
+  (``snr_cap_db``; 20 dB was chosen over flat, 30 and 50 dB on the training rooms:
+  ``bench/choose_bin_weighting.py``, docs/ssl.md)
 * SRP-PHAT: the steered response power of the PHAT-weighted cross-spectra,
       P(theta) = sum_f sum_{i<j} Re(C_ij(f) conj(a_f(theta)_i) a_f(theta)_j),
       C_ij(f) = 1/B sum_b X_i X_j^* / |X_i X_j^*|                                    (S5)
@@ -52,7 +53,6 @@ __all__ = ["Localizer", "METHODS", "WEIGHTINGS", "BIN_WEIGHTINGS", "onset_weight
 METHODS = ("music", "normmusic", "srp")
 WEIGHTINGS = ("onset", "none")
 BIN_WEIGHTINGS = ("snr", "flat")
-SNR_CAP_DB = 30.0     # eq. S4' caps a bin's weight here
 
 
 # The steering vectors' memory limit (the default grid and band take about 10 MB).
@@ -86,6 +86,7 @@ class Localizer:
     c: float = SPEED_OF_SOUND
     weighting: str | None = None  # "onset" (eq. S1') or "none" (eq. S1); None: onset, none for SRP
     bin_weighting: str | None = None  # "snr" (eq. S4') or "flat" (S4); None: snr for NormMUSIC, else flat
+    snr_cap_db: float = 20.0      # the cap on a bin's weight in eq. S4', dB
     _a: np.ndarray = field(init=False, repr=False)
     _a_conj: np.ndarray = field(init=False, repr=False)
 
@@ -107,6 +108,9 @@ class Localizer:
         if self.method != "normmusic" and self.bin_weighting != "flat":
             raise SettingError("the bins' SNR weighting is NormMUSIC's (eq. S4'): MUSIC and SRP-PHAT "
                                "take bin weighting flat")
+        if (isinstance(self.snr_cap_db, bool) or not isinstance(self.snr_cap_db, int | float)
+                or not math.isfinite(self.snr_cap_db) or self.snr_cap_db <= 0):
+            raise SettingError(f"snr_cap_db must be a finite number > 0 (dB), got {self.snr_cap_db!r}")
         m = len(self.array.positions)
         if not 1 <= self.sources < m:
             raise SettingError(f"sources must be between 1 and {m - 1} for {m} microphones")
@@ -175,7 +179,7 @@ class Localizer:
                     m = r.shape[1]
                     noise = np.maximum(_w[:, : m - self.sources].mean(axis=1), 1e-300)
                     snr_db = 10.0 * np.log10(np.maximum(_w[:, -1], 1e-300) / noise)
-                    pf = pf * np.clip(snr_db, 0.0, SNR_CAP_DB)[:, None]
+                    pf = pf * np.clip(snr_db, 0.0, self.snr_cap_db)[:, None]
             # a bin without energy (digital silence) has no direction: without this, its
             # eigenvectors are arbitrary and flat NormMUSIC gave it the top level everywhere,
             # which the detector's floors then learnt

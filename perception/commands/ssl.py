@@ -58,7 +58,7 @@ def register(sub: Any) -> None:
                    "srp takes only none)")
     a.add_argument("--bin-weighting", default=None, choices=("snr", "flat"),
                    help="normmusic's frequency bins weighted by their SNR in dB, from the covariance's "
-                   "eigenvalues, capped at 30 dB (snr: the default with the adaptive detector) or all "
+                   "eigenvalues, capped at 20 dB (snr: the default with the adaptive detector) or all "
                    "alike (flat: pyroomacoustics' NormMUSIC; the default with --detector threshold, "
                    "whose threshold was chosen with flat bins; music and srp take only flat)")
     a.add_argument("--sources", type=whole(1), default=None,
