@@ -18,8 +18,9 @@ the filters measure against the deterministic detector on held-out seeds.
    at the others; the score is ``min`` over the seven sources of (margin - required). Starts:
    the built-in decision before part 5, the decision of the 2026-12-16 built-in set, the
    2026-12-21 one (chosen on the family alone, which collapsed in the paper room at high
-   noise), and the decision fitted to the family's ``high`` level in step 2. The best start
-   wins.
+   noise), the decision fitted to the family's ``high`` level in step 2, and the shipped
+   decision (``DEFAULT_PARAMS``'s, added 2026-12-23: a run after a change of the
+   deterministic defaults must be able to keep it). The best start wins.
 4. **Report** on held-out seeds 1-20 (``--test-episodes`` per seed and source): mean +- sd
    over the seeds of F1 for the deterministic detector, the filtered detector with the
    previous built-in parameters, with the chosen ones, and with those fitted to the
@@ -261,9 +262,11 @@ def main() -> int:
                                          [TRAIN_SEEDS] * len(sources))))
         say("fitted to each source: " + json.dumps({k: decision_of(v) for k, v in own.items()}))
         # 3: the built-in decision, searched from several starts
-        starts = [decision_of(PREVIOUS), DECISION_1216, DECISION_1221, decision_of(own["home/high"])]
+        starts = [decision_of(PREVIOUS), DECISION_1216, DECISION_1221, decision_of(own["home/high"]),
+                  decision_of(DEFAULT_PARAMS)]
         found = list(pool.map(_search_from, [(s, args.train_episodes, TRAIN_SEEDS) for s in starts]))
-    say("worst slack from each start (previous, 2026-12-16, 2026-12-21, fitted to the family's high): "
+    say("worst slack from each start (previous, 2026-12-16, 2026-12-21, fitted to the family's high, "
+        "the shipped decision): "
         + ", ".join(f"{s:+.3f}" for _, s in found))
     decision, margin = max(found, key=lambda x: x[1])
     chosen = FilterEvaluator([], setup("home/mid")[0], models).params_for(decision)
