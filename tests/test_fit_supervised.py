@@ -328,9 +328,9 @@ def test_a_frame_line_with_a_cue_is_refused(tmp_path: Path) -> None:
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "with the deterministic defaults of the wider gaps (2026-12-22) the built-in filter is level "
-    "with them at 'none' over held-out seeds 1-20 (-0.000 +- 0.048, bench/choose_filter_params.py "
-    "--report-only, docs/bayes.md) but loses on this test's sample, seeds 1-6 (-0.034)"))
+    "the built-in filter chosen on 2026-12-23 against the deterministic defaults of the wider "
+    "gaps loses to them at 'none' over held-out seeds 1-20 (-0.026, bench/choose_filter_params.py "
+    "--report-only, docs/bayes.md): issue 11's 'within 0.01' target is missed there"))
 def test_the_built_in_filter_does_not_lose_to_the_deterministic_detector_on_the_family() -> None:
     """Issue 11's target for the filters, on a sample of held-out seeds (1-6, two episodes each;
     the built-in parameters were chosen on seeds 101-120): at the family's 'none' and 'high'

@@ -192,16 +192,16 @@ DEFAULT_PARAMS = FilterParams(
         "h": CueModel(dwell_on=242.02405790216443, dwell_off=20564.39750294107,
                       hit=0.9667728147343458, false_alarm=2.8844794812552103e-06),
         "f": CueModel(dwell_on=3.2478272779224, dwell_off=33.94743229296001,
-                      hit=0.8497897615337117, false_alarm=0.02579682079439228),
+                      hit=0.8443132700167603, false_alarm=0.02441314356988724),
         "s": CueModel(dwell_on=2.137842419987598, dwell_off=24.558758515057946,
-                      hit=0.6693622511362773, false_alarm=0.03583718008712584),
+                      hit=0.6805605916231691, false_alarm=0.039716656505430235),
     },
     joint=JointModel(
         rates=((0.0, 0.1307, 0.0139), (2.6307, 0.0, 0.0033), (0.116, 0.116, 0.0)),
         emit={"s": (0.046, 0.1978, 0.1148), "f": (0.0001, 0.9993, 0.8455),
               "h": (0.9385, 0.9993, 0.9733)}),
-    on=0.8, off=0.1,
+    on=0.6, off=0.3,
     source="built in: cue models and decision from both worlds' training seeds; joint model "
            "counted on seed 2",
-    hold={"h": (0.0, 2.0), "s": (0.0, 2.0), "f": (1.0, 1.0)},
+    hold={"h": (0.0, 2.0), "s": (0.0, 2.0), "f": (0.8, 1.0)},
 )
