@@ -17,19 +17,17 @@ less 5, the dB squared) were compared in a scratch script only (docs/ssl.md).
 from __future__ import annotations
 
 import argparse
-import itertools
 import json
 import sys
-from dataclasses import replace
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from tune_ssl_detector import GRID, evaluate  # noqa: E402
+from tune_ssl_detector import GRID, evaluate, ranked  # noqa: E402
 from validate_ssl import BAND, BLOCK, DEFAULT, FS, NFFT  # noqa: E402
 
 from ioi_fsm.perception.audio.arrays import PRESETS  # noqa: E402
-from ioi_fsm.perception.audio.detection import SUBSPACE, DetectorParams  # noqa: E402
+from ioi_fsm.perception.audio.detection import SUBSPACE  # noqa: E402
 from ioi_fsm.perception.audio.localizer import Localizer  # noqa: E402
 from ioi_fsm.perception.commands.common import seed_list  # noqa: E402
 from ioi_fsm.perception.simulation.room_family import active_blocks, draw_room, render_room  # noqa: E402
@@ -66,13 +64,7 @@ def main() -> int:
     keys = list(GRID)
     summary = {}
     for name, loc in locs.items():
-        train = [data[name][s] for s in args.train]
-        scored = []
-        for combo in itertools.product(*GRID.values()):
-            params = replace(DetectorParams(), **dict(zip(keys, combo)))
-            scored.append((params, evaluate(params, loc, train)))
-        ok = sorted((r for r in scored if r[1]["silent_false"] <= 0.05),
-                    key=lambda r: (-r[1]["recall"], -r[1]["precision"]))
+        ok = ranked(loc, [data[name][s] for s in args.train])
         if not ok:
             summary[name] = None
             continue
@@ -98,7 +90,7 @@ def main() -> int:
         tr, ck = m["train"], m["check"]
         print(f"  {name:16} train {100 * tr['recall']:.1f} % ({100 * tr['silent_false']:.1f} %), "
               f"check {100 * ck['recall']:.1f} % ({100 * ck['silent_false']:.1f} %), "
-              f"all {100 * m['recall_all']:.2f} %  [{c}]")
+              f"all {100 * m['recall_all']:.3f} %  [{c}]")
     print(f"choice: {chosen}")
     return 0
 

@@ -75,6 +75,18 @@ def evaluate(params: DetectorParams, loc: Localizer, data) -> dict[str, float]: 
     return out
 
 
+def ranked(loc: Localizer, data, grid: dict | None = None  # type: ignore[no-untyped-def,type-arg]
+           ) -> list[tuple[DetectorParams, dict[str, float]]]:
+    """The grid's parameter sets that put a source near a silent person in at most 5 % of
+    blocks, best first (the largest recall; ties by precision): the rule of the defaults."""
+    grid = GRID if grid is None else grid
+    keys = list(grid)
+    sets = (replace(DetectorParams(), **dict(zip(keys, c))) for c in itertools.product(*grid.values()))
+    scored = [(p, evaluate(p, loc, data)) for p in sets]
+    return sorted((r for r in scored if r[1]["silent_false"] <= 0.05),
+                  key=lambda r: (-r[1]["recall"], -r[1]["precision"]))
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", default="101-120", help="the training rooms, FIRST-LAST (default 101-120)")
@@ -100,22 +112,18 @@ def main() -> int:
         ap.error(f"--subspaces: each between 1 and {m - 1} (the array has {m} microphones), "
                  f"got {args.subspaces}")
     loc, data = rooms(list(range(lo, hi + 1)), subspaces)
-    results = []
     grid = WIDE if args.grid == "wide" else GRID
     keys = list(grid)
-    for k in subspaces:
-        for combo in itertools.product(*grid.values()):
-            params = replace(DetectorParams(), **dict(zip(keys, combo)))
-            results.append((k, params, evaluate(params, loc, data[k])))
-    ok = [r for r in results if r[2]["silent_false"] <= 0.05]
-    ok.sort(key=lambda r: (-r[2]["recall"], -r[2]["precision"]))
+    tried = len(subspaces) * math.prod(len(v) for v in grid.values())
+    ok = sorted(((k, p, m) for k in subspaces for p, m in ranked(loc, data[k], grid)),
+                key=lambda r: (-r[2]["recall"], -r[2]["precision"]))
     best = ok[0] if ok else None
     if args.json:
         chosen = (None if best is None
                   else {"subspace": best[0]} | {k: getattr(best[1], k) for k in keys} | best[2])
-        print(json.dumps({"seeds": args.seeds, "tried": len(results), "best": chosen}))
+        print(json.dumps({"seeds": args.seeds, "tried": tried, "best": chosen}))
     else:
-        print(f"training rooms {args.seeds}: {len(results)} parameter sets, {len(ok)} with silent <= 5 %")
+        print(f"training rooms {args.seeds}: {tried} parameter sets, {len(ok)} with silent <= 5 %")
         for k, params, m in ok[:10]:
             print(f"  K={k} " + " ".join(f"{n}={getattr(params, n):g}" for n in keys)
                   + f": recall {100 * m['recall']:.1f} %, radio/TV {100 * m['recall_interfered']:.1f} %, "
