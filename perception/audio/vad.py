@@ -37,7 +37,7 @@ import numpy as np
 from ..errors import AudioError
 from .arrays import SPEED_OF_SOUND, MicArray
 
-__all__ = ["steer", "Phases", "VoiceActivity", "SileroVad", "SpectralVad", "make_vad", "auto_vad",
+__all__ = ["steer", "factors", "Phases", "VoiceActivity", "SileroVad", "SpectralVad", "make_vad", "auto_vad",
            "silero_available", "VADS"]
 
 VADS = ("silero", "spectral", "none")
@@ -60,8 +60,8 @@ def steer(x: np.ndarray, array: MicArray, azimuth_deg: float, elevation_deg: flo
 class Phases:
     """delay-and-sum's factors exp(+j 2 pi f tau_m) for a direction (channels x bins), the last
     ``size`` directions kept (within ``MAX_BYTES``): a tracked source is judged block after
-    block from the same grid direction, and the exponentials are two thirds of
-    :func:`steer`'s time."""
+    block from the same grid direction (the exponentials were two thirds of :func:`steer`'s
+    time before :func:`factors` made them 6x cheaper; a kept direction needs none)."""
 
     MAX_BYTES = 64 << 20     # and at most this much (long blocks make large factors)
 
