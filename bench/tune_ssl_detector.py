@@ -31,16 +31,22 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from validate_ssl import BAND, BLOCK, DEFAULT, FS, NFFT, _score  # noqa: E402
 
 from ioi_fsm.perception.audio.arrays import PRESETS  # noqa: E402
-from ioi_fsm.perception.audio.detection import DetectorParams, SourceDetector  # noqa: E402
+from ioi_fsm.perception.audio.detection import SUBSPACE, DetectorParams, SourceDetector  # noqa: E402
 from ioi_fsm.perception.audio.localizer import Localizer  # noqa: E402
 from ioi_fsm.perception.simulation.room_family import active_blocks, draw_room, render_room  # noqa: E402
 
-GRID = {"e0_db": (-4.0, -3.0, -2.0, -1.0, 0.0, 1.0, 2.0), "slope": (1.0, 2.0, 4.0, 8.0), "miss": (0.3, 0.6),
-        "candidates": (2, 3, 4, 5), "tau_up_s": (2.0, 8.0)}
+# the grid the bin weighting was chosen on (2026-12-23, bench/choose_bin_weighting.py); the miss
+# ratio 0.1 was added with the frequency smoothing, whose choice had 0.3 at this grid's edge and
+# whose wider grid then found 0.1 better on the training rooms
+GRID_BEFORE_SMOOTHING = {"e0_db": (-4.0, -3.0, -2.0, -1.0, 0.0, 1.0, 2.0), "slope": (1.0, 2.0, 4.0, 8.0),
+                         "miss": (0.3, 0.6), "candidates": (2, 3, 4, 5), "tau_up_s": (2.0, 8.0)}
+GRID = {"e0_db": (-4.0, -3.0, -2.0, -1.0, 0.0, 1.0, 2.0), "slope": (1.0, 2.0, 4.0, 8.0),
+        "miss": (0.1, 0.3, 0.6), "candidates": (2, 3, 4, 5), "tau_up_s": (2.0, 8.0)}
 # the check that the choice is not at the grid's edge: around it, further out (``--grid wide``)
-# (around the 2026-12-22 choice, K=3: slope 4 and miss 0.3 sat at or near the edges before)
-WIDE = {"e0_db": (-1.0, 0.0, 1.0), "slope": (2.0, 4.0, 8.0, 16.0), "miss": (0.1, 0.3, 0.6, 0.8),
-        "candidates": (3, 4, 5), "tau_up_s": (4.0, 8.0, 16.0)}
+# (around the 2026-12-24 choice with the frequency smoothing: the miss ratio 0.1 at the default
+# grid's low edge, the time constant 8 s at its high one)
+WIDE = {"e0_db": (-1.0, 0.0, 1.0), "slope": (1.0, 1.5, 2.0, 3.0, 4.0), "miss": (0.03, 0.1, 0.3),
+        "candidates": (3, 4, 5, 6), "tau_up_s": (2.0, 4.0, 8.0, 16.0)}
 
 
 def rooms(seeds: list[int], subspaces: tuple[int, ...] = (2,)):  # type: ignore[no-untyped-def]
@@ -85,6 +91,65 @@ def ranked(loc: Localizer, data, grid: dict | None = None  # type: ignore[no-unt
     scored = [(p, evaluate(p, loc, data)) for p in sets]
     return sorted((r for r in scored if r[1]["silent_false"] <= 0.05),
                   key=lambda r: (-r[1]["recall"], -r[1]["precision"]))
+
+
+def choose_form(forms: dict[str, dict], train: list[int], check: list[int], *,  # type: ignore[type-arg]
+                grid: dict | None = None,  # type: ignore[type-arg]
+                silent_check: bool = False) -> dict[str, dict | None]:  # type: ignore[type-arg]
+    """For each localizer form (``Localizer`` keyword arguments over ``ioi ssl``'s localizer):
+    the detector's constants chosen on the ``train`` rooms by ``ranked``, their figures there
+    and on the ``check`` rooms, and ``recall_all``, the mean recall over both sets (so that a
+    form is not judged on the rooms its constants were fitted to alone), on ``grid`` (default
+    ``GRID``). ``silent_check``: a
+    form whose silent-person rate on the ``check`` rooms is over 5 % is marked not eligible.
+    None for a form none of whose sets meets the bound on the ``train`` rooms."""
+    arr = PRESETS["kinect7"]
+    hop = NFFT // 2
+    size = NFFT + (BLOCK - 1) * hop
+    locs = {name: Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=DEFAULT, sources=SUBSPACE, **kw)
+            for name, kw in forms.items()}
+    data: dict[str, dict[int, tuple]] = {name: {} for name in forms}  # type: ignore[type-arg]
+    for seed in list(dict.fromkeys(train + check)):
+        scene = draw_room(seed)
+        x, dry, _ = render_room(scene, arr.xyz, fs=FS)
+        starts = list(range(0, x.shape[1] - size + 1, BLOCK * hop))
+        active, audible = active_blocks(dry, starts, size), active_blocks(dry, starts, size, above=0.05)
+        times = [(s + size / 2) / FS for s in starts]
+        for name, loc in locs.items():
+            spectra = [loc.spectrum(x[:, s:s + size]) for s in starts]
+            data[name][seed] = (scene, active, audible, times, spectra)
+        print(f"room {seed} done", file=sys.stderr, flush=True)
+    summary: dict[str, dict | None] = {}  # type: ignore[type-arg]
+    for name, loc in locs.items():
+        ok = ranked(loc, [data[name][s] for s in train], grid)
+        if not ok:
+            summary[name] = None
+            continue
+        params, on_train = ok[0]
+        on_check = evaluate(params, loc, [data[name][s] for s in check])
+        n_t, n_c = len(train), len(check)
+        summary[name] = {"constants": {k: getattr(params, k) for k in (grid or GRID)},
+                         "train": on_train, "check": on_check,
+                         "recall_all": (n_t * on_train["recall"] + n_c * on_check["recall"]) / (n_t + n_c),
+                         "eligible": not silent_check or on_check["silent_false"] <= 0.05}
+    return summary
+
+
+def print_forms(summary: dict[str, dict | None], train: list[int], check: list[int],  # type: ignore[type-arg]
+                chosen: str | None) -> None:
+    """``choose_form``'s table, one line per form, and the choice."""
+    print(f"rooms {train[0]}-{train[-1]} (constants chosen there) and "
+          f"{check[0]}-{check[-1]}: mean recall (silent-person rate)")
+    for name, m in summary.items():
+        if m is None:
+            print(f"  {name:16} no constants meet the 5 % silent-person bound")
+            continue
+        c = ", ".join(f"{k}={v:g}" for k, v in m["constants"].items())
+        tr, ck = m["train"], m["check"]
+        print(f"  {name:16} train {100 * tr['recall']:.1f} % ({100 * tr['silent_false']:.1f} %), "
+              f"check {100 * ck['recall']:.1f} % ({100 * ck['silent_false']:.1f} %), "
+              f"all {100 * m['recall_all']:.3f} %{'' if m['eligible'] else ' (not eligible)'}  [{c}]")
+    print(f"choice: {chosen}")
 
 
 def main() -> int:

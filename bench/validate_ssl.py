@@ -29,7 +29,9 @@ who is silent in that block (a silent person, or a speaker between turns, below 
 talking level) and of no active source (a speaker talking, or the interferer): what would
 give a silent person the speech cue s. The methods: ``ioi ssl`` as it reports with its
 defaults (localization, then the adaptive detector of ``perception.audio.detection``); the same
-with the earlier prominence threshold and tracker (``--detector threshold``); its localizer's
+without the onset weighting, with flat bins, or without the frequency smoothing (each paired
+over the rooms against the defaults); the same with the earlier prominence threshold and
+tracker (``--detector threshold``); its localizer's
 peaks alone, asked for the true number of active sources (speakers and interferer) in each
 block; and pyroomacoustics' NormMUSIC, SRP-PHAT and MUSIC on the same STFT blocks, asked for
 the same number (NormMUSIC timed, for the speed ratio; the other two not).
@@ -94,7 +96,7 @@ def family(n: int, first: int, json_out: bool) -> int:
     hop = NFFT // 2
     size = NFFT + (BLOCK - 1) * hop
     per_room: dict[str, list[dict[str, float]]] = {"ioi ssl (adaptive)": [], "ioi ssl unweighted": [],
-                                                   "ioi ssl bins flat": [],
+                                                   "ioi ssl bins flat": [], "ioi ssl unsmoothed": [],
                                                    "ioi ssl (threshold)": [],
                                                    "ioi ssl peaks (oracle k)": [],
                                                    "pra normmusic (oracle k)": [],
@@ -115,7 +117,8 @@ def family(n: int, first: int, json_out: bool) -> int:
         active = active_blocks(dry, starts, size)
         audible = active_blocks(dry, starts, size, above=0.05)
         # the threshold detector with K = 2, as it was chosen; the adaptive one with its K
-        loc2 = Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=DEFAULT, sources=2, bin_weighting="flat")
+        loc2 = Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=DEFAULT, sources=2, bin_weighting="flat",
+                         freq_window=1, freq_stride=1)
         tracker = SourceTracker(threshold_db=DEFAULT_THRESHOLD_DB[DEFAULT])
         ours = [[s["azimuth_deg"] for s in sounds] for _t, sounds in locate_signal(x, FS, loc2, tracker)]
         loc = Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=DEFAULT, sources=SUBSPACE)
@@ -130,6 +133,10 @@ def family(n: int, first: int, json_out: bool) -> int:
                               bin_weighting="flat")
         bins_flat = [[s["azimuth_deg"] for s in sounds]
                      for _t, sounds in locate_signal(x, FS, flat_bins, SourceDetector())]
+        whole = Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=DEFAULT, sources=SUBSPACE,
+                          freq_window=1, freq_stride=1)
+        unsmoothed = [[s["azimuth_deg"] for s in sounds]
+                      for _t, sounds in locate_signal(x, FS, whole, SourceDetector())]
         chain_blocks += len(adaptive)
         audio_s += x.shape[1] / FS
         for name in vads:
@@ -160,7 +167,7 @@ def family(n: int, first: int, json_out: bool) -> int:
                 other.locate_sources(spec.transpose(1, 2, 0), num_src=k, freq_range=list(BAND))
                 out.append([math.degrees(a) for a in np.atleast_1d(other.azimuth_recon)])
         for name, found in (("ioi ssl (adaptive)", adaptive), ("ioi ssl unweighted", unweighted),
-                            ("ioi ssl bins flat", bins_flat),
+                            ("ioi ssl bins flat", bins_flat), ("ioi ssl unsmoothed", unsmoothed),
                             ("ioi ssl (threshold)", ours),
                             ("ioi ssl peaks (oracle k)", peaks_k),
                             ("pra normmusic (oracle k)", theirs), ("pra srp-phat (oracle k)", srp),
@@ -187,6 +194,7 @@ def family(n: int, first: int, json_out: bool) -> int:
     for a_name, b_name in (("ioi ssl peaks (oracle k)", "pra normmusic (oracle k)"),
                            ("ioi ssl (adaptive)", "ioi ssl unweighted"),
                            ("ioi ssl (adaptive)", "ioi ssl bins flat"),
+                           ("ioi ssl (adaptive)", "ioi ssl unsmoothed"),
                            ("ioi ssl (adaptive)", "pra normmusic (oracle k)")):
         d = [ra["recall"] - rb["recall"] for ra, rb in zip(per_room[a_name], per_room[b_name])
              if not (math.isnan(ra["recall"]) or math.isnan(rb["recall"]))]
@@ -312,13 +320,14 @@ def main() -> int:
     arr = PRESETS["kinect7"]
     rng = np.random.default_rng(1)
     kinds = set()
-    # eq. S1 and S4 (unweighted frames and bins) for the side-by-side with pyroomacoustics, which
-    # weighs neither; and the default of ioi ssl, NormMUSIC with the onset weighting (eq. S1')
-    # and the bins' SNR weighting (eq. S4')
-    ours = {m: Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=m, sources=1, weighting="none",
-                         bin_weighting="flat") for m in ("music", "normmusic", "srp")}
-    ours2 = {m: Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=m, sources=2, weighting="none",
-                          bin_weighting="flat") for m in ("music", "normmusic", "srp")}
+    # eq. S1 and S4 (unweighted frames and bins, no frequency smoothing) for the side-by-side
+    # with pyroomacoustics, which does none of them; and the default of ioi ssl, NormMUSIC with
+    # the onset weighting (eq. S1'), the bins' SNR weighting (eq. S4') and the smoothing (S6)
+    plain = {"weighting": "none", "bin_weighting": "flat", "freq_window": 1, "freq_stride": 1}
+    ours = {m: Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=m, sources=1, **plain)  # type: ignore[arg-type]
+            for m in ("music", "normmusic", "srp")}
+    ours2 = {m: Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=m, sources=2, **plain)  # type: ignore[arg-type]
+             for m in ("music", "normmusic", "srp")}
     ours[ONSET] = Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method="normmusic", sources=1)
     ours2[ONSET] = Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method="normmusic", sources=2)
     grid = np.radians(np.arange(360.0))

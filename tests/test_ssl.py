@@ -105,13 +105,15 @@ def test_vectorised_music_equals_a_naive_loop(weighting: str) -> None:
     assert np.allclose(fast, naive, rtol=1e-6)
 
 
-@pytest.mark.parametrize("bins", ["flat", "snr"])
-def test_normmusic_bins_equal_a_naive_loop(bins: str) -> None:
-    """NormMUSIC (eq. S4) and its bins weighted by their eigenvalue SNR (eq. S4') against a
-    per-frequency, per-direction loop, on two sources in white noise (K = 2 of 6 microphones)."""
+@pytest.mark.parametrize("bins,window,stride", [("flat", 1, 1), ("snr", 1, 1), ("snr", 5, 2), ("flat", 4, 3)])
+def test_normmusic_bins_equal_a_naive_loop(bins: str, window: int, stride: int) -> None:
+    """NormMUSIC (eq. S4), its bins weighted by their eigenvalue SNR (eq. S4') and the
+    frequency smoothing (eq. S6: W bins' covariances averaged, one every S bins, steered at the
+    centre) against a per-frequency, per-direction loop, on two sources in white noise (K = 2 of
+    6 microphones)."""
     arr = PRESETS["respeaker6"]
     loc = Localizer(arr, method="normmusic", azimuth_step_deg=10.0, sources=2, weighting="none",
-                    bin_weighting=bins)
+                    bin_weighting=bins, freq_window=window, freq_stride=stride)
     rng = np.random.default_rng(7)
     x = plane_waves(arr, [(40.0, 1.0), (200.0, 0.5)], 4096) + 0.5 * rng.standard_normal((6, 4096))
     from ioi_fsm.perception.audio.localizer import stft_block
@@ -120,9 +122,11 @@ def test_normmusic_bins_equal_a_naive_loop(bins: str) -> None:
     freqs = np.fft.rfftfreq(loc.nfft, 1 / FS)[loc.bins]
     naive = np.zeros(len(loc.azimuths))
     weights = []
-    for fi, f in enumerate(freqs):
-        xs = spec[:, :, fi].T
-        r = xs @ xs.conj().T / xs.shape[1]                 # S1
+    covs = [spec[:, :, fi].T @ spec[:, :, fi].conj() / spec.shape[0] for fi in range(len(freqs))]   # S1
+    for c in range(stride // 2, len(freqs), stride):
+        f = freqs[c]
+        lo = min(max(c - window // 2, 0), len(freqs) - window)
+        r = sum(covs[lo:lo + window]) / window             # S6
         lam, v = np.linalg.eigh(r)
         en = v[:, : r.shape[0] - 2]
         pf = np.zeros(len(loc.azimuths))
@@ -140,10 +144,20 @@ def test_normmusic_bins_equal_a_naive_loop(bins: str) -> None:
         assert 0.0 <= min(weights) < max(weights) < 20.0
         clean = plane_waves(arr, [(40.0, 1.0), (200.0, 0.5)], 4096, snr_db=80.0)
         flat = Localizer(arr, method="normmusic", azimuth_step_deg=10.0, sources=2, weighting="none",
-                         bin_weighting="flat")
+                         bin_weighting="flat", freq_window=window, freq_stride=stride)
         assert np.allclose(loc.spectrum(clean), 20.0 * flat.spectrum(clean), rtol=1e-9)
     with pytest.raises(ValueError, match="NormMUSIC"):
         Localizer(arr, method="music", bin_weighting="snr")
+    for bad in (0, -1, 2.0, True, "5"):
+        with pytest.raises(ValueError, match="freq_window"):
+            Localizer(arr, method="normmusic", freq_window=bad)  # type: ignore[arg-type]
+        with pytest.raises(ValueError, match="freq_stride"):
+            Localizer(arr, method="music", freq_stride=bad)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="wider than the band's 103 bins"):
+        Localizer(arr, method="normmusic", freq_window=104)
+    with pytest.raises(ValueError, match="SRP-PHAT takes freq_window 1"):
+        Localizer(arr, method="srp", freq_stride=2)
+    assert (Localizer(arr, method="music").freq_window, Localizer(arr, method="srp").freq_stride) == (1, 1)
     with pytest.raises(ValueError, match="bin weighting"):
         Localizer(arr, method="normmusic", bin_weighting="loud")
     for cap in (0.0, -3.0, math.nan, math.inf, True, "30"):
@@ -288,6 +302,34 @@ def test_ioi_ssl_refuses_a_wrong_file(tmp_path: Path, capsys) -> None:
             code = main(["ssl", str(wav), f"--band={band}"])
             assert code == 2
         assert why in capsys.readouterr().err, band
+
+
+def test_ioi_ssl_frequency_smoothing_options(tmp_path: Path, capsys) -> None:
+    """The smoothing's defaults follow the detector its constants were chosen with; the trace
+    records them; a wrong value is refused by option before anything is written."""
+    from ioi_fsm.perception.audio.localizer import SMOOTHING
+    with pytest.raises(SystemExit):
+        main(["ssl", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert f"default {SMOOTHING[0]} for normmusic" in text and f"default {SMOOTHING[1]} for normmusic" in text
+    arr = PRESETS["kinect7"]
+    wav = tmp_path / "a.wav"
+    write_wav(wav, plane_waves(arr, [(100.0, 1.0)], FS, seed=4))
+    for extra, shape in (([], SMOOTHING), (["--detector", "threshold"], (1, 1)),
+                         (["--freq-window", "3", "--freq-stride", "1"], (3, 1))):
+        out = tmp_path / "o.jsonl"
+        assert main(["ssl", str(wav), "-o", str(out), *extra]) == 0
+        meta = json.loads(out.read_text().splitlines()[0])["meta"]
+        assert (meta["freq_window"], meta["freq_stride"]) == shape, extra
+        assert '"azimuth_deg":100.0' in out.read_text()
+    for extra, why in ((["--method", "srp", "--freq-stride", "2"],
+                        "--freq-window/--freq-stride: frequency smoothing"),
+                       (["--freq-window", "200"], "--freq-window: freq_window 200 is wider than the band's"),
+                       (["--freq-window", "0"], "at least 1")):
+        with pytest.raises(SystemExit) if why == "at least 1" else _nothing():
+            assert main(["ssl", str(wav), "-o", str(tmp_path / "p.jsonl"), *extra]) == 2
+        assert why in capsys.readouterr().err, extra
+        assert not (tmp_path / "p.jsonl").exists()
 
 
 class _nothing:

@@ -26,8 +26,10 @@ A candidate within ``min_interval_deg`` of a source updates it (its bearing foll
 unmatched one starts a source from ``p_birth``. A source is reported while ``p >= report``,
 and forgotten once ``p < forget``. The defaults were chosen on the training rooms of the room
 family (seeds 101-120, ``bench/tune_ssl_detector.py``), never on the rooms reported, with
-the localizer's signal subspace of ``SUBSPACE`` dimensions (MUSIC's K, eq. S2); the
-reasons are in docs/ssl.md. Same output as :class:`~.tracker.SourceTracker`.
+the localizer's signal subspace of ``SUBSPACE`` dimensions (MUSIC's K, eq. S2) and its
+frequency smoothing (``localizer.SMOOTHING``, eq. S6, chosen with them by
+``bench/choose_frequency_smoothing.py``); the reasons are in docs/ssl.md. Same output as
+:class:`~.tracker.SourceTracker`.
 """
 
 from __future__ import annotations
@@ -64,15 +66,15 @@ def default_subspace(mics: int, block_frames: int | None = None, *, k: int = SUB
 class DetectorParams:
     """The detector's constants (see the module's text for the equations)."""
     e0_db: float = 0.0            # evidence at which a candidate's likelihood ratio is 1
-    slope: float = 4.0            # per dB (a steep ramp at e0: 2 dB above it counts 3000 to 1)
-    miss: float = 0.3             # likelihood ratio of a source with no candidate near it
+    slope: float = 2.0            # per dB (a steep ramp at e0: 2 dB above it counts 55 to 1)
+    miss: float = 0.1             # likelihood ratio of a source with no candidate near it
     p_stay: float = 0.85          # a source goes on to the next block (turns of ~1.7 s at 0.256 s)
     p_birth: float = 0.1          # a new source appears at a direction
     report: float = 0.5
     forget: float = 0.02
     tau_up_s: float = 8.0         # the floor's rise time constant
     a_down: float = 0.5
-    candidates: int = 3
+    candidates: int = 4
     min_interval_deg: float = 20.0
 
 

@@ -29,6 +29,16 @@ y left, z up), on STFT frames grouped in blocks:
       w_f = min(20, max(0, 10 log10(l_1(f) / mean(l_{K+1..M}(f)))))               (S4')
   (``snr_cap_db``; 20 dB was chosen over flat, 30 and 50 dB on the training rooms:
   ``bench/choose_bin_weighting.py``, docs/ssl.md)
+* frequency smoothing (MUSIC and NormMUSIC; ``freq_window`` W, ``freq_stride`` S): the
+  covariances of W adjacent bins of the band are averaged into one, formed every S bins and
+  steered at its centre bin c (F bins in the band):
+      R~(c) = 1/W sum_{f = lo(c)}^{lo(c) + W - 1} R(f),
+      lo(c) = min(max(c - floor(W / 2), 0), F - W),  c = floor(S / 2), floor(S / 2) + S, ...  (S6)
+  a 31.25 Hz bin moves a 40 mm array's phases by about 0.02 rad, so adjacent bins see a
+  source alike, and W bins give W times the block's snapshots; a stride S decomposes F / S
+  covariances instead of F. W = S = 1 is eq. S1 or S1' alone (pyroomacoustics' form). The
+  defaults for NormMUSIC (``SMOOTHING``) were chosen on the training rooms
+  (``bench/choose_frequency_smoothing.py``, docs/ssl.md)
 * SRP-PHAT: the steered response power of the PHAT-weighted cross-spectra,
       P(theta) = sum_f sum_{i<j} Re(C_ij(f) conj(a_f(theta)_i) a_f(theta)_j),
       C_ij(f) = 1/B sum_b X_i X_j^* / |X_i X_j^*|                                    (S5)
@@ -48,11 +58,15 @@ import numpy as np
 from ..errors import SettingError
 from .arrays import SPEED_OF_SOUND, MicArray
 
-__all__ = ["Localizer", "METHODS", "WEIGHTINGS", "BIN_WEIGHTINGS", "onset_weights", "peaks", "stft_block"]
+__all__ = ["Localizer", "METHODS", "WEIGHTINGS", "BIN_WEIGHTINGS", "SMOOTHING", "onset_weights", "peaks",
+           "stft_block"]
 
 METHODS = ("music", "normmusic", "srp")
 WEIGHTINGS = ("onset", "none")
 BIN_WEIGHTINGS = ("snr", "flat")
+# NormMUSIC's frequency smoothing (eq. S6), (window W, stride S) in bins: chosen on the training
+# rooms by bench/choose_frequency_smoothing.py (docs/ssl.md)
+SMOOTHING = (5, 4)
 
 
 # The steering vectors' memory limit (the default grid and band take about 10 MB).
@@ -87,6 +101,8 @@ class Localizer:
     weighting: str | None = None  # "onset" (eq. S1') or "none" (eq. S1); None: onset, none for SRP
     bin_weighting: str | None = None  # "snr" (eq. S4') or "flat" (S4); None: snr for NormMUSIC, else flat
     snr_cap_db: float = 20.0      # the cap on a bin's weight in eq. S4', dB
+    freq_window: int | None = None  # W of eq. S6, bins; None: SMOOTHING's for NormMUSIC, else 1
+    freq_stride: int | None = None  # S of eq. S6, bins; None: SMOOTHING's for NormMUSIC, else 1
     _a: np.ndarray = field(init=False, repr=False)
     _a_conj: np.ndarray = field(init=False, repr=False)
 
@@ -111,6 +127,15 @@ class Localizer:
         if (isinstance(self.snr_cap_db, bool) or not isinstance(self.snr_cap_db, int | float)
                 or not math.isfinite(self.snr_cap_db) or self.snr_cap_db <= 0):
             raise SettingError(f"snr_cap_db must be a finite number > 0 (dB), got {self.snr_cap_db!r}")
+        default_w, default_s = SMOOTHING if self.method == "normmusic" else (1, 1)
+        self.freq_window = default_w if self.freq_window is None else self.freq_window
+        self.freq_stride = default_s if self.freq_stride is None else self.freq_stride
+        for name, v in (("freq_window", self.freq_window), ("freq_stride", self.freq_stride)):
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise SettingError(f"{name} must be a whole number >= 1 (bins), got {v!r}")
+        if self.method == "srp" and (self.freq_window, self.freq_stride) != (1, 1):
+            raise SettingError("frequency smoothing averages covariances (MUSIC and NormMUSIC): SRP-PHAT "
+                               "takes freq_window 1 and freq_stride 1")
         m = len(self.array.positions)
         if not 1 <= self.sources < m:
             raise SettingError(f"sources must be between 1 and {m - 1} for {m} microphones")
@@ -118,7 +143,15 @@ class Localizer:
         self.bins = np.flatnonzero((freqs >= self.band[0]) & (freqs <= self.band[1]))
         if self.bins.size == 0:
             raise SettingError(f"no STFT bin in the band {self.band} Hz at fs={self.fs}, nfft={self.nfft}")
-        f = freqs[self.bins]
+        n_bins = self.bins.size
+        if self.freq_window > n_bins:
+            raise SettingError(f"freq_window {self.freq_window} is wider than the band's {n_bins} bins "
+                               f"({self.band[0]:g}-{self.band[1]:g} Hz at nfft={self.nfft})")
+        centres = np.arange(self.freq_stride // 2, n_bins, self.freq_stride)
+        lo = np.clip(centres - self.freq_window // 2, 0, n_bins - self.freq_window)
+        self._windows = (lo, lo + self.freq_window)       # eq. S6: the bins [lo, hi) of each centre
+        self._smoothed = self.freq_window > 1 or self.freq_stride > 1
+        f = freqs[self.bins[centres]]
         if not (math.isfinite(self.azimuth_step_deg) and self.azimuth_step_deg > 0):
             raise SettingError(f"azimuth_step_deg must be a finite number > 0, got {self.azimuth_step_deg}")
         n_grid = math.ceil(360.0 / self.azimuth_step_deg) * len(self.elevations_deg)
@@ -167,6 +200,10 @@ class Localizer:
         else:
             r = (x @ x.conj().transpose(0, 2, 1)) / x.shape[2]           # eq. S1, (F, M, M)
         if self.method != "srp":
+            if self._smoothed:                                           # eq. S6
+                lo, hi = self._windows
+                cs = np.concatenate([np.zeros_like(r[:1]), np.cumsum(r, axis=0)])
+                r = (cs[hi] - cs[lo]) / (hi - lo)[:, None, None]
             _w, v = np.linalg.eigh(r)                                    # ascending eigenvalues
             es = v[:, :, r.shape[1] - self.sources:]                     # signal subspace (F, M, K)
             # ||E_n^H a||^2 = ||a||^2 - ||E_s^H a||^2, and ||a||^2 = M: K columns, not M - K

@@ -61,6 +61,13 @@ def register(sub: Any) -> None:
                    "eigenvalues, capped at 20 dB (snr: the default with the adaptive detector) or all "
                    "alike (flat: pyroomacoustics' NormMUSIC; the default with --detector threshold, "
                    "whose threshold was chosen with flat bins; music and srp take only flat)")
+    a.add_argument("--freq-window", type=whole(1), default=None, metavar="W",
+                   help="music and normmusic: the covariances of W adjacent frequency bins averaged into "
+                   "one (frequency smoothing; default 5 for normmusic with the adaptive detector, "
+                   "whose constants were chosen with it, else 1; srp takes only 1)")
+    a.add_argument("--freq-stride", type=whole(1), default=None, metavar="S",
+                   help="one smoothed covariance every S bins (default 4 for normmusic with the "
+                   "adaptive detector, else 1: S decomposes 1/S of the band's covariances)")
     a.add_argument("--sources", type=whole(1), default=None,
                    help="the signal subspace's dimension K: how many sources MUSIC resolves per block "
                    "(default 3 with the adaptive detector, whose constants were chosen with it, at most "
@@ -146,7 +153,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
         return _list_devices(args)
     from ..audio.arrays import PRESETS, MicArray
     from ..audio.detection import DetectorParams, SourceDetector
-    from ..audio.localizer import Localizer
+    from ..audio.localizer import SMOOTHING, Localizer
     from ..audio.self_speech import SpeechIntervals
     from ..audio.tracker import DEFAULT_THRESHOLD_DB, SourceTracker
     from ..audio.vad import auto_vad, make_vad
@@ -167,15 +174,23 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
         raise SettingError(f"{args.block_frames}: a block of so few STFT frames gives a covariance of rank "
                            f"{args.block_frames}, in which MUSIC cannot tell {args.sources} sources apart: "
                            "take --block-frames >= --sources", field="--block-frames")
-    bin_weighting = args.bin_weighting
-    if bin_weighting is None:   # as each detector's constants were chosen
-        bin_weighting = "snr" if args.method == "normmusic" and args.detector == "adaptive" else "flat"
+    bin_weighting, window, stride = args.bin_weighting, args.freq_window, args.freq_stride
+    tuned = args.method == "normmusic" and args.detector == "adaptive"  # as each detector was chosen
+    if bin_weighting is None:
+        bin_weighting = "snr" if tuned else "flat"
+    if window is None:
+        window = SMOOTHING[0] if tuned else 1
+    if stride is None:
+        stride = SMOOTHING[1] if tuned else 1
     try:
         localizer = Localizer(array, fs=args.rate, nfft=args.nfft, band=(lo, hi),
                               azimuth_step_deg=args.step, method=args.method, sources=args.sources,
-                              weighting=args.weighting, bin_weighting=bin_weighting)
+                              weighting=args.weighting, bin_weighting=bin_weighting,
+                              freq_window=window, freq_stride=stride)
     except SettingError as exc:  # say which options (the localizer's own words name its fields)
-        options = {"sources": "--sources", "steering": "--nfft/--band/--step", "azimuth_step": "--step",
+        options = {"frequency smoothing": "--freq-window/--freq-stride", "freq_window": "--freq-window",
+                   "freq_stride": "--freq-stride", "sources": "--sources",
+                   "steering": "--nfft/--band/--step", "azimuth_step": "--step",
                    "band": "--band/--nfft", "onset weighting": "--weighting",
                    "bin weighting": "--bin-weighting", "bins' SNR": "--bin-weighting",
                    "weighting": "--weighting", "method": "--method"}
@@ -196,7 +211,8 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
               else "standard input" if args.wav == "-" else str(args.wav))
     meta = {"source": source, "array": array.name,
             "method": args.method, "weighting": localizer.weighting,
-            "bin_weighting": localizer.bin_weighting, "sources": localizer.sources,
+            "bin_weighting": localizer.bin_weighting, "freq_window": localizer.freq_window,
+            "freq_stride": localizer.freq_stride, "sources": localizer.sources,
             "rate_hz": args.rate, "nfft": args.nfft, "block_frames": args.block_frames, "band_hz": [lo, hi],
             "azimuth_step_deg": args.step, "detector": args.detector,
             "min_interval_deg": args.min_interval, "yaw_deg": args.yaw_deg}

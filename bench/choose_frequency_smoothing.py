@@ -1,0 +1,62 @@
+"""How NormMUSIC's frequency smoothing was chosen (eq. S6 of ``perception/audio/localizer.py``:
+the covariances of W adjacent bins averaged into one, one every S bins), on the training rooms
+of the room family only.
+
+Renders rooms 101-140 (``--train`` 101-120 and ``--check`` 121-140, never the reported 1-20)
+and, for each (W, S) below, computes each block's pseudo-spectrum once (the localizer of ``ioi
+ssl`` otherwise: onset-weighted, bins weighted by their SNR, K = 3), chooses the adaptive
+detector's constants on the ``--train`` rooms by ``bench/tune_ssl_detector.py``'s rule, and
+scores them on every room. The rule (written after a scratch run of most of these forms on the
+same training rooms, before any held-out figure):
+
+* the candidates are the localizer without smoothing (W = S = 1, the defaults before) and the
+  forms with a stride of at least 2, which decompose at most half as many covariances: the
+  chain's real-time factor with silero sits at its 0.02 target (docs/performance.md), so a
+  form that costs more per block than the one it replaces is not a candidate;
+* a form is eligible if its constants, chosen at a silent-person rate of at most 5 % on the
+  ``--train`` rooms, stay at most 5 % on the ``--check`` rooms too;
+* the choice: the largest mean recall over all the rooms among the eligible forms.
+
+    python bench/choose_frequency_smoothing.py [--train 101-120] [--check 121-140] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from tune_ssl_detector import choose_form, print_forms  # noqa: E402
+
+from ioi_fsm.perception.commands.common import seed_list  # noqa: E402
+
+SHAPES = [(1, 1), (2, 2), (3, 2), (4, 2), (5, 2), (6, 2), (7, 2), (3, 3), (5, 3), (6, 3), (7, 3),
+          (9, 3), (4, 4), (5, 4), (8, 4), (5, 5)]
+FORMS: dict[str, dict[str, object]] = {f"W={w}, S={s}": {"freq_window": w, "freq_stride": s}
+                                       for w, s in SHAPES}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--train", type=seed_list, default=list(range(101, 121)),
+                    help="rooms the detector's constants are chosen on (default 101-120)")
+    ap.add_argument("--check", type=seed_list, default=list(range(121, 141)),
+                    help="further training rooms, scored with those constants (default 121-140)")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+    summary = choose_form(FORMS, args.train, args.check, silent_check=True)
+    eligible = [n for n, m in summary.items() if m is not None and m["eligible"]]
+    chosen = max(eligible, key=lambda n: summary[n]["recall_all"]) if eligible else None  # type: ignore[index]
+    if args.json:
+        print(json.dumps({"train": [args.train[0], args.train[-1]], "check": [args.check[0], args.check[-1]],
+                          "forms": summary, "choice": chosen}))
+    else:
+        print_forms(summary, args.train, args.check, chosen)
+    return 0 if chosen is not None else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
