@@ -48,17 +48,18 @@ def test_eq1_gate_at_15_degrees(offset: float, accepted: bool) -> None:
 
 @pytest.mark.parametrize("prob, heard", [(None, True), (0.0, False), (0.49, False), (0.5, True), (1.0, True)])
 def test_eq1_takes_only_speech(prob: float | None, heard: bool) -> None:
-    """With min_speech_prob 0.5 (the default) a sound less likely speech goes to nobody (its
-    candidate is still given); a sound without speech_prob is speech; 0 takes every sound."""
+    """With min_speech_prob 0.5 a sound less likely speech goes to nobody (its candidate is
+    still given); a sound without speech_prob is speech; 0 takes every sound; the detector's
+    default threshold is 0.3."""
     who = [("p", *at(20.0, 2.0, 1.3))]
     a = localize(who, Sound(azimuth_deg=20.0, speech_prob=prob), 15.0, "cosine", 0.5)
     assert a.candidate == "p" and (a.person == "p") is heard
     assert localize(who, Sound(azimuth_deg=20.0, speech_prob=prob), 15.0, "cosine", 0.0).person == "p"
     det = Detector(FULL)
-    assert det.config.min_speech_prob == 0.5
+    assert det.config.min_speech_prob == 0.3
     det.process(0.0, [Person("p", at(20.0, 2.0, 1.3), yaw_deg=0.0)],
                 [Sound(azimuth_deg=20.0, speech_prob=prob)])
-    assert (det.last_associations[0].person == "p") is heard
+    assert (det.last_associations[0].person == "p") is (prob is None or prob >= 0.3)
     assert PerceptionConfig.paper().min_speech_prob == 0.0
     with pytest.raises(SettingError, match="min_speech_prob"):
         PerceptionConfig(min_speech_prob=1.5)

@@ -44,13 +44,14 @@ paper``) is the Table 1 reproduction instead.
   then speaks addresses it; a glance mid-sentence has no speech onset inside it): the audio
   path's median latency fell from 0.61-0.84 s to 0.30-0.58 s across the noise levels
   (docs/perception.md).
-* ``min_speech_prob = 0.5``: eq. (1) gives a person only the sounds at least this likely
+* ``min_speech_prob = 0.3``: eq. (1) gives a person only the sounds at least this likely
   speech (``speech_prob``, from ``ioi ssl``'s voice-activity judge; a sound without one is
   taken as speech, so traces without it are read as before). Chosen by
   ``bench/e2e_audio.py`` on training seeds 101-120 of both worlds heard in rooms of the room
-  family (the best mean F1 of 0, 0.3, 0.5, 0.7 and 0.9; 0.5 and 0.7 tied, the lower taken;
-  0.3 until the localizer's subspace of three, docs/ssl.md): it keeps music and most of a
-  radio from someone's s; a TV that talks is speech and is left to eq. (1) and the face.
+  family (the best mean F1 of 0, 0.3, 0.5, 0.7 and 0.9), again with the localizer's
+  frequency smoothing (0.5 from the subspace of three until then, 0.3 before; the choices
+  differ by a few thousandths, docs/ssl.md): it keeps music and most of a radio from
+  someone's s; a TV that talks is speech and is left to eq. (1) and the face.
 """
 
 from __future__ import annotations
@@ -87,7 +88,7 @@ class PerceptionConfig:
     f_gap: float = 0.2             # gaps up to this long in the raw face do not restart f's on-delay
     s_gap: float = 0.4             # the same for the speech
     f_lead_on: float | None = 0.6   # f's on-delay when the face leads the speech (None: f_on always)
-    min_speech_prob: float = 0.5   # eq. (1) takes only sounds this likely speech (0: every sound)
+    min_speech_prob: float = 0.3   # eq. (1) takes only sounds this likely speech (0: every sound)
     pose_tau_s: float = 0.3        # head poses smoothed with this time constant (0: as they come)
     gaze_target: str = "nearest"   # the robot must be the nearest target of the head ("limits": any)
     address_hold_s: float = 0.0    # a face toward the robot this soon after one toward a person is held back
