@@ -17,16 +17,12 @@ less 5, the dB squared) were compared in a scratch script only (docs/ssl.md).
 
 from __future__ import annotations
 
-import argparse
-import json
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from tune_ssl_detector import GRID_BEFORE_SMOOTHING, choose_form, print_forms  # noqa: E402
-
-from ioi_fsm.perception.commands.common import seed_list  # noqa: E402
+from tune_ssl_detector import GRID_BEFORE_SMOOTHING, forms_main  # noqa: E402
 
 # without frequency smoothing (eq. S6) and on the grid of the time, as the weighting was chosen
 # (2026-12-23, before the smoothing)
@@ -37,22 +33,7 @@ FORMS: dict[str, dict[str, object]] = {
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--train", type=seed_list, default=list(range(101, 121)),
-                    help="rooms the detector's constants are chosen on (default 101-120)")
-    ap.add_argument("--check", type=seed_list, default=list(range(121, 141)),
-                    help="further training rooms, scored with those constants (default 121-140)")
-    ap.add_argument("--json", action="store_true")
-    args = ap.parse_args()
-    summary = choose_form(FORMS, args.train, args.check, grid=GRID_BEFORE_SMOOTHING)
-    chosen = max((n for n in summary if summary[n] is not None),
-                 key=lambda n: summary[n]["recall_all"])  # type: ignore[index]
-    if args.json:
-        print(json.dumps({"train": [args.train[0], args.train[-1]], "check": [args.check[0], args.check[-1]],
-                          "forms": summary, "choice": chosen}))
-    else:
-        print_forms(summary, args.train, args.check, chosen)
-    return 0
+    return forms_main(__doc__, FORMS, grid=GRID_BEFORE_SMOOTHING)
 
 
 if __name__ == "__main__":

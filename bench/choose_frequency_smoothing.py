@@ -22,16 +22,12 @@ same training rooms, before any held-out figure):
 
 from __future__ import annotations
 
-import argparse
-import json
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from tune_ssl_detector import choose_form, print_forms  # noqa: E402
-
-from ioi_fsm.perception.commands.common import seed_list  # noqa: E402
+from tune_ssl_detector import forms_main  # noqa: E402
 
 SHAPES = [(1, 1), (2, 2), (3, 2), (4, 2), (5, 2), (6, 2), (7, 2), (3, 3), (5, 3), (6, 3), (7, 3),
           (9, 3), (4, 4), (5, 4), (8, 4), (5, 5)]
@@ -40,22 +36,7 @@ FORMS: dict[str, dict[str, object]] = {f"W={w}, S={s}": {"freq_window": w, "freq
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--train", type=seed_list, default=list(range(101, 121)),
-                    help="rooms the detector's constants are chosen on (default 101-120)")
-    ap.add_argument("--check", type=seed_list, default=list(range(121, 141)),
-                    help="further training rooms, scored with those constants (default 121-140)")
-    ap.add_argument("--json", action="store_true")
-    args = ap.parse_args()
-    summary = choose_form(FORMS, args.train, args.check, silent_check=True)
-    eligible = [n for n, m in summary.items() if m is not None and m["eligible"]]
-    chosen = max(eligible, key=lambda n: summary[n]["recall_all"]) if eligible else None  # type: ignore[index]
-    if args.json:
-        print(json.dumps({"train": [args.train[0], args.train[-1]], "check": [args.check[0], args.check[-1]],
-                          "forms": summary, "choice": chosen}))
-    else:
-        print_forms(summary, args.train, args.check, chosen)
-    return 0 if chosen is not None else 1
+    return forms_main(__doc__, FORMS, silent_check=True)
 
 
 if __name__ == "__main__":

@@ -135,6 +135,29 @@ def choose_form(forms: dict[str, dict], train: list[int], check: list[int], *,  
     return summary
 
 
+def forms_main(doc: str, forms: dict[str, dict], *, grid: dict | None = None,  # type: ignore[type-arg]
+               silent_check: bool = False) -> int:
+    """A form-choosing script's command line (``--train``, ``--check``, ``--json``): ``choose_form``,
+    then the eligible form with the largest mean recall over both sets; 1 if there is none."""
+    from ioi_fsm.perception.commands.common import seed_list
+    ap = argparse.ArgumentParser(description=doc.split("\n\n")[0])
+    ap.add_argument("--train", type=seed_list, default=list(range(101, 121)),
+                    help="rooms the detector's constants are chosen on (default 101-120)")
+    ap.add_argument("--check", type=seed_list, default=list(range(121, 141)),
+                    help="further training rooms, scored with those constants (default 121-140)")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+    summary = choose_form(forms, args.train, args.check, grid=grid, silent_check=silent_check)
+    eligible = [n for n, m in summary.items() if m is not None and m["eligible"]]
+    chosen = max(eligible, key=lambda n: summary[n]["recall_all"]) if eligible else None  # type: ignore[index]
+    if args.json:
+        print(json.dumps({"train": [args.train[0], args.train[-1]], "check": [args.check[0], args.check[-1]],
+                          "forms": summary, "choice": chosen}))
+    else:
+        print_forms(summary, args.train, args.check, chosen)
+    return 0 if chosen is not None else 1
+
+
 def print_forms(summary: dict[str, dict | None], train: list[int], check: list[int],  # type: ignore[type-arg]
                 chosen: str | None) -> None:
     """``choose_form``'s table, one line per form, and the choice."""
