@@ -45,8 +45,10 @@ def main() -> int:
     hop = NFFT // 2
     size = NFFT + (BLOCK - 1) * hop
     variants: dict[str, float | None] = {"unweighted": None, **{f"rise {r:g}": r for r in RISES}}
-    locs = {name: Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=DEFAULT, sources=2,
-                            weighting="none" if rise is None else "onset") for name, rise in variants.items()}
+    # flat bins and no frequency smoothing, as the weighting was chosen (2026-12-16, before both)
+    locs = {name: Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=DEFAULT, sources=2, bin_weighting="flat",
+                            freq_window=1, freq_stride=1, weighting="none" if rise is None else "onset")
+            for name, rise in variants.items()}
     rows: dict[str, list[dict[str, float]]] = {name: [] for name in variants}
     for seed in args.seeds:
         scene = draw_room(seed)

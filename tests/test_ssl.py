@@ -158,6 +158,19 @@ def test_normmusic_bins_equal_a_naive_loop(bins: str, window: int, stride: int) 
     with pytest.raises(ValueError, match="SRP-PHAT takes freq_window 1"):
         Localizer(arr, method="srp", freq_stride=2)
     assert (Localizer(arr, method="music").freq_window, Localizer(arr, method="srp").freq_stride) == (1, 1)
+    # the default is a span in Hz (5 and 4 bins of 31.25 Hz), within the band; numpy integers are ints
+    spans = {(fs, nfft): (loc_.freq_window, loc_.freq_stride) for fs, nfft in
+             ((16000, 512), (16000, 256), (16000, 128), (48000, 512), (48000, 1536), (16000, 1024))
+             for loc_ in [Localizer(arr, method="normmusic", fs=fs, nfft=nfft)]}
+    assert spans == {(16000, 512): (5, 4), (16000, 256): (2, 2), (16000, 128): (1, 1), (48000, 512): (1, 1),
+                     (48000, 1536): (5, 4), (16000, 1024): (10, 8)}
+    narrow = Localizer(arr, method="normmusic", band=(300.0, 360.0))
+    assert (narrow.bins.size, narrow.freq_window, narrow.freq_stride) == (2, 2, 2)
+    typed = Localizer(arr, method="normmusic", freq_window=np.int64(3), sources=np.int32(2))  # type: ignore[arg-type]
+    assert (type(typed.freq_window), type(typed.sources), typed.freq_stride) == (int, int, 3)
+    for bad in (2.0, True):
+        with pytest.raises(ValueError, match="sources must be a whole number"):
+            Localizer(arr, sources=bad)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="bin weighting"):
         Localizer(arr, method="normmusic", bin_weighting="loud")
     for cap in (0.0, -3.0, math.nan, math.inf, True, "30"):
@@ -316,15 +329,21 @@ def test_ioi_ssl_frequency_smoothing_options(tmp_path: Path, capsys) -> None:
     wav = tmp_path / "a.wav"
     write_wav(wav, plane_waves(arr, [(100.0, 1.0)], FS, seed=4))
     for extra, shape in (([], SMOOTHING), (["--detector", "threshold"], (1, 1)),
-                         (["--freq-window", "3", "--freq-stride", "1"], (3, 1))):
+                         (["--freq-window", "3", "--freq-stride", "1"], (3, 1)),
+                         (["--freq-window", "1"], (1, 1)), (["--freq-window", "3"], (3, 3)),
+                         (["--band", "300,400"], (3, 3)), (["--nfft", "256"], (2, 2))):
         out = tmp_path / "o.jsonl"
         assert main(["ssl", str(wav), "-o", str(out), *extra]) == 0
         meta = json.loads(out.read_text().splitlines()[0])["meta"]
         assert (meta["freq_window"], meta["freq_stride"]) == shape, extra
-        assert '"azimuth_deg":100.0' in out.read_text()
+        found = [s["azimuth_deg"] for line in out.read_text().splitlines()[1:]
+                 for s in json.loads(line).get("sounds", [])]
+        assert found and all(err(a, 100.0) <= 5.0 for a in found), (extra, found)   # 300-400 Hz: 3 deg
     for extra, why in ((["--method", "srp", "--freq-stride", "2"],
                         "--freq-window/--freq-stride: frequency smoothing"),
                        (["--freq-window", "200"], "--freq-window: freq_window 200 is wider than the band's"),
+                       (["--freq-stride", "104"],
+                        "--freq-stride: freq_stride 104 is longer than the band's 103 bins"),
                        (["--freq-window", "0"], "at least 1")):
         with pytest.raises(SystemExit) if why == "at least 1" else _nothing():
             assert main(["ssl", str(wav), "-o", str(tmp_path / "p.jsonl"), *extra]) == 2

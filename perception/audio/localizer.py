@@ -34,11 +34,11 @@ y left, z up), on STFT frames grouped in blocks:
   steered at its centre bin c (F bins in the band):
       R~(c) = 1/W sum_{f = lo(c)}^{lo(c) + W - 1} R(f),
       lo(c) = min(max(c - floor(W / 2), 0), F - W),  c = floor(S / 2), floor(S / 2) + S, ...  (S6)
-  a 31.25 Hz bin moves a 40 mm array's phases by about 0.02 rad, so adjacent bins see a
-  source alike, and W bins give W times the block's snapshots; a stride S decomposes F / S
-  covariances instead of F. W = S = 1 is eq. S1 or S1' alone (pyroomacoustics' form). The
-  defaults for NormMUSIC (``SMOOTHING``) were chosen on the training rooms
-  (``bench/choose_frequency_smoothing.py``, docs/ssl.md)
+  across the Kinect array's 80 mm a 31.25 Hz bin moves a source's phases by at most 0.046
+  rad, so adjacent bins see it nearly alike, and W bins give W times the block's snapshots; a
+  stride S decomposes F / S covariances instead of F. W = S = 1 is eq. S1 or S1' alone
+  (pyroomacoustics' form). The defaults for NormMUSIC (``SMOOTHING``, spans in Hz) were chosen
+  on the training rooms (``bench/choose_frequency_smoothing.py``, docs/ssl.md)
 * SRP-PHAT: the steered response power of the PHAT-weighted cross-spectra,
       P(theta) = sum_f sum_{i<j} Re(C_ij(f) conj(a_f(theta)_i) a_f(theta)_j),
       C_ij(f) = 1/B sum_b X_i X_j^* / |X_i X_j^*|                                    (S5)
@@ -64,9 +64,13 @@ __all__ = ["Localizer", "METHODS", "WEIGHTINGS", "BIN_WEIGHTINGS", "SMOOTHING", 
 METHODS = ("music", "normmusic", "srp")
 WEIGHTINGS = ("onset", "none")
 BIN_WEIGHTINGS = ("snr", "flat")
-# NormMUSIC's frequency smoothing (eq. S6), (window W, stride S) in bins: chosen on the training
-# rooms by bench/choose_frequency_smoothing.py (docs/ssl.md)
+# NormMUSIC's frequency smoothing (eq. S6), (window W, stride S) in bins of REFERENCE_BIN_HZ
+# (16 kHz, nfft 512, the Kinect array): chosen on the training rooms by
+# bench/choose_frequency_smoothing.py (docs/ssl.md). Other bin widths get the same span in Hz,
+# rounded down (at 48 kHz and nfft 512, 1 and 1): a window wider in Hz blurs a source's phases
+# across it (a ghost peak opposite the source, in a review's run at 48 kHz with W = 5)
 SMOOTHING = (5, 4)
+REFERENCE_BIN_HZ = 16000 / 512
 
 
 # The steering vectors' memory limit (the default grid and band take about 10 MB).
@@ -101,8 +105,8 @@ class Localizer:
     weighting: str | None = None  # "onset" (eq. S1') or "none" (eq. S1); None: onset, none for SRP
     bin_weighting: str | None = None  # "snr" (eq. S4') or "flat" (S4); None: snr for NormMUSIC, else flat
     snr_cap_db: float = 20.0      # the cap on a bin's weight in eq. S4', dB
-    freq_window: int | None = None  # W of eq. S6, bins; None: SMOOTHING's for NormMUSIC, else 1
-    freq_stride: int | None = None  # S of eq. S6, bins; None: SMOOTHING's for NormMUSIC, else 1
+    freq_window: int | None = None  # W of eq. S6, bins; None: SMOOTHING's span (Hz) for NormMUSIC, else 1
+    freq_stride: int | None = None  # S of eq. S6, bins; None: SMOOTHING's span for NormMUSIC, at most W
     _a: np.ndarray = field(init=False, repr=False)
     _a_conj: np.ndarray = field(init=False, repr=False)
 
@@ -127,13 +131,11 @@ class Localizer:
         if (isinstance(self.snr_cap_db, bool) or not isinstance(self.snr_cap_db, int | float)
                 or not math.isfinite(self.snr_cap_db) or self.snr_cap_db <= 0):
             raise SettingError(f"snr_cap_db must be a finite number > 0 (dB), got {self.snr_cap_db!r}")
-        default_w, default_s = SMOOTHING if self.method == "normmusic" else (1, 1)
-        self.freq_window = default_w if self.freq_window is None else self.freq_window
-        self.freq_stride = default_s if self.freq_stride is None else self.freq_stride
-        for name, v in (("freq_window", self.freq_window), ("freq_stride", self.freq_stride)):
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise SettingError(f"{name} must be a whole number >= 1 (bins), got {v!r}")
-        if self.method == "srp" and (self.freq_window, self.freq_stride) != (1, 1):
+        self.sources = _whole("sources", self.sources, low=1)
+        for name in ("freq_window", "freq_stride"):
+            if getattr(self, name) is not None:
+                setattr(self, name, _whole(name, getattr(self, name), low=1))
+        if self.method == "srp" and {self.freq_window, self.freq_stride} - {None, 1}:
             raise SettingError("frequency smoothing averages covariances (MUSIC and NormMUSIC): SRP-PHAT "
                                "takes freq_window 1 and freq_stride 1")
         m = len(self.array.positions)
@@ -144,13 +146,24 @@ class Localizer:
         if self.bins.size == 0:
             raise SettingError(f"no STFT bin in the band {self.band} Hz at fs={self.fs}, nfft={self.nfft}")
         n_bins = self.bins.size
-        if self.freq_window > n_bins:
-            raise SettingError(f"freq_window {self.freq_window} is wider than the band's {n_bins} bins "
-                               f"({self.band[0]:g}-{self.band[1]:g} Hz at nfft={self.nfft})")
-        centres = np.arange(self.freq_stride // 2, n_bins, self.freq_stride)
-        lo = np.clip(centres - self.freq_window // 2, 0, n_bins - self.freq_window)
-        self._windows = (lo, lo + self.freq_window)       # eq. S6: the bins [lo, hi) of each centre
-        self._smoothed = self.freq_window > 1 or self.freq_stride > 1
+        # the defaults: SMOOTHING's span in Hz at this bin width, within the band
+        ref_w, ref_s = SMOOTHING if self.method == "normmusic" else (1, 1)
+        scale = REFERENCE_BIN_HZ / (self.fs / self.nfft)
+        w = min(n_bins, max(1, int(ref_w * scale + 1e-9))) if self.freq_window is None else self.freq_window
+        s = min(w, max(1, int(ref_s * scale + 1e-9))) if self.freq_stride is None else self.freq_stride
+        band = f"({self.band[0]:g}-{self.band[1]:g} Hz at fs={self.fs}, nfft={self.nfft})"
+        bins_text = f"{n_bins} bin{'s' if n_bins != 1 else ''}"
+        if w > n_bins:
+            raise SettingError(f"freq_window {w} is wider than the band's {bins_text} {band}: take at most "
+                               f"{n_bins}, a wider band or a larger nfft")
+        if s > n_bins:
+            raise SettingError(f"freq_stride {s} is longer than the band's {bins_text} {band}: take at most "
+                               f"{n_bins}")
+        self.freq_window, self.freq_stride = w, s
+        centres = np.arange(s // 2, n_bins, s)
+        lo = np.clip(centres - w // 2, 0, n_bins - w)
+        self._windows = (lo, lo + w)                      # eq. S6: the bins [lo, hi) of each centre
+        self._smoothed = w > 1 or s > 1
         f = freqs[self.bins[centres]]
         if not (math.isfinite(self.azimuth_step_deg) and self.azimuth_step_deg > 0):
             raise SettingError(f"azimuth_step_deg must be a finite number > 0, got {self.azimuth_step_deg}")
@@ -224,6 +237,13 @@ class Localizer:
             p = pf.sum(axis=0)
         out: np.ndarray = p.reshape(self._shape)
         return out
+
+
+def _whole(name: str, v: object, *, low: int) -> int:
+    """A whole-number option (an int or a numpy integer, not a bool) of at least ``low``, as an int."""
+    if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < low:
+        raise SettingError(f"{name} must be a whole number >= {low}, got {v!r}")
+    return int(v)
 
 
 def onset_weights(power: np.ndarray, *, rise: float = 1.0, history: int = 3, cap: float = 10.0,

@@ -62,12 +62,14 @@ def register(sub: Any) -> None:
                    "alike (flat: pyroomacoustics' NormMUSIC; the default with --detector threshold, "
                    "whose threshold was chosen with flat bins; music and srp take only flat)")
     a.add_argument("--freq-window", type=whole(1), default=None, metavar="W",
-                   help="music and normmusic: the covariances of W adjacent frequency bins averaged into "
-                   "one (frequency smoothing; default 5 for normmusic with the adaptive detector, "
-                   "whose constants were chosen with it, else 1; srp takes only 1)")
+                   help="music and normmusic: the covariances of W adjacent STFT bins (rate/nfft Hz each) "
+                   "averaged into one (frequency smoothing; default 5 for normmusic with the adaptive "
+                   "detector at 16 kHz and nfft 512, whose constants were chosen with it, the same span "
+                   "in Hz at other bin widths, else 1; at most the band's bins; srp takes only 1)")
     a.add_argument("--freq-stride", type=whole(1), default=None, metavar="S",
-                   help="one smoothed covariance every S bins (default 4 for normmusic with the "
-                   "adaptive detector, else 1: S decomposes 1/S of the band's covariances)")
+                   help="one smoothed covariance every S bins, so only 1/S of them are decomposed "
+                   "(default 4 for normmusic with the adaptive detector at 16 kHz and nfft 512, at most "
+                   "W, else 1; an S above W leaves bins out; srp takes only 1)")
     a.add_argument("--sources", type=whole(1), default=None,
                    help="the signal subspace's dimension K: how many sources MUSIC resolves per block "
                    "(default 3 with the adaptive detector, whose constants were chosen with it, at most "
@@ -153,7 +155,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
         return _list_devices(args)
     from ..audio.arrays import PRESETS, MicArray
     from ..audio.detection import DetectorParams, SourceDetector
-    from ..audio.localizer import SMOOTHING, Localizer
+    from ..audio.localizer import Localizer
     from ..audio.self_speech import SpeechIntervals
     from ..audio.tracker import DEFAULT_THRESHOLD_DB, SourceTracker
     from ..audio.vad import auto_vad, make_vad
@@ -178,10 +180,9 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
     tuned = args.method == "normmusic" and args.detector == "adaptive"  # as each detector was chosen
     if bin_weighting is None:
         bin_weighting = "snr" if tuned else "flat"
-    if window is None:
-        window = SMOOTHING[0] if tuned else 1
-    if stride is None:
-        stride = SMOOTHING[1] if tuned else 1
+    if not tuned:               # None: the localizer's own default (SMOOTHING's span in Hz)
+        window = 1 if window is None else window
+        stride = 1 if stride is None else stride
     try:
         localizer = Localizer(array, fs=args.rate, nfft=args.nfft, band=(lo, hi),
                               azimuth_step_deg=args.step, method=args.method, sources=args.sources,

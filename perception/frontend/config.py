@@ -50,7 +50,7 @@ paper``) is the Table 1 reproduction instead.
   ``bench/e2e_audio.py`` on training seeds 101-120 of both worlds heard in rooms of the room
   family (the best mean F1 of 0, 0.3, 0.5, 0.7 and 0.9), again with the localizer's
   frequency smoothing (0.5 from the subspace of three until then, 0.3 before; the choices
-  differ by a few thousandths, docs/ssl.md): it keeps music and most of a radio from
+  differ by a few thousandths to a hundredth of F1, docs/ssl.md): it keeps music and most of a radio from
   someone's s; a TV that talks is speech and is left to eq. (1) and the face.
 """
 
