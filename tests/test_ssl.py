@@ -159,14 +159,20 @@ def test_normmusic_bins_equal_a_naive_loop(bins: str, window: int, stride: int) 
         Localizer(arr, method="srp", freq_stride=2)
     assert (Localizer(arr, method="music").freq_window, Localizer(arr, method="srp").freq_stride) == (1, 1)
     # the default is a span in Hz (5 and 4 bins of 31.25 Hz), within the band; numpy integers are ints
+    kinect = PRESETS["kinect7"]
     spans = {(fs, nfft): (loc_.freq_window, loc_.freq_stride) for fs, nfft in
              ((16000, 512), (16000, 256), (16000, 128), (48000, 512), (48000, 1536), (16000, 1024))
-             for loc_ in [Localizer(arr, method="normmusic", fs=fs, nfft=nfft)]}
+             for loc_ in [Localizer(kinect, method="normmusic", fs=fs, nfft=nfft)]}
     assert spans == {(16000, 512): (5, 4), (16000, 256): (2, 2), (16000, 128): (1, 1), (48000, 512): (1, 1),
                      (48000, 1536): (5, 4), (16000, 1024): (10, 8)}
-    narrow = Localizer(arr, method="normmusic", band=(300.0, 360.0))
+    # ... on the Kinect's geometry only (any order of its microphones), none on another array
+    other = Localizer(arr, method="normmusic")
+    assert (other.freq_window, other.freq_stride) == (1, 1)
+    mine = MicArray("mine", tuple(reversed(kinect.positions)))
+    assert Localizer(mine, method="normmusic").freq_stride == 4
+    narrow = Localizer(kinect, method="normmusic", band=(300.0, 360.0))
     assert (narrow.bins.size, narrow.freq_window, narrow.freq_stride) == (2, 2, 2)
-    typed = Localizer(arr, method="normmusic", freq_window=np.int64(3), sources=np.int32(2))  # type: ignore[arg-type]
+    typed = Localizer(kinect, method="normmusic", freq_window=np.int64(3), sources=np.int32(2))  # type: ignore[arg-type]
     assert (type(typed.freq_window), type(typed.sources), typed.freq_stride) == (int, int, 3)
     for bad in (2.0, True):
         with pytest.raises(ValueError, match="sources must be a whole number"):

@@ -56,10 +56,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import SettingError
-from .arrays import SPEED_OF_SOUND, MicArray
+from .arrays import PRESETS, SPEED_OF_SOUND, MicArray
 
 __all__ = ["Localizer", "METHODS", "WEIGHTINGS", "BIN_WEIGHTINGS", "SMOOTHING", "onset_weights", "peaks",
-           "stft_block"]
+           "smoothed_by_default", "stft_block"]
 
 METHODS = ("music", "normmusic", "srp")
 WEIGHTINGS = ("onset", "none")
@@ -71,6 +71,20 @@ BIN_WEIGHTINGS = ("snr", "flat")
 # across it (a ghost peak opposite the source, in a review's run at 48 kHz with W = 5)
 SMOOTHING = (5, 4)
 REFERENCE_BIN_HZ = 16000 / 512
+# ... and on the Kinect array only: with the ReSpeaker presets the smoothing doubled the share of
+# blocks with a source near a silent person on the training rooms (docs/ssl.md), so an array of
+# another geometry defaults to none
+
+
+def smoothed_by_default(array: MicArray) -> bool:
+    """Whether NormMUSIC smooths by default on ``array``: the geometry SMOOTHING was chosen on
+    (the ``kinect7`` preset's microphones, in any order, within 1 mm)."""
+    ref = PRESETS["kinect7"].xyz
+    xyz = array.xyz
+    if xyz.shape != ref.shape:
+        return False
+    d = np.linalg.norm(xyz[:, None, :] - ref[None, :, :], axis=2)     # (mics, reference mics), m
+    return bool((d.min(axis=1) <= 1e-3).all() and (d.min(axis=0) <= 1e-3).all())
 
 
 # The steering vectors' memory limit (the default grid and band take about 10 MB).
@@ -147,7 +161,8 @@ class Localizer:
             raise SettingError(f"no STFT bin in the band {self.band} Hz at fs={self.fs}, nfft={self.nfft}")
         n_bins = self.bins.size
         # the defaults: SMOOTHING's span in Hz at this bin width, within the band
-        ref_w, ref_s = SMOOTHING if self.method == "normmusic" else (1, 1)
+        smooth = self.method == "normmusic" and smoothed_by_default(self.array)
+        ref_w, ref_s = SMOOTHING if smooth else (1, 1)
         scale = REFERENCE_BIN_HZ / (self.fs / self.nfft)
         w = min(n_bins, max(1, int(ref_w * scale + 1e-9))) if self.freq_window is None else self.freq_window
         s = min(w, max(1, int(ref_s * scale + 1e-9))) if self.freq_stride is None else self.freq_stride

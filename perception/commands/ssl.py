@@ -64,12 +64,13 @@ def register(sub: Any) -> None:
     a.add_argument("--freq-window", type=whole(1), default=None, metavar="W",
                    help="music and normmusic: the covariances of W adjacent STFT bins (rate/nfft Hz each) "
                    "averaged into one (frequency smoothing; default 5 for normmusic with the adaptive "
-                   "detector at 16 kHz and nfft 512, whose constants were chosen with it, the same span "
-                   "in Hz at other bin widths, else 1; at most the band's bins; srp takes only 1)")
+                   "detector on the kinect7 array at 16 kHz and nfft 512, whose constants were chosen "
+                   "with it, the same span in Hz at other bin widths, else 1; at most the band's bins; "
+                   "srp takes only 1)")
     a.add_argument("--freq-stride", type=whole(1), default=None, metavar="S",
                    help="one smoothed covariance every S bins, so only 1/S of them are decomposed "
-                   "(default 4 for normmusic with the adaptive detector at 16 kHz and nfft 512, at most "
-                   "W, else 1; an S above W leaves bins out; srp takes only 1)")
+                   "(default 4 for normmusic with the adaptive detector on the kinect7 array at 16 kHz "
+                   "and nfft 512, at most W, else 1; an S above W leaves bins out; srp takes only 1)")
     a.add_argument("--sources", type=whole(1), default=None,
                    help="the signal subspace's dimension K: how many sources MUSIC resolves per block "
                    "(default 3 with the adaptive detector, whose constants were chosen with it, at most "
