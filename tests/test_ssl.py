@@ -158,18 +158,23 @@ def test_normmusic_bins_equal_a_naive_loop(bins: str, window: int, stride: int) 
     with pytest.raises(ValueError, match="SRP-PHAT takes freq_window 1"):
         Localizer(arr, method="srp", freq_stride=2)
     assert (Localizer(arr, method="music").freq_window, Localizer(arr, method="srp").freq_stride) == (1, 1)
-    # the default is a span in Hz (5 and 4 bins of 31.25 Hz), within the band; numpy integers are ints
+    # the default only where it was chosen: 31.25 Hz bins (any rate), the Kinect's geometry (any
+    # order or place of its microphones), within the band; numpy integers are ints
     kinect = PRESETS["kinect7"]
     spans = {(fs, nfft): (loc_.freq_window, loc_.freq_stride) for fs, nfft in
-             ((16000, 512), (16000, 256), (16000, 128), (48000, 512), (48000, 1536), (16000, 1024))
+             ((16000, 512), (16000, 256), (16000, 1024), (48000, 512), (48000, 1536))
              for loc_ in [Localizer(kinect, method="normmusic", fs=fs, nfft=nfft)]}
-    assert spans == {(16000, 512): (5, 4), (16000, 256): (2, 2), (16000, 128): (1, 1), (48000, 512): (1, 1),
-                     (48000, 1536): (5, 4), (16000, 1024): (10, 8)}
-    # ... on the Kinect's geometry only (any order of its microphones), none on another array
+    assert spans == {(16000, 512): (5, 4), (16000, 256): (1, 1), (16000, 1024): (1, 1), (48000, 512): (1, 1),
+                     (48000, 1536): (5, 4)}
     other = Localizer(arr, method="normmusic")
     assert (other.freq_window, other.freq_stride) == (1, 1)
-    mine = MicArray("mine", tuple(reversed(kinect.positions)))
-    assert Localizer(mine, method="normmusic").freq_stride == 4
+    c, s_ = math.cos(math.radians(30)), math.sin(math.radians(30))
+    for mics, smoothed in ((tuple(reversed(kinect.positions)), True),
+                           (tuple((x + 0.5, y, z + 1.0) for x, y, z in kinect.positions), True),
+                           (tuple((c * x - s_ * y, s_ * x + c * y, z) for x, y, z in kinect.positions), True),
+                           (kinect.positions[:6], False),
+                           ((*kinect.positions[:6], (-0.0316, 0.02, 0.0)), False)):   # one mic 3 mm off
+        assert (Localizer(MicArray("mine", mics), method="normmusic").freq_stride == 4) is smoothed, mics
     narrow = Localizer(kinect, method="normmusic", band=(300.0, 360.0))
     assert (narrow.bins.size, narrow.freq_window, narrow.freq_stride) == (2, 2, 2)
     typed = Localizer(kinect, method="normmusic", freq_window=np.int64(3), sources=np.int32(2))  # type: ignore[arg-type]
@@ -330,14 +335,15 @@ def test_ioi_ssl_frequency_smoothing_options(tmp_path: Path, capsys) -> None:
     with pytest.raises(SystemExit):
         main(["ssl", "--help"])
     text = " ".join(capsys.readouterr().out.split())
-    assert f"default {SMOOTHING[0]} for normmusic" in text and f"default {SMOOTHING[1]} for normmusic" in text
+    assert f"Default {SMOOTHING[0]} (at most the band's bins)" in text
+    assert f"Default {SMOOTHING[1]} (at most W" in text
     arr = PRESETS["kinect7"]
     wav = tmp_path / "a.wav"
     write_wav(wav, plane_waves(arr, [(100.0, 1.0)], FS, seed=4))
     for extra, shape in (([], SMOOTHING), (["--detector", "threshold"], (1, 1)),
                          (["--freq-window", "3", "--freq-stride", "1"], (3, 1)),
                          (["--freq-window", "1"], (1, 1)), (["--freq-window", "3"], (3, 3)),
-                         (["--band", "300,400"], (3, 3)), (["--nfft", "256"], (2, 2))):
+                         (["--band", "300,400"], (3, 3)), (["--nfft", "256"], (1, 1))):
         out = tmp_path / "o.jsonl"
         assert main(["ssl", str(wav), "-o", str(out), *extra]) == 0
         meta = json.loads(out.read_text().splitlines()[0])["meta"]
@@ -347,9 +353,8 @@ def test_ioi_ssl_frequency_smoothing_options(tmp_path: Path, capsys) -> None:
         assert found and all(err(a, 100.0) <= 5.0 for a in found), (extra, found)   # 300-400 Hz: 3 deg
     for extra, why in ((["--method", "srp", "--freq-stride", "2"],
                         "--freq-window/--freq-stride: frequency smoothing"),
-                       (["--freq-window", "200"], "--freq-window: freq_window 200 is wider than the band's"),
-                       (["--freq-stride", "104"],
-                        "--freq-stride: freq_stride 104 is longer than the band's 103 bins"),
+                       (["--freq-window", "200"], "error: --freq-window 200 is wider than the band's"),
+                       (["--freq-stride", "104"], "--freq-stride 104 is longer than the band's 103 bins"),
                        (["--freq-window", "0"], "at least 1")):
         with pytest.raises(SystemExit) if why == "at least 1" else _nothing():
             assert main(["ssl", str(wav), "-o", str(tmp_path / "p.jsonl"), *extra]) == 2

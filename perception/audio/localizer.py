@@ -37,8 +37,9 @@ y left, z up), on STFT frames grouped in blocks:
   across the Kinect array's 80 mm a 31.25 Hz bin moves a source's phases by at most 0.046
   rad, so adjacent bins see it nearly alike, and W bins give W times the block's snapshots; a
   stride S decomposes F / S covariances instead of F. W = S = 1 is eq. S1 or S1' alone
-  (pyroomacoustics' form). The defaults for NormMUSIC (``SMOOTHING``, spans in Hz) were chosen
-  on the training rooms (``bench/choose_frequency_smoothing.py``, docs/ssl.md)
+  (pyroomacoustics' form). The defaults for NormMUSIC (``SMOOTHING``, only on the Kinect array
+  at 31.25 Hz bins) were chosen on the training rooms (``bench/choose_frequency_smoothing.py``,
+  docs/ssl.md)
 * SRP-PHAT: the steered response power of the PHAT-weighted cross-spectra,
       P(theta) = sum_f sum_{i<j} Re(C_ij(f) conj(a_f(theta)_i) a_f(theta)_j),
       C_ij(f) = 1/B sum_b X_i X_j^* / |X_i X_j^*|                                    (S5)
@@ -64,27 +65,30 @@ __all__ = ["Localizer", "METHODS", "WEIGHTINGS", "BIN_WEIGHTINGS", "SMOOTHING", 
 METHODS = ("music", "normmusic", "srp")
 WEIGHTINGS = ("onset", "none")
 BIN_WEIGHTINGS = ("snr", "flat")
-# NormMUSIC's frequency smoothing (eq. S6), (window W, stride S) in bins of REFERENCE_BIN_HZ
-# (16 kHz, nfft 512, the Kinect array): chosen on the training rooms by
-# bench/choose_frequency_smoothing.py (docs/ssl.md). Other bin widths get the same span in Hz,
-# rounded down (at 48 kHz and nfft 512, 1 and 1): a window wider in Hz blurs a source's phases
-# across it (a ghost peak opposite the source, in a review's run at 48 kHz with W = 5)
+# NormMUSIC's frequency smoothing (eq. S6), (window W, stride S) in bins: chosen on the training
+# rooms by bench/choose_frequency_smoothing.py (docs/ssl.md), with the Kinect array and bins of
+# REFERENCE_BIN_HZ (16 kHz, nfft 512), and the default only there: at other bin widths the same
+# span in Hz gave ghost sources opposite a plane wave in up to a quarter of the blocks (a
+# review's runs: W = 5 at 48 kHz, W = 20 at nfft 2048), and with the ReSpeaker presets the
+# smoothing doubled the share of blocks with a source near a silent person on the training rooms
 SMOOTHING = (5, 4)
 REFERENCE_BIN_HZ = 16000 / 512
-# ... and on the Kinect array only: with the ReSpeaker presets the smoothing doubled the share of
-# blocks with a source near a silent person on the training rooms (docs/ssl.md), so an array of
-# another geometry defaults to none
 
 
-def smoothed_by_default(array: MicArray) -> bool:
-    """Whether NormMUSIC smooths by default on ``array``: the geometry SMOOTHING was chosen on
-    (the ``kinect7`` preset's microphones, in any order, within 1 mm)."""
-    ref = PRESETS["kinect7"].xyz
-    xyz = array.xyz
+def smoothed_by_default(array: MicArray, fs: float, nfft: int) -> bool:
+    """Whether NormMUSIC smooths by default: bins of REFERENCE_BIN_HZ and the geometry SMOOTHING
+    was chosen on (the ``kinect7`` preset's: the same distances between microphones within 1 mm,
+    wherever the array sits and however its microphones are numbered)."""
+    if abs(fs / nfft - REFERENCE_BIN_HZ) > 1e-9:
+        return False
+    ref, xyz = PRESETS["kinect7"].xyz, array.xyz
     if xyz.shape != ref.shape:
         return False
-    d = np.linalg.norm(xyz[:, None, :] - ref[None, :, :], axis=2)     # (mics, reference mics), m
-    return bool((d.min(axis=1) <= 1e-3).all() and (d.min(axis=0) <= 1e-3).all())
+
+    def distances(p: np.ndarray) -> np.ndarray:
+        return np.sort(np.linalg.norm(p[:, None, :] - p[None, :, :], axis=2).ravel())
+
+    return bool(np.allclose(distances(xyz), distances(ref), atol=1e-3, rtol=0.0))
 
 
 # The steering vectors' memory limit (the default grid and band take about 10 MB).
@@ -119,8 +123,8 @@ class Localizer:
     weighting: str | None = None  # "onset" (eq. S1') or "none" (eq. S1); None: onset, none for SRP
     bin_weighting: str | None = None  # "snr" (eq. S4') or "flat" (S4); None: snr for NormMUSIC, else flat
     snr_cap_db: float = 20.0      # the cap on a bin's weight in eq. S4', dB
-    freq_window: int | None = None  # W of eq. S6, bins; None: SMOOTHING's span (Hz) for NormMUSIC, else 1
-    freq_stride: int | None = None  # S of eq. S6, bins; None: SMOOTHING's span for NormMUSIC, at most W
+    freq_window: int | None = None  # W of eq. S6, bins; None: SMOOTHING's where chosen (NormMUSIC), else 1
+    freq_stride: int | None = None  # S of eq. S6, bins; None: the same, at most W
     _a: np.ndarray = field(init=False, repr=False)
     _a_conj: np.ndarray = field(init=False, repr=False)
 
@@ -160,12 +164,11 @@ class Localizer:
         if self.bins.size == 0:
             raise SettingError(f"no STFT bin in the band {self.band} Hz at fs={self.fs}, nfft={self.nfft}")
         n_bins = self.bins.size
-        # the defaults: SMOOTHING's span in Hz at this bin width, within the band
-        smooth = self.method == "normmusic" and smoothed_by_default(self.array)
+        # the defaults: SMOOTHING where it was chosen (else none), within the band, S at most W
+        smooth = self.method == "normmusic" and smoothed_by_default(self.array, self.fs, self.nfft)
         ref_w, ref_s = SMOOTHING if smooth else (1, 1)
-        scale = REFERENCE_BIN_HZ / (self.fs / self.nfft)
-        w = min(n_bins, max(1, int(ref_w * scale + 1e-9))) if self.freq_window is None else self.freq_window
-        s = min(w, max(1, int(ref_s * scale + 1e-9))) if self.freq_stride is None else self.freq_stride
+        w = min(n_bins, ref_w) if self.freq_window is None else self.freq_window
+        s = min(w, ref_s) if self.freq_stride is None else self.freq_stride
         band = f"({self.band[0]:g}-{self.band[1]:g} Hz at fs={self.fs}, nfft={self.nfft})"
         bins_text = f"{n_bins} bin{'s' if n_bins != 1 else ''}"
         if w > n_bins:

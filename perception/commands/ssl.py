@@ -63,14 +63,14 @@ def register(sub: Any) -> None:
                    "whose threshold was chosen with flat bins; music and srp take only flat)")
     a.add_argument("--freq-window", type=whole(1), default=None, metavar="W",
                    help="music and normmusic: the covariances of W adjacent STFT bins (rate/nfft Hz each) "
-                   "averaged into one (frequency smoothing; default 5 for normmusic with the adaptive "
-                   "detector on the kinect7 array at 16 kHz and nfft 512, whose constants were chosen "
-                   "with it, the same span in Hz at other bin widths, else 1; at most the band's bins; "
-                   "srp takes only 1)")
+                   "averaged into one (frequency smoothing). Default 5 (at most the band's bins) where "
+                   "it was chosen: normmusic, the adaptive detector, the kinect7 geometry (preset or an "
+                   "array file with its spacing) and 31.25 Hz bins (16 kHz with nfft 512); else 1. "
+                   "srp takes only 1")
     a.add_argument("--freq-stride", type=whole(1), default=None, metavar="S",
-                   help="one smoothed covariance every S bins, so only 1/S of them are decomposed "
-                   "(default 4 for normmusic with the adaptive detector on the kinect7 array at 16 kHz "
-                   "and nfft 512, at most W, else 1; an S above W leaves bins out; srp takes only 1)")
+                   help="one smoothed covariance every S bins, so only 1/S of them are decomposed. "
+                   "Default 4 (at most W, also a W you give) where the smoothing's default applies "
+                   "(see --freq-window), else 1; an S above W leaves bins out; srp takes only 1")
     a.add_argument("--sources", type=whole(1), default=None,
                    help="the signal subspace's dimension K: how many sources MUSIC resolves per block "
                    "(default 3 with the adaptive detector, whose constants were chosen with it, at most "
@@ -181,7 +181,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
     tuned = args.method == "normmusic" and args.detector == "adaptive"  # as each detector was chosen
     if bin_weighting is None:
         bin_weighting = "snr" if tuned else "flat"
-    if not tuned:               # None: the localizer's own default (SMOOTHING's span in Hz)
+    if not tuned:               # None: the localizer's own default (SMOOTHING where it was chosen)
         window = 1 if window is None else window
         stride = 1 if stride is None else stride
     try:
@@ -197,7 +197,10 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
                    "bin weighting": "--bin-weighting", "bins' SNR": "--bin-weighting",
                    "weighting": "--weighting", "method": "--method"}
         option = next((o for k, o in options.items() if k in exc.problem), None)
-        raise SettingError(exc.problem, field=option) from None
+        problem = exc.problem
+        for name, flag in (("freq_window", "--freq-window"), ("freq_stride", "--freq-stride")):
+            problem = problem.replace(name, flag)    # the option's own spelling, named once
+        raise SettingError(problem, field=None if option and option in problem else option) from None
     if args.detector == "adaptive" and args.threshold_db is not None:
         raise SettingError("--threshold-db is the threshold detector's: add --detector threshold",
                            field="--threshold-db")
