@@ -182,6 +182,11 @@ def test_normmusic_bins_equal_a_naive_loop(bins: str, window: int, stride: int) 
     for bad in (2.0, True):
         with pytest.raises(ValueError, match="sources must be a whole number"):
             Localizer(arr, sources=bad)  # type: ignore[arg-type]
+    for kw, why in (({"nfft": 0}, "nfft must be a whole number >= 2"), ({"nfft": 1024.0}, "nfft must be"),
+                    ({"fs": 0}, "fs must be a sample rate"), ({"fs": True}, "fs must be"),
+                    ({"fs": math.nan}, "fs must be")):
+        with pytest.raises(ValueError, match=why):
+            Localizer(arr, **kw)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="bin weighting"):
         Localizer(arr, method="normmusic", bin_weighting="loud")
     for cap in (0.0, -3.0, math.nan, math.inf, True, "30"):

@@ -150,6 +150,10 @@ class Localizer:
                 or not math.isfinite(self.snr_cap_db) or self.snr_cap_db <= 0):
             raise SettingError(f"snr_cap_db must be a finite number > 0 (dB), got {self.snr_cap_db!r}")
         self.sources = _whole("sources", self.sources, low=1)
+        self.nfft = _whole("nfft", self.nfft, low=2)
+        if (isinstance(self.fs, bool) or not isinstance(self.fs, int | float | np.integer | np.floating)
+                or not math.isfinite(self.fs) or self.fs <= 0):
+            raise SettingError(f"fs must be a sample rate > 0 (Hz), got {self.fs!r}")
         for name in ("freq_window", "freq_stride"):
             if getattr(self, name) is not None:
                 setattr(self, name, _whole(name, getattr(self, name), low=1))
