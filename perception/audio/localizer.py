@@ -35,7 +35,7 @@ y left, z up), on STFT frames grouped in blocks:
       R~(c) = 1/W sum_{f = lo(c)}^{lo(c) + W - 1} R(f),
       lo(c) = min(max(c - floor(W / 2), 0), F - W),  c = floor(S / 2), floor(S / 2) + S, ...  (S6)
   across the Kinect array's 80 mm a 31.25 Hz bin moves a source's phases by at most 0.046
-  rad, so adjacent bins see it nearly alike, and W bins give W times the block's snapshots; a
+  rad, so adjacent bins see it nearly alike, and W bins give up to W times the snapshots; a
   stride S decomposes F / S covariances instead of F. W = S = 1 is eq. S1 or S1' alone
   (pyroomacoustics' form). The defaults for NormMUSIC (``SMOOTHING``, only on the Kinect array
   at 31.25 Hz bins) were chosen on the training rooms (``bench/choose_frequency_smoothing.py``,
