@@ -475,6 +475,11 @@ def test_end_to_end_from_images_and_a_wav_to_an_ioi(tmp_path: Path, capsys) -> N
     printed = [line for line in capsys.readouterr().out.splitlines() if "IoI" in line]
     assert printed and "(audio path)" in printed[0] and 1.0 <= float(printed[0].split()[0]) <= 2.5
     assert '"ioi-events"' in events.read_text().splitlines()[0]
+    ran = tmp_path / "ran.jsonl"     # its trace records the localizer's settings, ioi ssl's defaults
+    assert main(["run", str(frames), "--wav", str(wav), "-o", str(ran)]) == 0
+    m_run = json.loads(ran.read_text().splitlines()[0])["meta"]["localizer"]
+    m_ssl = json.loads(sounds.read_text().splitlines()[0])["meta"]
+    assert m_run == {k: m_ssl[k] for k in m_run} and m_run["freq_stride"] == 4, (m_run, m_ssl)
     out = tmp_path / "video.jsonl"
     assert main(["perceive", str(tmp_path / "clip.mp4"), "-o", str(out)]) == 0
     capsys.readouterr()

@@ -58,7 +58,8 @@ def _check_wav(wf: Any, path: str | Path, localizer: Localizer) -> None:
     rate, ch = wf.rate, wf.channels
     if rate != localizer.fs:
         raise AudioError(f"{_name(path)}: sample rate {rate} Hz, the localizer expects {localizer.fs} Hz "
-                         f"(ioi ssl --rate {rate} localizes at the file's rate)")
+                         f"(ioi ssl --rate {rate} localizes at the file's rate, and ioi merge joins "
+                         "its sounds to a vision trace)")
     if ch != len(localizer.array.positions):
         raise AudioError(f"{_name(path)}: {ch} channel{'s' if ch != 1 else ''}, array "
                          f"{localizer.array.name} has {len(localizer.array.positions)} microphones")

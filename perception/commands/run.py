@@ -167,7 +167,11 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
             sounds = _LiveSounds(q, BlockLocator(localizer, SourceDetector(), yaw_deg=args.array_yaw_deg,
                                                  vad=vad), 16000)
         meta = {**meta, "audio": str(args.wav or f"device {args.audio}"), "array": array.name,
-                "vad": vad_name}
+                "vad": vad_name, "localizer": {   # as ioi ssl's header records them
+                    "method": localizer.method, "weighting": localizer.weighting,
+                    "bin_weighting": localizer.bin_weighting, "freq_window": localizer.freq_window,
+                    "freq_stride": localizer.freq_stride, "sources": localizer.sources,
+                    "rate_hz": localizer.fs, "nfft": localizer.nfft, "band_hz": list(localizer.band)}}
     log = EventLog(args.events, spec=spec.name, source=meta["source"]) if args.events else None
     trace = TraceWriter(args.output, meta=meta) if args.output else None
     show = progress(sys.stderr.isatty())
