@@ -49,23 +49,34 @@ WIDE = {"e0_db": (-1.0, 0.0, 1.0), "slope": (1.0, 1.5, 2.0, 3.0, 4.0), "miss": (
         "candidates": (3, 4, 5, 6), "tau_up_s": (2.0, 4.0, 8.0, 16.0)}
 
 
-def rooms(seeds: list[int], subspaces: tuple[int, ...] = (2,)):  # type: ignore[no-untyped-def]
-    """The localizer, and per K of ``subspaces`` and room: (scene, talking and audible
-    speakers per block, block times, pseudo-spectra)."""
+def spectra(seeds: list[int], forms: dict) -> tuple[dict, dict]:  # type: ignore[type-arg]
+    """Per localizer form (``Localizer`` keyword arguments over ``ioi ssl``'s localizer, K =
+    ``SUBSPACE`` unless given) and room: (scene, talking and audible speakers per block, block
+    times, pseudo-spectra), each room rendered once. Returns the localizers and that data."""
     arr = PRESETS["kinect7"]
-    locs = {k: Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=DEFAULT, sources=k) for k in subspaces}
+    locs = {name: Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=DEFAULT, **{"sources": SUBSPACE, **kw})
+            for name, kw in forms.items()}
     hop = NFFT // 2
     size = NFFT + (BLOCK - 1) * hop
-    out: dict[int, list] = {k: [] for k in subspaces}  # type: ignore[type-arg]
-    for seed in seeds:
+    data: dict = {name: {} for name in forms}  # type: ignore[type-arg]
+    for seed in list(dict.fromkeys(seeds)):
         scene = draw_room(seed)
         x, dry, _ = render_room(scene, arr.xyz, fs=FS)
         starts = list(range(0, x.shape[1] - size + 1, BLOCK * hop))
         active, audible = active_blocks(dry, starts, size), active_blocks(dry, starts, size, above=0.05)
-        for k, loc in locs.items():
-            spectra = [loc.spectrum(x[:, s:s + size]) for s in starts]
-            out[k].append((scene, active, audible, [(s + size / 2) / FS for s in starts], spectra))
-    return locs[subspaces[0]], out
+        times = [(s + size / 2) / FS for s in starts]
+        for name, loc in locs.items():
+            data[name][seed] = (scene, active, audible, times,
+                                [loc.spectrum(x[:, s:s + size]) for s in starts])
+        print(f"room {seed} done", file=sys.stderr, flush=True)
+    return locs, data
+
+
+def rooms(seeds: list[int], subspaces: tuple[int, ...] = (2,)):  # type: ignore[no-untyped-def]
+    """The localizer, and per K of ``subspaces`` and room: (scene, talking and audible
+    speakers per block, block times, pseudo-spectra)."""
+    locs, data = spectra(seeds, {k: {"sources": k} for k in subspaces})
+    return locs[subspaces[0]], {k: [data[k][s] for s in seeds] for k in subspaces}
 
 
 def evaluate(params: DetectorParams, loc: Localizer, data) -> dict[str, float]:  # type: ignore[no-untyped-def]
@@ -103,22 +114,7 @@ def choose_form(forms: dict[str, dict], train: list[int], check: list[int], *,  
     ``GRID``). ``silent_check``: a
     form whose silent-person rate on the ``check`` rooms is over 5 % is marked not eligible.
     None for a form none of whose sets meets the bound on the ``train`` rooms."""
-    arr = PRESETS["kinect7"]
-    hop = NFFT // 2
-    size = NFFT + (BLOCK - 1) * hop
-    locs = {name: Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=DEFAULT, sources=SUBSPACE, **kw)
-            for name, kw in forms.items()}
-    data: dict[str, dict[int, tuple]] = {name: {} for name in forms}  # type: ignore[type-arg]
-    for seed in list(dict.fromkeys(train + check)):
-        scene = draw_room(seed)
-        x, dry, _ = render_room(scene, arr.xyz, fs=FS)
-        starts = list(range(0, x.shape[1] - size + 1, BLOCK * hop))
-        active, audible = active_blocks(dry, starts, size), active_blocks(dry, starts, size, above=0.05)
-        times = [(s + size / 2) / FS for s in starts]
-        for name, loc in locs.items():
-            spectra = [loc.spectrum(x[:, s:s + size]) for s in starts]
-            data[name][seed] = (scene, active, audible, times, spectra)
-        print(f"room {seed} done", file=sys.stderr, flush=True)
+    locs, data = spectra(train + check, forms)
     summary: dict[str, dict | None] = {}  # type: ignore[type-arg]
     for name, loc in locs.items():
         ok = ranked(loc, [data[name][s] for s in train], grid)

@@ -184,8 +184,8 @@ class Localizer:
         self.freq_window, self.freq_stride = w, s
         centres = np.arange(s // 2, n_bins, s)
         lo = np.clip(centres - w // 2, 0, n_bins - w)
-        self._windows = (lo, lo + w)                      # eq. S6: the bins [lo, hi) of each centre
-        self._smoothed = w > 1 or s > 1
+        # eq. S6: the bins [lo, hi) of each centre, and W; None without smoothing
+        self._windows = None if w == s == 1 else (lo, lo + w, w)
         f = freqs[self.bins[centres]]
         if not (math.isfinite(self.azimuth_step_deg) and self.azimuth_step_deg > 0):
             raise SettingError(f"azimuth_step_deg must be a finite number > 0, got {self.azimuth_step_deg}")
@@ -235,10 +235,10 @@ class Localizer:
         else:
             r = (x @ x.conj().transpose(0, 2, 1)) / x.shape[2]           # eq. S1, (F, M, M)
         if self.method != "srp":
-            if self._smoothed:                                           # eq. S6
-                lo, hi = self._windows
+            if self._windows is not None:                                # eq. S6
+                lo, hi, width = self._windows
                 cs = np.concatenate([np.zeros_like(r[:1]), np.cumsum(r, axis=0)])
-                r = (cs[hi] - cs[lo]) / (hi - lo)[:, None, None]
+                r = (cs[hi] - cs[lo]) / width
             _w, v = np.linalg.eigh(r)                                    # ascending eigenvalues
             es = v[:, :, r.shape[1] - self.sources:]                     # signal subspace (F, M, K)
             # ||E_n^H a||^2 = ||a||^2 - ||E_s^H a||^2, and ||a||^2 = M: K columns, not M - K
