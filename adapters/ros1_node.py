@@ -14,7 +14,7 @@ Inputs (REP 155):
 
 Outputs: ``/humans/persons/<id>/engagement_status`` (``hri_msgs/EngagementLevel``) for every
 person the detector holds, at every frame (the IoI state ENGAGED, monitoring DISENGAGED, the
-states between ENGAGING, leaving IoI DISENGAGING); ``/intents``
+states between ENGAGING, leaving IoI and the goodbye time after it DISENGAGING); ``/intents``
 (``hri_actions_msgs/Intent`` ENGAGE_WITH, ``data`` ``{"recipient": id}``) once per IoI;
 ``/ioi/state`` (``std_msgs/String``, latched) the robot-level state when it changes;
 ``/ioi/events`` (``std_msgs/String``) each event as JSON, as an event log's lines; and

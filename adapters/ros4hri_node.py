@@ -101,8 +101,18 @@ def stale_temporaries(path: Path) -> list[Path]:
     return sorted(path.parent.glob(f".{path.name}.*.tmp"))
 
 
-def _level(program: Any, state: str, left_goal: bool) -> int:
-    if left_goal:
+def after_goal(spec: Any) -> frozenset[str]:
+    """The states entered only from the goal (the shipped specs' ``closing``: the goodbye time
+    after the application ends an interaction), which are disengaging, not engaging."""
+    goal = spec.goal.name
+    into: dict[str, set[str]] = {}
+    for tr in spec.transitions:
+        into.setdefault(tr.target, set()).add(tr.source)
+    return frozenset(st for st, sources in into.items() if st != goal and sources == {goal})
+
+
+def _level(program: Any, state: str, left_goal: bool, after: frozenset[str] = frozenset()) -> int:
+    if left_goal or state in after:
         return ENGAGEMENT["DISENGAGING"]
     if state == program.states[program.goal]:
         return ENGAGEMENT["ENGAGED"]
@@ -132,6 +142,7 @@ class Ros4hriNode:
         self._logged: dict[str, int] = {}           # how often each kind of problem was logged
         self._next_idle_diag = 0.0
         self._engaged: set[str] = set()             # persons whose engagement is published
+        self._after_goal: tuple[Any, frozenset[str]] = (None, frozenset())   # (program, its after_goal)
         self._faces_only = True
         self._robot_state: str | None = None
         self._next_diag: float | None = None
@@ -357,6 +368,9 @@ class Ros4hriNode:
         tr = self.transport
         program = self.core.detector.robot.program
         goal = program.states[program.goal]
+        if self._after_goal[0] is not program:
+            self._after_goal = (program, after_goal(program.spec))
+        after = self._after_goal[1]
         left: set[str] = set()
         for e in events:
             rec = e.to_json()
@@ -369,7 +383,7 @@ class Ros4hriNode:
         held = self.core.detector.robot.persons
         for pid, st in held.items():
             self._engaged.add(pid)
-            tr.engagement(pid, t, _level(program, st, pid in left))
+            tr.engagement(pid, t, _level(program, st, pid in left, after))
         for pid in [p for p in self._engaged if p not in held]:      # released: last word, then leave
             self._engaged.discard(pid)
             if pid in left:                                          # lost while in IoI

@@ -1,8 +1,9 @@
 """IoI: initiation-of-interaction detection as a formally specified state machine.
 
 The core of Yun et al.'s framework: a declarative spec (``spec/*.yaml``) of the
-four-state model, validated when loaded, compiled into a fast deterministic
-engine, and model-checked against the invariants the spec declares.
+paper's four-state model (with the extensions of docs/model.md), validated when
+loaded, compiled into a fast deterministic engine, and model-checked against the
+invariants the spec declares.
 
 >>> from ioi_fsm import builtin_spec, Machine
 >>> spec = builtin_spec("ioi")

@@ -24,7 +24,7 @@ inputs:
 
 parameters:
   delta_l:
-    value: 20.0
+    value: 12.0
     unit: deg
     doc: >
       largest angle between a sound's direction and the speaker (eq. 1; used by
@@ -47,6 +47,15 @@ parameters:
       on the home family's training seeds: it keeps an interaction through short
       look-aways and lets a person who looked away initiate again a few seconds
       later (docs/model.md); the paper preset uses 3 s
+  delta_close:
+    value: 3.0
+    unit: s
+    doc: >
+      how long after the application ends an interaction (e) the same person cannot
+      initiate again (extension): their reply to the robot's goodbye, said while still
+      facing it, is not a new initiation. 3 s was chosen with the perception defaults
+      on the home family's training seeds (docs/model.md); 0 returns to monitoring at
+      once (the paper preset: the paper has no e)
 
 timers:
   t1:
@@ -64,11 +73,19 @@ timers:
     runs_while: h and not f
     reset_on_enter: [ioi]
     doc: how long the person in IoI has not faced the robot
+  tc:
+    runs_while: h
+    reset_on_enter: [closing]
+    doc: time since the application ended the interaction (in closing)
 
 states:
   monitoring:
     initial: true
     doc: the robot monitors the person
+  closing:
+    doc: >
+      the application has just ended the interaction (extension): for delta_close the
+      person's speech and gaze start nothing (a goodbye said while still facing the robot)
   vocal_attention:
     doc: the person's speech has been heard and localized; the robot checks for the frontal face
   visual_attention:
@@ -136,9 +153,16 @@ transitions:
     doc: the person is no longer tracked
   - name: interaction_ended
     source: ioi
-    target: monitoring
+    target: closing
     guard: h and e
     doc: the application ended the interaction
+  - name: closed
+    source: closing
+    target: monitoring
+    guard: not h or tc >= delta_close
+    doc: >
+      the goodbye time is over (or the person is gone); a speech or a gaze that goes on is
+      not fresh evidence (ts keeps counting, t1 restarts in monitoring)
   - name: looked_away
     source: ioi
     target: monitoring
@@ -146,6 +170,13 @@ transitions:
     doc: the person has not faced the robot for delta_away
 
 invariants:
+  - name: closing_starts_nothing
+    from: closing
+    when: h and tc < delta_close
+    goes_to: closing
+    doc: >
+      for delta_close after the application ends an interaction, nothing the person does
+      (speaking, facing the robot) starts a new one
   - name: no_ioi_without_frontal_face
     on_enter: ioi
     requires: f

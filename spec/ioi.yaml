@@ -32,7 +32,7 @@ parameters:
     unit: s
     doc: further frontal-face time in visual attention to reach IoI (eq. 4; paper range 2-3 s)
   delta_l:
-    value: 20.0
+    value: 12.0
     unit: deg
     doc: >
       largest angle between a sound's direction and the speaker (eq. 1; used by
@@ -55,6 +55,15 @@ parameters:
       on the home family's training seeds: it keeps an interaction through short
       look-aways and lets a person who looked away initiate again a few seconds
       later (docs/model.md); the paper preset uses 3 s
+  delta_close:
+    value: 3.0
+    unit: s
+    doc: >
+      how long after the application ends an interaction (e) the same person cannot
+      initiate again (extension): their reply to the robot's goodbye, said while still
+      facing it, is not a new initiation. 3 s was chosen with the perception defaults
+      on the home family's training seeds (docs/model.md); 0 returns to monitoring at
+      once (the paper preset: the paper has no e)
 
 timers:
   t1:
@@ -76,6 +85,10 @@ timers:
     runs_while: h and not f
     reset_on_enter: [ioi]
     doc: how long the person in IoI has not faced the robot
+  tc:
+    runs_while: h
+    reset_on_enter: [closing]
+    doc: time since the application ended the interaction (in closing)
   tf:
     runs_while: f
     doc: observer only (read by invariants, never by a guard) - how long the frontal face has been held
@@ -84,6 +97,10 @@ states:
   monitoring:
     initial: true
     doc: the robot monitors the person (Sec. IV, "Initially, the robot is on the monitoring state")
+  closing:
+    doc: >
+      the application has just ended the interaction (extension): for delta_close the
+      person's speech and gaze start nothing (a goodbye said while still facing the robot)
   vocal_attention:
     doc: the person's speech has been heard and localized; the robot checks for the frontal face
   visual_attention:
@@ -177,9 +194,16 @@ transitions:
     doc: the person is no longer tracked
   - name: interaction_ended
     source: ioi
-    target: monitoring
+    target: closing
     guard: h and e
     doc: the application ended the interaction
+  - name: closed
+    source: closing
+    target: monitoring
+    guard: not h or tc >= delta_close
+    doc: >
+      the goodbye time is over (or the person is gone); a speech or a gaze that goes on is
+      not fresh evidence (ts keeps counting, t1 restarts in monitoring)
   - name: looked_away
     source: ioi
     target: monitoring
@@ -187,6 +211,13 @@ transitions:
     doc: the person has not faced the robot for delta_away
 
 invariants:
+  - name: closing_starts_nothing
+    from: closing
+    when: h and tc < delta_close
+    goes_to: closing
+    doc: >
+      for delta_close after the application ends an interaction, nothing the person does
+      (speaking, facing the robot) starts a new one
   - name: no_ioi_without_frontal_face
     on_enter: ioi
     requires: f
@@ -227,22 +258,26 @@ invariants:
   - name: no_new_ioi_from_the_same_speech
     after_leaving: ioi
     holding: s and f and h
-    for: delta_t1 + delta_t2
+    for: delta_close + delta_t1 + delta_t2
     avoids: ioi
     doc: >
       after an IoI ends (the application's e), a person who goes on speaking and facing
       the robot - no new speech onset, no new turn of the face - does not re-enter IoI
-      within delta_t1 + delta_t2: a new IoI needs fresh evidence
+      within delta_close + delta_t1 + delta_t2 (the goodbye time, then a new gaze): a new
+      IoI needs fresh evidence
   - name: no_new_ioi_from_the_same_gaze
     after_leaving: ioi
     holding: f and h and not s
-    for: delta_t1 + delta_t2
+    for: delta_close + delta_t1 + delta_t2
     avoids: ioi
     doc: >
       after an IoI ends, the gaze that goes on does not start a new one before it has been
-      held delta_t1 + delta_t2 again (t1 restarts on entering monitoring)
+      held delta_t1 + delta_t2 again after the goodbye time (t1 restarts on entering
+      monitoring)
   - name: sustained_gaze_reaches_ioi
     holding: f and h and not e
-    within: delta_t1 + delta_t2
+    within: delta_close + delta_t1 + delta_t2
     reaches: ioi
-    doc: a person tracked and facing the robot for delta_t1 + delta_t2 always reaches IoI
+    doc: >
+      a person tracked and facing the robot for delta_t1 + delta_t2 (after a goodbye time,
+      delta_close more) always reaches IoI

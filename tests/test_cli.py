@@ -35,7 +35,7 @@ def test_verify_json(capsys) -> None:
     assert code == 0 and data["ok"] is True and data["spec"] == "ioi"
     assert {i["name"] for i in data["invariants"]} >= {"no_ioi_without_frontal_face",
                                                        "sustained_gaze_reaches_ioi"}
-    assert data["load_time"]["max_transitions_per_step"] == 4
+    assert data["load_time"]["max_transitions_per_step"] == 4   # the goodbye time stops a chain in closing
     assert "paths" not in data
 
 
@@ -62,7 +62,7 @@ def test_verify_refuses_unsafe_spec_with_exit_2(tmp_path: Path, capsys) -> None:
 
 def test_param_override_and_bad_param(capsys) -> None:
     code, out, _ = run("verify", "ioi", "--param", "delta_v=0.5", capsys=capsys)
-    assert code == 0 and "transitions fired: 12/12 (100%)" in out
+    assert code == 0 and "transitions fired: 13/13 (100%)" in out
     code, _, err = run("verify", "ioi", "--param", "delta_v", capsys=capsys)
     assert code == 2 and "NAME=VALUE" in err
 

@@ -81,7 +81,8 @@ def test_paths_are_distinguishable(ioi_spec) -> None:
 
 def test_layout_follows_the_paper(ioi_spec) -> None:
     cols = [[s.name for s in c] for c in diagram(ioi_spec).columns()]
-    assert cols == [["monitoring"], ["vocal_attention", "visual_attention"], ["ioi"]]
+    # the paper's three columns, then the extension's goodbye time after IoI
+    assert cols == [["monitoring"], ["vocal_attention", "visual_attention"], ["ioi"], ["closing"]]
     dot = to_dot(diagram(ioi_spec))
     assert 'rankdir=LR' in dot and '{ rank=same; "vocal_attention"; "visual_attention"; }' in dot
 

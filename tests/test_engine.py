@@ -102,20 +102,29 @@ def test_vocal_wait_extension(ioi_spec) -> None:
     assert got[-1] == (1.25, "speech_lost", "monitoring")
 
 
-def test_ioi_ends_when_looking_away_lost_or_ended(ioi_program: Program) -> None:
+@pytest.fixture(scope="module")
+def no_goodbye(ioi_spec) -> Program:
+    """The shipped spec without the goodbye time (delta_close 0, as the paper preset)."""
+    return Program(builtin_spec("ioi", params={"delta_close": 0.0}))
+
+
+def test_ioi_ends_when_looking_away_lost_or_ended(no_goodbye: Program) -> None:
+    ioi_program = no_goodbye
     got = run(ioi_program, [(0, "sfh"), (1.0, "h")], until=6)
     assert got[-1] == (3.0, "looked_away", "monitoring")  # delta_away = 2 s
     got = run(ioi_program, [(0, "sfh"), (1.0, "")], until=2)
     assert got[-1] == (1.0, "person_lost", "monitoring")
     got = run(ioi_program, [(0, "sfh"), (1.0, "fhe"), (1.125, "fh")], until=2)
-    assert got[-1] == (1.0, "interaction_ended", "monitoring")
+    # delta_close 0 here: through the goodbye time to monitoring within the same step
+    assert got[-2:] == [(1.0, "interaction_ended", "closing"), (1.0, "closed", "monitoring")]
 
 
-def test_no_retrigger_without_fresh_evidence(ioi_program: Program) -> None:
+def test_no_retrigger_without_fresh_evidence(no_goodbye: Program) -> None:
     """After the application ends the interaction, the same gaze or speech does not count."""
+    ioi_program = no_goodbye
     silent = run(ioi_program, [(0, "sfh"), (0.5, "fh"), (1.0, "fhe"), (1.125, "fh")], until=8)
     ends = [g for g in silent if g[1] == "interaction_ended"]
-    assert ends == [(1.0, "interaction_ended", "monitoring")]
+    assert ends == [(1.0, "interaction_ended", "closing")]
     again = [g for g in silent if g[0] > 1.0]
     # a new full delta_t1 + delta_t2 of gaze, counted from the end
     assert again == [(3.0, "gaze_held", "visual_attention"), (5.0, "gaze_ioi", "ioi")]
@@ -133,6 +142,36 @@ def test_no_retrigger_without_fresh_evidence(ioi_program: Program) -> None:
     # a new utterance is fresh evidence
     pause = run(ioi_program, [(0, "sfh"), (1.0, "fhe"), (1.125, "fh"), (1.5, "sfh")], until=2)
     assert pause[-1] == (1.5, "audio_ioi", "ioi")
+
+
+def test_the_goodbye_time(ioi_program: Program) -> None:
+    """After the application's e the machine waits delta_close (3 s in the shipped spec) in
+    closing: a reply said while facing the robot starts nothing, and the speech that goes on
+    after it is no onset; a new utterance after the goodbye time is."""
+    dc = ioi_program.spec.param("delta_close")
+    assert dc == 3.0
+    # the goodbye: speaking and facing from 1.25 s, just after the end at 1.0 s
+    bye = run(ioi_program, [(0, "sfh"), (0.5, "fh"), (1.0, "fhe"), (1.125, "fh"), (1.25, "sfh")],
+              until=8)
+    after = [g for g in bye if g[0] > 1.0]
+    # closed after delta_close; the speech that began in closing is no onset, so only a new
+    # delta_t1 + delta_t2 of gaze, counted from the end of the goodbye time, reaches IoI
+    assert after == [(1.0 + dc, "closed", "monitoring"), (3.0 + dc, "gaze_held", "visual_attention"),
+                     (5.0 + dc, "gaze_ioi", "ioi")]
+    # nothing leaves closing before delta_close, whatever the person does
+    for letters in ("sfh", "fh", "sh", "h", "sfhe"):
+        got = run(ioi_program, [(0, "sfh"), (1.0, "fhe"), (1.125, letters)], until=1.0 + dc - DT)
+        assert got[-1] == (1.0, "interaction_ended", "closing"), letters
+    # a new utterance after the goodbye time is fresh evidence
+    again = run(ioi_program, [(0, "sfh"), (1.0, "fhe"), (1.125, "fh"), (1.0 + dc + 0.5, "sfh")],
+                until=1.0 + dc + 1)
+    assert again[-1] == (1.0 + dc + 0.5, "audio_ioi", "ioi")
+    # a person lost in the goodbye time goes back to monitoring at once
+    gone = run(ioi_program, [(0, "sfh"), (1.0, "fhe"), (1.5, "")], until=2)
+    assert gone[-1] == (1.5, "closed", "monitoring")
+    # looking away or leaving ends an IoI without a goodbye time
+    away = run(ioi_program, [(0, "sfh"), (1.0, "h")], until=6)
+    assert away[-1] == (3.0, "looked_away", "monitoring")
 
 
 def test_time_going_backwards_names_both_times(ioi_program: Program) -> None:

@@ -16,7 +16,9 @@ import pytest
 from ioi_fsm.cli import main
 
 GOLDEN = Path(__file__).resolve().parent / "golden"
-EVENTS_SHA256 = "a00bdab22b4f3620c946258ba5c5cc19ec91a1c4b9a316eb1f08bb1960669524"
+# 2026-12-24: the spec's goodbye time added a timer (tc) to every transition event; with it
+# removed the log hashes to the earlier a00bdab22b4f3620c946258ba5c5cc19ec91a1c4b9a316eb1f08bb1960669524
+EVENTS_SHA256 = "e08430aabe517cbcaa49d664b97c84feb3d1ad813039b9db9258baeecb15c5a3"
 
 
 def _run(capsys: pytest.CaptureFixture[str], *args: str) -> str:

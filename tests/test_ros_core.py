@@ -343,9 +343,14 @@ def test_the_node_on_faults_a_robot_has() -> None:
     _play(node, frames[first_ioi:first_ioi + 1], wall=2000.0)
     assert node.core.detector.robot.persons["p2"] != "ioi"
     events = [json.loads(d) for topic, d in tr.texts if topic == "/ioi/events"]
-    ended = [e for e in events if e["event"] == "transition" and e["person"] == "p2"][-1]
+    ended = [e for e in events if e["event"] == "transition" and e["person"] == "p2"
+             and e["source"] == "ioi"][-1]
     assert ended["inputs"]["e"] is True and ended["source"] == "ioi"
     assert events[-1] == {"event": "focus", **events[-1]} and events[-1]["focus"] is None
+    # the goodbye time (the spec's closing) is published as DISENGAGING, not ENGAGING
+    assert node.core.detector.robot.persons["p2"] == "closing"
+    _play(node, frames[first_ioi + 1:first_ioi + 4], wall=2000.0)
+    assert [lv for p, _t, lv in tr.levels if p == "p2"][-4:] == [4, 4, 4, 4]
 
 
 def test_a_person_lost_in_ioi_is_disengaging_then_disengaged_and_idle_diagnostics() -> None:

@@ -20,16 +20,24 @@ from ioi_fsm import (
 )
 
 
+def drop_block(text: str, start: str, until: str) -> str:
+    """Remove the lines from ``start`` (exactly one) up to ``until`` (kept)."""
+    assert text.count(start) == 1, f"expected exactly one {start!r} in the spec"
+    a = text.index(start)
+    return text[:a] + text[text.index(until, a):]
+
+
 def line_of(text: str, needle: str) -> int:
     return next(i + 1 for i, ln in enumerate(text.splitlines()) if needle in ln)
 
 
 def test_shipped_specs_load(ioi_spec, av_spec) -> None:
-    assert [s.name for s in ioi_spec.states] == ["monitoring", "vocal_attention",
+    assert [s.name for s in ioi_spec.states] == ["monitoring", "closing", "vocal_attention",
                                                  "visual_attention", "ioi"]
-    assert [s.name for s in av_spec.states] == ["monitoring", "vocal_attention", "visual_attention", "ioi"]
+    assert [s.name for s in av_spec.states] == ["monitoring", "closing", "vocal_attention",
+                                                "visual_attention", "ioi"]
     assert ioi_spec.param("delta_t1") == ioi_spec.param("delta_t2") == 2.0
-    assert ioi_spec.param("delta_l") == 20.0
+    assert ioi_spec.param("delta_l") == 12.0 and ioi_spec.param("delta_close") == 3.0
     assert ioi_spec.initial.name == "monitoring" and ioi_spec.goal.name == "ioi"
     assert {t.path for t in ioi_spec.transitions if t.target == "ioi"} == {"audio", "vision"}
     assert {t.path for t in av_spec.transitions if t.target == "ioi"} == {"audio"}
@@ -39,8 +47,11 @@ def test_shipped_specs_load(ioi_spec, av_spec) -> None:
 def test_stay_put_report(ioi_spec) -> None:
     a = ioi_spec.analysis
     # monitoring -> vocal_attention -> visual_attention -> ioi within one frame, and ->
-    # monitoring when the application ends the interaction in that same frame
+    # closing when the application ends the interaction in that same frame (with the
+    # shipped delta_close of 3 s it stays there; with 0, on to monitoring: 5)
     assert a.max_chain == 4
+    assert a.stay_put["closing"] == ["h=1 and tc < 3"]
+    assert parse_spec(spec_text(), params={"delta_close": 0.0}).analysis.max_chain == 5
     assert a.stay_put["vocal_attention"] == []  # with delta_v = 0 it never waits
     # waiting for delta_t2, silent or on a speech that began before the gaze
     assert a.stay_put["visual_attention"] == ["s=0 f=1 h=1 and t2 < 2",
@@ -78,14 +89,17 @@ def test_unreachable_state_refused() -> None:
     text = drop_transition(text, "faces_while_speaking")
     with pytest.raises(StructureError, match="unreachable") as info:
         parse_spec(text, source="ioi.yaml")
-    assert info.value.where == "state 'vocal_attention'"
-    assert info.value.line == line_of(text, "  vocal_attention:")
+    assert info.value.where in ("state 'closing'", "state 'vocal_attention'")
+    assert info.value.line == line_of(text, "  " + info.value.where.split("'")[1] + ":")
 
 
 def test_trap_state_refused() -> None:
     text = spec_text()
-    for name in ("person_lost", "interaction_ended", "looked_away"):
+    for name in ("person_lost", "interaction_ended", "looked_away", "closed"):
         text = drop_transition(text, name)
+    text = drop_block(text, "  closing:\n", "  vocal_attention:\n")       # the goodbye time, unreachable now
+    text = drop_block(text, "  tc:\n", "  tf:\n")
+    text = drop_block(text, "  - name: closing_starts_nothing\n", "  - name: no_ioi_without_frontal_face\n")
     text = text[:text.index("  - name: looking_away_ends_ioi")]  # its timer is unread now
     text = edit(text, "  ta:\n    runs_while: h and not f\n    reset_on_enter: [ioi]\n"
                 "    doc: how long the person in IoI has not faced the robot\n", "")
@@ -137,7 +151,7 @@ def test_python_yaml_tags_are_refused(tmp_path: Path) -> None:
     ("delta_t2:\n    value: 2.0", "delta_t2:\n    value: fast", SpecFormatError,
      "'value' must be int or float"),
     ("  s:\n    doc:", "  delta_t1:\n    doc:", SpecFormatError, "already taken by the input on line"),
-    ("within: delta_t1 + delta_t2", "within: delta_t1 * 2", GuardError, "only + and -"),
+    ("within: delta_close + delta_t1 + delta_t2", "within: delta_close * 2", GuardError, "only + and -"),
 ])
 def test_each_error_names_its_place(old: str, new: str, cls: type, message: str) -> None:
     text = edit(spec_text(), old, new)

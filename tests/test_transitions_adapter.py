@@ -37,7 +37,7 @@ def test_it_is_a_real_transitions_machine() -> None:
     from transitions import Machine as TMachine
     m = TransitionsIoI(SPECS_LOADED[0], person="x")
     assert isinstance(m.machine, TMachine)
-    assert set(m.machine.states) == {"monitoring", "vocal_attention", "visual_attention", "ioi"}
+    assert set(m.machine.states) == {"monitoring", "closing", "vocal_attention", "visual_attention", "ioi"}
     targets = [e.target for e in m.step(0.0, {"s": 1, "f": 1, "h": 1})]
     assert targets == ["vocal_attention", "visual_attention", "ioi"]
     assert m.state == "ioi"

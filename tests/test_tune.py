@@ -103,7 +103,7 @@ def test_a_preset_and_a_file_over_it(tmp_path: Path) -> None:
     f.write_text("format: ioi-settings\nversion: 1\nperception:\n  s_on: 0.3\nspec:\n  delta_t1: 2.5\n")
     s = Settings.load(f, base=PRESETS["paper"])
     assert s.perception == PerceptionConfig.paper().with_values({"s_on": 0.3})
-    assert s.spec_params == {"delta_v": 0.0, "delta_away": 3.0, "delta_t1": 2.5}
+    assert s.spec_params == {"delta_v": 0.0, "delta_away": 3.0, "delta_close": 0.0, "delta_t1": 2.5}
     back = tmp_path / "back.yaml"
     back.write_text(s.to_text(comment="round trip"))
     again = Settings.load(back)

@@ -146,7 +146,7 @@ def test_verify_rejects_bad_dt() -> None:
 def test_report_text_and_json() -> None:
     rep = verify(AV)
     text = format_report(rep)
-    assert "verified: all invariants hold" in text and "transitions fired: 8/10" in text
+    assert "verified: all invariants hold" in text and "transitions fired: 9/11" in text
     data = rep.to_json()
     assert data["ok"] is True and data["transitions"]["dead"] == ["gaze_lost", "speech_lost"]
 
@@ -161,7 +161,8 @@ def test_t1_not_restarted_on_monitoring_fails_the_fresh_evidence_invariants() ->
     cx = bad["no_new_ioi_from_the_same_gaze"].counterexample
     left = next(k for k, s in enumerate(cx) if "interaction_ended" in s.transitions)
     assert cx[-1].state == "ioi" and all(s.inputs["f"] and s.inputs["h"] for s in cx[left:])
-    assert (len(cx) - 1 - left) * 0.1 < 4.0 - 1e-9   # re-entered before delta_t1 + delta_t2
+    # re-entered before delta_close + delta_t1 + delta_t2 (3 + 2 + 2 s)
+    assert (len(cx) - 1 - left) * 0.1 < 7.0 - 1e-9
 
 
 def test_the_hole_found_in_review_fails_verification() -> None:
@@ -176,7 +177,7 @@ def test_the_hole_found_in_review_fails_verification() -> None:
     cx = bad["no_new_ioi_from_the_same_speech"].counterexample
     assert "interaction_ended" in " ".join(t for s in cx for t in s.transitions)
     assert cx[-1].transitions[-1] == "audio_ioi" and cx[-1].inputs["s"]
-    assert "before delta_t1 + delta_t2 = 4 s" in bad["no_new_ioi_from_the_same_speech"].problem
+    assert "before delta_close + delta_t1 + delta_t2 = 7 s" in bad["no_new_ioi_from_the_same_speech"].problem
 
 
 def test_the_monitor_checks_fresh_evidence_in_seconds() -> None:
@@ -187,16 +188,19 @@ def test_the_monitor_checks_fresh_evidence_in_seconds() -> None:
     m, mon = Machine(prog, t=0.0), Monitor(prog)
     found = []
     # 15 Hz: speaks facing (IoI), the application ends it, the gaze goes on
-    for k in range(90):   # IoI at 0.2 s, ended at 0.67 s, re-entered at 4.0 s: 3.33 s later
+    # IoI at 0.2 s, ended at 0.67 s, the goodbye time to 3.67 s, re-entered at 5.67 s: 5 s
+    # later, before delta_close + delta_t1 + delta_t2 = 7 s
+    for k in range(90):
         obs = {"s": k == 3, "f": True, "h": True, "e": k == 10}
         found += mon.step(m, k / 15, obs)[1]
     assert any(v.startswith("no_new_ioi_from_the_same_gaze:") for v in found)
     good = Program(FULL)
     m, mon = Machine(good, t=0.0), Monitor(good)
     found = []
-    for k in range(100):
+    for k in range(120):
         found += mon.step(m, k / 15, {"s": k == 3, "f": True, "h": True, "e": k == 10})[1]
-    assert found == [] and m.state == "ioi"   # back in IoI, but only after 4 s of new gaze
+    # back in IoI, but only after the 3 s goodbye time and 4 s of new gaze (at 7.67 s)
+    assert found == [] and m.state == "ioi" and m.t >= 7.6
 
 
 def test_fresh_invariant_keys_are_checked() -> None:
@@ -218,13 +222,13 @@ def test_a_huge_bound_ends_at_a_fixed_point_and_infinity_is_refused() -> None:
     """``for: 1e9`` that holds: the frontier cycles, so the check ends (it used to run for
     ever); ``within`` likewise; .inf and .nan are refused at load."""
     from ioi_fsm.errors import SpecFormatError
-    text = edit(spec_text(), "    holding: s and f and h\n    for: delta_t1 + delta_t2\n",
+    text = edit(spec_text(), "    holding: s and f and h\n    for: delta_close + delta_t1 + delta_t2\n",
                 "    holding: h and not f\n    for: 1e9\n")
     rep = verify(parse_spec(text, source="x.yaml"))
     assert rep.ok
-    text = edit(spec_text(), "    within: delta_t1 + delta_t2\n", "    within: 1e9\n")
+    text = edit(spec_text(), "    within: delta_close + delta_t1 + delta_t2\n", "    within: 1e9\n")
     assert verify(parse_spec(text, source="x.yaml")).ok
     for bad in (".inf", ".nan"):
         with pytest.raises(SpecFormatError, match="finite"):
-            parse_spec(edit(spec_text(), "    within: delta_t1 + delta_t2\n", f"    within: {bad}\n"),
-                       source="x.yaml")
+            parse_spec(edit(spec_text(), "    within: delta_close + delta_t1 + delta_t2\n",
+                            f"    within: {bad}\n"), source="x.yaml")

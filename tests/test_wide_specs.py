@@ -142,8 +142,9 @@ def test_verify_refuses_a_sixteen_input_spec_before_it_starts(tmp_path: Path, ca
 def test_the_shipped_specs_analyse_as_before(ioi_spec) -> None:
     # recorded before the change to sets of valuations (commit f109907)
     a = ioi_spec.analysis
+    # (with the goodbye time of 2026-12-24: its state)
     assert a.max_chain == 4
-    assert a.stay_counts == {"monitoring": (18, 38), "vocal_attention": (0, 20),
+    assert a.stay_counts == {"monitoring": (18, 38), "closing": (16, 40), "vocal_attention": (0, 20),
                              "visual_attention": (28, 110), "ioi": (6, 28)}
     assert a.stay_put["ioi"] == ["f=0 h=1 e=0 and ta < 2", "f=1 h=1 e=0"]
 
@@ -161,7 +162,9 @@ def test_a_spec_whose_proofs_would_take_long_is_refused_with_the_limit() -> None
         extra = " and ".join(f"(y{i} < 1 or y{i} < 2 or y{i} < 3 or y{i} < 4 or y{i} >= 4)" for i in range(k))
         return t.replace("guard: h and not e and ta >= delta_away",
                          f"guard: h and not e and ta >= delta_away and {extra}", 1)
-    parse_spec(with_timers(2), source="two.yaml")           # 102,400 timer valuations: loads
+    # (with the goodbye time's timer tc, of 4 regions, since 2026-12-24: two such timers no
+    # longer load, 102,400 timer valuations)
+    parse_spec(with_timers(1), source="one.yaml")           # 10,240 timer valuations: loads
     with pytest.raises(StructureError, match=f"at most {MAX_ANALYSIS_WORK:,}") as err:
         parse_spec(with_timers(4), source="four.yaml")
     assert "y3: 10" in str(err.value) and "four.yaml:1" in str(err.value)

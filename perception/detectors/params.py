@@ -183,7 +183,8 @@ def _holds(raw: Any) -> dict[str, tuple[float, float]]:
 # noise through ``--preset paper``'s, pooled; the decision (thresholds, holds) was chosen on the
 # same traces for the worst slack to issue 11's targets (the filter's F1 at least 0.05 above
 # the deterministic detector's at the high levels, at most 0.01 below elsewhere):
-# ``bench/choose_filter_params.py`` (its output, to the last digit). The joint model was
+# ``bench/choose_filter_params.py`` (its output, to the last digit; chosen again on 2026-12-24
+# with the deterministic defaults of the goodbye time). The joint model was
 # counted (``count_joint``, as ``ioi fit`` does) on a training suite that the evaluations never
 # use: ``ioi simulate --seed 2`` (10 sessions, 'paper' noise), rounded to 4 decimals (a test
 # recounts it), and its thresholds calibrated there too.
@@ -194,14 +195,14 @@ DEFAULT_PARAMS = FilterParams(
         "f": CueModel(dwell_on=3.2478272779224, dwell_off=33.94743229296001,
                       hit=0.8443132700167603, false_alarm=0.02441314356988724),
         "s": CueModel(dwell_on=2.137842419987598, dwell_off=24.558758515057946,
-                      hit=0.6805605916231691, false_alarm=0.039716656505430235),
+                      hit=0.6563593587938173, false_alarm=0.03232011290044006),
     },
     joint=JointModel(
         rates=((0.0, 0.1307, 0.0139), (2.6307, 0.0, 0.0033), (0.116, 0.116, 0.0)),
         emit={"s": (0.046, 0.1978, 0.1148), "f": (0.0001, 0.9993, 0.8455),
               "h": (0.9385, 0.9993, 0.9733)}),
-    on=0.6, off=0.3,
+    on=0.5, off=0.3,
     source="built in: cue models and decision from both worlds' training seeds; joint model "
            "counted on seed 2",
-    hold={"h": (0.0, 2.0), "s": (0.0, 2.0), "f": (0.8, 1.0)},
+    hold={"h": (0.0, 2.0), "s": (0.0, 2.0), "f": (1.0, 0.5)},
 )

@@ -7,7 +7,7 @@ level, the setting of ``ioi tune``'s grid whose *worst* level scores best (F1); 
 seeds 1-20 give the figures in docs/perception.md. ``PerceptionConfig.paper()`` (``--preset
 paper``) is the Table 1 reproduction instead.
 
-* ``delta_l_deg``: unset by default, so the detector takes the spec's ``delta_l`` (20 deg in
+* ``delta_l_deg``: unset by default, so the detector takes the spec's ``delta_l`` (12 deg in
   the shipped specs, which the search chose; the paper's typical 15 deg is the paper
   preset's; 15 when a spec has none). With the cosine metric the sound goes to the person
   nearest its direction; delta_l only rejects sounds far from everyone.
@@ -35,15 +35,15 @@ paper``) is the Table 1 reproduction instead.
   breaks of up to 0.2 s that pose noise makes, which drops the glances at the robot of a
   speaker in a conversation (0.3-1 s in the family) and heads that sweep through frontal;
   ``f_off = 0.5`` bridges missed faces without resetting the gaze timers; ``s_on = 0.15``
-  with ``s_gap = 0.4`` drops a one- or two-frame spurious sound but keeps a speech whose
+  with ``s_gap = 0.6`` drops a one- or two-frame spurious sound but keeps a speech whose
   detections break up (at the high noise level a distant speaker's sound is missed in up to
   half the frames); ``s_off = 1.2`` holds a speech through one turn's pauses and missed
   detections (a turn after a longer pause is a new onset). ``h_on = 0``: a tracked person
-  counts at once. ``f_lead_on = 0.6``: a face held before the person starts to speak needs
-  0.6 s of it, not 1 s, once the speech switches on (a person who turns to the robot and
+  counts at once. ``f_lead_on = 0.2``: a face held before the person starts to speak needs
+  0.2 s of it, not 1 s, once the speech switches on (a person who turns to the robot and
   then speaks addresses it; a glance mid-sentence has no speech onset inside it): the audio
-  path's median latency fell from 0.61-0.84 s to 0.30-0.58 s across the noise levels
-  (docs/perception.md).
+  path's median latency from the evidence is 0.21-0.35 s at the three lower noise levels
+  and 0.75 s at the highest (docs/perception.md).
 * ``min_speech_prob = 0.3``: eq. (1) gives a person only the sounds at least this likely
   speech (``speech_prob``, from ``ioi ssl``'s voice-activity judge; a sound without one is
   taken as speech, so traces without it are read as before). Chosen by
@@ -86,8 +86,8 @@ class PerceptionConfig:
     s_on: float = 0.15
     s_off: float = 1.2
     f_gap: float = 0.2             # gaps up to this long in the raw face do not restart f's on-delay
-    s_gap: float = 0.4             # the same for the speech
-    f_lead_on: float | None = 0.6   # f's on-delay when the face leads the speech (None: f_on always)
+    s_gap: float = 0.6             # the same for the speech
+    f_lead_on: float | None = 0.2   # f's on-delay when the face leads the speech (None: f_on always)
     min_speech_prob: float = 0.3   # eq. (1) takes only sounds this likely speech (0: every sound)
     pose_tau_s: float = 0.3        # head poses smoothed with this time constant (0: as they come)
     gaze_target: str = "nearest"   # the robot must be the nearest target of the head ("limits": any)

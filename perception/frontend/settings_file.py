@@ -185,6 +185,7 @@ def _line_of(node: Any, name: str | None) -> int | None:
 # ``--preset NAME``: named starting points under a settings file and --set/--param. Spec
 # parameters of a preset apply to a spec that declares them.
 PRESETS: dict[str, Settings] = {
-    "paper": Settings(PerceptionConfig.paper(), {"delta_v": 0.0, "delta_away": 3.0}, "preset paper"),
+    "paper": Settings(PerceptionConfig.paper(), {"delta_v": 0.0, "delta_away": 3.0, "delta_close": 0.0},
+                      "preset paper"),
     "default": Settings(PerceptionConfig(), {}, "preset default"),
 }

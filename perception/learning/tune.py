@@ -68,6 +68,7 @@ DEFAULT_SPACE: tuple[Dimension, ...] = (
     Dimension("h_off", (0.0, 0.25, 0.5, 1.0, 1.5)),
     Dimension("delta_v", (0.0, 0.25, 0.5, 1.0)),
     Dimension("delta_away", (0.5, 1.0, 1.5, 2.0, 3.0, 4.0)),
+    Dimension("delta_close", (0.0, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0)),
     Dimension("pose_tau_s", (0.0, 0.1, 0.2, 0.3, 0.5)),
     Dimension("gaze_target", ("limits", "nearest")),
     Dimension("address_hold_s", (0.0, 0.5, 1.0, 1.5, 2.0)),
