@@ -328,9 +328,10 @@ def test_a_frame_line_with_a_cue_is_refused(tmp_path: Path) -> None:
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "the built-in filter chosen on 2026-12-23 against the deterministic defaults of the wider "
-    "gaps loses to them at 'none' over held-out seeds 1-20 (-0.026, bench/choose_filter_params.py "
-    "--report-only, docs/bayes.md): issue 11's 'within 0.01' target is missed there"))
+    "on this sample (seeds 1-6, two episodes) the built-in filter chosen on 2026-12-24 is 0.073 "
+    "below the deterministic defaults at 'high' (sd over seeds about 0.1); over held-out seeds "
+    "1-20 with three episodes (bench/choose_filter_params.py, docs/bayes.md) it is +0.019 there "
+    "and within 0.01 at every level; the earlier set failed at 'none' (-0.026)"))
 def test_the_built_in_filter_does_not_lose_to_the_deterministic_detector_on_the_family() -> None:
     """Issue 11's target for the filters, on a sample of held-out seeds (1-6, two episodes each;
     the built-in parameters were chosen on seeds 101-120): at the family's 'none' and 'high'
