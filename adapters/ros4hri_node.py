@@ -111,7 +111,7 @@ def after_goal(spec: Any) -> frozenset[str]:
     return frozenset(st for st, sources in into.items() if st != goal and sources == {goal})
 
 
-def _level(program: Any, state: str, left_goal: bool, after: frozenset[str] = frozenset()) -> int:
+def _level(program: Any, state: str, left_goal: bool, after: frozenset[str]) -> int:
     if left_goal or state in after:
         return ENGAGEMENT["DISENGAGING"]
     if state == program.states[program.goal]:
