@@ -210,7 +210,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="stop with an error past N states (default 200,000)")
     v.add_argument("--max-edges", type=whole(1), default=1_600_000, metavar="N",
                    help="stop with an error past N steps, a state with one input valuation "
-                   "(default 1,600,000: about a minute and 1.6 GB)")
+                   "(default 1,600,000: about half a minute and 1.1 GB)")
     v.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="override a spec parameter (repeatable)")
     v.add_argument("--paths", action="store_true",

@@ -363,6 +363,18 @@ class Machine:
                             tuple(self.starts))
 
     @classmethod
+    def _trusted(cls, program: Program, mode: int, starts: Sequence[float | None],
+                 running: int) -> Machine:
+        """A machine at t=0 with inputs 0 from values known to be valid (the model checker's
+        states, built once per step; ``running`` has bit i set iff ``starts[i]`` is not
+        None): :meth:`from_value` without its checks."""
+        m = cls.__new__(cls)
+        m.program, m.person, m.quiet, m.mode, m.t, m.bits = program, None, -math.inf, mode, 0, 0
+        m.starts = list(starts)
+        m.running = running
+        return m
+
+    @classmethod
     def from_value(cls, program: Program, value: MachineState, *, person: str | None = None) -> Machine:
         m = cls(program, person=person)
         if not isinstance(value.state, str) or value.state not in program.index:

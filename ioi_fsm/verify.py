@@ -41,6 +41,7 @@ transition (model-based tests, :func:`transition_paths`) and the coverage.
 
 from __future__ import annotations
 
+import gc
 import math
 from collections import deque
 from collections.abc import Sequence
@@ -49,7 +50,7 @@ from fractions import Fraction
 from typing import Any
 
 from . import expr as ex
-from .engine import Event, Machine, MachineState, Program, _scale_expr
+from .engine import Event, Machine, Program, _scale_expr
 from .errors import VerifyLimitError
 from .spec import Invariant, Spec, live_timers, timer_constants
 
@@ -57,10 +58,10 @@ __all__ = ["verify", "Report", "InvariantResult", "Step", "Monitor", "transition
            "format_report", "DEFAULT_DT", "MAX_STATES", "MAX_EDGES"]
 
 DEFAULT_DT = 0.1
-# The shipped specs have 57 and 2,059 states at dt = 0.1 s. Each state is stepped with
+# The shipped specs have 162 and 5,944 states at dt = 0.1 s. Each state is stepped with
 # every input valuation (2**n of them: 16 for the shipped specs, 65,536 for 16 inputs), and
-# each step is kept for the path and response checks: about 25,000 steps a second and 1 KB
-# each here (docs/performance.md), so 1,600,000 steps take about a minute and 1.6 GB.
+# each step is kept for the path and response checks: about 50,000 steps a second and 0.7 KB
+# each here (docs/performance.md), so 1,600,000 steps take about half a minute and 1.1 GB.
 MAX_STATES = 200_000
 MAX_EDGES = 1_600_000
 # A failing response invariant's counterexample holds its condition for within / dt frames:
@@ -153,23 +154,27 @@ class _Explorer:
                                          f"number of frames at dt={dt:g} s: the check holds for "
                                          f"this frame period, re-run with a dt that divides it")
 
-    def machine(self, key: Key) -> Machine:
+    def successors(self, key: Key) -> list[tuple[Key, tuple[Event, ...], list[float], list[float]]]:
+        """The successors of a state, one per input valuation (``bits`` 0, 1, ...): (next key,
+        events, timers at the step's start, at its end). Each step runs on a fresh machine at
+        the state, stepped one tick (the root: created at t=0 and stepped at 0)."""
+        prog, cap = self.prog, self.cap
         if key == ROOT:
-            return Machine(self.prog, t=0)
-        mode, starts = key
-        return Machine.from_value(self.prog, MachineState(self.prog.states[mode], 0, 0, starts))
-
-    def step(self, key: Key, bits: int) -> tuple[Key, tuple[Event, ...], list[float], list[float]]:
-        """Successor of a state under one frame: (next key, events, timers at start, at end)."""
-        m = self.machine(key)
-        elapsed = 0 if key == ROOT else 1
-        before = self.prog.values_at_step(elapsed, m.starts, bits)
-        events = m.step(elapsed, bits)
-        after = [0.0 if s is None else float(elapsed - s) for s in m.starts]
-        dead = self.dead[m.mode]
-        starts = tuple(None if (s is None or i in dead) else -min(elapsed - s, self.cap[i])
-                       for i, s in enumerate(m.starts))
-        return (m.mode, starts), events, before, after
+            elapsed, mode, starts, running = 0, -1, None, 0
+        else:
+            elapsed, (mode, starts) = 1, key
+            running = sum(1 << i for i, s in enumerate(starts) if s is not None)
+        out = []
+        for bits in range(self.n_bits):
+            m = Machine(prog, t=0) if starts is None else Machine._trusted(prog, mode, starts, running)
+            before = prog.values_at_step(elapsed, m.starts, bits)
+            events = m.step(elapsed, bits)
+            after = [0.0 if s is None else float(elapsed - s) for s in m.starts]
+            dead = self.dead[m.mode]
+            nxt = tuple(None if (s is None or i in dead) else -min(elapsed - s, cap[i])
+                        for i, s in enumerate(m.starts))
+            out.append(((m.mode, nxt), events, before, after))
+        return out
 
 
 def verify(spec: Spec, *, dt: float = DEFAULT_DT, with_paths: bool = True,
@@ -181,6 +186,19 @@ def verify(spec: Spec, *, dt: float = DEFAULT_DT, with_paths: bool = True,
     bound (one timer alone counts more frames; every state of the spec times every input
     valuation) already passes it, else as soon as the count passes it.
     """
+    # the exploration allocates hundreds of thousands of small tuples and keeps them all, and
+    # makes no reference cycles: the cyclic collector would only rescan them (a quarter of
+    # the time for the shipped specs), so it is paused meanwhile
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        return _verify(spec, dt=dt, with_paths=with_paths, max_states=max_states, max_edges=max_edges)
+    finally:
+        if enabled:
+            gc.enable()
+
+
+def _verify(spec: Spec, *, dt: float, with_paths: bool, max_states: int, max_edges: int) -> Report:
     if not dt > 0 or not math.isfinite(dt):
         raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
     x = _Explorer(spec, dt)
@@ -206,6 +224,11 @@ def verify(spec: Spec, *, dt: float = DEFAULT_DT, with_paths: bool = True,
             if e is not None:
                 comp[i.name + "." + attr] = ex.compile_values(_scale_expr(e, dt))
 
+    # the step invariants each step can break: "from" ones by the state it starts in,
+    # "while_in" ones by the state it ends in, "on_enter" ones when a transition fires
+    by_start = [[i for i in inv if i.kind == "from" and i.state == n] for n in prog.states]
+    by_end = [[i for i in inv if i.kind == "while_in" and i.state == n] for n in prog.states]
+    on_enter = [i for i in inv if i.kind == "on_enter"]
     parent: dict[Key, tuple[Key, int] | None] = {ROOT: None}
     depth: dict[Key, int] = {ROOT: 0}
     succ: dict[Key, list[tuple[Key, tuple[Event, ...], list[float]]]] = {}
@@ -221,8 +244,8 @@ def verify(spec: Spec, *, dt: float = DEFAULT_DT, with_paths: bool = True,
             raise VerifyLimitError(f"the exploration would pass {max_edges:,} steps ({len(parent):,} states "
                                    f"found, {x.n_bits:,} input valuations each) at dt={dt:g} s (--max-edges "
                                    "raises the limit; a larger --dt lowers the count)")
-        for bits in range(x.n_bits):
-            q2, events, before, after = x.step(q, bits)
+        checks = by_start[mode_q]
+        for bits, (q2, events, before, after) in enumerate(x.successors(q)):
             edges += 1
             row.append((q2, events, before))
             if q2 not in parent:
@@ -234,11 +257,11 @@ def verify(spec: Spec, *, dt: float = DEFAULT_DT, with_paths: bool = True,
                                            "(--max-states raises the limit; a larger --dt lowers the count)")
             for e in events:
                 first_fire.setdefault(e.transition, (q, bits))
-            end_state = prog.states[q2[0]]
-            for i in inv:
+            for i in (checks + by_end[q2[0]] + on_enter) if events else checks + by_end[q2[0]]:
                 if i.name in violations:
                     continue
-                bad = _check_step(i, comp, prog, mode_q, bits, events, before, after, end_state)
+                bad = _check_step(i, comp, prog, mode_q, bits, events, before, after,
+                                  prog.states[q2[0]])
                 if bad:
                     violations[i.name] = (q, bits, bad)
         succ[q] = row
@@ -305,19 +328,32 @@ def _check_response(i: Invariant, comp: dict[str, Any], x: _Explorer,
     keys = list(succ)
     allowed = {q: [(b, q2) for b, (q2, _ev, before) in enumerate(succ[q]) if hold(b, before)]
                for q in keys}
-    # good[j][q]: every window of j+1 holding frames from q is in the target after one of them
-    good: list[dict[Key, bool]] = []
-    prev: dict[Key, bool] = {q: False for q in keys}
-    for _j in range(n + 1):
-        level = {q: all(q2[0] == target or prev[q2] for _b, q2 in allowed[q]) for q in keys}
-        if level == prev:  # a fixed point: every longer window gives the same answer
-            break
-        good.append(level)
-        prev = level
+    # done[q]: the most holding frames a run from q can take without entering the target
+    # (absent: unbounded, a cycle of such frames is reachable). A window of j+1 holding frames
+    # from q always ends in the target after one of them iff longest[q] <= j. Found backwards
+    # from the states whose every holding frame enters the target (Kahn's order on the
+    # graph of holding frames that do not), so each frame is looked at twice.
+    out = {q: [q2 for _b, q2 in allowed[q] if q2[0] != target] for q in keys}
+    waiting = {q: len(o) for q, o in out.items()}
+    preds: dict[Key, list[Key]] = {q: [] for q in keys}
+    for q, o in out.items():
+        for q2 in o:
+            preds[q2].append(q)
+    done: dict[Key, int] = {}   # the states whose longest run is bounded
+    ready = deque(q for q in keys if waiting[q] == 0)
+    while ready:
+        q = ready.popleft()
+        done[q] = 1 + max((done[q2] for q2 in out[q]), default=-1)
+        for p in preds[q]:
+            waiting[p] -= 1
+            if waiting[p] == 0:
+                ready.append(p)
 
-    def at(j: int) -> dict[Key, bool]:
-        return good[min(j, len(good) - 1)] if good else prev
-    bad = [q for q in keys if not at(n)[q] and allowed[q]]
+    def fails(q: Key, j: int) -> bool:
+        """A window of j+1 holding frames from q can avoid the target."""
+        d = done.get(q)
+        return d is None or d > j
+    bad = [q for q in keys if fails(q, n) and allowed[q]]
     if not bad:
         return InvariantResult(i.name, i.kind, i.doc, True)
     q = min(bad, key=lambda k: depth[k])
@@ -325,7 +361,7 @@ def _check_response(i: Invariant, comp: dict[str, Any], x: _Explorer,
     cur = q
     for j in range(n, max(-1, n - MAX_TRACE_FRAMES), -1):   # a counterexample of bounded length
         for b, q2 in allowed[cur]:
-            if q2[0] != target and (j == 0 or not at(j - 1)[q2]):
+            if q2[0] != target and (j == 0 or fails(q2, j - 1)):
                 inputs.append(b)
                 cur = q2
                 break

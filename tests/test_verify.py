@@ -232,3 +232,50 @@ def test_a_huge_bound_ends_at_a_fixed_point_and_infinity_is_refused() -> None:
         with pytest.raises(SpecFormatError, match="finite"):
             parse_spec(edit(spec_text(), "    within: delta_close + delta_t1 + delta_t2\n",
                             f"    within: {bad}\n"), source="x.yaml")
+
+
+def _windows_reference(spec, dt: float, name: str) -> bool:
+    """The bounded-response check as its definition reads, by brute force over the explored
+    graph: from every reachable state, every run of ceil(within/dt) + 1 holding frames is in
+    the target after one of them (a naive loop over window lengths, no fixed point)."""
+    import math
+    from fractions import Fraction
+
+    from ioi_fsm import expr as ex
+    from ioi_fsm.engine import _scale_expr
+    from ioi_fsm.verify import ROOT, _Explorer
+    inv = next(i for i in spec.invariants if i.name == name)
+    x = _Explorer(spec, dt)
+    held = _scale_expr(inv.holding, dt)
+
+    def hold(bits, values):
+        return ex.evaluate(held, bits, values)
+    succ, todo = {}, [ROOT]
+    while todo:
+        q = todo.pop()
+        if q in succ:
+            continue
+        succ[q] = x.successors(q)
+        todo += [q2 for q2, *_ in succ[q]]
+    target = x.prog.index[inv.reaches]
+    n = math.ceil(Fraction(repr(inv.within)) / Fraction(repr(dt)))
+    avoid = {q: True for q in succ}   # a run of 0 frames avoids the target
+    for _ in range(n + 1):            # avoid[q]: some run of j holding frames from q avoids it
+        avoid = {q: any(q2[0] != target and avoid[q2]
+                        for b, (q2, _ev, before, _a) in enumerate(succ[q]) if hold(b, before))
+                 for q in succ}
+    return not any(avoid.values())
+
+
+@pytest.mark.parametrize("within", [0.5, 2.0, 4.0, 5.5, 6.0, 6.5, 7.0, 8.0])
+def test_bounded_response_agrees_with_a_naive_loop(within) -> None:
+    """The response check (the longest avoiding run, found backwards once) against the
+    definition's loop over window lengths, at bounds on both sides of the true one."""
+    for holding, reaches in (("f and h and not e", "ioi"), ("s and f and h", "ioi"),
+                             ("h and not f", "monitoring")):
+        text = edit(spec_text(), "    holding: f and h and not e\n    within: delta_close + delta_t1 + delta_t2\n"
+                    "    reaches: ioi\n", f"    holding: {holding}\n    within: {within}\n    reaches: {reaches}\n")
+        spec = parse_spec(text, source="x.yaml")
+        rep = verify(spec, dt=0.5, with_paths=False)
+        got = {r.name: r.ok for r in rep.invariants}["sustained_gaze_reaches_ioi"]
+        assert got == _windows_reference(spec, 0.5, "sustained_gaze_reaches_ioi"), (holding, within)
