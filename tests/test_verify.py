@@ -273,8 +273,10 @@ def test_bounded_response_agrees_with_a_naive_loop(within) -> None:
     definition's loop over window lengths, at bounds on both sides of the true one."""
     for holding, reaches in (("f and h and not e", "ioi"), ("s and f and h", "ioi"),
                              ("h and not f", "monitoring")):
-        text = edit(spec_text(), "    holding: f and h and not e\n    within: delta_close + delta_t1 + delta_t2\n"
-                    "    reaches: ioi\n", f"    holding: {holding}\n    within: {within}\n    reaches: {reaches}\n")
+        shipped = ("    holding: f and h and not e\n    within: delta_close + delta_t1 + delta_t2\n"
+                   "    reaches: ioi\n")
+        text = edit(spec_text(), shipped,
+                    f"    holding: {holding}\n    within: {within}\n    reaches: {reaches}\n")
         spec = parse_spec(text, source="x.yaml")
         rep = verify(spec, dt=0.5, with_paths=False)
         got = {r.name: r.ok for r in rep.invariants}["sustained_gaze_reaches_ioi"]
