@@ -175,6 +175,11 @@ class _Parser:
             if ta is not None and tb is not None:
                 raise self.fail(node, "two timers cannot be compared with each other")
             if ta is None and tb is None:
+                for side in (a, b):   # a misspelled timer reads as neither timer nor parameter
+                    if isinstance(side, ast.Name) and side.id not in self.params:
+                        raise self.fail(side, f"unknown name {side.id!r} in a comparison; known timers: "
+                                              f"{', '.join(self.timers) or 'none'}; known parameters: "
+                                              f"{', '.join(self.params) or 'none'}")
                 raise self.fail(node, "a comparison needs one timer on one side")
             if ta is not None:
                 value, label = self.constant(b)

@@ -66,6 +66,10 @@ def test_a_settings_file_equals_the_same_options(tmp_path: Path, suite: Path,
     ("format: ioi-settings\nversion: 1\nperception: [1, 2]\n", 3, "perception must be a mapping"),
     ("format: ioi-settings\nversion: 1\nperception:\n  s_on: 0.1\n  s_on: 0.2\n", 5, "given twice"),
     ("format: [ioi\n", 2, "not valid YAML"),  # where YAML finds the problem: the end
+    # a number in quotes is YAML's text, as the spec's loader says too
+    ("format: ioi-settings\nversion: 1\nspec:\n  delta_close: \"3\"\n", 4, "'3' in quotes"),
+    ("format: ioi-settings\nversion: 1\nperception:\n  metric: 'cosine'\n  f_on: '0.5'\n", 5,
+     "perception.f_on: a number is written without quotes"),
 ])
 def test_a_bad_settings_file_names_file_line_and_key(tmp_path: Path, text: str, line: int, why: str,
                                                      capsys: pytest.CaptureFixture[str]) -> None:

@@ -235,6 +235,18 @@ def test_a_gap_is_searched_jointly_with_its_on_delay() -> None:
     assert cfg2["f_gap"] == 0.0
 
 
+def test_a_users_grid_is_where_the_search_ends() -> None:
+    """``--grid f_on=0.8,1.0`` (``only``): the start 0.3 scores best of all, yet the setting found
+    is one of the grid's values; without ``only`` the start stays, as coordinate descent keeps it."""
+    ev = _Landscape()
+    cfg, best = search(ev, [[0]], Objective.parse("recall@1000"),
+                       space=(Dimension("f_on", (0.8, 1.0), only=True),), start={"f_gap": 0.0})
+    assert cfg["f_on"] == 0.8 and best == pytest.approx(0.4)   # (0.8, 0.0) scores 4 of 10, 1.0 none
+    cfg, best = search(_Landscape(), [[0]], Objective.parse("recall@1000"),
+                       space=(Dimension("f_on", (0.8, 1.0)),), start={"f_gap": 0.0})
+    assert cfg["f_on"] == 0.3 and best == pytest.approx(0.6)
+
+
 def test_the_responsive_example_is_the_latency_budget_row() -> None:
     """docs/examples/responsive.yaml loads, and keeps the on-delays within the 0.4 s budget it
     was chosen under (bench/choose_defaults.py --latency-budget 0.4)."""

@@ -45,7 +45,8 @@ def register(sub: Any) -> None:
     t.add_argument("--rounds", type=int, default=3, help="rounds of coordinate descent (default 3)")
     t.add_argument("--grid", action="append", default=[], metavar="NAME=V1,V2,...",
                    help="search NAME (a perception setting or a spec parameter) over these values "
-                        "instead of its default grid, or add it")
+                        "instead of its default grid, or add it: the settings found take one of them "
+                        "(the guard may still keep the starting settings, and says so)")
     t.add_argument("--skip", action="append", default=[], metavar="NAME",
                    help="do not tune NAME (keep its starting value)")
     t.add_argument("--guard", default=None, metavar="SE",
@@ -72,7 +73,7 @@ def _space(args: argparse.Namespace) -> tuple[Any, ...]:
             bad = [v for v in parts if v not in WORDS[name]]
             if bad:
                 raise UsageError(f"--grid {item!r}: {name} is {' or '.join(WORDS[name])}, not {bad[0]!r}")
-            dims[name] = Dimension(name, tuple(parts))
+            dims[name] = Dimension(name, tuple(parts), only=True)
             continue
         try:
             nums = tuple(None if name in OPTIONAL and v.lower() in OFF else float(v) for v in parts)
@@ -84,7 +85,7 @@ def _space(args: argparse.Namespace) -> tuple[Any, ...]:
         if name == "delta_l":
             raise UsageError("--grid delta_l: eq. (1)'s angle is tuned as the perception setting "
                              "delta_l_deg (which takes precedence over the spec's delta_l)")
-        dims[name] = Dimension(name, nums)
+        dims[name] = Dimension(name, nums, only=True)
     gridded = {item.partition("=")[0].strip() for item in args.grid}
     for name in dict.fromkeys(args.skip):
         if name in gridded:

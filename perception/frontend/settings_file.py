@@ -81,6 +81,9 @@ class Settings:
                     raise SettingError(f"unknown perception setting; known: {', '.join(sorted(known))}",
                                        source=where, line=line, field=f"perception.{name}")
                 values[name] = _scalar(node, where, line, f"perception.{name}")
+                if _quoted_number(node):
+                    raise SettingError(f"a number is written without quotes, got {node.value!r} in quotes "
+                                       "(a text)", source=where, line=line, field=f"perception.{name}")
         params: dict[str, float] = {}
         lines: dict[str, int] = {}
         if "spec" in top:
@@ -90,8 +93,9 @@ class Settings:
                     number = float(text_value)
                 except ValueError:
                     number = math.nan
-                if not math.isfinite(number):
-                    raise SettingError(f"a spec parameter is a finite number, got {text_value!r}",
+                if not math.isfinite(number) or _quoted_number(node):
+                    got = f"{text_value!r} in quotes (a text)" if _quoted_number(node) else repr(text_value)
+                    raise SettingError(f"a spec parameter is a finite number, written without quotes; got {got}",
                                        source=where, line=line, field=f"spec.{name}")
                 params[name] = number
                 lines[name] = line
@@ -173,6 +177,18 @@ def _scalar(node: Any, where: str = "", line: int | None = None, name: str = "")
     if not isinstance(node, yaml.ScalarNode):
         raise SettingError("a single value is expected", source=where, line=line, field=name)
     return str(node.value)
+
+
+def _quoted_number(node: Any) -> bool:
+    """A scalar written in quotes whose text is a number (``"3"``): YAML's text, not a number,
+    refused as the spec's loader refuses it (a name, quoted or not, is text either way)."""
+    if getattr(node, "style", None) not in ("'", '"'):
+        return False
+    try:
+        float(node.value)
+    except ValueError:
+        return False
+    return True
 
 
 def _line_of(node: Any, name: str | None) -> int | None:

@@ -45,9 +45,12 @@ __all__ = ["Dimension", "DEFAULT_SPACE", "WORDS",
 
 @dataclass(frozen=True)
 class Dimension:
-    """One tuned value: a perception setting or a spec parameter, and the grid it takes."""
+    """One tuned value: a perception setting or a spec parameter, and the grid it takes.
+    ``only``: the search ends on one of ``values`` even when the start is none of them (a
+    user's ``--grid``); otherwise the start stays a candidate, as coordinate descent keeps it."""
     name: str
     values: tuple[Any, ...]
+    only: bool = False
 
 
 # The search space of ``ioi tune`` (docs/perception.md says why each range): the eq. (1)
@@ -316,6 +319,12 @@ def search(ev: Any, groups: Sequence[Sequence[int]], objective: Objective, *,
         parts = ev.counts(cfg)
         return reduce([objective(total(parts, g)) for g in groups])
 
+    for d in dims:   # a user's grid: its best value replaces a start outside it
+        if d.only and current[d.name] not in d.values:
+            tried = [({**current, d.name: v}) for v in d.values]
+            tried = [c for c in tried if ev.valid(c)]
+            if tried:
+                current = max(tried, key=score)   # the first of equal scores
     best = score(current)
     for r in range(rounds):
         changed = False
