@@ -11,6 +11,7 @@ from typing import Any
 from ioi_fsm.cli import path_arg, print_json
 
 from .common import load_plugins, real, refuse_inputs
+from .interrupts import WholeLines
 from .perceive import point_arg
 
 __all__ = ["register"]
@@ -106,10 +107,11 @@ def run(args: argparse.Namespace) -> int:
     it = iter(source)
     first = next(it, None)     # a file that cannot be read at all fails before anything is written
     interrupted = False
-    with TraceWriter(out, meta={"imported_from": str(args.file), **source.meta}) as w:
+    with WholeLines() as guard, TraceWriter(out, meta={"imported_from": str(args.file), **source.meta}) as w:
         try:
             for frame in itertools.chain([first] if first is not None else [], it):
-                w.frame(frame[0], frame[1], frame[2])
+                with guard.writing():   # a Ctrl-C waits for the line and its count
+                    w.frame(frame[0], frame[1], frame[2])
                 frames += 1
                 sounds += len(frame[2])
                 persons += len(frame[1])
@@ -117,6 +119,7 @@ def run(args: argparse.Namespace) -> int:
             if not getattr(source, "live", False):
                 raise
             interrupted = True          # a live stream: Ctrl-C is its end; what came is kept
+            guard.stop()                # a second Ctrl-C must not cut the trace's end short
     skipped = len(source.skipped)
     notes = list(getattr(getattr(source, "source", source), "notes", lambda: [])())
     if skipped:

@@ -11,6 +11,7 @@ from typing import Any
 from ioi_fsm.cli import UsageError, path_arg, print_json
 
 from .common import progress, real, refuse_inputs, whole
+from .interrupts import WholeLines
 
 __all__ = ["register", "point_arg", "source_options", "vision_options", "check_vision", "build_vision",
            "vision_inputs", "check_outputs", "see", "vision_notes"]
@@ -255,12 +256,13 @@ def run(args: argparse.Namespace) -> int:
     interrupted = False
     ok = False
     try:
-        with TraceWriter(out, meta=meta) as w:
+        with WholeLines() as guard, TraceWriter(out, meta=meta) as w:
             try:
                 for t, image, name in images:
                     persons = see(seeing, images, t, image, name)
                     det.process(t, persons, [])
-                    w.frame(t, persons)
+                    with guard.writing():   # a Ctrl-C waits for the line and its count
+                        w.frame(t, persons)
                     if out is sys.stdout:
                         sys.stdout.flush()
                     if annotator is not None:
@@ -274,6 +276,7 @@ def run(args: argparse.Namespace) -> int:
                 if args.camera is None:
                     raise
                 interrupted = True
+                guard.stop()                # a second Ctrl-C must not cut the trace's end short
         ok = True
     finally:
         if annotator is not None:

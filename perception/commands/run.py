@@ -12,6 +12,7 @@ from typing import Any
 from ioi_fsm.cli import UsageError, path_arg
 
 from .common import progress, real, settings, settings_option, spec_of
+from .interrupts import WholeLines
 from .perceive import (
     build_vision,
     check_outputs,
@@ -179,6 +180,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
     last_t = 0.0
     interrupted = False
     ok = False
+    guard = WholeLines().__enter__()    # left in the finally below, after the outputs are closed
     try:
         if sounds is not None and isinstance(sounds, _LiveSounds):
             sounds.queue.start()
@@ -187,10 +189,11 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
                 persons = see(seeing, images, t, image, name)
                 heard = sounds.at(t) if sounds is not None else []
                 events = det.process(t, persons, heard)
-                if trace is not None:
-                    trace.frame(t, persons, heard)
-                if log is not None and events:
-                    log.write(events)
+                with guard.writing():   # a Ctrl-C waits for the lines and their counts
+                    if trace is not None:
+                        trace.frame(t, persons, heard)
+                    if log is not None and events:
+                        log.write(events)
                 for e in events:
                     if isinstance(e, Event) and e.detected:
                         show("")
@@ -204,16 +207,20 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
             if args.camera is None:
                 raise
             interrupted = True
+            guard.stop()                # a second Ctrl-C must not cut the outputs' ends short
         ok = True
     finally:
-        if sounds is not None and isinstance(sounds, _LiveSounds):
-            sounds.queue.close()
-        for w in (trace, log):
-            if w is not None:
-                if ok:
-                    w.close()
-                else:
-                    w.abort()
+        try:
+            if sounds is not None and isinstance(sounds, _LiveSounds):
+                sounds.queue.close()
+            for w in (trace, log):
+                if w is not None:
+                    if ok:
+                        w.close()
+                    else:
+                        w.abort()
+        finally:
+            guard.__exit__()
     show("")
     queue = getattr(sounds, "queue", None)
     dropped, flagged = getattr(queue, "dropped", 0), getattr(queue, "status_flags", 0)

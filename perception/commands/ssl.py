@@ -10,6 +10,7 @@ from typing import Any
 from ioi_fsm.cli import EXIT_IO, UsageError, path_arg, print_json
 
 from .common import progress, real, refuse_inputs, whole
+from .interrupts import WholeLines
 
 __all__ = ["register"]
 
@@ -262,10 +263,11 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
     interrupted = False
     failed: AudioError | None = None
     last_t = 0.0
-    with TraceWriter(out, meta=meta) as w:
+    with WholeLines() as guard, TraceWriter(out, meta=meta) as w:
         try:
             for t, sounds in located:
-                w.frame(t, [], sounds)
+                with guard.writing():       # a Ctrl-C waits for the line and its count
+                    w.frame(t, [], sounds)
                 if out is sys.stdout:
                     sys.stdout.flush()      # a reader downstream gets each block as it is done
                 blocks += 1
@@ -277,7 +279,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
             if device is None:
                 raise
             interrupted = True      # live input: Ctrl-C is how it stops; the blocks done are kept
-            _ignore_interrupts()    # a second Ctrl-C must not cut the trace's end short
+            guard.stop()            # a second Ctrl-C must not cut the trace's end short
         except AudioError as exc:
             if device is None:      # a file or standard input: named, then raised
                 raise exc if str(exc).startswith(f"{source}:") else AudioError(f"{source}: {exc}") from None
@@ -285,7 +287,6 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
         finally:
             if device is not None:
                 device.close()
-    _restore_interrupts()   # the trace is whole
     show("")
     muted_blocks = muted_count[0]
     summary = {"output": None if out is sys.stdout else str(out), "source": source, "blocks": blocks,
@@ -313,19 +314,3 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
         print(f"ioi ssl: error: {failed}", file=sys.stderr)
         return EXIT_IO
     return 130 if interrupted else 0
-
-
-_SAVED: list[Any] = []
-
-
-def _ignore_interrupts() -> None:
-    import signal
-    import threading
-    if threading.current_thread() is threading.main_thread():
-        _SAVED.append(signal.signal(signal.SIGINT, signal.SIG_IGN))
-
-
-def _restore_interrupts() -> None:
-    import signal
-    while _SAVED:
-        signal.signal(signal.SIGINT, _SAVED.pop())

@@ -95,8 +95,8 @@ class Settings:
                     number = math.nan
                 if not math.isfinite(number) or _quoted_number(node):
                     got = f"{text_value!r} in quotes (a text)" if _quoted_number(node) else repr(text_value)
-                    raise SettingError(f"a spec parameter is a finite number, written without quotes; got {got}",
-                                       source=where, line=line, field=f"spec.{name}")
+                    raise SettingError(f"a spec parameter is a finite number, written without quotes; "
+                                       f"got {got}", source=where, line=line, field=f"spec.{name}")
                 params[name] = number
                 lines[name] = line
         node = dict(base.node) if base is not None else {}
