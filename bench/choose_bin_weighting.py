@@ -25,8 +25,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from tune_ssl_detector import GRID_BEFORE_SMOOTHING, forms_main  # noqa: E402
 
 # without frequency smoothing (eq. S6) and on the grid of the time, as the weighting was chosen
-# (2026-12-23, before the smoothing)
-WHOLE = {"freq_window": 1, "freq_stride": 1}
+# (2026-12-23, before the smoothing and the elevation grid)
+WHOLE = {"freq_window": 1, "freq_stride": 1, "elevations_deg": (0.0,)}
 FORMS: dict[str, dict[str, object]] = {
     "flat": {"bin_weighting": "flat", **WHOLE},
     **{f"snr, cap {c} dB": {"bin_weighting": "snr", "snr_cap_db": float(c), **WHOLE} for c in (20, 30, 50)}}

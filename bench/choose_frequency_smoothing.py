@@ -31,8 +31,9 @@ from tune_ssl_detector import forms_main  # noqa: E402
 
 SHAPES = [(1, 1), (2, 2), (3, 2), (4, 2), (5, 2), (6, 2), (7, 2), (3, 3), (5, 3), (6, 3), (7, 3),
           (9, 3), (4, 4), (5, 4), (8, 4), (5, 5)]
-FORMS: dict[str, dict[str, object]] = {f"W={w}, S={s}": {"freq_window": w, "freq_stride": s}
-                                       for w, s in SHAPES}
+# at elevation 0 alone, as the smoothing was chosen (2026-12-24, before the elevation grid)
+FORMS: dict[str, dict[str, object]] = {f"W={w}, S={s}": {"freq_window": w, "freq_stride": s,
+                                                         "elevations_deg": (0.0,)} for w, s in SHAPES}
 
 
 def main() -> int:

@@ -45,9 +45,11 @@ def main() -> int:
     hop = NFFT // 2
     size = NFFT + (BLOCK - 1) * hop
     variants: dict[str, float | None] = {"unweighted": None, **{f"rise {r:g}": r for r in RISES}}
-    # flat bins and no frequency smoothing, as the weighting was chosen (2026-12-16, before both)
+    # flat bins, no frequency smoothing and elevation 0, as the weighting was chosen (2026-12-16,
+    # before all three)
     locs = {name: Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=DEFAULT, sources=2, bin_weighting="flat",
-                            freq_window=1, freq_stride=1, weighting="none" if rise is None else "onset")
+                            freq_window=1, freq_stride=1, weighting="none" if rise is None else "onset",
+                            elevations_deg=(0.0,))
             for name, rise in variants.items()}
     rows: dict[str, list[dict[str, float]]] = {name: [] for name in variants}
     for seed in args.seeds:
@@ -69,7 +71,7 @@ def main() -> int:
                 xt = spec.transpose(2, 1, 0)
                 weights = None if rise is None else onset_weights((np.abs(xt) ** 2).sum(axis=1), rise=rise)
                 sp = loc.spectrum_stft(spec, weights=weights)
-                found.append([p[0] for p in peaks(sp, loc.azimuths, k)])
+                found.append([p[0] for p in peaks(sp, loc.azimuths, k, elevations=loc.elevations)])
             rows[name].append(_score(scene, active, audible, found))
         print(f"room {seed} done", file=sys.stderr, flush=True)
     summary = {}

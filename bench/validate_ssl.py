@@ -29,8 +29,8 @@ who is silent in that block (a silent person, or a speaker between turns, below 
 talking level) and of no active source (a speaker talking, or the interferer): what would
 give a silent person the speech cue s. The methods: ``ioi ssl`` as it reports with its
 defaults (localization, then the adaptive detector of ``perception.audio.detection``); the same
-without the onset weighting, with flat bins, or without the frequency smoothing (each paired
-over the rooms against the defaults); the same with the earlier prominence threshold and
+without the onset weighting, with flat bins, without the frequency smoothing, or steered at
+elevation 0 alone (each paired over the rooms against the defaults); the same with the earlier prominence threshold and
 tracker (``--detector threshold``); its localizer's
 peaks alone, asked for the true number of active sources (speakers and interferer) in each
 block; and pyroomacoustics' NormMUSIC, SRP-PHAT and MUSIC on the same STFT blocks, asked for
@@ -97,6 +97,7 @@ def family(n: int, first: int, json_out: bool) -> int:
     size = NFFT + (BLOCK - 1) * hop
     per_room: dict[str, list[dict[str, float]]] = {"ioi ssl (adaptive)": [], "ioi ssl unweighted": [],
                                                    "ioi ssl bins flat": [], "ioi ssl unsmoothed": [],
+                                                   "ioi ssl elevation 0": [],
                                                    "ioi ssl (threshold)": [],
                                                    "ioi ssl peaks (oracle k)": [],
                                                    "pra normmusic (oracle k)": [],
@@ -118,7 +119,7 @@ def family(n: int, first: int, json_out: bool) -> int:
         audible = active_blocks(dry, starts, size, above=0.05)
         # the threshold detector with K = 2, as it was chosen; the adaptive one with its K
         loc2 = Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=DEFAULT, sources=2, bin_weighting="flat",
-                         freq_window=1, freq_stride=1)
+                         freq_window=1, freq_stride=1, elevations_deg=(0.0,))
         tracker = SourceTracker(threshold_db=DEFAULT_THRESHOLD_DB[DEFAULT])
         ours = [[s["azimuth_deg"] for s in sounds] for _t, sounds in locate_signal(x, FS, loc2, tracker)]
         loc = Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=DEFAULT, sources=SUBSPACE)
@@ -137,6 +138,10 @@ def family(n: int, first: int, json_out: bool) -> int:
                           freq_window=1, freq_stride=1)
         unsmoothed = [[s["azimuth_deg"] for s in sounds]
                       for _t, sounds in locate_signal(x, FS, whole, SourceDetector())]
+        level = Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=DEFAULT, sources=SUBSPACE,
+                          elevations_deg=(0.0,))
+        at_zero = [[s["azimuth_deg"] for s in sounds]
+                   for _t, sounds in locate_signal(x, FS, level, SourceDetector())]
         chain_blocks += len(adaptive)
         audio_s += x.shape[1] / FS
         for name in vads:
@@ -154,7 +159,8 @@ def family(n: int, first: int, json_out: bool) -> int:
                     out.append([])
                 continue
             loc_k = Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method=DEFAULT, sources=min(k, 6))
-            peaks_k.append([p[0] for p in peaks(loc_k.spectrum(x[:, start:start + size]), loc_k.azimuths, k)])
+            peaks_k.append([p[0] for p in peaks(loc_k.spectrum(x[:, start:start + size]), loc_k.azimuths, k,
+                                                elevations=loc_k.elevations)])
             spec = stft_block(x[:, start:start + size], NFFT)
             t0 = time.process_time()
             doa = pra.doa.algorithms["NormMUSIC"](arr.xyz.T, FS, NFFT, c=343.0, num_src=k, azimuth=grid)
@@ -168,6 +174,7 @@ def family(n: int, first: int, json_out: bool) -> int:
                 out.append([math.degrees(a) for a in np.atleast_1d(other.azimuth_recon)])
         for name, found in (("ioi ssl (adaptive)", adaptive), ("ioi ssl unweighted", unweighted),
                             ("ioi ssl bins flat", bins_flat), ("ioi ssl unsmoothed", unsmoothed),
+                            ("ioi ssl elevation 0", at_zero),
                             ("ioi ssl (threshold)", ours),
                             ("ioi ssl peaks (oracle k)", peaks_k),
                             ("pra normmusic (oracle k)", theirs), ("pra srp-phat (oracle k)", srp),
@@ -195,6 +202,7 @@ def family(n: int, first: int, json_out: bool) -> int:
                            ("ioi ssl (adaptive)", "ioi ssl unweighted"),
                            ("ioi ssl (adaptive)", "ioi ssl bins flat"),
                            ("ioi ssl (adaptive)", "ioi ssl unsmoothed"),
+                           ("ioi ssl (adaptive)", "ioi ssl elevation 0"),
                            ("ioi ssl (adaptive)", "pra normmusic (oracle k)")):
         d = [ra["recall"] - rb["recall"] for ra, rb in zip(per_room[a_name], per_room[b_name])
              if not (math.isnan(ra["recall"]) or math.isnan(rb["recall"]))]
@@ -339,7 +347,8 @@ def main() -> int:
         return [math.degrees(a) % 360.0 for a in np.atleast_1d(doa.azimuth_recon)]
 
     def our_locate(loc: Localizer, spec: np.ndarray, k: int) -> list[float]:
-        return [p[0] for p in peaks(loc.spectrum_stft(spec[:, :, loc.bins]), loc.azimuths, k)]
+        return [p[0] for p in peaks(loc.spectrum_stft(spec[:, :, loc.bins]), loc.azimuths, k,
+                                    elevations=loc.elevations)]
 
     results: dict[str, dict[str, float]] = {}
     # A: a single speaker
@@ -418,7 +427,7 @@ def main() -> int:
     raw = np.random.default_rng(0).standard_normal((7, int(block_s * FS)))
     t0 = time.process_time()
     for _ in range(100):
-        peaks(loc.spectrum(raw), loc.azimuths, 1)
+        peaks(loc.spectrum(raw), loc.azimuths, 1, elevations=loc.elevations)
     t_full = (time.process_time() - t0) / 100
     speed = {"ours_music_ms_per_block": 1000 * t_ours, "pra_music_ms_per_block": 1000 * t_pra,
              "ratio": t_pra / t_ours, "rtf_with_stft": t_full / block_s, "block_s": block_s}

@@ -50,7 +50,6 @@ def test_a_ctrl_c_outside_a_write_stops_at_once_and_a_stopped_run_ignores_more(t
 
 
 def test_a_failed_write_is_not_hidden_by_a_pending_ctrl_c() -> None:
-    with WholeLines() as guard, pytest.raises(ValueError):
-        with guard.writing():
-            _ctrl_c()
-            raise ValueError("the write failed")
+    with WholeLines() as guard, pytest.raises(ValueError), guard.writing():
+        _ctrl_c()
+        raise ValueError("the write failed")

@@ -75,7 +75,7 @@ def test_every_message_type_is_byte_for_byte_the_rosbags_serializers() -> None:
 
 
 LISTEN = r"""
-import json, sys, time
+import json, os, sys, time
 from ioi_fsm.adapters.ros2_node import loopback_config, _Dds
 loopback_config()
 d = _Dds()
@@ -86,10 +86,14 @@ def kind(n):
         return "hri_actions_msgs/Intent"
     return "hri_msgs/EngagementLevel" if "engagement" in n else "std_msgs/String"
 readers = {n: d.sub.DataReader(d.dp, d.topic(n, kind(n)), qos=d.qos(n == "/ioi/state")) for n in names}
-end = time.monotonic() + float(sys.argv[2])
+# until the script says the replay has ended (a file appears) and a second more has passed to
+# drain what is in flight, or 120 s: a fixed time once ended before a slow replay under load
+stop, end, drained = sys.argv[2], time.monotonic() + 120.0, None
 with open(sys.argv[1], "w") as out:
     print("ready", flush=True)
-    while time.monotonic() < end:
+    while time.monotonic() < end and (drained is None or time.monotonic() < drained):
+        if drained is None and os.path.exists(stop):
+            drained = time.monotonic() + 1.0
         for n, r in readers.items():
             for s in r.take(N=100):
                 if not s.sample_info.valid_data:     # a writer gone (the replay ended)
@@ -110,10 +114,11 @@ ip link set lo up
 {bin}/ioi ros2 --loopback --duration 60 --settings {settings} > {tmp}/node.out 2> {tmp}/node.err &
 NODE=$!
 for k in 0 1; do
-  {python} -c "$LISTEN" {tmp}/heard$k.jsonl 11 {ids} > {tmp}/listen$k.out &
+  {python} -c "$LISTEN" {tmp}/heard$k.jsonl {tmp}/stop$k {ids} > {tmp}/listen$k.out &
   L=$!
   sleep 1.5
   {bin}/ioi ros2-replay {trace} --loopback --speed 5 --offset 100 2> {tmp}/replay$k.err
+  touch {tmp}/stop$k
   wait $L
 done
 kill -TERM $NODE

@@ -118,7 +118,7 @@ class SourceDetector:
         evidence = np.minimum(10.0 * np.log10(prof / float(np.median(prof))),
                               10.0 * np.log10(prof / self.floor))
         found = peaks(spectrum, localizer.azimuths, q.candidates,
-                      elevations=list(localizer.elevations_deg), min_separation_deg=q.min_interval_deg)
+                      elevations=localizer.elevations, min_separation_deg=q.min_interval_deg)
         a_up = math.exp(-dt / q.tau_up_s) if dt > 0 else 1.0
         down = prof < self.floor
         self.floor = np.where(down, q.a_down * self.floor + (1 - q.a_down) * prof,

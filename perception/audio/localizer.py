@@ -59,8 +59,8 @@ import numpy as np
 from ..errors import SettingError
 from .arrays import PRESETS, SPEED_OF_SOUND, MicArray
 
-__all__ = ["Localizer", "METHODS", "WEIGHTINGS", "BIN_WEIGHTINGS", "SMOOTHING", "onset_weights", "peaks",
-           "smoothed_by_default", "stft_block"]
+__all__ = ["Localizer", "METHODS", "WEIGHTINGS", "BIN_WEIGHTINGS", "SMOOTHING", "ELEVATIONS", "onset_weights",
+           "peaks", "smoothed_by_default", "stft_block"]
 
 METHODS = ("music", "normmusic", "srp")
 WEIGHTINGS = ("onset", "none")
@@ -73,6 +73,12 @@ BIN_WEIGHTINGS = ("snr", "flat")
 # smoothing doubled the share of blocks with a source near a silent person on the training rooms
 SMOOTHING = (5, 4)
 REFERENCE_BIN_HZ = 16000 / 512
+# NormMUSIC's elevation grid (deg) where SMOOTHING is the default: a talker 1 m away at standing
+# height is 30-50 deg above an array at table height, and steering only at 0 deg mismatches
+# its phases; the planar array resolves elevation poorly, so each azimuth takes its best
+# elevation. Chosen on the training rooms with the detector's constants (bench/choose_elevations.py,
+# docs/ssl.md); elsewhere the grid is 0 deg alone
+ELEVATIONS = (0.0, 30.0)
 
 
 def smoothed_by_default(array: MicArray, fs: float, nfft: int) -> bool:
@@ -116,7 +122,7 @@ class Localizer:
     nfft: int = 512
     band: tuple[float, float] = (300.0, 3500.0)
     azimuth_step_deg: float = 1.0
-    elevations_deg: Sequence[float] = (0.0,)
+    elevations_deg: Sequence[float] | None = None  # None: ELEVATIONS where chosen (NormMUSIC), else (0,)
     method: str = "music"
     sources: int = 1             # K, the signal subspace's dimension (MUSIC)
     c: float = SPEED_OF_SOUND
@@ -168,8 +174,18 @@ class Localizer:
         if self.bins.size == 0:
             raise SettingError(f"no STFT bin in the band {self.band} Hz at fs={self.fs}, nfft={self.nfft}")
         n_bins = self.bins.size
-        # the defaults: SMOOTHING where it was chosen (else none), within the band, S at most W
+        # the defaults: SMOOTHING and ELEVATIONS where they were chosen (else none and 0 deg), within
+        # the band, S at most W
         smooth = self.method == "normmusic" and smoothed_by_default(self.array, self.fs, self.nfft)
+        if self.elevations_deg is None:
+            self.elevations_deg = ELEVATIONS if smooth else (0.0,)
+        els = tuple(self.elevations_deg)
+        if not els or not all(isinstance(e, int | float) and not isinstance(e, bool) and math.isfinite(e)
+                              and -90.0 <= e <= 90.0 for e in els):
+            raise SettingError(f"elevations_deg must be one or more angles in -90..90 deg, got {els!r}")
+        if len(set(els)) != len(els):
+            raise SettingError(f"elevations_deg lists an angle twice: {els!r}")
+        self.elevations_deg = els
         ref_w, ref_s = SMOOTHING if smooth else (1, 1)
         w = min(n_bins, ref_w) if self.freq_window is None else self.freq_window
         s = min(w, ref_s) if self.freq_stride is None else self.freq_stride
@@ -206,6 +222,11 @@ class Localizer:
         self._a = np.exp(-2j * np.pi * f[:, None, None] * tau[None, :, :])  # (F, G, M)
         self._a_conj = np.ascontiguousarray(self._a.conj())
         self._shape = (len(el), len(az))
+
+    @property
+    def elevations(self) -> list[float]:
+        """The elevation grid in degrees (the rows of a spectrum), once resolved."""
+        return list(self.elevations_deg or (0.0,))
 
     def spectrum(self, x: np.ndarray) -> np.ndarray:
         """The pseudo-spectrum of one block of samples (channels x samples): (elevations, azimuths)."""
@@ -289,6 +310,9 @@ def peaks(spectrum: np.ndarray, azimuths: np.ndarray, k: int, *, elevations: Seq
           min_separation_deg: float = 20.0) -> list[tuple[float, float, float]]:
     """Up to k local maxima (azimuth_deg, elevation_deg, value), strongest first, at least
     ``min_separation_deg`` apart in azimuth (the circular azimuth grid wraps around)."""
+    if spectrum.shape[0] != len(elevations):
+        raise SettingError(f"the spectrum has {spectrum.shape[0]} elevation rows, {len(elevations)} "
+                           "elevations given (pass elevations=localizer.elevations)")
     best_el = spectrum.argmax(axis=0)                        # per azimuth, the best elevation
     prof = spectrum[best_el, np.arange(spectrum.shape[1])]
     left, right = np.roll(prof, 1), np.roll(prof, -1)

@@ -45,7 +45,7 @@ class SourceTracker:
     def observe(self, t: float, spectrum: Any, localizer: Any) -> list[dict[str, Any]]:
         """:meth:`update` with the peaks and the median of one block's pseudo-spectrum."""
         found = peaks(spectrum, localizer.azimuths, localizer.sources,
-                      elevations=list(localizer.elevations_deg), min_separation_deg=self.min_interval)
+                      elevations=localizer.elevations, min_separation_deg=self.min_interval)
         return self.update(t, found, float(np.median(spectrum)))
 
     def update(self, t: float, found: Sequence[tuple[float, float, float]], median: float

@@ -172,6 +172,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
                     "method": localizer.method, "weighting": localizer.weighting,
                     "bin_weighting": localizer.bin_weighting, "freq_window": localizer.freq_window,
                     "freq_stride": localizer.freq_stride, "sources": localizer.sources,
+                    "elevations_deg": localizer.elevations,
                     "rate_hz": localizer.fs, "nfft": localizer.nfft, "band_hz": list(localizer.band)}}
     log = EventLog(args.events, spec=spec.name, source=meta["source"]) if args.events else None
     trace = TraceWriter(args.output, meta=meta) if args.output else None

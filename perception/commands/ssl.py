@@ -72,6 +72,11 @@ def register(sub: Any) -> None:
                    help="one smoothed covariance every S bins, so only 1/S of them are decomposed. "
                    "Default 4 (at most W, also a W you give) where the smoothing's default applies "
                    "(see --freq-window), else 1; an S above W leaves bins out; srp takes only 1")
+    a.add_argument("--elevations", type=_angles, default=None, metavar="DEG[,DEG...]",
+                   help="the elevations (deg) each azimuth is steered at, its best one taken: a talker "
+                   "near a table-height array is well above it. Default 0,30 where it was chosen "
+                   "(normmusic, the adaptive detector, the kinect7 geometry and 31.25 Hz bins, as "
+                   "--freq-window); else 0. A planar array's sounds still carry bearings only")
     a.add_argument("--sources", type=whole(1), default=None,
                    help="the signal subspace's dimension K: how many sources MUSIC resolves per block "
                    "(default 3 with the adaptive detector, whose constants were chosen with it, at most "
@@ -185,18 +190,19 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
     if not tuned:               # None: the localizer's own default (SMOOTHING where it was chosen)
         window = 1 if window is None else window
         stride = 1 if stride is None else stride
+    elevations = args.elevations if args.elevations is not None or tuned else (0.0,)
     try:
         localizer = Localizer(array, fs=args.rate, nfft=args.nfft, band=(lo, hi),
                               azimuth_step_deg=args.step, method=args.method, sources=args.sources,
                               weighting=args.weighting, bin_weighting=bin_weighting,
-                              freq_window=window, freq_stride=stride)
+                              freq_window=window, freq_stride=stride, elevations_deg=elevations)
     except SettingError as exc:  # say which options (the localizer's own words name its fields)
         options = {"frequency smoothing": "--freq-window/--freq-stride", "freq_window": "--freq-window",
                    "freq_stride": "--freq-stride", "sources": "--sources",
                    "steering": "--nfft/--band/--step", "azimuth_step": "--step",
                    "band": "--band/--nfft", "onset weighting": "--weighting",
                    "bin weighting": "--bin-weighting", "bins' SNR": "--bin-weighting",
-                   "weighting": "--weighting", "method": "--method"}
+                   "weighting": "--weighting", "method": "--method", "elevations_deg": "--elevations"}
         option = next((o for k, o in options.items() if k in exc.problem), None)
         problem = exc.problem
         for name, flag in (("freq_window", "--freq-window"), ("freq_stride", "--freq-stride")):
@@ -219,7 +225,8 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
             "method": args.method, "weighting": localizer.weighting,
             "bin_weighting": localizer.bin_weighting, "freq_window": localizer.freq_window,
             "freq_stride": localizer.freq_stride, "sources": localizer.sources,
-            "rate_hz": args.rate, "nfft": args.nfft, "block_frames": args.block_frames, "band_hz": [lo, hi],
+            "elevations_deg": localizer.elevations, "rate_hz": args.rate, "nfft": args.nfft,
+            "block_frames": args.block_frames, "band_hz": [lo, hi],
             "azimuth_step_deg": args.step, "detector": args.detector,
             "min_interval_deg": args.min_interval, "yaw_deg": args.yaw_deg}
     if args.detector == "threshold":
@@ -314,3 +321,19 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
         print(f"ioi ssl: error: {failed}", file=sys.stderr)
         return EXIT_IO
     return 130 if interrupted else 0
+
+
+def _angles(text: str) -> tuple[float, ...]:
+    """--elevations: angles in degrees, separated by commas."""
+    import argparse
+    import math
+    try:
+        out = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: angles in degrees separated by commas, "
+                                         "e.g. 0,30") from None
+    if not all(math.isfinite(v) and -90.0 <= v <= 90.0 for v in out):
+        raise argparse.ArgumentTypeError(f"{text!r}: each angle within -90..90 deg")
+    if len(set(out)) != len(out):
+        raise argparse.ArgumentTypeError(f"{text!r}: an angle given twice")
+    return out
