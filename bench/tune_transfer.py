@@ -38,6 +38,7 @@ from ioi_fsm.perception.simulation.simulator import NOISE_LEVELS, make_suite  # 
 from ioi_fsm.spec.loader import builtin_spec  # noqa: E402
 
 SOURCES = ("paper", "paper-high", "home")
+TARGETS = {"paper": 0.0, "paper-high": 0.03, "home": 0.0}   # tuned - defaults, issue 11
 
 
 def _traces(source: str, seed: int, n: int) -> list[Trace]:
@@ -99,16 +100,26 @@ def main() -> int:
             out[source]["guards"][label] = {
                 "tuned": _ms(tuned), "difference": _ms(diff), "adopted": sum(adopted),
                 "seeds_at_least_as_good": sum(d >= 0 for d in diff), "seeds": len(diff)}
+    # the rule the guard is chosen by (on training seeds): the smallest worst shortfall from the
+    # targets, tuned - defaults >= 0 on every source and >= +0.03 at the paper room's high noise
+    shortfall = {label: max(max(TARGETS[src] - out[src]["guards"][label]["difference"]["mean"], 0.0)
+                            for src in SOURCES) for label in kept}
+    best = min(shortfall, key=lambda k: shortfall[k])   # the first of equal ones
+    out["rule"] = {"worst_shortfall": shortfall, "choice": best}
     if args.json:
         print(json.dumps(out))
     else:
-        for source, r in out.items():
+        for source in SOURCES:
+            r = out[source]
             for label, g in r["guards"].items():
                 t, d, df = g["tuned"], r["defaults"], g["difference"]
                 print(f"{source}, guard {label}: held-out F1 tuned {t['mean']:.3f} +- {t['sd']:.3f}, "
                       f"defaults {d['mean']:.3f} +- {d['sd']:.3f}; difference {df['mean']:+.3f} +- "
                       f"{df['sd']:.3f}; tuned settings adopted on {g['adopted']}/{g['seeds']} seeds; "
                       f"at least as good on {g['seeds_at_least_as_good']}/{g['seeds']}")
+        print("worst shortfall from the targets (tuned - defaults >= 0 on every source, >= +0.03 at "
+              "paper-high): " + ", ".join(f"guard {k} {v:.4f}" for k, v in shortfall.items())
+              + f"; the guard by that rule: {best}")
     return 0
 
 

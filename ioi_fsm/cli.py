@@ -22,7 +22,7 @@ from .diagram import FORMATS, ToolMissingError
 from .errors import IoIError, SpecError
 from .spec import BUILTIN_SPECS, Spec, builtin_spec, load_spec
 
-__all__ = ["main", "build_parser", "resolve_spec", "spec_params", "whole", "real", "UsageError",
+__all__ = ["main", "run", "build_parser", "resolve_spec", "spec_params", "whole", "real", "UsageError",
            "COMMAND_MODULES"]
 
 # Modules that add subcommands (each has register(subparsers)): perception's, by name
@@ -320,8 +320,19 @@ def _quiet_stdout() -> None:
         pass
 
 
+def run() -> None:
+    """The ``ioi`` command: :func:`main`, then exit with its code. Once the command has
+    returned, a Ctrl-C (a second press after a live run was stopped) has nothing left to stop:
+    it is ignored while the interpreter shuts down, instead of printing "Exception ignored"
+    from its threads and exit handlers."""
+    code = main()
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    sys.exit(code)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    # ``python -m ioi_fsm.cli``: run the imported module's main, so that the commands' errors
+    # ``python -m ioi_fsm.cli``: run the imported module's entry, so that the commands' errors
     # (raised as ioi_fsm.cli.UsageError) are the classes it catches, not copies in __main__
-    from ioi_fsm.cli import main as _main
-    sys.exit(_main())
+    from ioi_fsm.cli import run as _run
+    _run()

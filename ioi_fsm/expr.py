@@ -165,6 +165,10 @@ class _Parser:
 
     def compare(self, node: ast.Compare) -> Expr:
         operands = [node.left, *node.comparators]
+        for sub in (x for side in operands for x in ast.walk(side)):   # a misspelling, named first
+            if (isinstance(sub, ast.Name) and sub.id not in self.params and sub.id not in self.timers
+                    and sub.id not in self.inputs):
+                raise self.unknown_name(sub)
         parts: list[Expr] = []
         for (a, b), op in zip(zip(operands, operands[1:]), node.ops):
             sym = _AST_OPS.get(type(op))
@@ -175,11 +179,6 @@ class _Parser:
             if ta is not None and tb is not None:
                 raise self.fail(node, "two timers cannot be compared with each other")
             if ta is None and tb is None:
-                for side in (a, b):   # a misspelled timer reads as neither timer nor parameter
-                    if isinstance(side, ast.Name) and side.id not in self.params:
-                        raise self.fail(side, f"unknown name {side.id!r} in a comparison; known timers: "
-                                              f"{', '.join(self.timers) or 'none'}; known parameters: "
-                                              f"{', '.join(self.params) or 'none'}")
                 raise self.fail(node, "a comparison needs one timer on one side")
             if ta is not None:
                 value, label = self.constant(b)
@@ -189,6 +188,13 @@ class _Parser:
                 value, label = self.constant(a)
                 parts.append(Cmp(tb, self.timers[tb], _FLIP[sym], value, label))
         return parts[0] if len(parts) == 1 else And(tuple(parts))
+
+    def unknown_name(self, node: ast.Name) -> GuardError:
+        """A name in a comparison that is neither a timer nor a parameter (a misspelling of either:
+        ``tcc >= tc`` or ``t1 >= delta_closs``)."""
+        return self.fail(node, f"unknown parameter {node.id!r} (nor a timer) in a comparison; known "
+                               f"parameters: {', '.join(self.params) or 'none'}; known timers: "
+                               f"{', '.join(self.timers) or 'none'}")
 
     def timer_ref(self, node: ast.AST) -> str | None:
         if isinstance(node, ast.Name) and node.id in self.timers:
@@ -217,8 +223,7 @@ class _Parser:
         if isinstance(node, ast.Name):
             if node.id in self.params:
                 return float(self.params[node.id])
-            raise self.fail(node, f"unknown parameter {node.id!r}; known: "
-                                  f"{', '.join(self.params) or 'none'}")
+            raise self.unknown_name(node)
         if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub | ast.UAdd):
             v = self.number(node.operand)
             return -v if isinstance(node.op, ast.USub) else v

@@ -330,7 +330,7 @@ def _check_response(i: Invariant, comp: dict[str, Any], x: _Explorer,
                for q in keys}
     # done[q]: the most holding frames a run from q can take without entering the target
     # (absent: unbounded, a cycle of such frames is reachable). A window of j+1 holding frames
-    # from q always ends in the target after one of them iff longest[q] <= j. Found backwards
+    # from q always ends in the target after one of them iff done[q] <= j. Found backwards
     # from the states whose every holding frame enters the target (Kahn's order on the
     # graph of holding frames that do not), so each frame is looked at twice.
     out = {q: [q2 for _b, q2 in allowed[q] if q2[0] != target] for q in keys}

@@ -81,8 +81,11 @@ def test_refuses_code(text: str, what: str) -> None:
     ("t1 >= s", "is a boolean"),
     ("delta_t1", "is a number, not a condition"),
     ("t1 >= nope", "unknown parameter 'nope'"),
-    ("tt1 >= delta_t1", "unknown name 'tt1' in a comparison; known timers: t1"),   # a misspelled timer
-    ("delta_t1 < tt1", "unknown name 'tt1' in a comparison"),
+    ("tt1 >= delta_t1", "unknown parameter 'tt1' (nor a timer) in a comparison"),   # a misspelled timer
+    ("delta_t1 < tt1", "known timers: t1"),
+    ("tt1 >= t1", "unknown parameter 'tt1' (nor a timer)"),
+    ("tt1 + 1 >= delta_t1", "unknown parameter 'tt1' (nor a timer)"),
+    ("1 <= 2 <= tt1", "unknown parameter 'tt1' (nor a timer)"),
     ("zz and s", "unknown name 'zz'"),
     ("t1 >= 2 * delta_t1", "only + and -"),
     ("t1 >= 'a'", "is not a number"),

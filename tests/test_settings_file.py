@@ -67,9 +67,14 @@ def test_a_settings_file_equals_the_same_options(tmp_path: Path, suite: Path,
     ("format: ioi-settings\nversion: 1\nperception:\n  s_on: 0.1\n  s_on: 0.2\n", 5, "given twice"),
     ("format: [ioi\n", 2, "not valid YAML"),  # where YAML finds the problem: the end
     # a number in quotes is YAML's text, as the spec's loader says too
-    ("format: ioi-settings\nversion: 1\nspec:\n  delta_close: \"3\"\n", 4, "'3' in quotes"),
+    ("format: ioi-settings\nversion: 1\nspec:\n  delta_close: \"3\"\n", 4, "'3' as a text"),
+    ("format: ioi-settings\nversion: 1\nspec:\n  delta_close: !!str 3\n", 4, "'3' as a text"),
+    ("format: ioi-settings\nversion: 1\nspec:\n  delta_close: |\n    30\n", 4, "as a text"),
     ("format: ioi-settings\nversion: 1\nperception:\n  metric: 'cosine'\n  f_on: '0.5'\n", 5,
-     "perception.f_on: a number is written without quotes"),
+     "perception.f_on: a number is written plain"),
+    ("format: ioi-settings\nversion: 1\nperception:\n  metric: '1'\n", 4, "perception.metric: must be"),
+    ("format: ioi-settings\nversion: 1\nspec:\n  delta_close: 1\n  delta_close: 2\n", 5,
+     "spec.delta_close: a key given twice"),
 ])
 def test_a_bad_settings_file_names_file_line_and_key(tmp_path: Path, text: str, line: int, why: str,
                                                      capsys: pytest.CaptureFixture[str]) -> None:

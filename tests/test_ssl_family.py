@@ -375,3 +375,30 @@ def test_silero_judges_a_streams_first_short_block() -> None:
     got = [st.prob(sig[i:i + 256]) for i in range(0, 1024, 256)]
     assert all(p is not None and 0.0 <= p <= 1.0 for p in got)
     assert got[1] == got[0] and got[3] == got[2]        # carried: no whole chunk in those blocks
+
+
+def test_a_stream_on_standard_input_stopped_by_ctrl_c_keeps_a_whole_trace(tmp_path) -> None:
+    """``arecord ... | ioi ssl - -o FILE`` stopped by Ctrl-C: a recorder's stream is live input,
+    so the blocks done are kept in a whole trace (exit 130), as with a sound card."""
+    import signal
+    import subprocess
+    import sys
+    import time
+    arr = PRESETS["kinect7"]
+    wav = tmp_path / "a.wav"
+    write_wav(wav, plane_waves(arr, [(25.0, 1.0)], FS * 3, seed=6))
+    out = tmp_path / "live.jsonl"
+    proc = subprocess.Popen([sys.executable, "-m", "ioi_fsm.cli", "ssl", "-", "--vad", "spectral", "-o", str(out)],
+                            stdin=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert proc.stdin is not None
+    # the header and a second of samples: more than a pipe holds (64 KiB), so the write returns
+    # once the command has read most of it (several blocks); then time to process them
+    proc.stdin.write(wav.read_bytes()[:44 + 2 * 7 * 16000])
+    proc.stdin.flush()
+    time.sleep(2.0)                # the input still open
+    proc.send_signal(signal.SIGINT)
+    err = proc.communicate(timeout=60)[1].decode()
+    assert proc.returncode == 130, err
+    assert "stopped by Ctrl-C" in err and "Traceback" not in err
+    assert main(["eval", str(out)]) == 0                     # whole: the end record counts its frames
+    assert out.read_text().count('"t":') >= 2

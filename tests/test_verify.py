@@ -281,3 +281,25 @@ def test_bounded_response_agrees_with_a_naive_loop(within) -> None:
         rep = verify(spec, dt=0.5, with_paths=False)
         got = {r.name: r.ok for r in rep.invariants}["sustained_gaze_reaches_ioi"]
         assert got == _windows_reference(spec, 0.5, "sustained_gaze_reaches_ioi"), (holding, within)
+
+
+def test_the_explorers_steps_are_the_checked_machines() -> None:
+    """Each explored step (``_Explorer.successors``, on machines built without checks) is what
+    a machine restored through ``Machine.from_value`` (every check) does on the same inputs."""
+    from ioi_fsm.engine import MachineState
+    from ioi_fsm.verify import ROOT, _Explorer
+    for spec in (AV, parse_spec(spec_text(), params={"delta_close": 1.0, "delta_away": 1.0})):
+        x = _Explorer(spec, 0.5)
+        seen, todo = {ROOT}, [ROOT]
+        while todo:
+            q = todo.pop()
+            for bits, (q2, events, before, after) in enumerate(x.successors(q)):
+                if q != ROOT:
+                    m = Machine.from_value(x.prog, MachineState(x.prog.states[q[0]], 0, 0, q[1]))
+                    assert x.prog.values_at_step(1, m.starts, bits) == before
+                    assert m.step(1, bits) == events and m.mode == q2[0]
+                    assert [0.0 if s is None else float(1 - s) for s in m.starts] == after
+                if q2 not in seen:
+                    seen.add(q2)
+                    todo.append(q2)
+        assert len(seen) > 20

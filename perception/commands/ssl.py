@@ -283,9 +283,10 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
                 if blocks % 20 == 0:
                     show(f"  {t:7.1f} s of audio, {detected} source detections")
         except KeyboardInterrupt:
-            if device is None:
-                raise
-            interrupted = True      # live input: Ctrl-C is how it stops; the blocks done are kept
+            if device is None and args.wav != "-":
+                raise               # a file: the run did not finish, its output is dropped
+            interrupted = True      # live input (a sound card, a recorder's stream on standard
+            #                         input): Ctrl-C is how it stops; the blocks done are kept
             guard.stop()            # a second Ctrl-C must not cut the trace's end short
         except AudioError as exc:
             if device is None:      # a file or standard input: named, then raised

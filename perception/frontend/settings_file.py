@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import SettingError
-from .config import PerceptionConfig
+from .config import WORDS, PerceptionConfig
 
 __all__ = ["Settings", "FORMAT", "VERSION", "PRESETS"]
 
@@ -81,9 +81,10 @@ class Settings:
                     raise SettingError(f"unknown perception setting; known: {', '.join(sorted(known))}",
                                        source=where, line=line, field=f"perception.{name}")
                 values[name] = _scalar(node, where, line, f"perception.{name}")
-                if _quoted_number(node):
-                    raise SettingError(f"a number is written without quotes, got {node.value!r} in quotes "
-                                       "(a text)", source=where, line=line, field=f"perception.{name}")
+                if name not in WORDS and _text_number(node, text):
+                    raise SettingError(f"a number is written plain (no quotes, block or tag), got "
+                                       f"{node.value!r} as a text", source=where, line=line,
+                                       field=f"perception.{name}")
         params: dict[str, float] = {}
         lines: dict[str, int] = {}
         if "spec" in top:
@@ -93,10 +94,12 @@ class Settings:
                     number = float(text_value)
                 except ValueError:
                     number = math.nan
-                if not math.isfinite(number) or _quoted_number(node):
-                    got = f"{text_value!r} in quotes (a text)" if _quoted_number(node) else repr(text_value)
-                    raise SettingError(f"a spec parameter is a finite number, written without quotes; "
-                                       f"got {got}", source=where, line=line, field=f"spec.{name}")
+                as_text = _text_number(node, text)
+                if not math.isfinite(number) or as_text:
+                    got = f"{text_value!r} as a text" if as_text else repr(text_value)
+                    raise SettingError(f"a spec parameter is a finite number, written plain (no quotes, "
+                                       f"block or tag); got {got}", source=where, line=line,
+                                       field=f"spec.{name}")
                 params[name] = number
                 lines[name] = line
         node = dict(base.node) if base is not None else {}
@@ -163,7 +166,7 @@ def _mapping(node: Any, where: str, what: str) -> dict[str, tuple[Any, int]]:
             raise SettingError("keys are names", source=where, line=key.start_mark.line + 1)
         if key.value in out:
             raise SettingError("a key given twice", source=where, line=key.start_mark.line + 1,
-                               field=key.value)
+                               field=key.value if what == "the file" else f"{what}.{key.value}")
         out[key.value] = (value, key.start_mark.line + 1)
     return out
 
@@ -179,13 +182,15 @@ def _scalar(node: Any, where: str = "", line: int | None = None, name: str = "")
     return str(node.value)
 
 
-def _quoted_number(node: Any) -> bool:
-    """A scalar written in quotes whose text is a number (``"3"``): YAML's text, not a number,
-    refused as the spec's loader refuses it (a name, quoted or not, is text either way)."""
-    if getattr(node, "style", None) not in ("'", '"'):
-        return False
+def _text_number(node: Any, text: str) -> bool:
+    """A number written as YAML's text: quoted (``"3"``), a block scalar (``|`` or ``>``) or with
+    an explicit tag (``!!str 3``). Refused as the spec's loader refuses it; a name, quoted or
+    not, is text either way (the callers skip the settings that take names)."""
+    explicit = text[node.start_mark.index:node.start_mark.index + 1] == "!"
+    if getattr(node, "style", None) is None and not explicit:
+        return False            # plain: read as the setting reads it
     try:
-        float(node.value)
+        float(str(node.value).strip())
     except ValueError:
         return False
     return True
