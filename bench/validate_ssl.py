@@ -30,8 +30,8 @@ talking level) and of no active source (a speaker talking, or the interferer): w
 give a silent person the speech cue s. The methods: ``ioi ssl`` as it reports with its
 defaults (localization, then the adaptive detector of ``perception.audio.detection``); the same
 without the onset weighting, with flat bins, without the frequency smoothing, or steered at
-elevation 0 alone (each paired over the rooms against the defaults); the same with the earlier prominence threshold and
-tracker (``--detector threshold``); its localizer's
+elevation 0 alone (each paired over the rooms against the defaults); the same with the
+earlier prominence threshold and tracker (``--detector threshold``); its localizer's
 peaks alone, asked for the true number of active sources (speakers and interferer) in each
 block; and pyroomacoustics' NormMUSIC, SRP-PHAT and MUSIC on the same STFT blocks, asked for
 the same number (NormMUSIC timed, for the speed ratio; the other two not).

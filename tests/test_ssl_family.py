@@ -388,8 +388,8 @@ def test_a_stream_on_standard_input_stopped_by_ctrl_c_keeps_a_whole_trace(tmp_pa
     wav = tmp_path / "a.wav"
     write_wav(wav, plane_waves(arr, [(25.0, 1.0)], FS * 3, seed=6))
     out = tmp_path / "live.jsonl"
-    proc = subprocess.Popen([sys.executable, "-m", "ioi_fsm.cli", "ssl", "-", "--vad", "spectral", "-o", str(out)],
-                            stdin=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc = subprocess.Popen([sys.executable, "-m", "ioi_fsm.cli", "ssl", "-", "--vad", "spectral",
+                             "-o", str(out)], stdin=subprocess.PIPE, stderr=subprocess.PIPE)
     assert proc.stdin is not None
     # the header and a second of samples: more than a pipe holds (64 KiB), so the write returns
     # once the command has read most of it (several blocks); then time to process them
