@@ -51,7 +51,7 @@ def register(sub: Any) -> None:
                    help="do not tune NAME (keep its starting value)")
     t.add_argument("--guard", default=None, metavar="SE",
                    help="keep the starting settings unless the held-out folds' mean gain over them "
-                        "exceeds SE standard errors (default 0.5; 0: any positive gain); "
+                        "exceeds SE standard errors (default 1; 0: any positive gain); "
                         "off: write the settings found whatever the folds say")
     t.add_argument("--engine", choices=("auto", "batch", "online"), default="auto",
                    help="batch: the compiled evaluation (needs numba; the same detections as online), "

@@ -379,10 +379,11 @@ def fold_of(n: int, k: int, seed: int = 0) -> list[int]:
     return folds
 
 
-GUARD_SE = 0.5
+GUARD_SE = 1.0
 """The default guard of :func:`tune`: adopt the settings found only if the held-out folds'
 mean gain over the start settings exceeds this many standard errors of it (0: a positive
-mean gain). Chosen on training seeds by ``bench/tune_transfer.py``."""
+mean gain). Chosen on training seeds by ``bench/tune_transfer.py``'s rule (0.5 until
+2026-12-24, when the rule was run again with the defaults of that day)."""
 
 
 def check_guard(guard: float | None) -> float | None:
