@@ -56,7 +56,7 @@ def test_single_source_is_found_everywhere(method: str, array: str) -> None:
     loc = Localizer(arr, method=method)
     for az in range(0, 360, 29):
         spec = loc.spectrum(plane_waves(arr, [(az, 1.0)], 4608, seed=az))
-        (found, _el, _v), = peaks(spec, loc.azimuths, 1)
+        (found, _el, _v), = peaks(spec, loc.azimuths, 1, elevations=loc.elevations)
         assert err(found, az) <= 2.0, (method, array, az, found)
 
 
@@ -64,7 +64,7 @@ def test_two_sources_120_degrees_apart() -> None:
     arr = PRESETS["kinect7"]
     loc = Localizer(arr, method="music", sources=2)
     spec = loc.spectrum(plane_waves(arr, [(30.0, 1.0), (150.0, 0.8)], 4608))
-    found = sorted(p[0] for p in peaks(spec, loc.azimuths, 2))
+    found = sorted(p[0] for p in peaks(spec, loc.azimuths, 2, elevations=loc.elevations))
     assert err(found[0], 30.0) <= 3 and err(found[1], 150.0) <= 3
 
 
@@ -401,7 +401,7 @@ def test_room_recording_is_localized() -> None:
     energy = [np.sum(sig[k:k + 4608] ** 2) for k in range(0, sig.size - 4608, 512)]
     start = 512 * int(np.argmax(energy))  # where the speech is loudest
     block = x[:, start:start + 4608]
-    (az, _el, _v), = peaks(loc.spectrum(block), loc.azimuths, 1)
+    (az, _el, _v), = peaks(loc.spectrum(block), loc.azimuths, 1, elevations=loc.elevations)
     assert err(az, 45.0) <= 5.0
 
 
