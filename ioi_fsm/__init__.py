@@ -28,9 +28,10 @@ from .errors import (
                      StructureError,
                      TimeWentBackwards,
 )
+from .monitor import Monitor
 from .robot import FocusEvent, Robot
 from .spec import Spec, builtin_spec, load_spec, parse_spec
-from .verify import Monitor, Report, verify
+from .verify import Report, verify
 
 __version__ = "0.1.0"
 

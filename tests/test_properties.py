@@ -12,7 +12,7 @@ from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, pr
 
 from conftest import SPECS
 from ioi_fsm import Machine, Program, Robot, load_spec
-from ioi_fsm.verify import Monitor
+from ioi_fsm.monitor import Monitor
 
 DT = 0.125
 SPEC_FILES = {"ioi": load_spec(SPECS / "ioi.yaml"), "av_ioi": load_spec(SPECS / "av_ioi.yaml")}

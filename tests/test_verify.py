@@ -83,7 +83,7 @@ def test_counterexamples_are_shortest_and_real() -> None:
     the engine (seen by the run-time Monitor), and no single frame violates (brute force)."""
     import itertools
 
-    from ioi_fsm.verify import Monitor
+    from ioi_fsm.monitor import Monitor
     text = edit(spec_text(), SPEAKER,
                 "    target: ioi\n    guard: s and h and (f or (tv >= 0.1 and tv < delta_v))\n"
                 "    path: audio")
@@ -181,7 +181,7 @@ def test_the_hole_found_in_review_fails_verification() -> None:
 
 
 def test_the_monitor_checks_fresh_evidence_in_seconds() -> None:
-    from ioi_fsm.verify import Monitor
+    from ioi_fsm.monitor import Monitor
     text = edit(spec_text(), "    runs_while: f and h\n    reset_on_enter: [monitoring]\n",
                 "    runs_while: f and h\n")
     prog = Program(parse_spec(text, source="bad.yaml"))
