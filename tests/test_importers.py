@@ -321,3 +321,31 @@ def test_odas_from_its_socket_sink(tmp_path: Path) -> None:
     assert frames and frames == [line for line in ref.read_text().splitlines() if '"t"' in line]
     with pytest.raises(TraceError, match="expected tcp://HOST:PORT"):
         list(OdasSource("tcp://nowhere"))
+
+
+def test_odas_from_a_named_pipe_stopped_by_ctrl_c_keeps_what_came(tmp_path: Path) -> None:
+    """ODAS writing into a FIFO is a live stream: each object is read as soon as it has come (not
+    once 64 KB have), and stopped by Ctrl-C, `ioi import odas FIFO -o FILE` keeps the frames that
+    came in a whole trace (exit 130), as from its socket sink."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    fifo = tmp_path / "odas.fifo"
+    os.mkfifo(fifo)
+    assert OdasSource(fifo).live and not OdasSource(ROOT / "docs" / "examples" / "odas_sst.json").live
+    out = tmp_path / "live.jsonl"
+    ioi = str(Path(sys.executable).with_name("ioi"))
+    proc = subprocess.Popen([ioi, "import", "odas", str(fifo), "-o", str(out)], stderr=subprocess.PIPE,
+                            text=True)
+    with open(fifo, "wb") as w:                      # blocks until the importer opens it
+        w.write((ROOT / "docs" / "examples" / "odas_sst.json").read_bytes())
+        w.flush()
+        time.sleep(2.0)                              # the pipe still open: more could come
+        proc.send_signal(signal.SIGINT)
+        err = proc.communicate(timeout=30)[1]
+    assert proc.returncode == 130, err
+    assert "stopped by Ctrl-C" in err and "Traceback" not in err
+    assert main(["eval", str(out)]) == 0             # whole: its end record counts its frames
+    assert out.read_text().count('"t":') == 2

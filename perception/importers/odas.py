@@ -23,9 +23,12 @@ what came is kept).
 
 from __future__ import annotations
 
+import codecs
 import json
 import math
+import os
 import socket
+import stat
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -41,13 +44,22 @@ MAX_OBJECT_BYTES = 1 << 20
 
 def json_objects(fh: Any, name: str) -> Iterator[tuple[int, Any]]:
     """(number, object) for each JSON value of a stream of concatenated values, read in chunks
-    (a value longer than 1 MB is refused)."""
+    (a value longer than 1 MB is refused). A text file over a byte buffer is read with the
+    buffer's ``read1``, which returns what has arrived (up to 64 KB) instead of waiting for a
+    whole chunk: from a socket or a named pipe each object comes out as soon as it is complete."""
     dec = json.JSONDecoder()
     buf, n = "", 0
     first = True
+    raw = getattr(fh, "buffer", None)
+    read1 = getattr(raw, "read1", None)
+    utf8 = codecs.getincrementaldecoder("utf-8")()
     while True:
         try:
-            chunk = fh.read(65536)
+            if read1 is not None:
+                data = read1(65536)
+                chunk = utf8.decode(data, final=not data)
+            else:
+                chunk = fh.read(65536)
         except UnicodeDecodeError as exc:
             raise TraceError(f"not UTF-8 text (byte {exc.start} of a chunk): not an ODAS stream",
                              source=name) from None
@@ -104,6 +116,13 @@ def _rotate(x: float, y: float, z: float, yaw_deg: float) -> tuple[float, float,
     return (c * x - s * y, s * x + c * y, z)
 
 
+def _is_fifo(path: str | Path) -> bool:
+    try:
+        return stat.S_ISFIFO(os.stat(path).st_mode)
+    except (OSError, ValueError):
+        return False
+
+
 class OdasSource(ImportedSource):
     record = "object"
 
@@ -114,7 +133,8 @@ class OdasSource(ImportedSource):
         self.rate_hz, self.yaw_deg = rate_hz, yaw_deg
         self.min_activity, self.min_energy = min_activity, min_energy
         self.address = tcp_address(str(path))
-        self.live = self.address is not None       # a socket: Ctrl-C ends it, keeping what came
+        # a socket or a named pipe (ODAS writing into a FIFO): live, Ctrl-C ends it, keeping what came
+        self.live = self.address is not None or _is_fifo(path)
         self.listen_s = listen_s
         self._text = str(path) if self.address is None else "tcp://{}:{}".format(*self.address)
 
