@@ -110,11 +110,11 @@ def run(args: argparse.Namespace) -> int:
     with WholeLines() as guard, TraceWriter(out, meta={"imported_from": str(args.file), **source.meta}) as w:
         try:
             for frame in itertools.chain([first] if first is not None else [], it):
-                with guard.writing():   # a Ctrl-C waits for the line and its count
+                with guard.writing():   # a Ctrl-C waits for the line and the counts of it
                     w.frame(frame[0], frame[1], frame[2])
-                frames += 1
-                sounds += len(frame[2])
-                persons += len(frame[1])
+                    frames += 1
+                    sounds += len(frame[2])
+                    persons += len(frame[1])
         except KeyboardInterrupt:
             if not getattr(source, "live", False):
                 raise

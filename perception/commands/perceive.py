@@ -261,15 +261,15 @@ def run(args: argparse.Namespace) -> int:
                 for t, image, name in images:
                     persons = see(seeing, images, t, image, name)
                     det.process(t, persons, [])
-                    with guard.writing():   # a Ctrl-C waits for the line and its count
+                    with guard.writing():   # a Ctrl-C waits for the line and the counts of it
                         w.frame(t, persons)
+                        frames += 1
+                        people += len(persons)
+                        ids.update(p.id for p in persons)
                     if out is sys.stdout:
                         sys.stdout.flush()
                     if annotator is not None:
                         annotator.draw(image, seeing.last_seen, frontal=frontal, state=det.robot.state, t=t)
-                    frames += 1
-                    people += len(persons)
-                    ids.update(p.id for p in persons)
                     if frames % 10 == 0:
                         show(f"  {frames} frames, {len(ids)} people tracked")
             except KeyboardInterrupt:

@@ -181,37 +181,37 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
     last_t = 0.0
     interrupted = False
     ok = False
-    guard = WholeLines().__enter__()    # left in the finally below, after the outputs are closed
-    try:
-        if sounds is not None and isinstance(sounds, _LiveSounds):
-            sounds.queue.start()
+    # the outputs are closed inside: a second Ctrl-C while they end is ignored (guard.stop)
+    with WholeLines() as guard:
         try:
-            for t, image, name in images:
-                persons = see(seeing, images, t, image, name)
-                heard = sounds.at(t) if sounds is not None else []
-                events = det.process(t, persons, heard)
-                with guard.writing():   # a Ctrl-C waits for the lines and their counts
-                    if trace is not None:
-                        trace.frame(t, persons, heard)
-                    if log is not None and events:
-                        log.write(events)
-                for e in events:
-                    if isinstance(e, Event) and e.detected:
-                        show("")
-                        print(f"{t:7.1f} s  IoI  person {e.person} ({e.path} path)", flush=True)
-                        hits += 1
-                frames += 1
-                last_t = t
-                if frames % 10 == 0:
-                    show(f"  {t:6.1f} s, {frames} frames, state {det.robot.state}")
-        except KeyboardInterrupt:
-            if args.camera is None:
-                raise
-            interrupted = True
-            guard.stop()                # a second Ctrl-C must not cut the outputs' ends short
-        ok = True
-    finally:
-        try:
+            if sounds is not None and isinstance(sounds, _LiveSounds):
+                sounds.queue.start()
+            try:
+                for t, image, name in images:
+                    persons = see(seeing, images, t, image, name)
+                    heard = sounds.at(t) if sounds is not None else []
+                    events = det.process(t, persons, heard)
+                    with guard.writing():   # a Ctrl-C waits for the lines and the counts of them
+                        if trace is not None:
+                            trace.frame(t, persons, heard)
+                        if log is not None and events:
+                            log.write(events)
+                        frames += 1
+                        last_t = t
+                    for e in events:
+                        if isinstance(e, Event) and e.detected:
+                            show("")
+                            print(f"{t:7.1f} s  IoI  person {e.person} ({e.path} path)", flush=True)
+                            hits += 1
+                    if frames % 10 == 0:
+                        show(f"  {t:6.1f} s, {frames} frames, state {det.robot.state}")
+            except KeyboardInterrupt:
+                if args.camera is None:
+                    raise
+                interrupted = True
+                guard.stop()                # a second Ctrl-C must not cut the outputs' ends short
+            ok = True
+        finally:
             if sounds is not None and isinstance(sounds, _LiveSounds):
                 sounds.queue.close()
             for w in (trace, log):
@@ -220,8 +220,6 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
                         w.close()
                     else:
                         w.abort()
-        finally:
-            guard.__exit__()
     show("")
     queue = getattr(sounds, "queue", None)
     dropped, flagged = getattr(queue, "dropped", 0), getattr(queue, "status_flags", 0)

@@ -273,13 +273,13 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
     with WholeLines() as guard, TraceWriter(out, meta=meta) as w:
         try:
             for t, sounds in located:
-                with guard.writing():       # a Ctrl-C waits for the line and its count
+                with guard.writing():       # a Ctrl-C waits for the line and the counts of it
                     w.frame(t, [], sounds)
+                    blocks += 1
+                    detected += len(sounds)
+                    last_t = t
                 if out is sys.stdout:
                     sys.stdout.flush()      # a reader downstream gets each block as it is done
-                blocks += 1
-                detected += len(sounds)
-                last_t = t
                 if blocks % 20 == 0:
                     show(f"  {t:7.1f} s of audio, {detected} source detections")
         except KeyboardInterrupt:
