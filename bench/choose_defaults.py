@@ -19,7 +19,7 @@
    table shows).
 
     python bench/choose_defaults.py [--json] [--train-episodes 2] [--test-episodes 3]
-        [--latency-budget S] [--lead] [--criterion worst|targets]
+        [--latency-budget S] [--lead] [--criterion worst|targets|latency] [--latency-target S]
 
 ``--latency-budget S`` searches the on-delays ``f_on`` and ``s_on`` only up to S seconds (the
 audio path cannot detect before both its cues have switched on): the trade-off row of
@@ -29,6 +29,14 @@ face-leads-speech rule (``f_lead_on``, docs/perception.md); with a budget it hol
 
 The audio-path latency is printed for the training seeds too (step 1's traces): a choice
 between rows by latency is made on those, not on the held-out ones.
+
+``--criterion latency`` (issue 11's latency target, 2026-12-24, fourth session) maximizes the
+worst level's F1 among the settings whose audio-path median latency from the evidence is at
+most ``--latency-target`` (0.5 s) at every training level. The rule between its row and the
+worst-level row, fixed before either ran: the latency row becomes the default if its
+*training* figures meet all three of issue 11's targets for the default detector (F1 >= 0.90
+at ``low``, F1 >= 0.80 at ``high``, the audio path's median latency from the evidence <= 0.5 s
+at every level); otherwise the worst-level row does.
 
 Nothing here reads the held-out seeds before step 2.
 """
@@ -40,22 +48,31 @@ import json
 import statistics
 import sys
 import time
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from ioi_fsm.perception.evaluation.matching import match  # noqa: E402
+from ioi_fsm.perception.evaluation.matching import evidence_time, match  # noqa: E402
 from ioi_fsm.perception.frontend.settings_file import PRESETS  # noqa: E402
-from ioi_fsm.perception.learning.tune import DEFAULT_SPACE, Evaluator, Objective, Trace, search, total  # noqa: E402
+from ioi_fsm.perception.learning.tune import (  # noqa: E402
+    DEFAULT_SPACE,  # noqa: E402
+    Counts,
+    Evaluator,
+    Objective,
+    Trace,
+    search,
+    total,
+)
 from ioi_fsm.perception.simulation.family import NOISE, make_family  # noqa: E402
 from ioi_fsm.spec.loader import builtin_spec  # noqa: E402
 
 LEVELS = tuple(NOISE)
 TRAIN_SEEDS = tuple(range(101, 201))
 TEST_SEEDS = tuple(range(1, 21))
-TARGETS = (0.90, 0.90, 0.85, 0.80)   # --criterion targets: F1 per level (issue 11: low 0.90, high 0.80)
+TARGETS = (0.90, 0.90, 0.85, 0.80)
+F1 = Objective.parse("f1")   # --criterion targets: F1 per level (issue 11: low 0.90, high 0.80)
 
 
 def traces(seeds: tuple[int, ...], level: str, episodes: int) -> list[Trace]:
@@ -68,13 +85,22 @@ def traces(seeds: tuple[int, ...], level: str, episodes: int) -> list[Trace]:
     return out
 
 
-def evidence_time(cues: list[Any], person: str, start: float, end: float) -> float | None:
-    """The first moment of [start, end] at which ``person`` truly speaks and truly faces the
-    robot at once (the cue truths of s and f), or None if never."""
-    s = [(c.start, c.end) for c in cues if c.person == person and c.input == "s"]
-    f = [(c.start, c.end) for c in cues if c.person == person and c.input == "f"]
-    both = [max(a0, b0, start) for a0, a1 in s for b0, b1 in f if max(a0, b0, start) <= min(a1, b1, end)]
-    return min(both) if both else None
+@dataclass(frozen=True)
+class WithinLatency:
+    """``--criterion latency``'s objective on one level's counts: F1 where the audio path's
+    median latency from the evidence is at most ``target`` s, else minus how far over (so a
+    setting within the target at every level beats every setting over it at some level, and
+    among those over it the descent moves toward it); -1 with no audio-path detection."""
+    target: float
+    label: str = "F1 within the latency target"
+
+    def __call__(self, c: Counts) -> float:
+        if not c.audio_lags:
+            return -1.0
+        med = statistics.median(c.audio_lags)
+        if med > self.target:
+            return -(med - self.target)
+        return float(F1(c))
 
 
 def audio_latency(ev: Evaluator, cfg: dict[str, Any], idx: list[int]) -> tuple[float | None, float | None]:
@@ -105,10 +131,16 @@ def main() -> int:
                     help="require the face-leads-speech rule (f_lead_on searched without 'off'); with "
                          "--latency-budget, f_lead_on and s_on are the on-delays held to the budget "
                          "(f_on is free: the rule answers a person who turns and then speaks)")
-    ap.add_argument("--criterion", choices=("worst", "targets"), default="worst",
+    ap.add_argument("--criterion", choices=("worst", "targets", "latency"), default="worst",
                     help="worst: maximize the worst level's F1 (the default); targets: maximize the "
                          "worst margin over issue 11's F1 targets (none and low 0.90, mid 0.85, high "
-                         "0.80), so that a level above its target by more gives way to one below")
+                         "0.80), so that a level above its target by more gives way to one below; "
+                         "latency: the worst level's F1 among the settings whose audio-path median "
+                         "latency from the evidence is at most --latency-target at every level (a "
+                         "setting over it scores below every setting within it, by how far over)")
+    ap.add_argument("--latency-target", type=float, default=0.5, metavar="S",
+                    help="--criterion latency: the audio path's median latency from the evidence, "
+                         "per level (default 0.5 s, issue 11's target)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     if args.train_episodes < 1 or args.test_episodes < 1:
@@ -143,14 +175,18 @@ def main() -> int:
         cos["f_lead_on"] = max(next(d for d in space if d.name == "f_lead_on").values)
     low, _ = search(ev, groups[1:2], f1, space=space, start=cos, progress=say)
     high, _ = search(ev, groups[3:4], f1, space=space, start=cos, progress=say)
+    objective: Any = f1
     if args.criterion == "targets":
         reduce = lambda xs: min(x - t for x, t in zip(xs, TARGETS))  # noqa: E731
     else:
         reduce = min
-    found = [search(ev, groups, f1, space=space, reduce=reduce, start=s, progress=say)
+        if args.criterion == "latency":
+            objective = WithinLatency(args.latency_target)
+    found = [search(ev, groups, objective, space=space, reduce=reduce, start=s, progress=say)
              for s in (cos, low, high)]
     robust, score = max(found, key=lambda cs: cs[1])
-    say(f"worst-level {'margin over the targets' if args.criterion == 'targets' else 'F1'} from each "
+    label = "margin over the targets" if args.criterion == "targets" else objective.label
+    say(f"worst-level {label} from each "
         "start (paper, best-low, best-high): "
         + ", ".join(f"{s:.3f}" for _, s in found))
     train_scores = {name: [f1(total(ev.counts(c), g)) for g in groups]
@@ -188,6 +224,7 @@ def main() -> int:
     out = {"train_seeds": [TRAIN_SEEDS[0], TRAIN_SEEDS[-1]], "train_episodes": args.train_episodes,
            "test_seeds": [TEST_SEEDS[0], TEST_SEEDS[-1]], "test_episodes": args.test_episodes,
            "latency_budget_s": args.latency_budget, "lead": args.lead, "criterion": args.criterion,
+           "latency_target_s": args.latency_target if args.criterion == "latency" else None,
            "levels": list(LEVELS), "rows": rows,
            "runs": ev.runs + tev.runs,
            "seconds": round(time.time() - t0, 1)}

@@ -35,6 +35,7 @@ CONFIGS = [PerceptionConfig(), PerceptionConfig.paper(),
            PerceptionConfig(f_on=0.8, f_gap=0.2, s_gap=0.1),
            PerceptionConfig(f_on=0.3, f_gap=0.3, s_on=0.2, s_gap=0.2, f_off=0.0, h_on=0.2),
            PerceptionConfig(f_lead_on=0.3),
+           PerceptionConfig(f_lead_on=0.2, f_lead_slack=0.2),
            PerceptionConfig(f_lead_on=0.0, f_gap=0.0, s_gap=0.0, s_on=0.0, f_on=0.6)]
 
 

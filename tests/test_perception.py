@@ -480,11 +480,12 @@ def test_f_measure_of_a_detector_that_found_nothing_is_zero() -> None:
     assert Scores(tp=3, fp=1, fn=1).f1 == pytest.approx(0.75)
 
 
-def _lead_track(lead_on: float | None, f_on: float = 1.0):
+def _lead_track(lead_on: float | None, f_on: float = 1.0, slack: float = 0.0):
     from ioi_fsm.perception.decisions.debounce import _DebouncedTrack
     from ioi_fsm.perception.frontend.cues import lead_rule
     cues = [(1, 0.0, 0.5), (2, f_on, 0.5), (4, 0.15, 1.2)]          # h, f, s
-    return _DebouncedTrack(tuple(cues), 1, 0, None, lead_rule(("h", "f", "s"), cues, lead_on))
+    rule = lead_rule(("h", "f", "s"), cues, lead_on, slack)
+    return _DebouncedTrack(tuple(cues), 1, 0, None, rule[:5] if rule else None, rule[5] if rule else 0.0)
 
 
 def _run(tr, frames) -> list[int]:
@@ -510,3 +511,22 @@ def test_a_face_that_leads_the_speech_switches_on_sooner() -> None:
     assert first_on(_run(_lead_track(0.8), broken)) == 2.125              # f_on from 1.125
     # a delay at least f_on's: no rule at all
     assert _lead_track(1.0).lead is None and _lead_track(2.0).lead is None
+
+
+def test_the_lead_slack_lets_a_face_that_began_just_after_the_speech_lead_it() -> None:
+    """f_lead_slack: a face run that began at most the slack after the speech's raw run still
+    leads it (the smoothed head pose turns frontal later than the head); a later one, as a
+    glance mid-sentence, still waits f_on; a slack of 0 is the rule as before."""
+    dt = 0.125
+    first_on = lambda out: next(i for i, v in enumerate(out) if v) * dt  # noqa: E731
+    # the speech's raw run from 0.5 (on at 0.75), the face from 0.625: 0.125 after it
+    late = [(k * dt, k >= 5, k >= 4) for k in range(30)]
+    assert first_on(_run(_lead_track(0.3), late)) == 1.625                  # f_on from 0.625
+    assert _run(_lead_track(0.3, slack=0.0), late) == _run(_lead_track(0.3), late)
+    # with a slack of 0.25 it leads: on at the first frame with 0.3 of face after the speech's switch-on
+    assert first_on(_run(_lead_track(0.3, slack=0.25), late)) == 1.0
+    # exactly the slack after it does not lead (the face must begin before speech + slack)
+    assert first_on(_run(_lead_track(0.3, slack=0.125), late)) == 1.625
+    # a face 0.5 after the speech: beyond a slack of 0.25
+    glance = [(k * dt, k >= 8, k >= 4) for k in range(30)]
+    assert first_on(_run(_lead_track(0.3, slack=0.25), glance)) == 2.0     # f_on from 1.0

@@ -6,8 +6,9 @@ it has been absent ``off`` seconds (docs/perception.md gives the defaults and wh
 ``gap`` seconds long (from the first frame without it to the next frame with it): a face that
 a noisy head pose breaks up for a frame or two still switches on after ``on`` seconds, where
 the plain hysteresis restarts its delay at every broken frame. With the face-leads-speech
-rule (``f_lead_on``), a face held since before the person began to speak needs only
-``f_lead_on`` once the speech switches on (docs/perception.md).
+rule (``f_lead_on``), a face held since before the person began to speak (or since at most
+``f_lead_slack`` after) needs only ``f_lead_on`` once the speech switches on
+(docs/perception.md).
 """
 
 from __future__ import annotations
@@ -76,8 +77,11 @@ class Debounced:
                          getattr(config, f"{name}_off", off_d)))
         gaps = tuple(float(getattr(config, f"{name}_gap", 0.0)) for name in layout.decided)
         # every gap 0: None (as in the snapshots of detectors from before the gaps existed)
+        rule = lead_rule(layout.decided, cues, getattr(config, "f_lead_on", None),
+                         float(getattr(config, "f_lead_slack", 0.0)))
+        # the rule without its slack (the form of the snapshots from before the slack), and the slack
         spec = (tuple(cues), layout.presence_bit, layout.unobserved_absent, gaps if any(gaps) else None,
-                lead_rule(layout.decided, cues, getattr(config, "f_lead_on", None)))
+                rule[:5] if rule is not None else None, rule[5] if rule is not None else 0.0)
         return lambda _pid: _DebouncedTrack(*spec)
 
 
@@ -86,17 +90,17 @@ class _DebouncedTrack(Track):
     whose raw value differs from their output (since ``since[i]``); with gaps, ``absent[i]``
     the first frame of the current absence in a pending switch-on (None: none); with the
     face-leads-speech rule (``lead``), ``lead_run`` the start of the pending face run the
-    speech began in (None: none)."""
+    speech began in (None: none), ``lead_slack`` how long after the speech's run it may begin."""
 
     __slots__ = TRACK_SLOTS + ("cues", "presence", "unobserved", "out", "pending", "since", "settled",
-                               "gaps", "absent", "lead", "lead_run")
-    SETTINGS_SLOTS = ("cues", "presence", "unobserved", "gaps", "lead")   # made by the settings
+                               "gaps", "absent", "lead", "lead_run", "lead_slack")
+    SETTINGS_SLOTS = ("cues", "presence", "unobserved", "gaps", "lead", "lead_slack")   # made by the settings
     TIME_SLOTS = ("since", "absent")                               # snapshots: times or None
     TIME_SCALAR_SLOTS = ("lead_run",)
 
     def __init__(self, cues: tuple[tuple[int, float, float], ...], presence: int, unobserved: int,
                  gaps: tuple[float, ...] | None = None,
-                 lead: tuple[int, int, int, int, float] | None = None) -> None:
+                 lead: tuple[int, int, int, int, float] | None = None, lead_slack: float = 0.0) -> None:
         super().__init__()
         self.cues, self.presence, self.unobserved = cues, presence, unobserved
         self.out = self.pending = 0
@@ -106,6 +110,7 @@ class _DebouncedTrack(Track):
         self.absent: list[float | None] = [None] * len(cues)
         self.lead = lead      # lead_rule(): None, or (i_f, f bit, i_s, s bit, f_lead_on)
         self.lead_run: float | None = None
+        self.lead_slack = lead_slack
 
     def decide(self, dt: float | None, obs: int, t: float, seen: bool) -> int:
         """The hysteresis of :func:`debounce` per cue, with gaps: a pending switch-on survives
@@ -114,7 +119,8 @@ class _DebouncedTrack(Track):
         detection. With every gap 0 this is the plain hysteresis (tested against it).
 
         The face-leads-speech rule (``lead``, setting ``f_lead_on``): when the speech cue
-        switches on while a face switch-on is pending whose run began before the speech's, the
+        switches on while a face switch-on is pending whose run began before the speech's (or at
+        most ``lead_slack`` seconds after it: the head pose's smoothing delays the face), the
         face needs only ``f_lead_on`` seconds of that run (a person who turns to the robot and
         then speaks addresses it; a glance in the middle of a sentence does not lead it)."""
         out, pending = self.out, self.pending
@@ -164,7 +170,7 @@ class _DebouncedTrack(Track):
                 if out & fbit or f0 is None or (self.lead_run is not None and self.lead_run != f0):
                     self.lead_run = None                       # no pending face run, or another one
                 elif (self.lead_run is None and out & sbit and not out0 & sbit
-                      and f0 < (s_run if s_run is not None else t)):
+                      and f0 < (s_run if s_run is not None else t) + self.lead_slack):
                     self.lead_run = f0                         # the speech began in this face run
                 if self.lead_run is not None and todo & obs & fbit and t - f0 >= lead_on:  # type: ignore[operator]
                     out |= fbit

@@ -237,7 +237,7 @@ def restore_detector(det: Any, data: Mapping[str, Any]) -> None:
 
 # perception settings added after snapshots were first written, with the value that gives
 # the behaviour from before they existed (a snapshot without them was taken with that)
-ADDED_SETTINGS: dict[str, Any] = {"f_gap": 0.0, "s_gap": 0.0, "f_lead_on": None}
+ADDED_SETTINGS: dict[str, Any] = {"f_gap": 0.0, "s_gap": 0.0, "f_lead_on": None, "f_lead_slack": 0.0}
 
 
 def _difference(theirs: Any, mine: Any) -> str:

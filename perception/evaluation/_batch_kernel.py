@@ -227,7 +227,8 @@ def kernel(T, P_off, P_tid, P_pos, P_face, P_yaw, P_pitch, S_off, S_vec, S_plana
 def _decide(tid, obs, t, seen, out_b, pend, since, cue_bit, cue_on, cue_off, n_cues, presence,
             unobserved, cue_gap, absent, lead, lead_run):
     """``_DebouncedTrack.decide`` (an absence is only ever recorded for a gap > 0); ``lead``
-    its ``lead`` as floats (i_f, f bit, i_s, s bit, f_lead_on; i_f -1: no rule)."""
+    its ``lead`` and ``lead_slack`` as floats (i_f, f bit, i_s, s bit, f_lead_on, f_lead_slack; i_f -1:
+    no rule)."""
     out = out_b[tid]
     pending = pend[tid]
     todo = (obs ^ out) | pending
@@ -282,7 +283,7 @@ def _decide(tid, obs, t, seen, out_b, pend, since, cue_bit, cue_on, cue_off, n_c
             if out & fbit or math.isnan(f0) or (not math.isnan(lr) and lr != f0):
                 lead_run[tid] = np.nan
             elif (math.isnan(lr) and out & sbit and not out0 & sbit
-                  and f0 < (t if math.isnan(s_run) else s_run)):
+                  and f0 < (t if math.isnan(s_run) else s_run) + lead[5]):
                 lead_run[tid] = f0
             if not math.isnan(lead_run[tid]) and todo & obs & fbit and t - f0 >= lead[4]:
                 out |= fbit

@@ -305,8 +305,9 @@ def detect(packed: Packed, program: Any, layout: Any, tabs: Tables | None = None
         cue_off.append(float(getattr(cfg, f"{name}_off", off_d)))
         cue_gap.append(float(getattr(cfg, f"{name}_gap", 0.0)))
     from ..frontend.cues import lead_rule
-    rule = lead_rule(layout.decided, list(zip(cue_bit, cue_on, cue_off)), getattr(cfg, "f_lead_on", None))
-    lead = np.asarray(rule if rule is not None else (-1, 0, 0, 0, 0.0), float)
+    rule = lead_rule(layout.decided, list(zip(cue_bit, cue_on, cue_off)), getattr(cfg, "f_lead_on", None),
+                     float(getattr(cfg, "f_lead_slack", 0.0)))
+    lead = np.asarray(rule if rule is not None else (-1, 0, 0, 0, 0.0, 0.0), float)
     unknown = packed.given_names - {n for n, _ in layout.given}
     if unknown:
         raise FrameError(f"the spec has no application-given input {sorted(unknown)[0]!r} (it has "

@@ -6,7 +6,10 @@ Each interval and each detection matches at most once; unmatched detections are 
 positives, unmatched intervals false negatives. Matching takes detections in time order
 and gives each the open interval (of that person, containing it) that ends first, which
 is a maximum matching for points against intervals. Latency is detection time minus the
-interval's start.
+interval's start; where a recording has cue truths, an audio-path detection's latency can also
+be counted from its evidence (``evidence_time``: the first moment within the interval at
+which the person truly speaks and truly faces the robot at once), the earliest any detector
+of the audio path could answer.
 
 Where a detector exposes a per-frame score (the probabilistic detectors do), the
 frame-level AUROC is computed too: every person-frame is labelled positive when it lies
@@ -27,7 +30,7 @@ from typing import Any
 from ..frame import Detection, Truth
 
 __all__ = ["Detection", "Matching", "Scores", "match", "auroc", "percentile", "label_frames",
-           "KEYS"]
+           "evidence_time", "KEYS"]
 
 KEYS = ("precision", "recall", "f1", "tp", "fp", "fn", "latency_median_s", "latency_p90_s",
         "false_alarms_per_hour")
@@ -58,6 +61,17 @@ def match(detections: Iterable[Detection], truths: Iterable[Truth], *, tolerance
             fp.append(d)
     fn = [tr for trs in by_person.values() for tr in trs if id(tr) not in used]
     return Matching(tp, fp, sorted(fn, key=lambda tr: (tr.start, tr.person)))
+
+
+def evidence_time(cues: Iterable[Any], person: str, start: float, end: float) -> float | None:
+    """The first moment of [start, end] at which ``person`` truly speaks and truly faces the
+    robot at once (their cue truths of s and f), or None if never."""
+    s, f = [], []
+    for c in cues:
+        if c.person == person and c.input in ("s", "f"):
+            (s if c.input == "s" else f).append((c.start, c.end))
+    both = [max(a0, b0, start) for a0, a1 in s for b0, b1 in f if max(a0, b0, start) <= min(a1, b1, end)]
+    return min(both) if both else None
 
 
 def percentile(values: Sequence[float], q: float) -> float | None:

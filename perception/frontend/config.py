@@ -88,6 +88,7 @@ class PerceptionConfig:
     f_gap: float = 0.2             # gaps up to this long in the raw face do not restart f's on-delay
     s_gap: float = 0.6             # the same for the speech
     f_lead_on: float | None = 0.2   # f's on-delay when the face leads the speech (None: f_on always)
+    f_lead_slack: float = 0.0      # a face run that began up to this long after the speech's still leads it
     min_speech_prob: float = 0.3   # eq. (1) takes only sounds this likely speech (0: every sound)
     pose_tau_s: float = 0.3        # head poses smoothed with this time constant (0: as they come)
     gaze_target: str = "nearest"   # the robot must be the nearest target of the head ("limits": any)
@@ -109,7 +110,7 @@ class PerceptionConfig:
                 raise SettingError(f"must be a finite number >= 0, got {v!r}", field=f.name)
             if f.name.endswith("_deg") and v > 180:
                 raise SettingError(f"an angle of at most 180 deg, got {v!r}", field=f.name)
-            if f.name.endswith(("_on", "_off", "_gap", "_s")) and v > MAX_TIME_S:
+            if f.name.endswith(("_on", "_off", "_gap", "_slack", "_s")) and v > MAX_TIME_S:
                 raise SettingError(f"a time of at most {MAX_TIME_S:g} s (an hour), got {v!r}", field=f.name)
 
     @classmethod
@@ -120,7 +121,7 @@ class PerceptionConfig:
         heard as speech (the paper has no voice-activity judge)."""
         return cls(delta_l_deg=15.0, metric="dot", yaw_max_deg=20.0, pitch_max_deg=25.0, h_on=0.0,
                    h_off=0.5, f_on=0.0, f_off=0.3, s_on=0.15, s_off=0.5, f_gap=0.0, s_gap=0.0,
-                   f_lead_on=None, min_speech_prob=0.0,
+                   f_lead_on=None, f_lead_slack=0.0, min_speech_prob=0.0,
                    pose_tau_s=0.0, gaze_target="limits", address_hold_s=0.0)
 
     def with_values(self, values: Mapping[str, str | float]) -> PerceptionConfig:

@@ -216,14 +216,14 @@ def cue_layout(spec: Any, input_names: Sequence[str], config: PerceptionConfig |
         config=cfg)
 
 
-def lead_rule(decided: tuple[str, ...], cues: list[tuple[int, float, float]], lead_on: float | None
-              ) -> tuple[int, int, int, int, float] | None:
-    """The face-leads-speech rule of the settings (``f_lead_on``) as (index of f, its bit, index
-    of s, its bit, the shortened on-delay), or None when it cannot shorten anything (no
-    setting, no f or s cue, or a delay not below f's)."""
+def lead_rule(decided: tuple[str, ...], cues: list[tuple[int, float, float]], lead_on: float | None,
+              slack: float = 0.0) -> tuple[int, int, int, int, float, float] | None:
+    """The face-leads-speech rule of the settings (``f_lead_on``, ``f_lead_slack``) as (index of
+    f, its bit, index of s, its bit, the shortened on-delay, the slack), or None when it cannot
+    shorten anything (no setting, no f or s cue, or a delay not below f's)."""
     if lead_on is None or "f" not in decided or "s" not in decided:
         return None
     i_f, i_s = decided.index("f"), decided.index("s")
     if lead_on >= cues[i_f][1]:
         return None
-    return (i_f, cues[i_f][0], i_s, cues[i_s][0], float(lead_on))
+    return (i_f, cues[i_f][0], i_s, cues[i_s][0], float(lead_on), float(slack))

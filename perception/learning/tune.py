@@ -34,7 +34,7 @@ from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 from ..errors import FrameError, SettingError, in_source
-from ..evaluation.matching import match
+from ..evaluation.matching import evidence_time, match
 from ..frontend.config import WORDS, PerceptionConfig
 from ..frontend.settings_file import Settings
 
@@ -68,6 +68,7 @@ DEFAULT_SPACE: tuple[Dimension, ...] = (
     Dimension("f_gap", (0.0, 0.1, 0.2, 0.3, 0.4)),
     Dimension("s_gap", (0.0, 0.1, 0.2, 0.3, 0.4, 0.6)),
     Dimension("f_lead_on", (None, 0.2, 0.3, 0.4, 0.5, 0.6)),
+    Dimension("f_lead_slack", (0.0, 0.1, 0.2, 0.3)),
     Dimension("h_off", (0.0, 0.25, 0.5, 1.0, 1.5)),
     Dimension("delta_v", (0.0, 0.25, 0.5, 1.0)),
     Dimension("delta_away", (0.5, 1.0, 1.5, 2.0, 3.0, 4.0)),
@@ -81,22 +82,34 @@ PERCEPTION = frozenset(f.name for f in fields(PerceptionConfig))
 
 @dataclass
 class Counts:
-    """What one setting did on some traces: event counts, detection latencies, time."""
+    """What one setting did on some traces: event counts, detection latencies, time.
+    ``audio_lags``: the audio path's true detections' latencies from their evidence
+    (``evaluation.matching.evidence_time``), where the traces have cue truths."""
     tp: int = 0
     fp: int = 0
     fn: int = 0
     duration_s: float = 0.0
     latencies: list[float] = field(default_factory=list)
+    audio_lags: list[float] = field(default_factory=list)
 
     @classmethod
-    def of(cls, matching: Any, duration_s: float) -> Counts:
-        """The counts of one trace's matching (``evaluation.matching.match``)."""
+    def of(cls, matching: Any, duration_s: float, cue_truths: Sequence[Any] = ()) -> Counts:
+        """The counts of one trace's matching (``evaluation.matching.match``), with its cue
+        truths (if any) for the audio path's latencies from the evidence."""
+        lags = []
+        if cue_truths:
+            for d, t in matching.tp:
+                if d.path == "audio":
+                    e = evidence_time(cue_truths, t.person, t.start, t.end)
+                    if e is not None:
+                        lags.append(d.t - e)
         return cls(len(matching.tp), len(matching.fp), len(matching.fn), duration_s,
-                   [d.t - t.start for d, t in matching.tp])
+                   [d.t - t.start for d, t in matching.tp], lags)
 
     def __add__(self, other: Counts) -> Counts:
         return Counts(self.tp + other.tp, self.fp + other.fp, self.fn + other.fn,
-                      self.duration_s + other.duration_s, self.latencies + other.latencies)
+                      self.duration_s + other.duration_s, self.latencies + other.latencies,
+                      self.audio_lags + other.audio_lags)
 
     def metrics(self) -> dict[str, float | None]:
         p = self.tp / (self.tp + self.fp) if self.tp + self.fp else None
@@ -223,7 +236,7 @@ class Evaluator:
             return got
         found_all = self.detections(config)          # its CPU time counted there
         started = time.process_time()
-        out = [Counts.of(match(found, tr.truths, tolerance=self.tolerance), tr.duration)
+        out = [Counts.of(match(found, tr.truths, tolerance=self.tolerance), tr.duration, tr.cue_truths)
                for tr, found in zip(self.traces, found_all)]
         self.seconds += time.process_time() - started
         self.runs += 1
