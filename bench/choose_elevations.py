@@ -26,7 +26,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from tune_ssl_detector import forms_main  # noqa: E402
+from tune_ssl_detector import GRID_BEFORE_FOLLOW, forms_main  # noqa: E402
 
 GRIDS = [(0.0,), (0.0, 15.0), (0.0, 30.0), (0.0, 45.0), (0.0, 20.0, 40.0), (0.0, 15.0, 30.0, 45.0)]
 FORMS: dict[str, dict[str, object]] = {"el " + ", ".join(f"{e:g}" for e in g): {"elevations_deg": g}
@@ -34,7 +34,7 @@ FORMS: dict[str, dict[str, object]] = {"el " + ", ".join(f"{e:g}" for e in g): {
 
 
 def main() -> int:
-    return forms_main(__doc__, FORMS, silent_check=True)
+    return forms_main(__doc__, FORMS, grid=GRID_BEFORE_FOLLOW, silent_check=True)
 
 
 if __name__ == "__main__":

@@ -27,7 +27,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from tune_ssl_detector import forms_main  # noqa: E402
+from tune_ssl_detector import GRID_BEFORE_FOLLOW, forms_main  # noqa: E402
 
 SHAPES = [(1, 1), (2, 2), (3, 2), (4, 2), (5, 2), (6, 2), (7, 2), (3, 3), (5, 3), (6, 3), (7, 3),
           (9, 3), (4, 4), (5, 4), (8, 4), (5, 5)]
@@ -37,7 +37,7 @@ FORMS: dict[str, dict[str, object]] = {f"W={w}, S={s}": {"freq_window": w, "freq
 
 
 def main() -> int:
-    return forms_main(__doc__, FORMS, silent_check=True)
+    return forms_main(__doc__, FORMS, grid=GRID_BEFORE_FOLLOW, silent_check=True)
 
 
 if __name__ == "__main__":

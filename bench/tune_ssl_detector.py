@@ -40,13 +40,16 @@ from ioi_fsm.perception.simulation.room_family import active_blocks, draw_room, 
 # whose wider grid then found 0.1 better on the training rooms
 GRID_BEFORE_SMOOTHING = {"e0_db": (-4.0, -3.0, -2.0, -1.0, 0.0, 1.0, 2.0), "slope": (1.0, 2.0, 4.0, 8.0),
                          "miss": (0.3, 0.6), "candidates": (2, 3, 4, 5), "tau_up_s": (2.0, 8.0)}
-GRID = {"e0_db": (-4.0, -3.0, -2.0, -1.0, 0.0, 1.0, 2.0), "slope": (1.0, 2.0, 4.0, 8.0),
-        "miss": (0.1, 0.3, 0.6), "candidates": (2, 3, 4, 5), "tau_up_s": (2.0, 8.0)}
+GRID_BEFORE_FOLLOW = {"e0_db": (-4.0, -3.0, -2.0, -1.0, 0.0, 1.0, 2.0), "slope": (1.0, 2.0, 4.0, 8.0),
+                      "miss": (0.1, 0.3, 0.6), "candidates": (2, 3, 4, 5), "tau_up_s": (2.0, 8.0)}
+# with a source that reads its own direction when no candidate is near it (``follow_db``, None:
+# off; 2026-12-24, fourth session)
+GRID = {**GRID_BEFORE_FOLLOW, "follow_db": (None, 1.0, 2.0, 3.0)}
 # the check that the choice is not at the grid's edge: around it, further out (``--grid wide``)
 # (around the 2026-12-24 choice with the frequency smoothing: the miss ratio 0.1 at the default
 # grid's low edge, the time constant 8 s at its high one)
 WIDE = {"e0_db": (-1.0, 0.0, 1.0), "slope": (1.0, 1.5, 2.0, 3.0, 4.0), "miss": (0.03, 0.1, 0.3),
-        "candidates": (3, 4, 5, 6), "tau_up_s": (2.0, 4.0, 8.0, 16.0)}
+        "candidates": (3, 4, 5, 6), "tau_up_s": (2.0, 4.0, 8.0, 16.0), "follow_db": (2.0, 3.0, 4.0, 6.0)}
 
 
 def spectra(seeds: list[int], forms: dict) -> tuple[dict, dict]:  # type: ignore[type-arg]
@@ -163,12 +166,16 @@ def print_forms(summary: dict[str, dict | None], train: list[int], check: list[i
         if m is None:
             print(f"  {name:16} no constants meet the 5 % silent-person bound")
             continue
-        c = ", ".join(f"{k}={v:g}" for k, v in m["constants"].items())
+        c = ", ".join(f"{k}={_shown(v)}" for k, v in m["constants"].items())
         tr, ck = m["train"], m["check"]
         print(f"  {name:16} train {100 * tr['recall']:.1f} % ({100 * tr['silent_false']:.1f} %), "
               f"check {100 * ck['recall']:.1f} % ({100 * ck['silent_false']:.1f} %), "
               f"all {100 * m['recall_all']:.3f} %{'' if m['eligible'] else ' (not eligible)'}  [{c}]")
     print(f"choice: {chosen}")
+
+
+def _shown(v: object) -> str:
+    return "off" if v is None else f"{v:g}"
 
 
 def main() -> int:
@@ -209,7 +216,7 @@ def main() -> int:
     else:
         print(f"training rooms {args.seeds}: {tried} parameter sets, {len(ok)} with silent <= 5 %")
         for k, params, m in ok[:10]:
-            print(f"  K={k} " + " ".join(f"{n}={getattr(params, n):g}" for n in keys)
+            print(f"  K={k} " + " ".join(f"{n}={_shown(getattr(params, n))}" for n in keys)
                   + f": recall {100 * m['recall']:.1f} %, radio/TV {100 * m['recall_interfered']:.1f} %, "
                   f"precision {100 * m['precision']:.1f} %, silent {100 * m['silent_false']:.1f} %")
         for k in subspaces:   # the best of each K, for the trade-off
@@ -219,7 +226,7 @@ def main() -> int:
                 print(f"best with K={k}: recall {100 * m['recall']:.1f} %, "
                       f"precision {100 * m['precision']:.1f} %, silent {100 * m['silent_false']:.1f} %")
         if best is not None:
-            print(f"choice: K={best[0]}, " + ", ".join(f"{n}={getattr(best[1], n):g}" for n in keys))
+            print(f"choice: K={best[0]}, " + ", ".join(f"{n}={_shown(getattr(best[1], n))}" for n in keys))
     return 0 if best is not None else 1
 
 

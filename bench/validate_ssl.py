@@ -29,8 +29,9 @@ who is silent in that block (a silent person, or a speaker between turns, below 
 talking level) and of no active source (a speaker talking, or the interferer): what would
 give a silent person the speech cue s. The methods: ``ioi ssl`` as it reports with its
 defaults (localization, then the adaptive detector of ``perception.audio.detection``); the same
-without the onset weighting, with flat bins, without the frequency smoothing, or steered at
-elevation 0 alone (each paired over the rooms against the defaults); the same with the
+without the onset weighting, with flat bins, without the frequency smoothing, steered at
+elevation 0 alone, or with sources that take the miss ratio when no peak is near them
+(``follow_db`` off; each paired over the rooms against the defaults); the same with the
 earlier prominence threshold and tracker (``--detector threshold``); its localizer's
 peaks alone, asked for the true number of active sources (speakers and interferer) in each
 block; and pyroomacoustics' NormMUSIC, SRP-PHAT and MUSIC on the same STFT blocks, asked for
@@ -45,6 +46,7 @@ import math
 import statistics
 import sys
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -84,7 +86,7 @@ def family(n: int, first: int, json_out: bool) -> int:
     """The validation over rooms of the family (see the module's text)."""
     import pyroomacoustics as pra
 
-    from ioi_fsm.perception.audio.detection import SUBSPACE, SourceDetector
+    from ioi_fsm.perception.audio.detection import SUBSPACE, DetectorParams, SourceDetector
     from ioi_fsm.perception.audio.tracker import DEFAULT_THRESHOLD_DB, SourceTracker
     from ioi_fsm.perception.audio.vad import make_vad, silero_available
     from ioi_fsm.perception.audio.wav import locate_signal
@@ -97,7 +99,7 @@ def family(n: int, first: int, json_out: bool) -> int:
     size = NFFT + (BLOCK - 1) * hop
     per_room: dict[str, list[dict[str, float]]] = {"ioi ssl (adaptive)": [], "ioi ssl unweighted": [],
                                                    "ioi ssl bins flat": [], "ioi ssl unsmoothed": [],
-                                                   "ioi ssl elevation 0": [],
+                                                   "ioi ssl elevation 0": [], "ioi ssl follow off": [],
                                                    "ioi ssl (threshold)": [],
                                                    "ioi ssl peaks (oracle k)": [],
                                                    "pra normmusic (oracle k)": [],
@@ -142,6 +144,9 @@ def family(n: int, first: int, json_out: bool) -> int:
                           elevations_deg=(0.0,))
         at_zero = [[s["azimuth_deg"] for s in sounds]
                    for _t, sounds in locate_signal(x, FS, level, SourceDetector())]
+        no_follow = [[s["azimuth_deg"] for s in sounds]
+                     for _t, sounds in locate_signal(x, FS, loc, SourceDetector(replace(DetectorParams(),
+                                                                                        follow_db=None)))]
         chain_blocks += len(adaptive)
         audio_s += x.shape[1] / FS
         for name in vads:
@@ -174,7 +179,7 @@ def family(n: int, first: int, json_out: bool) -> int:
                 out.append([math.degrees(a) for a in np.atleast_1d(other.azimuth_recon)])
         for name, found in (("ioi ssl (adaptive)", adaptive), ("ioi ssl unweighted", unweighted),
                             ("ioi ssl bins flat", bins_flat), ("ioi ssl unsmoothed", unsmoothed),
-                            ("ioi ssl elevation 0", at_zero),
+                            ("ioi ssl elevation 0", at_zero), ("ioi ssl follow off", no_follow),
                             ("ioi ssl (threshold)", ours),
                             ("ioi ssl peaks (oracle k)", peaks_k),
                             ("pra normmusic (oracle k)", theirs), ("pra srp-phat (oracle k)", srp),
@@ -203,6 +208,7 @@ def family(n: int, first: int, json_out: bool) -> int:
                            ("ioi ssl (adaptive)", "ioi ssl bins flat"),
                            ("ioi ssl (adaptive)", "ioi ssl unsmoothed"),
                            ("ioi ssl (adaptive)", "ioi ssl elevation 0"),
+                           ("ioi ssl (adaptive)", "ioi ssl follow off"),
                            ("ioi ssl (adaptive)", "pra normmusic (oracle k)")):
         d = [ra["recall"] - rb["recall"] for ra, rb in zip(per_room[a_name], per_room[b_name])
              if not (math.isnan(ra["recall"]) or math.isnan(rb["recall"]))]

@@ -107,7 +107,9 @@ def test_a_snapshot_with_the_lead_rule_refuses_other_settings_and_bad_times() ->
     _events(a, frames[:300])
     snap = json.loads(json.dumps(detector_snapshot(a)))
     for other, says in ((PerceptionConfig(), "f_lead_on 0.4, this detector's 0.2"),
-                        (PerceptionConfig(f_lead_on=None), "f_lead_on 0.4, this detector's off")):
+                        (PerceptionConfig(f_lead_on=None), "f_lead_on 0.4, this detector's off"),
+                        (PerceptionConfig(f_lead_on=0.4, f_lead_slack=0.2),
+                         "f_lead_slack 0.0, this detector's 0.2")):
         with pytest.raises(SnapshotError, match=says):
             restore_detector(Detector(PROGRAM, config=other), snap)
     bad = json.loads(json.dumps(snap))

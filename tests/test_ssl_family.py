@@ -88,6 +88,49 @@ def test_a_steady_source_is_one_track_reported_soon_and_forgotten_after() -> Non
     assert not any(err(s["azimuth_deg"], 40.0) <= 3 and s["power"] > 3.0 for s in after)
 
 
+def test_a_source_without_a_candidate_follows_its_own_direction() -> None:
+    """follow_db: a source with no candidate peak near it reads the evidence at its own
+    direction (within follow_deg), fades no faster than the miss ratio and never gains; it is
+    reported while its belief holds, at that direction. Without it, it takes the miss."""
+    loc = Localizer(PRESETS["kinect7"], fs=FS, nfft=512, method="normmusic", sources=SUBSPACE,
+                    elevations_deg=(0.0,))
+    az = loc.azimuths
+
+    def block(*peaks: tuple[float, float]) -> np.ndarray:       # (azimuth, height) bumps on a floor of 1
+        p = np.ones(az.size)
+        for a, h in peaks:
+            p = p + h * np.exp(-0.5 * (((az - a + 180) % 360 - 180) / 4.0) ** 2)
+        return p[None, :]
+
+    a_alone, both = block((40.0, 9.0)), block((40.0, 3.0), (100.0, 30.0))
+    for follow, expect_a in ((None, False), (3.0, True)):
+        q = DetectorParams(candidates=1, follow_db=follow)
+        det = SourceDetector(q)
+        for k in range(6):
+            out = det.observe(0.25 * k, a_alone, loc)
+        assert [round(s["azimuth_deg"]) for s in out] == [40]
+        track_a = next(tr for tr in det._tracks if tr.azimuth == 40.0)
+        p0, floor_a = track_a.p, float(det.floor[40])              # the floor before this block
+        out = det.observe(1.5, both, loc)                     # A is no longer the candidate
+        assert 100 in [round(s["azimuth_deg"]) for s in out]
+        assert (40 in [round(s["azimuth_deg"]) for s in out]) is expect_a
+        pred = q.p_stay * p0 + q.p_birth * (1 - p0)
+        if follow is None:
+            assert track_a.p == pytest.approx(_posterior(pred, q.miss))
+        else:   # the evidence at 40 deg: over the block's median and over its floor, the smaller
+            e = min(10 * math.log10(4.0 / float(np.median(both))), 10 * math.log10(4.0 / floor_a))
+            lr = min(1.0, max(q.miss, math.exp(q.slope * (e - q.e0_db - follow))))
+            assert track_a.p == pytest.approx(_posterior(pred, lr))
+            assert q.miss < lr < 1.0 and _posterior(pred, q.miss) < track_a.p < pred
+    # once the direction is flat as well, the source fades (at most the miss ratio's pace)
+    det = SourceDetector(DetectorParams(candidates=1, follow_db=2.0))
+    for k in range(6):
+        det.observe(0.25 * k, a_alone, loc)
+    reported = [any(round(s["azimuth_deg"]) == 40 for s in det.observe(1.5 + 0.25 * k, block((100.0, 30.0)), loc))
+                for k in range(12)]
+    assert not any(reported[3:])
+
+
 def test_ioi_ssl_detectors_and_the_threshold_option(tmp_path, capsys) -> None:
     arr = PRESETS["kinect7"]
     wav = tmp_path / "a.wav"

@@ -55,6 +55,28 @@ def test_objectives() -> None:
             Objective.parse(bad)
 
 
+def test_the_audio_paths_latency_counts_from_the_evidence() -> None:
+    """evidence_time: the first moment of a truth at which its person truly speaks and faces
+    the robot at once; Counts.of keeps each audio-path true detection's lag from it (none
+    without cue truths, none for the vision path), and sums keep them all."""
+    from ioi_fsm.perception.evaluation.matching import evidence_time, match
+    from ioi_fsm.perception.frame import CueTruth, Detection, Truth
+    cues = [CueTruth("p1", "f", 1.0, 6.0), CueTruth("p1", "s", 2.5, 4.0), CueTruth("p1", "s", 5.0, 5.5),
+            CueTruth("p2", "s", 0.0, 9.0), CueTruth("p2", "f", 7.0, 8.0), CueTruth("p1", "h", 0.0, 9.0)]
+    assert evidence_time(cues, "p1", 0.5, 6.0) == 2.5        # the speech comes after the face
+    assert evidence_time(cues, "p1", 4.5, 6.0) == 5.0        # the second turn, within [start, end]
+    assert evidence_time(cues, "p1", 3.0, 6.0) == 3.0        # both already hold at the start
+    assert evidence_time(cues, "p2", 0.0, 6.5) is None       # never both within it
+    assert evidence_time(cues, "p3", 0.0, 9.0) is None
+    truths = [Truth("p1", 0.5, 6.0, "speak_and_look"), Truth("p2", 6.0, 9.0, "speak_and_look")]
+    found = [Detection("p1", 2.9, "audio"), Detection("p2", 7.5, "vision")]
+    m = match(found, truths)
+    c = Counts.of(m, 10.0, cues)
+    assert c.audio_lags == [pytest.approx(0.4)] and c.latencies == [pytest.approx(2.4), pytest.approx(1.5)]
+    assert Counts.of(m, 10.0).audio_lags == []
+    assert (c + c).audio_lags == [pytest.approx(0.4)] * 2
+
+
 def test_counts_add_up_to_an_evaluation_of_all_traces(folder: Path) -> None:
     from ioi_fsm import Program
     from ioi_fsm.perception.detectors.detector import Detector

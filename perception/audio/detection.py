@@ -23,8 +23,17 @@ candidates. Each source is a two-state hidden Markov model (exists or not) per b
     p <- O / (1 + O)
 
 A candidate within ``min_interval_deg`` of a source updates it (its bearing follows); an
-unmatched one starts a source from ``p_birth``. A source is reported while ``p >= report``,
-and forgotten once ``p < forget``. The defaults were chosen on the training rooms of the room
+unmatched one starts a source from ``p_birth``. A source with no candidate near it either
+takes ``miss``, or, with ``follow_db`` set, reads its own direction: the best evidence e_s
+within ``follow_deg`` of its bearing (a talker whose peak a stronger source's lobe swallows
+in this block may still stand out there), with
+
+    L = min(1, max(miss, exp(slope (e_s - e0 - follow_db))))
+
+(never above 1: a source with no peak of its own can only fade, more slowly while its
+direction still stands out), and its bearing moves to that best direction. A source is
+reported while ``p >= report`` (with or without a candidate), and forgotten once ``p <
+forget``. The defaults were chosen on the training rooms of the room
 family (seeds 101-120, ``bench/tune_ssl_detector.py``), never on the rooms reported, with
 the localizer's signal subspace of ``SUBSPACE`` dimensions (MUSIC's K, eq. S2) and its
 frequency smoothing (``localizer.SMOOTHING``, eq. S6, chosen with them by
@@ -76,6 +85,8 @@ class DetectorParams:
     a_down: float = 0.5
     candidates: int = 4
     min_interval_deg: float = 20.0
+    follow_db: float | None = 3.0  # a source with no candidate reads its own direction (None: miss)
+    follow_deg: float = 3.0       # within this of its bearing
 
 
 @dataclass
@@ -145,9 +156,27 @@ class SourceDetector:
                 out.append({"source_id": tr.id, "azimuth_deg": az, "elevation_deg": el,
                             "power": round(e, 2), "onset": not tr.reported})
                 tr.reported = True
-        for tr in self._tracks:
-            if tr.id not in matched:
-                tr.p = _posterior(tr.p, q.miss)
+        if q.follow_db is None:
+            for tr in self._tracks:
+                if tr.id not in matched:
+                    tr.p = _posterior(tr.p, q.miss)
+        else:
+            step = localizer.azimuth_step_deg
+            n, w = len(evidence), int(q.follow_deg / step + 1e-9)
+            for tr in self._tracks:
+                if tr.id in matched:
+                    continue
+                i = int(round(tr.azimuth / step))
+                near = [(i + d) % n for d in range(-w, w + 1)]
+                j = max(near, key=lambda k: float(evidence[k]))       # the first of equal ones
+                e = float(evidence[j])
+                lr = min(1.0, max(q.miss, math.exp(min(q.slope * (e - q.e0_db - q.follow_db), 700.0))))
+                tr.p = _posterior(tr.p, lr)
+                tr.azimuth, tr.elevation = float(localizer.azimuths[j]), float(localizer.elevations[best[j]])
+                if tr.p >= q.report:
+                    out.append({"source_id": tr.id, "azimuth_deg": tr.azimuth, "elevation_deg": tr.elevation,
+                                "power": round(e, 2), "onset": not tr.reported})
+                    tr.reported = True
         self.ended = [tr.id for tr in self._tracks if tr.p < q.forget and tr.reported]
         self._tracks = [tr for tr in self._tracks if tr.p >= q.forget]
         for tr in self._tracks:
