@@ -147,6 +147,8 @@ def main() -> int:
         ap.error("--train-episodes and --test-episodes: at least 1")
     if args.latency_budget is not None and not args.latency_budget >= 0:
         ap.error("--latency-budget: a number of seconds >= 0")
+    if not 0 <= args.latency_target < float("inf"):
+        ap.error("--latency-target: a finite number of seconds >= 0")
     f1 = Objective.parse("f1")
     make_spec = lambda p: builtin_spec("ioi", params=p)  # noqa: E731
     t0 = time.time()

@@ -280,6 +280,18 @@ def test_the_responsive_example_is_the_latency_budget_row() -> None:
     assert s.spec_params == {"delta_v": 0.0, "delta_away": 2.0}
 
 
+def test_the_within_latency_example_is_the_latency_criterions_row() -> None:
+    """docs/examples/within_latency.yaml loads whole (every setting written, so it means the same
+    under any preset) with the row of bench/choose_defaults.py --criterion latency."""
+    root = Path(__file__).resolve().parents[1]
+    s = Settings.load(root / "docs" / "examples" / "within_latency.yaml")
+    p = s.perception
+    assert (p.f_on, p.f_gap, p.s_on, p.s_off, p.f_lead_on, p.pose_tau_s) == (0.6, 0.1, 0.0, 0.2, None, 0.2)
+    assert s.spec_params == {"delta_v": 0.0, "delta_away": 2.0, "delta_close": 3.0}
+    paper = Settings.load(root / "docs" / "examples" / "within_latency.yaml", base=PRESETS["paper"])
+    assert paper.perception == p
+
+
 def _fold(tuned: float | None, start: float | None) -> dict[str, dict[str, float | None]]:
     return {"tuned": {"objective": tuned}, "start": {"objective": start}}
 
