@@ -71,8 +71,8 @@ from ioi_fsm.spec.loader import builtin_spec  # noqa: E402
 LEVELS = tuple(NOISE)
 TRAIN_SEEDS = tuple(range(101, 201))
 TEST_SEEDS = tuple(range(1, 21))
-TARGETS = (0.90, 0.90, 0.85, 0.80)
-F1 = Objective.parse("f1")   # --criterion targets: F1 per level (issue 11: low 0.90, high 0.80)
+TARGETS = (0.90, 0.90, 0.85, 0.80)   # --criterion targets: F1 per level (issue 11: low 0.90, high 0.80)
+F1 = Objective.parse("f1")
 
 
 def traces(seeds: tuple[int, ...], level: str, episodes: int) -> list[Trace]:
@@ -149,6 +149,8 @@ def main() -> int:
         ap.error("--latency-budget: a number of seconds >= 0")
     if not 0 <= args.latency_target < float("inf"):
         ap.error("--latency-target: a finite number of seconds >= 0")
+    if args.criterion != "latency" and args.latency_target != ap.get_default("latency_target"):
+        ap.error("--latency-target is --criterion latency's")
     f1 = Objective.parse("f1")
     make_spec = lambda p: builtin_spec("ioi", params=p)  # noqa: E731
     t0 = time.time()

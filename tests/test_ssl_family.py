@@ -15,6 +15,7 @@ from ioi_fsm.perception.audio.arrays import PRESETS
 from ioi_fsm.perception.audio.detection import SUBSPACE, DetectorParams, SourceDetector, _posterior
 from ioi_fsm.perception.audio.localizer import Localizer
 from ioi_fsm.perception.audio.wav import locate_signal
+from ioi_fsm.perception.errors import SettingError
 from ioi_fsm.perception.simulation.room_family import active_blocks, draw_room, music
 
 
@@ -122,11 +123,28 @@ def test_a_source_without_a_candidate_follows_its_own_direction() -> None:
             lr = min(1.0, max(q.miss, math.exp(q.slope * (e - q.e0_db - follow))))
             assert track_a.p == pytest.approx(_posterior(pred, lr))
             assert q.miss < lr < 1.0 and _posterior(pred, q.miss) < track_a.p < pred
+    # a second source within min_interval_deg of one placed in the block is its lobe: it takes
+    # the miss, and one talker is never reported twice
+    two = block((40.0, 9.0), (62.0, 9.0))
+    broad = np.ones(az.size) + 20.0 * np.exp(-0.5 * (((az - 50.0 + 180) % 360 - 180) / 15.0) ** 2)
+    det = SourceDetector(DetectorParams(candidates=2, follow_db=0.0))
+    for k in range(6):
+        out = det.observe(0.25 * k, two, loc)
+    assert sorted(round(s["azimuth_deg"]) for s in out) == [40, 62]
+    for k in range(4):
+        out = det.observe(1.5 + 0.25 * k, broad[None, :], loc)
+        got = sorted(s["azimuth_deg"] for s in out)
+        assert got and all(b - a >= DetectorParams().min_interval_deg for a, b in zip(got, got[1:])), got
+    with pytest.raises(SettingError, match="follow_db must be a finite number >= 0 or None"):
+        DetectorParams(follow_db=-1.0)
+    with pytest.raises(SettingError, match="follow_deg must be a finite number >= 0"):
+        DetectorParams(follow_deg=float("nan"))
     # once the direction is flat as well, the source fades (at most the miss ratio's pace)
     det = SourceDetector(DetectorParams(candidates=1, follow_db=2.0))
     for k in range(6):
         det.observe(0.25 * k, a_alone, loc)
-    reported = [any(round(s["azimuth_deg"]) == 40 for s in det.observe(1.5 + 0.25 * k, block((100.0, 30.0)), loc))
+    only_b = block((100.0, 30.0))
+    reported = [any(round(s["azimuth_deg"]) == 40 for s in det.observe(1.5 + 0.25 * k, only_b, loc))
                 for k in range(12)]
     assert not any(reported[3:])
 
@@ -142,6 +160,19 @@ def test_ioi_ssl_detectors_and_the_threshold_option(tmp_path, capsys) -> None:
         assert main(["ssl", str(wav), "--detector", detector, "-o", str(out)]) == 0
         text = out.read_text()
         assert f'"detector":"{detector}"' in text and '"azimuth_deg":-60.0' in text
+    assert '"follow_db":3.0' in (tmp_path / "adaptive.jsonl").read_text()
+    out = tmp_path / "off.jsonl"
+    assert main(["ssl", str(wav), "--follow-db", "off", "-o", str(out)]) == 0
+    assert '"follow_db":null' in out.read_text()
+    for value, says in (("-1", "a finite number of dB >= 0, or off"),
+                        ("nan", "a finite number of dB >= 0, or off"), ("x", "a number of dB >= 0, or off")):
+        with pytest.raises(SystemExit) as stop:          # argparse's usage error
+            main(["ssl", str(wav), "--follow-db", value, "-o", str(tmp_path / "bad.jsonl")])
+        assert stop.value.code == 2 and says in capsys.readouterr().err
+    assert main(["ssl", str(wav), "--detector", "threshold", "--follow-db", "2", "-o",
+                 str(tmp_path / "bad.jsonl")]) == 2
+    assert "--follow-db is the adaptive detector's" in capsys.readouterr().err
+    assert not (tmp_path / "bad.jsonl").exists()
 
 
 def test_steering_favours_the_source_direction() -> None:

@@ -24,8 +24,10 @@ candidates. Each source is a two-state hidden Markov model (exists or not) per b
 
 A candidate within ``min_interval_deg`` of a source updates it (its bearing follows); an
 unmatched one starts a source from ``p_birth``. A source with no candidate near it either
-takes ``miss``, or, with ``follow_db`` set, reads its own direction: the best evidence e_s
-within ``follow_deg`` of its bearing (a talker whose peak a stronger source's lobe swallows
+takes ``miss``, or, with ``follow_db`` set, reads its own direction (strongest sources first;
+one within ``min_interval_deg`` of a source already placed in the block, by a candidate or by
+its own direction, is that source's lobe and takes ``miss``): the best evidence e_s within
+``follow_deg`` of its bearing (a talker whose peak a stronger source's lobe swallows
 in this block may still stand out there), with
 
     L = min(1, max(miss, exp(slope (e_s - e0 - follow_db))))
@@ -49,6 +51,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import SettingError
 from .localizer import Localizer, peaks
 
 __all__ = ["SourceDetector", "DetectorParams", "SUBSPACE", "default_subspace"]
@@ -87,6 +90,15 @@ class DetectorParams:
     min_interval_deg: float = 20.0
     follow_db: float | None = 3.0  # a source with no candidate reads its own direction (None: miss)
     follow_deg: float = 3.0       # within this of its bearing
+
+    def __post_init__(self) -> None:
+        for name in ("follow_db", "follow_deg"):
+            v = getattr(self, name)
+            if v is None and name == "follow_db":
+                continue
+            if isinstance(v, bool) or not isinstance(v, int | float) or not (0 <= v < math.inf):
+                off = " or None (off)" if name == "follow_db" else ""
+                raise SettingError(f"{name} must be a finite number >= 0{off}, got {v!r}")
 
 
 @dataclass
@@ -163,16 +175,22 @@ class SourceDetector:
         else:
             step = localizer.azimuth_step_deg
             n, w = len(evidence), int(q.follow_deg / step + 1e-9)
-            for tr in self._tracks:
-                if tr.id in matched:
-                    continue
+            # the directions taken in this block: a source within min_interval_deg of one is the
+            # same source (its lobe), not one of its own, and takes the miss
+            taken = [tr.azimuth for tr in self._tracks if tr.id in matched]
+            for tr in sorted((tr for tr in self._tracks if tr.id not in matched), key=lambda s: (-s.p, s.id)):
                 i = int(round(tr.azimuth / step))
-                near = [(i + d) % n for d in range(-w, w + 1)]
-                j = max(near, key=lambda k: float(evidence[k]))       # the first of equal ones
+                window = [(i + d) % n for d in range(-w, w + 1)]
+                j = max(window, key=lambda k: float(evidence[k]))     # the first of equal ones
+                az = float(localizer.azimuths[j])
+                if any(_angle(a, b) < q.min_interval_deg for a in taken for b in (az, tr.azimuth)):
+                    tr.p = _posterior(tr.p, q.miss)
+                    continue
                 e = float(evidence[j])
                 lr = min(1.0, max(q.miss, math.exp(min(q.slope * (e - q.e0_db - q.follow_db), 700.0))))
                 tr.p = _posterior(tr.p, lr)
-                tr.azimuth, tr.elevation = float(localizer.azimuths[j]), float(localizer.elevations[best[j]])
+                tr.azimuth, tr.elevation = az, float(localizer.elevations[best[j]])
+                taken.append(az)
                 if tr.p >= q.report:
                     out.append({"source_id": tr.id, "azimuth_deg": tr.azimuth, "elevation_deg": tr.elevation,
                                 "power": round(e, 2), "onset": not tr.reported})

@@ -95,6 +95,10 @@ def register(sub: Any) -> None:
                    "floor and sources with existence probabilities; the default, chosen on the "
                    "training rooms of the room family, docs/ssl.md) or threshold (a fixed prominence "
                    "over the block's median, --threshold-db)")
+    a.add_argument("--follow-db", type=_follow, default=None, metavar="DB|off",
+                   help="the adaptive detector: a source with no candidate peak near it keeps its odds "
+                   "while its own direction stands out by this much (default 3 dB, chosen on the "
+                   "training rooms; off: it takes the miss ratio, as before 2026-12-24; docs/ssl.md)")
     a.add_argument("--vad", choices=("auto", "silero", "spectral", "none"), default="auto",
                    help="the speech probability of each source (speech_prob): silero (the pretrained "
                    "silero-vad model; needs onnxruntime and silero-vad), spectral (a cheap fallback), "
@@ -160,6 +164,8 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
     _check_sources(args)
     if args.list_devices:
         return _list_devices(args)
+    from dataclasses import replace
+
     from ..audio.arrays import PRESETS, MicArray
     from ..audio.detection import DetectorParams, SourceDetector
     from ..audio.localizer import Localizer
@@ -213,8 +219,14 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
                            field="--threshold-db")
     threshold = args.threshold_db if args.threshold_db is not None else DEFAULT_THRESHOLD_DB[args.method]
     tracker: SourceTracker | SourceDetector
+    if args.detector == "threshold" and args.follow_db is not None:
+        raise SettingError("--follow-db is the adaptive detector's (the threshold detector has no "
+                           "sources' odds to keep)", field="--follow-db")
     if args.detector == "adaptive":
-        tracker = SourceDetector(DetectorParams(min_interval_deg=args.min_interval))
+        params = DetectorParams(min_interval_deg=args.min_interval)
+        if args.follow_db is not None:
+            params = replace(params, follow_db=None if args.follow_db == "off" else args.follow_db)
+        tracker = SourceDetector(params)
     else:
         tracker = SourceTracker(threshold_db=threshold, min_interval_deg=args.min_interval)
     show = progress(sys.stderr.isatty())
@@ -231,6 +243,8 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
             "min_interval_deg": args.min_interval, "yaw_deg": args.yaw_deg}
     if args.detector == "threshold":
         meta["threshold_db"] = threshold
+    else:
+        meta["follow_db"] = tracker.params.follow_db      # type: ignore[union-attr]
     vad_name = args.vad
     if vad_name == "auto":
         vad_name, vad, note = auto_vad(args.rate)
@@ -322,6 +336,21 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
         print(f"ioi ssl: error: {failed}", file=sys.stderr)
         return EXIT_IO
     return 130 if interrupted else 0
+
+
+def _follow(text: str) -> float | str:
+    """--follow-db: a finite number of dB >= 0, or off."""
+    import argparse
+    import math
+    if text.strip().lower() in ("off", "none"):
+        return "off"
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: a number of dB >= 0, or off") from None
+    if not (math.isfinite(v) and v >= 0):
+        raise argparse.ArgumentTypeError(f"{text!r}: a finite number of dB >= 0, or off")
+    return v
 
 
 def _angles(text: str) -> tuple[float, ...]:

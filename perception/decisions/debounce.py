@@ -6,9 +6,9 @@ it has been absent ``off`` seconds (docs/perception.md gives the defaults and wh
 ``gap`` seconds long (from the first frame without it to the next frame with it): a face that
 a noisy head pose breaks up for a frame or two still switches on after ``on`` seconds, where
 the plain hysteresis restarts its delay at every broken frame. With the face-leads-speech
-rule (``f_lead_on``), a face held since before the person began to speak (or since at most
-``f_lead_slack`` after) needs only ``f_lead_on`` once the speech switches on
-(docs/perception.md).
+rule (``f_lead_on``), a face held since before the person began to speak (or since less than
+``f_lead_slack`` after, and before the speech switches on) needs only ``f_lead_on`` once the
+speech switches on (docs/perception.md).
 """
 
 from __future__ import annotations
@@ -119,8 +119,9 @@ class _DebouncedTrack(Track):
         detection. With every gap 0 this is the plain hysteresis (tested against it).
 
         The face-leads-speech rule (``lead``, setting ``f_lead_on``): when the speech cue
-        switches on while a face switch-on is pending whose run began before the speech's (or at
-        most ``lead_slack`` seconds after it: the head pose's smoothing delays the face), the
+        switches on while a face switch-on is pending whose run began before the speech's (or
+        less than ``lead_slack`` seconds after it: the head pose's smoothing delays the face;
+        the face must still be pending at that switch-on), the
         face needs only ``f_lead_on`` seconds of that run (a person who turns to the robot and
         then speaks addresses it; a glance in the middle of a sentence does not lead it)."""
         out, pending = self.out, self.pending

@@ -66,7 +66,8 @@ def match(detections: Iterable[Detection], truths: Iterable[Truth], *, tolerance
 def evidence_time(cues: Iterable[Any], person: str, start: float, end: float) -> float | None:
     """The first moment of [start, end] at which ``person`` truly speaks and truly faces the
     robot at once (their cue truths of s and f), or None if never."""
-    s, f = [], []
+    s: list[tuple[float, float]] = []
+    f: list[tuple[float, float]] = []
     for c in cues:
         if c.person == person and c.input in ("s", "f"):
             (s if c.input == "s" else f).append((c.start, c.end))

@@ -44,8 +44,9 @@ paper``) is the Table 1 reproduction instead.
   then speaks addresses it; a glance mid-sentence has no speech onset inside it): the audio
   path's median latency from the evidence is 0.21-0.35 s at the three lower noise levels
   and 0.75 s at the highest (docs/perception.md). ``f_lead_slack = 0``: the face's run must
-  begin before the speech's for the rule (a slack lets it begin that much later, as a
-  smoothed pose does; the search kept 0: latency bought with glances).
+  begin before the speech's for the rule (a slack lets it begin up to that much later, as a
+  smoothed pose does, though never after the speech switches on; the search kept 0: the
+  latency it buys is paid in glances).
 * ``min_speech_prob = 0.3``: eq. (1) gives a person only the sounds at least this likely
   speech (``speech_prob``, from ``ioi ssl``'s voice-activity judge; a sound without one is
   taken as speech, so traces without it are read as before). Chosen by
