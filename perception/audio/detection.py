@@ -32,8 +32,10 @@ in this block may still stand out there), with
 
     L = min(1, max(miss, exp(slope (e_s - e0 - follow_db))))
 
-(never above 1: a source with no peak of its own can only fade, more slowly while its
-direction still stands out), and its bearing moves to that best direction. A source is
+(never above 1: without a peak of its own a source's odds are never raised by the block, only
+lowered less while its direction still stands out; the prediction alone moves it toward its
+fixed point p_birth / (1 - p_stay + p_birth), 0.4, under ``report``), and its bearing moves to
+that best direction. A source is
 reported while ``p >= report`` (with or without a candidate), and forgotten once ``p <
 forget``. The defaults were chosen on the training rooms of the room
 family (seeds 101-120, ``bench/tune_ssl_detector.py``), never on the rooms reported, with
