@@ -35,9 +35,8 @@ in this block may still stand out there), with
 (never above 1: without a peak of its own a source's odds are never raised by the block, only
 lowered less while its direction still stands out; the prediction alone moves it toward its
 fixed point p_birth / (1 - p_stay + p_birth), 0.4, under ``report``), and its bearing moves to
-that best direction. A source is
-reported while ``p >= report`` (with or without a candidate), and forgotten once ``p <
-forget``. The defaults were chosen on the training rooms of the room
+that best direction. A source is reported while ``p >= report`` (with or without a candidate),
+and forgotten once ``p < forget``. The defaults were chosen on the training rooms of the room
 family (seeds 101-120, ``bench/tune_ssl_detector.py``), never on the rooms reported, with
 the localizer's signal subspace of ``SUBSPACE`` dimensions (MUSIC's K, eq. S2) and its
 frequency smoothing (``localizer.SMOOTHING``, eq. S6, chosen with them by
