@@ -98,7 +98,7 @@ def register(sub: Any) -> None:
     a.add_argument("--follow-db", type=_follow, default=None, metavar="DB|off",
                    help="the adaptive detector: a source with no candidate peak near it keeps its odds "
                    "while its own direction stands out by this much (default 3 dB, chosen on the "
-                   "training rooms; off: it takes the miss ratio, as before 2026-12-24; docs/ssl.md)")
+                   "training rooms; off or none: it takes the miss ratio, as before 2026-12-24; docs/ssl.md)")
     a.add_argument("--vad", choices=("auto", "silero", "spectral", "none"), default="auto",
                    help="the speech probability of each source (speech_prob): silero (the pretrained "
                    "silero-vad model; needs onnxruntime and silero-vad), spectral (a cheap fallback), "
