@@ -54,7 +54,7 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from ioi_fsm.perception.evaluation.matching import evidence_time, match  # noqa: E402
+from ioi_fsm.perception.evaluation.matching import match  # noqa: E402
 from ioi_fsm.perception.frontend.settings_file import PRESETS  # noqa: E402
 from ioi_fsm.perception.learning.tune import (  # noqa: E402
     DEFAULT_SPACE,  # noqa: E402
@@ -107,16 +107,13 @@ def audio_latency(ev: Evaluator, cfg: dict[str, Any], idx: list[int]) -> tuple[f
     """Median latency of the audio path's true detections on the traces ``idx``: from the
     truth's start (the turn to the robot, or the first word of a person who speaks and then
     turns), and from the evidence (the first moment the person both speaks and faces it)."""
-    lat, ev_lat = [], []
+    lat: list[float] = []
+    ev_lat: list[float] = []
     for i, found in zip(idx, ev.detections(cfg, idx)):   # the batch path when it can
         tr = ev.traces[i]
         m = match(found, tr.truths)
-        for d, t in m.tp:
-            if d.path == "audio":
-                lat.append(d.t - t.start)
-                e = evidence_time(tr.cue_truths, t.person, t.start, t.end)
-                if e is not None:
-                    ev_lat.append(d.t - e)
+        lat += [d.t - t.start for d, t in m.tp if d.path == "audio"]
+        ev_lat += Counts.of(m, tr.duration, tr.cue_truths).audio_lags   # from the evidence
     return (statistics.median(lat) if lat else None, statistics.median(ev_lat) if ev_lat else None)
 
 
