@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import asdict
 
 import numpy as np
 import pytest
@@ -154,13 +155,18 @@ def test_ioi_ssl_detectors_and_the_threshold_option(tmp_path, capsys) -> None:
     wav = tmp_path / "a.wav"
     write_wav(wav, plane_waves(arr, [(-60.0, 1.0)], FS * 2, seed=3))
     assert main(["ssl", str(wav), "--threshold-db", "1"]) == 2
-    assert "--threshold-db is the threshold detector's: add --detector threshold" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "--threshold-db is the threshold detector's: add --detector threshold" in err
+    assert err.count("--threshold-db") == 1                    # the option named once
     for detector in ("adaptive", "threshold"):
         out = tmp_path / f"{detector}.jsonl"
         assert main(["ssl", str(wav), "--detector", detector, "-o", str(out)]) == 0
         text = out.read_text()
         assert f'"detector":"{detector}"' in text and '"azimuth_deg":-60.0' in text
     assert '"follow_db":3.0' in (tmp_path / "adaptive.jsonl").read_text()
+    header = json.loads((tmp_path / "adaptive.jsonl").read_text().splitlines()[0])
+    assert header["meta"]["detector_params"] == asdict(DetectorParams())
+    assert "detector_params" not in json.loads((tmp_path / "threshold.jsonl").read_text().splitlines()[0])["meta"]
     out = tmp_path / "off.jsonl"
     assert main(["ssl", str(wav), "--follow-db", "off", "-o", str(out)]) == 0
     assert '"follow_db":null' in out.read_text()
@@ -171,7 +177,8 @@ def test_ioi_ssl_detectors_and_the_threshold_option(tmp_path, capsys) -> None:
         assert stop.value.code == 2 and says in capsys.readouterr().err
     assert main(["ssl", str(wav), "--detector", "threshold", "--follow-db", "2", "-o",
                  str(tmp_path / "bad.jsonl")]) == 2
-    assert "--follow-db is the adaptive detector's" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "--follow-db is the adaptive detector's" in err and err.count("--follow-db") == 1
     assert not (tmp_path / "bad.jsonl").exists()
 
 

@@ -164,7 +164,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
     _check_sources(args)
     if args.list_devices:
         return _list_devices(args)
-    from dataclasses import replace
+    from dataclasses import asdict, replace
 
     from ..audio.arrays import PRESETS, MicArray
     from ..audio.detection import DetectorParams, SourceDetector
@@ -215,13 +215,12 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
             problem = problem.replace(name, flag)    # the option's own spelling, named once
         raise SettingError(problem, field=None if option and option in problem else option) from None
     if args.detector == "adaptive" and args.threshold_db is not None:
-        raise SettingError("--threshold-db is the threshold detector's: add --detector threshold",
-                           field="--threshold-db")
+        raise SettingError("--threshold-db is the threshold detector's: add --detector threshold")
     threshold = args.threshold_db if args.threshold_db is not None else DEFAULT_THRESHOLD_DB[args.method]
     tracker: SourceTracker | SourceDetector
     if args.detector == "threshold" and args.follow_db is not None:
         raise SettingError("--follow-db is the adaptive detector's (the threshold detector has no "
-                           "sources' odds to keep)", field="--follow-db")
+                           "sources' odds to keep)")
     if args.detector == "adaptive":
         params = DetectorParams(min_interval_deg=args.min_interval)
         if args.follow_db is not None:
@@ -245,6 +244,9 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
         meta["threshold_db"] = threshold
     else:
         meta["follow_db"] = tracker.params.follow_db      # type: ignore[union-attr]
+        # every constant of the detector, so that a trace says how its sounds were told from
+        # the background (the defaults may change between versions)
+        meta["detector_params"] = asdict(tracker.params)  # type: ignore[union-attr]
     vad_name = args.vad
     if vad_name == "auto":
         vad_name, vad, note = auto_vad(args.rate)
