@@ -530,3 +530,20 @@ def test_the_lead_slack_lets_a_face_that_began_just_after_the_speech_lead_it() -
     # a face 0.5 after the speech: beyond a slack of 0.25
     glance = [(k * dt, k >= 8, k >= 4) for k in range(30)]
     assert first_on(_run(_lead_track(0.3, slack=0.25), glance)) == 2.0     # f_on from 1.0
+
+
+def test_a_lead_slack_without_the_lead_rule_does_nothing_and_the_commands_say_so(tmp_path, capsys) -> None:
+    """f_lead_slack with f_lead_on off changes no decision; the settings say it is inert, and the
+    commands print that as a note (not an error: a shared settings file may hold it)."""
+    dt = 0.125
+    late = [(k * dt, k >= 5, k >= 4) for k in range(30)]
+    assert _run(_lead_track(None, slack=0.25), late) == _run(_lead_track(None), late)
+    assert PerceptionConfig(f_lead_on=None, f_lead_slack=0.25).inert() == [
+        "f_lead_slack=0.25 has no effect while f_lead_on is off"]
+    assert PerceptionConfig(f_lead_slack=0.25).inert() == [] and PerceptionConfig.paper().inert() == []
+    from ioi_fsm.cli import main
+    trace = write_suite(tmp_path / "suite", make_suite(sessions=1, per_type=1, seed=1))[0]
+    assert main(["eval", str(trace), "--preset", "paper", "--set", "f_lead_slack=0.2", "--json"]) == 0
+    assert "ioi eval: note: f_lead_slack=0.2 has no effect while f_lead_on is off" in capsys.readouterr().err
+    assert main(["eval", str(trace), "--set", "f_lead_slack=0.2", "--json"]) == 0
+    assert "note:" not in capsys.readouterr().err

@@ -186,7 +186,11 @@ def settings(items: Sequence[str], args: argparse.Namespace | None = None) -> An
         if not sep or not name.strip():
             raise SettingError(f"{item!r}: expected NAME=VALUE, e.g. s_on=0.2", field="--set")
         values[name.strip()] = value.strip()
-    return base.with_values(values)
+    cfg = base.with_values(values)
+    command = f"ioi {args.command}" if args is not None and getattr(args, "command", None) else "ioi"
+    for note in cfg.inert():
+        print(f"{command}: note: {note}", file=sys.stderr)
+    return cfg
 
 
 def settings_option(p: argparse.ArgumentParser, *, overrides: bool = True) -> None:

@@ -116,6 +116,14 @@ class PerceptionConfig:
             if f.name.endswith(("_on", "_off", "_gap", "_slack", "_s")) and v > MAX_TIME_S:
                 raise SettingError(f"a time of at most {MAX_TIME_S:g} s (an hour), got {v!r}", field=f.name)
 
+    def inert(self) -> list[str]:
+        """The settings given a value that has no effect beside the others (a note for the
+        user, not an error: a tuner's grid or a shared settings file may hold them)."""
+        notes = []
+        if self.f_lead_slack > 0 and self.f_lead_on is None:
+            notes.append(f"f_lead_slack={self.f_lead_slack:g} has no effect while f_lead_on is off")
+        return notes
+
     @classmethod
     def paper(cls) -> PerceptionConfig:
         """The settings of the Table 1 reproduction (``--preset paper``): eq. (1) as written
