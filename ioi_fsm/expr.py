@@ -113,8 +113,9 @@ FALSE = Const(False)
 class _Parser:
     def __init__(self, text: str, inputs: Sequence[str], timers: Sequence[str],
                  params: Mapping[str, float], *, source: str, line: int | None,
-                 where: str) -> None:
+                 where: str, states: Sequence[str] = ()) -> None:
         self.text = text
+        self.states = frozenset(states)
         self.inputs = {n: i for i, n in enumerate(inputs)}
         self.timers = {n: i for i, n in enumerate(timers)}
         self.params = params
@@ -153,6 +154,8 @@ class _Parser:
                                       f" e.g. '{node.id} >= ...'")
             if node.id in self.params:
                 raise self.fail(node, f"parameter {node.id!r} is a number, not a condition")
+            if node.id in self.states:
+                raise self.state_name(node)
             raise self.fail(node, f"unknown name {node.id!r}; known inputs: "
                                   f"{', '.join(self.inputs) or 'none'}")
         if isinstance(node, ast.Constant):
@@ -191,10 +194,18 @@ class _Parser:
 
     def unknown_name(self, node: ast.Name) -> GuardError:
         """A name in a comparison that is neither a timer nor a parameter (a misspelling of either:
-        ``tcc >= tc`` or ``t1 >= delta_closs``)."""
+        ``tcc >= tc`` or ``t1 >= delta_closs``), or a state's name."""
+        if node.id in self.states:
+            return self.state_name(node)
         return self.fail(node, f"unknown parameter {node.id!r} (nor a timer) in a comparison; known "
                                f"parameters: {', '.join(self.params) or 'none'}; known timers: "
                                f"{', '.join(self.timers) or 'none'}")
+
+    def state_name(self, node: ast.Name) -> GuardError:
+        """A state's name in a guard: the machine's state is where a transition starts (its
+        ``source``), not a value a guard can read."""
+        return self.fail(node, f"{node.id!r} is a state: a guard reads inputs, timers and parameters, "
+                               "not the machine's state (the transition's source says where it applies)")
 
     def timer_ref(self, node: ast.AST) -> str | None:
         if isinstance(node, ast.Name) and node.id in self.timers:
@@ -237,15 +248,16 @@ class _Parser:
 
 def parse_expr(text: object, *, inputs: Sequence[str], timers: Sequence[str] = (),
                params: Mapping[str, float] | None = None, source: str = "<spec>",
-               line: int | None = None, where: str = "") -> Expr:
+               line: int | None = None, where: str = "", states: Sequence[str] = ()) -> Expr:
     """Parse and check one guard; raise :class:`GuardError` naming the place on any problem.
 
-    A YAML boolean (``true``/``false`` unquoted) is accepted as a constant.
+    A YAML boolean (``true``/``false`` unquoted) is accepted as a constant. ``states``: the
+    spec's state names, only to say so when a guard names one.
     """
     params = params or {}
     if isinstance(text, bool):
         return Const(text)
-    p = _Parser(str(text), inputs, timers, params, source=source, line=line, where=where)
+    p = _Parser(str(text), inputs, timers, params, source=source, line=line, where=where, states=states)
     if not isinstance(text, str) or not text.strip():
         raise p.fail(None, "a guard must be a non-empty string")
     if len(text) > 2000:

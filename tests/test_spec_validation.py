@@ -152,6 +152,12 @@ def test_python_yaml_tags_are_refused(tmp_path: Path) -> None:
      "'value' must be int or float"),
     ("  s:\n    doc:", "  delta_t1:\n    doc:", SpecFormatError, "already taken by the input on line"),
     ("within: delta_close + delta_t1 + delta_t2", "within: delta_close * 2", GuardError, "only + and -"),
+    # a state's name in a guard, in a comparison or alone, and in a timer's runs_while
+    ("    guard: not (s and h)\n", "    guard: not (s and h) and monitoring >= 3\n", GuardError,
+     "'monitoring' is a state: a guard reads inputs, timers and parameters"),
+    ("    guard: not (s and h)\n", "    guard: not (s and h) and ioi\n", GuardError, "'ioi' is a state"),
+    ("    runs_while: f and h\n    reset_on_enter: [monitoring]",
+     "    runs_while: f and closing\n    reset_on_enter: [monitoring]", GuardError, "'closing' is a state"),
 ])
 def test_each_error_names_its_place(old: str, new: str, cls: type, message: str) -> None:
     text = edit(spec_text(), old, new)

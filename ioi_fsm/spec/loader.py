@@ -173,7 +173,8 @@ def parse_spec(text: str, *, source: str = "<string>",
         rw_text = rw_value if isinstance(rw_value, str) else str(rw_value).lower()
         try:
             rw = ex.parse_expr(rw_value, inputs=input_names, timers=(), params=pvals,
-                               source=source, line=rw_y.line, where=where + " runs_while")
+                               source=source, line=rw_y.line, where=where + " runs_while",
+                               states=state_names)
         except GuardError as exc:
             if rw_value in timer_names or any(t in str(rw_value) for t in timer_names):
                 raise r.fail(GuardError, f"runs_while may use inputs only: {exc.problem}",
@@ -187,7 +188,7 @@ def parse_spec(text: str, *, source: str = "<string>",
 
     def parse(text: object, line: int | None, where: str, *, with_timers: bool = True) -> ex.Expr:
         return ex.parse_expr(text, inputs=input_names, timers=timer_names if with_timers else (),
-                             params=pvals, source=source, line=line, where=where)
+                             params=pvals, source=source, line=line, where=where, states=state_names)
 
     # transitions
     transitions: list[Transition] = []
