@@ -47,6 +47,21 @@ def test_the_family_draws_rooms_in_its_documented_ranges() -> None:
     assert kinds == {"none", "radio", "tv", "fan"}
 
 
+def test_a_room_with_no_place_at_the_gap_still_draws_its_sources() -> None:
+    """Seeds 1649 and 1882 found no place for their interferer at 25 deg from every person (a
+    small room, the array near a wall) and raised; the gap is halved there, and the rest of the
+    family is drawn as before (the gaps above hold for seeds 0-59)."""
+    for seed in (1649, 1882):
+        sc = draw_room(seed)
+        assert sc.interferer in ("fan", "tv")
+        for s in sc.sources:
+            room = [sc.array_at[i] + s.position[i] for i in range(2)]
+            assert 0.3 < room[0] < sc.room[0] - 0.3 and 0.3 < room[1] < sc.room[1] - 0.3
+        people = [s for s in sc.sources if s.kind in ("speaker", "silent")]
+        other = next(s for s in sc.sources if s.kind == sc.interferer)
+        assert min(err(other.azimuth_deg, p.azimuth_deg) for p in people) >= 12.5
+
+
 def test_activity_of_a_speaker_by_block() -> None:
     dry = np.zeros(4000)
     dry[1000:2000] = 1.0

@@ -83,16 +83,21 @@ def draw_room(seed: int, *, seconds: float = 6.0) -> RoomScene:
     taken: list[float] = []
 
     def place(kind: str, near: tuple[float, float], height: tuple[float, float], gap: float) -> RoomSource:
-        for _ in range(1000):
-            az = float(rng.uniform(-180, 180))
-            d = float(rng.uniform(*near))
-            x, y = centre[0] + d * math.cos(math.radians(az)), centre[1] + d * math.sin(math.radians(az))
-            if not (0.3 < x < room[0] - 0.3 and 0.3 < y < room[1] - 0.3):
-                continue
-            if all(abs((az - a + 180) % 360 - 180) >= gap for a in taken):
-                taken.append(az)
-                z = float(rng.uniform(*height)) - centre[2]
-                return RoomSource(kind, (x - centre[0], y - centre[1], z))
+        # a small room with its array near a wall may have no place at this distance and gap
+        # (seeds 1649 and 1882 of 900 drawn): then half the gap, then none, then the nearest
+        # distance the room allows; a scene that drew a place at once is as before
+        d_lo = near[0]
+        for gap_now, lo in ((gap, d_lo), (gap / 2, d_lo), (0.0, d_lo), (0.0, 0.5)):
+            for _ in range(1000):
+                az = float(rng.uniform(-180, 180))
+                d = float(rng.uniform(lo, near[1]))
+                x, y = centre[0] + d * math.cos(math.radians(az)), centre[1] + d * math.sin(math.radians(az))
+                if not (0.3 < x < room[0] - 0.3 and 0.3 < y < room[1] - 0.3):
+                    continue
+                if all(abs((az - a + 180) % 360 - 180) >= gap_now for a in taken):
+                    taken.append(az)
+                    z = float(rng.uniform(*height)) - centre[2]
+                    return RoomSource(kind, (x - centre[0], y - centre[1], z))
         raise RuntimeError(f"room seed {seed}: no place for a {kind}")  # pragma: no cover
 
     def person_height() -> tuple[float, float]:
