@@ -87,6 +87,7 @@ def family(n: int, first: int, json_out: bool) -> int:
     import pyroomacoustics as pra
 
     from ioi_fsm.perception.audio.detection import SUBSPACE, DetectorParams, SourceDetector
+    from ioi_fsm.perception.audio.learned import TalkerDetector
     from ioi_fsm.perception.audio.tracker import DEFAULT_THRESHOLD_DB, SourceTracker
     from ioi_fsm.perception.audio.vad import make_vad, silero_available
     from ioi_fsm.perception.audio.wav import locate_signal
@@ -100,12 +101,13 @@ def family(n: int, first: int, json_out: bool) -> int:
     per_room: dict[str, list[dict[str, float]]] = {"ioi ssl (adaptive)": [], "ioi ssl unweighted": [],
                                                    "ioi ssl bins flat": [], "ioi ssl unsmoothed": [],
                                                    "ioi ssl elevation 0": [], "ioi ssl follow off": [],
+                                                   "ioi ssl --method learned": [],
                                                    "ioi ssl (threshold)": [],
                                                    "ioi ssl peaks (oracle k)": [],
                                                    "pra normmusic (oracle k)": [],
                                                    "pra srp-phat (oracle k)": [], "pra music (oracle k)": []}
     kinds, rooms = set(), []
-    chain_cpu = audio_s = pra_cpu = 0.0
+    chain_cpu = audio_s = pra_cpu = learned_cpu = learned_vad_cpu = 0.0
     chain_blocks = pra_blocks = 0
     vads = ["silero", "spectral"] if silero_available() else ["spectral"]
     vad_cpu = {v: 0.0 for v in vads}
@@ -147,6 +149,16 @@ def family(n: int, first: int, json_out: bool) -> int:
         no_follow = [[s["azimuth_deg"] for s in sounds]
                      for _t, sounds in locate_signal(x, FS, loc, SourceDetector(replace(DetectorParams(),
                                                                                         follow_db=None)))]
+        net_loc = Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method="learned", sources=SUBSPACE)
+        t0 = time.process_time()
+        by_net = [[s["azimuth_deg"] for s in sounds]
+                  for _t, sounds in locate_signal(x, FS, net_loc, TalkerDetector())]
+        learned_cpu += time.process_time() - t0
+        net_loc.reset()
+        t0 = time.process_time()
+        for _t, _sounds in locate_signal(x, FS, net_loc, TalkerDetector(), vad=vad_objs[vads[0]]):
+            pass
+        learned_vad_cpu += time.process_time() - t0
         chain_blocks += len(adaptive)
         audio_s += x.shape[1] / FS
         for name in vads:
@@ -180,7 +192,7 @@ def family(n: int, first: int, json_out: bool) -> int:
         for name, found in (("ioi ssl (adaptive)", adaptive), ("ioi ssl unweighted", unweighted),
                             ("ioi ssl bins flat", bins_flat), ("ioi ssl unsmoothed", unsmoothed),
                             ("ioi ssl elevation 0", at_zero), ("ioi ssl follow off", no_follow),
-                            ("ioi ssl (threshold)", ours),
+                            ("ioi ssl --method learned", by_net), ("ioi ssl (threshold)", ours),
                             ("ioi ssl peaks (oracle k)", peaks_k),
                             ("pra normmusic (oracle k)", theirs), ("pra srp-phat (oracle k)", srp),
                             ("pra music (oracle k)", music)):
@@ -209,7 +221,9 @@ def family(n: int, first: int, json_out: bool) -> int:
                            ("ioi ssl (adaptive)", "ioi ssl unsmoothed"),
                            ("ioi ssl (adaptive)", "ioi ssl elevation 0"),
                            ("ioi ssl (adaptive)", "ioi ssl follow off"),
-                           ("ioi ssl (adaptive)", "pra normmusic (oracle k)")):
+                           ("ioi ssl (adaptive)", "pra normmusic (oracle k)"),
+                           ("ioi ssl --method learned", "ioi ssl (adaptive)"),
+                           ("ioi ssl --method learned", "pra normmusic (oracle k)")):
         d = [ra["recall"] - rb["recall"] for ra, rb in zip(per_room[a_name], per_room[b_name])
              if not (math.isnan(ra["recall"]) or math.isnan(rb["recall"]))]
         paired[f"{a_name} - {b_name}"] = {"mean": statistics.fmean(d), "sd": statistics.stdev(d),
@@ -220,6 +234,9 @@ def family(n: int, first: int, json_out: bool) -> int:
             f"{100 * p_['sd']:.1f} points; higher in {p_['better']}, lower in {p_['worse']} of {p_['rooms']}")
     rtf = chain_cpu / audio_s
     say(f"real-time factor of ioi ssl's chain (STFT, NormMUSIC, adaptive detection), one core: {rtf:.4f}")
+    learned_rtf, learned_vad_rtf = learned_cpu / audio_s, learned_vad_cpu / audio_s
+    say(f"real-time factor with --method learned (STFT, NormMUSIC's bands, the network, its detector): "
+        f"{learned_rtf:.4f}; with {vads[0]}: {learned_vad_rtf:.4f}")
     ours_ms, theirs_ms = 1000 * chain_cpu / chain_blocks, 1000 * pra_cpu / max(pra_blocks, 1)
     say(f"per block: ioi ssl's chain {ours_ms:.2f} ms (its STFT included), pyroomacoustics NormMUSIC "
         f"{theirs_ms:.2f} ms (given the STFT and the number of sources): {theirs_ms / ours_ms:.1f}x")
@@ -249,6 +266,7 @@ def family(n: int, first: int, json_out: bool) -> int:
     if json_out:
         print(json.dumps({"signal": sorted(kinds), "seeds": [first, first + n - 1], "rooms": per_room,
                           "summary": summary, "paired": paired, "rtf": rtf, "speech": speech_summary,
+                          "learned_rtf": {"chain": learned_rtf, vads[0]: learned_vad_rtf},
                           "ms_per_block": {"ours": ours_ms, "pra_normmusic": theirs_ms}, "targets": ok}))
     return 0 if all(ok.values()) else 1
 

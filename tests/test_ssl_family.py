@@ -181,7 +181,8 @@ def test_ioi_ssl_detectors_and_the_threshold_option(tmp_path, capsys) -> None:
     assert '"follow_db":3.0' in (tmp_path / "adaptive.jsonl").read_text()
     header = json.loads((tmp_path / "adaptive.jsonl").read_text().splitlines()[0])
     assert header["meta"]["detector_params"] == asdict(DetectorParams())
-    assert "detector_params" not in json.loads((tmp_path / "threshold.jsonl").read_text().splitlines()[0])["meta"]
+    other = json.loads((tmp_path / "threshold.jsonl").read_text().splitlines()[0])
+    assert "detector_params" not in other["meta"]
     out = tmp_path / "off.jsonl"
     assert main(["ssl", str(wav), "--follow-db", "off", "-o", str(out)]) == 0
     assert '"follow_db":null' in out.read_text()

@@ -53,6 +53,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -62,7 +63,7 @@ from .arrays import PRESETS, SPEED_OF_SOUND, MicArray
 __all__ = ["Localizer", "METHODS", "WEIGHTINGS", "BIN_WEIGHTINGS", "SMOOTHING", "ELEVATIONS", "onset_weights",
            "peaks", "smoothed_by_default", "stft_block"]
 
-METHODS = ("music", "normmusic", "srp")
+METHODS = ("music", "normmusic", "srp", "learned")
 WEIGHTINGS = ("onset", "none")
 BIN_WEIGHTINGS = ("snr", "flat")
 # NormMUSIC's frequency smoothing (eq. S6), (window W, stride S) in bins: chosen on the training
@@ -131,6 +132,7 @@ class Localizer:
     snr_cap_db: float = 20.0      # the cap on a bin's weight in eq. S4', dB
     freq_window: int | None = None  # W of eq. S6, bins; None: SMOOTHING's where chosen (NormMUSIC), else 1
     freq_stride: int | None = None  # S of eq. S6, bins; None: the same, at most W
+    net: str | None = None        # method "learned": the network file (None: the bundled one)
     _a: np.ndarray = field(init=False, repr=False)
     _a_conj: np.ndarray = field(init=False, repr=False)
 
@@ -145,13 +147,18 @@ class Localizer:
             raise SettingError("the onset weighting is for MUSIC and NormMUSIC: SRP-PHAT's PHAT "
                                "already weighs every frame alike (weighting none)")
         if self.bin_weighting is None:
-            self.bin_weighting = "snr" if self.method == "normmusic" else "flat"
+            self.bin_weighting = "snr" if self.method in ("normmusic", "learned") else "flat"
         if self.bin_weighting not in BIN_WEIGHTINGS:
             raise SettingError(f"bin weighting must be one of {', '.join(BIN_WEIGHTINGS)}, "
                                f"got {self.bin_weighting!r}")
-        if self.method != "normmusic" and self.bin_weighting != "flat":
+        if self.method not in ("normmusic", "learned") and self.bin_weighting != "flat":
             raise SettingError("the bins' SNR weighting is NormMUSIC's (eq. S4'): MUSIC and SRP-PHAT "
                                "take bin weighting flat")
+        if self.method == "learned" and (self.bin_weighting != "snr" or self.weighting != "onset"):
+            raise SettingError("the learned method reads NormMUSIC with the onset weighting and the bins' "
+                               "SNR weighting it was trained with (weighting onset, bin weighting snr)")
+        if self.method != "learned" and self.net is not None:
+            raise SettingError("a network file is for the learned method (method learned)")
         if (isinstance(self.snr_cap_db, bool) or not isinstance(self.snr_cap_db, int | float)
                 or not math.isfinite(self.snr_cap_db) or self.snr_cap_db <= 0):
             raise SettingError(f"snr_cap_db must be a finite number > 0 (dB), got {self.snr_cap_db!r}")
@@ -176,7 +183,8 @@ class Localizer:
         n_bins = self.bins.size
         # the defaults: SMOOTHING and ELEVATIONS where they were chosen (else none and 0 deg), within
         # the band, S at most W
-        smooth = self.method == "normmusic" and smoothed_by_default(self.array, self.fs, self.nfft)
+        smooth = (self.method in ("normmusic", "learned")
+                  and smoothed_by_default(self.array, self.fs, self.nfft))
         if self.elevations_deg is None:
             self.elevations_deg = ELEVATIONS if smooth else (0.0,)
         els = tuple(self.elevations_deg)
@@ -222,6 +230,16 @@ class Localizer:
         self._a = np.exp(-2j * np.pi * f[:, None, None] * tau[None, :, :])  # (F, G, M)
         self._a_conj = np.ascontiguousarray(self._a.conj())
         self._shape = (len(el), len(az))
+        self._learned: Any = None
+        if self.method == "learned":
+            from .learned import LearnedStage
+            self._learned = LearnedStage.for_localizer(self)
+
+    def reset(self) -> None:
+        """Forget the previous block (the learned method reads it beside each block's own
+        spectra: one localizer per stream, reset between streams); the other methods keep none."""
+        if self._learned is not None:
+            self._learned.reset()
 
     @property
     def elevations(self) -> list[float]:
@@ -240,6 +258,31 @@ class Localizer:
         """The pseudo-spectrum from STFT frames (frames, channels, bins of the band).
         ``weights`` (bins x frames): eq. S1''s w_b(f) computed elsewhere (another rise or
         history: ``bench/choose_onset_weighting.py``), for the onset weighting."""
+        p = self._spectra(spec, weights)
+        if self.method == "srp":
+            srp: np.ndarray = p.reshape(self._shape)
+            return srp
+        if self._learned is not None:                                    # eq. N1-N3 (learned.py)
+            bands = p.reshape(p.shape[0], *self._shape) / self.snr_cap_db
+            learned: np.ndarray = self._learned.spectrum(bands)
+            return learned
+        out: np.ndarray = p.sum(axis=0).reshape(self._shape)
+        return out
+
+    def band_spectra(self, x: np.ndarray) -> np.ndarray:
+        """NormMUSIC's weighted per-band spectra of one block of samples, the learned method's
+        input (bands, elevations, azimuths): each band's P_c / max P_c times its eq. S4' weight
+        over ``snr_cap_db``. Their sum over the bands is NormMUSIC's broadband spectrum, over
+        ``snr_cap_db``."""
+        if self.method not in ("normmusic", "learned"):
+            raise SettingError("per-band spectra are NormMUSIC's (method normmusic or learned)")
+        spec = stft_block(np.asarray(x, dtype=float), self.nfft)[:, :, self.bins]
+        p = self._spectra(spec, None)
+        out: np.ndarray = p.reshape(p.shape[0], *self._shape) / self.snr_cap_db
+        return out
+
+    def _spectra(self, spec: np.ndarray, weights: np.ndarray | None) -> np.ndarray:
+        """SRP-PHAT's spectrum (G,), or MUSIC's and NormMUSIC's per band (bands, G), unsummed."""
         a_conj = self._a_conj
         x = spec.transpose(2, 1, 0)                                      # (F, M, B)
         if self.method == "srp":
@@ -248,38 +291,37 @@ class Localizer:
             # sum over all pairs i, j of C_ij conj(a_i) a_j: conj(a) C a per grid point (the
             # diagonal adds a constant, and the i > j half mirrors the i < j half)
             ca = a_conj @ c                                              # (F, G, M)
-            p = np.einsum("fgm,fgm->g", ca, self._a).real
+            srp: np.ndarray = np.einsum("fgm,fgm->g", ca, self._a).real
+            return srp
         elif self.weighting == "onset":
             w = weights if weights is not None else onset_weights(
                 np.einsum("fmb,fmb->fb", x.real, x.real) + np.einsum("fmb,fmb->fb", x.imag, x.imag))
             r = ((x * w[:, None, :]) @ x.conj().transpose(0, 2, 1)) / w.sum(axis=1)[:, None, None]
         else:
             r = (x @ x.conj().transpose(0, 2, 1)) / x.shape[2]           # eq. S1, (F, M, M)
-        if self.method != "srp":
-            if self._windows is not None:                                # eq. S6
-                lo, hi, width = self._windows
-                cs = np.concatenate([np.zeros_like(r[:1]), np.cumsum(r, axis=0)])
-                r = (cs[hi] - cs[lo]) / width
-            _w, v = np.linalg.eigh(r)                                    # ascending eigenvalues
-            es = v[:, :, r.shape[1] - self.sources:]                     # signal subspace (F, M, K)
-            # ||E_n^H a||^2 = ||a||^2 - ||E_s^H a||^2, and ||a||^2 = M: K columns, not M - K
-            proj = (a_conj @ es).view(np.float64)                        # (F, G, 2K): re, im
-            denom = r.shape[1] - np.einsum("fgk,fgk->fg", proj, proj)    # |.|^2 summed (contiguous)
-            pf = 1.0 / np.maximum(denom, 1e-9)                           # eq. S3, per bin
-            if self.method == "normmusic":
-                pf = pf / pf.max(axis=1, keepdims=True)                  # eq. S4
-                if self.bin_weighting == "snr":                          # eq. S4'
-                    m = r.shape[1]
-                    noise = np.maximum(_w[:, : m - self.sources].mean(axis=1), 1e-300)
-                    snr_db = 10.0 * np.log10(np.maximum(_w[:, -1], 1e-300) / noise)
-                    pf = pf * np.clip(snr_db, 0.0, self.snr_cap_db)[:, None]
-            # a bin without energy (digital silence) has no direction: without this, its
-            # eigenvectors are arbitrary and flat NormMUSIC gave it the top level everywhere,
-            # which the detector's floors then learnt
-            pf = np.where((_w[:, -1] > 0.0)[:, None], pf, 0.0)
-            p = pf.sum(axis=0)
-        out: np.ndarray = p.reshape(self._shape)
-        return out
+        if self._windows is not None:                                # eq. S6
+            lo, hi, width = self._windows
+            cs = np.concatenate([np.zeros_like(r[:1]), np.cumsum(r, axis=0)])
+            r = (cs[hi] - cs[lo]) / width
+        _w, v = np.linalg.eigh(r)                                    # ascending eigenvalues
+        es = v[:, :, r.shape[1] - self.sources:]                     # signal subspace (F, M, K)
+        # ||E_n^H a||^2 = ||a||^2 - ||E_s^H a||^2, and ||a||^2 = M: K columns, not M - K
+        proj = (a_conj @ es).view(np.float64)                        # (F, G, 2K): re, im
+        denom = r.shape[1] - np.einsum("fgk,fgk->fg", proj, proj)    # |.|^2 summed (contiguous)
+        pf = 1.0 / np.maximum(denom, 1e-9)                           # eq. S3, per bin
+        if self.method in ("normmusic", "learned"):
+            pf = pf / pf.max(axis=1, keepdims=True)                  # eq. S4
+            if self.bin_weighting == "snr":                          # eq. S4'
+                m = r.shape[1]
+                noise = np.maximum(_w[:, : m - self.sources].mean(axis=1), 1e-300)
+                snr_db = 10.0 * np.log10(np.maximum(_w[:, -1], 1e-300) / noise)
+                pf = pf * np.clip(snr_db, 0.0, self.snr_cap_db)[:, None]
+        # a bin without energy (digital silence) has no direction: without this, its
+        # eigenvectors are arbitrary and flat NormMUSIC gave it the top level everywhere,
+        # which the detector's floors then learnt
+        pf = np.where((_w[:, -1] > 0.0)[:, None], pf, 0.0)
+        bands: np.ndarray = pf
+        return bands
 
 
 def _whole(name: str, v: object, *, low: int) -> int:

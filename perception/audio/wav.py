@@ -5,20 +5,26 @@ from __future__ import annotations
 import sys
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
 from ..errors import AudioError
-from .detection import SourceDetector
 from .localizer import Localizer
-from .tracker import SourceTracker
 from .vad import Phases, VoiceActivity, steer
 from .wav_format import WavFormatError, WavReader, decode
 
 __all__ = ["read_wav_blocks", "locate_wav", "locate_signal", "locate_blocks", "BlockLocator", "Muted"]
 
-Tracker = SourceTracker | SourceDetector   # what tells the sources of a block
+
+class Tracker(Protocol):
+    """What tells the sources of a block from its spectrum: ``tracker.SourceTracker``,
+    ``detection.SourceDetector`` or ``learned.TalkerDetector``."""
+    ended: list[int]
+
+    def observe(self, t: float, spectrum: np.ndarray, localizer: Localizer) -> list[dict[str, Any]]: ...
+
+
 Muted = Callable[[float, float], bool]     # (block start s, block end s) -> is the robot speaking
 
 
@@ -182,12 +188,14 @@ class BlockLocator:
         self.step = block_frames * hop
         self._streams: dict[Any, Any] = {}
         self._phases = Phases(localizer.array)
+        localizer.reset()             # a new stream: the learned method forgets an earlier one
 
     def __call__(self, start: int, x: np.ndarray, rate: int) -> tuple[float, list[dict[str, Any]]]:
         localizer, block, step = self.localizer, self.block, self.step
         t = (start + block / 2) / rate
         if self.muted is not None and self.muted(start / rate, (start + block) / rate):
             self._streams.clear()     # the speech judges start afresh after the robot's turn
+            localizer.reset()         # and the learned method forgets the block before it
             return round(t, 6), []
         if not np.isfinite(x).all():
             raise AudioError(f"block at {start / rate:.3f} s: samples that are not finite numbers")

@@ -51,8 +51,13 @@ def register(sub: Any) -> None:
                    "voice's reverberation (default 0.3 s)")
     a.add_argument("--array", default="kinect7",
                    help="kinect7, respeaker4, respeaker6, or an array file (JSON/YAML: mics in metres)")
-    a.add_argument("--method", default="normmusic", choices=("music", "normmusic", "srp"),
-                   help="localization method (default normmusic: the best in docs/ssl.md)")
+    a.add_argument("--method", default="normmusic", choices=("music", "normmusic", "srp", "learned"),
+                   help="localization method (default normmusic); learned: a small network over "
+                   "NormMUSIC's per-band spectra, trained on simulated rooms for the kinect7 array at "
+                   "16 kHz, with its own detector (docs/ssl.md)")
+    a.add_argument("--net", metavar="FILE", type=path_arg, default=None,
+                   help="--method learned: the network file (default: the bundled kinect7 network; "
+                   "bench/train_ssl_net.py writes one)")
     a.add_argument("--weighting", default=None, choices=("onset", "none"),
                    help="the covariance's frames weighted toward power onsets (onset: the direct sound "
                    "before its reflections; the default for music and normmusic) or all alike (none; "
@@ -90,11 +95,12 @@ def register(sub: Any) -> None:
                    help="frequency band, Hz: 0 <= LO < HI <= half the sample rate (default 300,3500)")
     a.add_argument("--step", type=real(above=0.0), default=1.0,
                    help="azimuth grid step, degrees (default 1)")
-    a.add_argument("--detector", choices=("adaptive", "threshold"), default="adaptive",
+    a.add_argument("--detector", choices=("adaptive", "threshold", "talker"), default=None,
                    help="how sources are told from the background: adaptive (a per-direction noise "
                    "floor and sources with existence probabilities; the default, chosen on the "
-                   "training rooms of the room family, docs/ssl.md) or threshold (a fixed prominence "
-                   "over the block's median, --threshold-db)")
+                   "training rooms of the room family, docs/ssl.md), threshold (a fixed prominence "
+                   "over the block's median, --threshold-db), or talker (the learned method's, and "
+                   "its default: the network's probability of a talker, with a hysteresis)")
     a.add_argument("--follow-db", type=_follow, default=None, metavar="DB|off",
                    help="the adaptive detector: a source with no candidate peak near it keeps its odds "
                    "while its own direction stands out by this much (default 3 dB, chosen on the "
@@ -176,10 +182,18 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
     from ..errors import AudioError, SettingError
     from ..io.trace import TraceWriter
     array = PRESETS[args.array] if args.array in PRESETS else MicArray.load(args.array)
+    learned = args.method == "learned"
+    if args.detector is None:
+        args.detector = "talker" if learned else "adaptive"
+    if learned != (args.detector == "talker"):
+        raise UsageError("--method learned reports its sources with its own detector (--detector talker), "
+                         "and that detector reads only the learned method's probabilities")
+    if args.net is not None and not learned:
+        raise UsageError("--net is the learned method's network: add --method learned")
     if args.sources is None:      # the default K: the adaptive detector's, or 2, within the array's
         from ..audio.detection import default_subspace
         m = len(array.positions)
-        args.sources = (default_subspace(m, args.block_frames) if args.detector == "adaptive"
+        args.sources = (default_subspace(m, args.block_frames) if args.detector in ("adaptive", "talker")
                         else default_subspace(m, args.block_frames, k=2, spare=1))  # as it was chosen
     lo, hi = args.band
     if hi > args.rate / 2:
@@ -190,7 +204,8 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
                            f"{args.block_frames}, in which MUSIC cannot tell {args.sources} sources apart: "
                            "take --block-frames >= --sources", field="--block-frames")
     bin_weighting, window, stride = args.bin_weighting, args.freq_window, args.freq_stride
-    tuned = args.method == "normmusic" and args.detector == "adaptive"  # as each detector was chosen
+    # as each detector was chosen (the learned method reads NormMUSIC as the adaptive detector does)
+    tuned = (args.method == "normmusic" and args.detector == "adaptive") or learned
     if bin_weighting is None:
         bin_weighting = "snr" if tuned else "flat"
     if not tuned:               # None: the localizer's own default (SMOOTHING where it was chosen)
@@ -201,7 +216,8 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
         localizer = Localizer(array, fs=args.rate, nfft=args.nfft, band=(lo, hi),
                               azimuth_step_deg=args.step, method=args.method, sources=args.sources,
                               weighting=args.weighting, bin_weighting=bin_weighting,
-                              freq_window=window, freq_stride=stride, elevations_deg=elevations)
+                              freq_window=window, freq_stride=stride, elevations_deg=elevations,
+                              net=None if args.net is None else str(args.net))
     except SettingError as exc:  # say which options (the localizer's own words name its fields)
         options = {"frequency smoothing": "--freq-window/--freq-stride", "freq_window": "--freq-window",
                    "freq_stride": "--freq-stride", "sources": "--sources",
@@ -216,16 +232,23 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
         raise SettingError(problem, field=None if option and option in problem else option) from None
     if args.detector == "adaptive" and args.threshold_db is not None:
         raise SettingError("--threshold-db is the threshold detector's: add --detector threshold")
-    threshold = args.threshold_db if args.threshold_db is not None else DEFAULT_THRESHOLD_DB[args.method]
-    tracker: SourceTracker | SourceDetector
-    if args.detector == "threshold" and args.follow_db is not None:
-        raise SettingError("--follow-db is the adaptive detector's (the threshold detector has no "
+    threshold = (args.threshold_db if args.threshold_db is not None
+                 else DEFAULT_THRESHOLD_DB.get(args.method, 3.0))
+    tracker: Any
+    if args.detector != "adaptive" and args.follow_db is not None:
+        raise SettingError(f"--follow-db is the adaptive detector's (the {args.detector} detector has no "
                            "sources' odds to keep)")
+    if args.detector == "talker" and args.threshold_db is not None:
+        raise SettingError("--threshold-db is the threshold detector's: the learned method's detector "
+                           "reads probabilities")
     if args.detector == "adaptive":
         params = DetectorParams(min_interval_deg=args.min_interval)
         if args.follow_db is not None:
             params = replace(params, follow_db=None if args.follow_db == "off" else args.follow_db)
         tracker = SourceDetector(params)
+    elif args.detector == "talker":
+        from ..audio.learned import TalkerDetector
+        tracker = TalkerDetector(min_interval_deg=args.min_interval)
     else:
         tracker = SourceTracker(threshold_db=threshold, min_interval_deg=args.min_interval)
     show = progress(sys.stderr.isatty())
@@ -242,11 +265,15 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
             "min_interval_deg": args.min_interval, "yaw_deg": args.yaw_deg}
     if args.detector == "threshold":
         meta["threshold_db"] = threshold
+    elif args.detector == "talker":
+        meta["net"] = str(args.net) if args.net is not None else "bundled"
+        meta["detector_params"] = {"on": tracker.on, "keep": tracker.keep, "candidates": tracker.candidates,
+                                   "min_interval_deg": tracker.min_interval}
     else:
-        meta["follow_db"] = tracker.params.follow_db      # type: ignore[union-attr]
+        meta["follow_db"] = tracker.params.follow_db
         # every constant of the detector, so that a trace says how its sounds were told from
         # the background (the defaults may change between versions)
-        meta["detector_params"] = asdict(tracker.params)  # type: ignore[union-attr]
+        meta["detector_params"] = asdict(tracker.params)
     vad_name = args.vad
     if vad_name == "auto":
         vad_name, vad, note = auto_vad(args.rate)
@@ -260,7 +287,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
         tail = 0.3 if args.robot_speech_tail is None else args.robot_speech_tail
         robot = SpeechIntervals.load(args.robot_speech, tail=tail)
         meta["robot_speech"] = {"file": str(args.robot_speech), "intervals": len(robot), "tail_s": tail}
-    inputs = [p for p in (args.wav, args.array, args.robot_speech) if p not in (None, "-")]
+    inputs = [p for p in (args.wav, args.array, args.robot_speech, args.net) if p not in (None, "-")]
     if args.output not in (None, "-"):
         refuse_inputs("-o", args.output, inputs)
     muted_count = [0]

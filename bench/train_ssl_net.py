@@ -1,0 +1,262 @@
+"""Train the learned method's network (``perception/audio/learned.py``) and choose its detector.
+
+1. Renders rooms of the room family, seeds ``--train`` (default 1000-3799) and ``--val``
+   (3800-3899), never the reported rooms 1-60 nor the detector's training rooms 101-160, and
+   keeps for each block the localizer's weighted per-band NormMUSIC spectra (``ioi ssl``'s
+   defaults, the Kinect array) and which speakers talk in it.
+2. Trains the network of eq. N1-N2 with torch (Adam, a cosine learning rate from 2e-3, batches
+   of 64, the azimuths rotated by a multiple of 60 deg at random: the array's symmetry) on a
+   binary cross-entropy against a target of exp(-d^2 / (2 * 4^2)) at each talking speaker (d
+   in deg), with the directions within 10 deg of a speaker who is audible but not talking left
+   out; keeps the epoch with the lowest validation loss.
+3. Chooses the ``TalkerDetector``'s ``on`` and ``keep`` on the training rooms 101-120 by the
+   rule of ``bench/tune_ssl_detector.py``: the largest mean recall among the pairs whose mean
+   share of blocks with a source near a silent person only is at most 5 %, ties by precision.
+
+Writes the network (``-o``, default ``perception/audio/models/kinect7_net.npz``: the file
+the package ships) and prints the choice. Torch is needed here only (``pip install torch``);
+the package runs the network with numpy. About 20 minutes on two cores.
+
+    python bench/train_ssl_net.py [--train 1000-3799] [--val 3800-3899] [--epochs 10]
+                                  [--context 1] [--channels 24] [-o FILE] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import math
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from validate_ssl import BAND, BLOCK, FS, NFFT, _score  # noqa: E402
+
+from ioi_fsm.perception.audio.arrays import PRESETS  # noqa: E402
+from ioi_fsm.perception.audio.detection import SUBSPACE  # noqa: E402
+from ioi_fsm.perception.audio.learned import DoaNet, TalkerDetector  # noqa: E402
+from ioi_fsm.perception.audio.localizer import Localizer  # noqa: E402
+from ioi_fsm.perception.simulation.room_family import active_blocks, draw_room, render_room  # noqa: E402
+
+OUT = Path(__file__).resolve().parent.parent / "perception" / "audio" / "models" / "kinect7_net.npz"
+ON = (0.03, 0.05, 0.07, 0.1, 0.15, 0.2)
+KEEP = (0.01, 0.02, 0.03, 0.05, 0.07, 0.1, 0.15, 0.2)
+TARGET_SD_DEG, MASK_DEG = 4.0, 10.0
+
+
+def band_localizer() -> Localizer:
+    """A localizer with ``ioi ssl``'s NormMUSIC defaults: its ``band_spectra`` are eq. N1's x_0."""
+    return Localizer(PRESETS["kinect7"], fs=FS, nfft=NFFT, band=BAND, method="normmusic", sources=SUBSPACE)
+
+
+def rooms(seeds: range, say) -> list[dict]:  # type: ignore[no-untyped-def,type-arg]
+    """Per room: the blocks' inputs (blocks, bands x elevations, azimuths; float16), the scene,
+    which speakers talk and which are audible per block, and the block times."""
+    loc = band_localizer()
+    hop = NFFT // 2
+    size = NFFT + (BLOCK - 1) * hop
+    out = []
+    for k, seed in enumerate(seeds):
+        scene = draw_room(seed)
+        x, dry, _kind = render_room(scene, PRESETS["kinect7"].xyz, fs=FS)
+        starts = list(range(0, x.shape[1] - size + 1, BLOCK * hop))
+        feats = []
+        for s in starts:
+            bands = loc.band_spectra(x[:, s:s + size])
+            feats.append(bands.reshape(-1, bands.shape[-1]).astype(np.float16))
+        out.append({"scene": scene, "x": np.stack(feats), "starts": starts,
+                    "active": active_blocks(dry, starts, size),
+                    "audible": active_blocks(dry, starts, size, above=0.05)})
+        if (k + 1) % 100 == 0:
+            say(f"  {k + 1} of {len(seeds)} rooms")
+    return out
+
+
+def with_context(x: np.ndarray, context: int) -> np.ndarray:
+    """Each block's input, and with ``context`` 1 the block before's (zeros for the first)."""
+    if not context:
+        return x
+    prev = np.concatenate([np.zeros_like(x[:1]), x[:-1]])
+    return np.concatenate([x, prev], axis=1)
+
+
+def targets(room: dict) -> tuple[np.ndarray, np.ndarray]:  # type: ignore[type-arg]
+    """Per block: the target over azimuth and the loss mask (0 near an audible, silent speaker)."""
+    az = np.arange(360.0)
+    n = len(room["starts"])
+    y, m = np.zeros((n, 360), np.float32), np.ones((n, 360), np.float32)
+    for b in range(n):
+        for k, sp in enumerate(room["scene"].speakers):
+            d = np.abs((az - sp.azimuth_deg + 180.0) % 360.0 - 180.0)
+            if room["active"][b][k]:
+                y[b] = np.maximum(y[b], np.exp(-d ** 2 / (2 * TARGET_SD_DEG ** 2)))
+            elif room["audible"][b][k]:
+                m[b][d <= MASK_DEG] = 0.0
+    return y, m
+
+
+def train(tr: list[dict], va: list[dict], *, context: int, channels: int, epochs: int,  # type: ignore[type-arg]
+          say) -> tuple[list, float]:  # type: ignore[no-untyped-def,type-arg]
+    """The network's layers (numpy), trained as the module's text says, and its best val loss."""
+    import torch
+    import torch.nn.functional as F
+    from torch import nn
+    torch.manual_seed(0)
+    rng = np.random.default_rng(0)
+
+    def stack(rs):  # type: ignore[no-untyped-def]
+        xs = [with_context(r["x"], context) for r in rs]
+        ys, ms = zip(*(targets(r) for r in rs))
+        return np.concatenate(xs), np.concatenate(ys), np.concatenate(ms)
+
+    xtr, ytr, mtr = stack(tr)
+    xva, yva, mva = (torch.tensor(a, dtype=torch.float32) for a in stack(va))
+    cin = xtr.shape[1]
+    net = nn.Sequential(
+        nn.Conv1d(cin, channels, 9, padding=4, padding_mode="circular"), nn.ReLU(),
+        nn.Conv1d(channels, channels, 9, padding=8, dilation=2, padding_mode="circular"), nn.ReLU(),
+        nn.Conv1d(channels, channels, 9, padding=16, dilation=4, padding_mode="circular"), nn.ReLU(),
+        nn.Conv1d(channels, 1, 1))
+    opt = torch.optim.Adam(net.parameters(), lr=2e-3)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, epochs)
+    best, best_state = math.inf, None
+    t0 = time.time()
+    for ep in range(epochs):
+        net.train()
+        order = rng.permutation(len(xtr))
+        total = 0.0
+        for i in range(0, len(order), 64):
+            idx = order[i:i + 64]
+            x = torch.tensor(xtr[idx], dtype=torch.float32)
+            y, m = torch.tensor(ytr[idx]), torch.tensor(mtr[idx])
+            shift = int(rng.integers(6)) * 60
+            x, y, m = torch.roll(x, shift, 2), torch.roll(y, shift, 1), torch.roll(m, shift, 1)
+            loss = (F.binary_cross_entropy_with_logits(net(x)[:, 0], y, reduction="none") * m).mean()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            total += loss.item() * len(idx)
+        sched.step()
+        net.eval()
+        with torch.no_grad():
+            out = F.binary_cross_entropy_with_logits(net(xva)[:, 0], yva, reduction="none")
+            val = float((out * mva).mean())
+        say(f"  epoch {ep + 1}/{epochs}: train loss {total / len(xtr):.4f}, val {val:.4f} "
+            f"({time.time() - t0:.0f} s)")
+        if val < best:
+            best = val
+            best_state = {k: v.detach().clone() for k, v in net.state_dict().items()}
+    assert best_state is not None
+    convs = [m for m in net if isinstance(m, nn.Conv1d)]
+    keys = [k for k in best_state if k.endswith("weight")]
+    layers = []
+    for conv, key in zip(convs, keys):
+        w = best_state[key].numpy().astype(float)
+        b = best_state[key.replace("weight", "bias")].numpy().astype(float)
+        layers.append((w, b, int(conv.dilation[0])))
+    return layers, best
+
+
+def choose(net: DoaNet, seeds: range, say) -> tuple[dict, list]:  # type: ignore[no-untyped-def,type-arg]
+    """The detector's on and keep on rooms ``seeds`` (the module's rule), and every pair's row."""
+    import tempfile
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "net.npz"
+        net.save(path)
+        loc = Localizer(PRESETS["kinect7"], fs=FS, nfft=NFFT, band=BAND, method="learned",
+                        sources=SUBSPACE, net=str(path))
+    hop = NFFT // 2
+    size = NFFT + (BLOCK - 1) * hop
+    cached = []
+    for seed in seeds:
+        scene = draw_room(seed)
+        x, dry, _kind = render_room(scene, PRESETS["kinect7"].xyz, fs=FS)
+        starts = list(range(0, x.shape[1] - size + 1, BLOCK * hop))
+        loc.reset()
+        specs = [loc.spectrum(x[:, s:s + size]) for s in starts]
+        cached.append((scene, starts, specs, active_blocks(dry, starts, size),
+                       active_blocks(dry, starts, size, above=0.05)))
+    rows = []
+    for on, keep in itertools.product(ON, KEEP):
+        if keep > on:
+            continue
+        per_room = []
+        for scene, starts, specs, active, audible in cached:
+            det = TalkerDetector(on=on, keep=keep)
+            found = [[d["azimuth_deg"] for d in det.observe((s + size / 2) / FS, sp, loc)]
+                     for s, sp in zip(starts, specs)]
+            per_room.append(_score(scene, active, audible, found))
+        fig = {k: statistics.fmean(r[k] for r in per_room if not math.isnan(r[k]))
+               for k in ("recall", "recall_interfered", "precision", "silent_false")}
+        rows.append({"on": on, "keep": keep, **fig})
+    ok = [r for r in rows if r["silent_false"] <= 0.05]
+    if not ok:
+        raise SystemExit("no (on, keep) pair keeps the silent-person rate within 5 % on the training rooms")
+    best = max(ok, key=lambda r: (r["recall"], r["precision"]))
+    return best, rows
+
+
+def _range(text: str) -> range:
+    a, _, b = text.partition("-")
+    return range(int(a), int(b or a) + 1)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--train", default="1000-3799", help="the training rooms' seeds (default 1000-3799)")
+    ap.add_argument("--val", default="3800-3899", help="the validation rooms' seeds (default 3800-3899)")
+    ap.add_argument("--detector-seeds", default="101-120", help="rooms the detector is chosen on")
+    ap.add_argument("--epochs", type=int, default=10)
+    ap.add_argument("--context", type=int, choices=(0, 1), default=1, help="the block before as input too")
+    ap.add_argument("--channels", type=int, default=24, help="hidden channels per layer")
+    ap.add_argument("-o", "--output", type=Path, default=OUT)
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+    say = (lambda *a: None) if args.json else (lambda *a: print(*a, flush=True))
+    try:
+        import torch
+    except ImportError:
+        print("train_ssl_net: torch is needed to train (pip install torch)", file=sys.stderr)
+        return 2
+    torch.set_num_threads(2)
+    tr_seeds, va_seeds, det_seeds = _range(args.train), _range(args.val), _range(args.detector_seeds)
+    if set(tr_seeds) & set(range(1, 161)) or set(va_seeds) & set(range(1, 161)):
+        print("train_ssl_net: seeds 1-160 are the reported and the detector's rooms: train elsewhere",
+              file=sys.stderr)
+        return 2
+    say(f"rendering {len(tr_seeds)} training and {len(va_seeds)} validation rooms")
+    tr, va = rooms(tr_seeds, say), rooms(va_seeds, say)
+    say("training")
+    layers, val = train(tr, va, context=args.context, channels=args.channels, epochs=args.epochs, say=say)
+    loc = band_localizer()
+    meta = {"array": "kinect7", "positions": PRESETS["kinect7"].xyz.tolist(), "fs": FS, "nfft": NFFT,
+            "band": list(BAND), "freq_window": loc.freq_window, "freq_stride": loc.freq_stride,
+            "sources": SUBSPACE, "elevations_deg": loc.elevations, "snr_cap_db": loc.snr_cap_db,
+            "azimuth_step_deg": loc.azimuth_step_deg, "context": args.context,
+            "trained_on": f"room family seeds {args.train} (validation {args.val})",
+            "val_loss": round(val, 5), "epochs": args.epochs, "script": "bench/train_ssl_net.py"}
+    net = DoaNet(tuple(layers), meta)
+    say(f"choosing the detector on rooms {args.detector_seeds}")
+    best, rows = choose(net, det_seeds, say)
+    tmp = args.output.with_name(args.output.name + ".tmp.npz")
+    net.save(tmp)
+    tmp.replace(args.output)
+    if args.json:
+        print(json.dumps({"val_loss": val, "choice": best, "rows": rows, "output": str(args.output)}))
+    else:
+        for r in sorted(rows, key=lambda r: -r["recall"])[:8]:
+            print(f"  on {r['on']:.2f} keep {r['keep']:.2f}: recall {100 * r['recall']:.1f} %, "
+                  f"silent {100 * r['silent_false']:.1f} %, precision {100 * r['precision']:.1f} %")
+        print(f"chosen: on {best['on']}, keep {best['keep']} (recall {100 * best['recall']:.1f} %, "
+              f"silent {100 * best['silent_false']:.1f} %); wrote {args.output}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,265 @@
+"""A learned stage after the localizer: a small circular convolutional network over the
+per-band NormMUSIC spectra that gives, per azimuth, the odds that a talker is there (issue 13).
+
+The localizer's NormMUSIC (eq. S1'-S6, its defaults) gives one normalized pseudo-spectrum per
+smoothed band c and elevation e, P_c,e(theta) / max P_c, and a weight per band, the SNR of
+eq. S4'. Their sum over the bands is the broadband spectrum the detector otherwise reads.
+Here the same per-band spectra, each scaled by its weight / ``snr_cap_db``, are the input
+channels x_0 (bands x elevations channels over the azimuth grid, wrapped around), optionally
+with the previous block's (``context`` 1). Then
+
+    x_{l+1} = relu(W_l *_{d_l} x_l + b_l)   for the hidden layers (circular, dilation d_l)   (N1)
+    z = W_L x_L + b_L                         (one output channel, kernel 1)                (N2)
+
+where *_d is a circular 1-D convolution over azimuth with dilation d. z(theta) is the logit of
+"a talker within a few degrees of theta is talking in this block". The spectrum handed to the
+detector is exp(z(theta)), the odds, in the elevation row where the broadband NormMUSIC
+spectrum is largest (the network says whether, the MUSIC spectrum at which elevation), scaled
+in the other rows by their broadband level relative to that row:
+
+    S_e(theta) = exp(z(theta)) * B_e(theta) / max_e B_e(theta)                           (N3)
+
+so the detector's evidence, 10 log10 of the spectrum over its median and over its floor, is a
+ratio of odds in dB. The weights are trained by ``bench/train_ssl_net.py`` on rooms of the room
+family that are never reported (seeds 1000-3899), and ship with the package
+(``models/kinect7_net.npz``); the file records the array and the localizer's settings it was
+trained with, and a localizer with other settings is refused. Inference is numpy (no torch at
+run time): each layer is one matrix product over the shifted copies of its input.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import SettingError
+
+__all__ = ["DoaNet", "LearnedStage", "TalkerDetector", "BUNDLED"]
+
+BUNDLED = "kinect7_net.npz"        # in perception/audio/models/ (package data)
+_META_KEYS = ("array", "positions", "fs", "nfft", "band", "freq_window", "freq_stride", "sources",
+              "elevations_deg", "snr_cap_db", "azimuth_step_deg", "context")
+
+
+@dataclass(frozen=True)
+class DoaNet:
+    """The network's layers and the localizer settings it was trained with.
+
+    ``layers``: (weights (out, in, kernel), bias (out,), dilation) per layer, the last one the
+    output (one channel, no relu); ``meta``: the keys of ``_META_KEYS`` (and any provenance)."""
+    layers: tuple[tuple[np.ndarray, np.ndarray, int], ...]
+    meta: dict[str, Any]
+
+    @classmethod
+    def load(cls, path: str | Path | None = None) -> DoaNet:
+        """The network in ``path`` (an ``.npz`` written by ``save``), or the bundled one."""
+        where = str(path) if path is not None else f"the bundled {BUNDLED}"
+        try:
+            if path is None:
+                bundled = resources.files("ioi_fsm.perception.audio").joinpath("models").joinpath(BUNDLED)
+                with bundled.open("rb") as fh:
+                    data = dict(np.load(fh, allow_pickle=False))
+            else:
+                with np.load(path, allow_pickle=False) as npz:
+                    data = dict(npz)
+        except (OSError, ValueError, KeyError) as exc:
+            raise SettingError(f"{where}: not a network file ({exc})") from None
+        try:
+            meta = json.loads(str(data.pop("meta")))
+            n = int(meta["layers"])
+            # float32, as trained: half the time of float64 per block, the same logits to 1e-5
+            layers = tuple((np.ascontiguousarray(data[f"w{i}"], dtype=np.float32),
+                            np.asarray(data[f"b{i}"], dtype=np.float32), int(meta["dilations"][i]))
+                           for i in range(n))
+        except (KeyError, ValueError, TypeError, IndexError) as exc:
+            raise SettingError(f"{where}: a network file needs meta (layers, dilations) and w0, b0, ...: "
+                               f"{exc}") from None
+        missing = [k for k in _META_KEYS if k not in meta]
+        if missing:
+            raise SettingError(f"{where}: the network's meta lacks {', '.join(missing)}")
+        for i, (w, b, d) in enumerate(layers):
+            if w.ndim != 3 or b.shape != (w.shape[0],) or d < 1 or w.shape[2] % 2 != 1:
+                raise SettingError(f"{where}: layer {i} has weights {w.shape}, bias {b.shape}, dilation {d}")
+            if i and w.shape[1] != layers[i - 1][0].shape[0]:
+                raise SettingError(f"{where}: layer {i} takes {w.shape[1]} channels, layer {i - 1} "
+                                   f"gives {layers[i - 1][0].shape[0]}")
+            if not (np.isfinite(w).all() and np.isfinite(b).all()):
+                raise SettingError(f"{where}: layer {i} has weights that are not finite numbers")
+        if layers[-1][0].shape[0] != 1:
+            raise SettingError(f"{where}: the last layer must give one channel")
+        return cls(layers, meta)
+
+    def save(self, path: str | Path) -> None:
+        """Write the network as ``.npz`` (arrays only; no pickled objects)."""
+        meta = {**self.meta, "layers": len(self.layers), "dilations": [d for _w, _b, d in self.layers]}
+        arrays = {f"w{i}": w.astype(np.float32) for i, (w, _b, _d) in enumerate(self.layers)}
+        arrays.update({f"b{i}": b.astype(np.float32) for i, (_w, b, _d) in enumerate(self.layers)})
+        arrays["meta"] = np.array(json.dumps(meta))
+        np.savez(path, **arrays)  # type: ignore[arg-type]
+
+    @property
+    def channels(self) -> int:
+        """The input channels: bands x elevations, times 1 + context."""
+        return int(self.layers[0][0].shape[1])
+
+    def logits(self, x: np.ndarray) -> np.ndarray:
+        """z(theta) of eq. N1-N2 for input channels ``x`` (channels, azimuths)."""
+        if x.ndim != 2 or x.shape[0] != self.channels:
+            raise SettingError(f"the network takes ({self.channels}, azimuths) inputs, got {x.shape}")
+        h = np.asarray(x, dtype=np.float32)
+        n = h.shape[1]
+        last = len(self.layers) - 1
+        for i, (w, b, d) in enumerate(self.layers):
+            k = w.shape[2]
+            half = d * (k // 2)
+            if half >= n:
+                raise SettingError(f"layer {i} reaches {half} azimuths either side, more than the grid's {n}")
+            # wrapped around once, then tap j reads h[:, a + d (j - k // 2)] as a slice
+            hp = np.concatenate([h[:, n - half:], h, h[:, :half]], axis=1) if half else h
+            acc = np.empty((w.shape[0], n), dtype=np.float32)
+            acc[:] = b[:, None]
+            for j in range(k):
+                acc += w[:, :, j] @ hp[:, j * d:j * d + n]
+            h = np.maximum(acc, 0.0) if i < last else acc
+        out: np.ndarray = h[0].astype(float)
+        return out
+
+    def check(self, *, array_xyz: np.ndarray, fs: float, nfft: int, band: tuple[float, float],
+              freq_window: int, freq_stride: int, sources: int, elevations: list[float],
+              snr_cap_db: float, azimuth_step_deg: float) -> None:
+        """Refuse a localizer whose settings differ from those the network was trained with."""
+        m = self.meta
+        given = {"fs": fs, "nfft": nfft, "band": list(band), "freq_window": freq_window,
+                 "freq_stride": freq_stride, "sources": sources, "elevations_deg": list(elevations),
+                 "snr_cap_db": snr_cap_db, "azimuth_step_deg": azimuth_step_deg}
+        pos = np.asarray(m["positions"], dtype=float)
+        if pos.shape != array_xyz.shape or not np.allclose(pos, array_xyz, atol=1e-6):
+            raise SettingError(f"the learned method was trained for the {m['array']} array's microphones; "
+                               "this array differs (use method normmusic)")
+        wrong = [f"{k} {given[k]!r} (trained with {m[k]!r})" for k in given
+                 if not _same(given[k], m[k])]
+        if wrong:
+            raise SettingError("the learned method was trained with other localizer settings: "
+                               + "; ".join(wrong))
+
+
+def _same(a: Any, b: Any) -> bool:
+    if isinstance(a, list | tuple):
+        return isinstance(b, list | tuple) and len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    return bool(math.isclose(float(a), float(b), rel_tol=1e-9, abs_tol=1e-9))
+
+
+class LearnedStage:
+    """The network and the previous block's input (``context`` 1): one per stream, held by the
+    localizer of method ``learned`` (``Localizer.reset`` between streams)."""
+
+    def __init__(self, net: DoaNet) -> None:
+        self.net = net
+        self.context = int(net.meta["context"])
+        self._prev: np.ndarray | None = None
+
+    @classmethod
+    def for_localizer(cls, loc: Any) -> LearnedStage:
+        """The network of ``loc.net`` (None: the bundled one), checked against ``loc``'s settings."""
+        net = DoaNet.load(loc.net)
+        net.check(array_xyz=loc.array.xyz, fs=loc.fs, nfft=loc.nfft, band=loc.band,
+                  freq_window=loc.freq_window, freq_stride=loc.freq_stride, sources=loc.sources,
+                  elevations=loc.elevations, snr_cap_db=loc.snr_cap_db, azimuth_step_deg=loc.azimuth_step_deg)
+        stage = cls(net)
+        want = len(loc._windows[0]) * len(loc.elevations) * (1 + stage.context)
+        if net.channels != want:
+            raise SettingError(f"the network takes {net.channels} input channels, this localizer "
+                               f"gives {want}")
+        return stage
+
+    def reset(self) -> None:
+        self._prev = None
+
+    def spectrum(self, bands: np.ndarray) -> np.ndarray:
+        """Eq. N3 from one block's weighted per-band spectra ``bands`` (bands, elevations,
+        azimuths; each P_c / max P_c times w_c / snr_cap_db)."""
+        x = bands.reshape(-1, bands.shape[-1])
+        inp = x
+        if self.context:
+            prev = np.zeros_like(x) if self._prev is None else self._prev
+            inp = np.concatenate([x, prev])
+        self._prev = x
+        z = self.net.logits(inp)
+        b = bands.sum(axis=0)                                   # the broadband NormMUSIC, (E, A)
+        rel = b / np.maximum(b.max(axis=0, keepdims=True), 1e-300)
+        out: np.ndarray = np.exp(np.clip(z, -50.0, 50.0))[None, :] * rel
+        return out
+
+
+@dataclass
+class _Talker:
+    id: int
+    azimuth: float
+
+
+class TalkerDetector:
+    """Sources from the learned method's odds (``Localizer(method="learned")``), block by block.
+
+    Per block, up to ``candidates`` peaks of the odds at least ``min_interval_deg`` apart; with
+    p = odds / (1 + odds), a peak is a source when p >= ``on``, or p >= ``keep`` within
+    ``min_interval_deg`` of a source of the block before (a hysteresis: a talker found goes on
+    at a lower probability). A source within ``min_interval_deg`` of one of the block before
+    keeps its id (the nearest); otherwise it is an onset with a new id. ``power`` is the odds
+    in dB. The defaults were chosen on the training rooms 101-120 (``bench/train_ssl_net.py``,
+    docs/ssl.md). Ids count from 1 per detector. Same output as the other detectors."""
+
+    def __init__(self, *, on: float = 0.05, keep: float = 0.02, candidates: int = 6,
+                 min_interval_deg: float = 20.0) -> None:
+        for name, v in (("on", on), ("keep", keep)):
+            if isinstance(v, bool) or not isinstance(v, int | float) or not 0 < v < 1:
+                raise SettingError(f"{name} must be a probability between 0 and 1, got {v!r}")
+        if keep > on:
+            raise SettingError(f"keep ({keep}) must be at most on ({on})")
+        if isinstance(candidates, bool) or not isinstance(candidates, int) or candidates < 1:
+            raise SettingError(f"candidates must be a whole number >= 1, got {candidates!r}")
+        if not (isinstance(min_interval_deg, int | float) and 0 < min_interval_deg <= 180):
+            raise SettingError(f"min_interval_deg must be in (0, 180], got {min_interval_deg!r}")
+        self.on, self.keep, self.candidates, self.min_interval = on, keep, candidates, float(min_interval_deg)
+        self._last: list[_Talker] = []
+        self._next = 1
+        self.ended: list[int] = []
+
+    def observe(self, t: float, spectrum: np.ndarray, localizer: Any) -> list[dict[str, Any]]:
+        """Sources in the block at ``t`` (dicts with source_id, azimuth_deg, elevation_deg,
+        power, onset)."""
+        from .localizer import peaks
+        found = peaks(spectrum, localizer.azimuths, self.candidates, elevations=localizer.elevations,
+                      min_separation_deg=self.min_interval)
+        out: list[dict[str, Any]] = []
+        now: list[_Talker] = []
+        for az, el, odds in found:
+            p = odds / (1.0 + odds)
+            was = any(_angle(az, s.azimuth) < self.min_interval for s in self._last)
+            if not (p >= self.on or (p >= self.keep and was)):
+                continue
+            near = [s for s in self._last if _angle(az, s.azimuth) < self.min_interval
+                    and all(s.id != n.id for n in now)]
+            if near:
+                src = min(near, key=lambda s: _angle(az, s.azimuth))
+                src.azimuth = az
+                onset = False
+            else:
+                src = _Talker(self._next, az)
+                self._next += 1
+                onset = True
+            now.append(src)
+            out.append({"source_id": src.id, "azimuth_deg": az, "elevation_deg": el,
+                        "power": round(10.0 * math.log10(max(odds, 1e-300)), 2), "onset": onset})
+        self.ended = [s.id for s in self._last if all(s.id != n.id for n in now)]
+        self._last = now
+        return out
+
+
+def _angle(a: float, b: float) -> float:
+    return abs((a - b + 180.0) % 360.0 - 180.0)

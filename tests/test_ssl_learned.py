@@ -1,0 +1,201 @@
+"""The learned method: the network's numpy inference against a naive loop (and torch), its file,
+the localizer's checks, the talker detector, and ``ioi ssl --method learned``."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_ssl import FS, err, plane_waves, write_wav
+
+from ioi_fsm.cli import main
+from ioi_fsm.perception.audio.arrays import PRESETS
+from ioi_fsm.perception.audio.learned import DoaNet, TalkerDetector
+from ioi_fsm.perception.audio.localizer import Localizer
+from ioi_fsm.perception.audio.wav import locate_signal
+from ioi_fsm.perception.errors import SettingError
+
+ARR = PRESETS["kinect7"]
+
+
+def _naive(net: DoaNet, x: np.ndarray) -> np.ndarray:
+    """Eq. N1-N2 as loops: out[o, a] = b[o] + sum_c sum_j w[o, c, j] h[c, (a + d (j - k // 2)) % n]."""
+    h = x.astype(float)
+    n = h.shape[1]
+    for i, (w, b, d) in enumerate(net.layers):
+        k = w.shape[2]
+        out = np.zeros((w.shape[0], n))
+        for o in range(w.shape[0]):
+            for a in range(n):
+                acc = float(b[o])
+                for c in range(w.shape[1]):
+                    for j in range(k):
+                        acc += float(w[o, c, j]) * h[c, (a + d * (j - k // 2)) % n]
+                out[o, a] = acc
+        h = np.maximum(out, 0.0) if i < len(net.layers) - 1 else out
+    return h[0]
+
+
+def _small_net(seed: int = 0, *, cin: int = 3) -> DoaNet:
+    rng = np.random.default_rng(seed)
+    layers = ((rng.standard_normal((4, cin, 3)), rng.standard_normal(4), 1),
+              (rng.standard_normal((4, 4, 5)), rng.standard_normal(4), 3),
+              (rng.standard_normal((1, 4, 1)), rng.standard_normal(1), 1))
+    return DoaNet(tuple((w.astype(np.float32), b.astype(np.float32), d) for w, b, d in layers), {})
+
+
+def test_the_network_matches_a_naive_loop_of_its_equations() -> None:
+    net = _small_net()
+    x = np.random.default_rng(1).random((3, 36))
+    assert np.allclose(net.logits(x), _naive(net, x), atol=1e-4)
+    # circular: rotating the input rotates the output
+    assert np.allclose(net.logits(np.roll(x, 7, axis=1)), np.roll(net.logits(x), 7), atol=1e-4)
+    with pytest.raises(SettingError, match=r"takes \(3, azimuths\) inputs"):
+        net.logits(np.zeros((2, 36)))
+
+
+def test_the_bundled_network_matches_torch() -> None:
+    torch = pytest.importorskip("torch")
+    net = DoaNet.load()
+    convs = []
+    for w, b, d in net.layers:
+        k = w.shape[2]
+        conv = torch.nn.Conv1d(w.shape[1], w.shape[0], k, padding=d * (k // 2), dilation=d,
+                               padding_mode="circular" if k > 1 else "zeros")
+        conv.weight.data = torch.tensor(w)
+        conv.bias.data = torch.tensor(b)
+        convs.append(conv)
+    x = np.random.default_rng(2).random((net.channels, 360)).astype(np.float32)
+    h = torch.tensor(x)[None]
+    with torch.no_grad():
+        for i, conv in enumerate(convs):
+            h = conv(h)
+            if i < len(convs) - 1:
+                h = torch.relu(h)
+    assert np.allclose(net.logits(x), h[0, 0].numpy(), atol=1e-4)
+
+
+def test_a_network_file_round_trips_and_bad_files_are_refused(tmp_path: Path) -> None:
+    meta = {k: 0 for k in ("array", "positions", "fs", "nfft", "band", "freq_window", "freq_stride",
+                           "sources", "elevations_deg", "snr_cap_db", "azimuth_step_deg", "context")}
+    net = DoaNet(_small_net().layers, meta)
+    path = tmp_path / "net.npz"
+    net.save(path)
+    again = DoaNet.load(path)
+    x = np.random.default_rng(3).random((3, 20))
+    assert np.array_equal(again.logits(x), net.logits(x)) and again.meta["layers"] == 3
+    (tmp_path / "text.npz").write_text("not a zip")
+    with pytest.raises(SettingError, match="text.npz: not a network file"):
+        DoaNet.load(tmp_path / "text.npz")
+    with pytest.raises(SettingError, match="missing.npz: not a network file"):
+        DoaNet.load(tmp_path / "missing.npz")
+    np.savez(tmp_path / "nometa.npz", w0=np.zeros((1, 1, 1)))
+    with pytest.raises(SettingError, match="needs meta"):
+        DoaNet.load(tmp_path / "nometa.npz")
+    DoaNet((net.layers[1], net.layers[2]), meta).save(tmp_path / "chain.npz")   # then break its chain
+    data = dict(np.load(tmp_path / "chain.npz"))
+    data["w1"] = np.zeros((1, 3, 1), np.float32)
+    np.savez(tmp_path / "chain.npz", **data)
+    with pytest.raises(SettingError, match="layer 1 takes 3 channels, layer 0 gives 4"):
+        DoaNet.load(tmp_path / "chain.npz")
+    data["w1"] = np.full((1, 4, 1), np.nan, np.float32)
+    np.savez(tmp_path / "chain.npz", **data)
+    with pytest.raises(SettingError, match="not finite"):
+        DoaNet.load(tmp_path / "chain.npz")
+    short = {k: v for k, v in json.loads(str(data["meta"])).items() if k != "fs"}
+    data["meta"] = np.array(json.dumps(short))
+    np.savez(tmp_path / "chain.npz", **data)
+    with pytest.raises(SettingError, match="meta lacks fs"):
+        DoaNet.load(tmp_path / "chain.npz")
+
+
+def test_the_learned_localizer_refuses_what_it_was_not_trained_for() -> None:
+    with pytest.raises(SettingError, match="trained for the kinect7 array's microphones"):
+        Localizer(PRESETS["respeaker4"], method="learned", sources=2)
+    with pytest.raises(SettingError, match=r"fs 48000 \(trained with 16000\)"):
+        Localizer(ARR, method="learned", sources=3, fs=48000)
+    with pytest.raises(SettingError, match=r"sources 2 \(trained with 3\)"):
+        Localizer(ARR, method="learned", sources=2)
+    with pytest.raises(SettingError, match="bin weighting snr"):
+        Localizer(ARR, method="learned", sources=3, bin_weighting="flat")
+    with pytest.raises(SettingError, match="network file is for the learned method"):
+        Localizer(ARR, method="normmusic", sources=3, net="x.npz")
+
+
+def test_the_bands_are_normmusics_spectrum_unsummed() -> None:
+    x = plane_waves(ARR, [(-60.0, 1.0), (75.0, 0.7)], 512 + 15 * 256, seed=4)
+    loc = Localizer(ARR, method="normmusic", sources=3)
+    bands = loc.band_spectra(x)
+    assert bands.shape == (26, 2, 360)
+    assert np.allclose(bands.sum(axis=0) * loc.snr_cap_db, loc.spectrum(x))
+    with pytest.raises(SettingError, match="per-band spectra are NormMUSIC's"):
+        Localizer(ARR, method="srp").band_spectra(x)
+
+
+def test_the_learned_method_finds_plane_waves_and_forgets_between_streams() -> None:
+    loc = Localizer(ARR, method="learned", sources=3)
+    for sources in ([(-60.0, 1.0)], [(-60.0, 1.0), (75.0, 0.8)]):
+        x = plane_waves(ARR, sources, FS * 2, seed=3)
+        blocks = [[s["azimuth_deg"] for s in sounds]
+                  for _t, sounds in locate_signal(x, FS, loc, TalkerDetector())]
+        later = blocks[1:]                     # the first block has no block before it
+        for az, _amp in sources:
+            assert all(any(err(a, az) <= 3 for a in got) for got in later)
+        assert all(len(got) <= len(sources) for got in blocks)
+    # each stream starts afresh: the same signal gives the same sounds on a reused localizer
+    x = plane_waves(ARR, [(30.0, 1.0)], FS, seed=5)
+    first = list(locate_signal(x, FS, loc, TalkerDetector()))
+    assert list(locate_signal(x, FS, loc, TalkerDetector())) == first
+
+
+def test_the_talker_detector_keeps_ids_with_its_hysteresis() -> None:
+    loc = Localizer(ARR, method="normmusic", sources=3)          # its grid only
+    def spec(*peaks_: tuple[float, float]) -> np.ndarray:        # (azimuth, p) -> odds map, 2 rows
+        odds = np.full(360, 1e-4)
+        for az, p in peaks_:
+            odds[int(az)] = p / (1 - p)
+        return np.stack([odds, odds * 0.5])
+    det = TalkerDetector(on=0.07, keep=0.03)
+    got = det.observe(0.0, spec((90, 0.1)), loc)
+    assert [(s["source_id"], s["azimuth_deg"], s["onset"], s["elevation_deg"]) for s in got] == [
+        (1, 90.0, True, 0.0)]
+    assert math.isclose(got[0]["power"], round(10 * math.log10(0.1 / 0.9), 2))
+    got = det.observe(0.25, spec((92, 0.05), (200, 0.05)), loc)   # kept near 90; 200 is below on
+    assert [(s["source_id"], s["azimuth_deg"], s["onset"]) for s in got] == [(1, 92.0, False)]
+    got = det.observe(0.5, spec((200, 0.2)), loc)                # a new talker; the first ended
+    assert [(s["source_id"], s["onset"]) for s in got] == [(2, True)] and det.ended == [1]
+    assert det.observe(0.75, spec((200, 0.02)), loc) == [] and det.ended == [2]
+    for bad, says in ((dict(on=0.0), "on must be a probability"), (dict(keep=0.5, on=0.1), "keep"),
+                      (dict(candidates=0), "candidates"), (dict(min_interval_deg=0), "min_interval_deg")):
+        with pytest.raises(SettingError, match=says):
+            TalkerDetector(**bad)                                 # type: ignore[arg-type]
+
+
+def test_ioi_ssl_method_learned(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    wav = tmp_path / "a.wav"
+    write_wav(wav, plane_waves(ARR, [(-60.0, 1.0)], FS * 2, seed=3))
+    out = tmp_path / "learned.jsonl"
+    assert main(["ssl", str(wav), "--method", "learned", "--vad", "none", "-o", str(out)]) == 0
+    lines = out.read_text().splitlines()
+    meta = json.loads(lines[0])["meta"]
+    assert meta["method"] == "learned" and meta["detector"] == "talker" and meta["net"] == "bundled"
+    assert meta["detector_params"] == {"on": 0.05, "keep": 0.02, "candidates": 6, "min_interval_deg": 20.0}
+    assert meta["freq_window"] == 5 and meta["elevations_deg"] == [0.0, 30.0] and meta["sources"] == 3
+    sounds = [s for ln in lines[1:] if ln.startswith('{"t"') for s in json.loads(ln)["sounds"]]
+    assert sounds and all(err(s["azimuth_deg"], -60.0) <= 3 for s in sounds)
+    capsys.readouterr()
+    for argv, says in ((["--method", "learned", "--detector", "adaptive"], "its own detector"),
+                       (["--detector", "talker"], "its own detector"),
+                       (["--net", str(wav)], "--net is the learned method's network"),
+                       (["--method", "learned", "--net", str(tmp_path / "none.npz")], "not a network file"),
+                       (["--method", "learned", "--array", "respeaker4"], "trained for the kinect7"),
+                       (["--method", "learned", "--follow-db", "2"],
+                        "--follow-db is the adaptive detector's"),
+                       (["--method", "learned", "--threshold-db", "2"], "--threshold-db is the threshold")):
+        bad = tmp_path / "bad.jsonl"
+        assert main(["ssl", str(wav), *argv, "-o", str(bad)]) == 2, argv
+        assert says in capsys.readouterr().err, argv
+        assert not bad.exists()
