@@ -9,9 +9,10 @@
    binary cross-entropy against a target of exp(-d^2 / (2 * 4^2)) at each talking speaker (d
    in deg), with the directions within 10 deg of a speaker who is audible but not talking left
    out; keeps the epoch with the lowest validation loss.
-3. Chooses the ``TalkerDetector``'s ``on`` and ``keep`` on the training rooms 101-120 by the
-   rule of ``bench/tune_ssl_detector.py``: the largest mean recall among the pairs whose mean
-   share of blocks with a source near a silent person only is at most 5 %, ties by precision.
+3. Chooses the ``TalkerDetector``'s ``on`` and ``keep`` on the rooms 101-160 (``--detector-seeds``)
+   by the rule of ``bench/tune_ssl_detector.py``: the largest mean recall among the pairs whose
+   mean share of blocks with a source near a silent person only is at most 5 %, ties by
+   precision. (On 101-120 alone the choice met the 5 % there and not on other rooms: docs/ssl.md.)
 
 Writes the network (``-o``, default ``perception/audio/models/kinect7_net.npz``: the file
 the package ships) and prints the choice. Torch is needed here only (``pip install torch``);
@@ -45,8 +46,8 @@ from ioi_fsm.perception.audio.localizer import Localizer  # noqa: E402
 from ioi_fsm.perception.simulation.room_family import active_blocks, draw_room, render_room  # noqa: E402
 
 OUT = Path(__file__).resolve().parent.parent / "perception" / "audio" / "models" / "kinect7_net.npz"
-ON = (0.03, 0.05, 0.07, 0.1, 0.15, 0.2)
-KEEP = (0.01, 0.02, 0.03, 0.05, 0.07, 0.1, 0.15, 0.2)
+ON = (0.03, 0.05, 0.07, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5)
+KEEP = (0.01, 0.02, 0.03, 0.05, 0.07, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5)
 TARGET_SD_DEG, MASK_DEG = 4.0, 10.0
 
 
@@ -211,7 +212,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--train", default="1000-3799", help="the training rooms' seeds (default 1000-3799)")
     ap.add_argument("--val", default="3800-3899", help="the validation rooms' seeds (default 3800-3899)")
-    ap.add_argument("--detector-seeds", default="101-120", help="rooms the detector is chosen on")
+    ap.add_argument("--detector-seeds", default="101-160",
+                    help="rooms the detector is chosen on (default 101-160)")
     ap.add_argument("--epochs", type=int, default=10)
     ap.add_argument("--context", type=int, choices=(0, 1), default=1, help="the block before as input too")
     ap.add_argument("--channels", type=int, default=24, help="hidden channels per layer")

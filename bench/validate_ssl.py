@@ -31,7 +31,9 @@ give a silent person the speech cue s. The methods: ``ioi ssl`` as it reports wi
 defaults (localization, then the adaptive detector of ``perception.audio.detection``); the same
 without the onset weighting, with flat bins, without the frequency smoothing, steered at
 elevation 0 alone, or with sources that take the miss ratio when no peak is near them
-(``follow_db`` off; each paired over the rooms against the defaults); the same with the
+(``follow_db`` off; each paired over the rooms against the defaults); ``--method learned``
+(the network of ``perception/audio/learned.py`` and its talker detector, paired against the
+default and against NormMUSIC, and timed with and without the first speech judge); the same with the
 earlier prominence threshold and tracker (``--detector threshold``); its localizer's
 peaks alone, asked for the true number of active sources (speakers and interferer) in each
 block; and pyroomacoustics' NormMUSIC, SRP-PHAT and MUSIC on the same STFT blocks, asked for
@@ -43,12 +45,18 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import statistics
 import sys
 import time
 from dataclasses import replace
 
-import numpy as np
+# on one core, as the targets say: numpy's BLAS would otherwise spread the learned method's and
+# pyroomacoustics' matrix products over a second one, which process time counts twice
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
 
 from ioi_fsm.perception.audio.arrays import PRESETS
 from ioi_fsm.perception.audio.localizer import Localizer, peaks, stft_block

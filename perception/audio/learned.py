@@ -211,10 +211,11 @@ class TalkerDetector:
     ``min_interval_deg`` of a source of the block before (a hysteresis: a talker found goes on
     at a lower probability). A source within ``min_interval_deg`` of one of the block before
     keeps its id (the nearest); otherwise it is an onset with a new id. ``power`` is the odds
-    in dB. The defaults were chosen on the training rooms 101-120 (``bench/train_ssl_net.py``,
-    docs/ssl.md). Ids count from 1 per detector. Same output as the other detectors."""
+    in dB. The defaults were chosen on the rooms 101-160 (``bench/train_ssl_net.py``; at first on
+    101-120 alone, which gave keep 0.02: docs/ssl.md says why it changed). Ids count from 1 per
+    detector. Same output as the other detectors."""
 
-    def __init__(self, *, on: float = 0.05, keep: float = 0.02, candidates: int = 6,
+    def __init__(self, *, on: float = 0.05, keep: float = 0.03, candidates: int = 6,
                  min_interval_deg: float = 20.0) -> None:
         for name, v in (("on", on), ("keep", keep)):
             if isinstance(v, bool) or not isinstance(v, int | float) or not 0 < v < 1:
