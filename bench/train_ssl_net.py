@@ -18,8 +18,8 @@ Writes the network (``-o``, default ``perception/audio/models/kinect7_net.npz``:
 the package ships) and prints the choice. Torch is needed here only (``pip install torch``);
 the package runs the network with numpy. About 20 minutes on two cores.
 
-    python bench/train_ssl_net.py [--train 1000-3799] [--val 3800-3899] [--epochs 10]
-                                  [--context 1] [--channels 24] [-o FILE] [--json]
+    python bench/train_ssl_net.py [--train 1000-3799] [--val 3800-3899] [--detector-seeds 101-160]
+                                  [--epochs 14] [--context 1] [--channels 24] [-o FILE] [--json]
 """
 
 from __future__ import annotations
@@ -164,7 +164,7 @@ def train(tr: list[dict], va: list[dict], *, context: int, channels: int, epochs
     return layers, best
 
 
-def choose(net: DoaNet, seeds: range, say) -> tuple[dict, list]:  # type: ignore[no-untyped-def,type-arg]
+def choose(net: DoaNet, seeds: range, say) -> tuple[dict | None, list]:  # type: ignore[no-untyped-def,type-arg]
     """The detector's on and keep on rooms ``seeds`` (the module's rule), and every pair's row."""
     import tempfile
     with tempfile.TemporaryDirectory() as tmp:
@@ -193,32 +193,57 @@ def choose(net: DoaNet, seeds: range, say) -> tuple[dict, list]:  # type: ignore
             found = [[d["azimuth_deg"] for d in det.observe((s + size / 2) / FS, sp, loc)]
                      for s, sp in zip(starts, specs)]
             per_room.append(_score(scene, active, audible, found))
-        fig = {k: statistics.fmean(r[k] for r in per_room if not math.isnan(r[k]))
-               for k in ("recall", "recall_interfered", "precision", "silent_false")}
+        fig = {k: _mean([r[k] for r in per_room]) for k in ("recall", "recall_interfered", "precision",
+                                                             "silent_false")}
         rows.append({"on": on, "keep": keep, **fig})
-    ok = [r for r in rows if r["silent_false"] <= 0.05]
-    if not ok:
-        raise SystemExit("no (on, keep) pair keeps the silent-person rate within 5 % on the training rooms")
-    best = max(ok, key=lambda r: (r["recall"], r["precision"]))
+    ok = [r for r in rows if r["silent_false"] <= 0.05 and not math.isnan(r["recall"])]
+    best = max(ok, key=lambda r: (r["recall"], -math.inf if math.isnan(r["precision"]) else r["precision"]),
+               default=None)
     return best, rows
 
 
+def _mean(values: list[float]) -> float:
+    """The mean of the values that are numbers (a room without the figure gives NaN), or NaN."""
+    vals = [v for v in values if not math.isnan(v)]
+    return statistics.fmean(vals) if vals else math.nan
+
+
 def _range(text: str) -> range:
+    """A range of seeds, FIRST-LAST (or one seed), for argparse."""
     a, _, b = text.partition("-")
-    return range(int(a), int(b or a) + 1)
+    try:
+        lo, hi = int(a), int(b or a)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected seeds FIRST-LAST, e.g. 1000-3799") from None
+    if lo < 0 or hi < lo:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected FIRST-LAST with 0 <= FIRST <= LAST")
+    return range(lo, hi + 1)
+
+
+def _positive(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        v = 0
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a whole number >= 1")
+    return v
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--train", default="1000-3799", help="the training rooms' seeds (default 1000-3799)")
-    ap.add_argument("--val", default="3800-3899", help="the validation rooms' seeds (default 3800-3899)")
-    ap.add_argument("--detector-seeds", default="101-160",
-                    help="rooms the detector is chosen on (default 101-160)")
-    ap.add_argument("--epochs", type=int, default=10)
+    ap.add_argument("--train", type=_range, default=_range("1000-3799"),
+                    help="the network's training rooms, FIRST-LAST (default 1000-3799)")
+    ap.add_argument("--val", type=_range, default=_range("3800-3899"),
+                    help="its validation rooms (default 3800-3899)")
+    ap.add_argument("--detector-seeds", type=_range, default=_range("101-160"),
+                    help="the rooms the detector's on and keep are chosen on (default 101-160)")
+    ap.add_argument("--epochs", type=_positive, default=14, help="training epochs (default 14)")
     ap.add_argument("--context", type=int, choices=(0, 1), default=1, help="the block before as input too")
-    ap.add_argument("--channels", type=int, default=24, help="hidden channels per layer")
-    ap.add_argument("-o", "--output", type=Path, default=OUT)
-    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--channels", type=_positive, default=24, help="hidden channels per layer (default 24)")
+    ap.add_argument("-o", "--output", type=Path, default=OUT,
+                    help="the network file to write (default: the one the package ships)")
+    ap.add_argument("--json", action="store_true", help="print the choice and every pair's figures as JSON")
     args = ap.parse_args()
     say = (lambda *a: None) if args.json else (lambda *a: print(*a, flush=True))
     try:
@@ -227,12 +252,27 @@ def main() -> int:
         print("train_ssl_net: torch is needed to train (pip install torch)", file=sys.stderr)
         return 2
     torch.set_num_threads(2)
-    tr_seeds, va_seeds, det_seeds = _range(args.train), _range(args.val), _range(args.detector_seeds)
-    if set(tr_seeds) & set(range(1, 161)) or set(va_seeds) & set(range(1, 161)):
-        print("train_ssl_net: seeds 1-160 are the reported and the detector's rooms: train elsewhere",
-              file=sys.stderr)
+    tr_seeds, va_seeds, det_seeds = args.train, args.val, args.detector_seeds
+    reported = set(range(1, 101))       # the held-out rooms (1-60 reported) and their spare
+    problems = []
+    if (set(tr_seeds) | set(va_seeds)) & set(range(1, 161)):
+        problems.append("--train and --val: seeds 1-160 are the reported and the detector's rooms")
+    if set(tr_seeds) & set(va_seeds):
+        problems.append("--train and --val overlap: the validation rooms must be others")
+    if set(det_seeds) & reported:
+        problems.append("--detector-seeds: seeds 1-100 are the held-out rooms")
+    if set(det_seeds) & (set(tr_seeds) | set(va_seeds)):
+        problems.append("--detector-seeds overlap the network's rooms")
+    out_dir = args.output.parent
+    if args.output.is_dir() or not out_dir.is_dir():
+        problems.append(f"-o {args.output}: {'a directory' if args.output.is_dir() else 'no such folder'}")
+    if problems:
+        for p in problems:
+            print(f"train_ssl_net: {p}", file=sys.stderr)
         return 2
     say(f"rendering {len(tr_seeds)} training and {len(va_seeds)} validation rooms")
+    args.train = f"{tr_seeds.start}-{tr_seeds.stop - 1}"
+    args.val = f"{va_seeds.start}-{va_seeds.stop - 1}"
     tr, va = rooms(tr_seeds, say), rooms(va_seeds, say)
     say("training")
     layers, val = train(tr, va, context=args.context, channels=args.channels, epochs=args.epochs, say=say)
@@ -242,13 +282,28 @@ def main() -> int:
             "sources": SUBSPACE, "elevations_deg": loc.elevations, "snr_cap_db": loc.snr_cap_db,
             "azimuth_step_deg": loc.azimuth_step_deg, "context": args.context,
             "trained_on": f"room family seeds {args.train} (validation {args.val})",
-            "val_loss": round(val, 5), "epochs": args.epochs, "script": "bench/train_ssl_net.py"}
+            "val_loss": round(val, 5), "epochs": args.epochs, "block_frames": BLOCK,
+            "script": "bench/train_ssl_net.py"}
     net = DoaNet(tuple(layers), meta)
-    say(f"choosing the detector on rooms {args.detector_seeds}")
+    det_text = f"{det_seeds.start}-{det_seeds.stop - 1}"
+    say(f"choosing the detector on rooms {det_text}")
     best, rows = choose(net, det_seeds, say)
+    if best is not None:
+        meta["detector"] = {"on": best["on"], "keep": best["keep"],
+                            "chosen_on": f"room family seeds {det_text}"}
+    # written in any case (a long run is not thrown away), atomically, beside the output
     tmp = args.output.with_name(args.output.name + ".tmp.npz")
-    net.save(tmp)
-    tmp.replace(args.output)
+    try:
+        DoaNet(tuple(layers), meta).save(tmp)
+        tmp.replace(args.output)
+    finally:
+        tmp.unlink(missing_ok=True)
+    if best is None:
+        print("train_ssl_net: no (on, keep) pair keeps the silent-person rate within 5 % on rooms "
+              f"{det_text}; "
+              f"wrote {args.output} without a detector choice (TalkerDetector's defaults apply)",
+              file=sys.stderr)
+        return 1
     if args.json:
         print(json.dumps({"val_loss": val, "choice": best, "rows": rows, "output": str(args.output)}))
     else:

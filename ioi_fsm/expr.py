@@ -204,8 +204,13 @@ class _Parser:
     def state_name(self, node: ast.Name) -> GuardError:
         """A state's name in a guard: the machine's state is where a transition starts (its
         ``source``), not a value a guard can read."""
+        if "runs_while" in self.where:
+            return self.fail(node, f"{node.id!r} is a state: runs_while reads inputs only, not the "
+                                   "machine's state")
+        transition = self.where.startswith("transition")
+        where = " (the transition's source says where it applies)" if transition else ""
         return self.fail(node, f"{node.id!r} is a state: a guard reads inputs, timers and parameters, "
-                               "not the machine's state (the transition's source says where it applies)")
+                               f"not the machine's state{where}")
 
     def timer_ref(self, node: ast.AST) -> str | None:
         if isinstance(node, ast.Name) and node.id in self.timers:

@@ -157,7 +157,11 @@ def test_python_yaml_tags_are_refused(tmp_path: Path) -> None:
      "'monitoring' is a state: a guard reads inputs, timers and parameters"),
     ("    guard: not (s and h)\n", "    guard: not (s and h) and ioi\n", GuardError, "'ioi' is a state"),
     ("    runs_while: f and h\n    reset_on_enter: [monitoring]",
-     "    runs_while: f and closing\n    reset_on_enter: [monitoring]", GuardError, "'closing' is a state"),
+     "    runs_while: f and closing\n    reset_on_enter: [monitoring]", GuardError,
+     "'closing' is a state: runs_while reads inputs only"),
+    ("    runs_while: f and h\n    reset_on_enter: [monitoring]",
+     "    runs_while: f and monitoring and t1 >= 1\n    reset_on_enter: [monitoring]", GuardError,
+     "'monitoring' is a state: runs_while reads inputs only"),
 ])
 def test_each_error_names_its_place(old: str, new: str, cls: type, message: str) -> None:
     text = edit(spec_text(), old, new)

@@ -79,8 +79,9 @@ def test_the_bundled_network_matches_torch() -> None:
 
 
 def test_a_network_file_round_trips_and_bad_files_are_refused(tmp_path: Path) -> None:
-    meta = {k: 0 for k in ("array", "positions", "fs", "nfft", "band", "freq_window", "freq_stride",
-                           "sources", "elevations_deg", "snr_cap_db", "azimuth_step_deg", "context")}
+    shipped = DoaNet.load().meta
+    meta = {k: shipped[k] for k in ("array", "positions", "fs", "nfft", "band", "freq_window", "freq_stride",
+                                    "sources", "elevations_deg", "snr_cap_db", "azimuth_step_deg", "context")}
     net = DoaNet(_small_net().layers, meta)
     path = tmp_path / "net.npz"
     net.save(path)
@@ -229,3 +230,89 @@ def test_the_learned_method_on_a_reverberant_room_with_three_talkers_and_a_tv() 
     assert scores["learned"][0] >= 0.85, (kind, scores)
     assert scores["learned"][0] > scores["adaptive"][0], (kind, scores)
     assert scores["learned"][1] <= 0.05, (kind, scores)
+
+
+def test_damaged_and_foreign_network_files_are_refused_with_the_file_named(tmp_path: Path) -> None:
+    good = DoaNet.load()
+    path = tmp_path / "n.npz"
+    good.save(path)
+    raw = path.read_bytes()
+    cases = {"empty.npz": b"", "text.npz": b"hello\n", "half.npz": raw[: len(raw) // 2]}
+    for name, data in cases.items():
+        (tmp_path / name).write_bytes(data)
+        with pytest.raises(SettingError, match=f"{name}: not a network file"):
+            DoaNet.load(tmp_path / name)
+    np.save(tmp_path / "one.npy", np.zeros(3))
+    with pytest.raises(SettingError, match="a single array, not an .npz archive"):
+        DoaNet.load(tmp_path / "one.npy")
+    with pytest.raises(SettingError, match="never done"):             # never unpickled
+        DoaNet.load(tmp_path / "text.npz")
+
+    def variant(name: str, **change: object) -> Path:
+        data = dict(np.load(path))
+        meta = json.loads(str(data["meta"]))
+        for k, v in change.items():
+            if k.startswith("w") or k.startswith("b"):
+                data[k] = v                                         # type: ignore[assignment]
+            else:
+                meta[k] = v
+        data["meta"] = np.array(json.dumps(meta))
+        out = tmp_path / name
+        np.savez(out, **data)
+        return out
+    for name, change, says in (
+            ("l0.npz", {"layers": 0}, "layers must be a whole number >= 1"),
+            ("d15.npz", {"dilations": [1, 1.5, 4, 1]}, "dilations"),
+            ("pos.npz", {"positions": "abc"}, "positions of the wrong type"),
+            ("fs.npz", {"fs": "abc"}, "fs of the wrong type"),
+            ("ctx.npz", {"context": "x"}, "context of the wrong type"),
+            ("cplx.npz", {"w3": np.zeros((1, 24, 1), np.complex64)}, "real floating-point")):
+        with pytest.raises(SettingError, match=says):
+            DoaNet.load(variant(name, **change))
+    far = variant("far.npz", dilations=[1, 2, 100, 1])
+    with pytest.raises(SettingError, match="far.npz: layer 2 reaches 400 azimuths"):
+        Localizer(ARR, method="learned", sources=3, net=str(far))
+
+
+def test_a_network_file_carries_its_detector_choice(tmp_path: Path) -> None:
+    net = DoaNet.load()
+    assert net.meta["detector"]["on"] == 0.05 and net.meta["detector"]["keep"] == 0.03
+    det = TalkerDetector.for_net(net)
+    assert (det.on, det.keep) == (0.05, 0.03)
+    other = DoaNet(net.layers, {**net.meta, "detector": {"on": 0.2, "keep": 0.1}})
+    assert (TalkerDetector.for_net(other).on, TalkerDetector.for_net(other).keep) == (0.2, 0.1)
+    bad = DoaNet(net.layers, {**net.meta, "detector": {"on": 2.0}})
+    with pytest.raises(SettingError, match="its detector settings: on must be a probability"):
+        TalkerDetector.for_net(bad)
+    assert TalkerDetector(on=np.float32(0.1), keep=np.float64(0.05), min_interval_deg=np.float32(10)).on > 0
+    with pytest.raises(SettingError, match="min_interval_deg"):
+        TalkerDetector(min_interval_deg=True)                       # type: ignore[arg-type]
+
+
+def test_ioi_ssl_learned_names_the_options_and_keeps_the_bundled_network(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from ioi_fsm.perception.audio.learned import bundled_path
+    wav = tmp_path / "a.wav"
+    write_wav(wav, plane_waves(ARR, [(-60.0, 1.0)], FS * 2, seed=3))
+    out = tmp_path / "o.jsonl"
+    trained = "the learned method's network was trained with"
+    for argv, says in ((["--rate", "48000"], f"--rate 48000: {trained} --rate 16000"),
+                       (["--block-frames", "8"], f"--block-frames 8: {trained} --block-frames 16 (give "
+                                                 "--block-frames 16"),
+                       (["--elevations", "0"], "--elevations [0.0] (trained with [0.0, 30.0])"),
+                       (["--min-interval", "0"], "0 < --min-interval <= 180")):
+        assert main(["ssl", str(wav), "--method", "learned", *argv, "-o", str(out)]) == 2, argv
+        err_ = capsys.readouterr().err
+        assert says in err_, (argv, err_)
+        assert "--band" not in err_ and "--method:" not in err_
+        assert not out.exists()
+    bundled = bundled_path()
+    assert bundled is not None
+    before = bundled.read_bytes()
+    try:
+        assert main(["ssl", str(wav), "--method", "learned", "-o", str(bundled)]) == 2
+        assert "is one of the inputs" in capsys.readouterr().err
+    finally:
+        if bundled.read_bytes() != before:                          # never leave the package damaged
+            bundled.write_bytes(before)
+    assert bundled.read_bytes() == before

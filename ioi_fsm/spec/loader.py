@@ -176,7 +176,8 @@ def parse_spec(text: str, *, source: str = "<string>",
                                source=source, line=rw_y.line, where=where + " runs_while",
                                states=state_names)
         except GuardError as exc:
-            if rw_value in timer_names or any(t in str(rw_value) for t in timer_names):
+            if "is a state" not in exc.problem and (
+                    rw_value in timer_names or any(t in str(rw_value) for t in timer_names)):
                 raise r.fail(GuardError, f"runs_while may use inputs only: {exc.problem}",
                              rw_y.line, where) from None
             raise

@@ -19,8 +19,8 @@ in the other rows by their broadband level relative to that row:
 
     S_e(theta) = exp(z(theta)) * B_e(theta) / max_e B_e(theta)                           (N3)
 
-so the detector's evidence, 10 log10 of the spectrum over its median and over its floor, is a
-ratio of odds in dB. The weights are trained by ``bench/train_ssl_net.py`` on rooms of the room
+and its detector (``TalkerDetector``) reads p = odds / (1 + odds) at the peaks. The weights
+are trained by ``bench/train_ssl_net.py`` on rooms of the room
 family that are never reported (seeds 1000-3899), and ship with the package
 (``models/kinect7_net.npz``); the file records the array and the localizer's settings it was
 trained with, and a localizer with other settings is refused. Inference is numpy (no torch at
@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import json
 import math
+import numbers
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -40,9 +41,12 @@ import numpy as np
 
 from ..errors import SettingError
 
-__all__ = ["DoaNet", "LearnedStage", "TalkerDetector", "BUNDLED"]
+__all__ = ["DoaNet", "LearnedStage", "TalkerDetector", "BUNDLED", "bundled_path"]
 
 BUNDLED = "kinect7_net.npz"        # in perception/audio/models/ (package data)
+# TalkerDetector's on and keep: chosen on the rooms 101-160 for the bundled network (docs/ssl.md);
+# a network file may carry its own (meta "detector", which bench/train_ssl_net.py writes)
+ON, KEEP = 0.05, 0.03
 _META_KEYS = ("array", "positions", "fs", "nfft", "band", "freq_window", "freq_stride", "sources",
               "elevations_deg", "snr_cap_db", "azimuth_step_deg", "context")
 
@@ -58,33 +62,47 @@ class DoaNet:
 
     @classmethod
     def load(cls, path: str | Path | None = None) -> DoaNet:
-        """The network in ``path`` (an ``.npz`` written by ``save``), or the bundled one."""
+        """The network in ``path`` (an ``.npz`` written by ``save``), or the bundled one. Anything
+        else (another file, a damaged or pickled archive, meta of the wrong types) is refused
+        with a ``SettingError`` that names the file."""
+        import zipfile
         where = str(path) if path is not None else f"the bundled {BUNDLED}"
         try:
             if path is None:
                 bundled = resources.files("ioi_fsm.perception.audio").joinpath("models").joinpath(BUNDLED)
                 with bundled.open("rb") as fh:
-                    data = dict(np.load(fh, allow_pickle=False))
+                    data = _arrays(np.load(fh, allow_pickle=False))
             else:
-                with np.load(path, allow_pickle=False) as npz:
-                    data = dict(npz)
-        except (OSError, ValueError, KeyError) as exc:
-            raise SettingError(f"{where}: not a network file ({exc})") from None
+                data = _arrays(np.load(path, allow_pickle=False))
+        except (OSError, ValueError, KeyError, EOFError, TypeError, zipfile.BadZipFile) as exc:
+            why = ("not an .npz archive, and numpy would have to unpickle it, which is never done"
+                   if "pickled" in str(exc) else str(exc) or type(exc).__name__)
+            raise SettingError(f"{where}: not a network file (an .npz written by DoaNet.save: "
+                               f"{why})") from None
         try:
             meta = json.loads(str(data.pop("meta")))
-            n = int(meta["layers"])
+            n, dilations = meta["layers"], meta["dilations"]
+            if not (isinstance(n, int) and n >= 1 and isinstance(dilations, list) and len(dilations) == n
+                    and all(isinstance(d, int) and not isinstance(d, bool) and d >= 1 for d in dilations)):
+                raise ValueError("layers must be a whole number >= 1 and dilations as many whole "
+                                 "numbers >= 1")
+            raw = [(data[f"w{i}"], data[f"b{i}"]) for i in range(n)]
+            if any(not np.issubdtype(a.dtype, np.floating) for pair in raw for a in pair):
+                raise ValueError("the weights must be real floating-point arrays")
             # float32, as trained: half the time of float64 per block, the same logits to 1e-5
-            layers = tuple((np.ascontiguousarray(data[f"w{i}"], dtype=np.float32),
-                            np.asarray(data[f"b{i}"], dtype=np.float32), int(meta["dilations"][i]))
-                           for i in range(n))
-        except (KeyError, ValueError, TypeError, IndexError) as exc:
+            layers = tuple((np.ascontiguousarray(w, dtype=np.float32), np.asarray(b_, dtype=np.float32), d)
+                           for (w, b_), d in zip(raw, dilations))
+        except (KeyError, ValueError, TypeError, AttributeError) as exc:
             raise SettingError(f"{where}: a network file needs meta (layers, dilations) and w0, b0, ...: "
                                f"{exc}") from None
         missing = [k for k in _META_KEYS if k not in meta]
         if missing:
             raise SettingError(f"{where}: the network's meta lacks {', '.join(missing)}")
+        bad = _bad_meta(meta)
+        if bad:
+            raise SettingError(f"{where}: the network's meta has {bad}")
         for i, (w, b, d) in enumerate(layers):
-            if w.ndim != 3 or b.shape != (w.shape[0],) or d < 1 or w.shape[2] % 2 != 1:
+            if w.ndim != 3 or b.shape != (w.shape[0],) or w.shape[2] % 2 != 1:
                 raise SettingError(f"{where}: layer {i} has weights {w.shape}, bias {b.shape}, dilation {d}")
             if i and w.shape[1] != layers[i - 1][0].shape[0]:
                 raise SettingError(f"{where}: layer {i} takes {w.shape[1]} channels, layer {i - 1} "
@@ -93,11 +111,12 @@ class DoaNet:
                 raise SettingError(f"{where}: layer {i} has weights that are not finite numbers")
         if layers[-1][0].shape[0] != 1:
             raise SettingError(f"{where}: the last layer must give one channel")
-        return cls(layers, meta)
+        return cls(layers, {**meta, "file": where})
 
     def save(self, path: str | Path) -> None:
         """Write the network as ``.npz`` (arrays only; no pickled objects)."""
-        meta = {**self.meta, "layers": len(self.layers), "dilations": [d for _w, _b, d in self.layers]}
+        meta = {k: v for k, v in self.meta.items() if k != "file"}
+        meta.update(layers=len(self.layers), dilations=[d for _w, _b, d in self.layers])
         arrays = {f"w{i}": w.astype(np.float32) for i, (w, _b, _d) in enumerate(self.layers)}
         arrays.update({f"b{i}": b.astype(np.float32) for i, (_w, b, _d) in enumerate(self.layers)})
         arrays["meta"] = np.array(json.dumps(meta))
@@ -139,7 +158,8 @@ class DoaNet:
                  "freq_stride": freq_stride, "sources": sources, "elevations_deg": list(elevations),
                  "snr_cap_db": snr_cap_db, "azimuth_step_deg": azimuth_step_deg}
         pos = np.asarray(m["positions"], dtype=float)
-        if pos.shape != array_xyz.shape or not np.allclose(pos, array_xyz, atol=1e-6):
+        # within 1 mm, as the localizer's own test of the Kinect geometry (smoothed_by_default)
+        if pos.shape != array_xyz.shape or not np.allclose(pos, array_xyz, atol=1e-3, rtol=0.0):
             raise SettingError(f"the learned method was trained for the {m['array']} array's microphones; "
                                "this array differs (use method normmusic)")
         wrong = [f"{k} {given[k]!r} (trained with {m[k]!r})" for k in given
@@ -147,6 +167,32 @@ class DoaNet:
         if wrong:
             raise SettingError("the learned method was trained with other localizer settings: "
                                + "; ".join(wrong))
+
+
+def _arrays(loaded: Any) -> dict[str, np.ndarray]:
+    """The arrays of an ``np.load`` result that must be an ``.npz`` archive (a ``.npy`` array is not)."""
+    if not isinstance(loaded, np.lib.npyio.NpzFile):
+        raise ValueError("a single array, not an .npz archive")
+    with loaded as npz:
+        return {k: npz[k] for k in npz.files}
+
+
+def _bad_meta(meta: dict[str, Any]) -> str | None:
+    """What is wrong with the types of the settings in a network's meta, or None."""
+    def number(v: Any) -> bool:
+        return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+    def numbers(v: Any, n: int | None = None) -> bool:
+        return isinstance(v, list) and (n is None or len(v) == n) and all(number(x) for x in v)
+    pos = meta["positions"]
+    checks = {"positions": isinstance(pos, list) and all(numbers(p, 3) for p in pos),
+              "band": numbers(meta["band"], 2), "elevations_deg": numbers(meta["elevations_deg"]),
+              "context": meta["context"] in (0, 1) and not isinstance(meta["context"], bool)}
+    checks.update({k: number(meta[k]) for k in ("fs", "nfft", "freq_window", "freq_stride", "sources",
+                                                 "snr_cap_db", "azimuth_step_deg")})
+    if "block_frames" in meta:
+        checks["block_frames"] = number(meta["block_frames"])
+    wrong = [k for k, ok in checks.items() if not ok]
+    return f"{', '.join(wrong)} of the wrong type or value" if wrong else None
 
 
 def _same(a: Any, b: Any) -> bool:
@@ -172,6 +218,10 @@ class LearnedStage:
                   freq_window=loc.freq_window, freq_stride=loc.freq_stride, sources=loc.sources,
                   elevations=loc.elevations, snr_cap_db=loc.snr_cap_db, azimuth_step_deg=loc.azimuth_step_deg)
         stage = cls(net)
+        for i, (w, _b, d) in enumerate(net.layers):
+            if d * (w.shape[2] // 2) >= len(loc.azimuths):
+                raise SettingError(f"{net.meta['file']}: layer {i} reaches {d * (w.shape[2] // 2)} azimuths "
+                                   f"either side, more than the grid's {len(loc.azimuths)}")
         want = len(loc._windows[0]) * len(loc.elevations) * (1 + stage.context)
         if net.channels != want:
             raise SettingError(f"the network takes {net.channels} input channels, this localizer "
@@ -215,21 +265,36 @@ class TalkerDetector:
     101-120 alone, which gave keep 0.02: docs/ssl.md says why it changed). Ids count from 1 per
     detector. Same output as the other detectors."""
 
-    def __init__(self, *, on: float = 0.05, keep: float = 0.03, candidates: int = 6,
+    def __init__(self, *, on: float = ON, keep: float = KEEP, candidates: int = 6,
                  min_interval_deg: float = 20.0) -> None:
         for name, v in (("on", on), ("keep", keep)):
-            if isinstance(v, bool) or not isinstance(v, int | float) or not 0 < v < 1:
+            if not _real(v) or not 0 < v < 1:
                 raise SettingError(f"{name} must be a probability between 0 and 1, got {v!r}")
         if keep > on:
             raise SettingError(f"keep ({keep}) must be at most on ({on})")
-        if isinstance(candidates, bool) or not isinstance(candidates, int) or candidates < 1:
+        if not isinstance(candidates, int | np.integer) or isinstance(candidates, bool) or candidates < 1:
             raise SettingError(f"candidates must be a whole number >= 1, got {candidates!r}")
-        if not (isinstance(min_interval_deg, int | float) and 0 < min_interval_deg <= 180):
+        if not _real(min_interval_deg) or not 0 < min_interval_deg <= 180:
             raise SettingError(f"min_interval_deg must be in (0, 180], got {min_interval_deg!r}")
-        self.on, self.keep, self.candidates, self.min_interval = on, keep, candidates, float(min_interval_deg)
+        self.on, self.keep = float(on), float(keep)
+        self.candidates, self.min_interval = int(candidates), float(min_interval_deg)
         self._last: list[_Talker] = []
         self._next = 1
         self.ended: list[int] = []
+
+    @classmethod
+    def for_net(cls, net: DoaNet, *, min_interval_deg: float = 20.0) -> TalkerDetector:
+        """The detector with the ``on`` and ``keep`` a network file carries (meta "detector"),
+        else the defaults (chosen for the bundled network)."""
+        chosen = net.meta.get("detector") or {}
+        try:
+            return cls(on=chosen.get("on", ON), keep=chosen.get("keep", KEEP),
+                       min_interval_deg=min_interval_deg)
+        except SettingError as exc:
+            if "min_interval_deg" in exc.problem:
+                raise
+            raise SettingError(f"{net.meta.get('file', 'the network')}: its detector settings: {exc.problem}"
+                               ) from None
 
     def observe(self, t: float, spectrum: np.ndarray, localizer: Any) -> list[dict[str, Any]]:
         """Sources in the block at ``t`` (dicts with source_id, azimuth_deg, elevation_deg,
@@ -264,3 +329,17 @@ class TalkerDetector:
 
 def _angle(a: float, b: float) -> float:
     return abs((a - b + 180.0) % 360.0 - 180.0)
+
+
+def _real(v: Any) -> bool:
+    """A finite real number (numpy's too), not a bool."""
+    return isinstance(v, numbers.Real) and not isinstance(v, bool | np.bool_) and math.isfinite(v)
+
+
+def bundled_path() -> Path | None:
+    """The bundled network's file, where it is one on disk (to keep an output off it)."""
+    try:
+        path = Path(str(resources.files("ioi_fsm.perception.audio").joinpath("models").joinpath(BUNDLED)))
+    except (TypeError, ValueError, ModuleNotFoundError):   # pragma: no cover - a zipped install
+        return None
+    return path if path.exists() else None

@@ -235,6 +235,11 @@ class Localizer:
             from .learned import LearnedStage
             self._learned = LearnedStage.for_localizer(self)
 
+    @property
+    def learned(self) -> Any:
+        """The learned method's stage (``learned.LearnedStage``: its network in ``.net``), or None."""
+        return self._learned
+
     def reset(self) -> None:
         """Forget the previous block (the learned method reads it beside each block's own
         spectra: one localizer per stream, reset between streams); the other methods keep none."""
@@ -248,9 +253,7 @@ class Localizer:
 
     def spectrum(self, x: np.ndarray) -> np.ndarray:
         """The pseudo-spectrum of one block of samples (channels x samples): (elevations, azimuths)."""
-        if x.ndim != 2 or x.shape[0] != len(self.array.positions):
-            raise SettingError(f"expected {len(self.array.positions)} channels, got {x.shape[0]}")
-        spec = stft_block(np.asarray(x, dtype=float), self.nfft)[:, :, self.bins]  # (B, M, F)
+        spec = self._block_stft(x)                                       # (B, M, F)
         out: np.ndarray = self.spectrum_stft(spec)
         return out
 
@@ -270,15 +273,26 @@ class Localizer:
         return out
 
     def band_spectra(self, x: np.ndarray) -> np.ndarray:
-        """NormMUSIC's weighted per-band spectra of one block of samples, the learned method's
-        input (bands, elevations, azimuths): each band's P_c / max P_c times its eq. S4' weight
-        over ``snr_cap_db``. Their sum over the bands is NormMUSIC's broadband spectrum, over
-        ``snr_cap_db``."""
+        """NormMUSIC's per-band spectra of one block of samples, the learned method's input
+        (bands, elevations, azimuths): each band's P_c / max P_c, times its eq. S4' weight (with
+        ``bin_weighting`` snr; flat: times 1), over ``snr_cap_db``. Their sum over the bands is
+        NormMUSIC's broadband spectrum, over ``snr_cap_db``."""
         if self.method not in ("normmusic", "learned"):
             raise SettingError("per-band spectra are NormMUSIC's (method normmusic or learned)")
-        spec = stft_block(np.asarray(x, dtype=float), self.nfft)[:, :, self.bins]
+        spec = self._block_stft(x)
+        if not np.isfinite(spec).all():
+            raise SettingError("a block with samples that are not finite numbers")
         p = self._spectra(spec, None)
         out: np.ndarray = p.reshape(p.shape[0], *self._shape) / self.snr_cap_db
+        return out
+
+    def _block_stft(self, x: np.ndarray) -> np.ndarray:
+        """The band's STFT frames of one block of samples (channels x samples): (B, M, F)."""
+        x = np.asarray(x)
+        if x.ndim != 2 or x.shape[0] != len(self.array.positions):
+            raise SettingError(f"expected a block of {len(self.array.positions)} channels x samples, "
+                               f"got an array of shape {x.shape}")
+        out: np.ndarray = stft_block(np.asarray(x, dtype=float), self.nfft)[:, :, self.bins]
         return out
 
     def _spectra(self, spec: np.ndarray, weights: np.ndarray | None) -> np.ndarray:

@@ -30,7 +30,8 @@ def register(sub: Any) -> None:
     a = sub.add_parser("ssl", help="sound source localization from a multichannel WAV file or a sound card",
                        description="Localize sound sources in a multichannel PCM WAV file (one "
                        "channel per microphone), or live from a sound card (--device), with MUSIC, "
-                       "NormMUSIC or SRP-PHAT, track them, judge whether each is speech, and write an "
+                       "NormMUSIC, SRP-PHAT or a learned stage over NormMUSIC (--method learned), "
+                       "track them, judge whether each is speech, and write an "
                        "ioi-trace whose frames carry only sounds (t = each block's centre time in the "
                        "recording), to merge with a vision trace (docs/ssl.md).")
     a.add_argument("wav", nargs="?", default=None, type=path_arg,
@@ -190,6 +191,16 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
                          "and that detector reads only the learned method's probabilities")
     if args.net is not None and not learned:
         raise UsageError("--net is the learned method's network: add --method learned")
+    if learned:     # the settings a network file fixes, named by their options
+        from ..audio.learned import DoaNet
+        trained = DoaNet.load(args.net).meta
+        for opt, key, value in (("--rate", "fs", args.rate), ("--nfft", "nfft", args.nfft),
+                                   ("--block-frames", "block_frames", args.block_frames)):
+            want = trained.get(key, 16 if key == "block_frames" else None)
+            if want is not None and value != want:
+                fix = "resample the audio" if opt == "--rate" else f"give {opt} {want:g}"
+                raise UsageError(f"{opt} {value}: the learned method's network was trained with "
+                                 f"{opt} {want:g} ({fix}, or use --method normmusic)")
     if args.sources is None:      # the default K: the adaptive detector's, or 2, within the array's
         from ..audio.detection import default_subspace
         m = len(array.positions)
@@ -219,6 +230,15 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
                               freq_window=window, freq_stride=stride, elevations_deg=elevations,
                               net=None if args.net is None else str(args.net))
     except SettingError as exc:  # say which options (the localizer's own words name its fields)
+        if learned and ("learned method" in exc.problem or "network" in exc.problem):
+            said = str(exc.problem)      # the network's checks: the settings named as options
+            for name, flag in (("fs ", "--rate "), ("elevations_deg ", "--elevations "),
+                               ("azimuth_step_deg ", "--step "), ("freq_window ", "--freq-window "),
+                               ("freq_stride ", "--freq-stride "), ("sources ", "--sources "),
+                               ("band ", "--band "), ("nfft ", "--nfft "),
+                               ("(use method normmusic)", "(use --method normmusic)")):
+                said = said.replace(name, flag)
+            raise SettingError(said) from None
         options = {"frequency smoothing": "--freq-window/--freq-stride", "freq_window": "--freq-window",
                    "freq_stride": "--freq-stride", "sources": "--sources",
                    "steering": "--nfft/--band/--step", "azimuth_step": "--step",
@@ -248,7 +268,13 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
         tracker = SourceDetector(params)
     elif args.detector == "talker":
         from ..audio.learned import TalkerDetector
-        tracker = TalkerDetector(min_interval_deg=args.min_interval)
+        try:
+            tracker = TalkerDetector.for_net(localizer.learned.net, min_interval_deg=args.min_interval)
+        except SettingError as exc:
+            if "min_interval_deg" not in exc.problem:
+                raise
+            raise SettingError(f"the learned method's detector takes 0 < --min-interval <= 180, got "
+                               f"{args.min_interval:g}", field=None) from None
     else:
         tracker = SourceTracker(threshold_db=threshold, min_interval_deg=args.min_interval)
     show = progress(sys.stderr.isatty())
@@ -288,6 +314,9 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
         robot = SpeechIntervals.load(args.robot_speech, tail=tail)
         meta["robot_speech"] = {"file": str(args.robot_speech), "intervals": len(robot), "tail_s": tail}
     inputs = [p for p in (args.wav, args.array, args.robot_speech, args.net) if p not in (None, "-")]
+    if learned and args.net is None:          # the bundled network is an input too
+        from ..audio.learned import bundled_path
+        inputs += [p for p in (bundled_path(),) if p is not None]
     if args.output not in (None, "-"):
         refuse_inputs("-o", args.output, inputs)
     muted_count = [0]

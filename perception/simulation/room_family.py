@@ -11,7 +11,8 @@ rooms it was not tuned on (``bench/validate_ssl.py --family``):
   talks in turns of 1-2.5 s with pauses of 0.3-1.5 s, independently (so they overlap);
 * one interferer or none, each a quarter of the scenes: radio music, a talking TV (speech,
   band-limited to 300-3400 Hz), or a fan (low-passed noise), 1.5-4 m away and at least 25 deg
-  from every person; the radio and the TV at -6 to +3 dB, the fan at -15 to -5 dB, against one
+  from every person (12.5 deg in a room that has no such place: 72 of the seeds 0-20000, none
+  of 1-160); the radio and the TV at -6 to +3 dB, the fan at -15 to -5 dB, against one
   speaker.
 
 The truth of each block: which speakers are talking (their dry signal's level above half its
