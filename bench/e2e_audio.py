@@ -16,7 +16,7 @@ sound and with the default ``min_speech_prob``, the share with speech_prob >= 0.
 Choosing the default of ``min_speech_prob``: run on training seeds (101-120) and take the
 best mean F1 over both families; report held-out seeds (1-20).
 
-    python bench/e2e_audio.py --family paper --seeds 1-20 [--json]
+    python bench/e2e_audio.py --family paper --seeds 1-20 [--ssl-method learned] [--json]
 """
 
 from __future__ import annotations
@@ -82,7 +82,7 @@ def _talking(session: Any, t: float) -> list[float]:
     return out
 
 
-def one(family: str, seed: int, tmp: Path) -> dict[str, Any]:
+def one(family: str, seed: int, tmp: Path, method: str = "normmusic") -> dict[str, Any]:
     session = _session(family, seed)
     folder = tmp / f"{family}{seed}"
     (path,) = write_suite(folder, [session])
@@ -92,7 +92,7 @@ def one(family: str, seed: int, tmp: Path) -> dict[str, Any]:
     sounds, merged = folder / "sounds.jsonl", folder / "merged.jsonl"
     err = io.StringIO()
     with contextlib.redirect_stderr(err):
-        code = ioi_main(["ssl", str(wav), "-o", str(sounds)])
+        code = ioi_main(["ssl", str(wav), "--method", method, "-o", str(sounds)])
     if code != 0:
         raise SystemExit(f"ioi ssl failed on {wav} (exit {code}): {err.getvalue().strip()}")
     merge_sounds(path, sounds, merged)
@@ -163,16 +163,19 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--family", choices=("paper", "home"), default="paper")
     ap.add_argument("--seeds", type=seed_list, default=list(range(1, 21)))
+    ap.add_argument("--ssl-method", choices=("normmusic", "learned"), default="normmusic",
+                    help="ioi ssl's --method (default normmusic, its default)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for i, seed in enumerate(args.seeds):
             print(f"  seed {seed} ({i + 1}/{len(args.seeds)})", file=sys.stderr, flush=True)
-            rows.append(one(args.family, seed, Path(tmp)))
+            rows.append(one(args.family, seed, Path(tmp), args.ssl_method))
     s = summarize(rows)
     if args.json:
-        print(json.dumps({"family": args.family, "seeds": args.seeds, "summary": s, "rows": rows}, indent=1))
+        print(json.dumps({"family": args.family, "seeds": args.seeds, "ssl_method": args.ssl_method,
+                          "summary": s, "rows": rows}, indent=1))
         return 0
     seeds = ",".join(str(x) for x in args.seeds) if len(args.seeds) < 6 else \
         f"{args.seeds[0]}..{args.seeds[-1]} ({len(args.seeds)} seeds)"
