@@ -55,7 +55,9 @@ def register(sub: Any) -> None:
     a.add_argument("--method", default="normmusic", choices=("music", "normmusic", "srp", "learned"),
                    help="localization method (default normmusic); learned: a small network over "
                    "NormMUSIC's per-band spectra, trained on simulated rooms for the kinect7 array at "
-                   "16 kHz, with its own detector (docs/ssl.md)")
+                   "16 kHz, with its own detector; it takes the --rate, --nfft, --block-frames, --band, "
+                   "--sources, smoothing and --elevations it was trained with and refuses others "
+                   "(docs/ssl.md)")
     a.add_argument("--net", metavar="FILE", type=path_arg, default=None,
                    help="--method learned: the network file (default: the bundled kinect7 network; "
                    "bench/train_ssl_net.py writes one)")
