@@ -166,12 +166,8 @@ def train(tr: list[dict], va: list[dict], *, context: int, channels: int, epochs
 
 def choose(net: DoaNet, seeds: range, say) -> tuple[dict | None, list]:  # type: ignore[no-untyped-def,type-arg]
     """The detector's on and keep on rooms ``seeds`` (the module's rule), and every pair's row."""
-    import tempfile
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "net.npz"
-        net.save(path)
-        loc = Localizer(PRESETS["kinect7"], fs=FS, nfft=NFFT, band=BAND, method="learned",
-                        sources=SUBSPACE, net=str(path))
+    loc = Localizer(PRESETS["kinect7"], fs=FS, nfft=NFFT, band=BAND, method="learned",
+                    sources=SUBSPACE, net=net)
     hop = NFFT // 2
     size = NFFT + (BLOCK - 1) * hop
     cached = []

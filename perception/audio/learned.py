@@ -24,7 +24,8 @@ are trained by ``bench/train_ssl_net.py`` on rooms of the room
 family that are never reported (seeds 1000-3899), and ship with the package
 (``models/kinect7_net.npz``); the file records the array and the localizer's settings it was
 trained with, and a localizer with other settings is refused. Inference is numpy (no torch at
-run time): each layer is one matrix product over the shifted copies of its input.
+run time): each layer is one matrix product per kernel tap, on a slice of its input wrapped
+around once.
 """
 
 from __future__ import annotations
@@ -212,8 +213,9 @@ class LearnedStage:
 
     @classmethod
     def for_localizer(cls, loc: Any) -> LearnedStage:
-        """The network of ``loc.net`` (None: the bundled one), checked against ``loc``'s settings."""
-        net = DoaNet.load(loc.net)
+        """The network of ``loc.net`` (a file, a loaded ``DoaNet``, or None: the bundled one),
+        checked against ``loc``'s settings."""
+        net = loc.net if isinstance(loc.net, DoaNet) else DoaNet.load(loc.net)
         net.check(array_xyz=loc.array.xyz, fs=loc.fs, nfft=loc.nfft, band=loc.band,
                   freq_window=loc.freq_window, freq_stride=loc.freq_stride, sources=loc.sources,
                   elevations=loc.elevations, snr_cap_db=loc.snr_cap_db, azimuth_step_deg=loc.azimuth_step_deg)

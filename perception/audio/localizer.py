@@ -64,6 +64,7 @@ __all__ = ["Localizer", "METHODS", "WEIGHTINGS", "BIN_WEIGHTINGS", "SMOOTHING", 
            "peaks", "smoothed_by_default", "stft_block"]
 
 METHODS = ("music", "normmusic", "srp", "learned")
+NORMALIZED = ("normmusic", "learned")   # the methods that compute NormMUSIC's bands (eq. S4, S4')
 WEIGHTINGS = ("onset", "none")
 BIN_WEIGHTINGS = ("snr", "flat")
 # NormMUSIC's frequency smoothing (eq. S6), (window W, stride S) in bins: chosen on the training
@@ -132,7 +133,8 @@ class Localizer:
     snr_cap_db: float = 20.0      # the cap on a bin's weight in eq. S4', dB
     freq_window: int | None = None  # W of eq. S6, bins; None: SMOOTHING's where chosen (NormMUSIC), else 1
     freq_stride: int | None = None  # S of eq. S6, bins; None: the same, at most W
-    net: str | None = None        # method "learned": the network file (None: the bundled one)
+    # method "learned": a network file or a loaded learned.DoaNet (None: the bundled one)
+    net: Any = field(default=None, repr=False)
     _a: np.ndarray = field(init=False, repr=False)
     _a_conj: np.ndarray = field(init=False, repr=False)
 
@@ -147,11 +149,11 @@ class Localizer:
             raise SettingError("the onset weighting is for MUSIC and NormMUSIC: SRP-PHAT's PHAT "
                                "already weighs every frame alike (weighting none)")
         if self.bin_weighting is None:
-            self.bin_weighting = "snr" if self.method in ("normmusic", "learned") else "flat"
+            self.bin_weighting = "snr" if self.method in NORMALIZED else "flat"
         if self.bin_weighting not in BIN_WEIGHTINGS:
             raise SettingError(f"bin weighting must be one of {', '.join(BIN_WEIGHTINGS)}, "
                                f"got {self.bin_weighting!r}")
-        if self.method not in ("normmusic", "learned") and self.bin_weighting != "flat":
+        if self.method not in NORMALIZED and self.bin_weighting != "flat":
             raise SettingError("the bins' SNR weighting is NormMUSIC's (eq. S4'): MUSIC and SRP-PHAT "
                                "take bin weighting flat")
         if self.method == "learned" and (self.bin_weighting != "snr" or self.weighting != "onset"):
@@ -183,7 +185,7 @@ class Localizer:
         n_bins = self.bins.size
         # the defaults: SMOOTHING and ELEVATIONS where they were chosen (else none and 0 deg), within
         # the band, S at most W
-        smooth = (self.method in ("normmusic", "learned")
+        smooth = (self.method in NORMALIZED
                   and smoothed_by_default(self.array, self.fs, self.nfft))
         if self.elevations_deg is None:
             self.elevations_deg = ELEVATIONS if smooth else (0.0,)
@@ -277,7 +279,7 @@ class Localizer:
         (bands, elevations, azimuths): each band's P_c / max P_c, times its eq. S4' weight (with
         ``bin_weighting`` snr; flat: times 1), over ``snr_cap_db``. Their sum over the bands is
         NormMUSIC's broadband spectrum, over ``snr_cap_db``."""
-        if self.method not in ("normmusic", "learned"):
+        if self.method not in NORMALIZED:
             raise SettingError("per-band spectra are NormMUSIC's (method normmusic or learned)")
         spec = self._block_stft(x)
         if not np.isfinite(spec).all():
@@ -323,7 +325,7 @@ class Localizer:
         proj = (a_conj @ es).view(np.float64)                        # (F, G, 2K): re, im
         denom = r.shape[1] - np.einsum("fgk,fgk->fg", proj, proj)    # |.|^2 summed (contiguous)
         pf = 1.0 / np.maximum(denom, 1e-9)                           # eq. S3, per bin
-        if self.method in ("normmusic", "learned"):
+        if self.method in NORMALIZED:
             pf = pf / pf.max(axis=1, keepdims=True)                  # eq. S4
             if self.bin_weighting == "snr":                          # eq. S4'
                 m = r.shape[1]

@@ -193,9 +193,11 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
                          "and that detector reads only the learned method's probabilities")
     if args.net is not None and not learned:
         raise UsageError("--net is the learned method's network: add --method learned")
+    network = None
     if learned:     # the settings a network file fixes, named by their options
         from ..audio.learned import DoaNet
-        trained = DoaNet.load(args.net).meta
+        network = DoaNet.load(args.net)          # loaded once, handed to the localizer
+        trained = network.meta
         for opt, key, value in (("--rate", "fs", args.rate), ("--nfft", "nfft", args.nfft),
                                    ("--block-frames", "block_frames", args.block_frames)):
             want = trained.get(key, 16 if key == "block_frames" else None)
@@ -230,7 +232,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
                               azimuth_step_deg=args.step, method=args.method, sources=args.sources,
                               weighting=args.weighting, bin_weighting=bin_weighting,
                               freq_window=window, freq_stride=stride, elevations_deg=elevations,
-                              net=None if args.net is None else str(args.net))
+                              net=network)
     except SettingError as exc:  # say which options (the localizer's own words name its fields)
         if learned and ("learned method" in exc.problem or "network" in exc.problem):
             said = str(exc.problem)      # the network's checks: the settings named as options
@@ -256,7 +258,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
         raise SettingError("--threshold-db is the threshold detector's: add --detector threshold")
     threshold = (args.threshold_db if args.threshold_db is not None
                  else DEFAULT_THRESHOLD_DB.get(args.method, 3.0))
-    tracker: Any
+    tracker: Any             # a wav.Tracker; the meta below reads each detector's own settings
     if args.detector != "adaptive" and args.follow_db is not None:
         raise SettingError(f"--follow-db is the adaptive detector's (the {args.detector} detector has no "
                            "sources' odds to keep)")
