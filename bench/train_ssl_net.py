@@ -8,7 +8,10 @@
    of 64, the azimuths rotated by a multiple of 60 deg at random: the array's symmetry) on a
    binary cross-entropy against a target of exp(-d^2 / (2 * 4^2)) at each talking speaker (d
    in deg), with the directions within 10 deg of a speaker who is audible but not talking left
-   out; keeps the epoch with the lowest validation loss.
+   out; with ``--tail-weight W`` the directions within 10 deg of a speaker who talked in the
+   block before and is below 5 % of their level in this one weigh W (default 1); with
+   ``--levels 1`` the network also reads eq. N0's level channels; keeps the epoch with the
+   lowest validation loss.
 3. Chooses the ``TalkerDetector``'s ``on`` and ``keep`` on the rooms 101-160 (``--detector-seeds``)
    by the rule of ``bench/tune_ssl_detector.py``: the largest mean recall among the pairs whose
    mean share of blocks with a source near a silent person only is at most 5 %, ties by
@@ -19,7 +22,10 @@ the package ships) and prints the choice. Torch is needed here only (``pip insta
 the package runs the network with numpy. About 20 minutes on two cores.
 
     python bench/train_ssl_net.py [--train 1000-3799] [--val 3800-3899] [--detector-seeds 101-160]
-                                  [--epochs 14] [--context 1] [--channels 24] [-o FILE] [--json]
+                                  [--epochs 14] [--context 1] [--levels 0] [--tail-weight 1]
+                                  [--channels 24] [-o FILE] [--json]
+
+Rooms 161-220 are held out as well (the test of docs/ssl.md's rule of the sixth session).
 """
 
 from __future__ import annotations
@@ -41,7 +47,7 @@ from validate_ssl import BAND, BLOCK, FS, NFFT, _score  # noqa: E402
 
 from ioi_fsm.perception.audio.arrays import PRESETS  # noqa: E402
 from ioi_fsm.perception.audio.detection import SUBSPACE  # noqa: E402
-from ioi_fsm.perception.audio.learned import DoaNet, TalkerDetector  # noqa: E402
+from ioi_fsm.perception.audio.learned import DoaNet, TalkerDetector, level_inputs  # noqa: E402
 from ioi_fsm.perception.audio.localizer import Localizer  # noqa: E402
 from ioi_fsm.perception.simulation.room_family import active_blocks, draw_room, render_room  # noqa: E402
 
@@ -57,8 +63,9 @@ def band_localizer() -> Localizer:
 
 
 def rooms(seeds: range, say) -> list[dict]:  # type: ignore[no-untyped-def,type-arg]
-    """Per room: the blocks' inputs (blocks, bands x elevations, azimuths; float16), the scene,
-    which speakers talk and which are audible per block, and the block times."""
+    """Per room: the blocks' inputs (blocks, bands x elevations, azimuths; float16), eq. N0's
+    level channels (blocks, 2 x bands), the scene, which speakers talk and which are audible
+    per block, and the block times."""
     loc = band_localizer()
     hop = NFFT // 2
     size = NFFT + (BLOCK - 1) * hop
@@ -67,11 +74,13 @@ def rooms(seeds: range, say) -> list[dict]:  # type: ignore[no-untyped-def,type-
         scene = draw_room(seed)
         x, dry, _kind = render_room(scene, PRESETS["kinect7"].xyz, fs=FS)
         starts = list(range(0, x.shape[1] - size + 1, BLOCK * hop))
-        feats = []
+        feats, levels, prev = [], [], None
         for s in starts:
             bands = loc.band_spectra(x[:, s:s + size])
             feats.append(bands.reshape(-1, bands.shape[-1]).astype(np.float16))
-        out.append({"scene": scene, "x": np.stack(feats), "starts": starts,
+            uv, prev = level_inputs(loc.band_power(loc._block_stft(x[:, s:s + size])), prev)
+            levels.append(uv.astype(np.float32))
+        out.append({"scene": scene, "x": np.stack(feats), "levels": np.stack(levels), "starts": starts,
                     "active": active_blocks(dry, starts, size),
                     "audible": active_blocks(dry, starts, size, above=0.05)})
         if (k + 1) % 100 == 0:
@@ -87,8 +96,9 @@ def with_context(x: np.ndarray, context: int) -> np.ndarray:
     return np.concatenate([x, prev], axis=1)
 
 
-def targets(room: dict) -> tuple[np.ndarray, np.ndarray]:  # type: ignore[type-arg]
-    """Per block: the target over azimuth and the loss mask (0 near an audible, silent speaker)."""
+def targets(room: dict, tail_weight: float = 1.0) -> tuple[np.ndarray, np.ndarray]:  # type: ignore[type-arg]
+    """Per block: the target over azimuth and the loss mask (0 near an audible, silent speaker;
+    ``tail_weight`` near one who talked in the block before and is inaudible in this one)."""
     az = np.arange(360.0)
     n = len(room["starts"])
     y, m = np.zeros((n, 360), np.float32), np.ones((n, 360), np.float32)
@@ -99,11 +109,13 @@ def targets(room: dict) -> tuple[np.ndarray, np.ndarray]:  # type: ignore[type-a
                 y[b] = np.maximum(y[b], np.exp(-d ** 2 / (2 * TARGET_SD_DEG ** 2)))
             elif room["audible"][b][k]:
                 m[b][d <= MASK_DEG] = 0.0
+            elif b and room["active"][b - 1][k]:
+                m[b][d <= MASK_DEG] = np.maximum(m[b][d <= MASK_DEG], tail_weight)
     return y, m
 
 
-def train(tr: list[dict], va: list[dict], *, context: int, channels: int, epochs: int,  # type: ignore[type-arg]
-          say) -> tuple[list, float]:  # type: ignore[no-untyped-def,type-arg]
+def train(tr: list[dict], va: list[dict], *, context: int, levels: int, tail_weight: float,  # type: ignore[type-arg]
+          channels: int, epochs: int, say) -> tuple[list, float]:  # type: ignore[no-untyped-def,type-arg]
     """The network's layers (numpy), trained as the module's text says, and its best val loss."""
     import torch
     import torch.nn.functional as F
@@ -112,13 +124,29 @@ def train(tr: list[dict], va: list[dict], *, context: int, channels: int, epochs
     rng = np.random.default_rng(0)
 
     def stack(rs):  # type: ignore[no-untyped-def]
-        xs = [with_context(r["x"], context) for r in rs]
-        ys, ms = zip(*(targets(r) for r in rs))
-        return np.concatenate(xs), np.concatenate(ys), np.concatenate(ms)
+        # filled in place: a list of the rooms' inputs and its concatenation would hold them twice
+        n = sum(len(r["x"]) for r in rs)
+        xs = np.empty((n, rs[0]["x"].shape[1] * (1 + context), rs[0]["x"].shape[2]), np.float16)
+        at = 0
+        for r in rs:
+            xs[at:at + len(r["x"])] = with_context(r["x"], context)
+            at += len(r["x"])
+        ys, ms = zip(*(targets(r, tail_weight) for r in rs))
+        lvs = [r["levels"] for r in rs]
+        return xs, np.concatenate(lvs), np.concatenate(ys), np.concatenate(ms)
 
-    xtr, ytr, mtr = stack(tr)
-    xva, yva, mva = (torch.tensor(a, dtype=torch.float32) for a in stack(va))
-    cin = xtr.shape[1]
+    def inputs(x, lv):  # type: ignore[no-untyped-def]
+        """A batch's input channels: the spectra, then (with levels) eq. N0's, over the azimuths."""
+        x = torch.tensor(x, dtype=torch.float32)
+        if not levels:
+            return x
+        lv = torch.tensor(lv, dtype=torch.float32)[:, :, None].expand(-1, -1, x.shape[2])
+        return torch.cat([x, lv], dim=1)
+
+    xtr, ltr, ytr, mtr = stack(tr)
+    x_va, l_va, y_va, m_va = stack(va)
+    xva, yva, mva = inputs(x_va, l_va), torch.tensor(y_va), torch.tensor(m_va)
+    cin = xtr.shape[1] + (ltr.shape[1] if levels else 0)
     net = nn.Sequential(
         nn.Conv1d(cin, channels, 9, padding=4, padding_mode="circular"), nn.ReLU(),
         nn.Conv1d(channels, channels, 9, padding=8, dilation=2, padding_mode="circular"), nn.ReLU(),
@@ -134,7 +162,7 @@ def train(tr: list[dict], va: list[dict], *, context: int, channels: int, epochs
         total = 0.0
         for i in range(0, len(order), 64):
             idx = order[i:i + 64]
-            x = torch.tensor(xtr[idx], dtype=torch.float32)
+            x = inputs(xtr[idx], ltr[idx])
             y, m = torch.tensor(ytr[idx]), torch.tensor(mtr[idx])
             shift = int(rng.integers(6)) * 60
             x, y, m = torch.roll(x, shift, 2), torch.roll(y, shift, 1), torch.roll(m, shift, 1)
@@ -216,6 +244,17 @@ def _range(text: str) -> range:
     return range(lo, hi + 1)
 
 
+def _weight(text: str) -> float:
+    """A loss weight: a finite number > 0."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
+    return v
+
+
 def _positive(text: str) -> int:
     try:
         v = int(text)
@@ -236,6 +275,10 @@ def main() -> int:
                     help="the rooms the detector's on and keep are chosen on (default 101-160)")
     ap.add_argument("--epochs", type=_positive, default=14, help="training epochs (default 14)")
     ap.add_argument("--context", type=int, choices=(0, 1), default=1, help="the block before as input too")
+    ap.add_argument("--levels", type=int, choices=(0, 1), default=0,
+                    help="eq. N0's level channels as input too (default 0)")
+    ap.add_argument("--tail-weight", type=_weight, default=1.0,
+                    help="the loss weight near a speaker who has just stopped (default 1)")
     ap.add_argument("--channels", type=_positive, default=24, help="hidden channels per layer (default 24)")
     ap.add_argument("-o", "--output", type=Path, default=OUT,
                     help="the network file to write (default: the one the package ships)")
@@ -249,14 +292,15 @@ def main() -> int:
         return 2
     torch.set_num_threads(2)
     tr_seeds, va_seeds, det_seeds = args.train, args.val, args.detector_seeds
-    reported = set(range(1, 101))       # the held-out rooms (1-60 reported) and their spare
+    # the held-out rooms: 1-60 reported, 61-100 and 161-220 the tests of docs/ssl.md's rules
+    reported = set(range(1, 101)) | set(range(161, 221))
     problems = []
-    if (set(tr_seeds) | set(va_seeds)) & set(range(1, 161)):
-        problems.append("--train and --val: seeds 1-160 are the reported and the detector's rooms")
+    if (set(tr_seeds) | set(va_seeds)) & set(range(1, 221)):
+        problems.append("--train and --val: seeds 1-220 are the held-out and the detector's rooms")
     if set(tr_seeds) & set(va_seeds):
         problems.append("--train and --val overlap: the validation rooms must be others")
     if set(det_seeds) & reported:
-        problems.append("--detector-seeds: seeds 1-100 are the held-out rooms")
+        problems.append("--detector-seeds: seeds 1-100 and 161-220 are the held-out rooms")
     if set(det_seeds) & (set(tr_seeds) | set(va_seeds)):
         problems.append("--detector-seeds overlap the network's rooms")
     out_dir = args.output.parent
@@ -271,12 +315,14 @@ def main() -> int:
     args.val = f"{va_seeds.start}-{va_seeds.stop - 1}"
     tr, va = rooms(tr_seeds, say), rooms(va_seeds, say)
     say("training")
-    layers, val = train(tr, va, context=args.context, channels=args.channels, epochs=args.epochs, say=say)
+    layers, val = train(tr, va, context=args.context, levels=args.levels, tail_weight=args.tail_weight,
+                        channels=args.channels, epochs=args.epochs, say=say)
     loc = band_localizer()
     meta = {"array": "kinect7", "positions": PRESETS["kinect7"].xyz.tolist(), "fs": FS, "nfft": NFFT,
             "band": list(BAND), "freq_window": loc.freq_window, "freq_stride": loc.freq_stride,
             "sources": SUBSPACE, "elevations_deg": loc.elevations, "snr_cap_db": loc.snr_cap_db,
-            "azimuth_step_deg": loc.azimuth_step_deg, "context": args.context,
+            "azimuth_step_deg": loc.azimuth_step_deg, "context": args.context, "levels": args.levels,
+            "tail_weight": args.tail_weight,
             "trained_on": f"room family seeds {args.train} (validation {args.val})",
             "val_loss": round(val, 5), "epochs": args.epochs, "block_frames": BLOCK,
             "script": "bench/train_ssl_net.py"}

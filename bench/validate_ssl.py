@@ -37,7 +37,9 @@ default and against NormMUSIC, and timed with and without the first speech judge
 earlier prominence threshold and tracker (``--detector threshold``); its localizer's
 peaks alone, asked for the true number of active sources (speakers and interferer) in each
 block; and pyroomacoustics' NormMUSIC, SRP-PHAT and MUSIC on the same STFT blocks, asked for
-the same number (NormMUSIC timed, for the speed ratio; the other two not).
+the same number (NormMUSIC timed, for the speed ratio; the other two not). ``--net FILE``
+gives the learned rows another network (one that ``bench/train_ssl_net.py`` wrote) and the
+detector's ``on`` and ``keep`` it carries.
 """
 
 from __future__ import annotations
@@ -60,6 +62,7 @@ import numpy as np  # noqa: E402
 
 from ioi_fsm.perception.audio.arrays import PRESETS
 from ioi_fsm.perception.audio.localizer import Localizer, peaks, stft_block
+from ioi_fsm.perception.errors import SettingError
 from ioi_fsm.perception.simulation.rooms import room_recording, speech
 
 FS, NFFT, BLOCK = 16000, 512, 16
@@ -90,12 +93,12 @@ def blocks(x: np.ndarray, dry: np.ndarray) -> list[tuple[np.ndarray, bool]]:
     return out
 
 
-def family(n: int, first: int, json_out: bool) -> int:
+def family(n: int, first: int, json_out: bool, net_file: str | None = None) -> int:
     """The validation over rooms of the family (see the module's text)."""
     import pyroomacoustics as pra
 
     from ioi_fsm.perception.audio.detection import SUBSPACE, DetectorParams, SourceDetector
-    from ioi_fsm.perception.audio.learned import TalkerDetector
+    from ioi_fsm.perception.audio.learned import DoaNet, TalkerDetector
     from ioi_fsm.perception.audio.tracker import DEFAULT_THRESHOLD_DB, SourceTracker
     from ioi_fsm.perception.audio.vad import make_vad, silero_available
     from ioi_fsm.perception.audio.wav import locate_signal
@@ -121,6 +124,9 @@ def family(n: int, first: int, json_out: bool) -> int:
     vad_cpu = {v: 0.0 for v in vads}
     vad_objs = {v: make_vad(v, FS) for v in vads}   # loaded once, outside the timing
     speech_rows: dict[str, list[list[tuple[float, bool]]]] = {v: [] for v in vads}
+    net = DoaNet.load(net_file)          # the bundled network unless --net; loaded once
+    chosen = TalkerDetector.for_net(net)    # its detector's on and keep (checked before any room)
+    say(f"the learned method's network: {net.meta['file']} (on {chosen.on}, keep {chosen.keep})")
     for seed in range(first, first + n):
         scene = draw_room(seed)
         x, dry, kind = render_room(scene, arr.xyz, fs=FS)
@@ -157,14 +163,14 @@ def family(n: int, first: int, json_out: bool) -> int:
         no_follow = [[s["azimuth_deg"] for s in sounds]
                      for _t, sounds in locate_signal(x, FS, loc, SourceDetector(replace(DetectorParams(),
                                                                                         follow_db=None)))]
-        net_loc = Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method="learned", sources=SUBSPACE)
+        net_loc = Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method="learned", sources=SUBSPACE, net=net)
         t0 = time.process_time()
         by_net = [[s["azimuth_deg"] for s in sounds]
-                  for _t, sounds in locate_signal(x, FS, net_loc, TalkerDetector())]
+                  for _t, sounds in locate_signal(x, FS, net_loc, TalkerDetector.for_net(net))]
         learned_cpu += time.process_time() - t0
         net_loc.reset()
         t0 = time.process_time()
-        for _t, _sounds in locate_signal(x, FS, net_loc, TalkerDetector(), vad=vad_objs[vads[0]]):
+        for _t, _sounds in locate_signal(x, FS, net_loc, TalkerDetector.for_net(net), vad=vad_objs[vads[0]]):
             pass
         learned_vad_cpu += time.process_time() - t0
         chain_blocks += len(adaptive)
@@ -275,6 +281,7 @@ def family(n: int, first: int, json_out: bool) -> int:
         print(json.dumps({"signal": sorted(kinds), "seeds": [first, first + n - 1], "rooms": per_room,
                           "summary": summary, "paired": paired, "rtf": rtf, "speech": speech_summary,
                           "learned_rtf": {"chain": learned_rtf, vads[0]: learned_vad_rtf},
+                          "net": {"file": net.meta["file"], "on": chosen.on, "keep": chosen.keep},
                           "ms_per_block": {"ours": ours_ms, "pra_normmusic": theirs_ms}, "targets": ok}))
     return 0 if all(ok.values()) else 1
 
@@ -348,10 +355,18 @@ def main() -> int:
     ap.add_argument("--block", type=int, default=16, help="STFT frames per block (default 16)")
     ap.add_argument("--family", type=int, metavar="N", help="validate on N rooms of the family instead")
     ap.add_argument("--first-seed", type=int, default=1, help="the family's first room seed (default 1)")
+    ap.add_argument("--net", metavar="FILE", help="with --family: the learned rows with this network "
+                    "(bench/train_ssl_net.py's; default the bundled one) and the detector it carries")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
+    if args.net and not args.family:
+        ap.error("--net is for the family's validation (--family N)")
     if args.family:
-        return family(args.family, args.first_seed, args.json)
+        try:
+            return family(args.family, args.first_seed, args.json, args.net)
+        except SettingError as exc:
+            print(f"validate_ssl: --net: {exc}", file=sys.stderr)
+            return 2
     global BLOCK  # noqa: PLW0603 - the block length of this run, read by blocks()
     BLOCK = args.block
     import pyroomacoustics as pra

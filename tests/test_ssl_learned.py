@@ -13,7 +13,7 @@ from test_ssl import FS, err, plane_waves, write_wav
 
 from ioi_fsm.cli import main
 from ioi_fsm.perception.audio.arrays import PRESETS
-from ioi_fsm.perception.audio.learned import DoaNet, TalkerDetector
+from ioi_fsm.perception.audio.learned import DoaNet, LearnedStage, TalkerDetector, level_inputs
 from ioi_fsm.perception.audio.localizer import Localizer
 from ioi_fsm.perception.audio.wav import locate_signal
 from ioi_fsm.perception.errors import SettingError
@@ -134,6 +134,57 @@ def test_the_bands_are_normmusics_spectrum_unsummed() -> None:
     assert np.allclose(bands.sum(axis=0) * loc.snr_cap_db, loc.spectrum(x))
     with pytest.raises(SettingError, match="per-band spectra are NormMUSIC's"):
         Localizer(ARR, method="srp").band_spectra(x)
+
+
+def test_the_level_channels_match_a_naive_loop_of_eq_n0() -> None:
+    rng = np.random.default_rng(6)
+    power = rng.random((5, 16)) * np.array([1.0, 1e-3, 10.0, 1.0, 1e-40])[:, None]
+    power[3, 8:] *= 1e-3                                 # band 3 falls by 30 dB in the second half
+    prev = np.array([0.0, -40.0, 10.0, 100.0, -300.0])
+    uv, level = level_inputs(power, prev)
+    for c in range(5):
+        lc = 10 * math.log10(power[c].mean() + 1e-30)
+        assert level[c] == pytest.approx(lc)
+        assert uv[c] == pytest.approx(min(2.0, max(-2.0, (lc - prev[c]) / 20)))
+        v = 10 * (math.log10(power[c, 8:].mean() + 1e-30) - math.log10(power[c, :8].mean() + 1e-30)) / 20
+        assert uv[5 + c] == pytest.approx(min(2.0, max(-2.0, v)))
+    assert uv[5 + 3] == pytest.approx(-30 / 20, abs=0.05) and uv[3] == -2.0   # clipped
+    first, _ = level_inputs(power, None)
+    assert np.array_equal(first[:5], np.zeros(5)) and np.array_equal(first[5:], uv[5:])
+
+
+def test_a_network_with_levels_reads_the_band_power_of_the_frames() -> None:
+    shipped = DoaNet.load()
+    loc = Localizer(ARR, method="learned", sources=3)
+    n_bands = 26
+    x = plane_waves(ARR, [(-60.0, 1.0)], 512 + 15 * 256, seed=7)
+    spec = loc._block_stft(x)
+    power = loc.band_power(spec)
+    assert power.shape == (n_bands, 16)
+    # each band's power is the mean over its bins of the frames' power summed over the microphones
+    lo, hi, _w = loc._windows
+    full = (np.abs(spec) ** 2).sum(axis=1)               # (frames, bins)
+    assert np.allclose(power[4], full[:, lo[4]:hi[4]].mean(axis=1))
+    # a network with levels: the shipped layers with 2 x 26 more input channels of zero weight
+    # gives the shipped network's spectrum; a weight on a level channel changes it
+    w0, b0, d0 = shipped.layers[0]
+    extra = np.zeros((w0.shape[0], 2 * n_bands, w0.shape[2]), np.float32)
+    wide = DoaNet(((np.concatenate([w0, extra], axis=1), b0, d0), *shipped.layers[1:]),
+                  {**shipped.meta, "levels": 1})
+    with_levels = Localizer(ARR, method="learned", sources=3, net=wide)
+    assert with_levels.learned.levels == 1 and wide.channels == shipped.channels + 52
+    loc.reset()
+    assert np.allclose(with_levels.spectrum(x), loc.spectrum(x), rtol=1e-5)
+    extra[:, n_bands + 3, :] = 1.0                        # v of band 3
+    tilted = DoaNet(((np.concatenate([w0, extra], axis=1), b0, d0), *shipped.layers[1:]),
+                    {**shipped.meta, "levels": 1})
+    loc.reset()
+    assert not np.allclose(Localizer(ARR, method="learned", sources=3, net=tilted).spectrum(x),
+                           loc.spectrum(x), rtol=1e-3)
+    with pytest.raises(SettingError, match="band power of the block's frames"):
+        LearnedStage(wide).spectrum(loc.band_spectra(x))
+    with pytest.raises(SettingError, match="takes 156 input channels, this localizer gives 104"):
+        Localizer(ARR, method="learned", sources=3, net=DoaNet(wide.layers, {**shipped.meta, "levels": 0}))
 
 
 def test_the_learned_method_finds_plane_waves_and_forgets_between_streams() -> None:
@@ -316,3 +367,23 @@ def test_ioi_ssl_learned_names_the_options_and_keeps_the_bundled_network(
         if bundled.read_bytes() != before:                          # never leave the package damaged
             bundled.write_bytes(before)
     assert bundled.read_bytes() == before
+
+
+def test_the_training_targets_weigh_a_talker_who_has_just_stopped() -> None:
+    """bench/train_ssl_net.py's loss mask: 0 near an audible speaker who is not talking, the
+    tail weight near one who talked in the block before and is inaudible now, else 1."""
+    import sys
+    from types import SimpleNamespace
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+    from train_ssl_net import targets
+    room = {"scene": SimpleNamespace(speakers=[SimpleNamespace(azimuth_deg=30.0),
+                                               SimpleNamespace(azimuth_deg=200.0)]),
+            "starts": [0, 1, 2],
+            "active": [[True, True], [False, True], [False, False]],
+            "audible": [[True, True], [False, True], [False, True]]}
+    y, m = targets(room, 4.0)
+    assert y[0, 30] == pytest.approx(1.0) and y[0, 200] == pytest.approx(1.0) and y[1, 30] == 0.0
+    assert m[1, 30] == 4.0 and m[1, 21] == 4.0 and m[1, 41] == 1.0   # speaker 1 has just stopped
+    assert m[2, 200] == 0.0                                            # speaker 2 audible, not talking
+    assert m[2, 30] == 1.0                                             # two blocks after: weight 1
+    assert np.array_equal(targets(room)[1][1], np.ones(360))           # the default weight 1

@@ -6,7 +6,15 @@ smoothed band c and elevation e, P_c,e(theta) / max P_c, and a weight per band, 
 eq. S4'. Their sum over the bands is the broadband spectrum the detector otherwise reads.
 Here the same per-band spectra, each scaled by its weight / ``snr_cap_db``, are the input
 channels x_0 (bands x elevations channels over the azimuth grid, wrapped around), optionally
-with the previous block's (``context`` 1). Then
+with the previous block's (``context`` 1), and optionally (``levels`` 1) two channels per
+band c that are constant over the azimuths and say how its level moves, from the power
+P_c(b) of the block's frames b = 0..B-1 (over the band's bins and the microphones):
+
+    L_c = 10 log10 mean_b P_c(b),  u_c = clip((L_c - L_c^prev) / 20, -2, 2)   (0 at the first block)
+    v_c = clip((10 log10 mean_{b >= B/2} P_c(b) - 10 log10 mean_{b < B/2} P_c(b)) / 20, -2, 2)   (N0)
+
+(a talker who has just stopped leaves a block whose normalized spectra look like the one
+before, only more diffuse; u and v say that the sound fell). Then
 
     x_{l+1} = relu(W_l *_{d_l} x_l + b_l)   for the hidden layers (circular, dilation d_l)   (N1)
     z = W_L x_L + b_L                         (one output channel, kernel 1)                (N2)
@@ -42,7 +50,7 @@ import numpy as np
 
 from ..errors import SettingError
 
-__all__ = ["DoaNet", "LearnedStage", "TalkerDetector", "BUNDLED", "bundled_path"]
+__all__ = ["DoaNet", "LearnedStage", "TalkerDetector", "BUNDLED", "bundled_path", "level_inputs"]
 
 BUNDLED = "kinect7_net.npz"        # in perception/audio/models/ (package data)
 # TalkerDetector's on and keep: chosen on the rooms 101-160 for the bundled network (docs/ssl.md);
@@ -50,6 +58,7 @@ BUNDLED = "kinect7_net.npz"        # in perception/audio/models/ (package data)
 ON, KEEP = 0.05, 0.03
 _META_KEYS = ("array", "positions", "fs", "nfft", "band", "freq_window", "freq_stride", "sources",
               "elevations_deg", "snr_cap_db", "azimuth_step_deg", "context")
+LEVEL_CLIP, LEVEL_SCALE_DB = 2.0, 20.0   # eq. N0
 
 
 @dataclass(frozen=True)
@@ -125,8 +134,13 @@ class DoaNet:
 
     @property
     def channels(self) -> int:
-        """The input channels: bands x elevations, times 1 + context."""
+        """The input channels: bands x elevations, times 1 + context; plus 2 x bands with levels."""
         return int(self.layers[0][0].shape[1])
+
+    @property
+    def levels(self) -> int:
+        """1 when the network reads eq. N0's level channels, else 0 (meta ``levels``; absent: 0)."""
+        return int(self.meta.get("levels", 0))
 
     def logits(self, x: np.ndarray) -> np.ndarray:
         """z(theta) of eq. N1-N2 for input channels ``x`` (channels, azimuths)."""
@@ -192,6 +206,8 @@ def _bad_meta(meta: dict[str, Any]) -> str | None:
                                                  "snr_cap_db", "azimuth_step_deg")})
     if "block_frames" in meta:
         checks["block_frames"] = number(meta["block_frames"])
+    if "levels" in meta:
+        checks["levels"] = meta["levels"] in (0, 1) and not isinstance(meta["levels"], bool)
     wrong = [k for k, ok in checks.items() if not ok]
     return f"{', '.join(wrong)} of the wrong type or value" if wrong else None
 
@@ -209,7 +225,9 @@ class LearnedStage:
     def __init__(self, net: DoaNet) -> None:
         self.net = net
         self.context = int(net.meta["context"])
+        self.levels = net.levels
         self._prev: np.ndarray | None = None
+        self._prev_level: np.ndarray | None = None
 
     @classmethod
     def for_localizer(cls, loc: Any) -> LearnedStage:
@@ -224,7 +242,8 @@ class LearnedStage:
             if d * (w.shape[2] // 2) >= len(loc.azimuths):
                 raise SettingError(f"{net.meta['file']}: layer {i} reaches {d * (w.shape[2] // 2)} azimuths "
                                    f"either side, more than the grid's {len(loc.azimuths)}")
-        want = len(loc._windows[0]) * len(loc.elevations) * (1 + stage.context)
+        n_bands = len(loc._windows[0])
+        want = n_bands * len(loc.elevations) * (1 + stage.context) + 2 * n_bands * stage.levels
         if net.channels != want:
             raise SettingError(f"the network takes {net.channels} input channels, this localizer "
                                f"gives {want}")
@@ -232,21 +251,41 @@ class LearnedStage:
 
     def reset(self) -> None:
         self._prev = None
+        self._prev_level = None
 
-    def spectrum(self, bands: np.ndarray) -> np.ndarray:
+    def spectrum(self, bands: np.ndarray, power: np.ndarray | None = None) -> np.ndarray:
         """Eq. N3 from one block's weighted per-band spectra ``bands`` (bands, elevations,
-        azimuths; each P_c / max P_c times w_c / snr_cap_db)."""
+        azimuths; each P_c / max P_c times w_c / snr_cap_db) and, for a network with levels,
+        its frames' band power ``power`` (bands, frames; eq. N0's P_c(b))."""
         x = bands.reshape(-1, bands.shape[-1])
-        inp = x
+        parts = [x]
         if self.context:
-            prev = np.zeros_like(x) if self._prev is None else self._prev
-            inp = np.concatenate([x, prev])
+            parts.append(np.zeros_like(x) if self._prev is None else self._prev)
         self._prev = x
+        if self.levels:
+            if power is None or power.shape[0] != bands.shape[0]:
+                raise SettingError("this network reads the band power of the block's frames (eq. N0)")
+            uv, self._prev_level = level_inputs(power, self._prev_level)
+            parts.append(np.repeat(uv[:, None], x.shape[1], axis=1))
+        inp = np.concatenate(parts) if len(parts) > 1 else x
         z = self.net.logits(inp)
         b = bands.sum(axis=0)                                   # the broadband NormMUSIC, (E, A)
         rel = b / np.maximum(b.max(axis=0, keepdims=True), 1e-300)
         out: np.ndarray = np.exp(np.clip(z, -50.0, 50.0))[None, :] * rel
         return out
+
+
+def level_inputs(power: np.ndarray, prev_level: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. N0: from one block's band power per frame ``power`` (bands, frames; >= 2 frames) and
+    the block before's L (bands,) or None, the channels [u; v] (2 x bands,) and this block's L."""
+    p = np.asarray(power, dtype=float)
+    tiny = 1e-30
+    level = 10.0 * np.log10(p.mean(axis=1) + tiny)
+    u = np.zeros_like(level) if prev_level is None else (level - prev_level) / LEVEL_SCALE_DB
+    half = p.shape[1] // 2
+    v = 10.0 * (np.log10(p[:, half:].mean(axis=1) + tiny) - np.log10(p[:, :half].mean(axis=1) + tiny))
+    uv = np.clip(np.concatenate([u, v / LEVEL_SCALE_DB]), -LEVEL_CLIP, LEVEL_CLIP)
+    return uv, level
 
 
 @dataclass

@@ -267,9 +267,10 @@ class Localizer:
         if self.method == "srp":
             srp: np.ndarray = p.reshape(self._shape)
             return srp
-        if self._learned is not None:                                    # eq. N1-N3 (learned.py)
+        if self._learned is not None:                                    # eq. N0-N3 (learned.py)
             bands = p.reshape(p.shape[0], *self._shape) / self.snr_cap_db
-            learned: np.ndarray = self._learned.spectrum(bands)
+            power = self.band_power(spec) if self._learned.levels else None
+            learned: np.ndarray = self._learned.spectrum(bands, power)
             return learned
         out: np.ndarray = p.sum(axis=0).reshape(self._shape)
         return out
@@ -287,6 +288,18 @@ class Localizer:
         p = self._spectra(spec, None)
         out: np.ndarray = p.reshape(p.shape[0], *self._shape) / self.snr_cap_db
         return out
+
+    def band_power(self, spec: np.ndarray) -> np.ndarray:
+        """The power of each STFT frame in each smoothed band, over its bins and the microphones
+        (bands, frames): eq. N0's P_c(b), from frames (frames, channels, bins of the band)."""
+        pw = (spec.real ** 2 + spec.imag ** 2).sum(axis=1).T             # (F, B)
+        if self._windows is None:
+            out: np.ndarray = pw
+            return out
+        lo, hi, width = self._windows
+        cs = np.concatenate([np.zeros_like(pw[:1]), np.cumsum(pw, axis=0)])
+        banded: np.ndarray = (cs[hi] - cs[lo]) / width
+        return banded
 
     def _block_stft(self, x: np.ndarray) -> np.ndarray:
         """The band's STFT frames of one block of samples (channels x samples): (B, M, F)."""
