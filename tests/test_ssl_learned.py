@@ -120,6 +120,8 @@ def test_the_learned_localizer_refuses_what_it_was_not_trained_for() -> None:
         Localizer(ARR, method="learned", sources=3, fs=48000)
     with pytest.raises(SettingError, match=r"sources 2 \(trained with 3\)"):
         Localizer(ARR, method="learned", sources=2)
+    # without sources, the network's own (the other methods keep 1)
+    assert Localizer(ARR, method="learned").sources == 3 and Localizer(ARR, method="normmusic").sources == 1
     with pytest.raises(SettingError, match="bin weighting snr"):
         Localizer(ARR, method="learned", sources=3, bin_weighting="flat")
     with pytest.raises(SettingError, match="network file is for the learned method"):

@@ -126,7 +126,8 @@ class Localizer:
     azimuth_step_deg: float = 1.0
     elevations_deg: Sequence[float] | None = None  # None: ELEVATIONS where chosen (NormMUSIC), else (0,)
     method: str = "music"
-    sources: int = 1             # K, the signal subspace's dimension (MUSIC)
+    sources: int | None = None   # K, the signal subspace's dimension (MUSIC); None: 1, or the
+                                 # network's (3 for the bundled one) with method learned
     c: float = SPEED_OF_SOUND
     weighting: str | None = None  # "onset" (eq. S1') or "none" (eq. S1); None: onset, none for SRP
     bin_weighting: str | None = None  # "snr" (eq. S4') or "flat" (S4); None: snr for NormMUSIC, else flat
@@ -164,7 +165,13 @@ class Localizer:
         if (isinstance(self.snr_cap_db, bool) or not isinstance(self.snr_cap_db, int | float)
                 or not math.isfinite(self.snr_cap_db) or self.snr_cap_db <= 0):
             raise SettingError(f"snr_cap_db must be a finite number > 0 (dB), got {self.snr_cap_db!r}")
-        self.sources = _whole("sources", self.sources, low=1)
+        if self.method == "learned":        # loaded once here: its settings give the defaults
+            from .learned import DoaNet
+            if not isinstance(self.net, DoaNet):
+                self.net = DoaNet.load(self.net)
+            if self.sources is None:
+                self.sources = self.net.meta["sources"]
+        self.sources = _whole("sources", 1 if self.sources is None else self.sources, low=1)
         self.nfft = _whole("nfft", self.nfft, low=2)
         if (isinstance(self.fs, bool) or not isinstance(self.fs, int | float | np.integer | np.floating)
                 or not math.isfinite(self.fs) or self.fs <= 0):
