@@ -53,3 +53,26 @@ def test_a_failed_write_is_not_hidden_by_a_pending_ctrl_c() -> None:
     with WholeLines() as guard, pytest.raises(ValueError), guard.writing():
         _ctrl_c()
         raise ValueError("the write failed")
+
+
+def test_a_ctrl_c_while_the_command_loads_is_one_line_not_a_traceback() -> None:
+    """The ``ioi`` entry (ioi_fsm.entry) catches a Ctrl-C that comes while ioi_fsm.cli and the
+    commands' modules are still being imported, before cli.main can catch it."""
+    import subprocess
+    import sys
+    import time
+    code = ("import signal, sys, threading, time\n"
+            "import ioi_fsm.entry\n"
+            "sys.argv = ['ioi', '--help']\n"
+            "real = __builtins__.__import__\n"
+            "def slow(name, *a, **k):\n"       # a Ctrl-C arrives while ioi_fsm.cli is imported
+            "    if name == 'ioi_fsm.cli' or name.endswith('.cli'):\n"
+            "        import os; os.kill(os.getpid(), signal.SIGINT); time.sleep(0.2)\n"
+            "    return real(name, *a, **k)\n"
+            "__builtins__.__import__ = slow\n"
+            "ioi_fsm.entry.run()\n")
+    t0 = time.monotonic()
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert time.monotonic() - t0 < 60
+    assert done.returncode == 130, done.stderr
+    assert done.stderr.strip() == "ioi: interrupted" and "Traceback" not in done.stderr
