@@ -27,7 +27,10 @@ the share of reported sources within 10 deg of an active speaker (precision), th
 of the hits, and the share of blocks, speech or not, with a source within 10 deg of a person
 who is silent in that block (a silent person, or a speaker between turns, below 5 % of their
 talking level) and of no active source (a speaker talking, or the interferer): what would
-give a silent person the speech cue s. The methods: ``ioi ssl`` as it reports with its
+give a silent person the speech cue s; and, for the default and the learned method, where those
+come from: the share of the blocks just after a speaker's last talking block with such a
+source at that speaker, and of the blocks of rooms with a silent person with one at that
+person. The methods: ``ioi ssl`` as it reports with its
 defaults (localization, then the adaptive detector of ``perception.audio.detection``); the same
 without the onset weighting, with flat bins, without the frequency smoothing, steered at
 elevation 0 alone, or with sources that take the miss ratio when no peak is near them
@@ -216,7 +219,8 @@ def family(n: int, first: int, json_out: bool, net_file: str | None = None) -> i
     summary: dict[str, dict[str, tuple[float, float, int]]] = {}
     for name, rows in per_room.items():
         summary[name] = {}
-        for key in ("recall", "recall_interfered", "precision", "error_deg", "silent_false"):
+        for key in ("recall", "recall_interfered", "precision", "error_deg", "silent_false",
+                    "after_turn_false", "silent_person_false"):
             vals = [r[key] for r in rows if not math.isnan(r[key])]
             summary[name][key] = (statistics.fmean(vals) if vals else math.nan,
                                   statistics.stdev(vals) if len(vals) > 1 else math.nan, len(vals))
@@ -228,6 +232,11 @@ def family(n: int, first: int, json_out: bool, net_file: str | None = None) -> i
     n_tv = summary["ioi ssl (adaptive)"]["recall_interfered"][2]
     say(f"   (radio/TV: the {n_tv} rooms with a radio or a TV; "
         "error: degrees, over hits; silent: blocks with a source near a silent person only)")
+    for name in ("ioi ssl (adaptive)", "ioi ssl --method learned"):
+        m = summary[name]
+        say(f"   {name}: a source near a speaker in the block after their last talking one in "
+            f"{100 * m['after_turn_false'][0]:.1f} % of such blocks, near a silent person in "
+            f"{100 * m['silent_person_false'][0]:.1f} % of the blocks of rooms with one")
     paired = {}
     for a_name, b_name in (("ioi ssl peaks (oracle k)", "pra normmusic (oracle k)"),
                            ("ioi ssl (adaptive)", "ioi ssl unweighted"),
@@ -322,14 +331,23 @@ def _score(scene, active: list[list[bool]], audible: list[list[bool]],  # type: 
     silent = [s.azimuth_deg for s in scene.sources if s.kind == "silent"]
     noise = [s.azimuth_deg for s in scene.sources if s.kind in ("radio", "tv", "fan")]  # always on
     hits = pairs = reported = good = quiet_false = quiet_blocks = 0
+    # where those come from: a speaker in the block after their last talking one, a silent person
+    tail_false = tail_blocks = person_false = person_blocks = 0
     errors: list[float] = []
-    for act, heard, got in zip(active, audible, found):
+    for b, (act, heard, got) in enumerate(zip(active, audible, found)):
         on = [s.azimuth_deg for s, a in zip(speakers, act) if a]
         quiet = silent + [s.azimuth_deg for s, a in zip(speakers, heard) if not a]
+        stray = [g for g in got if not any(err(g, o) <= 10 for o in on + noise)]
         if quiet:   # a source near a person who is not talking, and near no active source
             quiet_blocks += 1
-            quiet_false += any(any(err(g, q) <= 10 for q in quiet)
-                               and not any(err(g, o) <= 10 for o in on + noise) for g in got)
+            quiet_false += any(any(err(g, q) <= 10 for q in quiet) for g in stray)
+        if silent:
+            person_blocks += 1
+            person_false += any(any(err(g, q) <= 10 for q in silent) for g in stray)
+        for s, a_before, h in zip(speakers, active[b - 1] if b else [], heard):
+            if a_before and not h:
+                tail_blocks += 1
+                tail_false += any(err(g, s.azimuth_deg) <= 10 for g in stray)
         if not on:
             continue
         for az in on:
@@ -346,6 +364,8 @@ def _score(scene, active: list[list[bool]], audible: list[list[bool]],  # type: 
             "precision": good / reported if reported else math.nan,
             "error_deg": statistics.fmean(errors) if errors else math.nan,
             "silent_false": quiet_false / quiet_blocks if quiet_blocks else math.nan,
+            "after_turn_false": tail_false / tail_blocks if tail_blocks else math.nan,
+            "silent_person_false": person_false / person_blocks if person_blocks else math.nan,
             "blocks": len(active)}
 
 

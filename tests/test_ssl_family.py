@@ -499,3 +499,31 @@ def test_a_stream_on_standard_input_stopped_by_ctrl_c_keeps_a_whole_trace(tmp_pa
     assert "stopped by Ctrl-C" in err and "Traceback" not in err
     assert main(["eval", str(out)]) == 0                     # whole: the end record counts its frames
     assert out.read_text().count('"t":') >= 2
+
+
+def test_the_validation_scores_a_hand_made_room_as_its_text_says() -> None:
+    """bench/validate_ssl.py's per-room figures on a room whose answers are counted by hand."""
+    import sys
+    from pathlib import Path
+    from types import SimpleNamespace
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+    from validate_ssl import _score
+    a = SimpleNamespace(azimuth_deg=10.0, kind="speaker")
+    b = SimpleNamespace(azimuth_deg=120.0, kind="speaker")
+    mute = SimpleNamespace(azimuth_deg=250.0, kind="silent")
+    tv = SimpleNamespace(azimuth_deg=300.0, kind="tv")
+    scene = SimpleNamespace(speakers=[a, b], sources=[a, b, mute, tv], interferer="tv")
+    active = [[True, False], [True, True], [False, True], [False, False]]
+    audible = [[True, False], [True, True], [False, True], [False, True]]
+    found = [[12.0, 305.0],        # a found; the TV is no false source
+             [9.0, 251.0],         # a found, b missed; a source at the silent person
+             [14.0, 118.0],        # a source where a has just stopped; b found
+             [200.0]]              # b audible, not talking: not quiet; 200 is near no one
+    r = _score(scene, active, audible, found)
+    assert r["recall"] == pytest.approx(3 / 4) and r["recall_interfered"] == r["recall"]
+    # precision: of the 6 sources in blocks with a talker, 12, 9 and 118 are near one (not the TV's)
+    assert r["precision"] == pytest.approx(3 / 6)
+    assert r["silent_false"] == pytest.approx(2 / 4)       # blocks 1 (250) and 2 (at a, just stopped)
+    assert r["after_turn_false"] == pytest.approx(1 / 1)   # block 2 is a's only block after a turn
+    assert r["silent_person_false"] == pytest.approx(1 / 4)
+    assert r["error_deg"] == pytest.approx((2 + 1 + 2) / 3)
