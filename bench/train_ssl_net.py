@@ -9,9 +9,9 @@
    binary cross-entropy against a target of exp(-d^2 / (2 * 4^2)) at each talking speaker (d
    in deg), with the directions within 10 deg of a speaker who is audible but not talking left
    out; with ``--tail-weight W`` the directions within 10 deg of a speaker who talked in the
-   block before and is below 5 % of their level in this one weigh W (default 1); with
-   ``--levels 1`` the network also reads eq. N0's level channels; keeps the epoch with the
-   lowest validation loss.
+   block before and is below 5 % of their level in this one weigh W (default 4; 1 weighs them
+   as any other direction); with ``--levels 1`` (the default) the network also reads eq. N0's
+   level channels; keeps the epoch with the lowest validation loss.
 3. Chooses the ``TalkerDetector``'s ``on`` and ``keep`` on the rooms 101-160 (``--detector-seeds``)
    by the rule of ``bench/tune_ssl_detector.py``: the largest mean recall among the pairs whose
    mean share of blocks with a source near a silent person only is at most 5 %, ties by
@@ -19,10 +19,11 @@
 
 Writes the network (``-o``, default ``perception/audio/models/kinect7_net.npz``: the file
 the package ships) and prints the choice. Torch is needed here only (``pip install torch``);
-the package runs the network with numpy. About 20 minutes on two cores.
+the package runs the network with numpy. About 25 minutes on two cores (the run of docs/ssl.md,
+shared with a second training, took 81 minutes).
 
     python bench/train_ssl_net.py [--train 1000-3799] [--val 3800-3899] [--detector-seeds 101-160]
-                                  [--epochs 14] [--context 1] [--levels 0] [--tail-weight 1]
+                                  [--epochs 14] [--context 1] [--levels 1] [--tail-weight 4]
                                   [--channels 24] [-o FILE] [--json]
 
 Rooms 161-220 are held out as well (the test of docs/ssl.md's rule of the sixth session).
@@ -275,10 +276,10 @@ def main() -> int:
                     help="the rooms the detector's on and keep are chosen on (default 101-160)")
     ap.add_argument("--epochs", type=_positive, default=14, help="training epochs (default 14)")
     ap.add_argument("--context", type=int, choices=(0, 1), default=1, help="the block before as input too")
-    ap.add_argument("--levels", type=int, choices=(0, 1), default=0,
-                    help="eq. N0's level channels as input too (default 0)")
-    ap.add_argument("--tail-weight", type=_weight, default=1.0,
-                    help="the loss weight near a speaker who has just stopped (default 1)")
+    ap.add_argument("--levels", type=int, choices=(0, 1), default=1,
+                    help="eq. N0's level channels as input too (default 1)")
+    ap.add_argument("--tail-weight", type=_weight, default=4.0,
+                    help="the loss weight near a speaker who has just stopped (default 4)")
     ap.add_argument("--channels", type=_positive, default=24, help="hidden channels per layer (default 24)")
     ap.add_argument("-o", "--output", type=Path, default=OUT,
                     help="the network file to write (default: the one the package ships)")

@@ -55,6 +55,12 @@ def test_the_network_matches_a_naive_loop_of_its_equations() -> None:
     assert np.allclose(net.logits(np.roll(x, 7, axis=1)), np.roll(net.logits(x), 7), atol=1e-4)
     with pytest.raises(SettingError, match=r"takes \(3, azimuths\) inputs"):
         net.logits(np.zeros((2, 36)))
+    # channels constant over the azimuths, given as values, are the same as convolved
+    c = np.array([0.3, -1.2])
+    full = np.concatenate([x[:1], np.repeat(c[:, None], 36, axis=1)])
+    assert np.allclose(net.logits(x[:1], c), _naive(net, full), atol=1e-4)
+    with pytest.raises(SettingError, match="and 1 constant channels"):
+        net.logits(x[:1], c[:1])
 
 
 def test_the_bundled_network_matches_torch() -> None:
@@ -167,26 +173,25 @@ def test_a_network_with_levels_reads_the_band_power_of_the_frames() -> None:
     lo, hi, _w = loc._windows
     full = (np.abs(spec) ** 2).sum(axis=1)               # (frames, bins)
     assert np.allclose(power[4], full[:, lo[4]:hi[4]].mean(axis=1))
-    # a network with levels: the shipped layers with 2 x 26 more input channels of zero weight
-    # gives the shipped network's spectrum; a weight on a level channel changes it
+    # the bundled network reads the levels: with their weights zeroed it is the network of its
+    # other 104 channels without levels; with them, it is not
     w0, b0, d0 = shipped.layers[0]
-    extra = np.zeros((w0.shape[0], 2 * n_bands, w0.shape[2]), np.float32)
-    wide = DoaNet(((np.concatenate([w0, extra], axis=1), b0, d0), *shipped.layers[1:]),
-                  {**shipped.meta, "levels": 1})
-    with_levels = Localizer(ARR, method="learned", sources=3, net=wide)
-    assert with_levels.learned.levels == 1 and wide.channels == shipped.channels + 52
-    loc.reset()
-    assert np.allclose(with_levels.spectrum(x), loc.spectrum(x), rtol=1e-5)
-    extra[:, n_bands + 3, :] = 1.0                        # v of band 3
-    tilted = DoaNet(((np.concatenate([w0, extra], axis=1), b0, d0), *shipped.layers[1:]),
-                    {**shipped.meta, "levels": 1})
-    loc.reset()
-    assert not np.allclose(Localizer(ARR, method="learned", sources=3, net=tilted).spectrum(x),
-                           loc.spectrum(x), rtol=1e-3)
+    assert shipped.levels == 1 and shipped.channels == 104 + 2 * n_bands
+    zeroed = w0.copy()
+    zeroed[:, 104:] = 0.0
+    without = DoaNet(((np.ascontiguousarray(w0[:, :104]), b0, d0), *shipped.layers[1:]),
+                     {**shipped.meta, "levels": 0})
+    silenced = DoaNet(((zeroed, b0, d0), *shipped.layers[1:]), shipped.meta)
+    plain = Localizer(ARR, method="learned", net=without)
+    assert plain.learned.levels == 0
+    muted = Localizer(ARR, method="learned", net=silenced)
+    for _ in range(2):                                   # the second block has a block before it
+        a, b, c = plain.spectrum(x), muted.spectrum(x), loc.spectrum(x)
+        assert np.allclose(a, b, rtol=1e-5) and not np.allclose(a, c, rtol=1e-3)
     with pytest.raises(SettingError, match="band power of the block's frames"):
-        LearnedStage(wide).spectrum(loc.band_spectra(x))
-    with pytest.raises(SettingError, match="takes 156 input channels, this localizer gives 104"):
-        Localizer(ARR, method="learned", sources=3, net=DoaNet(wide.layers, {**shipped.meta, "levels": 0}))
+        LearnedStage(shipped).spectrum(loc.band_spectra(x))
+    with pytest.raises(SettingError, match="takes 104 input channels, this localizer gives 156"):
+        Localizer(ARR, method="learned", net=DoaNet(without.layers, shipped.meta))
 
 
 def test_the_learned_method_finds_plane_waves_and_forgets_between_streams() -> None:
@@ -196,10 +201,11 @@ def test_the_learned_method_finds_plane_waves_and_forgets_between_streams() -> N
         blocks = [[s["azimuth_deg"] for s in sounds]
                   for _t, sounds in locate_signal(x, FS, loc, TalkerDetector())]
         later = blocks[1:]                     # the first block has no block before it
-        # broadband noise is not the speech it was trained on: found, less sure and a few
-        # degrees off (the rooms' figures are in docs/ssl.md)
+        # broadband noise is not the speech it was trained on: found, less sure and some
+        # degrees off (7 deg for the network with levels, which never saw a steady level; the
+        # rooms' figures, 2.8-3.1 deg, are in docs/ssl.md)
         for az, _amp in sources:
-            assert all(any(err(a, az) <= 6 for a in got) for got in later)
+            assert all(any(err(a, az) <= 8 for a in got) for got in later)
         assert all(len(got) <= len(sources) for got in blocks)
     # each stream starts afresh: the same signal gives the same sounds on a reused localizer
     x = plane_waves(ARR, [(30.0, 1.0)], FS, seed=5)
@@ -238,10 +244,10 @@ def test_ioi_ssl_method_learned(tmp_path: Path, capsys: pytest.CaptureFixture[st
     lines = out.read_text().splitlines()
     meta = json.loads(lines[0])["meta"]
     assert meta["method"] == "learned" and meta["detector"] == "talker" and meta["net"] == "bundled"
-    assert meta["detector_params"] == {"on": 0.05, "keep": 0.03, "candidates": 6, "min_interval_deg": 20.0}
+    assert meta["detector_params"] == {"on": 0.03, "keep": 0.02, "candidates": 6, "min_interval_deg": 20.0}
     assert meta["freq_window"] == 5 and meta["elevations_deg"] == [0.0, 30.0] and meta["sources"] == 3
     sounds = [s for ln in lines[1:] for s in json.loads(ln).get("sounds", [])]
-    assert sounds and all(err(s["azimuth_deg"], -60.0) <= 6 for s in sounds)
+    assert sounds and all(err(s["azimuth_deg"], -60.0) <= 8 for s in sounds)   # noise: see above
     capsys.readouterr()
     for argv, says in ((["--method", "learned", "--detector", "adaptive"], "its own detector"),
                        (["--detector", "talker"], "its own detector"),
@@ -329,9 +335,12 @@ def test_damaged_and_foreign_network_files_are_refused_with_the_file_named(tmp_p
 
 def test_a_network_file_carries_its_detector_choice(tmp_path: Path) -> None:
     net = DoaNet.load()
-    assert net.meta["detector"]["on"] == 0.05 and net.meta["detector"]["keep"] == 0.03
+    assert net.meta["detector"]["on"] == 0.03 and net.meta["detector"]["keep"] == 0.02
     det = TalkerDetector.for_net(net)
-    assert (det.on, det.keep) == (0.05, 0.03)
+    assert (det.on, det.keep) == (0.03, 0.02)
+    # a file without a choice takes TalkerDetector's defaults (those chosen for the bundled one)
+    bare = DoaNet(net.layers, {k: v for k, v in net.meta.items() if k != "detector"})
+    assert (TalkerDetector.for_net(bare).on, TalkerDetector.for_net(bare).keep) == (0.03, 0.02)
     other = DoaNet(net.layers, {**net.meta, "detector": {"on": 0.2, "keep": 0.1}})
     assert (TalkerDetector.for_net(other).on, TalkerDetector.for_net(other).keep) == (0.2, 0.1)
     bad = DoaNet(net.layers, {**net.meta, "detector": {"on": 2.0}})

@@ -53,9 +53,10 @@ from ..errors import SettingError
 __all__ = ["DoaNet", "LearnedStage", "TalkerDetector", "BUNDLED", "bundled_path", "level_inputs"]
 
 BUNDLED = "kinect7_net.npz"        # in perception/audio/models/ (package data)
-# TalkerDetector's on and keep: chosen on the rooms 101-160 for the bundled network (docs/ssl.md);
-# a network file may carry its own (meta "detector", which bench/train_ssl_net.py writes)
-ON, KEEP = 0.05, 0.03
+# TalkerDetector's on and keep: chosen on the rooms 101-160 for the bundled network (docs/ssl.md;
+# the network of 2026-12-24's sixth session, with eq. N0's levels); a network file may carry its
+# own (meta "detector", which bench/train_ssl_net.py writes)
+ON, KEEP = 0.03, 0.02
 _META_KEYS = ("array", "positions", "fs", "nfft", "band", "freq_window", "freq_stride", "sources",
               "elevations_deg", "snr_cap_db", "azimuth_step_deg", "context")
 LEVEL_CLIP, LEVEL_SCALE_DB = 2.0, 20.0   # eq. N0
@@ -142,14 +143,23 @@ class DoaNet:
         """1 when the network reads eq. N0's level channels, else 0 (meta ``levels``; absent: 0)."""
         return int(self.meta.get("levels", 0))
 
-    def logits(self, x: np.ndarray) -> np.ndarray:
-        """z(theta) of eq. N1-N2 for input channels ``x`` (channels, azimuths)."""
-        if x.ndim != 2 or x.shape[0] != self.channels:
-            raise SettingError(f"the network takes ({self.channels}, azimuths) inputs, got {x.shape}")
+    def logits(self, x: np.ndarray, const: np.ndarray | None = None) -> np.ndarray:
+        """z(theta) of eq. N1-N2 for input channels ``x`` (channels, azimuths); or, with
+        ``const``, for the channels of ``x`` followed by channels constant over the azimuths
+        with the values ``const`` (eq. N0's): a circular convolution of a constant is the sum of
+        its kernel times it, so they are added to the first layer's bias instead of convolved."""
+        n_const = 0 if const is None else len(const)
+        if x.ndim != 2 or x.shape[0] + n_const != self.channels:
+            raise SettingError(f"the network takes ({self.channels}, azimuths) inputs, got "
+                               f"{x.shape}{f' and {n_const} constant channels' if n_const else ''}")
         h = np.asarray(x, dtype=np.float32)
         n = h.shape[1]
         last = len(self.layers) - 1
         for i, (w, b, d) in enumerate(self.layers):
+            if i == 0 and n_const:
+                w0 = w[:, -n_const:, :].sum(axis=2, dtype=np.float64)
+                b = (b + w0 @ np.asarray(const, dtype=float)).astype(np.float32)
+                w = w[:, :-n_const, :]
             k = w.shape[2]
             half = d * (k // 2)
             if half >= n:
@@ -266,9 +276,8 @@ class LearnedStage:
             if power is None or power.shape[0] != bands.shape[0]:
                 raise SettingError("this network reads the band power of the block's frames (eq. N0)")
             uv, self._prev_level = level_inputs(power, self._prev_level)
-            parts.append(np.repeat(uv[:, None], x.shape[1], axis=1))
         inp = np.concatenate(parts) if len(parts) > 1 else x
-        z = self.net.logits(inp)
+        z = self.net.logits(inp, uv if self.levels else None)
         b = bands.sum(axis=0)                                   # the broadband NormMUSIC, (E, A)
         rel = b / np.maximum(b.max(axis=0, keepdims=True), 1e-300)
         out: np.ndarray = np.exp(np.clip(z, -50.0, 50.0))[None, :] * rel
@@ -302,8 +311,8 @@ class TalkerDetector:
     ``min_interval_deg`` of a source of the block before (a hysteresis: a talker found goes on
     at a lower probability). A source within ``min_interval_deg`` of one of the block before
     keeps its id (the nearest); otherwise it is an onset with a new id. ``power`` is the odds
-    in dB. The defaults were chosen on the rooms 101-160 (``bench/train_ssl_net.py``; at first on
-    101-120 alone, which gave keep 0.02: docs/ssl.md says why it changed). Ids count from 1 per
+    in dB. The defaults were chosen on the rooms 101-160 for the bundled network
+    (``bench/train_ssl_net.py``; docs/ssl.md). Ids count from 1 per
     detector. Same output as the other detectors."""
 
     def __init__(self, *, on: float = ON, keep: float = KEEP, candidates: int = 6,
