@@ -10,8 +10,9 @@
    in deg), with the directions within 10 deg of a speaker who is audible but not talking left
    out; with ``--tail-weight W`` the directions within 10 deg of a speaker who talked in the
    block before and is below 5 % of their level in this one weigh W (default 4; 1 weighs them
-   as any other direction); with ``--levels 1`` (the default) the network also reads eq. N0's
-   level channels; keeps the epoch with the lowest validation loss.
+   as any other direction; the directions left out stay out); with ``--levels 1`` (the
+   default) the network also reads eq. N0's level channels; keeps the epoch with the lowest
+   validation loss.
 3. Chooses the ``TalkerDetector``'s ``on`` and ``keep`` on the rooms 101-160 (``--detector-seeds``)
    by the rule of ``bench/tune_ssl_detector.py``: the largest mean recall among the pairs whose
    mean share of blocks with a source near a silent person only is at most 5 %, ties by
@@ -104,14 +105,16 @@ def targets(room: dict, tail_weight: float = 1.0) -> tuple[np.ndarray, np.ndarra
     n = len(room["starts"])
     y, m = np.zeros((n, 360), np.float32), np.ones((n, 360), np.float32)
     for b in range(n):
+        left_out = np.zeros(360, bool)
         for k, sp in enumerate(room["scene"].speakers):
             d = np.abs((az - sp.azimuth_deg + 180.0) % 360.0 - 180.0)
             if room["active"][b][k]:
                 y[b] = np.maximum(y[b], np.exp(-d ** 2 / (2 * TARGET_SD_DEG ** 2)))
             elif room["audible"][b][k]:
-                m[b][d <= MASK_DEG] = 0.0
+                left_out |= d <= MASK_DEG
             elif b and room["active"][b - 1][k]:
-                m[b][d <= MASK_DEG] = np.maximum(m[b][d <= MASK_DEG], tail_weight)
+                m[b][d <= MASK_DEG] = tail_weight
+        m[b][left_out] = 0.0          # whatever the speakers' order: left out wins
     return y, m
 
 
@@ -348,7 +351,9 @@ def main() -> int:
               file=sys.stderr)
         return 1
     if args.json:
-        print(json.dumps({"val_loss": val, "choice": best, "rows": rows, "output": str(args.output)}))
+        from ioi_fsm.cli import strict_json
+        out = {"val_loss": val, "choice": best, "rows": rows, "output": str(args.output)}
+        print(json.dumps(strict_json(out)))   # NaN (no rooms to a figure) as null
     else:
         for r in sorted(rows, key=lambda r: -r["recall"])[:8]:
             print(f"  on {r['on']:.2f} keep {r['keep']:.2f}: recall {100 * r['recall']:.1f} %, "

@@ -63,6 +63,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
+from ioi_fsm.cli import strict_json
 from ioi_fsm.perception.audio.arrays import PRESETS
 from ioi_fsm.perception.audio.localizer import Localizer, peaks, stft_block
 from ioi_fsm.perception.errors import SettingError
@@ -249,7 +250,8 @@ def family(n: int, first: int, json_out: bool, net_file: str | None = None) -> i
                            ("ioi ssl --method learned", "pra normmusic (oracle k)")):
         d = [ra["recall"] - rb["recall"] for ra, rb in zip(per_room[a_name], per_room[b_name])
              if not (math.isnan(ra["recall"]) or math.isnan(rb["recall"]))]
-        paired[f"{a_name} - {b_name}"] = {"mean": statistics.fmean(d), "sd": statistics.stdev(d),
+        paired[f"{a_name} - {b_name}"] = {"mean": statistics.fmean(d) if d else math.nan,
+                                          "sd": statistics.stdev(d) if len(d) > 1 else math.nan,
                                           "rooms": len(d), "better": sum(v > 0 for v in d),
                                           "worse": sum(v < 0 for v in d)}
         p_ = paired[f"{a_name} - {b_name}"]
@@ -287,11 +289,12 @@ def family(n: int, first: int, json_out: bool, net_file: str | None = None) -> i
           "rtf_with_vad_le_0.02": speech_summary[vads[0]]["rtf"] <= 0.02}
     say("targets: " + ", ".join(f"{k} {'met' if v else 'MISSED'}" for k, v in ok.items()))
     if json_out:
-        print(json.dumps({"signal": sorted(kinds), "seeds": [first, first + n - 1], "rooms": per_room,
-                          "summary": summary, "paired": paired, "rtf": rtf, "speech": speech_summary,
-                          "learned_rtf": {"chain": learned_rtf, vads[0]: learned_vad_rtf},
-                          "net": {"file": net.meta["file"], "on": chosen.on, "keep": chosen.keep},
-                          "ms_per_block": {"ours": ours_ms, "pra_normmusic": theirs_ms}, "targets": ok}))
+        out = {"signal": sorted(kinds), "seeds": [first, first + n - 1], "rooms": per_room,
+               "summary": summary, "paired": paired, "rtf": rtf, "speech": speech_summary,
+               "learned_rtf": {"chain": learned_rtf, vads[0]: learned_vad_rtf},
+               "net": {"file": net.meta["file"], "on": chosen.on, "keep": chosen.keep},
+               "ms_per_block": {"ours": ours_ms, "pra_normmusic": theirs_ms}, "targets": ok}
+        print(json.dumps(strict_json(out)))  # NaN (a figure with no rooms to it) as null
     return 0 if all(ok.values()) else 1
 
 
@@ -369,11 +372,22 @@ def _score(scene, active: list[list[bool]], audible: list[list[bool]],  # type: 
             "blocks": len(active)}
 
 
+def _rooms(text: str) -> int:
+    """--family's N: a whole number >= 1."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {n}")
+    return n
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--trials", type=int, default=12, help="simulated clips per scenario")
     ap.add_argument("--block", type=int, default=16, help="STFT frames per block (default 16)")
-    ap.add_argument("--family", type=int, metavar="N", help="validate on N rooms of the family instead")
+    ap.add_argument("--family", type=_rooms, metavar="N", help="validate on N rooms of the family instead")
     ap.add_argument("--first-seed", type=int, default=1, help="the family's first room seed (default 1)")
     ap.add_argument("--net", metavar="FILE", help="with --family: the learned rows with this network "
                     "(bench/train_ssl_net.py's; default the bundled one) and the detector it carries")
@@ -526,7 +540,8 @@ def main() -> int:
     say(f"targets (accuracy with {ONSET}, the default of ioi ssl; speed with MUSIC): "
         + ", ".join(f"{k} {'met' if v else 'MISSED'}" for k, v in ok.items()))
     if args.json:
-        print(json.dumps({"signal": sorted(kinds), "results": results, "speed": speed, "targets": ok}))
+        print(json.dumps(strict_json({"signal": sorted(kinds), "results": results, "speed": speed,
+                                      "targets": ok})))
     return 0 if all(ok.values()) else 1
 
 

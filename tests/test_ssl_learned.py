@@ -145,20 +145,25 @@ def test_the_bands_are_normmusics_spectrum_unsummed() -> None:
 
 
 def test_the_level_channels_match_a_naive_loop_of_eq_n0() -> None:
+    TINY = np.finfo(float).tiny   # noqa: N806
     rng = np.random.default_rng(6)
     power = rng.random((5, 16)) * np.array([1.0, 1e-3, 10.0, 1.0, 1e-40])[:, None]
     power[3, 8:] *= 1e-3                                 # band 3 falls by 30 dB in the second half
     prev = np.array([0.0, -40.0, 10.0, 100.0, -300.0])
     uv, level = level_inputs(power, prev)
     for c in range(5):
-        lc = 10 * math.log10(power[c].mean() + 1e-30)
+        lc = 10 * math.log10(power[c].mean() + TINY)
         assert level[c] == pytest.approx(lc)
         assert uv[c] == pytest.approx(min(2.0, max(-2.0, (lc - prev[c]) / 20)))
-        v = 10 * (math.log10(power[c, 8:].mean() + 1e-30) - math.log10(power[c, :8].mean() + 1e-30)) / 20
+        v = 10 * (math.log10(power[c, 8:].mean() + TINY) - math.log10(power[c, :8].mean() + TINY)) / 20
         assert uv[5 + c] == pytest.approx(min(2.0, max(-2.0, v)))
     assert uv[5 + 3] == pytest.approx(-30 / 20, abs=0.05) and uv[3] == -2.0   # clipped
     first, _ = level_inputs(power, None)
     assert np.array_equal(first[:5], np.zeros(5)) and np.array_equal(first[5:], uv[5:])
+    one, _ = level_inputs(power[:, :1], None)              # one frame: no halves, v = 0
+    assert np.isfinite(one).all() and np.array_equal(one[5:], np.zeros(5))
+    silent, lv = level_inputs(np.zeros((5, 16)), None)     # digital silence: finite, not -inf
+    assert np.isfinite(silent).all() and np.isfinite(lv).all()
 
 
 def test_a_network_with_levels_reads_the_band_power_of_the_frames() -> None:
@@ -190,8 +195,13 @@ def test_a_network_with_levels_reads_the_band_power_of_the_frames() -> None:
         assert np.allclose(a, b, rtol=1e-5) and not np.allclose(a, c, rtol=1e-3)
     with pytest.raises(SettingError, match="band power of the block's frames"):
         LearnedStage(shipped).spectrum(loc.band_spectra(x))
-    with pytest.raises(SettingError, match="takes 104 input channels, this localizer gives 156"):
+    with pytest.raises(SettingError, match="meta says levels 1, but its first layer takes 104 input "
+                                           "channels, as levels 0 would"):
         Localizer(ARR, method="learned", net=DoaNet(without.layers, shipped.meta))
+    # the localizer keeps net as given (None: the bundled one), so it can be replaced by another method
+    import dataclasses
+    assert loc.net is None and dataclasses.replace(loc, method="normmusic", net=None).method == "normmusic"
+    assert dataclasses.replace(loc, method="normmusic").learned is None
 
 
 def test_the_learned_method_finds_plane_waves_and_forgets_between_streams() -> None:
@@ -325,6 +335,8 @@ def test_damaged_and_foreign_network_files_are_refused_with_the_file_named(tmp_p
             ("pos.npz", {"positions": "abc"}, "positions of the wrong type"),
             ("fs.npz", {"fs": "abc"}, "fs of the wrong type"),
             ("ctx.npz", {"context": "x"}, "context of the wrong type"),
+            ("src.npz", {"sources": 3.0}, "sources of the wrong type"),
+            ("src0.npz", {"sources": 0}, "sources of the wrong type"),
             ("cplx.npz", {"w3": np.zeros((1, 24, 1), np.complex64)}, "real floating-point")):
         with pytest.raises(SettingError, match=says):
             DoaNet.load(variant(name, **change))
@@ -346,6 +358,9 @@ def test_a_network_file_carries_its_detector_choice(tmp_path: Path) -> None:
     bad = DoaNet(net.layers, {**net.meta, "detector": {"on": 2.0}})
     with pytest.raises(SettingError, match="its detector settings: on must be a probability"):
         TalkerDetector.for_net(bad)
+    for odd in ("x", [1, 2]):
+        with pytest.raises(SettingError, match="its detector settings must be a mapping"):
+            TalkerDetector.for_net(DoaNet(net.layers, {**net.meta, "detector": odd}))
     assert TalkerDetector(on=np.float32(0.1), keep=np.float64(0.05), min_interval_deg=np.float32(10)).on > 0
     with pytest.raises(SettingError, match="min_interval_deg"):
         TalkerDetector(min_interval_deg=True)                       # type: ignore[arg-type]
@@ -398,3 +413,25 @@ def test_the_training_targets_weigh_a_talker_who_has_just_stopped() -> None:
     assert m[2, 200] == 0.0                                            # speaker 2 audible, not talking
     assert m[2, 30] == 1.0                                             # two blocks after: weight 1
     assert np.array_equal(targets(room)[1][1], np.ones(360))           # the default weight 1
+    assert targets(room, 0.5)[1][1, 30] == 0.5                         # a weight below 1 as well
+    # a stopped talker within 10 deg of an audible, silent one: left out, in either order
+    near = {**room, "scene": SimpleNamespace(speakers=[SimpleNamespace(azimuth_deg=30.0),
+                                                       SimpleNamespace(azimuth_deg=35.0)]),
+            "active": [[True, True], [False, False]], "audible": [[True, True], [False, True]],
+            "starts": [0, 1]}
+    flipped = {**near, "scene": SimpleNamespace(speakers=near["scene"].speakers[::-1]),
+               "active": [r[::-1] for r in near["active"]], "audible": [r[::-1] for r in near["audible"]]}
+    assert targets(near, 4.0)[1][1, 30] == targets(flipped, 4.0)[1][1, 30] == 0.0
+
+
+def test_ioi_ssl_takes_the_networks_subspace_when_sources_is_not_given(tmp_path: Path) -> None:
+    net = DoaNet.load()
+    DoaNet(net.layers, {**net.meta, "sources": 2}).save(tmp_path / "k2.npz")
+    wav = tmp_path / "a.wav"
+    write_wav(wav, plane_waves(ARR, [(-60.0, 1.0)], FS, seed=3))
+    out = tmp_path / "t.jsonl"
+    assert main(["ssl", str(wav), "--method", "learned", "--net", str(tmp_path / "k2.npz"), "--vad", "none",
+                 "-o", str(out)]) == 0
+    assert json.loads(out.read_text().splitlines()[0])["meta"]["sources"] == 2
+    assert main(["ssl", str(wav), "--method", "learned", "--net", str(tmp_path / "k2.npz"), "--vad", "none",
+                 "--sources", "3", "-o", str(tmp_path / "u.jsonl")]) == 2      # given, and not its own

@@ -212,8 +212,10 @@ def _bad_meta(meta: dict[str, Any]) -> str | None:
     checks = {"positions": isinstance(pos, list) and all(numbers(p, 3) for p in pos),
               "band": numbers(meta["band"], 2), "elevations_deg": numbers(meta["elevations_deg"]),
               "context": meta["context"] in (0, 1) and not isinstance(meta["context"], bool)}
-    checks.update({k: number(meta[k]) for k in ("fs", "nfft", "freq_window", "freq_stride", "sources",
+    checks.update({k: number(meta[k]) for k in ("fs", "nfft", "freq_window", "freq_stride",
                                                  "snr_cap_db", "azimuth_step_deg")})
+    checks["sources"] = isinstance(meta["sources"], int) and not isinstance(meta["sources"], bool) \
+        and meta["sources"] >= 1
     if "block_frames" in meta:
         checks["block_frames"] = number(meta["block_frames"])
     if "levels" in meta:
@@ -240,10 +242,11 @@ class LearnedStage:
         self._prev_level: np.ndarray | None = None
 
     @classmethod
-    def for_localizer(cls, loc: Any) -> LearnedStage:
-        """The network of ``loc.net`` (a file, a loaded ``DoaNet``, or None: the bundled one),
-        checked against ``loc``'s settings."""
-        net = loc.net if isinstance(loc.net, DoaNet) else DoaNet.load(loc.net)
+    def for_localizer(cls, loc: Any, net: DoaNet | None = None) -> LearnedStage:
+        """The network ``net``, or that of ``loc.net`` (a file, a loaded ``DoaNet``, or None:
+        the bundled one), checked against ``loc``'s settings."""
+        if net is None:
+            net = loc.net if isinstance(loc.net, DoaNet) else DoaNet.load(loc.net)
         net.check(array_xyz=loc.array.xyz, fs=loc.fs, nfft=loc.nfft, band=loc.band,
                   freq_window=loc.freq_window, freq_stride=loc.freq_stride, sources=loc.sources,
                   elevations=loc.elevations, snr_cap_db=loc.snr_cap_db, azimuth_step_deg=loc.azimuth_step_deg)
@@ -255,6 +258,11 @@ class LearnedStage:
         n_bands = len(loc._windows[0])
         want = n_bands * len(loc.elevations) * (1 + stage.context) + 2 * n_bands * stage.levels
         if net.channels != want:
+            other = want + 2 * n_bands * (1 - 2 * stage.levels)      # with the other levels setting
+            if net.channels == other:
+                raise SettingError(f"{net.meta['file']}: its meta says levels {stage.levels}, but its first "
+                                   f"layer takes {net.channels} input channels, as levels "
+                                   f"{1 - stage.levels} would (a damaged or edited file)")
             raise SettingError(f"the network takes {net.channels} input channels, this localizer "
                                f"gives {want}")
         return stage
@@ -285,14 +293,18 @@ class LearnedStage:
 
 
 def level_inputs(power: np.ndarray, prev_level: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
-    """Eq. N0: from one block's band power per frame ``power`` (bands, frames; >= 2 frames) and
-    the block before's L (bands,) or None, the channels [u; v] (2 x bands,) and this block's L."""
+    """Eq. N0: from one block's band power per frame ``power`` (bands, frames) and
+    the block before's L (bands,) or None, the channels [u; v] (2 x bands,) and this block's L
+    (a block of one frame has v = 0)."""
     p = np.asarray(power, dtype=float)
-    tiny = 1e-30
+    if p.ndim != 2 or p.shape[1] < 1:
+        raise SettingError(f"eq. N0 takes the band power of a block's frames (bands, frames), got {p.shape}")
+    tiny = np.finfo(float).tiny           # digital silence: the lowest level, not -inf
     level = 10.0 * np.log10(p.mean(axis=1) + tiny)
     u = np.zeros_like(level) if prev_level is None else (level - prev_level) / LEVEL_SCALE_DB
     half = p.shape[1] // 2
-    v = 10.0 * (np.log10(p[:, half:].mean(axis=1) + tiny) - np.log10(p[:, :half].mean(axis=1) + tiny))
+    v = (np.zeros_like(level) if half == 0 else      # one frame has no halves: no change within it
+         10.0 * (np.log10(p[:, half:].mean(axis=1) + tiny) - np.log10(p[:, :half].mean(axis=1) + tiny)))
     uv = np.clip(np.concatenate([u, v / LEVEL_SCALE_DB]), -LEVEL_CLIP, LEVEL_CLIP)
     return uv, level
 
@@ -337,6 +349,9 @@ class TalkerDetector:
         """The detector with the ``on`` and ``keep`` a network file carries (meta "detector"),
         else the defaults (chosen for the bundled network)."""
         chosen = net.meta.get("detector") or {}
+        if not isinstance(chosen, dict):
+            raise SettingError(f"{net.meta.get('file', 'the network')}: its detector settings must be "
+                               f"a mapping with on and keep, got {chosen!r}"[:300])
         try:
             return cls(on=chosen.get("on", ON), keep=chosen.get("keep", KEEP),
                        min_interval_deg=min_interval_deg)

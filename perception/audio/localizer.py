@@ -165,12 +165,12 @@ class Localizer:
         if (isinstance(self.snr_cap_db, bool) or not isinstance(self.snr_cap_db, int | float)
                 or not math.isfinite(self.snr_cap_db) or self.snr_cap_db <= 0):
             raise SettingError(f"snr_cap_db must be a finite number > 0 (dB), got {self.snr_cap_db!r}")
-        if self.method == "learned":        # loaded once here: its settings give the defaults
+        network = None
+        if self.method == "learned":   # loaded once, ``net`` kept as given; its settings: defaults
             from .learned import DoaNet
-            if not isinstance(self.net, DoaNet):
-                self.net = DoaNet.load(self.net)
+            network = self.net if isinstance(self.net, DoaNet) else DoaNet.load(self.net)
             if self.sources is None:
-                self.sources = self.net.meta["sources"]
+                self.sources = network.meta["sources"]
         self.sources = _whole("sources", 1 if self.sources is None else self.sources, low=1)
         self.nfft = _whole("nfft", self.nfft, low=2)
         if (isinstance(self.fs, bool) or not isinstance(self.fs, int | float | np.integer | np.floating)
@@ -242,7 +242,7 @@ class Localizer:
         self._learned: Any = None
         if self.method == "learned":
             from .learned import LearnedStage
-            self._learned = LearnedStage.for_localizer(self)
+            self._learned = LearnedStage.for_localizer(self, network)
 
     @property
     def learned(self) -> Any:

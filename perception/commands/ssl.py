@@ -205,6 +205,8 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
                 fix = "resample the audio" if opt == "--rate" else f"give {opt} {want:g}"
                 raise UsageError(f"{opt} {value}: the learned method's network was trained with "
                                  f"{opt} {want:g} ({fix}, or use --method normmusic)")
+    if args.sources is None and network is not None:   # the learned method: its network's K
+        args.sources = network.meta["sources"]
     if args.sources is None:      # the default K: the adaptive detector's, or 2, within the array's
         from ..audio.detection import default_subspace
         m = len(array.positions)
