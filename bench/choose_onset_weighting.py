@@ -26,7 +26,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from validate_ssl import BAND, BLOCK, DEFAULT, FS, NFFT, _score  # noqa: E402
+from ssl_scores import score_room  # noqa: E402
+from validate_ssl import BAND, BLOCK, DEFAULT, FS, NFFT  # noqa: E402
 
 from ioi_fsm.perception.audio.arrays import PRESETS  # noqa: E402
 from ioi_fsm.perception.audio.localizer import Localizer, onset_weights, peaks, stft_block  # noqa: E402
@@ -72,7 +73,7 @@ def main() -> int:
                 weights = None if rise is None else onset_weights((np.abs(xt) ** 2).sum(axis=1), rise=rise)
                 sp = loc.spectrum_stft(spec, weights=weights)
                 found.append([p[0] for p in peaks(sp, loc.azimuths, k, elevations=loc.elevations)])
-            rows[name].append(_score(scene, active, audible, found))
+            rows[name].append(score_room(scene, active, audible, found))
         print(f"room {seed} done", file=sys.stderr, flush=True)
     summary = {}
     for name, rs in rows.items():

@@ -45,7 +45,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from validate_ssl import BAND, BLOCK, FS, NFFT, _score  # noqa: E402
+from ssl_scores import score_room  # noqa: E402
+from validate_ssl import BAND, BLOCK, FS, NFFT  # noqa: E402
 
 from ioi_fsm.perception.audio.arrays import PRESETS  # noqa: E402
 from ioi_fsm.perception.audio.detection import SUBSPACE  # noqa: E402
@@ -220,7 +221,7 @@ def choose(net: DoaNet, seeds: range, say) -> tuple[dict | None, list]:  # type:
             det = TalkerDetector(on=on, keep=keep)
             found = [[d["azimuth_deg"] for d in det.observe((s + size / 2) / FS, sp, loc)]
                      for s, sp in zip(starts, specs)]
-            per_room.append(_score(scene, active, audible, found))
+            per_room.append(score_room(scene, active, audible, found))
         fig = {k: _mean([r[k] for r in per_room]) for k in ("recall", "recall_interfered", "precision",
                                                              "silent_false")}
         rows.append({"on": on, "keep": keep, **fig})

@@ -28,7 +28,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from validate_ssl import BAND, BLOCK, DEFAULT, FS, NFFT, _score  # noqa: E402
+from ssl_scores import score_room  # noqa: E402
+from validate_ssl import BAND, BLOCK, DEFAULT, FS, NFFT  # noqa: E402
 
 from ioi_fsm.perception.audio.arrays import PRESETS  # noqa: E402
 from ioi_fsm.perception.audio.detection import SUBSPACE, DetectorParams, SourceDetector  # noqa: E402
@@ -87,7 +88,7 @@ def evaluate(params: DetectorParams, loc: Localizer, data) -> dict[str, float]: 
     for scene, active, audible, times, spectra in data:
         det = SourceDetector(params)
         found = [[s["azimuth_deg"] for s in det.observe(t, sp, loc)] for t, sp in zip(times, spectra)]
-        rows.append(_score(scene, active, audible, found))
+        rows.append(score_room(scene, active, audible, found))
     out = {}
     for key in ("recall", "recall_interfered", "precision", "silent_false"):
         vals = [r[key] for r in rows if not math.isnan(r[key])]

@@ -69,14 +69,13 @@ from ioi_fsm.perception.audio.localizer import Localizer, peaks, stft_block
 from ioi_fsm.perception.errors import SettingError
 from ioi_fsm.perception.simulation.rooms import room_recording, speech
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from ssl_scores import auroc, err, score_room, speech_labels  # noqa: E402
+
 FS, NFFT, BLOCK = 16000, 512, 16
 DEFAULT = "normmusic"  # the default method of `ioi ssl`
 ONSET = "normmusic onset"  # NormMUSIC with the onset weighting (eq. S1'), the default of `ioi ssl`
 BAND = (300.0, 3500.0)
-
-
-def err(a: float, b: float) -> float:
-    return abs((a - b + 180.0) % 360.0 - 180.0)
 
 
 def at(az_deg: float, dist: float, dz: float = 0.3) -> tuple[float, float, float]:
@@ -184,7 +183,7 @@ def family(n: int, first: int, json_out: bool, net_file: str | None = None) -> i
             located = locate_signal(x, FS, loc, SourceDetector(), vad=vad_objs[name])
             judged = [sounds for _t, sounds in located]
             vad_cpu[name] += time.process_time() - t0
-            speech_rows[name].append(_speech_labels(scene, active, judged))
+            speech_rows[name].append(speech_labels(scene, active, judged))
         interferer = [s for s in scene.sources if s.kind in ("radio", "tv", "fan")]
         theirs, peaks_k, srp, music = [], [], [], []
         for start, act in zip(starts, active):
@@ -214,7 +213,7 @@ def family(n: int, first: int, json_out: bool, net_file: str | None = None) -> i
                             ("ioi ssl peaks (oracle k)", peaks_k),
                             ("pra normmusic (oracle k)", theirs), ("pra srp-phat (oracle k)", srp),
                             ("pra music (oracle k)", music)):
-            per_room[name].append(_score(scene, active, audible, found))
+            per_room[name].append(score_room(scene, active, audible, found))
     say(f"room family, seeds {first}-{first + n - 1} ({n} rooms), speech: {', '.join(sorted(kinds))}")
     say(f"   {'':26}{'recall':>14}{'radio/TV':>14}{'precision':>14}{'error':>12}{'silent':>12}")
     summary: dict[str, dict[str, tuple[float, float, int]]] = {}
@@ -267,8 +266,8 @@ def family(n: int, first: int, json_out: bool, net_file: str | None = None) -> i
         f"{theirs_ms:.2f} ms (given the STFT and the number of sources): {theirs_ms / ours_ms:.1f}x")
     speech_summary = {}
     for name in vads:
-        aucs = [a for a in (_auroc(r) for r in speech_rows[name]) if not math.isnan(a)]
-        pooled = _auroc([p for r in speech_rows[name] for p in r])
+        aucs = [a for a in (auroc(r) for r in speech_rows[name]) if not math.isnan(a)]
+        pooled = auroc([p for r in speech_rows[name] for p in r])
         n_sp = sum(lab for r in speech_rows[name] for _p, lab in r)
         n_ns = sum(not lab for r in speech_rows[name] for _p, lab in r)
         speech_summary[name] = {"auroc_mean": statistics.fmean(aucs) if aucs else math.nan,
@@ -296,80 +295,6 @@ def family(n: int, first: int, json_out: bool, net_file: str | None = None) -> i
                "ms_per_block": {"ours": ours_ms, "pra_normmusic": theirs_ms}, "targets": ok}
         print(json.dumps(strict_json(out)))  # NaN (a figure with no rooms to it) as null
     return 0 if all(ok.values()) else 1
-
-
-def _speech_labels(scene, active: list[list[bool]], judged: list[list[dict]]  # type: ignore[no-untyped-def]
-                   ) -> list[tuple[float, bool]]:
-    """(speech_prob, is speech) of each reported source near exactly one kind of true source:
-    speech is a talking speaker or the TV; other is the radio or the fan."""
-    out = []
-    tv = [s.azimuth_deg for s in scene.sources if s.kind == "tv"]
-    other = [s.azimuth_deg for s in scene.sources if s.kind in ("radio", "fan")]
-    for act, sounds in zip(active, judged):
-        talking = [s.azimuth_deg for s, a in zip(scene.speakers, act) if a] + tv
-        for snd in sounds:
-            az = snd["azimuth_deg"]
-            is_speech = any(err(az, q) <= 10 for q in talking)
-            is_other = any(err(az, q) <= 10 for q in other)
-            if is_speech != is_other:
-                out.append((snd["speech_prob"], is_speech))
-    return out
-
-
-def _auroc(rows: list[tuple[float, bool]]) -> float:
-    """The area under the ROC curve of (score, label) pairs (Mann-Whitney, ties half)."""
-    pos = [p for p, lab in rows if lab]
-    neg = [p for p, lab in rows if not lab]
-    if not pos or not neg:
-        return math.nan
-    wins = sum((p > q) + 0.5 * (p == q) for p in pos for q in neg)
-    return wins / (len(pos) * len(neg))
-
-
-def _score(scene, active: list[list[bool]], audible: list[list[bool]],  # type: ignore[no-untyped-def]
-           found: list[list[float]]) -> dict[str, float]:
-    """One room's figures for one method (see the module's text): ``active`` says which
-    speakers talk in each block, ``audible`` which are heard at all (the others are silent)."""
-    speakers = scene.speakers
-    silent = [s.azimuth_deg for s in scene.sources if s.kind == "silent"]
-    noise = [s.azimuth_deg for s in scene.sources if s.kind in ("radio", "tv", "fan")]  # always on
-    hits = pairs = reported = good = quiet_false = quiet_blocks = 0
-    # where those come from: a speaker in the block after their last talking one, a silent person
-    tail_false = tail_blocks = person_false = person_blocks = 0
-    errors: list[float] = []
-    for b, (act, heard, got) in enumerate(zip(active, audible, found)):
-        on = [s.azimuth_deg for s, a in zip(speakers, act) if a]
-        quiet = silent + [s.azimuth_deg for s, a in zip(speakers, heard) if not a]
-        stray = [g for g in got if not any(err(g, o) <= 10 for o in on + noise)]
-        if quiet:   # a source near a person who is not talking, and near no active source
-            quiet_blocks += 1
-            quiet_false += any(any(err(g, q) <= 10 for q in quiet) for g in stray)
-        if silent:
-            person_blocks += 1
-            person_false += any(any(err(g, q) <= 10 for q in silent) for g in stray)
-        for s, a_before, h in zip(speakers, active[b - 1] if b else [], heard):
-            if a_before and not h:
-                tail_blocks += 1
-                tail_false += any(err(g, s.azimuth_deg) <= 10 for g in stray)
-        if not on:
-            continue
-        for az in on:
-            pairs += 1
-            near = [err(g, az) for g in got if err(g, az) <= 10]
-            if near:
-                hits += 1
-                errors.append(min(near))
-        reported += len(got)
-        good += sum(any(err(g, az) <= 10 for az in on) for g in got)
-    interfered = scene.interferer in ("radio", "tv")
-    recall = hits / pairs if pairs else math.nan
-    return {"recall": recall, "recall_interfered": recall if interfered else math.nan,
-            "precision": good / reported if reported else math.nan,
-            "error_deg": statistics.fmean(errors) if errors else math.nan,
-            "silent_false": quiet_false / quiet_blocks if quiet_blocks else math.nan,
-            "after_turn_false": tail_false / tail_blocks if tail_blocks else math.nan,
-            "silent_person_false": person_false / person_blocks if person_blocks else math.nan,
-            "blocks": len(active)}
 
 
 def _rooms(text: str) -> int:

@@ -507,7 +507,7 @@ def test_the_validation_scores_a_hand_made_room_as_its_text_says() -> None:
     from pathlib import Path
     from types import SimpleNamespace
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
-    from validate_ssl import _score
+    from ssl_scores import score_room
     a = SimpleNamespace(azimuth_deg=10.0, kind="speaker")
     b = SimpleNamespace(azimuth_deg=120.0, kind="speaker")
     mute = SimpleNamespace(azimuth_deg=250.0, kind="silent")
@@ -519,7 +519,7 @@ def test_the_validation_scores_a_hand_made_room_as_its_text_says() -> None:
              [9.0, 251.0],         # a found, b missed; a source at the silent person
              [14.0, 118.0],        # a source where a has just stopped; b found
              [200.0]]              # b audible, not talking: not quiet; 200 is near no one
-    r = _score(scene, active, audible, found)
+    r = score_room(scene, active, audible, found)
     assert r["recall"] == pytest.approx(3 / 4) and r["recall_interfered"] == r["recall"]
     # precision: of the 6 sources in blocks with a talker, 12, 9 and 118 are near one (not the TV's)
     assert r["precision"] == pytest.approx(3 / 6)
