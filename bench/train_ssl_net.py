@@ -79,9 +79,9 @@ def rooms(seeds: range, say) -> list[dict]:  # type: ignore[no-untyped-def,type-
         starts = list(range(0, x.shape[1] - size + 1, BLOCK * hop))
         feats, levels, prev = [], [], None
         for s in starts:
-            bands = loc.band_spectra(x[:, s:s + size])
+            bands, power = loc.band_inputs(x[:, s:s + size])        # one STFT for both
             feats.append(bands.reshape(-1, bands.shape[-1]).astype(np.float16))
-            uv, prev = level_inputs(loc.band_power(loc._block_stft(x[:, s:s + size])), prev)
+            uv, prev = level_inputs(power, prev)
             levels.append(uv.astype(np.float32))
         out.append({"scene": scene, "x": np.stack(feats), "levels": np.stack(levels), "starts": starts,
                     "active": active_blocks(dry, starts, size),

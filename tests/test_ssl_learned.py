@@ -178,6 +178,8 @@ def test_a_network_with_levels_reads_the_band_power_of_the_frames() -> None:
     lo, hi, _w = loc._windows
     full = (np.abs(spec) ** 2).sum(axis=1)               # (frames, bins)
     assert np.allclose(power[4], full[:, lo[4]:hi[4]].mean(axis=1))
+    both = loc.band_inputs(x)                            # one STFT for the training's inputs
+    assert np.array_equal(both[0], loc.band_spectra(x)) and np.array_equal(both[1], power)
     # the bundled network reads the levels: with their weights zeroed it is the network of its
     # other 104 channels without levels; with them, it is not
     w0, b0, d0 = shipped.layers[0]

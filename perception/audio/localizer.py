@@ -287,6 +287,11 @@ class Localizer:
         (bands, elevations, azimuths): each band's P_c / max P_c, times its eq. S4' weight (with
         ``bin_weighting`` snr; flat: times 1), over ``snr_cap_db``. Their sum over the bands is
         NormMUSIC's broadband spectrum, over ``snr_cap_db``."""
+        return self.band_inputs(x)[0]
+
+    def band_inputs(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """What the learned method reads of one block of samples, from one STFT: the per-band
+        spectra of ``band_spectra`` and the frames' band power of ``band_power`` (eq. N0)."""
         if self.method not in NORMALIZED:
             raise SettingError("per-band spectra are NormMUSIC's (method normmusic or learned)")
         spec = self._block_stft(x)
@@ -294,7 +299,7 @@ class Localizer:
             raise SettingError("a block with samples that are not finite numbers")
         p = self._spectra(spec, None)
         out: np.ndarray = p.reshape(p.shape[0], *self._shape) / self.snr_cap_db
-        return out
+        return out, self.band_power(spec)
 
     def band_power(self, spec: np.ndarray) -> np.ndarray:
         """The power of each STFT frame in each smoothed band, over its bins and the microphones
