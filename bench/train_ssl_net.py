@@ -5,7 +5,8 @@
    keeps for each block the localizer's weighted per-band NormMUSIC spectra (``ioi ssl``'s
    defaults, the Kinect array) and which speakers talk in it.
 2. Trains the network of eq. N1-N2 with torch (Adam, a cosine learning rate from 2e-3, batches
-   of 64, the azimuths rotated by a multiple of 60 deg at random: the array's symmetry) on a
+   of 64, the azimuths rotated by a multiple of 60 deg at random and, with ``--flip 1`` (the
+   default), mirrored (azimuth a -> -a) in half the batches: the array's symmetries) on a
    binary cross-entropy against a target of exp(-d^2 / (2 * 4^2)) at each talking speaker (d
    in deg), with the directions within 10 deg of a speaker who is audible but not talking left
    out; with ``--tail-weight W`` the directions within 10 deg of a speaker who talked in the
@@ -25,9 +26,10 @@ shared with a second training, took 81 minutes).
 
     python bench/train_ssl_net.py [--train 1000-3799] [--val 3800-3899] [--detector-seeds 101-160]
                                   [--epochs 14] [--context 1] [--levels 1] [--tail-weight 4]
-                                  [--channels 24] [-o FILE] [--json]
+                                  [--flip 1] [--channels 24] [-o FILE] [--json]
 
-Rooms 161-220 are held out as well (the test of docs/ssl.md's rule of the sixth session).
+Rooms 161-220 and 221-280 are held out as well (the tests of docs/ssl.md's rules of the sixth
+and seventh sessions).
 """
 
 from __future__ import annotations
@@ -120,7 +122,7 @@ def targets(room: dict, tail_weight: float = 1.0) -> tuple[np.ndarray, np.ndarra
 
 
 def train(tr: list[dict], va: list[dict], *, context: int, levels: int, tail_weight: float,  # type: ignore[type-arg]
-          channels: int, epochs: int, say) -> tuple[list, float]:  # type: ignore[no-untyped-def,type-arg]
+          channels: int, epochs: int, say, flip: int = 1) -> tuple[list, float]:  # type: ignore[no-untyped-def,type-arg]
     """The network's layers (numpy), trained as the module's text says, and its best val loss."""
     import torch
     import torch.nn.functional as F
@@ -171,6 +173,8 @@ def train(tr: list[dict], va: list[dict], *, context: int, levels: int, tail_wei
             y, m = torch.tensor(ytr[idx]), torch.tensor(mtr[idx])
             shift = int(rng.integers(6)) * 60
             x, y, m = torch.roll(x, shift, 2), torch.roll(y, shift, 1), torch.roll(m, shift, 1)
+            if flip and rng.random() < 0.5:     # the mirror y -> -y of the array: index i -> -i mod 360
+                x, y, m = (torch.roll(torch.flip(v, [v.dim() - 1]), 1, v.dim() - 1) for v in (x, y, m))
             loss = (F.binary_cross_entropy_with_logits(net(x)[:, 0], y, reduction="none") * m).mean()
             opt.zero_grad()
             loss.backward()
@@ -284,6 +288,8 @@ def main() -> int:
                     help="eq. N0's level channels as input too (default 1)")
     ap.add_argument("--tail-weight", type=_weight, default=4.0,
                     help="the loss weight near a speaker who has just stopped (default 4)")
+    ap.add_argument("--flip", type=int, choices=(0, 1), default=1,
+                    help="mirror the azimuths in half the batches (default 1)")
     ap.add_argument("--channels", type=_positive, default=24, help="hidden channels per layer (default 24)")
     ap.add_argument("-o", "--output", type=Path, default=OUT,
                     help="the network file to write (default: the one the package ships)")
@@ -297,15 +303,15 @@ def main() -> int:
         return 2
     torch.set_num_threads(2)
     tr_seeds, va_seeds, det_seeds = args.train, args.val, args.detector_seeds
-    # the held-out rooms: 1-60 reported, 61-100 and 161-220 the tests of docs/ssl.md's rules
-    reported = set(range(1, 101)) | set(range(161, 221))
+    # the held-out rooms: 1-60 reported, 61-100, 161-220 and 221-280 the tests of docs/ssl.md's rules
+    reported = set(range(1, 101)) | set(range(161, 281))
     problems = []
-    if (set(tr_seeds) | set(va_seeds)) & set(range(1, 221)):
-        problems.append("--train and --val: seeds 1-220 are the held-out and the detector's rooms")
+    if (set(tr_seeds) | set(va_seeds)) & set(range(1, 281)):
+        problems.append("--train and --val: seeds 1-280 are the held-out and the detector's rooms")
     if set(tr_seeds) & set(va_seeds):
         problems.append("--train and --val overlap: the validation rooms must be others")
     if set(det_seeds) & reported:
-        problems.append("--detector-seeds: seeds 1-100 and 161-220 are the held-out rooms")
+        problems.append("--detector-seeds: seeds 1-100 and 161-280 are the held-out rooms")
     if set(det_seeds) & (set(tr_seeds) | set(va_seeds)):
         problems.append("--detector-seeds overlap the network's rooms")
     out_dir = args.output.parent
@@ -321,13 +327,13 @@ def main() -> int:
     tr, va = rooms(tr_seeds, say), rooms(va_seeds, say)
     say("training")
     layers, val = train(tr, va, context=args.context, levels=args.levels, tail_weight=args.tail_weight,
-                        channels=args.channels, epochs=args.epochs, say=say)
+                        channels=args.channels, epochs=args.epochs, say=say, flip=args.flip)
     loc = band_localizer()
     meta = {"array": "kinect7", "positions": PRESETS["kinect7"].xyz.tolist(), "fs": FS, "nfft": NFFT,
             "band": list(BAND), "freq_window": loc.freq_window, "freq_stride": loc.freq_stride,
             "sources": SUBSPACE, "elevations_deg": loc.elevations, "snr_cap_db": loc.snr_cap_db,
             "azimuth_step_deg": loc.azimuth_step_deg, "context": args.context, "levels": args.levels,
-            "tail_weight": args.tail_weight,
+            "tail_weight": args.tail_weight, "flip": args.flip,
             "trained_on": f"room family seeds {args.train} (validation {args.val})",
             "val_loss": round(val, 5), "epochs": args.epochs, "block_frames": BLOCK,
             "script": "bench/train_ssl_net.py"}

@@ -16,25 +16,9 @@ from ioi_fsm.perception.audio.arrays import PRESETS, MicArray
 from ioi_fsm.perception.audio.localizer import Localizer, peaks
 from ioi_fsm.perception.audio.tracker import SourceTracker
 from ioi_fsm.perception.io.trace import TraceReader
+from ioi_fsm.perception.simulation.plane_waves import plane_waves  # noqa: F401  (the other tests take it from here)
 
 FS = 16000
-
-
-def plane_waves(array: MicArray, sources: list[tuple[float, float]], n: int, *, snr_db: float = 20.0,
-                seed: int = 0, elevation: float = 0.0) -> np.ndarray:
-    """Far-field broadband noise sources (azimuth_deg, amplitude), delayed per microphone in the
-    frequency domain, plus uncorrelated sensor noise: channels x n samples."""
-    rng = np.random.default_rng(seed)
-    out = np.zeros((len(array.positions), n))
-    f = np.fft.rfftfreq(n + 256, 1 / FS)
-    for az, amp in sources:
-        s = np.fft.rfft(rng.standard_normal(n + 256))
-        e, a = math.radians(elevation), math.radians(az)
-        u = np.array([math.cos(e) * math.cos(a), math.cos(e) * math.sin(a), math.sin(e)])
-        tau = -(array.xyz @ u) / 343.0
-        x = np.fft.irfft(s[None, :] * np.exp(-2j * np.pi * f[None, :] * tau[:, None]), n=n + 256)
-        out += amp * x[:, 128:128 + n]
-    return out + rng.standard_normal(out.shape) * out.std() * 10 ** (-snr_db / 20)
 
 
 def err(a: float, b: float) -> float:
