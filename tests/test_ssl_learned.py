@@ -385,6 +385,21 @@ def test_ioi_ssl_learned_names_the_options_and_keeps_the_bundled_network(
         assert says in err_, (argv, err_)
         assert "--band" not in err_ and "--method:" not in err_
         assert not out.exists()
+    # a file at another rate: the hint is one the learned method can follow (not --rate)
+    import wave
+    slow = tmp_path / "k8.wav"
+    pcm = np.clip(plane_waves(ARR, [(30.0, 1.0)], 8000, fs=8000) * 8000, -32767, 32767).astype("<i2")
+    with wave.open(str(slow), "wb") as w:
+        w.setnchannels(7)
+        w.setsampwidth(2)
+        w.setframerate(8000)
+        w.writeframes(pcm.T.tobytes())
+    assert main(["ssl", str(slow), "--method", "learned", "-o", str(out)]) == 2
+    err_ = capsys.readouterr().err
+    assert "sample rate 8000 Hz" in err_ and "use --method normmusic --rate 8000" in err_, err_
+    assert not out.exists()
+    assert main(["ssl", str(slow), "--method", "normmusic", "--rate", "8000", "-o", str(out)]) == 0
+    capsys.readouterr()
     bundled = bundled_path()
     assert bundled is not None
     before = bundled.read_bytes()

@@ -63,9 +63,13 @@ def _check_wav(wf: Any, path: str | Path, localizer: Localizer) -> None:
     """An AudioError naming the file unless ``localizer`` can read the open WAV ``wf``."""
     rate, ch = wf.rate, wf.channels
     if rate != localizer.fs:
+        # the learned method's network takes only the rate it was trained at: no --rate for it
+        hint = (f"resample it to {localizer.fs} Hz, or use --method normmusic --rate {rate}"
+                if localizer.method == "learned" else
+                f"ioi ssl --rate {rate} localizes at the file's rate, and ioi merge joins "
+                "its sounds to a vision trace")
         raise AudioError(f"{_name(path)}: sample rate {rate} Hz, the localizer expects {localizer.fs} Hz "
-                         f"(ioi ssl --rate {rate} localizes at the file's rate, and ioi merge joins "
-                         "its sounds to a vision trace)")
+                         f"({hint})")
     if ch != len(localizer.array.positions):
         raise AudioError(f"{_name(path)}: {ch} channel{'s' if ch != 1 else ''}, array "
                          f"{localizer.array.name} has {len(localizer.array.positions)} microphones")
