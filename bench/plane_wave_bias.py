@@ -48,7 +48,8 @@ def _elevations(text: str) -> list[float]:
     try:
         vals = [float(v) for v in text.split(",")]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected degrees separated by commas, e.g. 0,15,30") from None
+        raise argparse.ArgumentTypeError(f"{text!r}: expected degrees separated by commas, "
+                                         "e.g. 0,15,30") from None
     if not vals or not all(-90.0 <= v <= 90.0 for v in vals):
         raise argparse.ArgumentTypeError(f"{text!r}: elevations are between -90 and 90 deg")
     return vals

@@ -38,6 +38,7 @@ import argparse
 import itertools
 import json
 import math
+import os
 import statistics
 import sys
 import time
@@ -91,6 +92,25 @@ def rooms(seeds: range, say) -> list[dict]:  # type: ignore[no-untyped-def,type-
         if (k + 1) % 100 == 0:
             say(f"  {k + 1} of {len(seeds)} rooms")
     return out
+
+
+def memory_needed(n_rooms: int, context: int, seconds: float = 6.0) -> float:
+    """Bytes the inputs of ``n_rooms`` rooms take in training: each room's float16 spectra, their
+    stacked copy with the block before (``context``), and the float32 targets and masks."""
+    hop = NFFT // 2
+    size = NFFT + (BLOCK - 1) * hop
+    blocks = (int(seconds * FS) - size) // (BLOCK * hop) + 1
+    bands, _power = band_localizer().band_inputs(np.zeros((len(PRESETS["kinect7"].positions), size)))
+    per_block = bands.size * 2 * (2 + context) + 2 * bands.shape[-1] * 4
+    return float(n_rooms * blocks * per_block)
+
+
+def physical_memory() -> float:
+    """This machine's memory in bytes (0 where the system does not say)."""
+    try:
+        return float(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return 0.0
 
 
 def with_context(x: np.ndarray, context: int) -> np.ndarray:
@@ -253,6 +273,11 @@ def _range(text: str) -> range:
     return range(lo, hi + 1)
 
 
+def _meet(a: range, b: range) -> bool:
+    """Whether two ranges of seeds (step 1) share a seed."""
+    return max(a.start, b.start) < min(a.stop, b.stop)
+
+
 def _weight(text: str) -> float:
     """A loss weight: a finite number > 0."""
     try:
@@ -303,20 +328,26 @@ def main() -> int:
         return 2
     torch.set_num_threads(2)
     tr_seeds, va_seeds, det_seeds = args.train, args.val, args.detector_seeds
-    # the held-out rooms: 1-60 reported, 61-100, 161-220 and 221-280 the tests of docs/ssl.md's rules
-    reported = set(range(1, 101)) | set(range(161, 281))
+    # the held-out rooms: 1-60 reported, 61-100, 161-220 and 221-280 the tests of docs/ssl.md's
+    # rules (ranges compared by their ends: a range of a billion seeds is no set)
+    held_out = (range(1, 101), range(161, 281))
     problems = []
-    if (set(tr_seeds) | set(va_seeds)) & set(range(1, 281)):
+    if any(_meet(r, range(1, 281)) for r in (tr_seeds, va_seeds)):
         problems.append("--train and --val: seeds 1-280 are the held-out and the detector's rooms")
-    if set(tr_seeds) & set(va_seeds):
+    if _meet(tr_seeds, va_seeds):
         problems.append("--train and --val overlap: the validation rooms must be others")
-    if set(det_seeds) & reported:
+    if any(_meet(det_seeds, r) for r in held_out):
         problems.append("--detector-seeds: seeds 1-100 and 161-280 are the held-out rooms")
-    if set(det_seeds) & (set(tr_seeds) | set(va_seeds)):
+    if _meet(det_seeds, tr_seeds) or _meet(det_seeds, va_seeds):
         problems.append("--detector-seeds overlap the network's rooms")
     out_dir = args.output.parent
     if args.output.is_dir() or not out_dir.is_dir():
         problems.append(f"-o {args.output}: {'a directory' if args.output.is_dir() else 'no such folder'}")
+    need, have = memory_needed(len(tr_seeds) + len(va_seeds), args.context), physical_memory()
+    if have and need > 0.9 * have:
+        problems.append(f"--train {tr_seeds.start}-{tr_seeds.stop - 1} and --val {va_seeds.start}-"
+                        f"{va_seeds.stop - 1}: {len(tr_seeds) + len(va_seeds)} rooms' inputs need about "
+                        f"{need / 1e9:.1f} GB, this machine has {have / 1e9:.1f} GB (fewer rooms)")
     if problems:
         for p in problems:
             print(f"train_ssl_net: {p}", file=sys.stderr)

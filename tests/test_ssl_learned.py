@@ -452,3 +452,28 @@ def test_ioi_ssl_takes_the_networks_subspace_when_sources_is_not_given(tmp_path:
     assert json.loads(out.read_text().splitlines()[0])["meta"]["sources"] == 2
     assert main(["ssl", str(wav), "--method", "learned", "--net", str(tmp_path / "k2.npz"), "--vad", "none",
                  "--sources", "3", "-o", str(tmp_path / "u.jsonl")]) == 2      # given, and not its own
+
+
+def test_the_training_script_refuses_held_out_rooms_and_sets_too_large_for_memory() -> None:
+    """bench/train_ssl_net.py checks its rooms by their ranges' ends (a billion seeds is refused
+    at once, not built as a set) and refuses a set whose inputs would not fit in memory."""
+    import subprocess
+    import sys
+    script = Path(__file__).resolve().parents[1] / "bench" / "train_ssl_net.py"
+
+    def run(*argv: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([sys.executable, str(script), *argv, "-o", "/nonexistent-dir/x.npz"],
+                              capture_output=True, text=True, timeout=120)
+    huge = run("--train", "5000-900000000")
+    assert huge.returncode == 2 and "need about" in huge.stderr and "GB" in huge.stderr, huge.stderr
+    assert "Traceback" not in huge.stderr
+    for argv, says in ((["--train", "250-300"], "seeds 1-280 are the held-out"),
+                       (["--train", "5000-6000", "--val", "5500-5600"], "overlap"),
+                       (["--train", "5000-6000", "--detector-seeds", "230-240"], "161-280 are the held-out"),
+                       (["--train", "5000-6000", "--detector-seeds", "5990-6010"], "overlap the network")):
+        got = run(*argv)
+        assert got.returncode == 2 and says in got.stderr, (argv, got.stderr)
+        assert "no such folder" in got.stderr
+    sys.path.insert(0, str(script.parent))
+    from train_ssl_net import memory_needed
+    assert 2.0e9 < memory_needed(2900, 0) < memory_needed(2900, 1) < 10e9   # the shipped run: 7.7 GB
