@@ -477,3 +477,20 @@ def test_the_training_script_refuses_held_out_rooms_and_sets_too_large_for_memor
     sys.path.insert(0, str(script.parent))
     from train_ssl_net import memory_needed
     assert 2.0e9 < memory_needed(2900, 0) < memory_needed(2900, 1) < 10e9   # the shipped run: 7.7 GB
+
+
+def test_a_quiet_recording_gives_the_sounds_of_a_loud_one() -> None:
+    """The chain has no absolute level in it: the same scene at 1e-20 or 1e-100 of the level
+    gives the same sounds with both methods (the onset weights once had a fixed floor of 1e-30 on
+    the power, which changed a quiet float recording's sounds)."""
+    from ioi_fsm.perception.audio.detection import SourceDetector
+    x = np.concatenate([plane_waves(ARR, [(40.0, 1.0)], FS * 2, seed=1),
+                        plane_waves(ARR, [(-100.0, 1.0)], FS * 2, seed=2)], axis=1)
+    for method, detector in (("learned", TalkerDetector), ("normmusic", SourceDetector)):
+        loc = Localizer(ARR, method=method, sources=3)
+        runs = []
+        for scale in (0.5, 1e-20, 1e-100):
+            loc.reset()
+            runs.append([[(s["azimuth_deg"], s["power"]) for s in sounds]
+                         for _t, sounds in locate_signal(x * scale, FS, loc, detector())])
+        assert any(runs[0]) and runs[1] == runs[0] and runs[2] == runs[0], method
