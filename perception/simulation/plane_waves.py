@@ -4,30 +4,38 @@ right, used by the tests and by ``bench/plane_wave_bias.py``."""
 from __future__ import annotations
 
 import math
+from typing import Protocol
 
 import numpy as np
-
-from ..audio.arrays import MicArray
 
 __all__ = ["plane_waves"]
 
 SPEED_OF_SOUND = 343.0     # m/s
 
 
-def plane_waves(array: MicArray, sources: list[tuple[float, float]], n: int, *, fs: int = 16000,
+class _Array(Protocol):
+    """A microphone array (``perception.audio.arrays.MicArray``, not imported: simulation sits
+    below audio): its microphones' positions as an (M, 3) array in metres."""
+    @property
+    def xyz(self) -> np.ndarray: ...
+
+
+def plane_waves(array: _Array, sources: list[tuple[float, float]], n: int, *, fs: int = 16000,
                 snr_db: float = 20.0, seed: int = 0, elevation: float = 0.0) -> np.ndarray:
     """White-noise plane waves, one per ``(azimuth_deg, amplitude)`` of ``sources``, arriving
     from ``elevation`` (deg), delayed per microphone in the frequency domain (tau_m = -p_m . u /
     c), plus uncorrelated sensor noise ``snr_db`` below the mixture: (channels, n) samples."""
     rng = np.random.default_rng(seed)
-    out = np.zeros((len(array.positions), n))
+    xyz = np.asarray(array.xyz, dtype=float)
+    out = np.zeros((len(xyz), n))
     f = np.fft.rfftfreq(n + 256, 1 / fs)
     for az, amp in sources:
         s = np.fft.rfft(rng.standard_normal(n + 256))
         e, a = math.radians(elevation), math.radians(az)
         u = np.array([math.cos(e) * math.cos(a), math.cos(e) * math.sin(a), math.sin(e)])
-        tau = -(array.xyz @ u) / SPEED_OF_SOUND
+        tau = -(xyz @ u) / SPEED_OF_SOUND
         x = np.fft.irfft(s[None, :] * np.exp(-2j * np.pi * f[None, :] * tau[:, None]), n=n + 256)
         out += amp * x[:, 128:128 + n]
     noise: np.ndarray = rng.standard_normal(out.shape) * out.std() * 10 ** (-snr_db / 20)
-    return out + noise
+    mixed: np.ndarray = out + noise
+    return mixed
