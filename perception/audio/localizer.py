@@ -3,6 +3,10 @@
 For any array geometry (microphone positions in metres, in the array's frame: x forward,
 y left, z up), on STFT frames grouped in blocks:
 
+* with ``equalize="running"`` (not the default), each microphone's STFT frames scaled first by
+      g_m = sqrt(mean_m' S_m' / S_m),   S_m = sum over the stream's blocks of sum_b,f |X_m,b(f)|^2   (S0)
+  (a compact array hears nearly one level at every microphone, so over a stream a difference
+  is the microphone's gain, which the steering vectors below take to be equal);
 * the spatial covariance per frequency bin, averaged over the block's frames:
       R(f) = 1/B sum_b X_b(f) X_b(f)^H                                            (S1)
   or, with ``weighting="onset"`` (the default for MUSIC and NormMUSIC; SRP-PHAT takes none),
@@ -60,8 +64,8 @@ import numpy as np
 from ..errors import SettingError
 from .arrays import PRESETS, SPEED_OF_SOUND, MicArray
 
-__all__ = ["Localizer", "METHODS", "WEIGHTINGS", "BIN_WEIGHTINGS", "SMOOTHING", "ELEVATIONS", "onset_weights",
-           "peaks", "smoothed_by_default", "stft_block"]
+__all__ = ["Localizer", "METHODS", "WEIGHTINGS", "EQUALIZE", "BIN_WEIGHTINGS", "SMOOTHING", "ELEVATIONS",
+           "onset_weights", "peaks", "smoothed_by_default", "stft_block"]
 
 METHODS = ("music", "normmusic", "srp", "learned")
 NORMALIZED = ("normmusic", "learned")   # the methods that compute NormMUSIC's bands (eq. S4, S4')
@@ -98,6 +102,8 @@ def smoothed_by_default(array: MicArray, fs: float, nfft: int) -> bool:
 
     return bool(np.allclose(distances(xyz), distances(ref), atol=1e-3, rtol=0.0))
 
+
+EQUALIZE = ("none", "running")   # the microphones' gains: as given, or equalized over the stream (eq. S0)
 
 # The steering vectors' memory limit (the default grid and band take about 10 MB).
 MAX_STEERING_BYTES = 1 << 30
@@ -136,6 +142,7 @@ class Localizer:
     freq_stride: int | None = None  # S of eq. S6, bins; None: the same, at most W
     # method "learned": a network file or a loaded learned.DoaNet (None: the bundled one)
     net: Any = field(default=None, repr=False)
+    equalize: str = "none"        # "running": each microphone's gain equalized (eq. S0); "none"
     _a: np.ndarray = field(init=False, repr=False)
     _a_conj: np.ndarray = field(init=False, repr=False)
 
@@ -160,6 +167,9 @@ class Localizer:
         if self.method == "learned" and (self.bin_weighting != "snr" or self.weighting != "onset"):
             raise SettingError("the learned method reads NormMUSIC with the onset weighting and the bins' "
                                "SNR weighting it was trained with (weighting onset, bin weighting snr)")
+        if self.equalize not in EQUALIZE:
+            raise SettingError(f"equalize must be one of {', '.join(EQUALIZE)}, got {self.equalize!r}")
+        self._eq_sum: np.ndarray | None = None     # eq. S0's running sums, per microphone
         if self.method != "learned" and self.net is not None:
             raise SettingError("a network file is for the learned method (method learned)")
         if (isinstance(self.snr_cap_db, bool) or not isinstance(self.snr_cap_db, int | float)
@@ -250,10 +260,12 @@ class Localizer:
         return self._learned
 
     def reset(self) -> None:
-        """Forget the previous block (the learned method reads it beside each block's own
-        spectra: one localizer per stream, reset between streams); the other methods keep none."""
+        """Forget the stream so far: the previous block (the learned method reads it beside each
+        block's own spectra) and, with ``equalize="running"``, the microphones' power sums. One
+        localizer per stream, reset between streams; the other methods keep nothing."""
         if self._learned is not None:
             self._learned.reset()
+        self._eq_sum = None
 
     @property
     def elevations(self) -> list[float]:
@@ -320,6 +332,25 @@ class Localizer:
             raise SettingError(f"expected a block of {len(self.array.positions)} channels x samples, "
                                f"got an array of shape {x.shape}")
         out: np.ndarray = stft_block(np.asarray(x, dtype=float), self.nfft)[:, :, self.bins]
+        if self.equalize == "running":
+            out = self._equalized(out)
+        return out
+
+    def _equalized(self, spec: np.ndarray) -> np.ndarray:
+        """Eq. S0: the band's STFT frames (B, M, F) with microphone m scaled by
+        g_m = sqrt(mean_m' S_m' / S_m), S_m its band power summed over the stream's blocks so far
+        (this one included). A compact array hears nearly the same level at each microphone
+        (the Kinect's are 8 cm apart at most), so over a stream a difference is the microphone's
+        gain, which the steering vectors assume equal; a microphone with no power yet keeps g 1."""
+        p = (spec.real ** 2 + spec.imag ** 2).sum(axis=(0, 2))           # (M,) this block's power
+        self._eq_sum = p if self._eq_sum is None else self._eq_sum + p
+        total = self._eq_sum
+        live = total > 0.0
+        if not live.any():
+            return spec
+        g = np.ones_like(total)
+        g[live] = np.sqrt(total[live].mean() / total[live])
+        out: np.ndarray = spec * g[None, :, None]
         return out
 
     def _spectra(self, spec: np.ndarray, weights: np.ndarray | None) -> np.ndarray:
