@@ -15,6 +15,7 @@ from ioi_fsm.cli import main
 from ioi_fsm.perception.audio.arrays import PRESETS, MicArray
 from ioi_fsm.perception.audio.localizer import Localizer, peaks
 from ioi_fsm.perception.audio.tracker import SourceTracker
+from ioi_fsm.perception.errors import SettingError
 from ioi_fsm.perception.io.trace import TraceReader
 from ioi_fsm.perception.simulation.plane_waves import plane_waves  # noqa: F401  (the other tests take it from here)
 
@@ -487,3 +488,38 @@ def test_simulated_audio_is_reproducible_and_never_stale(tmp_path: Path, capsys)
     assert main(["simulate", "--sessions", "1", "--per-type", "1", "--seed", "-3", "--audio", "--json",
                  "-o", str(tmp_path / "c")]) == 0
     assert json.loads(capsys.readouterr().out.splitlines()[-1])["rooms"]
+
+
+def test_running_equalization_cancels_the_microphones_gains(tmp_path: Path,
+                                                            capsys: pytest.CaptureFixture[str]) -> None:
+    """Eq. S0: with equalize="running" a constant gain per microphone changes nothing (the
+    sounds equal those of equal gains), where without it a 3 dB spread moves or loses them;
+    reset() starts the sums afresh; ioi ssl --equalize running records it in its header."""
+    from ioi_fsm.perception.audio.detection import SourceDetector
+    from ioi_fsm.perception.audio.wav import locate_signal
+    arr = PRESETS["kinect7"]
+    x = plane_waves(arr, [(40.0, 1.0), (-100.0, 0.7)], FS * 2, seed=3)
+    gains = 10 ** (np.array([3.0, -2.0, 1.5, -3.5, 2.5, 0.0, -1.0]) / 20)
+    runs = {}
+    for eq in ("none", "running"):
+        loc = Localizer(arr, method="normmusic", sources=3, equalize=eq)
+        for name, y in (("equal", x), ("spread", x * gains[:, None])):
+            loc.reset()
+            runs[eq, name] = [[(s["azimuth_deg"], s["power"]) for s in sounds]
+                              for _t, sounds in locate_signal(y, FS, loc, SourceDetector())]
+    assert any(runs["running", "equal"]) and runs["running", "spread"] == runs["running", "equal"]
+    assert runs["none", "spread"] != runs["none", "equal"]
+    # the sums are the stream's: a second stream on the same localizer after reset() is the first
+    loc = Localizer(arr, method="normmusic", sources=3, equalize="running")
+    first = [loc.spectrum(x[:, i:i + 4352]) for i in range(0, 3 * 4096, 4096)]
+    loc.reset()
+    again = [loc.spectrum(x[:, i:i + 4352]) for i in range(0, 3 * 4096, 4096)]
+    assert all(np.array_equal(a, b) for a, b in zip(first, again))
+    with pytest.raises(SettingError, match="equalize must be one of none, running"):
+        Localizer(arr, method="normmusic", equalize="auto")
+    wav, out = tmp_path / "g.wav", tmp_path / "g.jsonl"
+    write_wav(wav, x * gains[:, None])
+    assert main(["ssl", str(wav), "--array", "kinect7", "--equalize", "running", "-o", str(out)]) == 0
+    capsys.readouterr()
+    reader = TraceReader(out)
+    assert list(reader) and reader.meta["equalize"] == "running"

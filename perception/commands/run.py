@@ -44,6 +44,9 @@ def register(sub: Any) -> None:
                    help="kinect7, respeaker4, respeaker6, or an array file (default kinect7)")
     p.add_argument("--array-yaw-deg", type=real(), default=0.0, metavar="DEG",
                    help="the microphone array's mounting yaw in the robot frame (degrees)")
+    p.add_argument("--equalize", default="none", choices=("none", "running"),
+                   help="the microphones' gains equalized over the stream (running) or taken as equal "
+                   "(none, the default); as ioi ssl --equalize")
     p.add_argument("--vad", choices=("auto", "silero", "spectral", "none"), default="auto",
                    help="each sound's speech probability (as ioi ssl; default auto)")
     vision_options(p)
@@ -150,7 +153,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
     if args.wav is not None or args.audio is not None:
         array = PRESETS[args.array] if args.array in PRESETS else MicArray.load(args.array)
         localizer = Localizer(array, fs=16000, method="normmusic",
-                              sources=default_subspace(len(array.positions)))
+                              sources=default_subspace(len(array.positions)), equalize=args.equalize)
         if args.vad == "auto":
             vad_name, vad, note = auto_vad(16000)
             if note:
@@ -172,7 +175,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
                     "method": localizer.method, "weighting": localizer.weighting,
                     "bin_weighting": localizer.bin_weighting, "freq_window": localizer.freq_window,
                     "freq_stride": localizer.freq_stride, "sources": localizer.sources,
-                    "elevations_deg": localizer.elevations,
+                    "equalize": localizer.equalize, "elevations_deg": localizer.elevations,
                     "rate_hz": localizer.fs, "nfft": localizer.nfft, "band_hz": list(localizer.band)}}
     log = EventLog(args.events, spec=spec.name, source=meta["source"]) if args.events else None
     trace = TraceWriter(args.output, meta=meta) if args.output else None

@@ -61,6 +61,11 @@ def register(sub: Any) -> None:
     a.add_argument("--net", metavar="FILE", type=path_arg, default=None,
                    help="--method learned: the network file (default: the bundled kinect7 network; "
                    "bench/train_ssl_net.py writes one)")
+    a.add_argument("--equalize", default="none", choices=("none", "running"),
+                   help="running: each microphone's gain equalized to the array's mean from its band "
+                   "power over the stream so far (eq. S0; for a board whose microphones' gains may "
+                   "differ: a 1 dB spread costs the default about 6 points of recall, docs/ssl.md); "
+                   "none (the default): the gains taken as equal")
     a.add_argument("--weighting", default=None, choices=("onset", "none"),
                    help="the covariance's frames weighted toward power onsets (onset: the direct sound "
                    "before its reflections; the default for music and normmusic) or all alike (none; "
@@ -234,7 +239,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
                               azimuth_step_deg=args.step, method=args.method, sources=args.sources,
                               weighting=args.weighting, bin_weighting=bin_weighting,
                               freq_window=window, freq_stride=stride, elevations_deg=elevations,
-                              net=network)
+                              net=network, equalize=args.equalize)
     except SettingError as exc:  # say which options (the localizer's own words name its fields)
         if learned and ("learned method" in exc.problem or "network" in exc.problem):
             said = str(exc.problem)      # the network's checks: the settings named as options
@@ -291,6 +296,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
             "method": args.method, "weighting": localizer.weighting,
             "bin_weighting": localizer.bin_weighting, "freq_window": localizer.freq_window,
             "freq_stride": localizer.freq_stride, "sources": localizer.sources,
+            "equalize": localizer.equalize,
             "elevations_deg": localizer.elevations, "rate_hz": args.rate, "nfft": args.nfft,
             "block_frames": args.block_frames, "band_hz": [lo, hi],
             "azimuth_step_deg": args.step, "detector": args.detector,
