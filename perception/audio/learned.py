@@ -88,8 +88,8 @@ class DoaNet:
         except (OSError, ValueError, KeyError, EOFError, TypeError, zipfile.BadZipFile) as exc:
             why = ("not an .npz archive, and numpy would have to unpickle it, which is never done"
                    if "pickled" in str(exc) else str(exc) or type(exc).__name__)
-            raise SettingError(f"{where}: not a network file (an .npz written by DoaNet.save: "
-                               f"{why})") from None
+            raise SettingError(f"{where}: not a network file, an .npz written by DoaNet.save "
+                               f"({why})") from None
         try:
             meta = json.loads(str(data.pop("meta")))
             n, dilations = meta["layers"], meta["dilations"]
@@ -185,13 +185,13 @@ class DoaNet:
         pos = np.asarray(m["positions"], dtype=float)
         # within 1 mm, as the localizer's own test of the Kinect geometry (smoothed_by_default)
         if pos.shape != array_xyz.shape or not np.allclose(pos, array_xyz, atol=1e-3, rtol=0.0):
-            raise SettingError(f"the learned method was trained for the {m['array']} array's microphones; "
-                               "this array differs (use method normmusic)")
+            raise SettingError(f"{m.get('file', 'the network')}: the learned method was trained for the "
+                               f"{m['array']} array's microphones; this array differs (use method normmusic)")
         wrong = [f"{k} {given[k]!r} (trained with {m[k]!r})" for k in given
                  if not _same(given[k], m[k])]
         if wrong:
-            raise SettingError("the learned method was trained with other localizer settings: "
-                               + "; ".join(wrong))
+            raise SettingError(f"{m.get('file', 'the network')}: the learned method was trained with other "
+                               "localizer settings: " + "; ".join(wrong))
 
 
 def _arrays(loaded: Any) -> dict[str, np.ndarray]:

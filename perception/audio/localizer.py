@@ -358,7 +358,7 @@ class Localizer:
         a_conj = self._a_conj
         x = spec.transpose(2, 1, 0)                                      # (F, M, B)
         if self.method == "srp":
-            w = x / np.maximum(np.abs(x), 1e-12)                         # PHAT weighting
+            w = x / np.maximum(np.abs(x), np.finfo(float).tiny)          # PHAT weighting, at any level
             c = (w @ w.conj().transpose(0, 2, 1)) / x.shape[2]           # eq. S5, (F, M, M)
             # sum over all pairs i, j of C_ij conj(a_i) a_j: conj(a) C a per grid point (the
             # diagonal adds a constant, and the i > j half mirrors the i < j half)

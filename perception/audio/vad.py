@@ -231,7 +231,8 @@ class SpectralVad:
         if total <= 0 or band.size == 0:
             return 0.0
         share = float(band.sum()) / total
-        flat = float(np.exp(np.mean(np.log(band + 1e-30))) / (band.mean() + 1e-30))
+        eps = float(band.max()) * 1e-30 + np.finfo(float).tiny   # log(0) guarded at any level
+        flat = float(np.exp(np.mean(np.log(band + eps))) / (band.mean() + eps))
         return float(_sig(8 * (share - 0.6)) * _sig(10 * (flat - 0.1)) * (1 - _sig(10 * (flat - 0.5))))
 
 
