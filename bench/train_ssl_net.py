@@ -94,23 +94,58 @@ def rooms(seeds: range, say) -> list[dict]:  # type: ignore[no-untyped-def,type-
     return out
 
 
-def memory_needed(n_rooms: int, context: int, seconds: float = 6.0) -> float:
-    """Bytes the inputs of ``n_rooms`` rooms take in training: each room's float16 spectra, their
-    stacked copy with the block before (``context``), and the float32 targets and masks."""
+def memory_needed(n_train: int, context: int, *, n_val: int = 0, n_detector: int = 0,
+                  levels: int = 1, seconds: float = 6.0) -> float:
+    """About the bytes the rooms take: each training room's float16 spectra, their stacked copy
+    with the block before (``context``) and the float32 targets and masks; each validation room
+    the same and, held whole as float32 tensors, its inputs (the level channels spread over the
+    azimuths) twice and the network's activations; each detector room its spectra (float64)."""
     hop = NFFT // 2
     size = NFFT + (BLOCK - 1) * hop
     blocks = (int(seconds * FS) - size) // (BLOCK * hop) + 1
     bands, _power = band_localizer().band_inputs(np.zeros((len(PRESETS["kinect7"].positions), size)))
-    per_block = bands.size * 2 * (2 + context) + 2 * bands.shape[-1] * 4
-    return float(n_rooms * blocks * per_block)
+    n_az = bands.shape[-1]
+    per_block = bands.size * 2 * (2 + context) + 2 * n_az * 4
+    cin = bands.shape[0] * bands.shape[1] * (1 + context) + (2 * bands.shape[0] if levels else 0)
+    val_block = per_block + 3 * 4 * cin * n_az
+    detector_block = 8 * bands.shape[1] * n_az
+    return float(blocks * (n_train * per_block + n_val * val_block + n_detector * detector_block))
 
 
-def physical_memory() -> float:
-    """This machine's memory in bytes (0 where the system does not say)."""
+def available_memory() -> float:
+    """The memory this process may still take, in bytes: MemAvailable of /proc/meminfo (Linux),
+    else the machine's memory, within a cgroup's limit where there is one; 0 where unknown."""
+    have = 0.0
     try:
-        return float(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
-    except (ValueError, OSError, AttributeError):
-        return 0.0
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    have = float(line.split()[1]) * 1024
+    except OSError:
+        pass
+    if not have:
+        try:
+            have = float(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+        except (ValueError, OSError, AttributeError):
+            have = 0.0
+    try:
+        with open("/sys/fs/cgroup/memory.max") as fh:
+            limit = fh.read().strip()
+        if limit.isdigit():
+            have = min(have, float(limit)) if have else float(limit)
+    except OSError:
+        pass
+    return have
+
+
+def save(net: DoaNet, path: Path) -> None:
+    """``net`` written to ``path`` atomically (a temporary file beside it, then renamed)."""
+    tmp = path.with_name(path.name + ".tmp.npz")
+    try:
+        net.save(tmp)
+        tmp.replace(path)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 def with_context(x: np.ndarray, context: int) -> np.ndarray:
@@ -263,11 +298,14 @@ def _mean(values: list[float]) -> float:
 
 def _range(text: str) -> range:
     """A range of seeds, FIRST-LAST (or one seed), for argparse."""
-    a, _, b = text.partition("-")
+    a, dash, b = text.partition("-")
     try:
+        if dash and not b:
+            raise ValueError(text)      # "1000-": no last seed, not "1000 alone"
         lo, hi = int(a), int(b or a)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected seeds FIRST-LAST, e.g. 1000-3799") from None
+        raise argparse.ArgumentTypeError(f"{text!r}: expected seeds FIRST-LAST, e.g. 1000-3799 "
+                                         "(or one seed)") from None
     if lo < 0 or hi < lo:
         raise argparse.ArgumentTypeError(f"{text!r}: expected FIRST-LAST with 0 <= FIRST <= LAST")
     return range(lo, hi + 1)
@@ -343,16 +381,32 @@ def main() -> int:
     out_dir = args.output.parent
     if args.output.is_dir() or not out_dir.is_dir():
         problems.append(f"-o {args.output}: {'a directory' if args.output.is_dir() else 'no such folder'}")
-    need, have = memory_needed(len(tr_seeds) + len(va_seeds), args.context), physical_memory()
+    elif args.output.exists() and not args.output.is_file():
+        problems.append(f"-o {args.output}: not a regular file (a network is written to a file)")
+    else:   # writable there? (found now, not after the training)
+        probe = args.output.with_name(args.output.name + ".tmp.npz")
+        try:
+            with open(probe, "xb"):
+                pass
+            probe.unlink()
+        except FileExistsError:
+            problems.append(f"-o {args.output}: {probe} exists (a run that was stopped? remove it)")
+        except OSError as exc:
+            problems.append(f"-o {args.output}: cannot write there ({exc.strerror or exc})")
+    n_tr, n_va = tr_seeds.stop - tr_seeds.start, va_seeds.stop - va_seeds.start
+    n_det = det_seeds.stop - det_seeds.start
+    need = memory_needed(n_tr, args.context, n_val=n_va, n_detector=n_det, levels=args.levels)
+    have = available_memory()
     if have and need > 0.9 * have:
-        problems.append(f"--train {tr_seeds.start}-{tr_seeds.stop - 1} and --val {va_seeds.start}-"
-                        f"{va_seeds.stop - 1}: {len(tr_seeds) + len(va_seeds)} rooms' inputs need about "
-                        f"{need / 1e9:.1f} GB, this machine has {have / 1e9:.1f} GB (fewer rooms)")
+        problems.append(f"--train {tr_seeds.start}-{tr_seeds.stop - 1}, --val {va_seeds.start}-"
+                        f"{va_seeds.stop - 1} and --detector-seeds {det_seeds.start}-{det_seeds.stop - 1}: "
+                        f"{n_tr + n_va + n_det} rooms need about {need / 1e9:.1f} GB, this machine has "
+                        f"{have / 1e9:.1f} GB available (fewer rooms)")
     if problems:
         for p in problems:
             print(f"train_ssl_net: {p}", file=sys.stderr)
         return 2
-    say(f"rendering {len(tr_seeds)} training and {len(va_seeds)} validation rooms")
+    say(f"rendering {n_tr} training and {n_va} validation rooms")
     args.train = f"{tr_seeds.start}-{tr_seeds.stop - 1}"
     args.val = f"{va_seeds.start}-{va_seeds.stop - 1}"
     tr, va = rooms(tr_seeds, say), rooms(va_seeds, say)
@@ -369,24 +423,27 @@ def main() -> int:
             "val_loss": round(val, 5), "epochs": args.epochs, "block_frames": BLOCK,
             "script": "bench/train_ssl_net.py"}
     net = DoaNet(tuple(layers), meta)
+    # written now (a long training is not lost if the detector's choice is stopped), and again
+    # with the choice; atomically, beside the output
+    save(net, args.output)
     det_text = f"{det_seeds.start}-{det_seeds.stop - 1}"
-    say(f"choosing the detector on rooms {det_text}")
+    say(f"wrote {args.output} (no detector choice yet); choosing the detector on rooms {det_text}")
     best, rows = choose(net, det_seeds, say)
+    if best is not None and not best["recall"] > 0:
+        best = None                     # a detector that finds nothing is no choice
     if best is not None:
         meta["detector"] = {"on": best["on"], "keep": best["keep"],
                             "chosen_on": f"room family seeds {det_text}"}
-    # written in any case (a long run is not thrown away), atomically, beside the output
-    tmp = args.output.with_name(args.output.name + ".tmp.npz")
-    try:
-        DoaNet(tuple(layers), meta).save(tmp)
-        tmp.replace(args.output)
-    finally:
-        tmp.unlink(missing_ok=True)
+        save(DoaNet(tuple(layers), meta), args.output)
     if best is None:
-        print("train_ssl_net: no (on, keep) pair keeps the silent-person rate within 5 % on rooms "
-              f"{det_text}; "
+        print("train_ssl_net: no (on, keep) pair finds a talker with the silent-person rate within 5 % "
+              f"on rooms {det_text}; "
               f"wrote {args.output} without a detector choice (TalkerDetector's defaults apply)",
               file=sys.stderr)
+        if args.json:
+            from ioi_fsm.cli import strict_json
+            print(json.dumps(strict_json({"val_loss": val, "choice": None, "rows": rows,
+                                          "output": str(args.output)})))
         return 1
     if args.json:
         from ioi_fsm.cli import strict_json

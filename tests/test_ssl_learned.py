@@ -464,9 +464,19 @@ def test_the_training_script_refuses_held_out_rooms_and_sets_too_large_for_memor
     def run(*argv: str) -> subprocess.CompletedProcess[str]:
         return subprocess.run([sys.executable, str(script), *argv, "-o", "/nonexistent-dir/x.npz"],
                               capture_output=True, text=True, timeout=120)
-    huge = run("--train", "5000-900000000")
-    assert huge.returncode == 2 and "need about" in huge.stderr and "GB" in huge.stderr, huge.stderr
-    assert "Traceback" not in huge.stderr
+    for argv in (["--train", "5000-900000000"], ["--train", "5000-100000000000000000000"],
+                 ["--train", "1000-1001", "--val", "3800-3800", "--detector-seeds", "5000-10000000000000"]):
+        huge = run(*argv)
+        assert huge.returncode == 2 and "need about" in huge.stderr and "GB" in huge.stderr, huge.stderr
+        assert "Traceback" not in huge.stderr
+    small = ["--train", "1000-1001", "--val", "3800-3800"]
+    for argv, says in ((["--train", "1000-"], "expected seeds FIRST-LAST"),
+                       ([*small, "-o", "/dev/null"], "not a regular file"),
+                       ([*small, "-o", "/proc/x.npz"], "cannot write there")):
+        got = subprocess.run([sys.executable, str(script), *argv], capture_output=True, text=True,
+                             timeout=120)
+        assert got.returncode == 2 and says in got.stderr, (argv, got.stderr)
+        assert "Traceback" not in got.stderr
     for argv, says in ((["--train", "250-300"], "seeds 1-280 are the held-out"),
                        (["--train", "5000-6000", "--val", "5500-5600"], "overlap"),
                        (["--train", "5000-6000", "--detector-seeds", "230-240"], "161-280 are the held-out"),
@@ -477,6 +487,8 @@ def test_the_training_script_refuses_held_out_rooms_and_sets_too_large_for_memor
     sys.path.insert(0, str(script.parent))
     from train_ssl_net import memory_needed
     assert 2.0e9 < memory_needed(2900, 0) < memory_needed(2900, 1) < 10e9   # the shipped run: 7.7 GB
+    # a validation room is held whole in float32 (measured: about 19 MB a room more)
+    assert 15e6 < memory_needed(2, 1, n_val=2) - memory_needed(2, 1, n_val=1) < 25e6
 
 
 def test_a_quiet_recording_gives_the_sounds_of_a_loud_one() -> None:
@@ -494,3 +506,10 @@ def test_a_quiet_recording_gives_the_sounds_of_a_loud_one() -> None:
             runs.append([[(s["azimuth_deg"], s["power"]) for s in sounds]
                          for _t, sounds in locate_signal(x * scale, FS, loc, detector())])
         assert any(runs[0]) and runs[1] == runs[0] and runs[2] == runs[0], method
+    # SRP-PHAT's spectrum and the spectral judge's probability have no level in them either
+    from ioi_fsm.perception.audio.vad import SpectralVad
+    srp = Localizer(ARR, method="srp")
+    block = x[:, :4352]
+    assert np.allclose(srp.spectrum(block * 1e-20), srp.spectrum(block), rtol=1e-9, atol=0)
+    judge = SpectralVad(FS)
+    assert math.isclose(judge.prob(block[0] * 1e-20), judge.prob(block[0]), rel_tol=1e-9)

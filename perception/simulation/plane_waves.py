@@ -20,13 +20,24 @@ class _Array(Protocol):
     def xyz(self) -> np.ndarray: ...
 
 
-def plane_waves(array: _Array, sources: list[tuple[float, float]], n: int, *, fs: int = 16000,
-                snr_db: float = 20.0, seed: int = 0, elevation: float = 0.0) -> np.ndarray:
+def plane_waves(array: _Array | np.ndarray, sources: list[tuple[float, float]], n: int, *,
+                fs: int = 16000, snr_db: float = 20.0, seed: int = 0, elevation: float = 0.0) -> np.ndarray:
     """White-noise plane waves, one per ``(azimuth_deg, amplitude)`` of ``sources``, arriving
     from ``elevation`` (deg), delayed per microphone in the frequency domain (tau_m = -p_m . u /
-    c), plus uncorrelated sensor noise ``snr_db`` below the mixture: (channels, n) samples."""
+    c), plus uncorrelated sensor noise ``snr_db`` below the mixture: (channels, n) samples.
+    ``array``: a MicArray, or its positions as an (M, 3) array in metres."""
+    xyz = np.asarray(getattr(array, "xyz", array), dtype=float)
+    if xyz.ndim != 2 or xyz.shape[1] != 3 or len(xyz) < 1 or not np.isfinite(xyz).all():
+        raise ValueError(f"array: microphone positions as (M, 3) finite metres, got shape {xyz.shape}")
+    if not (isinstance(n, int | np.integer) and n >= 1):
+        raise ValueError(f"n must be a whole number of samples >= 1, got {n!r}")
+    if not (math.isfinite(fs) and fs > 0):
+        raise ValueError(f"fs must be a sample rate > 0 (Hz), got {fs!r}")
+    values = [v for src in sources for v in src] + [snr_db, elevation]
+    if any(len(src) != 2 for src in sources) or not all(math.isfinite(float(v)) for v in values):
+        raise ValueError("sources are (azimuth_deg, amplitude) pairs, and they, snr_db and elevation "
+                         "finite numbers")
     rng = np.random.default_rng(seed)
-    xyz = np.asarray(array.xyz, dtype=float)
     out = np.zeros((len(xyz), n))
     f = np.fft.rfftfreq(n + 256, 1 / fs)
     for az, amp in sources:
