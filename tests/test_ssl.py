@@ -515,6 +515,16 @@ def test_running_equalization_cancels_the_microphones_gains(tmp_path: Path,
     loc.reset()
     again = [loc.spectrum(x[:, i:i + 4352]) for i in range(0, 3 * 4096, 4096)]
     assert all(np.array_equal(a, b) for a, b in zip(first, again))
+    # a gap within a stream (the robot's own turn) keeps the sums: the next block is as without it
+    y = x * gains[:, None]
+    kept, plain = (Localizer(arr, method="normmusic", sources=3, equalize="running") for _ in range(2))
+    for loc_ in (kept, plain):
+        loc_.spectrum(y[:, :4352])
+    kept.reset(keep_gains=True)
+    assert np.array_equal(kept.spectrum(y[:, 4096:4096 + 4352]), plain.spectrum(y[:, 4096:4096 + 4352]))
+    kept.reset()                                                 # a new stream: sums from nothing
+    fresh = Localizer(arr, method="normmusic", sources=3, equalize="running")
+    assert np.array_equal(kept.spectrum(y[:, 8192:8192 + 4352]), fresh.spectrum(y[:, 8192:8192 + 4352]))
     with pytest.raises(SettingError, match="equalize must be one of none, running"):
         Localizer(arr, method="normmusic", equalize="auto")
     wav, out = tmp_path / "g.wav", tmp_path / "g.jsonl"

@@ -259,13 +259,15 @@ class Localizer:
         """The learned method's stage (``learned.LearnedStage``: its network in ``.net``), or None."""
         return self._learned
 
-    def reset(self) -> None:
+    def reset(self, *, keep_gains: bool = False) -> None:
         """Forget the stream so far: the previous block (the learned method reads it beside each
-        block's own spectra) and, with ``equalize="running"``, the microphones' power sums. One
-        localizer per stream, reset between streams; the other methods keep nothing."""
+        block's own spectra) and, with ``equalize="running"``, the microphones' power sums (eq.
+        S0), unless ``keep_gains`` (a gap within one stream, as the robot's own turn: the
+        microphones are the same). One localizer per stream, reset between streams."""
         if self._learned is not None:
             self._learned.reset()
-        self._eq_sum = None
+        if not keep_gains:
+            self._eq_sum = None
 
     @property
     def elevations(self) -> list[float]:

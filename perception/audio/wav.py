@@ -199,7 +199,7 @@ class BlockLocator:
         t = (start + block / 2) / rate
         if self.muted is not None and self.muted(start / rate, (start + block) / rate):
             self._streams.clear()     # the speech judges start afresh after the robot's turn
-            localizer.reset()         # and the learned method forgets the block before it
+            localizer.reset(keep_gains=True)   # the learned method forgets the block before it
             return round(t, 6), []
         if not np.isfinite(x).all():
             raise AudioError(f"block at {start / rate:.3f} s: samples that are not finite numbers")
