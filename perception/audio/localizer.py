@@ -419,7 +419,8 @@ def onset_weights(power: np.ndarray, *, rise: float = 1.0, history: int = 3, cap
     ref[:, 1:] = (cs[:, j] - cs[:, lo]) / (j - lo)
     # the smallest positive float, not a fixed 1e-30: a quiet recording (float samples near
     # 1e-20 of full scale) has powers below 1e-30, and its weights must be those of any level
-    ratio = power / np.maximum(ref, np.finfo(float).tiny)
+    with np.errstate(over="ignore"):   # after digital silence: inf, clipped to the cap below
+        ratio = power / np.maximum(ref, np.finfo(float).tiny)
     out: np.ndarray = np.clip(ratio - rise, 0.0, cap) + floor
     return out
 
