@@ -80,6 +80,7 @@ def rooms(seeds: range, say) -> list[dict]:  # type: ignore[no-untyped-def,type-
         scene = draw_room(seed)
         x, dry, _kind = render_room(scene, PRESETS["kinect7"].xyz, fs=FS)
         starts = list(range(0, x.shape[1] - size + 1, BLOCK * hop))
+        loc.reset()             # each room is a stream (the localizer's running sums, if any)
         feats, levels, prev = [], [], None
         for s in starts:
             bands, power = loc.band_inputs(x[:, s:s + size])        # one STFT for both
