@@ -1,21 +1,25 @@
 """Sound source localization on an array that is not the one it assumes: microphone gains and
-positions off by a little, as on a real board.
+positions off by a little, as on a real board, and noise that reaches one microphone only.
 
 Every room of the family (``--rooms``, default 221-260, held out: nothing is chosen here) is
 rendered once per condition with the microphones moved from the Kinect preset's positions by
-a Gaussian error of ``mm`` millimetres per coordinate and each channel's gain off by a
-Gaussian error of ``dB`` decibels (the same room, speech and sensor noise; the errors drawn
-per room and condition from a seeded generator). The localizers assume the preset's
-positions and equal gains, as `ioi ssl --array kinect7` does. Scores as
-``bench/validate_ssl.py --family`` (``ssl_scores.score_room``) for the default chain (adaptive
-NormMUSIC) and the learned method, each as given and with ``--equalize running`` (eq. S0 of
-``localizer.py``: the microphones' gains equalized over the stream), means +- sd over the
-rooms, and each condition's paired change from the matched array.
+a Gaussian error of MM millimetres per coordinate and each channel's gain off by a Gaussian
+error of DB decibels. The errors are one draw of unit normals per room, scaled by each
+condition's DB and MM (so a condition's errors do not depend on the others listed). A third
+field adds noise heard by one microphone (the room's seed picks which): ``tone``, a 1 kHz tone
+20 dB above the channel's level throughout (a fan's whine), or ``knock``, 0.5 s of white noise
+30 dB above it from 1 s on. The localizers assume the preset's positions and equal gains, as
+``ioi ssl --array kinect7`` does. Scores as ``bench/validate_ssl.py --family``
+(``ssl_scores.score_room``) for the default chain (adaptive NormMUSIC) and the learned method,
+each as given and with ``--equalize running`` (eq. S0 of ``localizer.py``), means +- sd over
+the rooms, and each condition's paired change in recall from condition 0:0 of the same method
+(when 0:0 is listed).
 
-    python bench/ssl_mismatch.py [--rooms 221-260] [--conditions 0:0,1:1,3:3] [--json]
+    python bench/ssl_mismatch.py [--rooms 221-260] [--conditions 0:0,1:1,3:3,0:0:tone] [--json]
 
-(``--conditions`` lists DB:MM pairs.) About 5 s a room for the three default conditions on one
-core. Exit code 0, or 2 for bad options.
+(``--conditions`` lists DB:MM or DB:MM:tone / DB:MM:knock.) About 2 s a room and condition
+on one core. In ``--json``, each figure is [mean, sd, rooms] over the rooms that have it.
+Exit code 0, or 2 for bad options.
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ import math
 import os
 import statistics
 import sys
+from typing import cast
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")     # one core, as the real-time targets
 
@@ -48,15 +53,29 @@ METHODS = ("ioi ssl (adaptive)", "ioi ssl --method learned", "ioi ssl --equalize
 KEYS = ("recall", "recall_interfered", "silent_false", "error_deg")
 
 
-def mismatch(seed: int, k: int, gain_db: float, pos_mm: float, n_mics: int) -> tuple[np.ndarray, np.ndarray]:
-    """Condition ``k``'s errors for room ``seed``: position offsets (M, 3) in metres and gains (M,)."""
-    rng = np.random.default_rng([seed, k, 13])
-    offsets = rng.normal(0.0, pos_mm * 1e-3, (n_mics, 3))
-    gains = 10.0 ** (rng.normal(0.0, gain_db, n_mics) / 20.0)
-    return offsets, gains
+def mismatch(seed: int, gain_db: float, pos_mm: float, n_mics: int) -> tuple[np.ndarray, np.ndarray]:
+    """Room ``seed``'s errors at DB and MM: position offsets (M, 3) in metres and gains (M,)."""
+    rng = np.random.default_rng([seed, 13])
+    z_pos, z_gain = rng.standard_normal((n_mics, 3)), rng.standard_normal(n_mics)
+    return pos_mm * 1e-3 * z_pos, 10.0 ** (gain_db * z_gain / 20.0)
 
 
-def room_scores(seed: int, conditions: list[tuple[float, float]], net: DoaNet
+def local_noise(x: np.ndarray, seed: int, kind: str) -> np.ndarray:
+    """``x`` (channels, samples) with the noise ``kind`` (tone, knock) on one microphone."""
+    if not kind:
+        return x
+    y: np.ndarray = x.copy()
+    mic, level = seed % x.shape[0], float(x[seed % x.shape[0]].std())
+    if kind == "tone":
+        t = np.arange(x.shape[1]) / FS
+        y[mic] += math.sqrt(2.0) * level * 10 ** (20 / 20) * np.sin(2 * np.pi * 1000.3 * t)
+    else:
+        a, b = FS, FS + FS // 2
+        y[mic, a:b] += np.random.default_rng([seed, 17]).standard_normal(b - a) * level * 10 ** (30 / 20)
+    return y
+
+
+def room_scores(seed: int, conditions: list[tuple[float, float, str]], net: DoaNet
                 ) -> list[dict[str, dict[str, float]]]:
     """Per condition, each method's ``score_room`` figures for room ``seed``."""
     arr = PRESETS["kinect7"]
@@ -64,10 +83,10 @@ def room_scores(seed: int, conditions: list[tuple[float, float]], net: DoaNet
     hop = NFFT // 2
     size = NFFT + (BLOCK - 1) * hop
     out = []
-    for k, (gain_db, pos_mm) in enumerate(conditions):
-        offsets, gains = mismatch(seed, k, gain_db, pos_mm, len(arr.positions))
+    for gain_db, pos_mm, local in conditions:
+        offsets, gains = mismatch(seed, gain_db, pos_mm, len(arr.positions))
         x, dry, _kind = render_room(scene, arr.xyz + offsets, fs=FS)
-        x = x * gains[:, None]
+        x = local_noise(x * gains[:, None], seed, local)
         starts = list(range(0, x.shape[1] - size + 1, BLOCK * hop))
         active = active_blocks(dry, starts, size)
         audible = active_blocks(dry, starts, size, above=0.05)
@@ -94,30 +113,47 @@ def _stats(vals: list[float]) -> tuple[float, float, int]:
 
 
 def _rooms(text: str) -> range:
-    a, _, b = text.partition("-")
+    a, dash, b = text.partition("-")
     try:
+        if (dash and not b) or "_" in text:
+            raise ValueError(text)
         lo, hi = int(a), int(b or a)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected rooms FIRST-LAST, e.g. 221-260") from None
+        raise argparse.ArgumentTypeError(f"{text!r}: expected rooms FIRST-LAST, e.g. 221-260 "
+                                         "(or one room)") from None
     if lo < 0 or hi < lo or hi - lo >= 2000:
         raise argparse.ArgumentTypeError(f"{text!r}: expected FIRST-LAST with 0 <= FIRST <= LAST, "
                                          "at most 2000 rooms")
     return range(lo, hi + 1)
 
 
-def _conditions(text: str) -> list[tuple[float, float]]:
+def _conditions(text: str) -> list[tuple[float, float, str]]:
     out = []
     for part in text.split(","):
-        db, sep, mm = part.partition(":")
+        fields = part.split(":")
+        local = fields[2] if len(fields) == 3 else ""
         try:
-            pair = (float(db), float(mm))
+            if len(fields) not in (2, 3) or local not in ("", "tone", "knock") or "_" in part:
+                raise ValueError(part)
+            cond = (float(fields[0]) + 0.0, float(fields[1]) + 0.0, local)   # + 0.0: no -0
         except ValueError:
-            pair = (math.nan, math.nan)
-        if not sep or not all(math.isfinite(v) and 0.0 <= v <= 20.0 for v in pair):
+            cond = (math.nan, math.nan, "")
+        if not all(math.isfinite(v) and 0.0 <= v <= 20.0 for v in cond[:2]):
             raise argparse.ArgumentTypeError(f"{part!r} in {text!r}: a condition is DB:MM, a gain error "
-                                             "in dB and a position error in mm, each 0-20 (e.g. 1:1)")
-        out.append(pair)
+                                             "in dB and a position error in mm, each 0-20 (e.g. 1:1), "
+                                             "and optionally :tone or :knock")
+        if cond in out:
+            raise argparse.ArgumentTypeError(f"{part!r} in {text!r}: listed twice")
+        out.append(cond)
     return out
+
+
+def _cell(stat: object, *, scale: float = 100.0, unit: str = " %") -> str:
+    """``mean +- sd`` of a [mean, sd, n] figure; ``n/a`` without rooms, no sd with one."""
+    m, sd, n = cast(tuple[float, float, int], stat)
+    if not n:
+        return "n/a"
+    return f"{scale * m:.1f}{unit}" if n < 2 else f"{scale * m:.1f} +- {scale * sd:.1f}{unit}"
 
 
 def main() -> int:
@@ -125,28 +161,32 @@ def main() -> int:
     ap.add_argument("--rooms", type=_rooms, default=_rooms("221-260"),
                     help="the family's rooms, FIRST-LAST (default 221-260)")
     ap.add_argument("--conditions", type=_conditions, default=_conditions("0:0,1:1,3:3"),
-                    help="gain and position errors, DB:MM pairs separated by commas (default 0:0,1:1,3:3)")
+                    help="gain and position errors, DB:MM (optionally :tone or :knock) separated by "
+                    "commas (default 0:0,1:1,3:3)")
     ap.add_argument("--json", action="store_true", help="print the figures as JSON")
     args = ap.parse_args()
-    conditions: list[tuple[float, float]] = args.conditions
+    conditions: list[tuple[float, float, str]] = args.conditions
     net = DoaNet.load(None)
     per_room = []
     tty = sys.stderr.isatty()
+    n_rooms = args.rooms.stop - args.rooms.start
     for i, seed in enumerate(args.rooms):
         if tty:
-            sys.stderr.write(f"\rroom {seed} ({i + 1} of {len(args.rooms)})".ljust(60))
+            sys.stderr.write(f"\rroom {seed} ({i + 1} of {n_rooms})".ljust(60))
             sys.stderr.flush()
         per_room.append(room_scores(seed, conditions, net))
     if tty:
         sys.stderr.write("\r" + " " * 60 + "\r")
+    matched = conditions.index((0.0, 0.0, "")) if (0.0, 0.0, "") in conditions else None
     table = []
-    for k, (db, mm) in enumerate(conditions):
+    for k, (db, mm, local) in enumerate(conditions):
         for name in METHODS:
-            row: dict[str, object] = {"gain_db": db, "position_mm": mm, "method": name}
+            row: dict[str, object] = {"gain_db": db, "position_mm": mm, "local_noise": local or None,
+                                      "method": name}
             for key in KEYS:
                 row[key] = _stats([r[k][name][key] for r in per_room])
-            if k:
-                d = [r[k][name]["recall"] - r[0][name]["recall"] for r in per_room]
+            if matched is not None and k != matched:
+                d = [r[k][name]["recall"] - r[matched][name]["recall"] for r in per_room]
                 row["recall_change"] = _stats(d)
             table.append(row)
     if args.json:
@@ -154,19 +194,19 @@ def main() -> int:
                                       "conditions": conditions, "table": table})))
         return 0
     print(f"rooms {args.rooms.start}-{args.rooms.stop - 1}: means +- sd over the rooms; the localizers "
-          "assume the Kinect preset")
-    print(f"{'gain, position error':>21s}  {'method':43s} {'recall':>13s} {'radio or TV':>13s} "
-          f"{'silent':>12s} {'error':>9s} {'recall change':>15s}")
-    def pc(row: dict[str, object], key: str) -> str:
-        m, s, _n = row[key]  # type: ignore[misc]
-        return f"{100 * m:5.1f}+-{100 * s:4.1f} %"
+          "assume the Kinect preset; change: in recall from 0:0")
+    head = ("condition", "method", "recall", "radio or TV", "silent", "error", "change")
+    rows = [head]
     for row in table:
+        cond = f"{row['gain_db']:g} dB, {row['position_mm']:g} mm" + (
+            f", {row['local_noise']}" if row["local_noise"] else "")
         change = row.get("recall_change")
-        ch = "" if change is None else f"{100 * change[0]:+5.1f}+-{100 * change[1]:4.1f}"  # type: ignore[index]
-        err_m = row["error_deg"][0]  # type: ignore[index]
-        print(f"{row['gain_db']:>6.1f} dB, {row['position_mm']:>4.1f} mm  {row['method']:43s} "
-              f"{pc(row, 'recall')} {pc(row, 'recall_interfered')} {pc(row, 'silent_false')} "
-              f"{err_m:6.2f} deg {ch:>15s}")
+        rows.append((cond, str(row["method"]), _cell(row["recall"]), _cell(row["recall_interfered"]),
+                     _cell(row["silent_false"]), _cell(row["error_deg"], scale=1.0, unit=" deg"),
+                     "" if change is None else _cell(change, unit="")))
+    widths = [max(len(r[i]) for r in rows) for i in range(len(head))]
+    for r in rows:
+        print("  ".join(c.ljust(w) if i < 2 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths))))
     return 0
 
 

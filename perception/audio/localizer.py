@@ -3,10 +3,17 @@
 For any array geometry (microphone positions in metres, in the array's frame: x forward,
 y left, z up), on STFT frames grouped in blocks:
 
-* with ``equalize="running"`` (not the default), each microphone's STFT frames scaled first by
-      g_m = sqrt(mean_m' S_m' / S_m),   S_m = sum over the stream's blocks of sum_b,f |X_m,b(f)|^2   (S0)
-  (a compact array hears nearly one level at every microphone, so over a stream a difference
-  is the microphone's gain, which the steering vectors below take to be equal);
+* with ``equalize="running"`` (not the default), each microphone's STFT bins in each group c
+  of 8 adjacent bins (250 Hz at the defaults) scaled first by
+      L_k(m, c) = ln P_k(m, c) - mean_m' ln P_k(m', c),   P_k(m, c) = sum_b sum_{f in c} |X_m,b(f)|^2
+      g(m, c) = exp(-median_k L_k(m, c) / 2)                                        (S0)
+  over the stream's last ``EQ_BLOCKS`` blocks k (this one included; a block where a
+  microphone has no power in c does not count for c). A compact array hears nearly one
+  level at every microphone, so a lasting difference is the microphone's gain, which the
+  steering vectors below take to be equal. The geometric mean makes a constant gain per
+  microphone cancel exactly; the median lets a knock on one microphone pass (it is a few
+  blocks); the groups keep a tone heard by one microphone (a fan's whine) to its own 250 Hz;
+  the window forgets a microphone that dropped out and came back;
 * the spatial covariance per frequency bin, averaged over the block's frames:
       R(f) = 1/B sum_b X_b(f) X_b(f)^H                                            (S1)
   or, with ``weighting="onset"`` (the default for MUSIC and NormMUSIC; SRP-PHAT takes none),
@@ -104,6 +111,7 @@ def smoothed_by_default(array: MicArray, fs: float, nfft: int) -> bool:
 
 
 EQUALIZE = ("none", "running")   # the microphones' gains: as given, or equalized over the stream (eq. S0)
+EQ_BLOCKS, EQ_GROUP = 120, 8     # eq. S0's window (blocks: 31 s at the defaults) and bins per group
 
 # The steering vectors' memory limit (the default grid and band take about 10 MB).
 MAX_STEERING_BYTES = 1 << 30
@@ -169,7 +177,8 @@ class Localizer:
                                "SNR weighting it was trained with (weighting onset, bin weighting snr)")
         if self.equalize not in EQUALIZE:
             raise SettingError(f"equalize must be one of {', '.join(EQUALIZE)}, got {self.equalize!r}")
-        self._eq_sum: np.ndarray | None = None     # eq. S0's running sums, per microphone
+        self._eq_log: np.ndarray | None = None     # eq. S0's last blocks' L (blocks, M, groups)
+        self._eq_at = 0                             # blocks seen in the stream
         if self.method != "learned" and self.net is not None:
             raise SettingError("a network file is for the learned method (method learned)")
         if (isinstance(self.snr_cap_db, bool) or not isinstance(self.snr_cap_db, int | float)
@@ -267,7 +276,7 @@ class Localizer:
         if self._learned is not None:
             self._learned.reset()
         if not keep_gains:
-            self._eq_sum = None
+            self._eq_log, self._eq_at = None, 0
 
     @property
     def elevations(self) -> list[float]:
@@ -339,20 +348,33 @@ class Localizer:
         return out
 
     def _equalized(self, spec: np.ndarray) -> np.ndarray:
-        """Eq. S0: the band's STFT frames (B, M, F) with microphone m scaled by
-        g_m = sqrt(mean_m' S_m' / S_m), S_m its band power summed over the stream's blocks so far
-        (this one included). A compact array hears nearly the same level at each microphone
-        (the Kinect's are 8 cm apart at most), so over a stream a difference is the microphone's
-        gain, which the steering vectors assume equal; a microphone with no power yet keeps g 1."""
-        p = (spec.real ** 2 + spec.imag ** 2).sum(axis=(0, 2))           # (M,) this block's power
-        self._eq_sum = p if self._eq_sum is None else self._eq_sum + p
-        total = self._eq_sum
-        live = total > 0.0
-        if not live.any():
+        """Eq. S0 (the module's text): the band's STFT frames (B, M, F) with each microphone's
+        bins of each group scaled by g(m, c), from this block and the stream's blocks before."""
+        n_frames, m, f = spec.shape
+        groups = -(-f // EQ_GROUP)
+        pw = (spec.real ** 2 + spec.imag ** 2).sum(axis=0)                 # (M, F)
+        p = np.add.reduceat(pw, np.arange(0, f, EQ_GROUP), axis=1)         # (M, groups)
+        with np.errstate(divide="ignore"):
+            lp = np.log(p)
+        ok = np.isfinite(lp).all(axis=0)                                   # every microphone heard c
+        level = np.where(ok[None, :], lp - lp.mean(axis=0, keepdims=True), np.nan)
+        if self._eq_log is None:
+            self._eq_log = np.full((EQ_BLOCKS, m, groups), np.nan)
+        self._eq_log[self._eq_at % EQ_BLOCKS] = level
+        self._eq_at += 1
+        seen = self._eq_log[: min(self._eq_at, EQ_BLOCKS)]
+        heard = ~np.isnan(seen[:, 0, :])                                   # (blocks, groups)
+        if not heard.any():
             return spec
-        g = np.ones_like(total)
-        g[live] = np.sqrt(total[live].mean() / total[live])
-        out: np.ndarray = spec * g[None, :, None]
+        gain = np.ones((m, groups))
+        if heard.all():                      # the usual case, without nanmedian's cost
+            gain[:] = np.exp(-0.5 * np.median(seen, axis=0))
+        else:
+            cols = heard.any(axis=0)
+            with np.errstate(all="ignore"):
+                gain[:, cols] = np.exp(-0.5 * np.nanmedian(seen[:, :, cols], axis=0))
+        g_bins = np.repeat(gain, EQ_GROUP, axis=1)[:, :f]                  # (M, F)
+        out: np.ndarray = spec * g_bins[None, :, :]
         return out
 
     def _spectra(self, spec: np.ndarray, weights: np.ndarray | None) -> np.ndarray:
