@@ -533,3 +533,30 @@ def test_running_equalization_cancels_the_microphones_gains(tmp_path: Path,
     capsys.readouterr()
     reader = TraceReader(out)
     assert list(reader) and reader.meta["equalize"] == "running"
+
+
+def test_running_equalization_lets_a_tone_or_a_knock_on_one_microphone_pass() -> None:
+    """Eq. S0's groups and median: a tone heard by one microphone (a fan's whine) or a knock
+    on one, heard by no other, leave the sounds after the first seconds where they are without
+    equalization, to within 1.5 dB of power (the first form, one gain per microphone from its
+    summed power, turned such a microphone down everywhere and for minutes)."""
+    from ioi_fsm.perception.audio.detection import SourceDetector
+    from ioi_fsm.perception.audio.wav import locate_signal
+    arr = PRESETS["kinect7"]
+    x = plane_waves(arr, [(40.0, 1.0), (-100.0, 0.7)], FS * 4, seed=3)
+    t = np.arange(x.shape[1]) / FS
+    tone = x.copy()
+    tone[4] += math.sqrt(2) * x[4].std() * 10 * np.sin(2 * np.pi * 1000.3 * t)     # +20 dB
+    knock = x.copy()
+    knock[5, FS // 4:FS // 4 + FS // 2] += np.random.default_rng(1).standard_normal(FS // 2) * x[5].std() * 20
+    for y in (tone, knock):
+        got = {}
+        for eq in ("none", "running"):
+            loc = Localizer(arr, method="normmusic", sources=3, equalize=eq)
+            got[eq] = [sorted((round(s["azimuth_deg"]), s["power"]) for s in sounds)
+                       for t_, sounds in locate_signal(y, FS, loc, SourceDetector()) if t_ >= 2.0]
+        assert got["none"] and len(got["none"]) == len(got["running"])
+        for a, b in zip(got["none"], got["running"]):
+            assert len(a) == len(b) == 2, (a, b)
+            assert all(err(za, want) <= 2 and err(zb, want) <= 2 and abs(pa - pb) <= 1.5
+                       for (za, pa), (zb, pb), want in zip(a, b, (-100.0, 40.0))), (a, b)
