@@ -62,10 +62,11 @@ def register(sub: Any) -> None:
                    help="--method learned: the network file (default: the bundled kinect7 network; "
                    "bench/train_ssl_net.py writes one)")
     a.add_argument("--equalize", default="none", choices=("none", "running"),
-                   help="running: each microphone's gain equalized to the array's mean from its band "
-                   "power over the stream so far (eq. S0; for a board whose microphones' gains may "
-                   "differ: a 1 dB spread costs the default about 6 points of recall, docs/ssl.md); "
-                   "none (the default): the gains taken as equal")
+                   help="running: each microphone's gain, per 250 Hz of the band, equalized to the "
+                   "array's from the median of its level over the stream's last 31 s (eq. S0; for a "
+                   "board whose microphones' gains may differ: in simulation a 1 dB spread costs the "
+                   "default 6-8 points of recall, docs/ssl.md; srp's PHAT is unaffected by gains, "
+                   "so it changes nothing there); none (the default): the gains taken as equal")
     a.add_argument("--weighting", default=None, choices=("onset", "none"),
                    help="the covariance's frames weighted toward power onsets (onset: the direct sound "
                    "before its reflections; the default for music and normmusic) or all alike (none; "
@@ -383,7 +384,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
     muted_blocks = muted_count[0]
     summary = {"output": None if out is sys.stdout else str(out), "source": source, "blocks": blocks,
                "detections": detected, "seconds": round(last_t, 3), "method": args.method,
-               "array": array.name, "vad": vad_name,
+               "array": array.name, "vad": vad_name, "equalize": localizer.equalize,
                "muted_blocks": muted_blocks if robot is not None else None,
                "overflows": device.overflows if device is not None else None, "interrupted": interrupted,
                "device_error": None if failed is None else str(failed)}
