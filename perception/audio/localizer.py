@@ -350,13 +350,13 @@ class Localizer:
     def _equalized(self, spec: np.ndarray) -> np.ndarray:
         """Eq. S0 (the module's text): the band's STFT frames (B, M, F) with each microphone's
         bins of each group scaled by g(m, c), from this block and the stream's blocks before."""
-        n_frames, m, f = spec.shape
+        _frames, m, f = spec.shape
         groups = -(-f // EQ_GROUP)
         pw = (spec.real ** 2 + spec.imag ** 2).sum(axis=0)                 # (M, F)
         p = np.add.reduceat(pw, np.arange(0, f, EQ_GROUP), axis=1)         # (M, groups)
         with np.errstate(divide="ignore"):
             lp = np.log(p)
-        ok = np.isfinite(lp).all(axis=0)                                   # every microphone heard c
+        ok: np.ndarray = np.asarray(np.isfinite(lp).all(axis=0))            # every microphone heard c
         level = np.where(ok[None, :], lp - lp.mean(axis=0, keepdims=True), np.nan)
         if self._eq_log is None:
             self._eq_log = np.full((EQ_BLOCKS, m, groups), np.nan)
