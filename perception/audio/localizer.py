@@ -270,8 +270,8 @@ class Localizer:
 
     def reset(self, *, keep_gains: bool = False) -> None:
         """Forget the stream so far: the previous block (the learned method reads it beside each
-        block's own spectra) and, with ``equalize="running"``, the microphones' power sums (eq.
-        S0), unless ``keep_gains`` (a gap within one stream, as the robot's own turn: the
+        block's own spectra) and, with ``equalize="running"``, eq. S0's window of the blocks'
+        levels, unless ``keep_gains`` (a gap within one stream, as the robot's own turn: the
         microphones are the same). One localizer per stream, reset between streams."""
         if self._learned is not None:
             self._learned.reset()

@@ -65,7 +65,7 @@ def register(sub: Any) -> None:
                    help="running: each microphone's gain, per 250 Hz of the band, equalized to the "
                    "array's from the median of its level over the stream's last 31 s (eq. S0; for a "
                    "board whose microphones' gains may differ: in simulation a 1 dB spread costs the "
-                   "default 6-8 points of recall, docs/ssl.md; srp's PHAT is unaffected by gains, "
+                   "default 6-10 points of recall, docs/ssl.md; srp's PHAT is unaffected by gains, "
                    "so it changes nothing there); none (the default): the gains taken as equal")
     a.add_argument("--weighting", default=None, choices=("onset", "none"),
                    help="the covariance's frames weighted toward power onsets (onset: the direct sound "

@@ -10,7 +10,7 @@ import numpy as np
 
 __all__ = ["plane_waves"]
 
-SPEED_OF_SOUND = 343.0     # m/s
+SPEED_OF_SOUND = 343.0     # m/s, as perception.audio.arrays' (which simulation does not import)
 
 
 class _Array(Protocol):
