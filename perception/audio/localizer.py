@@ -3,17 +3,17 @@
 For any array geometry (microphone positions in metres, in the array's frame: x forward,
 y left, z up), on STFT frames grouped in blocks:
 
-* with ``equalize="running"`` (not the default), each microphone's STFT bins in each group c
-  of 8 adjacent bins (250 Hz at the defaults) scaled first by
+* with ``equalize="running"`` (not the default), each microphone's STFT frames scaled first by
       L_k(m, c) = ln P_k(m, c) - mean_m' ln P_k(m', c),   P_k(m, c) = sum_b sum_{f in c} |X_m,b(f)|^2
-      g(m, c) = exp(-median_k L_k(m, c) / 2)                                        (S0)
-  over the stream's last ``EQ_BLOCKS`` blocks k (this one included; a block where a
-  microphone has no power in c does not count for c). A compact array hears nearly one
-  level at every microphone, so a lasting difference is the microphone's gain, which the
-  steering vectors below take to be equal. The geometric mean makes a constant gain per
-  microphone cancel exactly; the median lets a knock on one microphone pass (it is a few
-  blocks); the groups keep a tone heard by one microphone (a fan's whine) to its own 250 Hz;
-  the window forgets a microphone that dropped out and came back;
+      g(m) = exp(-median_c median_k L_k(m, c) / 2)                                  (S0)
+  with c the groups of 8 adjacent bins of the band (250 Hz at the defaults) and k the stream's
+  last ``EQ_BLOCKS`` blocks (this one included; a block where a microphone has no power in c
+  does not count for c). A compact array hears nearly one level at every microphone, so a
+  lasting difference is the microphone's gain, which the steering vectors below take to be
+  equal. The geometric mean makes a constant gain per microphone cancel exactly; the median
+  over the blocks lets a knock on one microphone pass (it is a few blocks), the median over
+  the groups a tone heard by one microphone (a fan's whine: one group or two); the window
+  forgets a microphone that dropped out and came back;
 * the spatial covariance per frequency bin, averaged over the block's frames:
       R(f) = 1/B sum_b X_b(f) X_b(f)^H                                            (S1)
   or, with ``weighting="onset"`` (the default for MUSIC and NormMUSIC; SRP-PHAT takes none),
@@ -366,15 +366,14 @@ class Localizer:
         heard = ~np.isnan(seen[:, 0, :])                                   # (blocks, groups)
         if not heard.any():
             return spec
-        gain = np.ones((m, groups))
+        cols = heard.any(axis=0)
         if heard.all():                      # the usual case, without nanmedian's cost
-            gain[:] = np.exp(-0.5 * np.median(seen, axis=0))
+            per_group = np.median(seen, axis=0)                            # (M, groups)
         else:
-            cols = heard.any(axis=0)
             with np.errstate(all="ignore"):
-                gain[:, cols] = np.exp(-0.5 * np.nanmedian(seen[:, :, cols], axis=0))
-        g_bins = np.repeat(gain, EQ_GROUP, axis=1)[:, :f]                  # (M, F)
-        out: np.ndarray = spec * g_bins[None, :, :]
+                per_group = np.nanmedian(seen[:, :, cols], axis=0)         # (M, groups heard)
+        gain = np.exp(-0.5 * np.median(per_group, axis=1))                 # (M,): over the groups
+        out: np.ndarray = spec * gain[None, :, None]
         return out
 
     def _spectra(self, spec: np.ndarray, weights: np.ndarray | None) -> np.ndarray:
