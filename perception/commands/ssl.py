@@ -62,8 +62,8 @@ def register(sub: Any) -> None:
                    help="--method learned: the network file (default: the bundled kinect7 network; "
                    "bench/train_ssl_net.py writes one)")
     a.add_argument("--equalize", default="none", choices=("none", "running"),
-                   help="running: each microphone's gain, per 250 Hz of the band, equalized to the "
-                   "array's from the median of its level over the stream's last 31 s (eq. S0; for a "
+                   help="running: each microphone's gain equalized to the array's from the median of "
+                   "its level over 250 Hz groups and the stream's last 31 s (eq. S0; for a "
                    "board whose microphones' gains may differ: in simulation a 1 dB spread costs the "
                    "default 6-10 points of recall, docs/ssl.md; srp's PHAT is unaffected by gains, "
                    "so it changes nothing there); none (the default): the gains taken as equal")
