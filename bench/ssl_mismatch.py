@@ -37,7 +37,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")     # one core, as the real-t
 import numpy as np  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from ssl_scores import score_room  # noqa: E402
+from ssl_scores import score_room, seed_range  # noqa: E402
 from validate_ssl import BAND, BLOCK, FS, NFFT  # noqa: E402
 
 from ioi_fsm.cli import strict_json  # noqa: E402
@@ -83,9 +83,13 @@ def room_scores(seed: int, conditions: list[tuple[float, float, str]], net: DoaN
     hop = NFFT // 2
     size = NFFT + (BLOCK - 1) * hop
     out = []
+    rendered: dict[float, tuple[np.ndarray, list[np.ndarray]]] = {}   # per position error: rendered once
     for gain_db, pos_mm, local in conditions:
         offsets, gains = mismatch(seed, gain_db, pos_mm, len(arr.positions))
-        x, dry, _kind = render_room(scene, arr.xyz + offsets, fs=FS)
+        if pos_mm not in rendered:
+            x0, dry0, _kind = render_room(scene, arr.xyz + offsets, fs=FS)
+            rendered[pos_mm] = (x0, dry0)
+        x, dry = rendered[pos_mm]
         x = local_noise(x * gains[:, None], seed, local)
         starts = list(range(0, x.shape[1] - size + 1, BLOCK * hop))
         active = active_blocks(dry, starts, size)
@@ -113,18 +117,7 @@ def _stats(vals: list[float]) -> tuple[float, float, int]:
 
 
 def _rooms(text: str) -> range:
-    a, dash, b = text.partition("-")
-    try:
-        if (dash and not b) or "_" in text:
-            raise ValueError(text)
-        lo, hi = int(a), int(b or a)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected rooms FIRST-LAST, e.g. 221-260 "
-                                         "(or one room)") from None
-    if lo < 0 or hi < lo or hi - lo >= 2000:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected FIRST-LAST with 0 <= FIRST <= LAST, "
-                                         "at most 2000 rooms")
-    return range(lo, hi + 1)
+    return seed_range(text, what="rooms", example="221-260", most=2000)
 
 
 def _conditions(text: str) -> list[tuple[float, float, str]]:

@@ -1,12 +1,14 @@
 """How ``bench/validate_ssl.py`` scores a room of the family (its module text says what each
-figure means): shared with ``bench/train_ssl_net.py`` and the tests."""
+figure means), and how the family's scripts read a range of room seeds: shared with
+``bench/train_ssl_net.py``, ``bench/ssl_mismatch.py`` and the tests."""
 
 from __future__ import annotations
 
+import argparse
 import math
 import statistics
 
-__all__ = ["err", "auroc", "score_room", "speech_labels"]
+__all__ = ["err", "auroc", "score_room", "speech_labels", "seed_range"]
 
 
 def err(a: float, b: float) -> float:
@@ -85,3 +87,21 @@ def score_room(scene, active: list[list[bool]], audible: list[list[bool]],  # ty
             "after_turn_false": tail_false / tail_blocks if tail_blocks else math.nan,
             "silent_person_false": person_false / person_blocks if person_blocks else math.nan,
             "blocks": len(active)}
+
+
+def seed_range(text: str, *, what: str = "seeds", example: str = "1000-3799",
+               most: int | None = None) -> range:
+    """An argparse type: FIRST-LAST (or one seed) as a range, 0 <= FIRST <= LAST, at most
+    ``most`` seeds; "1000-" (no last) and underscores ("1_000") are refused."""
+    a, dash, b = text.partition("-")
+    try:
+        if (dash and not b) or "_" in text:
+            raise ValueError(text)
+        lo, hi = int(a), int(b or a)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected {what} FIRST-LAST, e.g. {example} "
+                                         f"(or one {what[:-1]})") from None
+    if lo < 0 or hi < lo or (most is not None and hi - lo >= most):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected FIRST-LAST with 0 <= FIRST <= LAST"
+                                         + (f", at most {most} {what}" if most is not None else ""))
+    return range(lo, hi + 1)

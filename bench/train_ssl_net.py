@@ -48,7 +48,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from ssl_scores import score_room  # noqa: E402
+from ssl_scores import score_room, seed_range  # noqa: E402
 from validate_ssl import BAND, BLOCK, FS, NFFT  # noqa: E402
 
 from ioi_fsm.perception.audio.arrays import PRESETS  # noqa: E402
@@ -297,21 +297,6 @@ def _mean(values: list[float]) -> float:
     return statistics.fmean(vals) if vals else math.nan
 
 
-def _range(text: str) -> range:
-    """A range of seeds, FIRST-LAST (or one seed), for argparse."""
-    a, dash, b = text.partition("-")
-    try:
-        if dash and not b:
-            raise ValueError(text)      # "1000-": no last seed, not "1000 alone"
-        lo, hi = int(a), int(b or a)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected seeds FIRST-LAST, e.g. 1000-3799 "
-                                         "(or one seed)") from None
-    if lo < 0 or hi < lo:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected FIRST-LAST with 0 <= FIRST <= LAST")
-    return range(lo, hi + 1)
-
-
 def _meet(a: range, b: range) -> bool:
     """Whether two ranges of seeds (step 1) share a seed."""
     return max(a.start, b.start) < min(a.stop, b.stop)
@@ -340,11 +325,11 @@ def _positive(text: str) -> int:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--train", type=_range, default=_range("1000-3799"),
+    ap.add_argument("--train", type=seed_range, default=seed_range("1000-3799"),
                     help="the network's training rooms, FIRST-LAST (default 1000-3799)")
-    ap.add_argument("--val", type=_range, default=_range("3800-3899"),
+    ap.add_argument("--val", type=seed_range, default=seed_range("3800-3899"),
                     help="its validation rooms (default 3800-3899)")
-    ap.add_argument("--detector-seeds", type=_range, default=_range("101-160"),
+    ap.add_argument("--detector-seeds", type=seed_range, default=seed_range("101-160"),
                     help="the rooms the detector's on and keep are chosen on (default 101-160)")
     ap.add_argument("--epochs", type=_positive, default=14, help="training epochs (default 14)")
     ap.add_argument("--context", type=int, choices=(0, 1), default=1, help="the block before as input too")
