@@ -18,8 +18,8 @@ the rooms, and each condition's paired change in recall from condition 0:0 of th
     python bench/ssl_mismatch.py [--rooms 221-260] [--conditions 0:0,1:1,3:3,0:0:tone] [--json]
 
 (``--conditions`` lists DB:MM or DB:MM:tone / DB:MM:knock.) About 0.6 s a room and condition
-on one core (rooms 321-360 at eight conditions: 3.1 min). In ``--json``, each figure is [mean, sd, rooms] over the rooms that have it.
-Exit code 0, or 2 for bad options.
+on one core (rooms 321-360 at eight conditions: 3.1 min). In ``--json``, each figure is
+[mean, sd, rooms] over the rooms that have it. Exit code 0, or 2 for bad options.
 """
 
 from __future__ import annotations
