@@ -527,3 +527,29 @@ def test_the_validation_scores_a_hand_made_room_as_its_text_says() -> None:
     assert r["after_turn_false"] == pytest.approx(1 / 1)   # block 2 is a's only block after a turn
     assert r["silent_person_false"] == pytest.approx(1 / 4)
     assert r["error_deg"] == pytest.approx((2 + 1 + 2) / 3)
+
+
+def test_the_mismatch_bench_draws_a_rooms_errors_once_and_reads_its_conditions() -> None:
+    """bench/ssl_mismatch.py: a room's errors are one draw scaled by each condition (so a
+    condition's errors do not depend on the others listed), the local noises touch one
+    microphone, and bad conditions are refused."""
+    import argparse
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+    from ssl_mismatch import _conditions, local_noise, mismatch
+    off1, g1 = mismatch(5, 1.0, 1.0, 7)
+    off2, g2 = mismatch(5, 2.0, 2.0, 7)
+    assert np.allclose(off2, 2 * off1) and np.allclose(20 * np.log10(g2), 2 * 20 * np.log10(g1))
+    assert np.array_equal(mismatch(5, 0.0, 0.0, 7)[1], np.ones(7))
+    x = np.random.default_rng(0).standard_normal((7, 16000 * 2))
+    for kind in ("tone", "knock"):
+        y = local_noise(x, 12, kind)
+        changed = [m for m in range(7) if not np.array_equal(y[m], x[m])]
+        assert changed == [12 % 7]
+    assert local_noise(x, 12, "") is x
+    assert _conditions("0:0,1:1,0:0:tone") == [(0.0, 0.0, ""), (1.0, 1.0, ""), (0.0, 0.0, "tone")]
+    assert _conditions("-0:0") == [(0.0, 0.0, "")]
+    for bad in ("1", "1:", "a:b", "21:0", "1:1,1:1", "1:1:hum", "1_0:0", "nan:0"):
+        with pytest.raises(argparse.ArgumentTypeError):
+            _conditions(bad)
