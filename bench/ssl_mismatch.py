@@ -49,8 +49,10 @@ from ioi_fsm.perception.audio.wav import locate_signal  # noqa: E402
 from ioi_fsm.perception.simulation.room_family import active_blocks, draw_room, render_room  # noqa: E402
 
 METHODS = ("ioi ssl (adaptive)", "ioi ssl --method learned", "ioi ssl --equalize running",
-           "ioi ssl --method learned --equalize running")
-KEYS = ("recall", "recall_interfered", "silent_false", "error_deg")
+           "ioi ssl --method learned --equalize running", "ioi ssl --faulty-mics keep",
+           "ioi ssl --method learned --faulty-mics keep")
+KEYS = ("recall", "recall_interfered", "silent_false", "error_deg", "left_out")
+LOCAL = ("tone", "knock", "dead", "floor", "hiss")
 
 
 def mismatch(seed: int, gain_db: float, pos_mm: float, n_mics: int) -> tuple[np.ndarray, np.ndarray]:
@@ -61,17 +63,24 @@ def mismatch(seed: int, gain_db: float, pos_mm: float, n_mics: int) -> tuple[np.
 
 
 def local_noise(x: np.ndarray, seed: int, kind: str) -> np.ndarray:
-    """``x`` (channels, samples) with the noise ``kind`` (tone, knock) on one microphone."""
+    """``x`` (channels, samples) with the noise or fault ``kind`` (``LOCAL``) on one microphone."""
     if not kind:
         return x
     y: np.ndarray = x.copy()
     mic, level = seed % x.shape[0], float(x[seed % x.shape[0]].std())
+    noise = np.random.default_rng([seed, 17]).standard_normal
     if kind == "tone":
         t = np.arange(x.shape[1]) / FS
         y[mic] += math.sqrt(2.0) * level * 10 ** (20 / 20) * np.sin(2 * np.pi * 1000.3 * t)
-    else:
+    elif kind == "knock":
         a, b = FS, FS + FS // 2
-        y[mic, a:b] += np.random.default_rng([seed, 17]).standard_normal(b - a) * level * 10 ** (30 / 20)
+        y[mic, a:b] += noise(b - a) * level * 10 ** (30 / 20)
+    elif kind == "dead":       # a broken wire: digital zeros
+        y[mic] = 0.0
+    elif kind == "floor":      # a dead capsule: its amplifier's noise alone, 40 dB below the channel
+        y[mic] = noise(x.shape[1]) * level * 10 ** (-40 / 20)
+    else:                      # "hiss": a failing part, white noise 20 dB above the channel
+        y[mic] += noise(x.shape[1]) * level * 10 ** (20 / 20)
     return y
 
 
@@ -97,16 +106,19 @@ def room_scores(seed: int, conditions: list[tuple[float, float, str]], net: DoaN
         row = {}
         for name in METHODS:
             eq = "running" if "--equalize running" in name else "none"
+            faulty = "keep" if "--faulty-mics keep" in name else "drop"
             if "learned" not in name:
                 loc = Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method="normmusic", sources=SUBSPACE,
-                                equalize=eq)
+                                equalize=eq, faulty=faulty)
                 found = locate_signal(x, FS, loc, SourceDetector())
             else:
                 loc = Localizer(arr, fs=FS, nfft=NFFT, band=BAND, method="learned", sources=SUBSPACE, net=net,
-                                equalize=eq)
+                                equalize=eq, faulty=faulty)
                 found = locate_signal(x, FS, loc, TalkerDetector.for_net(net))
             row[name] = score_room(scene, active, audible, [[s["azimuth_deg"] for s in sounds]
                                                             for _t, sounds in found])
+            # eq. C1's verdicts (channels.py): microphones left out (or, keeping them, found failed)
+            row[name]["left_out"] = float(sum(e.action != "taken back" for e in loc.channel_events))
         out.append(row)
     return out
 
@@ -126,7 +138,7 @@ def _conditions(text: str) -> list[tuple[float, float, str]]:
         fields = part.split(":")
         local = fields[2] if len(fields) == 3 else ""
         try:
-            if len(fields) not in (2, 3) or local not in ("", "tone", "knock") or "_" in part:
+            if len(fields) not in (2, 3) or local not in ("",) + LOCAL or "_" in part:
                 raise ValueError(part)
             cond = (float(fields[0]) + 0.0, float(fields[1]) + 0.0, local)   # + 0.0: no -0
         except ValueError:
@@ -134,7 +146,7 @@ def _conditions(text: str) -> list[tuple[float, float, str]]:
         if not all(math.isfinite(v) and 0.0 <= v <= 20.0 for v in cond[:2]):
             raise argparse.ArgumentTypeError(f"{part!r} in {text!r}: a condition is DB:MM, a gain error "
                                              "in dB and a position error in mm, each 0-20 (e.g. 1:1), "
-                                             "and optionally :tone or :knock")
+                                             f"and optionally :{', :'.join(LOCAL)}")
         if cond in out:
             raise argparse.ArgumentTypeError(f"{part!r} in {text!r}: listed twice")
         out.append(cond)
@@ -154,8 +166,8 @@ def main() -> int:
     ap.add_argument("--rooms", type=_rooms, default=_rooms("221-260"),
                     help="the family's rooms, FIRST-LAST (default 221-260)")
     ap.add_argument("--conditions", type=_conditions, default=_conditions("0:0,1:1,3:3"),
-                    help="gain and position errors, DB:MM (optionally :tone or :knock) separated by "
-                    "commas (default 0:0,1:1,3:3)")
+                    help="gain and position errors, DB:MM (optionally :tone, :knock, :dead, :floor or "
+                    ":hiss) separated by commas (default 0:0,1:1,3:3)")
     ap.add_argument("--json", action="store_true", help="print the figures as JSON")
     args = ap.parse_args()
     conditions: list[tuple[float, float, str]] = args.conditions
@@ -188,7 +200,7 @@ def main() -> int:
         return 0
     print(f"rooms {args.rooms.start}-{args.rooms.stop - 1}: means +- sd over the rooms; the localizers "
           "assume the Kinect preset; change: in recall from 0:0")
-    head = ("condition", "method", "recall", "radio or TV", "silent", "error", "change")
+    head = ("condition", "method", "recall", "radio or TV", "silent", "error", "change", "mics out")
     rows = [head]
     for row in table:
         cond = f"{row['gain_db']:g} dB, {row['position_mm']:g} mm" + (
@@ -196,7 +208,8 @@ def main() -> int:
         change = row.get("recall_change")
         rows.append((cond, str(row["method"]), _cell(row["recall"]), _cell(row["recall_interfered"]),
                      _cell(row["silent_false"]), _cell(row["error_deg"], scale=1.0, unit=" deg"),
-                     "" if change is None else _cell(change, unit="")))
+                     "" if change is None else _cell(change, unit=""),
+                     _cell(row["left_out"], scale=1.0, unit="")))
     widths = [max(len(r[i]) for r in rows) for i in range(len(head))]
     for r in rows:
         print("  ".join(c.ljust(w) if i < 2 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths))))

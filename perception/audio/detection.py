@@ -120,6 +120,7 @@ class SourceDetector:
     _tracks: list[_Track] = field(default_factory=list)
     _next: int = 1
     ended: list[int] = field(default_factory=list)
+    _mics: tuple[int, ...] | None = None   # the localizer's microphones in use at the last block
 
     @property
     def min_interval(self) -> float:
@@ -134,6 +135,10 @@ class SourceDetector:
         prof = np.maximum(spectrum[best, np.arange(spectrum.shape[1])], 1e-300)
         dt = 0.0 if self.t is None else max(t - self.t, 0.0)
         self.t = t
+        mics = getattr(localizer, "channels_in_use", None)
+        if mics != self._mics:       # other microphones (eq. C1 left one out): other spectra,
+            self.floor = None if self._mics is not None else self.floor   # a floor learnt anew
+            self._mics = mics
         if self.floor is None:
             self.floor = np.full_like(prof, float(np.median(prof)))
         # the evidence must stand out in space (over the block's median) and in time (over the

@@ -70,6 +70,7 @@ import numpy as np
 
 from ..errors import SettingError
 from .arrays import PRESETS, SPEED_OF_SOUND, MicArray
+from .channels import FAULTY, ChannelEvent, ChannelWatch
 
 __all__ = ["Localizer", "METHODS", "WEIGHTINGS", "EQUALIZE", "BIN_WEIGHTINGS", "SMOOTHING", "ELEVATIONS",
            "onset_weights", "peaks", "smoothed_by_default", "stft_block"]
@@ -151,6 +152,9 @@ class Localizer:
     # method "learned": a network file or a loaded learned.DoaNet (None: the bundled one)
     net: Any = field(default=None, repr=False)
     equalize: str = "none"        # "running": each microphone's gain equalized (eq. S0); "none"
+    faulty: str = "drop"          # a failed microphone (eq. C1, ``channels``): "drop" leaves it out,
+                                  # "keep" only reports it
+    drop_mics: tuple[int, ...] = ()   # microphones (0-based) left out from the start, for good
     _a: np.ndarray = field(init=False, repr=False)
     _a_conj: np.ndarray = field(init=False, repr=False)
 
@@ -204,6 +208,18 @@ class Localizer:
         m = len(self.array.positions)
         if not 1 <= self.sources < m:
             raise SettingError(f"sources must be between 1 and {m - 1} for {m} microphones")
+        if self.faulty not in FAULTY:
+            raise SettingError(f"faulty must be one of {', '.join(FAULTY)}, got {self.faulty!r}")
+        drop = tuple(self.drop_mics)
+        if not all(isinstance(c, int | np.integer) and not isinstance(c, bool) and 0 <= c < m for c in drop) \
+                or len(set(drop)) != len(drop):
+            raise SettingError(f"drop_mics must be distinct microphone numbers 0-{m - 1}, got {drop!r}")
+        if m - len(drop) <= self.sources:
+            raise SettingError(f"{len(drop)} of {m} microphones left out leave {m - len(drop)}: the "
+                               f"localizer needs more than its {self.sources} source(s)")
+        self.drop_mics = tuple(int(c) for c in drop)
+        self._watch = ChannelWatch(m, drop=self.faulty == "drop", min_kept=self.sources + 1,
+                                   fixed=self.drop_mics)
         freqs = np.fft.rfftfreq(self.nfft, 1.0 / self.fs)
         self.bins = np.flatnonzero((freqs >= self.band[0]) & (freqs <= self.band[1]))
         if self.bins.size == 0:
@@ -257,6 +273,8 @@ class Localizer:
         tau = -(self.grid @ self.array.xyz.T) / self.c                   # (G, M), eq. S2
         self._a = np.exp(-2j * np.pi * f[:, None, None] * tau[None, :, :])  # (F, G, M)
         self._a_conj = np.ascontiguousarray(self._a.conj())
+        self._use: tuple[np.ndarray | None, np.ndarray, np.ndarray] = (None, self._a, self._a_conj)
+        self._in_use(self._watch.out)
         self._shape = (len(el), len(az))
         self._learned: Any = None
         if self.method == "learned":
@@ -277,6 +295,27 @@ class Localizer:
             self._learned.reset()
         if not keep_gains:
             self._eq_log, self._eq_at = None, 0
+            self._watch.reset()
+            self._in_use(self._watch.out)
+
+    @property
+    def channel_events(self) -> list[ChannelEvent]:
+        """The stream's changes of the microphones in use so far (eq. C1, ``channels``)."""
+        return self._watch.events
+
+    @property
+    def channels_in_use(self) -> tuple[int, ...]:
+        """The microphones (0-based) the localization uses now."""
+        return tuple(c for c in range(len(self.array.positions)) if c not in self._watch.out)
+
+    def _in_use(self, out: frozenset[int]) -> None:
+        """Slice the steering vectors to the microphones in use (all: the arrays themselves)."""
+        if not out:
+            self._use = (None, self._a, self._a_conj)
+            return
+        keep = np.array([c for c in range(len(self.array.positions)) if c not in out])
+        self._use = (keep, np.ascontiguousarray(self._a[:, :, keep]),
+                     np.ascontiguousarray(self._a_conj[:, :, keep]))
 
     @property
     def elevations(self) -> list[float]:
@@ -293,6 +332,7 @@ class Localizer:
         """The pseudo-spectrum from STFT frames (frames, channels, bins of the band).
         ``weights`` (bins x frames): eq. S1''s w_b(f) computed elsewhere (another rise or
         history: ``bench/choose_onset_weighting.py``), for the onset weighting."""
+        spec = self._kept(spec)
         p = self._spectra(spec, weights)
         if self.method == "srp":
             srp: np.ndarray = p.reshape(self._shape)
@@ -326,8 +366,13 @@ class Localizer:
 
     def band_power(self, spec: np.ndarray) -> np.ndarray:
         """The power of each STFT frame in each smoothed band, over its bins and the microphones
-        (bands, frames): eq. N0's P_c(b), from frames (frames, channels, bins of the band)."""
+        (bands, frames): eq. N0's P_c(b), from frames (frames, channels, bins of the band); with
+        microphones left out, the sum over those in use scaled to the array's M."""
+        spec = self._kept(spec)
         pw = (spec.real ** 2 + spec.imag ** 2).sum(axis=1).T             # (F, B)
+        m = len(self.array.positions)
+        if spec.shape[1] != m:
+            pw = pw * (m / spec.shape[1])
         if self._windows is None:
             out: np.ndarray = pw
             return out
@@ -343,8 +388,23 @@ class Localizer:
             raise SettingError(f"expected a block of {len(self.array.positions)} channels x samples, "
                                f"got an array of shape {x.shape}")
         out: np.ndarray = stft_block(np.asarray(x, dtype=float), self.nfft)[:, :, self.bins]
+        before = self._watch.out
+        changes = self._watch.observe((out.real ** 2 + out.imag ** 2).sum(axis=(0, 2)))
+        if changes and self._watch.out != before:
+            self._in_use(self._watch.out)      # eq. C1 changed the microphones in use
+            self._eq_log, self._eq_at = None, 0   # eq. S0 starts again over them
+        out = self._kept(out)
         if self.equalize == "running":
             out = self._equalized(out)
+        return out
+
+    def _kept(self, spec: np.ndarray) -> np.ndarray:
+        """STFT frames (frames, channels, bins) of the microphones in use: all M sliced, those
+        already sliced as they are."""
+        keep = self._use[0]
+        if keep is None or spec.shape[1] != len(self.array.positions):
+            return spec
+        out: np.ndarray = spec[:, keep, :]
         return out
 
     def _equalized(self, spec: np.ndarray) -> np.ndarray:
@@ -354,10 +414,10 @@ class Localizer:
         groups = -(-f // EQ_GROUP)
         pw = (spec.real ** 2 + spec.imag ** 2).sum(axis=0)                 # (M, F)
         p = np.add.reduceat(pw, np.arange(0, f, EQ_GROUP), axis=1)         # (M, groups)
-        with np.errstate(divide="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore"):   # a microphone without power: -inf
             lp = np.log(p)
-        ok: np.ndarray = np.asarray(np.isfinite(lp).all(axis=0))            # every microphone heard c
-        level = np.where(ok[None, :], lp - lp.mean(axis=0, keepdims=True), np.nan)
+            ok: np.ndarray = np.asarray(np.isfinite(lp).all(axis=0))        # every microphone heard c
+            level = np.where(ok[None, :], lp - lp.mean(axis=0, keepdims=True), np.nan)
         if self._eq_log is None:
             self._eq_log = np.full((EQ_BLOCKS, m, groups), np.nan)
         self._eq_log[self._eq_at % EQ_BLOCKS] = level
@@ -378,7 +438,7 @@ class Localizer:
 
     def _spectra(self, spec: np.ndarray, weights: np.ndarray | None) -> np.ndarray:
         """SRP-PHAT's spectrum (G,), or MUSIC's and NormMUSIC's per band (bands, G), unsummed."""
-        a_conj = self._a_conj
+        _keep, a, a_conj = self._use
         x = spec.transpose(2, 1, 0)                                      # (F, M, B)
         if self.method == "srp":
             w = x / np.maximum(np.abs(x), np.finfo(float).tiny)          # PHAT weighting, at any level
@@ -386,7 +446,7 @@ class Localizer:
             # sum over all pairs i, j of C_ij conj(a_i) a_j: conj(a) C a per grid point (the
             # diagonal adds a constant, and the i > j half mirrors the i < j half)
             ca = a_conj @ c                                              # (F, G, M)
-            srp: np.ndarray = np.einsum("fgm,fgm->g", ca, self._a).real
+            srp: np.ndarray = np.einsum("fgm,fgm->g", ca, a).real
             return srp
         elif self.weighting == "onset":
             w = weights if weights is not None else onset_weights(

@@ -10,6 +10,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from ..errors import AudioError
+from .arrays import MicArray
 from .localizer import Localizer
 from .vad import Phases, VoiceActivity, steer
 from .wav_format import WavFormatError, WavReader, decode
@@ -192,6 +193,7 @@ class BlockLocator:
         self.step = block_frames * hop
         self._streams: dict[Any, Any] = {}
         self._phases = Phases(localizer.array)
+        self._steer_with: tuple[tuple[int, ...], Any, MicArray] | None = None   # a subarray's
         localizer.reset()             # a new stream: the learned method forgets an earlier one
 
     def __call__(self, start: int, x: np.ndarray, rate: int) -> tuple[float, list[dict[str, Any]]]:
@@ -203,9 +205,18 @@ class BlockLocator:
             return round(t, 6), []
         if not np.isfinite(x).all():
             raise AudioError(f"block at {start / rate:.3f} s: samples that are not finite numbers")
-        spec = localizer.spectrum(x)
+        spec = localizer.spectrum(x)     # (eq. C1 may change the microphones in use: channels.py)
         sounds = []
         judged = x[:, -step:] if step else x
+        array, phases = localizer.array, self._phases
+        use = localizer.channels_in_use
+        if len(use) != len(array.positions):    # steered with the microphones in use only
+            if self._steer_with is None or self._steer_with[0] != use:
+                sub = MicArray(f"{array.name} without {sorted(set(range(len(array.positions))) - set(use))}",
+                               tuple(array.positions[c] for c in use))
+                self._steer_with = (use, Phases(sub), sub)
+            _use, phases, array = self._steer_with
+            judged = judged[list(use)]
         judged_spec = None                     # its FFT, shared by the block's sources
         to_judge: list[tuple[dict[str, Any], Any, np.ndarray]] = []
         for src in self.tracker.observe(t, spec, localizer):
@@ -220,8 +231,8 @@ class BlockLocator:
                     stream = self._streams[src["source_id"]] = self.vad.stream()
                 if judged_spec is None:
                     judged_spec = np.fft.rfft(judged, axis=1)
-                y = steer(judged, localizer.array, src["azimuth_deg"], src["elevation_deg"], rate,
-                          spectrum=judged_spec, phases=self._phases)
+                y = steer(judged, array, src["azimuth_deg"], src["elevation_deg"], rate,
+                          spectrum=judged_spec, phases=phases)
                 to_judge.append((sound, stream, y))
             sounds.append(sound)
         if to_judge and self.vad is not None:     # the block's sources judged together

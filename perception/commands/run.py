@@ -47,6 +47,9 @@ def register(sub: Any) -> None:
     p.add_argument("--equalize", default="none", choices=("none", "running"),
                    help="the microphones' gains equalized over the stream (running) or taken as equal "
                    "(none, the default); as ioi ssl --equalize")
+    p.add_argument("--faulty-mics", default="drop", choices=("drop", "keep"),
+                   help="a microphone found failed (its level 20 dB from the array's for a second) is left "
+                   "out (drop, the default) or only reported (keep); as ioi ssl --faulty-mics")
     p.add_argument("--vad", choices=("auto", "silero", "spectral", "none"), default="auto",
                    help="each sound's speech probability (as ioi ssl; default auto)")
     vision_options(p)
@@ -153,7 +156,8 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
     if args.wav is not None or args.audio is not None:
         array = PRESETS[args.array] if args.array in PRESETS else MicArray.load(args.array)
         localizer = Localizer(array, fs=16000, method="normmusic",
-                              sources=default_subspace(len(array.positions)), equalize=args.equalize)
+                              sources=default_subspace(len(array.positions)), equalize=args.equalize,
+                              faulty=args.faulty_mics)
         if args.vad == "auto":
             vad_name, vad, note = auto_vad(16000)
             if note:
@@ -175,7 +179,8 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
                     "method": localizer.method, "weighting": localizer.weighting,
                     "bin_weighting": localizer.bin_weighting, "freq_window": localizer.freq_window,
                     "freq_stride": localizer.freq_stride, "sources": localizer.sources,
-                    "equalize": localizer.equalize, "elevations_deg": localizer.elevations,
+                    "equalize": localizer.equalize, "faulty_mics": localizer.faulty,
+                    "elevations_deg": localizer.elevations,
                     "rate_hz": localizer.fs, "nfft": localizer.nfft, "band_hz": list(localizer.band)}}
     log = EventLog(args.events, spec=spec.name, source=meta["source"]) if args.events else None
     trace = TraceWriter(args.output, meta=meta) if args.output else None
@@ -234,6 +239,11 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
     elif isinstance(sounds, _WavSounds) and sounds.ended is not None and last_t > sounds.ended + 0.5:
         notes.append(f"the WAV ends at {sounds.ended:.1f} s, the images go on to {last_t:.1f} s "
                      "(silence after)")
+    if sounds is not None:      # eq. C1's changes of the microphones in use (ioi ssl times each)
+        for e in localizer.channel_events:
+            verb = {"left out": "was left out", "taken back": "was used again", "kept": "was still used"}
+            what = "came back" if e.action == "taken back" else f"failed, {e.why},"
+            notes.append(f"microphone {e.channel} {what} and {verb[e.action]}")
     notes += ["stopped by Ctrl-C"] if interrupted else []
     print(f"{frames} frames, {hits} IoI" + "".join(f"; {n}" for n in notes), file=sys.stderr)
     return 130 if interrupted else 0

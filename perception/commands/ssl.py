@@ -67,6 +67,15 @@ def register(sub: Any) -> None:
                    "board whose microphones' gains may differ: in simulation a 1 dB spread costs the "
                    "default 6-10 points of recall, docs/ssl.md; srp's PHAT is unaffected by gains, "
                    "so it changes nothing there); none (the default): the gains taken as equal")
+    a.add_argument("--faulty-mics", default="drop", choices=("drop", "keep"),
+                   help="a microphone whose level in the band stays 20 dB or more from the array's median "
+                   "for 4 blocks in a row has failed (dead: zeros or its own hiss; or loud: noise the "
+                   "others do not hear): drop (the default) leaves it out of the localization and the "
+                   "speech judge until it is back within 6 dB for 4 blocks; keep only reports it. Each "
+                   "change is a note on standard error and in the --json summary (docs/ssl.md)")
+    a.add_argument("--drop-mics", default=None, metavar="CH[,CH...]",
+                   help="channels (0-based) to leave out from the start, for good: microphones you know "
+                   "are broken")
     a.add_argument("--weighting", default=None, choices=("onset", "none"),
                    help="the covariance's frames weighted toward power onsets (onset: the direct sound "
                    "before its reflections; the default for music and normmusic) or all alike (none; "
@@ -182,6 +191,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
     from dataclasses import asdict, replace
 
     from ..audio.arrays import PRESETS, MicArray
+    from ..audio.channels import mic_note
     from ..audio.detection import DetectorParams, SourceDetector
     from ..audio.localizer import Localizer
     from ..audio.self_speech import SpeechIntervals
@@ -235,12 +245,24 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
         window = 1 if window is None else window
         stride = 1 if stride is None else stride
     elevations = args.elevations if args.elevations is not None or tuned else (0.0,)
+    dropped: tuple[int, ...] = ()
+    if args.drop_mics is not None:
+        from ..audio.channels import parse_channels
+        try:
+            dropped = parse_channels(args.drop_mics, len(array.positions))
+        except SettingError as exc:
+            raise SettingError(exc.problem, field="--drop-mics") from None
+        if len(array.positions) - len(dropped) <= args.sources:
+            raise SettingError(f"{args.drop_mics}: leaves {len(array.positions) - len(dropped)} of "
+                               f"{len(array.positions)} microphones, and the localizer needs more than "
+                               f"--sources {args.sources}", field="--drop-mics")
     try:
         localizer = Localizer(array, fs=args.rate, nfft=args.nfft, band=(lo, hi),
                               azimuth_step_deg=args.step, method=args.method, sources=args.sources,
                               weighting=args.weighting, bin_weighting=bin_weighting,
                               freq_window=window, freq_stride=stride, elevations_deg=elevations,
-                              net=network, equalize=args.equalize)
+                              net=network, equalize=args.equalize, faulty=args.faulty_mics,
+                              drop_mics=dropped)
     except SettingError as exc:  # say which options (the localizer's own words name its fields)
         if learned and ("learned method" in exc.problem or "network" in exc.problem):
             said = str(exc.problem)      # the network's checks: the settings named as options
@@ -297,7 +319,8 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
             "method": args.method, "weighting": localizer.weighting,
             "bin_weighting": localizer.bin_weighting, "freq_window": localizer.freq_window,
             "freq_stride": localizer.freq_stride, "sources": localizer.sources,
-            "equalize": localizer.equalize,
+            "equalize": localizer.equalize, "faulty_mics": localizer.faulty,
+            "drop_mics": list(localizer.drop_mics),
             "elevations_deg": localizer.elevations, "rate_hz": args.rate, "nfft": args.nfft,
             "block_frames": args.block_frames, "band_hz": [lo, hi],
             "azimuth_step_deg": args.step, "detector": args.detector,
@@ -355,6 +378,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
     interrupted = False
     failed: AudioError | None = None
     last_t = 0.0
+    mics: list[tuple[float, Any]] = []       # (block time, channels.ChannelEvent)
     with WholeLines() as guard, TraceWriter(out, meta=meta) as w:
         try:
             for t, sounds in located:
@@ -363,6 +387,10 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
                     blocks += 1
                     detected += len(sounds)
                     last_t = t
+                if len(localizer.channel_events) != len(mics):   # eq. C1 changed something in it
+                    for e in localizer.channel_events[len(mics):]:
+                        mics.append((t, e))
+                        print(f"ioi ssl: note: {mic_note(t, e, len(array.positions))}", file=sys.stderr)
                 if out is sys.stdout:
                     sys.stdout.flush()      # a reader downstream gets each block as it is done
                 if blocks % 20 == 0:
@@ -387,8 +415,14 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
                "array": array.name, "vad": vad_name, "equalize": localizer.equalize,
                "muted_blocks": muted_blocks if robot is not None else None,
                "overflows": device.overflows if device is not None else None, "interrupted": interrupted,
-               "device_error": None if failed is None else str(failed)}
+               "device_error": None if failed is None else str(failed),
+               "microphones": [{"t": t} | e.to_json() for t, e in mics],
+               "microphones_in_use": list(localizer.channels_in_use)}
     notes = []
+    if mics:
+        notes.append(f"{len(mics)} change{'s' if len(mics) != 1 else ''} of the microphones in use "
+                     f"(in use at the end: {', '.join(map(str, localizer.channels_in_use))} of "
+                     f"0-{len(array.positions) - 1})")
     if robot is not None:
         notes.append(f"{muted_blocks} muted while the robot spoke")
     if device is not None and device.overflows:

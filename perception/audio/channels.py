@@ -1,0 +1,169 @@
+"""A microphone that has failed: found from its level against the array's, and left out.
+
+The steering vectors of every method take each microphone to hear the field at its place. A
+microphone that has died (a broken wire, a loose connector: digital zeros or its amplifier's
+hiss alone) or that hears what the others do not (a crackle, a covered port, a tapping finger)
+breaks that, and costs the localizer most of its detections (a dead microphone of seven: a
+review's rooms 87 -> 68 % of speech blocks). On an array a few centimetres across every
+microphone hears nearly one level, within the microphones' tolerances (about 1 dB for MEMS
+parts), so a level far from the others' is the microphone's fault, not the room's.
+
+Per block, each microphone m's power in the band, against the median over the array:
+
+    d(m) = 10 log10( P(m) / median_m' P(m') ),   P(m) = sum_b sum_f |X_m,b(f)|^2        (C1)
+
+A microphone in use is **left out** once |d(m)| >= ``limit_db`` (20 dB: ten times the level
+differences of a 3 dB gain spread, the worst this project measured a localizer through) for
+``persist`` blocks in a row (4: about one second at the defaults, so a knock of half a second
+does not leave a microphone out); ``d = -inf`` (no power at all while the others hear
+something) counts as silent. A microphone left out is **taken back** once |d(m)| <= ``back_db``
+(6 dB) for ``persist`` blocks in a row; between the two bounds nothing changes (a hysteresis:
+in a quiet room a dead microphone's own noise may come within 10 dB of the others' and must not
+bring it back). A block in which the median itself is 0 (the array hears nothing) decides
+nothing. At most ``M - min_kept`` microphones are left out: the localizer needs more
+microphones than sources; a microphone that would be one too many is reported and kept.
+
+The median is over all M microphones, those left out included, so it holds while fewer than
+half have failed. Nothing here depends on the level itself (only on ratios): a quiet float
+recording is judged as a loud one.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import SettingError
+
+__all__ = ["ChannelEvent", "ChannelWatch", "FAULTY", "LIMIT_DB", "BACK_DB", "PERSIST", "mic_note",
+           "parse_channels"]
+
+FAULTY = ("drop", "keep")   # a failed microphone: left out of the localization, or only reported
+LIMIT_DB = 20.0
+BACK_DB = 6.0
+PERSIST = 4
+
+
+@dataclass(frozen=True)
+class ChannelEvent:
+    """A change of the microphones in use, at the stream's ``block`` (0-based): ``channel``
+    (0-based) ``left out`` or ``taken back`` (``kept``: failed but kept, too few left, or
+    ``faulty="keep"``), ``why`` it failed (``silent``, ``loud``; ``back`` when taken back) and
+    its level against the array's median over the blocks that decided (dB; -inf: no power)."""
+    block: int
+    channel: int
+    action: str
+    why: str
+    level_db: float
+
+    def to_json(self) -> dict[str, object]:
+        return {"block": self.block, "channel": self.channel, "action": self.action, "why": self.why,
+                "level_db": None if math.isinf(self.level_db) else round(self.level_db, 1)}
+
+
+class ChannelWatch:
+    """Eq. C1 block by block for one stream of ``m`` microphones (the module's text).
+
+    Parameters
+    ----------
+    m : int
+        The array's microphones.
+    drop : bool
+        Leave a failed microphone out (``out``); False: report it only (``action`` "kept").
+    min_kept : int
+        The fewest microphones to localize with (the localizer's sources + 1).
+    fixed : tuple of int
+        Microphones left out from the start and for good (the user's list).
+    """
+
+    def __init__(self, m: int, *, drop: bool = True, min_kept: int = 2, fixed: tuple[int, ...] = (),
+                 limit_db: float = LIMIT_DB, back_db: float = BACK_DB, persist: int = PERSIST) -> None:
+        if not 0 < back_db < limit_db:
+            raise SettingError(f"0 < back_db < limit_db expected, got {back_db}, {limit_db}")
+        if persist < 1:
+            raise SettingError(f"persist must be at least 1 block, got {persist}")
+        self.m, self.drop, self.min_kept = m, drop, min_kept
+        self.fixed = frozenset(fixed)
+        self.limit, self.back, self.persist = limit_db, back_db, persist
+        self.reset()
+
+    def reset(self) -> None:
+        """A new stream: every microphone but the fixed ones in use, nothing counted."""
+        self.out: frozenset[int] = self.fixed
+        self.failed: set[int] = set()           # failed (left out or kept for want of others)
+        self._run = np.zeros(self.m, dtype=int)  # blocks in a row towards a change
+        self._sum = np.zeros(self.m)             # their d, summed (the level reported)
+        self._blocks = 0
+        self.events: list[ChannelEvent] = []
+
+    def observe(self, power: np.ndarray) -> list[ChannelEvent]:
+        """One block's power per microphone (M,): the changes it makes (also in ``events``)."""
+        block = self._blocks
+        self._blocks += 1
+        ref = float(np.median(power))
+        if not ref > 0.0:                # the array hears nothing: no verdict either way
+            return []
+        with np.errstate(divide="ignore"):
+            d = 10.0 * np.log10(power / ref)                                   # eq. C1
+        new: list[ChannelEvent] = []
+        for ch in range(self.m):
+            if ch in self.fixed:
+                continue
+            failed = ch in self.failed
+            toward = abs(d[ch]) <= self.back if failed else abs(d[ch]) >= self.limit
+            if not toward:
+                self._run[ch], self._sum[ch] = 0, 0.0
+                continue
+            self._run[ch] += 1
+            self._sum[ch] += d[ch]
+            if self._run[ch] < self.persist:
+                continue
+            level = self._sum[ch] / self._run[ch]
+            self._run[ch], self._sum[ch] = 0, 0.0
+            if failed:
+                self.failed.discard(ch)
+                if ch in self.out:
+                    self.out = self.out - {ch}
+                    new.append(ChannelEvent(block, ch, "taken back", "back", level))
+                continue
+            self.failed.add(ch)
+            why = "silent" if level < 0 else "loud"
+            if self.drop and self.m - len(self.out) - 1 >= self.min_kept:
+                self.out = self.out | {ch}
+                new.append(ChannelEvent(block, ch, "left out", why, level))
+            else:
+                new.append(ChannelEvent(block, ch, "kept", why, level))
+        self.events.extend(new)
+        return new
+
+
+def parse_channels(text: str, m: int | None = None) -> tuple[int, ...]:
+    """``--drop-mics``' list: 0-based channel numbers separated by commas, each below ``m``."""
+    out = []
+    for part in text.split(","):
+        part = part.strip()
+        if not part.isdigit():
+            raise SettingError(f"{text!r}: expected channel numbers from 0, separated by commas, "
+                               "e.g. 3 or 1,5")
+        ch = int(part)
+        if m is not None and ch >= m:
+            raise SettingError(f"{text!r}: channel {ch} does not exist (the array has {m} microphones, "
+                               f"0-{m - 1})")
+        if ch in out:
+            raise SettingError(f"{text!r}: channel {ch} is listed twice")
+        out.append(ch)
+    return tuple(out)
+
+
+def mic_note(t: float, e: ChannelEvent, n_mics: int) -> str:
+    """One line on a change of the microphones in use, at block time ``t`` (seconds)."""
+    level = ("no power while the others hear sound" if math.isinf(e.level_db)
+             else f"{e.level_db:+.1f} dB against the array's median")
+    if e.action == "taken back":
+        return f"at {t:.2f} s microphone {e.channel} is back ({level}) and is used again"
+    what = f"microphone {e.channel} of 0-{n_mics - 1} has failed, {e.why} ({level})"
+    if e.action == "left out":
+        return f"at {t:.2f} s {what}: it is left out of the localization"
+    return f"at {t:.2f} s {what}: it is still used (--faulty-mics keep, or too few would be left)"
