@@ -8,18 +8,26 @@ review's rooms 87 -> 68 % of speech blocks). On an array a few centimetres acros
 microphone hears nearly one level, within the microphones' tolerances (about 1 dB for MEMS
 parts), so a level far from the others' is the microphone's fault, not the room's.
 
-Per block, each microphone m's power in the band, against the median over the array:
+Per block, each microphone m's level in each group c of adjacent bins of the band (the groups
+of eq. S0: 250 Hz at the defaults) against the median over the array, and the median of that
+over the groups:
 
-    d(m) = 10 log10( P(m) / median_m' P(m') ),   P(m) = sum_b sum_f |X_m,b(f)|^2        (C1)
+    d(m, c) = 10 log10( P(m, c) / median_m' P(m', c) ),   P(m, c) = sum_b sum_{f in c} |X_m,b(f)|^2
+    D(m) = median_c d(m, c)    (over the groups whose median is not 0)                  (C1)
 
-A microphone in use is **left out** once |d(m)| >= ``limit_db`` (20 dB: ten times the level
-differences of a 3 dB gain spread, the worst this project measured a localizer through) for
+The median over the groups lets a tone heard by one microphone pass (a fan's whine fills a
+group or two; leaving the microphone out for it cost the default 6 points of recall in the
+training rooms where the broadband level was compared), where a dead or hissing microphone is
+off in every group.
+
+A microphone in use is **left out** once |D(m)| >= ``limit_db`` (20 dB: far beyond the
+MEMS parts' 1 dB and the 3 dB gain spread this project measured a localizer through) for
 ``persist`` blocks in a row (4: about one second at the defaults, so a knock of half a second
-does not leave a microphone out); ``d = -inf`` (no power at all while the others hear
-something) counts as silent. A microphone left out is **taken back** once |d(m)| <= ``back_db``
+does not leave a microphone out); ``D = -inf`` (no power at all while the others hear
+something) counts as silent. A microphone left out is **taken back** once |D(m)| <= ``back_db``
 (6 dB) for ``persist`` blocks in a row; between the two bounds nothing changes (a hysteresis:
 in a quiet room a dead microphone's own noise may come within 10 dB of the others' and must not
-bring it back). A block in which the median itself is 0 (the array hears nothing) decides
+bring it back). A block in which every group's median is 0 (the array hears nothing) decides
 nothing. At most ``M - min_kept`` microphones are left out: the localizer needs more
 microphones than sources; a microphone that would be one too many is reported and kept.
 
@@ -51,7 +59,8 @@ class ChannelEvent:
     """A change of the microphones in use, at the stream's ``block`` (0-based): ``channel``
     (0-based) ``left out`` or ``taken back`` (``kept``: failed but kept, too few left, or
     ``faulty="keep"``), ``why`` it failed (``silent``, ``loud``; ``back`` when taken back) and
-    its level against the array's median over the blocks that decided (dB; -inf: no power)."""
+    its level D against the array's (eq. C1), averaged over the blocks that decided (dB;
+    -inf: no power)."""
     block: int
     channel: int
     action: str
@@ -99,14 +108,17 @@ class ChannelWatch:
         self.events: list[ChannelEvent] = []
 
     def observe(self, power: np.ndarray) -> list[ChannelEvent]:
-        """One block's power per microphone (M,): the changes it makes (also in ``events``)."""
+        """One block's power per microphone and group (M, groups; or (M,): one group): the
+        changes it makes (also in ``events``)."""
         block = self._blocks
         self._blocks += 1
-        ref = float(np.median(power))
-        if not ref > 0.0:                # the array hears nothing: no verdict either way
+        p = np.asarray(power, dtype=float).reshape(self.m, -1)
+        ref = np.median(p, axis=0)
+        heard = ref > 0.0
+        if not heard.any():              # the array hears nothing: no verdict either way
             return []
         with np.errstate(divide="ignore"):
-            d = 10.0 * np.log10(power / ref)                                   # eq. C1
+            d = np.median(10.0 * np.log10(p[:, heard] / ref[heard]), axis=1)   # eq. C1
         new: list[ChannelEvent] = []
         for ch in range(self.m):
             if ch in self.fixed:

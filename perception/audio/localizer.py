@@ -389,7 +389,8 @@ class Localizer:
                                f"got an array of shape {x.shape}")
         out: np.ndarray = stft_block(np.asarray(x, dtype=float), self.nfft)[:, :, self.bins]
         before = self._watch.out
-        changes = self._watch.observe((out.real ** 2 + out.imag ** 2).sum(axis=(0, 2)))
+        pw = (out.real ** 2 + out.imag ** 2).sum(axis=0)                 # (M, F)
+        changes = self._watch.observe(np.add.reduceat(pw, np.arange(0, pw.shape[1], EQ_GROUP), axis=1))
         if changes and self._watch.out != before:
             self._in_use(self._watch.out)      # eq. C1 changed the microphones in use
             self._eq_log, self._eq_at = None, 0   # eq. S0 starts again over them
