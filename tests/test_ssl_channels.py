@@ -131,13 +131,18 @@ def test_a_dead_microphone_is_left_out_in_a_stream_and_the_sources_found_again()
 
 
 def test_equal_and_unequal_gains_leave_every_microphone_in() -> None:
-    """A 3 dB spread of gains (more than MEMS parts' 1 dB) and a tone on one microphone 10 dB
-    above it are far from the 20 dB of a failure."""
+    """A 3 dB spread of gains (more than MEMS parts' 1 dB) is far from the 20 dB of a failure,
+    and a tone on one microphone 20 dB above its level fills one group of eq. C1's (over the
+    whole band, it is 24 dB above the others: a failure, if the groups were not taken apart)."""
     x = plane_waves(ARR, [(10.0, 1.0)], FS * 3, seed=2, elevation=30.0)
     gains = 10 ** (np.array([3.0, -3.0, 1.5, -2.5, 2.5, 0.0, -1.0]) / 20)
     tone = x * gains[:, None]
     t = np.arange(x.shape[1]) / FS
-    tone[2] += math.sqrt(2) * float(x[2].std()) * 10 ** 0.5 * np.sin(2 * np.pi * 1000.3 * t)
+    tone[2] += math.sqrt(2) * float(x[2].std()) * 10.0 * np.sin(2 * np.pi * 1000.3 * t)
+    loc = Localizer(ARR, method="normmusic", sources=3)
+    spec = np.fft.rfft(tone[:, :512] * np.hanning(512), axis=1)[:, loc.bins]
+    band = (np.abs(spec) ** 2).sum(axis=1)
+    assert 10 * np.log10(band[2] / np.median(band)) > 20.0      # the broadband level: a failure
     for y in (x, x * gains[:, None], tone):
         loc = Localizer(ARR, method="normmusic", sources=3)
         assert any(any(err(s["azimuth_deg"], 10.0) <= 5 for s in sounds)

@@ -480,6 +480,16 @@ def test_end_to_end_from_images_and_a_wav_to_an_ioi(tmp_path: Path, capsys) -> N
     m_run = json.loads(ran.read_text().splitlines()[0])["meta"]["localizer"]
     m_ssl = json.loads(sounds.read_text().splitlines()[0])["meta"]
     assert m_run == {k: m_ssl[k] for k in m_run} and m_run["freq_stride"] == 4, (m_run, m_ssl)
+    # a dead microphone (zeros): left out, said so, and the speaker still initiates
+    dead = x.copy()
+    dead[3] = 0.0
+    write_wav(wav, dead)
+    capsys.readouterr()
+    assert main(["run", str(frames), "--wav", str(wav)]) == 0
+    cap = capsys.readouterr()
+    assert "microphone 3 failed, silent, and was left out" in cap.err
+    printed = [line for line in cap.out.splitlines() if "IoI" in line]
+    assert printed and "(audio path)" in printed[0] and 1.0 <= float(printed[0].split()[0]) <= 2.5
     out = tmp_path / "video.jsonl"
     assert main(["perceive", str(tmp_path / "clip.mp4"), "-o", str(out)]) == 0
     capsys.readouterr()
