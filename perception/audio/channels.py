@@ -45,8 +45,8 @@ import numpy as np
 
 from ..errors import SettingError
 
-__all__ = ["ChannelEvent", "ChannelWatch", "FAULTY", "LIMIT_DB", "BACK_DB", "PERSIST", "mic_note",
-           "parse_channels"]
+__all__ = ["ChannelEvent", "ChannelWatch", "FAULTY", "LIMIT_DB", "BACK_DB", "PERSIST", "group_power",
+           "mic_note", "parse_channels"]
 
 FAULTY = ("drop", "keep")   # a failed microphone: left out of the localization, or only reported
 LIMIT_DB = 20.0
@@ -96,6 +96,7 @@ class ChannelWatch:
         self.m, self.drop, self.min_kept = m, drop, min_kept
         self.fixed = frozenset(fixed)
         self.limit, self.back, self.persist = limit_db, back_db, persist
+        self._hi, self._lo = 10.0 ** (limit_db / 10.0), 10.0 ** (-limit_db / 10.0)
         self.reset()
 
     def reset(self) -> None:
@@ -105,6 +106,7 @@ class ChannelWatch:
         self._run = np.zeros(self.m, dtype=int)  # blocks in a row towards a change
         self._sum = np.zeros(self.m)             # their d, summed (the level reported)
         self._blocks = 0
+        self._busy = False                       # some microphone failed, or a run is counting
         self.events: list[ChannelEvent] = []
 
     def observe(self, power: np.ndarray) -> list[ChannelEvent]:
@@ -112,19 +114,26 @@ class ChannelWatch:
         changes it makes (also in ``events``)."""
         block = self._blocks
         self._blocks += 1
-        p = np.asarray(power, dtype=float).reshape(self.m, -1)
-        ref = np.median(p, axis=0)
-        heard = ref > 0.0
-        if not heard.any():              # the array hears nothing: no verdict either way
+        p = power if power.ndim == 2 else power.reshape(self.m, -1)
+        ref = _median(p, axis=0)
+        if not ref.min() > 0.0:
+            heard = ref > 0.0
+            if not heard.any():          # the array hears nothing: no verdict either way
+                return []
+            p, ref = p[:, heard], ref[heard]
+        # eq. C1 as a ratio (the median of the dB is the dB of the median): 10^(D / 10)
+        r = _median(p / ref, axis=1)
+        if not self._busy and self._lo < r.min() and r.max() < self._hi:   # the usual block
             return []
+        far = (r >= self._hi) | (r <= self._lo)
         with np.errstate(divide="ignore"):
-            d = np.median(10.0 * np.log10(p[:, heard] / ref[heard]), axis=1)   # eq. C1
+            d = 10.0 * np.log10(r)
         new: list[ChannelEvent] = []
         for ch in range(self.m):
             if ch in self.fixed:
                 continue
             failed = ch in self.failed
-            toward = abs(d[ch]) <= self.back if failed else abs(d[ch]) >= self.limit
+            toward = abs(d[ch]) <= self.back if failed else bool(far[ch])
             if not toward:
                 self._run[ch], self._sum[ch] = 0, 0.0
                 continue
@@ -132,7 +141,7 @@ class ChannelWatch:
             self._sum[ch] += d[ch]
             if self._run[ch] < self.persist:
                 continue
-            level = self._sum[ch] / self._run[ch]
+            level = float(self._sum[ch] / self._run[ch])
             self._run[ch], self._sum[ch] = 0, 0.0
             if failed:
                 self.failed.discard(ch)
@@ -148,7 +157,33 @@ class ChannelWatch:
             else:
                 new.append(ChannelEvent(block, ch, "kept", why, level))
         self.events.extend(new)
+        self._busy = bool(self.failed) or bool(self._run.any())
         return new
+
+
+def group_power(spec: np.ndarray, group: int) -> np.ndarray:
+    """Each microphone's power in each group of ``group`` adjacent bins, over a block's STFT
+    frames (frames, microphones, bins) -> (microphones, groups): eq. C1's P(m, c)."""
+    v = spec.transpose(2, 0, 1)                  # (F, B, M): contiguous as the localizer slices it
+    if not v.flags.c_contiguous:
+        v = np.ascontiguousarray(v)
+    f = v.view(np.float64)                       # (F, B, 2M): re, im
+    q = np.einsum("fbk,fbk->kf", f, f)           # (2M, F)
+    out: np.ndarray = np.add.reduceat(q[0::2] + q[1::2], np.arange(0, q.shape[1], group), axis=1)
+    return out
+
+
+def _median(a: np.ndarray, *, axis: int) -> np.ndarray:
+    """``np.median`` of a 2-D array along ``axis`` by a sort (a few times faster on these small
+    arrays)."""
+    s = np.sort(a, axis=axis)
+    n = a.shape[axis]
+    if axis == 0:
+        lo, hi = s[(n - 1) // 2], s[n // 2]
+    else:
+        lo, hi = s[:, (n - 1) // 2], s[:, n // 2]
+    out: np.ndarray = lo if n % 2 else (lo + hi) / 2.0
+    return out
 
 
 def parse_channels(text: str, m: int | None = None) -> tuple[int, ...]:

@@ -70,7 +70,7 @@ import numpy as np
 
 from ..errors import SettingError
 from .arrays import PRESETS, SPEED_OF_SOUND, MicArray
-from .channels import FAULTY, ChannelEvent, ChannelWatch
+from .channels import FAULTY, ChannelEvent, ChannelWatch, group_power
 
 __all__ = ["Localizer", "METHODS", "WEIGHTINGS", "EQUALIZE", "BIN_WEIGHTINGS", "SMOOTHING", "ELEVATIONS",
            "onset_weights", "peaks", "smoothed_by_default", "stft_block"]
@@ -389,8 +389,7 @@ class Localizer:
                                f"got an array of shape {x.shape}")
         out: np.ndarray = stft_block(np.asarray(x, dtype=float), self.nfft)[:, :, self.bins]
         before = self._watch.out
-        pw = (out.real ** 2 + out.imag ** 2).sum(axis=0)                 # (M, F)
-        changes = self._watch.observe(np.add.reduceat(pw, np.arange(0, pw.shape[1], EQ_GROUP), axis=1))
+        changes = self._watch.observe(group_power(out, EQ_GROUP))
         if changes and self._watch.out != before:
             self._in_use(self._watch.out)      # eq. C1 changed the microphones in use
             self._eq_log, self._eq_at = None, 0   # eq. S0 starts again over them
