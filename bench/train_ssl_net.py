@@ -64,8 +64,10 @@ TARGET_SD_DEG, MASK_DEG = 4.0, 10.0
 
 
 def band_localizer() -> Localizer:
-    """A localizer with ``ioi ssl``'s NormMUSIC defaults: its ``band_spectra`` are eq. N1's x_0."""
-    return Localizer(PRESETS["kinect7"], fs=FS, nfft=NFFT, band=BAND, method="normmusic", sources=SUBSPACE)
+    """A localizer with ``ioi ssl``'s NormMUSIC defaults: its ``band_spectra`` are eq. N1's x_0
+    (of all seven microphones: eq. C1 reports a failed one and does not leave it out)."""
+    return Localizer(PRESETS["kinect7"], fs=FS, nfft=NFFT, band=BAND, method="normmusic", sources=SUBSPACE,
+                     faulty="keep")
 
 
 def rooms(seeds: range, say) -> list[dict]:  # type: ignore[no-untyped-def,type-arg]

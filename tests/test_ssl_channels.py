@@ -48,13 +48,21 @@ def test_a_microphone_far_from_the_median_for_four_blocks_is_left_out_and_taken_
     (back,) = w.observe(levels(0, 0, 0, -4, 0, 0, 0))
     assert (back.action, back.why, round(back.level_db, 3)) == ("taken back", "back", -4.0)
     assert w.out == frozenset()
-    # a loud one; a run broken by one block in range starts again
+    # a loud one: a block within 6 dB starts the count again, one in between (10 dB) holds it
     w.reset()
     loud = levels(0, 0, 25, 0, 0, 0, 0)
-    for block in (loud, loud, loud, levels(0, 0, 10, 0, 0, 0, 0), loud, loud, loud):
+    for block in (loud, loud, loud, levels(0, 0, 3, 0, 0, 0, 0), loud, loud, levels(0, 0, 10, 0, 0, 0, 0),
+                  loud):
         assert w.observe(block) == []
     (e,) = w.observe(loud)
     assert (e.channel, e.why, round(e.level_db, 3)) == (2, "loud", 25.0)
+    # speech in bursts: a dead capsule 40 dB down in speech, 8 dB down in the pauses, is caught;
+    # its level is the median of the blocks that decided (one of them without any power)
+    w.reset()
+    blocks = [levels(0, 0, 0, 0, 0, -40, 0), levels(0, 0, 0, 0, 0, -8, 0)] * 3
+    assert [e for b in blocks for e in w.observe(b)] == []
+    (e,) = w.observe(levels(0, 0, 0, 0, 0, -math.inf, 0))
+    assert (e.channel, e.action, e.why, e.level_db) == (5, "left out", "quiet", -40.0)
 
 
 def test_a_knock_an_array_that_hears_nothing_and_the_fewest_microphones() -> None:
@@ -65,20 +73,29 @@ def test_a_knock_an_array_that_hears_nothing_and_the_fewest_microphones() -> Non
     for _ in range(8):                               # digital silence everywhere: no verdict
         assert w.observe(np.zeros(7)) == []
     assert w.out == frozenset() and w.events == []
-    # three of seven die at once; with min_kept 5 only two are left out, the third kept
+    # three of seven die at once; with min_kept 5 only two are left out, the third kept, and
+    # left out when another comes back
     w = ChannelWatch(7, min_kept=5)
     three = levels(0, 0, 0, 0, -math.inf, -math.inf, -math.inf)
     events = [e for _ in range(4) for e in w.observe(three)]
-    assert [e.action for e in events] == ["left out"] * 2 + ["kept"] and w.out == {4, 5}
-    # four of seven: the median is theirs, and nothing can be told (the module's text)
+    assert [(e.channel, e.action, e.because) for e in events] == [
+        (4, "left out", ""), (5, "left out", ""), (6, "kept", "too few left")] and w.out == {4, 5}
+    events = [e for _ in range(4) for e in w.observe(levels(0, 0, 0, 0, 0, -math.inf, -math.inf))]
+    assert [(e.channel, e.action) for e in events] == [(4, "taken back"), (6, "left out")]
+    assert w.out == {5, 6}
+    # four of seven: the median is theirs, and nothing can be told (the module's text), but said
     w = ChannelWatch(7, min_kept=2)
     assert [e for _ in range(8) for e in w.observe(levels(0, 0, 0, *[-math.inf] * 4))] == []
-    # drop=False only reports; fixed microphones are out from the start and never judged
+    assert w.unjudged == 8
+    # drop=False only reports, the failure and the return; fixed microphones are out from the
+    # start and never judged
     w = ChannelWatch(7, drop=False, fixed=(5,))
     events = [e for _ in range(4) for e in w.observe(levels(0, -40, 0, 0, 0, -math.inf, 0))]
-    assert [(e.channel, e.action) for e in events] == [(1, "kept")] and w.out == {5}
+    assert [(e.channel, e.action, e.because) for e in events] == [(1, "kept", "--faulty-mics keep")]
+    events = [e for _ in range(4) for e in w.observe(levels(0, -1, 0, 0, 0, -math.inf, 0))]
+    assert [(e.channel, e.action) for e in events] == [(1, "recovered")] and w.out == {5}
     w.reset()
-    assert w.out == {5} and w.events == []
+    assert w.out == {5} and w.events == [] and w.unjudged == 0
 
 
 def test_a_localizer_with_a_microphone_left_out_is_one_built_on_the_others() -> None:
@@ -156,11 +173,22 @@ def test_the_options_refuse_what_cannot_be() -> None:
     for bad in ((7,), (1, 1), (-1,), (True,)):
         with pytest.raises(SettingError, match="drop_mics must be distinct microphone numbers 0-6"):
             Localizer(ARR, drop_mics=bad)
+    for bad in (2, np.int64(2), None, "3"):
+        with pytest.raises(SettingError, match="drop_mics must be a sequence of microphone numbers"):
+            Localizer(ARR, drop_mics=bad)  # type: ignore[arg-type]
+    assert Localizer(ARR, drop_mics=[6, np.int64(1)]).drop_mics == (1, 6)
+    loc = Localizer(ARR, method="normmusic", sources=3, drop_mics=(0,))
+    for shape in ((16, 5, 103), (16, 103)):
+        with pytest.raises(SettingError, match="expected STFT frames .* of the array's 7 microphones or of "
+                           "the 6 in use"):
+            loc.spectrum_stft(np.zeros(shape, dtype=complex))
     with pytest.raises(SettingError, match="leave 3: the localizer needs more than its 3 source"):
         Localizer(ARR, sources=3, drop_mics=(0, 1, 2, 3))
     assert parse_channels("3, 5", 7) == (3, 5)
     for text, said in (("9", "channel 9 does not exist"), ("a", "expected channel numbers"),
-                       ("2,2", "listed twice"), ("", "expected channel numbers")):
+                       ("2,2", "listed twice"), ("", "expected channel numbers"),
+                       ("\u00b3", "expected channel numbers"), ("\uff10", "expected channel numbers"),
+                       ("\u0663", "expected channel numbers")):
         with pytest.raises(SettingError, match=said):
             parse_channels(text, 7)
     with pytest.raises(SettingError, match="0 < back_db < limit_db"):
@@ -178,10 +206,10 @@ def test_ioi_ssl_notes_a_dead_microphone_and_records_it(tmp_path: Path,
     assert "ioi ssl: note: at 0.90 s microphone 2 of 0-6 has failed, silent (no power while the others " \
            "hear sound): it is left out of the localization" in cap.err
     summary = json.loads(cap.out)
-    assert summary["microphones"] == [{"t": 0.904, "block": 3, "channel": 2, "action": "left out",
-                                       "why": "silent", "level_db": None}]
+    assert summary["microphones"] == [{"t": 0.904, "channel": 2, "action": "left out", "why": "silent",
+                                       "level_db": None, "because": None}]
     assert summary["microphones_in_use"] == [0, 1, 3, 4, 5, 6]
-    assert any("1 change of the microphones in use" in n for n in summary["notes"])
+    assert any("1 microphone event (in use at the end: 0, 1, 3, 4, 5, 6" in n for n in summary["notes"])
     reader = TraceReader(out)
     frames = list(reader)
     assert reader.meta["faulty_mics"] == "drop" and reader.meta["drop_mics"] == []
@@ -194,7 +222,12 @@ def test_ioi_ssl_notes_a_dead_microphone_and_records_it(tmp_path: Path,
     summary = json.loads(capsys.readouterr().out)
     reader = TraceReader(out)
     assert summary["microphones"] == [] and list(reader) and reader.meta["drop_mics"] == [2]
-    for bad, said in (("7", "channel 7 does not exist"), ("0,1,2,3", "leaves 3 of 7 microphones")):
+    # four left out: the default K is that of the three left (1), not the array's 3
+    assert main(["ssl", str(wav), "-o", str(out), "--vad", "none", "--drop-mics", "3,0,1,2"]) == 0
+    reader = TraceReader(out)
+    assert list(reader) and reader.meta["drop_mics"] == [0, 1, 2, 3] and reader.meta["sources"] == 1
+    for bad, said in (("7", "channel 7 does not exist"), ("0,1,2,3,4,5", "leaves 1 of 7 microphones"),
+                      ("\u00b3", "expected channel numbers")):
         out.unlink(missing_ok=True)
         assert main(["ssl", str(wav), "-o", str(out), "--drop-mics", bad]) == 2
         cap = capsys.readouterr()

@@ -487,9 +487,20 @@ def test_end_to_end_from_images_and_a_wav_to_an_ioi(tmp_path: Path, capsys) -> N
     capsys.readouterr()
     assert main(["run", str(frames), "--wav", str(wav)]) == 0
     cap = capsys.readouterr()
-    assert "microphone 3 failed, silent, and was left out" in cap.err
+    assert "ioi run: note: at 0.90 s microphone 3 of 0-6 has failed, silent (no power while the others hear " \
+           "sound): it is left out of the localization" in cap.err, cap.err
     printed = [line for line in cap.out.splitlines() if "IoI" in line]
     assert printed and "(audio path)" in printed[0] and 1.0 <= float(printed[0].split()[0]) <= 2.5
+    # the robot's own speech over the whole recording: no sound reaches the detector
+    write_wav(wav, x)
+    robot = tmp_path / "robot.txt"
+    robot.write_text("0 5\n")
+    assert main(["run", str(frames), "--wav", str(wav), "--robot-speech", str(robot), "-o", str(ran)]) == 0
+    cap = capsys.readouterr()
+    assert "audio blocks muted while the robot spoke" in cap.err
+    assert not [line for line in cap.out.splitlines() if "(audio path)" in line]
+    assert all(not ss for _t, _ps, ss in TraceReader(ran))
+    assert json.loads(ran.read_text().splitlines()[0])["meta"]["robot_speech"]["intervals"] == 1
     out = tmp_path / "video.jsonl"
     assert main(["perceive", str(tmp_path / "clip.mp4"), "-o", str(out)]) == 0
     capsys.readouterr()
@@ -501,6 +512,8 @@ def test_end_to_end_from_images_and_a_wav_to_an_ioi(tmp_path: Path, capsys) -> N
 @pytest.mark.parametrize("argv, words", [
     (["run"], "one of them"),
     (["run", "--camera", "0", "--wav", "a.wav"], "--wav goes with a video"),
+    (["run", "x.png", "--robot-speech", "r.txt"], "--robot-speech FILE goes with --wav FILE"),
+    (["run", "x.png", "--wav", "a.wav", "--robot-speech-tail", "1"], "--robot-speech-tail goes with"),
     (["run", "x.png", "--audio", "card"], "--audio DEVICE goes with a live --camera"),
     (["run", "x.png", "--wav", "a.wav", "--audio", "card"], "not allowed with"),
 ])

@@ -20,20 +20,24 @@ group or two; leaving the microphone out for it cost the default 6 points of rec
 training rooms where the broadband level was compared), where a dead or hissing microphone is
 off in every group.
 
-A microphone in use is **left out** once |D(m)| >= ``limit_db`` (20 dB: far beyond the
-MEMS parts' 1 dB and the 3 dB gain spread this project measured a localizer through) for
-``persist`` blocks in a row (4: about one second at the defaults, so a knock of half a second
-does not leave a microphone out); ``D = -inf`` (no power at all while the others hear
-something) counts as silent. A microphone left out is **taken back** once |D(m)| <= ``back_db``
-(6 dB) for ``persist`` blocks in a row; between the two bounds nothing changes (a hysteresis:
-in a quiet room a dead microphone's own noise may come within 10 dB of the others' and must not
-bring it back). A block in which every group's median is 0 (the array hears nothing) decides
-nothing. At most ``M - min_kept`` microphones are left out: the localizer needs more
-microphones than sources; a microphone that would be one too many is reported and kept.
+A microphone in use has **failed** once |D(m)| >= ``limit_db`` (20 dB: far beyond the MEMS
+parts' 1 dB and the 3 dB gain spread this project measured a localizer through) in ``persist``
+blocks (4: about one second at the defaults) with no block within ``back_db`` (6 dB) of the
+array's between them: a knock of half a second, followed by the microphone's usual level, does
+not count, and a level in between changes nothing (in a quiet room's pause a dead
+microphone's own noise may come within 10 dB of the others'; speech in bursts still counts).
+D = -inf (no power at all while the others hear something) is ``silent``, another level below
+the array's ``quiet``, above it ``loud``. A failed microphone is left out of the localization
+(``drop``) when that leaves at least ``min_kept`` (the localizer's sources + 2, so MUSIC's
+noise subspace keeps two dimensions, as ``detection.default_subspace`` asks; three for SRP),
+else it is reported and kept, and left out later when another comes back. It is **back** once
+|D(m)| <= ``back_db`` in ``persist`` blocks with none beyond ``limit_db`` between them. A block
+in which every group's median is 0 decides nothing: the array hears nothing, or fewer than
+half its microphones do (``unjudged`` counts those with some sound).
 
 The median is over all M microphones, those left out included, so it holds while fewer than
-half have failed. Nothing here depends on the level itself (only on ratios): a quiet float
-recording is judged as a loud one.
+half have failed; with more, nothing is told, and ``unjudged`` says so. Nothing here depends
+on the level itself (only on ratios): a quiet float recording is judged as a loud one.
 """
 
 from __future__ import annotations
@@ -56,20 +60,23 @@ PERSIST = 4
 
 @dataclass(frozen=True)
 class ChannelEvent:
-    """A change of the microphones in use, at the stream's ``block`` (0-based): ``channel``
-    (0-based) ``left out`` or ``taken back`` (``kept``: failed but kept, too few left, or
-    ``faulty="keep"``), ``why`` it failed (``silent``, ``loud``; ``back`` when taken back) and
-    its level D against the array's (eq. C1), averaged over the blocks that decided (dB;
-    -inf: no power)."""
+    """What eq. C1 decided of microphone ``channel`` (0-based) at the ``block``-th block the
+    watch saw (0-based; muted blocks are not seen): ``action`` is ``left out``, ``kept`` (failed
+    but still used, ``because`` ``--faulty-mics keep`` or ``too few left``), ``taken back`` (it
+    was left out) or ``recovered`` (it had failed and was kept); ``why`` it failed (``silent``:
+    no power; ``quiet``; ``loud``) or ``back``; ``level_db`` is the median of D (eq. C1) over the
+    blocks that decided (-inf: no power)."""
     block: int
     channel: int
     action: str
     why: str
     level_db: float
+    because: str = ""
 
     def to_json(self) -> dict[str, object]:
-        return {"block": self.block, "channel": self.channel, "action": self.action, "why": self.why,
-                "level_db": None if math.isinf(self.level_db) else round(self.level_db, 1)}
+        return {"channel": self.channel, "action": self.action, "why": self.why,
+                "level_db": None if math.isinf(self.level_db) else round(self.level_db, 1),
+                "because": self.because or None}
 
 
 class ChannelWatch:
@@ -82,12 +89,13 @@ class ChannelWatch:
     drop : bool
         Leave a failed microphone out (``out``); False: report it only (``action`` "kept").
     min_kept : int
-        The fewest microphones to localize with (the localizer's sources + 1).
+        The fewest microphones to localize with (the localizer's sources + 2: MUSIC's noise
+        subspace keeps two dimensions, as ``detection.default_subspace`` asks).
     fixed : tuple of int
         Microphones left out from the start and for good (the user's list).
     """
 
-    def __init__(self, m: int, *, drop: bool = True, min_kept: int = 2, fixed: tuple[int, ...] = (),
+    def __init__(self, m: int, *, drop: bool = True, min_kept: int = 3, fixed: tuple[int, ...] = (),
                  limit_db: float = LIMIT_DB, back_db: float = BACK_DB, persist: int = PERSIST) -> None:
         if not 0 < back_db < limit_db:
             raise SettingError(f"0 < back_db < limit_db expected, got {back_db}, {limit_db}")
@@ -102,11 +110,10 @@ class ChannelWatch:
     def reset(self) -> None:
         """A new stream: every microphone but the fixed ones in use, nothing counted."""
         self.out: frozenset[int] = self.fixed
-        self.failed: set[int] = set()           # failed (left out or kept for want of others)
-        self._run = np.zeros(self.m, dtype=int)  # blocks in a row towards a change
-        self._sum = np.zeros(self.m)             # their d, summed (the level reported)
+        self.failed: dict[int, tuple[str, float]] = {}   # failed (left out or kept): why, level
+        self._votes: list[list[float]] = [[] for _ in range(self.m)]   # D of blocks towards a change
         self._blocks = 0
-        self._busy = False                       # some microphone failed, or a run is counting
+        self.unjudged = 0     # blocks with sound in which no group's median had any: nothing told
         self.events: list[ChannelEvent] = []
 
     def observe(self, power: np.ndarray) -> list[ChannelEvent]:
@@ -119,46 +126,62 @@ class ChannelWatch:
         if not ref.min() > 0.0:
             heard = ref > 0.0
             if not heard.any():          # the array hears nothing: no verdict either way
+                self.unjudged += bool(p.max() > 0.0)     # ... or fewer than half of it does
                 return []
             p, ref = p[:, heard], ref[heard]
         # eq. C1 as a ratio (the median of the dB is the dB of the median): 10^(D / 10)
         r = _median(p / ref, axis=1)
-        if not self._busy and self._lo < r.min() and r.max() < self._hi:   # the usual block
-            return []
-        far = (r >= self._hi) | (r <= self._lo)
+        if not self.failed and self._lo < r.min() and r.max() < self._hi and not any(self._votes):
+            return []                    # the usual block: nothing failed, nothing counting
         with np.errstate(divide="ignore"):
             d = 10.0 * np.log10(r)
         new: list[ChannelEvent] = []
         for ch in range(self.m):
             if ch in self.fixed:
                 continue
-            failed = ch in self.failed
-            toward = abs(d[ch]) <= self.back if failed else bool(far[ch])
-            if not toward:
-                self._run[ch], self._sum[ch] = 0, 0.0
-                continue
-            self._run[ch] += 1
-            self._sum[ch] += d[ch]
-            if self._run[ch] < self.persist:
-                continue
-            level = float(self._sum[ch] / self._run[ch])
-            self._run[ch], self._sum[ch] = 0, 0.0
+            failed, a = ch in self.failed, abs(float(d[ch]))
+            votes = self._votes[ch]
+            # towards a change: far (in use) or near (failed); the other side starts again, a
+            # level in between (a quiet room's pause, for a dead microphone) changes nothing
             if failed:
-                self.failed.discard(ch)
+                toward, away = a <= self.back, a >= self.limit
+            else:
+                toward, away = a >= self.limit, a <= self.back
+            if away:
+                votes.clear()
+            if not toward:
+                continue
+            votes.append(float(d[ch]))
+            if len(votes) < self.persist:
+                continue
+            level = float(np.median(votes))
+            votes.clear()
+            if failed:
+                del self.failed[ch]
                 if ch in self.out:
                     self.out = self.out - {ch}
                     new.append(ChannelEvent(block, ch, "taken back", "back", level))
+                else:
+                    new.append(ChannelEvent(block, ch, "recovered", "back", level))
                 continue
-            self.failed.add(ch)
-            why = "silent" if level < 0 else "loud"
-            if self.drop and self.m - len(self.out) - 1 >= self.min_kept:
-                self.out = self.out | {ch}
-                new.append(ChannelEvent(block, ch, "left out", why, level))
-            else:
-                new.append(ChannelEvent(block, ch, "kept", why, level))
+            why = "silent" if level == -math.inf else "quiet" if level < 0 else "loud"
+            self.failed[ch] = (why, level)
+            new.append(self._leave_out(block, ch, why, level))
+        if new and self.drop:            # a failed microphone kept for want of others, when room is made
+            for ch in sorted(set(self.failed) - self.out):
+                if self.m - len(self.out) - 1 >= self.min_kept:
+                    why, level = self.failed[ch]
+                    new.append(self._leave_out(block, ch, why, level))
         self.events.extend(new)
-        self._busy = bool(self.failed) or bool(self._run.any())
         return new
+
+    def _leave_out(self, block: int, ch: int, why: str, level: float) -> ChannelEvent:
+        if not self.drop:
+            return ChannelEvent(block, ch, "kept", why, level, "--faulty-mics keep")
+        if self.m - len(self.out) - 1 < self.min_kept:
+            return ChannelEvent(block, ch, "kept", why, level, "too few left")
+        self.out = self.out | {ch}
+        return ChannelEvent(block, ch, "left out", why, level)
 
 
 def group_power(spec: np.ndarray, group: int) -> np.ndarray:
@@ -191,7 +214,7 @@ def parse_channels(text: str, m: int | None = None) -> tuple[int, ...]:
     out = []
     for part in text.split(","):
         part = part.strip()
-        if not part.isdigit():
+        if not (part.isascii() and part.isdigit()):
             raise SettingError(f"{text!r}: expected channel numbers from 0, separated by commas, "
                                "e.g. 3 or 1,5")
         ch = int(part)
@@ -205,12 +228,17 @@ def parse_channels(text: str, m: int | None = None) -> tuple[int, ...]:
 
 
 def mic_note(t: float, e: ChannelEvent, n_mics: int) -> str:
-    """One line on a change of the microphones in use, at block time ``t`` (seconds)."""
-    level = ("no power while the others hear sound" if math.isinf(e.level_db)
+    """One line on what eq. C1 decided, at block time ``t`` (seconds; the time of the decision,
+    about a second after the change)."""
+    level = ("no power while the others hear sound" if e.level_db == -math.inf
              else f"{e.level_db:+.1f} dB against the array's median")
     if e.action == "taken back":
         return f"at {t:.2f} s microphone {e.channel} is back ({level}) and is used again"
-    what = f"microphone {e.channel} of 0-{n_mics - 1} has failed, {e.why} ({level})"
+    if e.action == "recovered":
+        return f"at {t:.2f} s microphone {e.channel} is back ({level})"
+    what = f"at {t:.2f} s microphone {e.channel} of 0-{n_mics - 1} has failed, {e.why} ({level})"
     if e.action == "left out":
-        return f"at {t:.2f} s {what}: it is left out of the localization"
-    return f"at {t:.2f} s {what}: it is still used (--faulty-mics keep, or too few would be left)"
+        return f"{what}: it is left out of the localization"
+    if e.because == "too few left":
+        return f"{what}: it is still used, as leaving it out would leave too few for the localization"
+    return f"{what}: it is still used ({e.because})"

@@ -62,7 +62,7 @@ Steering vectors are precomputed for the grid; a block is a few batched numpy ca
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -133,7 +133,12 @@ def stft_block(x: np.ndarray, nfft: int) -> np.ndarray:
 
 @dataclass
 class Localizer:
-    """One array, one grid, one band: the precomputed steering vectors, and a block -> spectrum."""
+    """One array, one grid, one band: the precomputed steering vectors, and a block -> spectrum.
+
+    A localizer is a stream's: it keeps eq. S0's gains (``equalize``), eq. C1's verdicts on the
+    microphones (``faulty``, ``channel_events``, ``channels_in_use``) and the learned method's
+    previous block. Give it each block of samples once (``spectrum``, or ``band_inputs`` /
+    ``band_spectra``: each call is a block for eq. C1) and ``reset()`` it between streams."""
     array: MicArray
     fs: int = 16000
     nfft: int = 512
@@ -210,16 +215,23 @@ class Localizer:
             raise SettingError(f"sources must be between 1 and {m - 1} for {m} microphones")
         if self.faulty not in FAULTY:
             raise SettingError(f"faulty must be one of {', '.join(FAULTY)}, got {self.faulty!r}")
+        if isinstance(self.drop_mics, str | bytes) or not isinstance(self.drop_mics, Iterable):
+            raise SettingError(f"drop_mics must be a sequence of microphone numbers (e.g. (3,)), got "
+                               f"{self.drop_mics!r}")
         drop = tuple(self.drop_mics)
         if not all(isinstance(c, int | np.integer) and not isinstance(c, bool) and 0 <= c < m for c in drop) \
                 or len(set(drop)) != len(drop):
             raise SettingError(f"drop_mics must be distinct microphone numbers 0-{m - 1}, got {drop!r}")
-        if m - len(drop) <= self.sources:
+        fewest = 2 if self.method == "srp" else self.sources + 1
+        if m - len(drop) < fewest:
+            needs = "two" if self.method == "srp" else f"more than its {self.sources} source(s)"
             raise SettingError(f"{len(drop)} of {m} microphones left out leave {m - len(drop)}: the "
-                               f"localizer needs more than its {self.sources} source(s)")
-        self.drop_mics = tuple(int(c) for c in drop)
-        self._watch = ChannelWatch(m, drop=self.faulty == "drop", min_kept=self.sources + 1,
-                                   fixed=self.drop_mics)
+                               f"localizer needs {needs}")
+        self.drop_mics = tuple(sorted(int(c) for c in drop))
+        # eq. C1 leaves no fewer than sources + 2 (three for SRP): a noise subspace of one
+        # dimension gives phantom peaks (detection.default_subspace)
+        self._watch = ChannelWatch(m, drop=self.faulty == "drop", fixed=self.drop_mics,
+                                   min_kept=3 if self.method == "srp" else self.sources + 2)
         freqs = np.fft.rfftfreq(self.nfft, 1.0 / self.fs)
         self.bins = np.flatnonzero((freqs >= self.band[0]) & (freqs <= self.band[1]))
         if self.bins.size == 0:
@@ -304,6 +316,12 @@ class Localizer:
         return self._watch.events
 
     @property
+    def channels_unjudged(self) -> int:
+        """The stream's blocks with sound in which fewer than half the microphones heard
+        anything, so that eq. C1 could judge none (``channels.ChannelWatch.unjudged``)."""
+        return self._watch.unjudged
+
+    @property
     def channels_in_use(self) -> tuple[int, ...]:
         """The microphones (0-based) the localization uses now."""
         return tuple(c for c in range(len(self.array.positions)) if c not in self._watch.out)
@@ -329,9 +347,17 @@ class Localizer:
         return out
 
     def spectrum_stft(self, spec: np.ndarray, *, weights: np.ndarray | None = None) -> np.ndarray:
-        """The pseudo-spectrum from STFT frames (frames, channels, bins of the band).
-        ``weights`` (bins x frames): eq. S1''s w_b(f) computed elsewhere (another rise or
-        history: ``bench/choose_onset_weighting.py``), for the onset weighting."""
+        """The pseudo-spectrum from STFT frames (frames, channels, bins of the band): of all the
+        array's microphones (those in use are taken) or of those in use. ``weights`` (bins x
+        frames): eq. S1''s w_b(f) computed elsewhere (another rise or history:
+        ``bench/choose_onset_weighting.py``), for the onset weighting. Eq. C1 does not see
+        these frames: the watch judges the blocks of samples given to ``spectrum``,
+        ``band_inputs`` and ``band_spectra``, one call per block of a stream."""
+        m, use = len(self.array.positions), len(self.channels_in_use)
+        if spec.ndim != 3 or spec.shape[1] not in (m, use):
+            raise SettingError(f"expected STFT frames (frames, channels, bins) of the array's {m} "
+                               f"microphones" + (f" or of the {use} in use" if use != m else "")
+                               + f", got shape {spec.shape}")
         spec = self._kept(spec)
         p = self._spectra(spec, weights)
         if self.method == "srp":

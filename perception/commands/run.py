@@ -50,8 +50,16 @@ def register(sub: Any) -> None:
     p.add_argument("--faulty-mics", default="drop", choices=("drop", "keep"),
                    help="a microphone found failed (its level 20 dB from the array's for a second) is left "
                    "out (drop, the default) or only reported (keep); as ioi ssl --faulty-mics")
+    p.add_argument("--drop-mics", default=None, metavar="CH[,CH...]",
+                   help="channels (0-based) to leave out from the start: microphones you know are broken")
     p.add_argument("--vad", choices=("auto", "silero", "spectral", "none"), default="auto",
                    help="each sound's speech probability (as ioi ssl; default auto)")
+    p.add_argument("--robot-speech", metavar="FILE", type=path_arg, default=None,
+                   help="with --wav: when the robot itself spoke, a text file of START END lines (seconds "
+                   "of the recording); its blocks have no sounds, so the robot does not answer itself "
+                   "(as ioi ssl --robot-speech, docs/ssl.md)")
+    p.add_argument("--robot-speech-tail", type=real(low=0.0), default=None, metavar="S",
+                   help="blocks this long after the robot stops speaking are muted too (default 0.3 s)")
     vision_options(p)
     p.add_argument("--spec", default="ioi", help="spec file or built-in name (default: ioi)")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
@@ -107,6 +115,28 @@ class _WavSounds(_Sounds):
         return self._once(cur)
 
 
+class _Stamped:
+    """Eq. C1's verdicts (``localizer.channel_events``) with the time of the block that made
+    each, as the blocks are localized (a WAV's are read a block ahead of the frames)."""
+
+    def __init__(self, localizer: Any) -> None:
+        self.localizer = localizer
+        self.events: list[tuple[float, Any]] = []
+
+    def _after(self, block: tuple[float, list[dict[str, Any]]]) -> tuple[float, list[dict[str, Any]]]:
+        new = self.localizer.channel_events[len(self.events):]
+        self.events += [(block[0], e) for e in new]
+        return block
+
+    def blocks(self, located: Iterator[tuple[float, list[dict[str, Any]]]]
+               ) -> Iterator[tuple[float, list[dict[str, Any]]]]:
+        for block in located:
+            yield self._after(block)
+
+    def locate(self, locate: Any) -> Any:
+        return lambda start, x, rate: self._after(locate(start, x, rate))
+
+
 class _LiveSounds(_Sounds):
     """The sounds of a sound card's blocks, localized as their samples arrive (``DeviceQueue``)."""
 
@@ -129,11 +159,13 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
     from ioi_fsm import Event, Program
 
     from ..audio.arrays import PRESETS, MicArray
+    from ..audio.channels import mic_note, parse_channels
     from ..audio.detection import SourceDetector, default_subspace
     from ..audio.localizer import Localizer
     from ..audio.vad import auto_vad, make_vad
     from ..audio.wav import BlockLocator, locate_wav
     from ..detectors.detector import Detector
+    from ..errors import SettingError
     from ..io.events import EventLog
     from ..io.trace import TraceWriter
 
@@ -142,22 +174,39 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
         raise UsageError("--wav goes with a video or images; a live camera goes with --audio DEVICE")
     if args.camera is None and args.audio is not None:
         raise UsageError("--audio DEVICE goes with a live --camera N; a video or images go with --wav FILE")
+    if args.robot_speech is not None and args.wav is None:
+        raise UsageError("--robot-speech FILE goes with --wav FILE (a recording's intervals); live, an "
+                         "application passes its own muted(start, end) to BlockLocator")
+    if args.robot_speech_tail is not None and args.robot_speech is None:
+        raise UsageError("--robot-speech-tail goes with --robot-speech FILE")
     spec = spec_of(args)
     cfg = settings(args.set, args)
     det = Detector(Program(spec), config=cfg)
     images, seeing, meta = build_vision(args, command="run")
-    inputs = vision_inputs(args, images) + [Path(x) for x in (args.wav, args.array) if x is not None
-                                            and Path(x).is_file()]
+    inputs = vision_inputs(args, images) + [Path(x) for x in (args.wav, args.array, args.robot_speech)
+                                            if x is not None and Path(x).is_file()]
     for opt, path in (("-o", args.output), ("--events", args.events)):
         if path == "-":     # standard output carries the events as they happen
             raise UsageError(f"{opt} -: ioi run prints its IoI events on standard output; give a file name")
     check_outputs([("-o", args.output), ("--events", args.events)], inputs)
     sounds: Any = None
+    muted_blocks = [0]
     if args.wav is not None or args.audio is not None:
         array = PRESETS[args.array] if args.array in PRESETS else MicArray.load(args.array)
-        localizer = Localizer(array, fs=16000, method="normmusic",
-                              sources=default_subspace(len(array.positions)), equalize=args.equalize,
-                              faulty=args.faulty_mics)
+        left_out: tuple[int, ...] = ()
+        if args.drop_mics is not None:
+            try:
+                left_out = parse_channels(args.drop_mics, len(array.positions))
+            except SettingError as exc:
+                raise SettingError(exc.problem, field="--drop-mics") from None
+        k = default_subspace(len(array.positions) - len(left_out))
+        if len(array.positions) - len(left_out) <= k:
+            raise SettingError(f"{args.drop_mics}: leaves {len(array.positions) - len(left_out)} of "
+                               f"{len(array.positions)} microphones, too few to localize",
+                               field="--drop-mics")
+        localizer = Localizer(array, fs=16000, method="normmusic", sources=k, equalize=args.equalize,
+                              faulty=args.faulty_mics, drop_mics=left_out)
+        stamped = _Stamped(localizer)
         if args.vad == "auto":
             vad_name, vad, note = auto_vad(16000)
             if note:
@@ -165,27 +214,40 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
         else:
             vad_name, vad = args.vad, make_vad(args.vad, 16000)
         if args.wav is not None:
-            sounds = _WavSounds(locate_wav(args.wav, localizer, SourceDetector(), yaw_deg=args.array_yaw_deg,
-                                           vad=vad))
+            if args.robot_speech is not None:
+                from ..audio.self_speech import SpeechIntervals
+                tail = 0.3 if args.robot_speech_tail is None else args.robot_speech_tail
+                robot = SpeechIntervals.load(args.robot_speech, tail=tail)
+
+                def muted(start: float, end: float) -> bool:
+                    hit = robot(start, end)
+                    muted_blocks[0] += hit
+                    return hit
+                meta = {**meta, "robot_speech": {"file": str(args.robot_speech), "intervals": len(robot),
+                                                 "tail_s": tail}}
+            sounds = _WavSounds(stamped.blocks(locate_wav(
+                args.wav, localizer, SourceDetector(), yaw_deg=args.array_yaw_deg, vad=vad,
+                muted=muted if args.robot_speech is not None else None)))
         else:
             from ..audio.device import open_device_queue
             hop = localizer.nfft // 2
             q = open_device_queue(args.audio, channels=len(array.positions), rate=16000,
                                   block=localizer.nfft + 15 * hop, hop=16 * hop)
-            sounds = _LiveSounds(q, BlockLocator(localizer, SourceDetector(), yaw_deg=args.array_yaw_deg,
-                                                 vad=vad), 16000)
+            sounds = _LiveSounds(q, stamped.locate(BlockLocator(localizer, SourceDetector(),
+                                                                yaw_deg=args.array_yaw_deg, vad=vad)), 16000)
         meta = {**meta, "audio": str(args.wav or f"device {args.audio}"), "array": array.name,
                 "vad": vad_name, "localizer": {   # as ioi ssl's header records them
                     "method": localizer.method, "weighting": localizer.weighting,
                     "bin_weighting": localizer.bin_weighting, "freq_window": localizer.freq_window,
                     "freq_stride": localizer.freq_stride, "sources": localizer.sources,
                     "equalize": localizer.equalize, "faulty_mics": localizer.faulty,
+                    "drop_mics": list(localizer.drop_mics),
                     "elevations_deg": localizer.elevations,
                     "rate_hz": localizer.fs, "nfft": localizer.nfft, "band_hz": list(localizer.band)}}
     log = EventLog(args.events, spec=spec.name, source=meta["source"]) if args.events else None
     trace = TraceWriter(args.output, meta=meta) if args.output else None
     show = progress(sys.stderr.isatty())
-    frames = hits = 0
+    frames = hits = told = 0
     last_t = 0.0
     interrupted = False
     ok = False
@@ -198,6 +260,11 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
                 for t, image, name in images:
                     persons = see(seeing, images, t, image, name)
                     heard = sounds.at(t) if sounds is not None else []
+                    if sounds is not None and len(stamped.events) != told:
+                        show("")            # eq. C1's verdicts as they come, at their blocks' times
+                        for tb, e in stamped.events[told:]:
+                            print(f"ioi run: note: {mic_note(tb, e, len(array.positions))}", file=sys.stderr)
+                        told = len(stamped.events)
                     events = det.process(t, persons, heard)
                     with guard.writing():   # a Ctrl-C waits for the lines and the counts of them
                         if trace is not None:
@@ -239,11 +306,14 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
     elif isinstance(sounds, _WavSounds) and sounds.ended is not None and last_t > sounds.ended + 0.5:
         notes.append(f"the WAV ends at {sounds.ended:.1f} s, the images go on to {last_t:.1f} s "
                      "(silence after)")
-    if sounds is not None:      # eq. C1's changes of the microphones in use (ioi ssl times each)
-        for e in localizer.channel_events:
-            verb = {"left out": "was left out", "taken back": "was used again", "kept": "was still used"}
-            what = "came back" if e.action == "taken back" else f"failed, {e.why},"
-            notes.append(f"microphone {e.channel} {what} and {verb[e.action]}")
+    if args.robot_speech is not None:
+        notes.append(f"{muted_blocks[0]} audio blocks muted while the robot spoke")
+    if sounds is not None and localizer.channel_events:     # eq. C1's verdicts, noted as they came
+        notes.append(f"{len(localizer.channel_events)} microphone events (in use at the end: "
+                     f"{', '.join(map(str, localizer.channels_in_use))})")
+    if sounds is not None and localizer.channels_unjudged:
+        notes.append(f"{localizer.channels_unjudged} audio blocks in which fewer than half the microphones "
+                     "heard anything: no microphone could be judged")
     notes += ["stopped by Ctrl-C"] if interrupted else []
     print(f"{frames} frames, {hits} IoI" + "".join(f"; {n}" for n in notes), file=sys.stderr)
     return 130 if interrupted else 0

@@ -68,14 +68,15 @@ def register(sub: Any) -> None:
                    "default 6-10 points of recall, docs/ssl.md; srp's PHAT is unaffected by gains, "
                    "so it changes nothing there); none (the default): the gains taken as equal")
     a.add_argument("--faulty-mics", default="drop", choices=("drop", "keep"),
-                   help="a microphone whose level in the band stays 20 dB or more from the array's median "
-                   "for 4 blocks in a row has failed (dead: zeros or its own hiss; or loud: noise the "
-                   "others do not hear): drop (the default) leaves it out of the localization and the "
-                   "speech judge until it is back within 6 dB for 4 blocks; keep only reports it. Each "
-                   "change is a note on standard error and in the --json summary (docs/ssl.md)")
+                   help="a microphone whose level in the band is 20 dB or more from the array's median "
+                   "in 4 blocks (about a second; none within 6 dB between) has failed (dead: zeros or "
+                   "its own hiss; or loud: noise the others do not hear): drop (the default) leaves it "
+                   "out of the localization and the speech judge until it is back within 6 dB for 4 "
+                   "blocks, if at least --sources + 2 microphones are left; keep only reports it. Each "
+                   "event is a note on standard error and in the --json summary (docs/ssl.md)")
     a.add_argument("--drop-mics", default=None, metavar="CH[,CH...]",
                    help="channels (0-based) to leave out from the start, for good: microphones you know "
-                   "are broken")
+                   "are broken (the default --sources is then the remaining microphones')")
     a.add_argument("--weighting", default=None, choices=("onset", "none"),
                    help="the covariance's frames weighted toward power onsets (onset: the direct sound "
                    "before its reflections; the default for music and normmusic) or all alike (none; "
@@ -221,11 +222,23 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
                 fix = "resample the audio" if opt == "--rate" else f"give {opt} {want:g}"
                 raise UsageError(f"{opt} {value}: the learned method's network was trained with "
                                  f"{opt} {want:g} ({fix}, or use --method normmusic)")
+    dropped: tuple[int, ...] = ()
+    if args.drop_mics is not None:
+        from ..audio.channels import parse_channels
+        try:
+            dropped = parse_channels(args.drop_mics, len(array.positions))
+        except SettingError as exc:
+            raise SettingError(exc.problem, field="--drop-mics") from None
+    kept = len(array.positions) - len(dropped)     # the microphones --drop-mics leaves
     if args.sources is None and network is not None:   # the learned method: its network's K
         args.sources = network.meta["sources"]
+        if dropped and kept < args.sources + 2:
+            raise SettingError(f"{args.drop_mics}: leaves {kept} microphones; the learned method's network "
+                               f"reads spectra of {args.sources} sources, for which at least "
+                               f"{args.sources + 2} are needed", field="--drop-mics")
     if args.sources is None:      # the default K: the adaptive detector's, or 2, within the array's
         from ..audio.detection import default_subspace
-        m = len(array.positions)
+        m = kept                  # (the microphones in use: --drop-mics' leave fewer)
         args.sources = (default_subspace(m, args.block_frames) if args.detector in ("adaptive", "talker")
                         else default_subspace(m, args.block_frames, k=2, spare=1))  # as it was chosen
     lo, hi = args.band
@@ -245,17 +258,10 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
         window = 1 if window is None else window
         stride = 1 if stride is None else stride
     elevations = args.elevations if args.elevations is not None or tuned else (0.0,)
-    dropped: tuple[int, ...] = ()
-    if args.drop_mics is not None:
-        from ..audio.channels import parse_channels
-        try:
-            dropped = parse_channels(args.drop_mics, len(array.positions))
-        except SettingError as exc:
-            raise SettingError(exc.problem, field="--drop-mics") from None
-        if len(array.positions) - len(dropped) <= args.sources:
-            raise SettingError(f"{args.drop_mics}: leaves {len(array.positions) - len(dropped)} of "
-                               f"{len(array.positions)} microphones, and the localizer needs more than "
-                               f"--sources {args.sources}", field="--drop-mics")
+    if dropped and (kept < 2 if args.method == "srp" else kept <= args.sources):
+        need = "two" if args.method == "srp" else f"more than --sources {args.sources}"
+        raise SettingError(f"{args.drop_mics}: leaves {kept} of {len(array.positions)} microphones, and "
+                           f"the localizer needs {need}", field="--drop-mics")
     try:
         localizer = Localizer(array, fs=args.rate, nfft=args.nfft, band=(lo, hi),
                               azimuth_step_deg=args.step, method=args.method, sources=args.sources,
@@ -417,12 +423,15 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
                "overflows": device.overflows if device is not None else None, "interrupted": interrupted,
                "device_error": None if failed is None else str(failed),
                "microphones": [{"t": t} | e.to_json() for t, e in mics],
-               "microphones_in_use": list(localizer.channels_in_use)}
+               "microphones_in_use": list(localizer.channels_in_use),
+               "microphones_unjudged_blocks": localizer.channels_unjudged}
     notes = []
     if mics:
-        notes.append(f"{len(mics)} change{'s' if len(mics) != 1 else ''} of the microphones in use "
-                     f"(in use at the end: {', '.join(map(str, localizer.channels_in_use))} of "
-                     f"0-{len(array.positions) - 1})")
+        notes.append(f"{len(mics)} microphone event{'s' if len(mics) != 1 else ''} (in use at the end: "
+                     f"{', '.join(map(str, localizer.channels_in_use))} of 0-{len(array.positions) - 1})")
+    if localizer.channels_unjudged:
+        notes.append(f"{localizer.channels_unjudged} blocks with sound in which fewer than half the "
+                     "microphones heard anything: no microphone could be judged (eq. C1)")
     if robot is not None:
         notes.append(f"{muted_blocks} muted while the robot spoke")
     if device is not None and device.overflows:
