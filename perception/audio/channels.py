@@ -209,20 +209,23 @@ def _median(a: np.ndarray, *, axis: int) -> np.ndarray:
     return out
 
 
-def parse_channels(text: str, m: int | None = None) -> tuple[int, ...]:
-    """``--drop-mics``' list: 0-based channel numbers separated by commas, each below ``m``."""
-    out = []
+def parse_channels(text: str | None, m: int | None = None, *, field: str = "--drop-mics") -> tuple[int, ...]:
+    """``--drop-mics``' list: 0-based channel numbers separated by commas, each below ``m``
+    (None: none); a SettingError names the option ``field``."""
+    if text is None:
+        return ()
+    out: list[int] = []
     for part in text.split(","):
         part = part.strip()
         if not (part.isascii() and part.isdigit()):
             raise SettingError(f"{text!r}: expected channel numbers from 0, separated by commas, "
-                               "e.g. 3 or 1,5")
+                               "e.g. 3 or 1,5", field=field)
         ch = int(part)
         if m is not None and ch >= m:
             raise SettingError(f"{text!r}: channel {ch} does not exist (the array has {m} microphones, "
-                               f"0-{m - 1})")
+                               f"0-{m - 1})", field=field)
         if ch in out:
-            raise SettingError(f"{text!r}: channel {ch} is listed twice")
+            raise SettingError(f"{text!r}: channel {ch} is listed twice", field=field)
         out.append(ch)
     return tuple(out)
 

@@ -193,12 +193,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
     muted_blocks = [0]
     if args.wav is not None or args.audio is not None:
         array = PRESETS[args.array] if args.array in PRESETS else MicArray.load(args.array)
-        left_out: tuple[int, ...] = ()
-        if args.drop_mics is not None:
-            try:
-                left_out = parse_channels(args.drop_mics, len(array.positions))
-            except SettingError as exc:
-                raise SettingError(exc.problem, field="--drop-mics") from None
+        left_out = parse_channels(args.drop_mics, len(array.positions))
         k = default_subspace(len(array.positions) - len(left_out))
         if len(array.positions) - len(left_out) <= k:
             raise SettingError(f"{args.drop_mics}: leaves {len(array.positions) - len(left_out)} of "

@@ -192,7 +192,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
     from dataclasses import asdict, replace
 
     from ..audio.arrays import PRESETS, MicArray
-    from ..audio.channels import mic_note
+    from ..audio.channels import mic_note, parse_channels
     from ..audio.detection import DetectorParams, SourceDetector
     from ..audio.localizer import Localizer
     from ..audio.self_speech import SpeechIntervals
@@ -222,13 +222,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
                 fix = "resample the audio" if opt == "--rate" else f"give {opt} {want:g}"
                 raise UsageError(f"{opt} {value}: the learned method's network was trained with "
                                  f"{opt} {want:g} ({fix}, or use --method normmusic)")
-    dropped: tuple[int, ...] = ()
-    if args.drop_mics is not None:
-        from ..audio.channels import parse_channels
-        try:
-            dropped = parse_channels(args.drop_mics, len(array.positions))
-        except SettingError as exc:
-            raise SettingError(exc.problem, field="--drop-mics") from None
+    dropped = parse_channels(args.drop_mics, len(array.positions))
     kept = len(array.positions) - len(dropped)     # the microphones --drop-mics leaves
     if args.sources is None and network is not None:   # the learned method: its network's K
         args.sources = network.meta["sources"]
