@@ -118,7 +118,8 @@ def room_scores(seed: int, conditions: list[tuple[float, float, str]], net: DoaN
             row[name] = score_room(scene, active, audible, [[s["azimuth_deg"] for s in sounds]
                                                             for _t, sounds in found])
             # eq. C1's verdicts (channels.py): microphones left out (or, keeping them, found failed)
-            row[name]["left_out"] = float(sum(e.action != "taken back" for e in loc.channel_events))
+            row[name]["left_out"] = float(sum(e.action in ("left out", "kept") for e in loc.channel_events
+                                              if e.because != "another is back"))
         out.append(row)
     return out
 

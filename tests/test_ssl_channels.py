@@ -81,8 +81,12 @@ def test_a_knock_an_array_that_hears_nothing_and_the_fewest_microphones() -> Non
     assert [(e.channel, e.action, e.because) for e in events] == [
         (4, "left out", ""), (5, "left out", ""), (6, "kept", "too few left")] and w.out == {4, 5}
     events = [e for _ in range(4) for e in w.observe(levels(0, 0, 0, 0, 0, -math.inf, -math.inf))]
-    assert [(e.channel, e.action) for e in events] == [(4, "taken back"), (6, "left out")]
+    assert [(e.channel, e.action, e.because) for e in events] == [(4, "taken back", ""),
+                                                                 (6, "left out", "another is back")]
     assert w.out == {5, 6}
+    assert mic_note(2.0, events[1], 7) == ("at 2.00 s microphone 6, failed before (silent, no power while the "
+                                           "others hear sound), is now left out of the localization (another "
+                                           "is back)")
     # four of seven: the median is theirs, and nothing can be told (the module's text), but said
     w = ChannelWatch(7, min_kept=2)
     assert [e for _ in range(8) for e in w.observe(levels(0, 0, 0, *[-math.inf] * 4))] == []
@@ -182,8 +186,13 @@ def test_the_options_refuse_what_cannot_be() -> None:
         with pytest.raises(SettingError, match="expected STFT frames .* of the array's 7 microphones or of "
                            "the 6 in use"):
             loc.spectrum_stft(np.zeros(shape, dtype=complex))
-    with pytest.raises(SettingError, match="leave 3: the localizer needs more than its 3 source"):
-        Localizer(ARR, sources=3, drop_mics=(0, 1, 2, 3))
+    with pytest.raises(SettingError, match="leave 2: the localizer needs three"):
+        Localizer(ARR, sources=3, drop_mics=(0, 1, 2, 3, 4))
+    with pytest.raises(SettingError, match="learned method reads spectra of 3 sources and needs 5"):
+        Localizer(ARR, method="learned", drop_mics=(0, 1, 2))
+    # MUSIC's K with microphones left out: at most those in use less two
+    assert Localizer(ARR, sources=3, drop_mics=(0, 1, 2, 3)).sources_in_use == 1
+    assert Localizer(ARR, sources=3, drop_mics=(0, 1)).sources_in_use == 3
     assert parse_channels("3, 5", 7) == (3, 5)
     for text, said in (("9", "channel 9 does not exist"), ("a", "expected channel numbers"),
                        ("2,2", "listed twice"), ("", "expected channel numbers"),
@@ -226,10 +235,11 @@ def test_ioi_ssl_notes_a_dead_microphone_and_records_it(tmp_path: Path,
     assert main(["ssl", str(wav), "-o", str(out), "--vad", "none", "--drop-mics", "3,0,1,2"]) == 0
     reader = TraceReader(out)
     assert list(reader) and reader.meta["drop_mics"] == [0, 1, 2, 3] and reader.meta["sources"] == 1
-    for bad, said in (("7", "channel 7 does not exist"), ("0,1,2,3,4,5", "leaves 1 of 7 microphones"),
-                      ("\u00b3", "expected channel numbers")):
+    for bad, said in (("7", "channel 7 does not exist"), ("0,1,2,3,4", "leaves 2 of 7 microphones"),
+                      ("\u00b3", "expected channel numbers"), ("0,1,2 --sources 3", "at most 2"),
+                      ("0,1,2 --method learned", "at least 5 are needed")):
         out.unlink(missing_ok=True)
-        assert main(["ssl", str(wav), "-o", str(out), "--drop-mics", bad]) == 2
+        assert main(["ssl", str(wav), "-o", str(out), "--drop-mics", *bad.split()]) == 2
         cap = capsys.readouterr()
         assert said in cap.err and "--drop-mics" in cap.err and "Traceback" not in cap.err
         assert not out.exists()
@@ -242,3 +252,35 @@ def test_the_note_says_what_happened() -> None:
         "out of the localization")
     assert mic_note(9.0, ChannelEvent(30, 5, "taken back", "back", -1.0), 7).startswith(
         "at 9.00 s microphone 5 is back (-1.0 dB")
+
+
+def test_a_four_microphone_array_leaves_a_dead_one_out_with_one_source_fewer() -> None:
+    """ReSpeaker 4 at its default K of 2: a dead microphone is left out and K becomes 1 (three
+    microphones, a noise subspace of two), without phantom sources; kept (keep), it is not."""
+    arr = PRESETS["respeaker4"]
+    x = plane_waves(arr, [(-30.0, 1.0)], FS * 3, seed=5)
+    x[1] = 0.0
+    loc = Localizer(arr, method="normmusic", sources=2)
+    got = list(locate_signal(x, FS, loc, SourceDetector()))
+    assert [(e.channel, e.action) for e in loc.channel_events] == [(1, "left out")]
+    assert loc.sources_in_use == 1 and loc.channels_in_use == (0, 2, 3)
+    assert all(len(sounds) <= 1 and all(err(s["azimuth_deg"], -30.0) <= 5 for s in sounds)
+               for _t, sounds in got[4:]) and any(sounds for _t, sounds in got[4:])
+
+
+def test_a_dead_capsule_stays_out_through_a_quiet_rooms_pauses() -> None:
+    """Recovery counts only blocks the array hears within 20 dB of those that failed the
+    microphone: in a pause 40 dB down, a dead capsule's own noise, as loud as the room's, does
+    not bring it back; a block as loud as the talk does (when the microphone is repaired)."""
+    w = ChannelWatch(7, min_kept=5)
+    talk, pause = 1.0, 1e-4
+    dead_in_talk = np.array([talk] * 7)
+    dead_in_talk[3] = talk * 1e-4
+    for _ in range(4):
+        w.observe(dead_in_talk)
+    assert w.out == {3}
+    for _ in range(10):                  # the pause: every microphone at the room's noise
+        assert w.observe(np.full(7, pause)) == []
+    assert w.out == {3}
+    (e,) = [e for _ in range(4) for e in w.observe(np.full(7, talk))]
+    assert e.action == "taken back" and w.out == frozenset()

@@ -487,8 +487,8 @@ def test_end_to_end_from_images_and_a_wav_to_an_ioi(tmp_path: Path, capsys) -> N
     capsys.readouterr()
     assert main(["run", str(frames), "--wav", str(wav)]) == 0
     cap = capsys.readouterr()
-    assert "ioi run: note: at 0.90 s microphone 3 of 0-6 has failed, silent (no power while the others hear " \
-           "sound): it is left out of the localization" in cap.err, cap.err
+    assert "ioi run: note: at 0.90 s microphone 3 of 0-6 has failed, silent (no power while the others " \
+           "hear sound): it is left out of the localization" in cap.err, cap.err
     printed = [line for line in cap.out.splitlines() if "IoI" in line]
     assert printed and "(audio path)" in printed[0] and 1.0 <= float(printed[0].split()[0]) <= 2.5
     # the robot's own speech over the whole recording: no sound reaches the detector
@@ -513,6 +513,8 @@ def test_end_to_end_from_images_and_a_wav_to_an_ioi(tmp_path: Path, capsys) -> N
     (["run"], "one of them"),
     (["run", "--camera", "0", "--wav", "a.wav"], "--wav goes with a video"),
     (["run", "x.png", "--robot-speech", "r.txt"], "--robot-speech FILE goes with --wav FILE"),
+    (["run", "x.png", "--drop-mics", "3"], "--drop-mics is for the sound localization: add --wav"),
+    (["run", "x.png", "--faulty-mics", "keep"], "--faulty-mics is for the sound localization"),
     (["run", "x.png", "--wav", "a.wav", "--robot-speech-tail", "1"], "--robot-speech-tail goes with"),
     (["run", "x.png", "--audio", "card"], "--audio DEVICE goes with a live --camera"),
     (["run", "x.png", "--wav", "a.wav", "--audio", "card"], "not allowed with"),

@@ -110,8 +110,10 @@ class ChannelWatch:
     def reset(self) -> None:
         """A new stream: every microphone but the fixed ones in use, nothing counted."""
         self.out: frozenset[int] = self.fixed
-        self.failed: dict[int, tuple[str, float]] = {}   # failed (left out or kept): why, level
-        self._votes: list[list[float]] = [[] for _ in range(self.m)]   # D of blocks towards a change
+        # failed (left out or kept): why, D, and the array's level in the blocks that decided
+        self.failed: dict[int, tuple[str, float, float]] = {}
+        # (D, the array's level) of the blocks towards a change, per microphone
+        self._votes: list[list[tuple[float, float]]] = [[] for _ in range(self.m)]
         self._blocks = 0
         self.unjudged = 0     # blocks with sound in which no group's median had any: nothing told
         self.events: list[ChannelEvent] = []
@@ -135,6 +137,7 @@ class ChannelWatch:
             return []                    # the usual block: nothing failed, nothing counting
         with np.errstate(divide="ignore"):
             d = 10.0 * np.log10(r)
+        loudness = float(ref.sum())      # the array's level in this block (its groups' medians)
         new: list[ChannelEvent] = []
         for ch in range(self.m):
             if ch in self.fixed:
@@ -144,17 +147,21 @@ class ChannelWatch:
             # towards a change: far (in use) or near (failed); the other side starts again, a
             # level in between (a quiet room's pause, for a dead microphone) changes nothing
             if failed:
-                toward, away = a <= self.back, a >= self.limit
+                # back: near the array in a block heard at most 20 dB below the blocks that
+                # failed it (in a quiet room's pause a dead capsule's own noise is the room's)
+                toward = a <= self.back and loudness * self._hi >= self.failed[ch][2]
+                away = a >= self.limit
             else:
                 toward, away = a >= self.limit, a <= self.back
             if away:
                 votes.clear()
             if not toward:
                 continue
-            votes.append(float(d[ch]))
+            votes.append((float(d[ch]), loudness))
             if len(votes) < self.persist:
                 continue
-            level = float(np.median(votes))
+            level = float(np.median([v[0] for v in votes])) + 0.0      # (+ 0.0: no -0.0)
+            level_heard = float(np.median([v[1] for v in votes]))
             votes.clear()
             if failed:
                 del self.failed[ch]
@@ -165,23 +172,23 @@ class ChannelWatch:
                     new.append(ChannelEvent(block, ch, "recovered", "back", level))
                 continue
             why = "silent" if level == -math.inf else "quiet" if level < 0 else "loud"
-            self.failed[ch] = (why, level)
+            self.failed[ch] = (why, level, level_heard)
             new.append(self._leave_out(block, ch, why, level))
         if new and self.drop:            # a failed microphone kept for want of others, when room is made
             for ch in sorted(set(self.failed) - self.out):
                 if self.m - len(self.out) - 1 >= self.min_kept:
-                    why, level = self.failed[ch]
-                    new.append(self._leave_out(block, ch, why, level))
+                    why, level, _heard = self.failed[ch]
+                    new.append(self._leave_out(block, ch, why, level, "another is back"))
         self.events.extend(new)
         return new
 
-    def _leave_out(self, block: int, ch: int, why: str, level: float) -> ChannelEvent:
+    def _leave_out(self, block: int, ch: int, why: str, level: float, because: str = "") -> ChannelEvent:
         if not self.drop:
             return ChannelEvent(block, ch, "kept", why, level, "--faulty-mics keep")
         if self.m - len(self.out) - 1 < self.min_kept:
             return ChannelEvent(block, ch, "kept", why, level, "too few left")
         self.out = self.out | {ch}
-        return ChannelEvent(block, ch, "left out", why, level)
+        return ChannelEvent(block, ch, "left out", why, level, because)
 
 
 def group_power(spec: np.ndarray, group: int) -> np.ndarray:
@@ -240,8 +247,12 @@ def mic_note(t: float, e: ChannelEvent, n_mics: int) -> str:
     if e.action == "recovered":
         return f"at {t:.2f} s microphone {e.channel} is back ({level})"
     what = f"at {t:.2f} s microphone {e.channel} of 0-{n_mics - 1} has failed, {e.why} ({level})"
+    if e.action == "left out" and e.because:
+        return (f"at {t:.2f} s microphone {e.channel}, failed before ({e.why}, {level}), is now left out "
+                f"of the localization ({e.because})")
     if e.action == "left out":
         return f"{what}: it is left out of the localization"
     if e.because == "too few left":
-        return f"{what}: it is still used, as leaving it out would leave too few for the localization"
+        return (f"{what}: it is still used, as leaving it out would leave too few for the localization "
+                "(--drop-mics leaves it out with fewer sources)")
     return f"{what}: it is still used ({e.because})"

@@ -222,16 +222,17 @@ class Localizer:
         if not all(isinstance(c, int | np.integer) and not isinstance(c, bool) and 0 <= c < m for c in drop) \
                 or len(set(drop)) != len(drop):
             raise SettingError(f"drop_mics must be distinct microphone numbers 0-{m - 1}, got {drop!r}")
-        fewest = 2 if self.method == "srp" else self.sources + 1
-        if m - len(drop) < fewest:
-            needs = "two" if self.method == "srp" else f"more than its {self.sources} source(s)"
+        # left out, at least three microphones stay, and MUSIC's noise subspace keeps two
+        # dimensions (one gives phantom peaks: detection.default_subspace): MUSIC and NormMUSIC
+        # then take K = min(sources, microphones in use - 2), the learned method's network its
+        # own K, so it needs sources + 2
+        fewest = self.sources + 2 if self.method == "learned" else 3
+        if drop and m - len(drop) < fewest:
             raise SettingError(f"{len(drop)} of {m} microphones left out leave {m - len(drop)}: the "
-                               f"localizer needs {needs}")
+                               + (f"learned method reads spectra of {self.sources} sources and needs "
+                                  f"{fewest}" if self.method == "learned" else "localizer needs three"))
         self.drop_mics = tuple(sorted(int(c) for c in drop))
-        # eq. C1 leaves no fewer than sources + 2 (three for SRP): a noise subspace of one
-        # dimension gives phantom peaks (detection.default_subspace)
-        self._watch = ChannelWatch(m, drop=self.faulty == "drop", fixed=self.drop_mics,
-                                   min_kept=3 if self.method == "srp" else self.sources + 2)
+        self._watch = ChannelWatch(m, drop=self.faulty == "drop", fixed=self.drop_mics, min_kept=fewest)
         freqs = np.fft.rfftfreq(self.nfft, 1.0 / self.fs)
         self.bins = np.flatnonzero((freqs >= self.band[0]) & (freqs <= self.band[1]))
         if self.bins.size == 0:
@@ -286,6 +287,7 @@ class Localizer:
         self._a = np.exp(-2j * np.pi * f[:, None, None] * tau[None, :, :])  # (F, G, M)
         self._a_conj = np.ascontiguousarray(self._a.conj())
         self._use: tuple[np.ndarray | None, np.ndarray, np.ndarray] = (None, self._a, self._a_conj)
+        self._k = self.sources           # the K in use (eq. C1 may leave fewer microphones)
         self._in_use(self._watch.out)
         self._shape = (len(el), len(az))
         self._learned: Any = None
@@ -316,6 +318,12 @@ class Localizer:
         return self._watch.events
 
     @property
+    def sources_in_use(self) -> int:
+        """The K of MUSIC and NormMUSIC now: ``sources``, or fewer with microphones left out
+        (at most those in use less two)."""
+        return self._k
+
+    @property
     def channels_unjudged(self) -> int:
         """The stream's blocks with sound in which fewer than half the microphones heard
         anything, so that eq. C1 could judge none (``channels.ChannelWatch.unjudged``)."""
@@ -328,10 +336,12 @@ class Localizer:
 
     def _in_use(self, out: frozenset[int]) -> None:
         """Slice the steering vectors to the microphones in use (all: the arrays themselves)."""
+        m, k = len(self.array.positions), int(self.sources or 1)
+        self._k = k if self.method == "learned" or not out else max(1, min(k, m - len(out) - 2))
         if not out:
             self._use = (None, self._a, self._a_conj)
             return
-        keep = np.array([c for c in range(len(self.array.positions)) if c not in out])
+        keep = np.array([c for c in range(m) if c not in out])
         self._use = (keep, np.ascontiguousarray(self._a[:, :, keep]),
                      np.ascontiguousarray(self._a_conj[:, :, keep]))
 
@@ -354,10 +364,12 @@ class Localizer:
         these frames: the watch judges the blocks of samples given to ``spectrum``,
         ``band_inputs`` and ``band_spectra``, one call per block of a stream."""
         m, use = len(self.array.positions), len(self.channels_in_use)
-        if spec.ndim != 3 or spec.shape[1] not in (m, use):
+        if (spec.ndim != 3 or spec.shape[1] not in (m, use) or spec.shape[2] != self.bins.size
+                or not spec.shape[0]):
             raise SettingError(f"expected STFT frames (frames, channels, bins) of the array's {m} "
                                f"microphones" + (f" or of the {use} in use" if use != m else "")
-                               + f", got shape {spec.shape}")
+                               + f" and the band's {self.bins.size} bins, one frame or more, got shape "
+                               f"{spec.shape}")
         spec = self._kept(spec)
         p = self._spectra(spec, weights)
         if self.method == "srp":
@@ -485,7 +497,8 @@ class Localizer:
             cs = np.concatenate([np.zeros_like(r[:1]), np.cumsum(r, axis=0)])
             r = (cs[hi] - cs[lo]) / width
         _w, v = np.linalg.eigh(r)                                    # ascending eigenvalues
-        es = v[:, :, r.shape[1] - self.sources:]                     # signal subspace (F, M, K)
+        k = self._k
+        es = v[:, :, r.shape[1] - k:]                                # signal subspace (F, M, K)
         # ||E_n^H a||^2 = ||a||^2 - ||E_s^H a||^2, and ||a||^2 = M: K columns, not M - K
         proj = (a_conj @ es).view(np.float64)                        # (F, G, 2K): re, im
         denom = r.shape[1] - np.einsum("fgk,fgk->fg", proj, proj)    # |.|^2 summed (contiguous)
@@ -494,7 +507,7 @@ class Localizer:
             pf = pf / pf.max(axis=1, keepdims=True)                  # eq. S4
             if self.bin_weighting == "snr":                          # eq. S4'
                 m = r.shape[1]
-                noise = np.maximum(_w[:, : m - self.sources].mean(axis=1), 1e-300)
+                noise = np.maximum(_w[:, : m - k].mean(axis=1), 1e-300)
                 snr_db = 10.0 * np.log10(np.maximum(_w[:, -1], 1e-300) / noise)
                 pf = pf * np.clip(snr_db, 0.0, self.snr_cap_db)[:, None]
         # a bin without energy (digital silence) has no direction: without this, its

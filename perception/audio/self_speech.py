@@ -55,7 +55,7 @@ class SpeechIntervals:
                                  source=src, line=n, field=opt)
             spans.append((a, b, n))
             if len(spans) > MAX_INTERVALS:
-                raise AudioError(f"more than {MAX_INTERVALS:,} intervals", source=src, line=n)
+                raise AudioError(f"more than {MAX_INTERVALS:,} intervals", source=src, line=n, field=opt)
         spans.sort()
         merged: list[list[float]] = []
         for a, b, _n in spans:

@@ -44,10 +44,10 @@ def register(sub: Any) -> None:
                    help="kinect7, respeaker4, respeaker6, or an array file (default kinect7)")
     p.add_argument("--array-yaw-deg", type=real(), default=0.0, metavar="DEG",
                    help="the microphone array's mounting yaw in the robot frame (degrees)")
-    p.add_argument("--equalize", default="none", choices=("none", "running"),
+    p.add_argument("--equalize", default=None, choices=("none", "running"),
                    help="the microphones' gains equalized over the stream (running) or taken as equal "
                    "(none, the default); as ioi ssl --equalize")
-    p.add_argument("--faulty-mics", default="drop", choices=("drop", "keep"),
+    p.add_argument("--faulty-mics", default=None, choices=("drop", "keep"),
                    help="a microphone found failed (its level 20 dB from the array's for a second) is left "
                    "out (drop, the default) or only reported (keep); as ioi ssl --faulty-mics")
     p.add_argument("--drop-mics", default=None, metavar="CH[,CH...]",
@@ -174,6 +174,13 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
         raise UsageError("--wav goes with a video or images; a live camera goes with --audio DEVICE")
     if args.camera is None and args.audio is not None:
         raise UsageError("--audio DEVICE goes with a live --camera N; a video or images go with --wav FILE")
+    audio_only = [opt for opt, given in (("--drop-mics", args.drop_mics is not None),
+                                         ("--faulty-mics", args.faulty_mics is not None),
+                                         ("--equalize", args.equalize is not None)) if given]
+    if audio_only and args.wav is None and args.audio is None:
+        raise UsageError(f"{audio_only[0]} is for the sound localization: add --wav FILE or --audio DEVICE")
+    args.faulty_mics = args.faulty_mics or "drop"
+    args.equalize = args.equalize or "none"
     if args.robot_speech is not None and args.wav is None:
         raise UsageError("--robot-speech FILE goes with --wav FILE (a recording's intervals); live, an "
                          "application passes its own muted(start, end) to BlockLocator")
@@ -195,9 +202,9 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
         array = PRESETS[args.array] if args.array in PRESETS else MicArray.load(args.array)
         left_out = parse_channels(args.drop_mics, len(array.positions))
         k = default_subspace(len(array.positions) - len(left_out))
-        if len(array.positions) - len(left_out) <= k:
+        if len(array.positions) - len(left_out) < 3:
             raise SettingError(f"{args.drop_mics}: leaves {len(array.positions) - len(left_out)} of "
-                               f"{len(array.positions)} microphones, too few to localize",
+                               f"{len(array.positions)} microphones; the localizer needs three",
                                field="--drop-mics")
         localizer = Localizer(array, fs=16000, method="normmusic", sources=k, equalize=args.equalize,
                               faulty=args.faulty_mics, drop_mics=left_out)
@@ -213,6 +220,9 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
                 from ..audio.self_speech import SpeechIntervals
                 tail = 0.3 if args.robot_speech_tail is None else args.robot_speech_tail
                 robot = SpeechIntervals.load(args.robot_speech, tail=tail)
+                if not len(robot):
+                    print(f"ioi run: warning: --robot-speech {args.robot_speech}: no intervals in it, "
+                          "nothing is muted", file=sys.stderr)
 
                 def muted(start: float, end: float) -> bool:
                     hit = robot(start, end)
@@ -304,8 +314,9 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
     if args.robot_speech is not None:
         notes.append(f"{muted_blocks[0]} audio blocks muted while the robot spoke")
     if sounds is not None and localizer.channel_events:     # eq. C1's verdicts, noted as they came
-        notes.append(f"{len(localizer.channel_events)} microphone events (in use at the end: "
-                     f"{', '.join(map(str, localizer.channels_in_use))})")
+        n = len(localizer.channel_events)
+        notes.append(f"{n} microphone event{'s' if n != 1 else ''} (in use at the end: "
+                     f"{', '.join(map(str, localizer.channels_in_use))} of 0-{len(array.positions) - 1})")
     if sounds is not None and localizer.channels_unjudged:
         notes.append(f"{localizer.channels_unjudged} audio blocks in which fewer than half the microphones "
                      "heard anything: no microphone could be judged")

@@ -224,17 +224,24 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
                                  f"{opt} {want:g} ({fix}, or use --method normmusic)")
     dropped = parse_channels(args.drop_mics, len(array.positions))
     kept = len(array.positions) - len(dropped)     # the microphones --drop-mics leaves
+    if dropped and kept < 3:
+        raise SettingError(f"{args.drop_mics}: leaves {kept} of {len(array.positions)} microphones; the "
+                           "localizer needs three", field="--drop-mics")
     if args.sources is None and network is not None:   # the learned method: its network's K
         args.sources = network.meta["sources"]
-        if dropped and kept < args.sources + 2:
-            raise SettingError(f"{args.drop_mics}: leaves {kept} microphones; the learned method's network "
-                               f"reads spectra of {args.sources} sources, for which at least "
-                               f"{args.sources + 2} are needed", field="--drop-mics")
+    if dropped and learned and kept < args.sources + 2:
+        raise SettingError(f"{args.drop_mics}: leaves {kept} microphones; the learned method's network "
+                           f"reads spectra of {args.sources} sources, for which at least "
+                           f"{args.sources + 2} are needed", field="--drop-mics")
+    if dropped and args.sources is not None and args.method != "srp" and args.sources > kept - 2:
+        raise SettingError(f"--sources {args.sources} with the {kept} microphones --drop-mics leaves: at "
+                           f"most {kept - 2} (a noise subspace of one dimension gives phantom sources)",
+                           field="--drop-mics")
     if args.sources is None:      # the default K: the adaptive detector's, or 2, within the array's
         from ..audio.detection import default_subspace
         m = kept                  # (the microphones in use: --drop-mics' leave fewer)
         args.sources = (default_subspace(m, args.block_frames) if args.detector in ("adaptive", "talker")
-                        else default_subspace(m, args.block_frames, k=2, spare=1))  # as it was chosen
+                        or dropped else default_subspace(m, args.block_frames, k=2, spare=1))  # as chosen
     lo, hi = args.band
     if hi > args.rate / 2:
         raise SettingError(f"{lo:g},{hi:g}: the band's top is above half the sample rate "
@@ -252,10 +259,6 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
         window = 1 if window is None else window
         stride = 1 if stride is None else stride
     elevations = args.elevations if args.elevations is not None or tuned else (0.0,)
-    if dropped and (kept < 2 if args.method == "srp" else kept <= args.sources):
-        need = "two" if args.method == "srp" else f"more than --sources {args.sources}"
-        raise SettingError(f"{args.drop_mics}: leaves {kept} of {len(array.positions)} microphones, and "
-                           f"the localizer needs {need}", field="--drop-mics")
     try:
         localizer = Localizer(array, fs=args.rate, nfft=args.nfft, band=(lo, hi),
                               azimuth_step_deg=args.step, method=args.method, sources=args.sources,
@@ -348,6 +351,9 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
     if args.robot_speech is not None:
         tail = 0.3 if args.robot_speech_tail is None else args.robot_speech_tail
         robot = SpeechIntervals.load(args.robot_speech, tail=tail)
+        if not len(robot):
+            print(f"ioi ssl: warning: --robot-speech {args.robot_speech}: no intervals in it, nothing is "
+                  "muted", file=sys.stderr)
         meta["robot_speech"] = {"file": str(args.robot_speech), "intervals": len(robot), "tail_s": tail}
     inputs = [p for p in (args.wav, args.array, args.robot_speech, args.net) if p not in (None, "-")]
     if learned and args.net is None:          # the bundled network is an input too
