@@ -84,9 +84,9 @@ def test_a_knock_an_array_that_hears_nothing_and_the_fewest_microphones() -> Non
     assert [(e.channel, e.action, e.because) for e in events] == [(4, "taken back", ""),
                                                                  (6, "left out", "another is back")]
     assert w.out == {5, 6}
-    assert mic_note(2.0, events[1], 7) == ("at 2.00 s microphone 6, failed before (silent, no power while the "
-                                           "others hear sound), is now left out of the localization (another "
-                                           "is back)")
+    assert mic_note(2.0, events[1], 7) == (
+        "at 2.00 s microphone 6, failed before (silent, no power while the others hear sound), is now left "
+        "out of the localization (another is back)")
     # four of seven: the median is theirs, and nothing can be told (the module's text), but said
     w = ChannelWatch(7, min_kept=2)
     assert [e for _ in range(8) for e in w.observe(levels(0, 0, 0, *[-math.inf] * 4))] == []
