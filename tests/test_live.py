@@ -297,3 +297,70 @@ def test_ssl_refuses_what_makes_no_sense(tmp_path: Path, capsys) -> None:
         assert main(argv) == 2, argv
         err = capsys.readouterr().err
         assert words in err and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_the_robots_speech_as_it_happens() -> None:
+    """``SpeakingState``: muted while the robot speaks and ``tail`` seconds after it stops, an
+    utterance between two blocks included; ``SpeakingLines``: whole lines from a pipe as they
+    come, a partial line kept for later, bad lines reported with their numbers."""
+    from ioi_fsm.perception.audio.self_speech import SpeakingLines, SpeakingState
+    s = SpeakingState(tail=0.3)
+    assert not s(0.0, 0.272)
+    s.update(0.528, True)
+    assert s(0.256, 0.528) and s.changes == 1
+    s.update(1.040, False)
+    assert s(0.768, 1.040) and s(1.024, 1.296) and not s(1.536, 1.808)
+    s.update(2.064, True)         # a word between two blocks: on and off at one block's end
+    s.update(2.064, False)
+    assert s(1.792, 2.064) and s(2.048, 2.320) and not s(2.560, 2.832) and s.changes == 4
+    import tempfile
+    with tempfile.TemporaryDirectory() as d:
+        fifo = Path(d) / "speaking"
+        os.mkfifo(fifo)
+        lines = SpeakingLines(str(fifo))            # no writer yet: nothing, no wait
+        assert lines.poll() == ([], [])
+        w = os.open(fifo, os.O_WRONLY)
+        os.write(w, b"1\nbanana\n  OFF  # the TTS ended\n\nstart\n0")
+        assert lines.poll() == ([True, False, True], [(2, "banana")])
+        os.write(w, b"\n")
+        assert lines.poll() == ([False], [])
+        os.close(w)
+        assert lines.poll() == ([], [])              # the writer left: nothing more, no error
+        lines.close()
+        with pytest.raises(AudioError, match="--robot-speaking: cannot open"):
+            SpeakingLines(str(Path(d) / "missing"))
+        with pytest.raises(AudioError, match="a directory"):
+            SpeakingLines(d)
+
+
+def test_ioi_ssl_mutes_the_blocks_a_live_input_says(tmp_path: Path, capsys) -> None:
+    """``ioi ssl - --robot-speaking FILE`` on a stream: lines read at the first block (a file
+    written before the run) take effect from its end; the option is refused where it has no
+    live input to go with."""
+    wav = tmp_path / "a.wav"
+    write_wav(wav, _signal(3.0))
+    said = tmp_path / "speaking.txt"
+    out = tmp_path / "o.jsonl"
+    for text, muted in (("1\n", 11), ("1\n0\n", 3)):
+        said.write_text(text)
+        with open(wav, "rb") as fh:
+            proc = subprocess.run(IOI + ["ssl", "-", "--vad", "none", "--robot-speaking", str(said), "-o",
+                                         str(out), "--json"], stdin=fh, capture_output=True, text=True,
+                                  env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
+        assert proc.returncode == 0, proc.stderr
+        summary = json.loads(proc.stdout)
+        assert summary["muted_blocks"] == muted and summary["robot_speaking_changes"] == len(text.split())
+        frames = [json.loads(s) for s in out.read_text().splitlines()[1:-1]]
+        assert [bool(f.get("sounds")) for f in frames[:muted]] == [False] * muted
+        assert any(f.get("sounds") for f in frames[muted:]) == (muted < len(frames))
+        assert json.loads(out.read_text().splitlines()[0])["meta"]["robot_speaking"] == {
+            "path": str(said), "tail_s": 0.3}
+    for argv, words in [
+        (["ssl", str(wav), "--robot-speaking", str(said)], "--robot-speaking PATH is for live input"),
+        (["ssl", "-", "--robot-speaking", "-"], "standard input is the WAV stream; give a named pipe"),
+        (["ssl", "-", "--robot-speaking", str(said), "--robot-speech", str(said)], "one of them"),
+        (["ssl", "--list-devices", "--robot-speaking", str(said)], "drop --robot-speaking"),
+    ]:
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert words in err and "Traceback" not in err, err

@@ -6,7 +6,10 @@ recording: a text file of intervals, one per line, ``START END`` or ``START,END`
 seconds of the recording's time (as the blocks of ``ioi ssl`` are timed), ``#`` comments
 and blank lines allowed. A block that overlaps an interval, or starts less than ``tail``
 seconds after one ends (the room's reverberation), is muted (``wav.locate_blocks``). Live
-applications pass their own ``muted(start_s, end_s)`` callable instead.
+applications pass their own ``muted(start_s, end_s)`` callable instead, or, from the command
+line, write lines ``1`` and ``0`` as the robot starts and stops speaking to a pipe that ``ioi
+ssl --robot-speaking PATH`` reads as they come (:class:`SpeakingLines`), each taking effect at
+the stream's time when it is read (:class:`SpeakingState`).
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ from pathlib import Path
 
 from ..errors import AudioError, read_small_text
 
-__all__ = ["SpeechIntervals", "MAX_INTERVALS"]
+__all__ = ["SpeechIntervals", "SpeakingState", "SpeakingLines", "MAX_INTERVALS"]
 
 MAX_INTERVALS = 1_000_000
 MAX_BYTES = 64 << 20          # a file of intervals longer than this is not one
@@ -72,3 +75,89 @@ class SpeechIntervals:
         """Whether the block [start, end) overlaps an interval extended by the tail."""
         i = bisect.bisect_left(self.ends, start - self.tail)   # the first interval not over by then
         return i < len(self.starts) and self.starts[i] < end
+
+
+class SpeakingState:
+    """The robot's own speech as it happens (live): ``update(t, speaking)`` at stream time
+    ``t`` (seconds, the sound card's sample clock), and ``muted(start, end)`` for the blocks
+    after it. A block is muted while the robot speaks, and until ``tail`` seconds after it
+    stops (its voice's reverberation). Calls come in time order; time is a value passed in."""
+
+    def __init__(self, *, tail: float = 0.3) -> None:
+        self.tail = tail
+        self.speaking = False
+        self.stopped: float | None = None   # when it last stopped
+        self.changes = 0
+
+    def update(self, t: float, speaking: bool) -> None:
+        if speaking != self.speaking:
+            self.changes += 1
+            if not speaking:
+                self.stopped = t
+        self.speaking = speaking
+
+    def __call__(self, start: float, end: float) -> bool:
+        return self.speaking or (self.stopped is not None and self.stopped > start - self.tail)
+
+
+ON_WORDS, OFF_WORDS = ("1", "on", "start", "speaking"), ("0", "off", "stop", "quiet")
+
+
+class SpeakingLines:
+    """Lines ``1`` / ``0`` (or on/off, start/stop, speaking/quiet) read as they come, without
+    waiting, from a named pipe, a file being written, or standard input (``-``): the robot
+    starts and stops speaking (``ioi ssl --robot-speaking``). ``poll()`` returns the states of
+    the whole lines read since the last call, and the bad lines (number, text) to report."""
+
+    def __init__(self, path: str) -> None:
+        import os
+        self.path = path
+        try:       # a pipe opened for reading without waiting for its writer (our own descriptor)
+            self.fd = 0 if path == "-" else os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+        except OSError as exc:
+            raise AudioError(f"cannot open: {exc.strerror or exc}", source=path,
+                             field="--robot-speaking") from None
+        if os.path.isdir(path):
+            os.close(self.fd)
+            raise AudioError("a directory, not a pipe or a file of lines", source=path,
+                             field="--robot-speaking")
+        self._buf = b""
+        self.line = 0
+
+    def poll(self) -> tuple[list[bool], list[tuple[int, str]]]:
+        import os
+        import select
+        states: list[bool] = []
+        bad: list[tuple[int, str]] = []
+        while True:
+            try:      # what is there now: select() says whether a read would wait
+                if not select.select([self.fd], [], [], 0.0)[0]:
+                    break
+                chunk = os.read(self.fd, 4096)
+            except BlockingIOError:
+                break
+            except (OSError, ValueError) as exc:
+                raise AudioError(f"cannot read: {getattr(exc, 'strerror', None) or exc}", source=self.path,
+                                 field="--robot-speaking") from None
+            if not chunk:          # no writer for now (a pipe), or the file's end: later, maybe more
+                break
+            self._buf += chunk
+            if len(self._buf) > 1 << 20 and b"\n" not in self._buf:
+                raise AudioError("a line longer than 1 MiB: not a 1 / 0 line", source=self.path,
+                                 field="--robot-speaking")
+        *lines, self._buf = self._buf.split(b"\n")
+        for raw in lines:
+            self.line += 1
+            word = raw.split(b"#", 1)[0].strip().decode("utf-8", "replace").lower()
+            if not word:
+                continue
+            if word in ON_WORDS or word in OFF_WORDS:
+                states.append(word in ON_WORDS)
+            else:
+                bad.append((self.line, word[:40]))
+        return states, bad
+
+    def close(self) -> None:
+        import os
+        if self.fd != 0:
+            os.close(self.fd)

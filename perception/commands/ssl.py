@@ -47,6 +47,11 @@ def register(sub: Any) -> None:
     a.add_argument("--robot-speech", metavar="FILE", type=path_arg, default=None,
                    help="when the robot itself spoke: a text file of START END lines (seconds of "
                    "the recording); blocks then have no sounds (docs/ssl.md)")
+    a.add_argument("--robot-speaking", metavar="PATH", default=None,
+                   help="live (--device, or a stream on standard input): the robot's own speech as it "
+                   "happens, lines 1 and 0 (or on/off) written as it starts and stops speaking to a named "
+                   "pipe (mkfifo), a file being appended to, or - (standard input, with --device); each "
+                   "is read as it comes and takes effect at that block (docs/ssl.md)")
     a.add_argument("--robot-speech-tail", type=real(low=0.0), default=None, metavar="S",
                    help="blocks this long after the robot stops speaking are muted too: its "
                    "voice's reverberation (default 0.3 s)")
@@ -162,7 +167,8 @@ def _check_sources(args: argparse.Namespace) -> None:
     """One input: a file (or -) or --device; the options that go with it."""
     if args.list_devices:
         extra = [o for o, v in (("a WAV file", args.wav), ("--device", args.device), ("-o", args.output),
-                                ("--duration", args.duration), ("--robot-speech", args.robot_speech))
+                                ("--duration", args.duration), ("--robot-speech", args.robot_speech),
+                                ("--robot-speaking", args.robot_speaking))
                  if v is not None]
         if extra:
             raise UsageError(f"--list-devices lists the input devices and does nothing else: drop {extra[0]}")
@@ -171,8 +177,18 @@ def _check_sources(args: argparse.Namespace) -> None:
         raise UsageError("give a WAV file (or - for standard input) or --device NAME, one of them")
     if args.device is not None and not args.device.strip():
         raise UsageError("--device: an empty device name (--list-devices shows them)")
-    if args.robot_speech_tail is not None and args.robot_speech is None:
-        raise UsageError("--robot-speech-tail goes with --robot-speech FILE")
+    if args.robot_speech_tail is not None and args.robot_speech is None and args.robot_speaking is None:
+        raise UsageError("--robot-speech-tail goes with --robot-speech FILE or --robot-speaking PATH")
+    if args.robot_speaking is not None:
+        if args.robot_speech is not None:
+            raise UsageError("--robot-speech FILE (a recording's intervals) or --robot-speaking PATH (live), "
+                             "one of them")
+        if args.device is None and args.wav != "-":
+            raise UsageError("--robot-speaking PATH is for live input (--device, or a stream on standard "
+                             "input); a recording's utterances go in --robot-speech FILE")
+        if args.wav == "-" and (args.robot_speaking == "-"
+                                or os.path.realpath(args.robot_speaking) in _STDIN_PATHS):
+            raise UsageError("--robot-speaking: standard input is the WAV stream; give a named pipe")
     if args.wav == "-" and args.robot_speech is not None and (
             args.robot_speech == "-" or os.path.realpath(args.robot_speech) in _STDIN_PATHS):
         raise UsageError("--robot-speech: standard input is the WAV stream; give the intervals as a file")
@@ -347,7 +363,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
     else:
         vad = make_vad(vad_name, args.rate)
     meta["vad"] = vad_name
-    robot = None
+    robot: Any = None         # a SpeechIntervals (a recording's) or a SpeakingState (live)
     if args.robot_speech is not None:
         tail = 0.3 if args.robot_speech_tail is None else args.robot_speech_tail
         robot = SpeechIntervals.load(args.robot_speech, tail=tail)
@@ -355,7 +371,14 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
             print(f"ioi ssl: warning: --robot-speech {args.robot_speech}: no intervals in it, nothing is "
                   "muted", file=sys.stderr)
         meta["robot_speech"] = {"file": str(args.robot_speech), "intervals": len(robot), "tail_s": tail}
-    inputs = [p for p in (args.wav, args.array, args.robot_speech, args.net) if p not in (None, "-")]
+    lines = None
+    if args.robot_speaking is not None:       # live: read as it comes (SpeakingLines), no clock here
+        from ..audio.self_speech import SpeakingLines, SpeakingState
+        tail = 0.3 if args.robot_speech_tail is None else args.robot_speech_tail
+        lines, robot = SpeakingLines(args.robot_speaking), SpeakingState(tail=tail)
+        meta["robot_speaking"] = {"path": args.robot_speaking, "tail_s": tail}
+    inputs = [p for p in (args.wav, args.array, args.robot_speech, args.net, args.robot_speaking)
+              if p not in (None, "-")]
     if learned and args.net is None:          # the bundled network is an input too
         from ..audio.learned import bundled_path
         inputs += [p for p in (bundled_path(),) if p is not None]
@@ -365,7 +388,14 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
 
     def muted(start: float, end: float) -> bool:
         assert robot is not None
-        hit = robot(start, end)
+        if lines is not None:                 # the lines since the last block, at this block's end
+            states, bad = lines.poll()
+            for s in states:
+                robot.update(end, s)
+            for n, text in bad:
+                print(f"ioi ssl: warning: --robot-speaking {args.robot_speaking} line {n}: expected 1 or 0 "
+                      f"(on/off, start/stop, speaking/quiet), got {text!r}: ignored", file=sys.stderr)
+        hit = bool(robot(start, end))
         muted_count[0] += hit
         return hit
     how: dict[str, Any] = {"block_frames": args.block_frames, "yaw_deg": args.yaw_deg, "vad": vad,
@@ -414,12 +444,15 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
         finally:
             if device is not None:
                 device.close()
+            if lines is not None:
+                lines.close()
     show("")
     muted_blocks = muted_count[0]
     summary = {"output": None if out is sys.stdout else str(out), "source": source, "blocks": blocks,
                "detections": detected, "seconds": round(last_t, 3), "method": args.method,
                "array": array.name, "vad": vad_name, "equalize": localizer.equalize,
                "muted_blocks": muted_blocks if robot is not None else None,
+               "robot_speaking_changes": robot.changes if lines is not None else None,
                "overflows": device.overflows if device is not None else None, "interrupted": interrupted,
                "device_error": None if failed is None else str(failed),
                "microphones": [{"t": t} | e.to_json() for t, e in mics],
