@@ -514,6 +514,7 @@ def test_end_to_end_from_images_and_a_wav_to_an_ioi(tmp_path: Path, capsys) -> N
     (["run", "--camera", "0", "--wav", "a.wav"], "--wav goes with a video"),
     (["run", "x.png", "--robot-speech", "r.txt"], "--robot-speech FILE goes with --wav FILE"),
     (["run", "x.png", "--drop-mics", "3"], "--drop-mics is for the sound localization: add --wav"),
+    (["run", "x.png", "--wav", "a.wav", "--robot-speaking", "p"], "--robot-speaking PATH goes with --audio"),
     (["run", "x.png", "--faulty-mics", "keep"], "--faulty-mics is for the sound localization"),
     (["run", "x.png", "--wav", "a.wav", "--robot-speech-tail", "1"], "--robot-speech-tail goes with"),
     (["run", "x.png", "--audio", "card"], "--audio DEVICE goes with a live --camera"),

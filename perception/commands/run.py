@@ -58,6 +58,9 @@ def register(sub: Any) -> None:
                    help="with --wav: when the robot itself spoke, a text file of START END lines (seconds "
                    "of the recording); its blocks have no sounds, so the robot does not answer itself "
                    "(as ioi ssl --robot-speech, docs/ssl.md)")
+    p.add_argument("--robot-speaking", metavar="PATH", default=None,
+                   help="with --audio: the robot's own speech as it happens, lines 1 and 0 written to a "
+                   "named pipe as it starts and stops speaking (as ioi ssl --robot-speaking)")
     p.add_argument("--robot-speech-tail", type=real(low=0.0), default=None, metavar="S",
                    help="blocks this long after the robot stops speaking are muted too (default 0.3 s)")
     vision_options(p)
@@ -184,13 +187,17 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
     if args.robot_speech is not None and args.wav is None:
         raise UsageError("--robot-speech FILE goes with --wav FILE (a recording's intervals); live, an "
                          "application passes its own muted(start, end) to BlockLocator")
-    if args.robot_speech_tail is not None and args.robot_speech is None:
-        raise UsageError("--robot-speech-tail goes with --robot-speech FILE")
+    if args.robot_speaking is not None and args.audio is None:
+        raise UsageError("--robot-speaking PATH goes with --audio DEVICE (live); a recording's utterances go "
+                         "in --robot-speech FILE")
+    if args.robot_speech_tail is not None and args.robot_speech is None and args.robot_speaking is None:
+        raise UsageError("--robot-speech-tail goes with --robot-speech FILE or --robot-speaking PATH")
     spec = spec_of(args)
     cfg = settings(args.set, args)
     det = Detector(Program(spec), config=cfg)
     images, seeing, meta = build_vision(args, command="run")
-    inputs = vision_inputs(args, images) + [Path(x) for x in (args.wav, args.array, args.robot_speech)
+    inputs = vision_inputs(args, images) + [Path(x) for x in (args.wav, args.array, args.robot_speech,
+                                                              args.robot_speaking)
                                             if x is not None and Path(x).is_file()]
     for opt, path in (("-o", args.output), ("--events", args.events)):
         if path == "-":     # standard output carries the events as they happen
@@ -238,8 +245,26 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
             hop = localizer.nfft // 2
             q = open_device_queue(args.audio, channels=len(array.positions), rate=16000,
                                   block=localizer.nfft + 15 * hop, hop=16 * hop)
+            live_muted = None
+            if args.robot_speaking is not None:    # read as it comes, at each block's end
+                from ..audio.self_speech import SpeakingLines, SpeakingState
+                tail = 0.3 if args.robot_speech_tail is None else args.robot_speech_tail
+                lines, state = SpeakingLines(args.robot_speaking), SpeakingState(tail=tail)
+                meta = {**meta, "robot_speaking": {"path": args.robot_speaking, "tail_s": tail}}
+
+                def live_muted(start: float, end: float) -> bool:
+                    states, bad = lines.poll()
+                    for s in states:
+                        state.update(end, s)
+                    for n, text in bad:
+                        print(f"ioi run: warning: --robot-speaking line {n}: expected 1 or 0, got {text!r}: "
+                              "ignored", file=sys.stderr)
+                    hit = state(start, end)
+                    muted_blocks[0] += hit
+                    return hit
             sounds = _LiveSounds(q, stamped.locate(BlockLocator(localizer, SourceDetector(),
-                                                                yaw_deg=args.array_yaw_deg, vad=vad)), 16000)
+                                                                yaw_deg=args.array_yaw_deg, vad=vad,
+                                                                muted=live_muted)), 16000)
         meta = {**meta, "audio": str(args.wav or f"device {args.audio}"), "array": array.name,
                 "vad": vad_name, "localizer": {   # as ioi ssl's header records them
                     "method": localizer.method, "weighting": localizer.weighting,
@@ -311,7 +336,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
     elif isinstance(sounds, _WavSounds) and sounds.ended is not None and last_t > sounds.ended + 0.5:
         notes.append(f"the WAV ends at {sounds.ended:.1f} s, the images go on to {last_t:.1f} s "
                      "(silence after)")
-    if args.robot_speech is not None:
+    if args.robot_speech is not None or args.robot_speaking is not None:
         notes.append(f"{muted_blocks[0]} audio blocks muted while the robot spoke")
     if sounds is not None and localizer.channel_events:     # eq. C1's verdicts, noted as they came
         n = len(localizer.channel_events)
