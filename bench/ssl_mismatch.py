@@ -11,7 +11,7 @@ field adds noise heard by one microphone (the room's seed picks which): ``tone``
 30 dB above it from 1 s on. The localizers assume the preset's positions and equal gains, as
 ``ioi ssl --array kinect7`` does. Scores as ``bench/validate_ssl.py --family``
 (``ssl_scores.score_room``) for the default chain (adaptive NormMUSIC) and the learned method,
-each as given and with ``--equalize running`` (eq. S0 of ``localizer.py``), means +- sd over
+each as given and with ``--equalize running`` (eq. S0 of ``channels.py``), means +- sd over
 the rooms, and each condition's paired change in recall from condition 0:0 of the same method
 (when 0:0 is listed).
 

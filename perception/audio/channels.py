@@ -1,12 +1,29 @@
-"""A microphone that has failed: found from its level against the array's, and left out.
+"""The microphones themselves: their gains equalized over the stream (eq. S0), and a
+microphone that has failed, found from its level against the array's and left out (eq. C1).
 
-The steering vectors of every method take each microphone to hear the field at its place. A
-microphone that has died (a broken wire, a loose connector: digital zeros or its amplifier's
-hiss alone) or that hears what the others do not (a crackle, a covered port, a tapping finger)
-breaks that, and costs the localizer most of its detections (a dead microphone of seven: a
-review's rooms 87 -> 68 % of speech blocks). On an array a few centimetres across every
-microphone hears nearly one level, within the microphones' tolerances (about 1 dB for MEMS
-parts), so a level far from the others' is the microphone's fault, not the room's.
+Eq. S0 (``Localizer(equalize="running")``, :class:`GainEqualizer`): each microphone's STFT
+frames are scaled by
+
+    L_k(m, c) = ln P_k(m, c) - mean_m' ln P_k(m', c),   P_k(m, c) = sum_b sum_{f in c} |X_m,b(f)|^2
+    g(m) = exp(-median_c median_k L_k(m, c) / 2)                                      (S0)
+
+with c the groups of ``EQ_GROUP`` (8) adjacent bins of the band (250 Hz at the defaults) and k
+the stream's last ``EQ_BLOCKS`` blocks (this one included; a block where a microphone has no
+power in c does not count for c). A compact array hears nearly one level at every microphone,
+so a lasting difference is the microphone's gain, which the localizer's steering vectors take
+to be equal. The geometric mean makes a constant gain per microphone cancel exactly; the median
+over the blocks lets a knock on one microphone pass (it is a few blocks), the median over the
+groups a tone heard by one microphone (a fan's whine: one group or two); the window forgets a
+microphone that dropped out and came back.
+
+A failed microphone (eq. C1, :class:`ChannelWatch`). The steering vectors of every method take
+each microphone to hear the field at its place. A microphone that has died (a broken wire, a
+loose connector: digital zeros or its amplifier's hiss alone) or that hears what the others do
+not (a crackle, a covered port, a tapping finger) breaks that, and costs the localizer most of
+its detections (a dead microphone of seven: a review's rooms 87 -> 68 % of speech blocks). On
+an array a few centimetres across every microphone hears nearly one level, within the
+microphones' tolerances (about 1 dB for MEMS parts), so a level far from the others' is the
+microphone's fault, not the room's.
 
 Per block, each microphone m's level in each group c of adjacent bins of the band (the groups
 of eq. S0: 250 Hz at the defaults) against the median over the array, and the median of that
@@ -49,10 +66,11 @@ import numpy as np
 
 from ..errors import SettingError
 
-__all__ = ["ChannelEvent", "ChannelWatch", "FAULTY", "LIMIT_DB", "BACK_DB", "PERSIST", "group_power",
-           "mic_note", "parse_channels"]
+__all__ = ["ChannelEvent", "ChannelWatch", "GainEqualizer", "EQ_BLOCKS", "EQ_GROUP", "FAULTY", "LIMIT_DB",
+           "BACK_DB", "PERSIST", "group_power", "mic_note", "parse_channels"]
 
 FAULTY = ("drop", "keep")   # a failed microphone: left out of the localization, or only reported
+EQ_BLOCKS, EQ_GROUP = 120, 8     # eq. S0's window (blocks: 31 s at the defaults) and bins per group
 LIMIT_DB = 20.0
 BACK_DB = 6.0
 PERSIST = 4
@@ -189,6 +207,46 @@ class ChannelWatch:
             return ChannelEvent(block, ch, "kept", why, level, "too few left")
         self.out = self.out | {ch}
         return ChannelEvent(block, ch, "left out", why, level, because)
+
+
+class GainEqualizer:
+    """Eq. S0 (the module's text) for one stream: the band's STFT frames (B, M, F) of each block
+    in, the same with each microphone scaled by its gain g(m) out."""
+
+    def __init__(self) -> None:
+        self.reset()
+
+    def reset(self) -> None:
+        """A new stream (or other microphones): the window of blocks starts empty."""
+        self._log: np.ndarray | None = None     # the last blocks' L (blocks, M, groups)
+        self._at = 0                             # blocks seen
+
+    def __call__(self, spec: np.ndarray) -> np.ndarray:
+        _frames, m, f = spec.shape
+        groups = -(-f // EQ_GROUP)
+        pw = (spec.real ** 2 + spec.imag ** 2).sum(axis=0)                 # (M, F)
+        p = np.add.reduceat(pw, np.arange(0, f, EQ_GROUP), axis=1)         # (M, groups)
+        with np.errstate(divide="ignore", invalid="ignore"):   # a microphone without power: -inf
+            lp = np.log(p)
+            ok: np.ndarray = np.asarray(np.isfinite(lp).all(axis=0))        # every microphone heard c
+            level = np.where(ok[None, :], lp - lp.mean(axis=0, keepdims=True), np.nan)
+        if self._log is None or self._log.shape[1:] != (m, groups):
+            self._log, self._at = np.full((EQ_BLOCKS, m, groups), np.nan), 0
+        self._log[self._at % EQ_BLOCKS] = level
+        self._at += 1
+        seen = self._log[: min(self._at, EQ_BLOCKS)]
+        heard = ~np.isnan(seen[:, 0, :])                                   # (blocks, groups)
+        if not heard.any():
+            return spec
+        cols = heard.any(axis=0)
+        if heard.all():                      # the usual case, without nanmedian's cost
+            per_group = np.median(seen, axis=0)                            # (M, groups)
+        else:
+            with np.errstate(all="ignore"):
+                per_group = np.nanmedian(seen[:, :, cols], axis=0)         # (M, groups heard)
+        gain = np.exp(-0.5 * np.median(per_group, axis=1))                 # (M,): over the groups
+        out: np.ndarray = spec * gain[None, :, None]
+        return out
 
 
 def group_power(spec: np.ndarray, group: int) -> np.ndarray:

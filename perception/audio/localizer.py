@@ -3,17 +3,9 @@
 For any array geometry (microphone positions in metres, in the array's frame: x forward,
 y left, z up), on STFT frames grouped in blocks:
 
-* with ``equalize="running"`` (not the default), each microphone's STFT frames scaled first by
-      L_k(m, c) = ln P_k(m, c) - mean_m' ln P_k(m', c),   P_k(m, c) = sum_b sum_{f in c} |X_m,b(f)|^2
-      g(m) = exp(-median_c median_k L_k(m, c) / 2)                                  (S0)
-  with c the groups of 8 adjacent bins of the band (250 Hz at the defaults) and k the stream's
-  last ``EQ_BLOCKS`` blocks (this one included; a block where a microphone has no power in c
-  does not count for c). A compact array hears nearly one level at every microphone, so a
-  lasting difference is the microphone's gain, which the steering vectors below take to be
-  equal. The geometric mean makes a constant gain per microphone cancel exactly; the median
-  over the blocks lets a knock on one microphone pass (it is a few blocks), the median over
-  the groups a tone heard by one microphone (a fan's whine: one group or two); the window
-  forgets a microphone that dropped out and came back;
+* with ``equalize="running"`` (not the default), each microphone's STFT frames scaled first
+  by its gain equalized over the stream (eq. S0, ``channels.GainEqualizer``), and with
+  ``faulty="drop"`` (the default) a failed microphone left out (eq. C1, ``channels``);
 * the spatial covariance per frequency bin, averaged over the block's frames:
       R(f) = 1/B sum_b X_b(f) X_b(f)^H                                            (S1)
   or, with ``weighting="onset"`` (the default for MUSIC and NormMUSIC; SRP-PHAT takes none),
@@ -70,7 +62,7 @@ import numpy as np
 
 from ..errors import SettingError
 from .arrays import PRESETS, SPEED_OF_SOUND, MicArray
-from .channels import FAULTY, ChannelEvent, ChannelWatch, group_power
+from .channels import EQ_GROUP, FAULTY, ChannelEvent, ChannelWatch, GainEqualizer, group_power
 
 __all__ = ["Localizer", "METHODS", "WEIGHTINGS", "EQUALIZE", "BIN_WEIGHTINGS", "SMOOTHING", "ELEVATIONS",
            "onset_weights", "peaks", "smoothed_by_default", "stft_block"]
@@ -112,7 +104,6 @@ def smoothed_by_default(array: MicArray, fs: float, nfft: int) -> bool:
 
 
 EQUALIZE = ("none", "running")   # the microphones' gains: as given, or equalized over the stream (eq. S0)
-EQ_BLOCKS, EQ_GROUP = 120, 8     # eq. S0's window (blocks: 31 s at the defaults) and bins per group
 
 # The steering vectors' memory limit (the default grid and band take about 10 MB).
 MAX_STEERING_BYTES = 1 << 30
@@ -186,8 +177,7 @@ class Localizer:
                                "SNR weighting it was trained with (weighting onset, bin weighting snr)")
         if self.equalize not in EQUALIZE:
             raise SettingError(f"equalize must be one of {', '.join(EQUALIZE)}, got {self.equalize!r}")
-        self._eq_log: np.ndarray | None = None     # eq. S0's last blocks' L (blocks, M, groups)
-        self._eq_at = 0                             # blocks seen in the stream
+        self._eq = GainEqualizer()                 # eq. S0's window of the stream's blocks
         if self.method != "learned" and self.net is not None:
             raise SettingError("a network file is for the learned method (method learned)")
         if (isinstance(self.snr_cap_db, bool) or not isinstance(self.snr_cap_db, int | float)
@@ -308,7 +298,7 @@ class Localizer:
         if self._learned is not None:
             self._learned.reset()
         if not keep_gains:
-            self._eq_log, self._eq_at = None, 0
+            self._eq.reset()
             self._watch.reset()
             self._in_use(self._watch.out)
 
@@ -430,10 +420,10 @@ class Localizer:
         changes = self._watch.observe(group_power(out, EQ_GROUP))
         if changes and self._watch.out != before:
             self._in_use(self._watch.out)      # eq. C1 changed the microphones in use
-            self._eq_log, self._eq_at = None, 0   # eq. S0 starts again over them
+            self._eq.reset()                   # eq. S0 starts again over them
         out = self._kept(out)
         if self.equalize == "running":
-            out = self._equalized(out)
+            out = self._eq(out)
         return out
 
     def _kept(self, spec: np.ndarray) -> np.ndarray:
@@ -443,35 +433,6 @@ class Localizer:
         if keep is None or spec.shape[1] != len(self.array.positions):
             return spec
         out: np.ndarray = spec[:, keep, :]
-        return out
-
-    def _equalized(self, spec: np.ndarray) -> np.ndarray:
-        """Eq. S0 (the module's text): the band's STFT frames (B, M, F) with each microphone's
-        bins of each group scaled by g(m, c), from this block and the stream's blocks before."""
-        _frames, m, f = spec.shape
-        groups = -(-f // EQ_GROUP)
-        pw = (spec.real ** 2 + spec.imag ** 2).sum(axis=0)                 # (M, F)
-        p = np.add.reduceat(pw, np.arange(0, f, EQ_GROUP), axis=1)         # (M, groups)
-        with np.errstate(divide="ignore", invalid="ignore"):   # a microphone without power: -inf
-            lp = np.log(p)
-            ok: np.ndarray = np.asarray(np.isfinite(lp).all(axis=0))        # every microphone heard c
-            level = np.where(ok[None, :], lp - lp.mean(axis=0, keepdims=True), np.nan)
-        if self._eq_log is None:
-            self._eq_log = np.full((EQ_BLOCKS, m, groups), np.nan)
-        self._eq_log[self._eq_at % EQ_BLOCKS] = level
-        self._eq_at += 1
-        seen = self._eq_log[: min(self._eq_at, EQ_BLOCKS)]
-        heard = ~np.isnan(seen[:, 0, :])                                   # (blocks, groups)
-        if not heard.any():
-            return spec
-        cols = heard.any(axis=0)
-        if heard.all():                      # the usual case, without nanmedian's cost
-            per_group = np.median(seen, axis=0)                            # (M, groups)
-        else:
-            with np.errstate(all="ignore"):
-                per_group = np.nanmedian(seen[:, :, cols], axis=0)         # (M, groups heard)
-        gain = np.exp(-0.5 * np.median(per_group, axis=1))                 # (M,): over the groups
-        out: np.ndarray = spec * gain[None, :, None]
         return out
 
     def _spectra(self, spec: np.ndarray, weights: np.ndarray | None) -> np.ndarray:

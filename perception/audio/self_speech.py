@@ -17,12 +17,13 @@ from __future__ import annotations
 import bisect
 import math
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import AudioError, read_small_text
 
-__all__ = ["SpeechIntervals", "SpeakingState", "SpeakingLines", "MAX_INTERVALS"]
+__all__ = ["SpeechIntervals", "SpeakingState", "SpeakingLines", "RobotMute", "MAX_INTERVALS"]
 
 MAX_INTERVALS = 1_000_000
 MAX_BYTES = 64 << 20          # a file of intervals longer than this is not one
@@ -161,3 +162,51 @@ class SpeakingLines:
         import os
         if self.fd != 0:
             os.close(self.fd)
+
+
+class RobotMute:
+    """``muted(start_s, end_s)`` for ``wav.BlockLocator`` from ``ioi ssl`` / ``ioi run``'s
+    options: a recording's intervals (``--robot-speech FILE``) or a live input's lines
+    (``--robot-speaking PATH``, polled at each block's end), with the tail; it counts the blocks
+    it mutes (``count``) and says what it reads in ``meta`` (the trace header's entry). ``warn``
+    gets each message for the user (an empty file, a bad line)."""
+
+    def __init__(self, *, intervals: str | Path | None = None, live: str | None = None,
+                 tail: float | None = None, warn: Callable[[str], None]) -> None:
+        tail = 0.3 if tail is None else tail
+        self.lines: SpeakingLines | None = None
+        self.count = 0
+        self.warn = warn
+        self.source: SpeechIntervals | SpeakingState
+        if intervals is not None:
+            self.source = SpeechIntervals.load(intervals, tail=tail)
+            if not len(self.source):
+                warn(f"--robot-speech {intervals}: no intervals in it, nothing is muted")
+            self.key, self.meta = "robot_speech", {"file": str(intervals), "intervals": len(self.source),
+                                                   "tail_s": tail}
+        else:
+            assert live is not None
+            self.source, self.lines = SpeakingState(tail=tail), SpeakingLines(live)
+            self.key, self.meta = "robot_speaking", {"path": live, "tail_s": tail}
+
+    def __call__(self, start: float, end: float) -> bool:
+        if self.lines is not None:             # the lines since the last block, at this block's end
+            assert isinstance(self.source, SpeakingState)
+            states, bad = self.lines.poll()
+            for s in states:
+                self.source.update(end, s)
+            for n, text in bad:
+                self.warn(f"--robot-speaking {self.lines.path} line {n}: expected 1 or 0 (on/off, "
+                          f"start/stop, speaking/quiet), got {text!r}: ignored")
+        hit = bool(self.source(start, end))
+        self.count += hit
+        return hit
+
+    @property
+    def changes(self) -> int | None:
+        """The live input's changes of state so far (None for a recording's intervals)."""
+        return self.source.changes if isinstance(self.source, SpeakingState) else None
+
+    def close(self) -> None:
+        if self.lines is not None:
+            self.lines.close()

@@ -204,7 +204,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
             raise UsageError(f"{opt} -: ioi run prints its IoI events on standard output; give a file name")
     check_outputs([("-o", args.output), ("--events", args.events)], inputs)
     sounds: Any = None
-    muted_blocks = [0]
+    robot: Any = None         # the robot's own speech muted (self_speech.RobotMute), or None
     if args.wav is not None or args.audio is not None:
         array = PRESETS[args.array] if args.array in PRESETS else MicArray.load(args.array)
         left_out = parse_channels(args.drop_mics, len(array.positions))
@@ -216,6 +216,12 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
         localizer = Localizer(array, fs=16000, method="normmusic", sources=k, equalize=args.equalize,
                               faulty=args.faulty_mics, drop_mics=left_out)
         stamped = _Stamped(localizer)
+        if args.robot_speech is not None or args.robot_speaking is not None:
+            from ..audio.self_speech import RobotMute
+            robot = RobotMute(intervals=args.robot_speech, live=args.robot_speaking,
+                              tail=args.robot_speech_tail,
+                              warn=lambda m: print(f"ioi run: warning: {m}", file=sys.stderr))
+            meta = {**meta, robot.key: robot.meta}
         if args.vad == "auto":
             vad_name, vad, note = auto_vad(16000)
             if note:
@@ -223,48 +229,17 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
         else:
             vad_name, vad = args.vad, make_vad(args.vad, 16000)
         if args.wav is not None:
-            if args.robot_speech is not None:
-                from ..audio.self_speech import SpeechIntervals
-                tail = 0.3 if args.robot_speech_tail is None else args.robot_speech_tail
-                robot = SpeechIntervals.load(args.robot_speech, tail=tail)
-                if not len(robot):
-                    print(f"ioi run: warning: --robot-speech {args.robot_speech}: no intervals in it, "
-                          "nothing is muted", file=sys.stderr)
-
-                def muted(start: float, end: float) -> bool:
-                    hit = robot(start, end)
-                    muted_blocks[0] += hit
-                    return hit
-                meta = {**meta, "robot_speech": {"file": str(args.robot_speech), "intervals": len(robot),
-                                                 "tail_s": tail}}
             sounds = _WavSounds(stamped.blocks(locate_wav(
                 args.wav, localizer, SourceDetector(), yaw_deg=args.array_yaw_deg, vad=vad,
-                muted=muted if args.robot_speech is not None else None)))
+                muted=robot)))
         else:
             from ..audio.device import open_device_queue
             hop = localizer.nfft // 2
             q = open_device_queue(args.audio, channels=len(array.positions), rate=16000,
                                   block=localizer.nfft + 15 * hop, hop=16 * hop)
-            live_muted = None
-            if args.robot_speaking is not None:    # read as it comes, at each block's end
-                from ..audio.self_speech import SpeakingLines, SpeakingState
-                tail = 0.3 if args.robot_speech_tail is None else args.robot_speech_tail
-                lines, state = SpeakingLines(args.robot_speaking), SpeakingState(tail=tail)
-                meta = {**meta, "robot_speaking": {"path": args.robot_speaking, "tail_s": tail}}
-
-                def live_muted(start: float, end: float) -> bool:
-                    states, bad = lines.poll()
-                    for s in states:
-                        state.update(end, s)
-                    for n, text in bad:
-                        print(f"ioi run: warning: --robot-speaking line {n}: expected 1 or 0, got {text!r}: "
-                              "ignored", file=sys.stderr)
-                    hit = state(start, end)
-                    muted_blocks[0] += hit
-                    return hit
             sounds = _LiveSounds(q, stamped.locate(BlockLocator(localizer, SourceDetector(),
                                                                 yaw_deg=args.array_yaw_deg, vad=vad,
-                                                                muted=live_muted)), 16000)
+                                                                muted=robot)), 16000)
         meta = {**meta, "audio": str(args.wav or f"device {args.audio}"), "array": array.name,
                 "vad": vad_name, "localizer": {   # as ioi ssl's header records them
                     "method": localizer.method, "weighting": localizer.weighting,
@@ -336,8 +311,9 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
     elif isinstance(sounds, _WavSounds) and sounds.ended is not None and last_t > sounds.ended + 0.5:
         notes.append(f"the WAV ends at {sounds.ended:.1f} s, the images go on to {last_t:.1f} s "
                      "(silence after)")
-    if args.robot_speech is not None or args.robot_speaking is not None:
-        notes.append(f"{muted_blocks[0]} audio blocks muted while the robot spoke")
+    if robot is not None:
+        robot.close()
+        notes.append(f"{robot.count} audio blocks muted while the robot spoke")
     if sounds is not None and localizer.channel_events:     # eq. C1's verdicts, noted as they came
         n = len(localizer.channel_events)
         notes.append(f"{n} microphone event{'s' if n != 1 else ''} (in use at the end: "

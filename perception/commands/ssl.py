@@ -211,7 +211,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
     from ..audio.channels import mic_note, parse_channels
     from ..audio.detection import DetectorParams, SourceDetector
     from ..audio.localizer import Localizer
-    from ..audio.self_speech import SpeechIntervals
+    from ..audio.self_speech import RobotMute
     from ..audio.tracker import DEFAULT_THRESHOLD_DB, SourceTracker
     from ..audio.vad import auto_vad, make_vad
     from ..audio.wav import locate_blocks, locate_wav
@@ -363,20 +363,11 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
     else:
         vad = make_vad(vad_name, args.rate)
     meta["vad"] = vad_name
-    robot: Any = None         # a SpeechIntervals (a recording's) or a SpeakingState (live)
-    if args.robot_speech is not None:
-        tail = 0.3 if args.robot_speech_tail is None else args.robot_speech_tail
-        robot = SpeechIntervals.load(args.robot_speech, tail=tail)
-        if not len(robot):
-            print(f"ioi ssl: warning: --robot-speech {args.robot_speech}: no intervals in it, nothing is "
-                  "muted", file=sys.stderr)
-        meta["robot_speech"] = {"file": str(args.robot_speech), "intervals": len(robot), "tail_s": tail}
-    lines = None
-    if args.robot_speaking is not None:       # live: read as it comes (SpeakingLines), no clock here
-        from ..audio.self_speech import SpeakingLines, SpeakingState
-        tail = 0.3 if args.robot_speech_tail is None else args.robot_speech_tail
-        lines, robot = SpeakingLines(args.robot_speaking), SpeakingState(tail=tail)
-        meta["robot_speaking"] = {"path": args.robot_speaking, "tail_s": tail}
+    robot = None
+    if args.robot_speech is not None or args.robot_speaking is not None:
+        robot = RobotMute(intervals=args.robot_speech, live=args.robot_speaking, tail=args.robot_speech_tail,
+                          warn=lambda m: print(f"ioi ssl: warning: {m}", file=sys.stderr))
+        meta[robot.key] = robot.meta
     inputs = [p for p in (args.wav, args.array, args.robot_speech, args.net, args.robot_speaking)
               if p not in (None, "-")]
     if learned and args.net is None:          # the bundled network is an input too
@@ -384,22 +375,8 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
         inputs += [p for p in (bundled_path(),) if p is not None]
     if args.output not in (None, "-"):
         refuse_inputs("-o", args.output, inputs)
-    muted_count = [0]
-
-    def muted(start: float, end: float) -> bool:
-        assert robot is not None
-        if lines is not None:                 # the lines since the last block, at this block's end
-            states, bad = lines.poll()
-            for s in states:
-                robot.update(end, s)
-            for n, text in bad:
-                print(f"ioi ssl: warning: --robot-speaking {args.robot_speaking} line {n}: expected 1 or 0 "
-                      f"(on/off, start/stop, speaking/quiet), got {text!r}: ignored", file=sys.stderr)
-        hit = bool(robot(start, end))
-        muted_count[0] += hit
-        return hit
     how: dict[str, Any] = {"block_frames": args.block_frames, "yaw_deg": args.yaw_deg, "vad": vad,
-                           "muted": muted if robot is not None else None}
+                           "muted": robot}
     device = None
     if args.device is not None:
         from ..audio.device import open_device
@@ -444,15 +421,15 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - one option after anoth
         finally:
             if device is not None:
                 device.close()
-            if lines is not None:
-                lines.close()
+            if robot is not None:
+                robot.close()
     show("")
-    muted_blocks = muted_count[0]
+    muted_blocks = robot.count if robot is not None else 0
     summary = {"output": None if out is sys.stdout else str(out), "source": source, "blocks": blocks,
                "detections": detected, "seconds": round(last_t, 3), "method": args.method,
                "array": array.name, "vad": vad_name, "equalize": localizer.equalize,
                "muted_blocks": muted_blocks if robot is not None else None,
-               "robot_speaking_changes": robot.changes if lines is not None else None,
+               "robot_speaking_changes": robot.changes if robot is not None else None,
                "overflows": device.overflows if device is not None else None, "interrupted": interrupted,
                "device_error": None if failed is None else str(failed),
                "microphones": [{"t": t} | e.to_json() for t, e in mics],
