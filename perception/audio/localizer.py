@@ -304,7 +304,7 @@ class Localizer:
 
     @property
     def channel_events(self) -> list[ChannelEvent]:
-        """The stream's changes of the microphones in use so far (eq. C1, ``channels``)."""
+        """Eq. C1's verdicts on the stream's microphones so far (``channels.ChannelEvent``)."""
         return self._watch.events
 
     @property
@@ -322,16 +322,17 @@ class Localizer:
     @property
     def channels_in_use(self) -> tuple[int, ...]:
         """The microphones (0-based) the localization uses now."""
-        return tuple(c for c in range(len(self.array.positions)) if c not in self._watch.out)
+        return self._channels
 
     def _in_use(self, out: frozenset[int]) -> None:
         """Slice the steering vectors to the microphones in use (all: the arrays themselves)."""
         m, k = len(self.array.positions), int(self.sources or 1)
         self._k = k if self.method == "learned" or not out else max(1, min(k, m - len(out) - 2))
+        self._channels = tuple(c for c in range(m) if c not in out)
         if not out:
             self._use = (None, self._a, self._a_conj)
             return
-        keep = np.array([c for c in range(m) if c not in out])
+        keep = np.array(self._channels)
         self._use = (keep, np.ascontiguousarray(self._a[:, :, keep]),
                      np.ascontiguousarray(self._a_conj[:, :, keep]))
 
