@@ -320,16 +320,47 @@ def test_the_robots_speech_as_it_happens() -> None:
         lines = SpeakingLines(str(fifo))            # no writer yet: nothing, no wait
         assert lines.poll() == ([], [])
         w = os.open(fifo, os.O_WRONLY)
-        os.write(w, b"1\nbanana\n  OFF  # the TTS ended\n\nstart\n0")
-        assert lines.poll() == ([True, False, True], [(2, "banana")])
+        os.write(w, b"1\nbanana\n  OFF  # the TTS ended\n\n\xef\xbb\xbfstart\r\n0")
+        states, said = lines.poll()
+        assert states == [True, False, True] and len(said) == 1 and "line 2: expected 1 or 0" in said[0]
+        assert "got 'banana': ignored" in said[0]
         os.write(w, b"\n")
         assert lines.poll() == ([False], [])
+        os.write(w, b"1")                            # no newline, then the writer leaves: a line
         os.close(w)
-        assert lines.poll() == ([], [])              # the writer left: nothing more, no error
+        assert lines.poll() == ([True], [])
+        assert lines.poll() == ([], [])              # nobody writes: nothing more, no error
+        # a writer that never pauses: a poll reads at most POLL_BYTES; a line without end is dropped
+        w = os.open(fifo, os.O_WRONLY | os.O_NONBLOCK)
+        os.write(w, b"0\n" * 30000)
+        states, said = lines.poll()
+        assert 0 < len(states) <= SpeakingLines.POLL_BYTES // 2 and not said
+        while lines.poll()[0]:
+            pass
+        os.write(w, b"x" * 10000 + b"\n1\n")
+        states, said = lines.poll()
+        assert states == [True] and any("a line longer than 4 KiB" in m for m in said)
+        told = lines.told
+        os.write(w, b"".join(b"bad%d\n" % i for i in range(15)))
+        states, said = lines.poll()
+        assert len(said) == SpeakingLines.MAX_TOLD - told and "further bad lines are counted" in said[-1]
+        assert lines.untold == 15 - len(said)
+        os.close(w)
+        lines.close()
+        # a file: read from its start, appended to, rewritten shorter (read again from its start)
+        f = Path(d) / "state.txt"
+        f.write_text("1\n0\n1\n0\n")
+        lines = SpeakingLines(str(f))
+        assert lines.poll() == ([True, False, True, False], [])
+        with open(f, "a") as fh:
+            fh.write("1\n")
+        assert lines.poll() == ([True], [])
+        f.write_text("0\n")
+        assert lines.poll() == ([False], [])
         lines.close()
         with pytest.raises(AudioError, match="--robot-speaking: cannot open"):
             SpeakingLines(str(Path(d) / "missing"))
-        with pytest.raises(AudioError, match="a directory"):
+        with pytest.raises(AudioError, match="a directory, not a named pipe"):
             SpeakingLines(d)
 
 

@@ -108,60 +108,117 @@ class SpeakingLines:
     """Lines ``1`` / ``0`` (or on/off, start/stop, speaking/quiet) read as they come, without
     waiting, from a named pipe, a file being written, or standard input (``-``): the robot
     starts and stops speaking (``ioi ssl --robot-speaking``). ``poll()`` returns the states of
-    the whole lines read since the last call, and the bad lines (number, text) to report."""
+    the lines read since the last call and what to tell the user (bad lines, by number; a read
+    that failed). A line ends at a newline, or when its writer closes the pipe or stops at a
+    file's end without one. A file is read from its start, and again from its start when it is
+    rewritten shorter (``echo 1 > FILE``). A poll reads at most ``POLL_BYTES`` (a writer that
+    never pauses cannot stall the localization) and a line longer than ``LINE_BYTES`` is
+    dropped; after ``MAX_TOLD`` bad lines the rest are counted, not told. A live run never
+    stops for this input: a read that fails is told once, and the input is no longer read."""
+
+    POLL_BYTES, LINE_BYTES, MAX_TOLD = 1 << 16, 1 << 12, 10
 
     def __init__(self, path: str) -> None:
         import os
+        import stat
+        import sys
         self.path = path
+        if path == "-" and (sys.stdin is None or _closed(0)):
+            raise AudioError("standard input is closed", source=path, field="--robot-speaking")
+        try:
+            mode = os.stat(path).st_mode if path != "-" else os.fstat(0).st_mode
+        except OSError as exc:
+            raise AudioError(f"cannot open: {exc.strerror or exc}", source=path,
+                             field="--robot-speaking") from None
+        if stat.S_ISDIR(mode) or stat.S_ISSOCK(mode):
+            what = "a directory" if stat.S_ISDIR(mode) else "a socket"
+            raise AudioError(f"{what}, not a named pipe or a file of lines", source=path,
+                             field="--robot-speaking")
         try:       # a pipe opened for reading without waiting for its writer (our own descriptor)
             self.fd = 0 if path == "-" else os.open(path, os.O_RDONLY | os.O_NONBLOCK)
         except OSError as exc:
             raise AudioError(f"cannot open: {exc.strerror or exc}", source=path,
                              field="--robot-speaking") from None
-        if os.path.isdir(path):
-            os.close(self.fd)
-            raise AudioError("a directory, not a pipe or a file of lines", source=path,
-                             field="--robot-speaking")
+        self.regular = stat.S_ISREG(mode)
         self._buf = b""
+        self._at = 0          # a regular file's offset
         self.line = 0
+        self.told = 0         # bad lines told; ``untold`` counts the rest
+        self.untold = 0
+        self.failed = False
 
-    def poll(self) -> tuple[list[bool], list[tuple[int, str]]]:
+    def poll(self) -> tuple[list[bool], list[str]]:
         import os
         import select
-        states: list[bool] = []
-        bad: list[tuple[int, str]] = []
-        while True:
-            try:      # what is there now: select() says whether a read would wait
+        lines: list[bytes] = []
+        said: list[str] = []
+        if self.failed:
+            return [], []
+        got = 0
+        ended = False                     # the writer closed, or the file's end: a pending line ends
+        try:
+            if self.regular and os.fstat(self.fd).st_size < self._at:   # rewritten: from its start
+                os.lseek(self.fd, 0, os.SEEK_SET)
+                self._at, self._buf = 0, b""
+            while got < self.POLL_BYTES:  # what is there now: select() says whether a read would wait
                 if not select.select([self.fd], [], [], 0.0)[0]:
                     break
-                chunk = os.read(self.fd, 4096)
-            except BlockingIOError:
-                break
-            except (OSError, ValueError) as exc:
-                raise AudioError(f"cannot read: {getattr(exc, 'strerror', None) or exc}", source=self.path,
-                                 field="--robot-speaking") from None
-            if not chunk:          # no writer for now (a pipe), or the file's end: later, maybe more
-                break
-            self._buf += chunk
-            if len(self._buf) > 1 << 20 and b"\n" not in self._buf:
-                raise AudioError("a line longer than 1 MiB: not a 1 / 0 line", source=self.path,
-                                 field="--robot-speaking")
-        *lines, self._buf = self._buf.split(b"\n")
+                chunk = os.read(self.fd, min(4096, self.POLL_BYTES - got))
+                if not chunk:
+                    ended = True
+                    break
+                got += len(chunk)
+                self._at += len(chunk)
+                self._buf += chunk
+                *done, self._buf = self._buf.split(b"\n")
+                lines += done
+                if len(self._buf) > self.LINE_BYTES:     # no newline in sight: not a 1 / 0 line
+                    self.line += 1
+                    said.append(self._bad(self.line, "a line longer than 4 KiB"))
+                    self._buf = b""
+        except (OSError, ValueError) as exc:
+            self.failed = True
+            why = getattr(exc, "strerror", None) or exc
+            said.append(f"--robot-speaking {self.path}: cannot read ({why}); it is no longer read, and "
+                        "the robot's speech is taken to have stopped")
+            return [False], [m for m in said if m]
+        if ended and self._buf:
+            lines.append(self._buf)
+            self._buf = b""
+        states = []
         for raw in lines:
             self.line += 1
-            word = raw.split(b"#", 1)[0].strip().decode("utf-8", "replace").lower()
+            word = raw.split(b"#", 1)[0].strip().decode("utf-8", "replace").lstrip("\ufeff").strip().lower()
             if not word:
                 continue
             if word in ON_WORDS or word in OFF_WORDS:
                 states.append(word in ON_WORDS)
             else:
-                bad.append((self.line, word[:40]))
-        return states, bad
+                said.append(self._bad(self.line, repr(word[:40])))
+        return states, [m for m in said if m]
+
+    def _bad(self, n: int, what: str) -> str:
+        if self.told >= self.MAX_TOLD:
+            self.untold += 1
+            return ""
+        self.told += 1
+        more = "; further bad lines are counted, not told" if self.told == self.MAX_TOLD else ""
+        return (f"--robot-speaking {self.path} line {n}: expected 1 or 0 (on/off, start/stop, "
+                f"speaking/quiet), got {what}: ignored{more}")
 
     def close(self) -> None:
         import os
         if self.fd != 0:
             os.close(self.fd)
+
+
+def _closed(fd: int) -> bool:
+    import os
+    try:
+        os.fstat(fd)
+    except OSError:
+        return True
+    return False
 
 
 class RobotMute:
@@ -192,12 +249,11 @@ class RobotMute:
     def __call__(self, start: float, end: float) -> bool:
         if self.lines is not None:             # the lines since the last block, at this block's end
             assert isinstance(self.source, SpeakingState)
-            states, bad = self.lines.poll()
+            states, said = self.lines.poll()
             for s in states:
                 self.source.update(end, s)
-            for n, text in bad:
-                self.warn(f"--robot-speaking {self.lines.path} line {n}: expected 1 or 0 (on/off, "
-                          f"start/stop, speaking/quiet), got {text!r}: ignored")
+            for m in said:
+                self.warn(m)
         hit = bool(self.source(start, end))
         self.count += hit
         return hit

@@ -59,8 +59,9 @@ def register(sub: Any) -> None:
                    "of the recording); its blocks have no sounds, so the robot does not answer itself "
                    "(as ioi ssl --robot-speech, docs/ssl.md)")
     p.add_argument("--robot-speaking", metavar="PATH", default=None,
-                   help="with --audio: the robot's own speech as it happens, lines 1 and 0 written to a "
-                   "named pipe as it starts and stops speaking (as ioi ssl --robot-speaking)")
+                   help="with --audio: the robot's own speech as it happens, lines 1 and 0 written as it "
+                   "starts and stops speaking to a named pipe, a file, or - (standard input); as ioi ssl "
+                   "--robot-speaking, docs/ssl.md")
     p.add_argument("--robot-speech-tail", type=real(low=0.0), default=None, metavar="S",
                    help="blocks this long after the robot stops speaking are muted too (default 0.3 s)")
     vision_options(p)
@@ -185,8 +186,10 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901 - the options, then one 
     args.faulty_mics = args.faulty_mics or "drop"
     args.equalize = args.equalize or "none"
     if args.robot_speech is not None and args.wav is None:
-        raise UsageError("--robot-speech FILE goes with --wav FILE (a recording's intervals); live, an "
-                         "application passes its own muted(start, end) to BlockLocator")
+        raise UsageError("--robot-speech FILE goes with --wav FILE (a recording's intervals); live, "
+                         "--robot-speaking PATH with --audio DEVICE")
+    if args.robot_speaking is not None and not args.robot_speaking.strip():
+        raise UsageError("--robot-speaking: an empty path")
     if args.robot_speaking is not None and args.audio is None:
         raise UsageError("--robot-speaking PATH goes with --audio DEVICE (live); a recording's utterances go "
                          "in --robot-speech FILE")

@@ -180,6 +180,8 @@ def _check_sources(args: argparse.Namespace) -> None:
     if args.robot_speech_tail is not None and args.robot_speech is None and args.robot_speaking is None:
         raise UsageError("--robot-speech-tail goes with --robot-speech FILE or --robot-speaking PATH")
     if args.robot_speaking is not None:
+        if not args.robot_speaking.strip():
+            raise UsageError("--robot-speaking: an empty path")
         if args.robot_speech is not None:
             raise UsageError("--robot-speech FILE (a recording's intervals) or --robot-speaking PATH (live), "
                              "one of them")
