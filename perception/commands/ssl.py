@@ -77,8 +77,9 @@ def register(sub: Any) -> None:
                    "in 4 blocks (about a second; none within 6 dB between) has failed (dead: zeros or "
                    "its own hiss; or loud: noise the others do not hear): drop (the default) leaves it "
                    "out of the localization and the speech judge until it is back within 6 dB for 4 "
-                   "blocks, if at least --sources + 2 microphones are left; keep only reports it. Each "
-                   "event is a note on standard error and in the --json summary (docs/ssl.md)")
+                   "blocks, if three or more are left (MUSIC's K then at most those less two); keep only "
+                   "reports it. Each event is a note on standard error and in the --json summary "
+                   "(docs/ssl.md)")
     a.add_argument("--drop-mics", default=None, metavar="CH[,CH...]",
                    help="channels (0-based) to leave out from the start, for good: microphones you know "
                    "are broken (the default --sources is then the remaining microphones')")
