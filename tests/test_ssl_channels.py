@@ -284,3 +284,26 @@ def test_a_dead_capsule_stays_out_through_a_quiet_rooms_pauses() -> None:
     assert w.out == {3}
     (e,) = [e for _ in range(4) for e in w.observe(np.full(7, talk))]
     assert e.action == "taken back" and w.out == frozenset()
+
+
+def test_the_detector_keeps_a_floor_for_each_set_of_microphones() -> None:
+    """The adaptive detector learns its floor anew for microphones it has not localized with,
+    and takes it up where it left it for a set it has (a microphone that drops out and comes
+    back does not restart it each time)."""
+    from types import SimpleNamespace
+    loc = Localizer(ARR, method="normmusic", sources=3)
+    det = SourceDetector()
+    spec = np.ones((len(loc.elevations), len(loc.azimuths)))
+    view = SimpleNamespace(azimuths=loc.azimuths, elevations=loc.elevations, azimuth_step_deg=1.0,
+                           channels_in_use=tuple(range(7)))
+    for t in range(5):
+        det.observe(0.256 * t, spec * (1 + t), view)
+    seven = det.floor.copy()
+    view.channels_in_use = (0, 1, 2, 4, 5, 6)
+    det.observe(1.5, spec * 3, view)
+    assert np.allclose(det.floor, 3.0)          # new microphones: a floor from this block
+    view.channels_in_use = tuple(range(7))
+    det.observe(1.8, spec * 5, view)             # the seven again: their floor, one block on
+    a_up = math.exp(-0.3 / det.params.tau_up_s)
+    assert np.all(seven < 5.0)
+    np.testing.assert_allclose(det.floor, a_up * seven + (1 - a_up) * 5.0)

@@ -121,6 +121,7 @@ class SourceDetector:
     _next: int = 1
     ended: list[int] = field(default_factory=list)
     _mics: tuple[int, ...] | None = None   # the localizer's microphones in use at the last block
+    _floors: dict[tuple[int, ...], np.ndarray] = field(default_factory=dict)   # each set's floor
 
     @property
     def min_interval(self) -> float:
@@ -136,8 +137,11 @@ class SourceDetector:
         dt = 0.0 if self.t is None else max(t - self.t, 0.0)
         self.t = t
         mics = getattr(localizer, "channels_in_use", None)
-        if mics != self._mics:       # other microphones (eq. C1 left one out): other spectra,
-            self.floor = None if self._mics is not None else self.floor   # a floor learnt anew
+        if mics != self._mics:       # other microphones (eq. C1 left one out): other spectra, whose
+            if self._mics is not None:   # floor is learnt anew, or taken up where that set left it
+                if self.floor is not None:   # (a microphone that drops out and comes back)
+                    self._floors[self._mics] = self.floor
+                self.floor = self._floors.get(mics) if mics is not None else None
             self._mics = mics
         if self.floor is None:
             self.floor = np.full_like(prof, float(np.median(prof)))
