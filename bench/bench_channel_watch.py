@@ -21,8 +21,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np  # noqa: E402
 
 from ioi_fsm.perception.audio.arrays import PRESETS  # noqa: E402
-from ioi_fsm.perception.audio.channels import ChannelWatch, group_power  # noqa: E402
-from ioi_fsm.perception.audio.localizer import EQ_GROUP, Localizer  # noqa: E402
+from ioi_fsm.perception.audio.channels import (  # noqa: E402
+    EQ_GROUP,  # noqa: E402
+    ChannelWatch,
+    group_power,
+)
+from ioi_fsm.perception.audio.localizer import Localizer, stft_block  # noqa: E402
 from ioi_fsm.perception.simulation.plane_waves import plane_waves  # noqa: E402
 
 BLOCK_S = 16 * 256 / 16000     # a block's new audio at the defaults
@@ -35,7 +39,7 @@ def main() -> int:
     arr = PRESETS["kinect7"]
     x = plane_waves(arr, [(30.0, 1.0), (-100.0, 0.5)], 4352, seed=1)
     loc = Localizer(arr, method="normmusic", sources=3)
-    spec = loc._block_stft(x)
+    spec = stft_block(x, loc.nfft)[:, :, loc.bins]          # the band's STFT frames (B, M, F)
     naive = np.add.reduceat((np.abs(spec) ** 2).sum(axis=0), np.arange(0, spec.shape[2], EQ_GROUP), axis=1)
     if not np.allclose(group_power(spec, EQ_GROUP), naive, rtol=1e-12):
         print("the group power differs from the naive sum", file=sys.stderr)
