@@ -107,8 +107,9 @@ class ChannelWatch:
     drop : bool
         Leave a failed microphone out (``out``); False: report it only (``action`` "kept").
     min_kept : int
-        The fewest microphones to localize with (the localizer's sources + 2: MUSIC's noise
-        subspace keeps two dimensions, as ``detection.default_subspace`` asks).
+        The fewest microphones to localize with: the localizer gives 3 (MUSIC and NormMUSIC
+        then take K at most those in use less two, so the noise subspace keeps two
+        dimensions, as ``detection.default_subspace`` asks) and the learned method sources + 2.
     fixed : tuple of int
         Microphones left out from the start and for good (the user's list).
     """
